@@ -1,0 +1,254 @@
+"""Mechanical parameters, controller gains and the paper's three cases.
+
+The MJCF (``assets/hopper.xml``) is the single source of the mechanical numbers (Sec. 2.1):
+:class:`HopperParams` reads them back from a compiled :class:`mujoco.MjModel` and validates
+them. :class:`Gains` holds the control gains of eqs. (11)-(17) and (22). :data:`CASES` are the
+forward (A), on-the-spot (B) and backward (C) hopping of Sec. 4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+MODEL_XML = ASSETS / "hopper.xml"
+
+#: Joint names in qpos order: q = [x_A, z_A, th1, th12, th23, th_r] (Sec. 2.1).
+JOINTS = ("x_A", "z_A", "th1", "th12", "th23", "th_r")
+#: Bodies of the chain: foot (1), shank (2), thigh (3), reaction wheel (r).
+BODIES = ("foot", "shank", "thigh", "wheel")
+#: Torque motors on th12, th23, th_r: M_B, M_C, M_D.
+ACTUATORS = ("M_B", "M_C", "M_D")
+#: Points of Fig. 1: tiptoe, ankle, knee, hip.
+SITES = ("A", "B", "C", "D")
+TIPTOE_GEOM = "tiptoe"
+
+#: Length of the augmented state x_hat = [q, qdot, K_v] (eq. 23): n_hat = 2 n + 1.
+N_Q = 6
+N_HAT = 2 * N_Q + 1
+
+#: Speeds v_d (m/s) over which the default gains give a stable gait. Provisional: the
+#: analyser's stability sweep refines it, and a test keeps the two consistent.
+SUPPORTED_SPEEDS = (-0.3, 0.5)
+
+
+class ModelError(ValueError):
+    """The MJCF is missing, malformed, or not the hopper this package expects."""
+
+
+@dataclass(frozen=True)
+class HopperParams:
+    """Mechanical parameters of Sec. 2.1, as compiled by MuJoCo from the MJCF.
+
+    Masses in kg, lengths in m, inertias (about each segment's centre of mass, or about D for
+    the wheel) in kg m^2, spring stiffness in N m/rad, spring rest angles in rad, g in m/s^2.
+    """
+
+    m1: float
+    m2: float
+    m3: float
+    m_r: float
+    l1: float
+    l2: float
+    l3: float
+    J1: float
+    J2: float
+    J3: float
+    J_r: float
+    c1: float
+    c2: float
+    c3: float
+    k_B: float
+    k_C: float
+    alpha12: float
+    alpha23: float
+    g: float
+    tip_radius: float
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = math.isfinite(value) and (value > 0 or f.name in ("alpha12", "alpha23"))
+            if not ok:
+                raise ModelError(
+                    f"nonphysical parameter {f.name}={value!r}: must be finite"
+                    + ("" if f.name.startswith("alpha") else " and positive")
+                )
+
+    @property
+    def mass(self) -> float:
+        """Total mass M (kg)."""
+        return self.m1 + self.m2 + self.m3 + self.m_r
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> HopperParams:
+        """Read and validate the parameters from a compiled hopper model."""
+        check_structure(model)
+        bid = {b: _id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES}
+        jid = {j: _id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS}
+        mass = {b: float(model.body_mass[i]) for b, i in bid.items()}
+        inertia_y = {b: float(model.body_inertia[i, 1]) for b, i in bid.items()}
+        com_x = {b: float(model.body_ipos[i, 0]) for b, i in bid.items()}
+        child_x = {b: float(model.body_pos[bid[c], 0]) for b, c in zip(BODIES, BODIES[1:])}
+        tip = _id(model, mujoco.mjtObj.mjOBJ_GEOM, TIPTOE_GEOM)
+        return cls(
+            m1=mass["foot"],
+            m2=mass["shank"],
+            m3=mass["thigh"],
+            m_r=mass["wheel"],
+            l1=child_x["foot"],
+            l2=child_x["shank"],
+            l3=child_x["thigh"],
+            J1=inertia_y["foot"],
+            J2=inertia_y["shank"],
+            J3=inertia_y["thigh"],
+            J_r=inertia_y["wheel"],
+            c1=com_x["foot"],
+            c2=com_x["shank"],
+            c3=com_x["thigh"],
+            k_B=float(model.jnt_stiffness[jid["th12"]]),
+            k_C=float(model.jnt_stiffness[jid["th23"]]),
+            alpha12=float(model.qpos_spring[model.jnt_qposadr[jid["th12"]]]),
+            alpha23=float(model.qpos_spring[model.jnt_qposadr[jid["th23"]]]),
+            g=float(-model.opt.gravity[2]),
+            tip_radius=float(model.geom_size[tip, 0]),
+        )
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains, SI units (eqs. 11-17 and 22); the defaults hop stably.
+
+    D_B, D_C: flight joint dampers (11)-(12), N m s/rad. P, D: tiptoe placement PD (13), N m/m
+    and N m s/m. P_Pi: angular-momentum gain of x_Delta (14), m per kg m^2/s. E0: target energy
+    (15)-(16), J. P_E: energy gain, 1/s. P_r, D_r: wheel spring/damper (17). P_sigma: speed-loop
+    gain (22), dimensionless (K_v and sigma are both lengths).
+    """
+
+    D_B: float = 3.0
+    D_C: float = 10.0
+    P: float = 1000.0
+    D: float = 60.0
+    P_Pi: float = 0.003
+    E0: float = 687.2775
+    P_E: float = 10.0
+    P_r: float = 100.0
+    D_r: float = 20.0
+    P_sigma: float = 0.2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"gain {f.name}={value!r} must be a finite number")
+
+    def with_(self, **changes: float) -> Gains:
+        """A copy with some gains changed; unknown names are an error naming them."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError(f"unknown gain(s) {unknown}; known gains: {sorted(known)}")
+        return replace(self, **{k: float(v) for k, v in changes.items()})
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One of the paper's hopping cases (Sec. 4): its name and target speed v_d (m/s)."""
+
+    name: str
+    v_d: float
+    title: str
+
+
+CASES: dict[str, Case] = {
+    "A": Case("A", 0.5, "forward hopping"),
+    "B": Case("B", 0.0, "hopping on the spot"),
+    "C": Case("C", -0.3, "backward hopping"),
+}
+
+
+def get_case(name: str) -> Case:
+    """The case by name, or an error naming the allowed ones."""
+    try:
+        return CASES[name]
+    except KeyError:
+        raise ValueError(f"unknown case {name!r}; choose one of {sorted(CASES)}") from None
+
+
+#: The standing drop (simulator issue): at rest, z_A = 0.05 m, th1 = 129 deg, springs unstretched.
+DROP_HEIGHT = 0.05
+DROP_TH1 = math.radians(129.0)
+
+
+def standing_drop(p: HopperParams) -> np.ndarray:
+    """The standing-drop state x_hat = [q, qdot, K_v] with x_A chosen so that x_G = 0.
+
+    At rest, z_A = 0.05 m, th1 = 129 deg, th12 = alpha12, th23 = alpha23, th_r = 0, K_v = 0.
+    """
+    q = np.array([0.0, DROP_HEIGHT, DROP_TH1, p.alpha12, p.alpha23, 0.0])
+    x_hat = np.zeros(N_HAT)
+    x_hat[:N_Q] = q
+    x_hat[0] = -com_offset_x(p, q)
+    return x_hat
+
+
+def com_offset_x(p: HopperParams, q: np.ndarray) -> float:
+    """x_G - x_A for the rod chain at configuration q (Fig. 1 geometry)."""
+    phi1 = q[2]
+    phi2 = phi1 + q[3]
+    phi3 = phi2 + q[4]
+    b = p.l1 * math.cos(phi1)
+    c = b + p.l2 * math.cos(phi2)
+    d = c + p.l3 * math.cos(phi3)
+    moment = (
+        p.m1 * p.c1 * math.cos(phi1)
+        + p.m2 * (b + p.c2 * math.cos(phi2))
+        + p.m3 * (c + p.c3 * math.cos(phi3))
+        + p.m_r * d
+    )
+    return moment / p.mass
+
+
+def load_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
+    """Compile the hopper MJCF (default: the package's ``assets/hopper.xml``) and check it."""
+    path = Path(xml_path) if xml_path is not None else MODEL_XML
+    if not path.is_file():
+        raise ModelError(f"MJCF file not found: {path}")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
+        raise ModelError(f"malformed MJCF {path}: {first}") from None
+    check_structure(model)
+    return model
+
+
+def check_structure(model: mujoco.MjModel) -> None:
+    """Raise :class:`ModelError` naming the first joint/body/site/actuator the hopper lacks."""
+    wanted: list[tuple[Any, tuple[str, ...], str]] = [
+        (mujoco.mjtObj.mjOBJ_JOINT, JOINTS, "joint"),
+        (mujoco.mjtObj.mjOBJ_BODY, BODIES, "body"),
+        (mujoco.mjtObj.mjOBJ_SITE, SITES, "site"),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, ACTUATORS, "actuator"),
+        (mujoco.mjtObj.mjOBJ_GEOM, (TIPTOE_GEOM,), "geom"),
+    ]
+    for obj, names, kind in wanted:
+        for name in names:
+            if mujoco.mj_name2id(model, obj, name) < 0:
+                raise ModelError(f"MJCF lacks required {kind} {name!r}")
+    order = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
+    if tuple(order) != JOINTS or model.nq != N_Q or model.nv != N_Q:
+        raise ModelError(f"MJCF joints must be exactly {list(JOINTS)} in this order, got {order}")
+
+
+def _id(model: mujoco.MjModel, obj: Any, name: str) -> int:
+    return int(mujoco.mj_name2id(model, obj, name))
