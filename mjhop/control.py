@@ -95,9 +95,7 @@ def mujoco_torques(
     if phase is Phase.STANCE:
         return stance_torques(g, qpos[3], qpos[4], qpos[5], qvel[5], energy(data))
     cm = com_motion(model, data)
-    return flight_torques(
-        g, qvel[3], qvel[4], qpos[0], qvel[0], cm.x_G, cm.xdot_G, cm.Pi_A, K_v
-    )
+    return flight_torques(g, qvel[3], qvel[4], qpos[0], qvel[0], cm.x_G, cm.xdot_G, cm.Pi_A, K_v)
 
 
 class ControlCallback:

@@ -37,9 +37,11 @@ def com_motion(model: mujoco.MjModel, data: mujoco.MjData) -> ComMotion:
     xdot_G, _, zdot_G = data.subtree_linvel[ROOT_BODY]
     L_Gy = data.subtree_angmom[ROOT_BODY, 1]
     return ComMotion(
-        float(x_G), float(z_G), float(xdot_G), float(zdot_G), float(Pi_A_from(
-            L_Gy, x_G - data.qpos[0], z_G - data.qpos[1], M * xdot_G, M * zdot_G
-        ))
+        float(x_G),
+        float(z_G),
+        float(xdot_G),
+        float(zdot_G),
+        float(Pi_A_from(L_Gy, x_G - data.qpos[0], z_G - data.qpos[1], M * xdot_G, M * zdot_G)),
     )
 
 
