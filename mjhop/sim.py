@@ -27,8 +27,9 @@ so several simulators in one process never share state. Event policy (all times 
 from __future__ import annotations
 
 import copy
+import ctypes
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjhop import _core
+from mjhop._core import HopConst, HopState
 from mjhop.control import (
     K_v_update,
     Phase,
@@ -115,36 +118,30 @@ class Fall:
 
 
 @dataclass
-class _Events:
-    """The controller's and the event detector's discrete state (saved with MuJoCo's)."""
+class _RunState:
+    """Stride-level state kept in Python: the previous lift-off (eq. 18), counters, the fall."""
 
-    phase: Phase = Phase.FLIGHT
-    K_v: float = 0.0
     t_prev_liftoff: float = 0.0
     x_G_prev_liftoff: float = 0.0
-    armed: bool = False
-    ignore_liftoff: bool = False
     n_strides: int = 0
     n_split: int = 0
-    n_steps: int = 0
-    t_touchdown: float = 0.0
-    x_A_td: float = 0.0
-    th1_td: float = 0.0
-    toe_apex: float = -math.inf
-    com_apex: float = -math.inf
-    rebound: float = 0.0
-    penetration: float = 0.0
-    slip_t: list[float] = field(default_factory=list)
-    slip: list[float] = field(default_factory=list)
     fall: Fall | None = None
 
 
 @dataclass(frozen=True)
 class Snapshot:
-    """A complete simulator state: MuJoCo's integration state and the event state."""
+    """A complete simulator state: MuJoCo's integration state (with warmstart), the event state,
+    the saved pre-step states the event location uses, and the slip tracker."""
 
     mj_state: np.ndarray
-    events: _Events
+    events: HopState
+    run: _RunState
+    bufs: np.ndarray
+    ring: np.ndarray
+
+
+# Codes returned by a stepping loop (both backends; see _core.c).
+_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH = 0, 1, 2, 3
 
 
 class Simulator:
@@ -152,6 +149,15 @@ class Simulator:
 
     ``Simulator(gains, v_d)`` loads ``assets/hopper.xml`` (or ``xml_path``; or a compiled
     ``model``, which is copied: the simulator changes its time step at events).
+
+    ``backend``: ``"c"`` runs the per-step loop in the compiled core (``mjhop/_core.c``),
+    ``"python"`` runs it in Python with the control law of :mod:`mjhop.control` called between
+    ``mj_step1`` and ``mj_step2``; both give bit-identical trajectories. ``"auto"`` (default)
+    takes the C core where a C compiler is available.
+
+    ``extra_torque`` (3 numbers, N m) is added to the law's (M_B, M_C, M_D) in every step, and
+    ``law_enabled = False`` switches the paper's law off (the Gymnasium environment's residual
+    and torque modes).
     """
 
     def __init__(
@@ -161,40 +167,119 @@ class Simulator:
         *,
         model: mujoco.MjModel | None = None,
         xml_path: str | Path | None = None,
+        backend: str = "auto",
     ) -> None:
-        if not math.isfinite(v_d):
-            raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+        if backend not in ("auto", "c", "python"):
+            raise ValueError(f"backend={backend!r}: choose 'auto', 'c' or 'python'")
         self.model = copy.deepcopy(model) if model is not None else load_model(xml_path)
         self.params = HopperParams.from_model(self.model)
         self.data = mujoco.MjData(self.model)
-        self.gains = gains if gains is not None else Gains()
-        self.v_d = float(v_d)
         self.dt = float(self.model.opt.timestep)
         self.mass = float(self.model.body_subtreemass[ROOT_BODY])
+        self._lib = None if backend == "python" else _core.load()
+        if backend == "c" and self._lib is None:
+            raise RuntimeError("the C core could not be built (no C compiler?); use 'python'")
+        self.backend = "c" if self._lib is not None else "python"
+        site = {s: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in "BCD"}
+        self._const = HopConst(
+            mass=self.mass,
+            tip_radius=self.params.tip_radius,
+            liftoff_guard=LIFTOFF_GUARD,
+            rebound_window=REBOUND_WINDOW,
+            slip_end_margin=SLIP_END_MARGIN,
+            hip_min=HIP_MIN_HEIGHT,
+            root=ROOT_BODY,
+            site_B=site["B"],
+            site_C=site["C"],
+            site_D=site["D"],
+            check_every=CHECK_EVERY,
+            ring_cap=int(SLIP_END_MARGIN / self.dt) + 16,
+            spec=int(STATE_SPEC),
+            law_enabled=1,
+        )
+        self.gains = gains if gains is not None else Gains()
+        self.v_d = v_d
         n = mujoco.mj_stateSize(self.model, STATE_SPEC)
-        self._buf = [np.empty(n), np.empty(n)]
-        self._fall_sites = [
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in ("B", "C", "D")
-        ]
-        self.ev = _Events()
+        self._bufs = np.zeros((2, n))
+        self._ring = np.zeros((2, self._const.ring_cap))
+        self.ev = HopState()
+        self.run_state = _RunState()
         self.last_stride: StrideRecord | None = None
         self.last_impact: ImpactRecord | None = None
+        p, dp = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
+        self._c_args = (
+            p(self.model._address),
+            p(self.data._address),
+            ctypes.byref(self._const),
+            ctypes.byref(self.ev),
+        )
+        self._c_arrays = (
+            self._bufs.ctypes.data_as(dp),
+            self._ring[0].ctypes.data_as(dp),
+            self._ring[1].ctypes.data_as(dp),
+        )
+
+    # ------------------------------------------------------------------ settings
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: Gains) -> None:
+        self._gains = gains
+        for name in ("D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r"):
+            setattr(self._const, name, getattr(gains, name))
+
+    @property
+    def v_d(self) -> float:
+        return self._v_d
+
+    @v_d.setter
+    def v_d(self, v_d: float) -> None:
+        if not math.isfinite(v_d):
+            raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+        self._v_d = float(v_d)
+
+    @property
+    def law_enabled(self) -> bool:
+        return bool(self._const.law_enabled)
+
+    @law_enabled.setter
+    def law_enabled(self, on: bool) -> None:
+        self._const.law_enabled = int(bool(on))
+
+    @property
+    def extra_torque(self) -> tuple[float, float, float]:
+        return tuple(self.ev.extra)  # type: ignore[return-value]
+
+    @extra_torque.setter
+    def extra_torque(self, tau: Any) -> None:
+        values = [float(x) for x in tau]
+        if len(values) != 3 or not all(math.isfinite(x) for x in values):
+            raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {tau!r}")
+        self.ev.extra[:] = values
 
     # ------------------------------------------------------------------ state
     def reset(self, x_hat: np.ndarray, phase: Phase = Phase.FLIGHT) -> None:
         """Start from x_hat = [q, qdot, K_v] at time 0, taken as a lift-off (its x_G and time are
-        the previous lift-off for sigma, eq. 18)."""
+        the previous lift-off for sigma, eq. 18). ``extra_torque`` is kept."""
         x_hat = np.asarray(x_hat, dtype=float)
         if x_hat.shape != (N_HAT,) or not np.all(np.isfinite(x_hat)):
-            raise ValueError(f"x_hat must be {N_HAT} finite numbers, got shape {x_hat.shape}")
+            raise ValueError(f"x_hat must be {N_HAT} finite numbers, got {x_hat!r}")
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = x_hat[:N_Q]
         d.qvel[:] = x_hat[N_Q : 2 * N_Q]
         mujoco.mj_forward(m, d)
-        self.ev = _Events(
-            phase=phase, K_v=float(x_hat[-1]), x_G_prev_liftoff=float(d.subtree_com[ROOT_BODY, 0])
-        )
+        extra = list(self.ev.extra)
+        ctypes.memset(ctypes.addressof(self.ev), 0, ctypes.sizeof(self.ev))
+        self.ev.extra[:] = extra
+        self.ev.phase = int(phase)
+        self.ev.K_v = float(x_hat[-1])
+        self.ev.toe_apex = self.ev.com_apex = -math.inf
+        self._bufs[:] = 0.0
+        self._ring[:] = 0.0
+        self.run_state = _RunState(x_G_prev_liftoff=float(d.subtree_com[ROOT_BODY, 0]))
         self.last_stride = None
         self.last_impact = None
 
@@ -204,51 +289,103 @@ class Simulator:
 
     @property
     def phase(self) -> Phase:
-        return self.ev.phase
+        return Phase(self.ev.phase)
 
     @property
     def K_v(self) -> float:
-        return self.ev.K_v
+        return float(self.ev.K_v)
 
     @property
     def time(self) -> float:
         return float(self.data.time)
 
+    @property
+    def fall(self) -> Fall | None:
+        return self.run_state.fall
+
     def save(self) -> Snapshot:
-        state = np.empty_like(self._buf[0])
+        state = np.empty(self._bufs.shape[1])
         mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
-        return Snapshot(state, copy.deepcopy(self.ev))
+        return Snapshot(
+            state, self.ev.copy(), copy.copy(self.run_state), self._bufs.copy(), self._ring.copy()
+        )
 
     def restore(self, snap: Snapshot) -> None:
         mujoco.mj_setState(self.model, self.data, snap.mj_state, STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
-        self.ev = copy.deepcopy(snap.events)
+        ctypes.memmove(
+            ctypes.addressof(self.ev), ctypes.addressof(snap.events), ctypes.sizeof(self.ev)
+        )
+        self.run_state = copy.copy(snap.run)
+        self._bufs[:] = snap.bufs
+        self._ring[:] = snap.ring
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> Event | None:
         """One step (shortened at an event); the event it lands on, if any."""
-        if self.ev.fall is not None:
-            raise SimulationError(f"the hopper fell at t={self.ev.fall.time:.4f} s; reset first")
-        if self.ev.phase is Phase.FLIGHT:
-            event = self._flight_step()
+        return self._advance(math.inf, 1)
+
+    def advance(self, t_stop: float) -> Event | None:
+        """Step until ``time >= t_stop`` or an event, whichever comes first."""
+        while self.data.time < t_stop:
+            event = self._advance(t_stop, 1 << 62)
+            if event is not None:
+                return event
+        return None
+
+    def _advance(self, t_stop: float, max_steps: int) -> Event | None:
+        if self.run_state.fall is not None:
+            fall = self.run_state.fall
+            raise SimulationError(f"the hopper fell at t={fall.time:.4f} s; reset first")
+        if self._lib is not None:
+            code = self._lib.hop_advance(*self._c_args, *self._c_arrays, t_stop, max_steps)
         else:
-            event = self._stance_step()
-        self.ev.n_steps += 1
-        if event is None and self.ev.n_steps % CHECK_EVERY == 0:
+            code = self._py_advance(t_stop, max_steps)
+        if code == _TOUCHDOWN:
+            self._land_touchdown()
+            return Event.TOUCHDOWN
+        if code == _LIFTOFF:
+            return self._land_liftoff()
+        if code == _HEALTH:
             self._check_health()
-            if self.ev.fall is not None:
-                return Event.FALL
-        return event
+            return Event.FALL if self.run_state.fall is not None else None
+        return None
+
+    # ---- the Python backend: the per-step loop that _core.c runs in C
+    def _py_advance(self, t_stop: float, max_steps: int) -> int:
+        ev = self.ev
+        for _ in range(max_steps):
+            if self.data.time >= t_stop:
+                break
+            code = self._py_stance_step() if ev.phase else self._py_flight_step()
+            ev.n_steps += 1
+            if code != _RUNNING:
+                return code
+            if ev.n_steps % CHECK_EVERY == 0 and self._unhealthy():
+                return _HEALTH
+        return _RUNNING
 
     def _torques(self) -> tuple[float, float, float]:
-        """The control law of the current phase at the current state (after ``mj_step1``)."""
-        d, ev, g = self.data, self.ev, self.gains
-        qpos, qvel = d.qpos, d.qvel
-        if ev.phase is Phase.STANCE:
+        """The law of the current phase at the current state (after ``mj_step1``), plus
+        ``extra_torque``: eqs. (11)-(14) in flight, (15)-(17) in stance."""
+        d, ev = self.data, self.ev
+        if not self._const.law_enabled:
+            law: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        elif ev.phase:
+            qpos, qvel = d.qpos, d.qvel
             E = d.energy[0] + d.energy[1]
-            return stance_torques(g, qpos[3], qpos[4], qpos[5], qvel[5], E)
-        x_G, xdot_G, _, _, Pi_A = self._com()
-        return flight_torques(g, qvel[3], qvel[4], qpos[0], qvel[0], x_G, xdot_G, Pi_A, ev.K_v)
+            law = stance_torques(self.gains, qpos[3], qpos[4], qpos[5], qvel[5], E)
+        else:
+            law = self._flight_law(self._com())
+        extra = ev.extra
+        return law[0] + extra[0], law[1] + extra[1], law[2] + extra[2]
+
+    def _flight_law(self, cm: tuple[float, float, float, float, float]) -> tuple[float, ...]:
+        qpos, qvel = self.data.qpos, self.data.qvel
+        x_G, xdot_G, _, _, Pi_A = cm
+        return flight_torques(
+            self.gains, qvel[3], qvel[4], qpos[0], qvel[0], x_G, xdot_G, Pi_A, self.ev.K_v
+        )
 
     def _com(self) -> tuple[float, float, float, float, float]:
         """x_G, xdot_G, z_G, zdot_G, Pi_A (see :mod:`mjhop.quantities`)."""
@@ -262,101 +399,125 @@ class Simulator:
         )
         return x_G, xdot_G, z_G, zdot_G, Pi_A
 
+    def _set_ctrl(self, tau: tuple[float, ...]) -> None:
+        ctrl = self.data.ctrl
+        ctrl[0], ctrl[1], ctrl[2] = tau
+
+    def _py_flight_step(self) -> int:
+        m, d, ev = self.model, self.data, self.ev
+        cur = self._bufs[ev.flip]
+        if ev.armed:
+            mujoco.mj_getState(m, d, cur, STATE_SPEC)
+        mujoco.mj_step1(m, d)
+        cm = self._com()
+        if self._const.law_enabled:
+            law = self._flight_law(cm)
+        else:
+            law = (0.0, 0.0, 0.0)
+        extra = ev.extra
+        self._set_ctrl((law[0] + extra[0], law[1] + extra[1], law[2] + extra[2]))
+        z_A, z_G, zdot_G = d.qpos[1], cm[2], cm[3]
+        if z_A > ev.toe_apex:
+            ev.toe_apex = z_A
+        if z_G > ev.com_apex:
+            ev.com_apex = z_G
+        if not ev.armed and z_A > 0.0 and zdot_G <= 0.0:
+            ev.armed = 1
+            mujoco.mj_getState(m, d, cur, STATE_SPEC)
+        mujoco.mj_step2(m, d)
+        return _TOUCHDOWN if ev.armed and d.qpos[1] < 0.0 else _RUNNING
+
+    def _py_stance_step(self) -> int:
+        m, d, ev = self.model, self.data, self.ev
+        guarded = d.time - ev.t_touchdown < LIFTOFF_GUARD
+        ev.flip ^= 1
+        mujoco.mj_getState(m, d, self._bufs[ev.flip], STATE_SPEC)
+        self._controlled_step()
+        self._py_track_stance()
+        if guarded:
+            return _RUNNING
+        force = self._normal_force()
+        if ev.ignore_liftoff:
+            if force > 0.0:
+                ev.ignore_liftoff = 0
+            return _RUNNING
+        return _RUNNING if force > 0.0 else _LIFTOFF
+
+    def _py_track_stance(self) -> None:
+        """Rebound, penetration and the slip ring: samples older than SLIP_END_MARGIN can no
+        longer lie within it of the lift-off, so they fold into a running maximum."""
+        d, ev = self.data, self.ev
+        t, z_A, zdot_A = d.time, d.qpos[1], d.qvel[1]
+        if t - ev.t_touchdown <= REBOUND_WINDOW and zdot_A > ev.rebound:
+            ev.rebound = zdot_A
+        if -z_A > ev.penetration:
+            ev.penetration = -z_A
+        rolling = self.params.tip_radius * (d.qpos[2] - ev.th1_td)
+        slip = abs(d.qpos[0] - ev.x_A_td + rolling)
+        ring_t, ring_s, cap = self._ring[0], self._ring[1], self._const.ring_cap
+        while ev.ring_len > 0 and ring_t[ev.ring_head] <= t - SLIP_END_MARGIN:
+            if ring_s[ev.ring_head] > ev.slip_old_max:
+                ev.slip_old_max = ring_s[ev.ring_head]
+            ev.ring_head = (ev.ring_head + 1) % cap
+            ev.ring_len -= 1
+        if ev.ring_len < cap:
+            tail = (ev.ring_head + ev.ring_len) % cap
+            ring_t[tail] = t
+            ring_s[tail] = slip
+            ev.ring_len += 1
+
+    def _unhealthy(self) -> bool:
+        d = self.data
+        if d.warning.number.any():
+            return True
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return True
+        z = d.site_xpos[[self._const.site_B, self._const.site_C, self._const.site_D], 2]
+        return bool(z.min() < 0.0 or z[2] < HIP_MIN_HEIGHT)
+
+    # ---- event location, shared by both backends
     def _controlled_step(self, h: float | None = None) -> None:
+        """mj_step1, the law, mj_step2; with step length h if given."""
         m, d = self.model, self.data
         if h is not None:
             m.opt.timestep = h
         try:
-            mujoco.mj_step1(m, d)
-            ctrl = d.ctrl
-            ctrl[0], ctrl[1], ctrl[2] = self._torques()
-            mujoco.mj_step2(m, d)
+            if self._lib is not None:
+                self._lib.hop_controlled_step(*self._c_args)
+            else:
+                mujoco.mj_step1(m, d)
+                self._set_ctrl(self._torques())
+                mujoco.mj_step2(m, d)
         finally:
             m.opt.timestep = self.dt
 
-    def _flight_step(self) -> Event | None:
-        m, d, ev = self.model, self.data, self.ev
-        if ev.armed:
-            mujoco.mj_getState(m, d, self._buf[0], STATE_SPEC)
-        mujoco.mj_step1(m, d)
-        x_G, xdot_G, z_G, zdot_G, Pi_A = self._com()
-        g = self.gains
-        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        ctrl[0], ctrl[1], ctrl[2] = flight_torques(
-            g, qvel[3], qvel[4], qpos[0], qvel[0], x_G, xdot_G, Pi_A, ev.K_v
-        )
-        z_A = qpos[1]
-        if z_A > ev.toe_apex:
-            ev.toe_apex = float(z_A)
-        if z_G > ev.com_apex:
-            ev.com_apex = float(z_G)
-        if not ev.armed and z_A > 0.0 and zdot_G <= 0.0:
-            ev.armed = True
-            mujoco.mj_getState(m, d, self._buf[0], STATE_SPEC)
-        mujoco.mj_step2(m, d)
-        if ev.armed and qpos[1] < 0.0:
-            self._land_touchdown()
-            return Event.TOUCHDOWN
-        return None
-
     def _land_touchdown(self) -> None:
-        """Shorten the step that crossed z_A = 0 so that it ends at z_A = TOUCHDOWN_TARGET."""
+        """F2G (eq. 4): shorten the step that crossed z_A = 0 to end at z_A = TOUCHDOWN_TARGET."""
         m, d, ev = self.model, self.data, self.ev
         if d.qpos[1] < TOUCHDOWN_TARGET:
             a = float(d.qacc[1])
-            mujoco.mj_setState(m, d, self._buf[0], STATE_SPEC)
+            mujoco.mj_setState(m, d, self._bufs[ev.flip], STATE_SPEC)
             z0, v0 = float(d.qpos[1]), float(d.qvel[1])
             # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
             c = z0 - TOUCHDOWN_TARGET
             disc = v0 * v0 - 4.0 * a * c
             h = 2.0 * c / (-v0 + math.sqrt(max(disc, 0.0)))
             self._controlled_step(min(max(h, 0.0), self.dt))
-        ev.phase = Phase.STANCE
-        ev.armed = False
-        ev.ignore_liftoff = False
+        ev.phase = int(Phase.STANCE)
+        ev.armed = 0
+        ev.ignore_liftoff = 0
         ev.t_touchdown = float(d.time)
         ev.x_A_td = float(d.qpos[0])
         ev.th1_td = float(d.qpos[2])
         ev.rebound = 0.0
         ev.penetration = 0.0
-        ev.slip_t = []
-        ev.slip = []
+        ev.slip_old_max = 0.0
+        ev.ring_head = ev.ring_len = 0
 
     def _normal_force(self) -> float:
         """Normal contact force MuJoCo computed in the last step (at the step's start state)."""
         d = self.data
         return float(d.efc_force[0]) if d.nefc > 0 else 0.0
-
-    def _stance_step(self) -> Event | None:
-        m, d, ev = self.model, self.data, self.ev
-        guarded = d.time - ev.t_touchdown < LIFTOFF_GUARD
-        self._buf.reverse()
-        mujoco.mj_getState(m, d, self._buf[0], STATE_SPEC)
-        self._controlled_step()
-        self._track_stance()
-        if guarded:
-            return None
-        force = self._normal_force()
-        if ev.ignore_liftoff:
-            if force > 0.0:
-                ev.ignore_liftoff = False
-            return None
-        if force > 0.0:
-            return None
-        # The force at the start of this step (= end of the previous one) is zero: the lift-off
-        # lies in the previous step, whose start state is self._buf[1].
-        return self._land_liftoff()
-
-    def _track_stance(self) -> None:
-        d, ev = self.data, self.ev
-        t, z_A, zdot_A = d.time, d.qpos[1], d.qvel[1]
-        if t - ev.t_touchdown <= REBOUND_WINDOW and zdot_A > ev.rebound:
-            ev.rebound = float(zdot_A)
-        if -z_A > ev.penetration:
-            ev.penetration = float(-z_A)
-        ev.slip_t.append(float(t))
-        rolling = self.params.tip_radius * (d.qpos[2] - ev.th1_td)
-        ev.slip.append(float(d.qpos[0] - ev.x_A_td + rolling))
 
     def _force_after(self, start: np.ndarray, h: float) -> float:
         """Normal force at the state reached from ``start`` by a stance step of length h,
@@ -365,18 +526,20 @@ class Simulator:
         mujoco.mj_setState(m, d, start, STATE_SPEC)
         self._controlled_step(h)
         mujoco.mj_step1(m, d)
-        ctrl = d.ctrl
-        ctrl[0], ctrl[1], ctrl[2] = self._torques()
+        if self._lib is not None:
+            self._lib.hop_torques(*self._c_args)
+        else:
+            self._set_ctrl(self._torques())
         mujoco.mj_fwdActuation(m, d)
         mujoco.mj_fwdAcceleration(m, d)
         mujoco.mj_fwdConstraint(m, d)
         return float(d.efc_force[0]) if d.nefc > 0 else 0.0
 
     def _land_liftoff(self) -> Event:
-        """Bisect the previous step's length on "normal force > 0", look ahead MIN_FLIGHT to
-        tell a split stance from a lift-off, and land on the lift-off."""
-        m, d, ev = self.model, self.data, self.ev
-        start = self._buf[1].copy()
+        """G2F (eq. 7): bisect the previous step's length on "normal force > 0", look ahead
+        MIN_FLIGHT to tell a split stance from a lift-off, and land on the lift-off."""
+        m, d = self.model, self.data
+        start = self._bufs[1 - self.ev.flip].copy()
         lo, hi = 0.0, self.dt
         for _ in range(LIFTOFF_BISECTIONS):
             mid = 0.5 * (lo + hi)
@@ -389,13 +552,12 @@ class Simulator:
         mujoco.mj_setState(m, d, start, STATE_SPEC)
         self._controlled_step(hi)
         here = self.save()
-        if self._contact_returns():
-            self.restore(here)
-            ev = self.ev
-            ev.ignore_liftoff = True
-            ev.n_split += 1
-            return Event.SPLIT_STANCE
+        returns = self._contact_returns()
         self.restore(here)
+        if returns:
+            self.ev.ignore_liftoff = 1
+            self.run_state.n_split += 1
+            return Event.SPLIT_STANCE
         self._close_stride()
         return Event.LIFTOFF
 
@@ -410,76 +572,71 @@ class Simulator:
 
     def _close_stride(self) -> None:
         """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
-        d, ev = self.data, self.ev
+        d, ev, rs = self.data, self.ev, self.run_state
         t = float(d.time)
         x_G = float(d.subtree_com[ROOT_BODY, 0])
-        T = t - ev.t_prev_liftoff
-        s = sigma(x_G, ev.x_G_prev_liftoff, T, self.v_d)
+        T = t - rs.t_prev_liftoff
+        s = sigma(x_G, rs.x_G_prev_liftoff, T, self.v_d)
         ev.K_v = float(K_v_update(ev.K_v, s, self.gains.P_sigma))
-        ev.n_strides += 1
+        rs.n_strides += 1
         self.last_stride = StrideRecord(
-            index=ev.n_strides,
+            index=rs.n_strides,
             t_liftoff=t,
             period=T,
             toe_apex=ev.toe_apex,
             com_apex=ev.com_apex,
-            speed=(x_G - ev.x_G_prev_liftoff) / T,
+            speed=(x_G - rs.x_G_prev_liftoff) / T,
             sigma=float(s),
             K_v=ev.K_v,
-            flight_time=ev.t_touchdown - ev.t_prev_liftoff,
+            flight_time=ev.t_touchdown - rs.t_prev_liftoff,
             stance_time=t - ev.t_touchdown,
         )
         self.last_impact = self._impact_record(t)
-        ev.phase = Phase.FLIGHT
-        ev.t_prev_liftoff = t
-        ev.x_G_prev_liftoff = x_G
-        ev.toe_apex = -math.inf
-        ev.com_apex = -math.inf
+        ev.phase = int(Phase.FLIGHT)
+        rs.t_prev_liftoff = t
+        rs.x_G_prev_liftoff = x_G
+        ev.toe_apex = ev.com_apex = -math.inf
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev
-        slips = [abs(s) for tt, s in zip(ev.slip_t, ev.slip) if tt <= t_end - SLIP_END_MARGIN]
-        return ImpactRecord(ev.t_touchdown, ev.rebound, max(slips, default=0.0), ev.penetration)
+        cap = self._const.ring_cap
+        idx = [(ev.ring_head + k) % cap for k in range(ev.ring_len)]
+        recent = [self._ring[1, i] for i in idx if self._ring[0, i] <= t_end - SLIP_END_MARGIN]
+        slip = max([ev.slip_old_max, *recent])
+        return ImpactRecord(ev.t_touchdown, ev.rebound, float(slip), ev.penetration)
 
     def _check_health(self) -> None:
-        d, ev = self.data, self.ev
+        """Raise on a MuJoCo instability or a non-finite state; record a fall."""
+        d = self.data
         if d.warning.number.any() or not (
-            math.isfinite(float(d.qpos.sum())) and math.isfinite(float(d.qvel.sum()))
+            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
         ):
             names = [w.name for w, s in zip(mujoco.mjtWarning, d.warning) if s.number > 0]
             raise SimulationError(
-                f"MuJoCo instability at step {ev.n_steps} (warnings: {names or 'none'}; "
+                f"MuJoCo instability at t={d.time:.6f} s (warnings: {names or 'none'}; "
                 f"state finite: {bool(np.all(np.isfinite(d.qpos)))})"
             )
-        xpos = d.site_xpos
-        for name, i in zip("BCD", self._fall_sites):
-            if xpos[i, 2] < 0.0:
-                ev.fall = Fall(float(d.time), f"point {name} below the ground")
+        c = self._const
+        for name, i in zip("BCD", (c.site_B, c.site_C, c.site_D)):
+            if d.site_xpos[i, 2] < 0.0:
+                self.run_state.fall = Fall(float(d.time), f"point {name} below the ground")
                 return
-        if xpos[self._fall_sites[2], 2] < HIP_MIN_HEIGHT:
-            ev.fall = Fall(float(d.time), f"hip D below {HIP_MIN_HEIGHT} m")
+        if d.site_xpos[c.site_D, 2] < HIP_MIN_HEIGHT:
+            self.run_state.fall = Fall(float(d.time), f"hip D below {HIP_MIN_HEIGHT} m")
 
     # ------------------------------------------------------------------ runs
-    def advance(self, t_stop: float) -> Event | None:
-        """Step until ``time >= t_stop`` or an event, whichever comes first."""
-        while self.data.time < t_stop:
-            event = self.step()
-            if event is not None:
-                return event
-        return None
-
     def stride_map(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideRecord]:
         """Poincare map at lift-off: x_hat (taken as a lift-off) -> the next lift-off state."""
         self.reset(x_hat)
         while True:
-            event = self.step()
+            event = self.advance(MAX_STRIDE_TIME)
             if event is Event.LIFTOFF:
                 assert self.last_stride is not None
                 return self.x_hat(), self.last_stride
             if event is Event.FALL:
-                assert self.ev.fall is not None
-                raise FallError(f"fell during the stride at v_d={self.v_d}: {self.ev.fall.reason}")
-            if self.data.time > MAX_STRIDE_TIME:
+                assert self.fall is not None
+                raise FallError(f"fell during the stride at v_d={self.v_d}: {self.fall.reason}")
+            if event is None:
                 raise FallError(f"no lift-off within {MAX_STRIDE_TIME} s at v_d={self.v_d}")
 
     def run(self, hops: int) -> RunResult:
@@ -490,16 +647,16 @@ class Simulator:
         impacts: list[ImpactRecord] = []
         t_limit = self.data.time + MAX_STRIDE_TIME * hops
         while len(strides) < hops:
-            event = self.step()
+            event = self.advance(t_limit)
             if event is Event.LIFTOFF:
                 assert self.last_stride is not None and self.last_impact is not None
                 strides.append(self.last_stride)
                 impacts.append(self.last_impact)
             elif event is Event.FALL:
                 break
-            if self.data.time > t_limit:
+            elif event is None:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
-        return RunResult(self.v_d, hops, strides, impacts, self.ev.fall, self.ev.n_split)
+        return RunResult(self.v_d, hops, strides, impacts, self.fall, self.run_state.n_split)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,183 @@
+/* mjhop stepping core: the per-step loop of mjhop/sim.py in C.
+ *
+ * It runs the same steps as the Python backend of mjhop.sim.Simulator (the readable spec:
+ * Simulator._flight_step, _stance_step, _track_stance, _health) with the same floating-point
+ * operations in the same order, and returns to Python at every event, which Python then
+ * locates (touchdown landing, lift-off bisection, split-stance look-ahead, stride records).
+ * tests/test_sim.py checks that both backends give bit-identical trajectories.
+ *
+ * Compile with -ffp-contract=off: a fused multiply-add would change the last bit.
+ */
+#include <math.h>
+#include <mujoco/mujoco.h>
+
+typedef struct {
+  /* gains, eqs. (11)-(17) */
+  double D_B, D_C, P, D, P_Pi, E0, P_E, P_r, D_r;
+  double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min;
+  int root, site_B, site_C, site_D, check_every, ring_cap, spec, law_enabled;
+} hop_const;
+
+typedef struct {
+  int phase, armed, ignore_liftoff, flip;
+  long n_steps;
+  double K_v, t_touchdown, x_A_td, th1_td, toe_apex, com_apex, rebound, penetration;
+  double slip_old_max;
+  int ring_head, ring_len;
+  double extra[3];
+} hop_state;
+
+enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3 };
+
+static double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
+
+/* x_G, xdot_G, z_G, zdot_G, Pi_A (mjhop.quantities; eq. 14). */
+static void com(const mjModel* m, mjData* d, const hop_const* c, double out[5]) {
+  mj_subtreeVel(m, d);
+  const double* r = d->subtree_com + 3 * c->root;
+  const double* v = d->subtree_linvel + 3 * c->root;
+  double L_Gy = d->subtree_angmom[3 * c->root + 1];
+  double M = c->mass;
+  double dx = r[0] - d->qpos[0], dz = r[2] - d->qpos[1];
+  double p_x = M * v[0], p_z = M * v[2];
+  out[0] = r[0];
+  out[1] = v[0];
+  out[2] = r[2];
+  out[3] = v[2];
+  out[4] = L_Gy + dz * p_x - dx * p_z;
+}
+
+/* Flight torques, eqs. (11)-(14), plus the external offset. */
+static void flight(mjData* d, const hop_const* c, const hop_state* s, const double cm[5]) {
+  const double *qpos = d->qpos, *qvel = d->qvel;
+  double M_B = 0, M_C = 0, M_D = 0;
+  if (c->law_enabled) {
+    double x_Delta = c->P_Pi * cm[4] - s->K_v;
+    M_B = -c->D_B * qvel[3];
+    M_C = -c->D_C * qvel[4];
+    M_D = c->P * (qpos[0] - (cm[0] + x_Delta)) + c->D * (qvel[0] - cm[1]);
+  }
+  d->ctrl[0] = M_B + s->extra[0];
+  d->ctrl[1] = M_C + s->extra[1];
+  d->ctrl[2] = M_D + s->extra[2];
+}
+
+/* Stance torques, eqs. (15)-(17), plus the external offset. */
+static void stance(mjData* d, const hop_const* c, const hop_state* s) {
+  const double *qpos = d->qpos, *qvel = d->qvel;
+  double M_B = 0, M_C = 0, M_D = 0;
+  if (c->law_enabled) {
+    double E = d->energy[0] + d->energy[1];
+    double e = c->P_E * (E - c->E0);
+    M_B = e * sgn(qpos[3]);
+    M_C = e * sgn(qpos[4]);
+    M_D = -c->P_r * qpos[5] - c->D_r * qvel[5];
+  }
+  d->ctrl[0] = M_B + s->extra[0];
+  d->ctrl[1] = M_C + s->extra[1];
+  d->ctrl[2] = M_D + s->extra[2];
+}
+
+/* The law of the current phase at the current state (after mj_step1). */
+void hop_torques(const mjModel* m, mjData* d, const hop_const* c, const hop_state* s) {
+  if (s->phase == 1) {
+    stance(d, c, s);
+  } else {
+    double cm[5];
+    com(m, d, c, cm);
+    flight(d, c, s, cm);
+  }
+}
+
+/* One controlled step: mj_step1, the law, mj_step2. */
+void hop_controlled_step(const mjModel* m, mjData* d, const hop_const* c, const hop_state* s) {
+  mj_step1(m, d);
+  hop_torques(m, d, c, s);
+  mj_step2(m, d);
+}
+
+static int flight_step(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
+                       double* bufs, int n) {
+  double* cur = bufs + n * s->flip;
+  double cm[5];
+  if (s->armed) mj_getState(m, d, cur, c->spec);
+  mj_step1(m, d);
+  com(m, d, c, cm);
+  flight(d, c, s, cm);
+  double z_A = d->qpos[1];
+  if (z_A > s->toe_apex) s->toe_apex = z_A;
+  if (cm[2] > s->com_apex) s->com_apex = cm[2];
+  if (!s->armed && z_A > 0.0 && cm[3] <= 0.0) {
+    s->armed = 1;
+    mj_getState(m, d, cur, c->spec);
+  }
+  mj_step2(m, d);
+  return (s->armed && d->qpos[1] < 0.0) ? TOUCHDOWN : RUNNING;
+}
+
+static void track_stance(const mjData* d, const hop_const* c, hop_state* s, double* ring_t,
+                         double* ring_s) {
+  double t = d->time, z_A = d->qpos[1], zdot_A = d->qvel[1];
+  if (t - s->t_touchdown <= c->rebound_window && zdot_A > s->rebound) s->rebound = zdot_A;
+  if (-z_A > s->penetration) s->penetration = -z_A;
+  double rolling = c->tip_radius * (d->qpos[2] - s->th1_td);
+  double slip = fabs(d->qpos[0] - s->x_A_td + rolling);
+  /* Samples older than the margin can no longer be within it of the lift-off. */
+  while (s->ring_len > 0 && ring_t[s->ring_head] <= t - c->slip_end_margin) {
+    if (ring_s[s->ring_head] > s->slip_old_max) s->slip_old_max = ring_s[s->ring_head];
+    s->ring_head = (s->ring_head + 1) % c->ring_cap;
+    s->ring_len--;
+  }
+  if (s->ring_len < c->ring_cap) {
+    int tail = (s->ring_head + s->ring_len) % c->ring_cap;
+    ring_t[tail] = t;
+    ring_s[tail] = slip;
+    s->ring_len++;
+  }
+}
+
+static double normal_force(const mjData* d) { return d->nefc > 0 ? d->efc_force[0] : 0.0; }
+
+static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
+                       double* bufs, int n, double* ring_t, double* ring_s) {
+  int guarded = d->time - s->t_touchdown < c->liftoff_guard;
+  s->flip ^= 1;
+  mj_getState(m, d, bufs + n * s->flip, c->spec);
+  hop_controlled_step(m, d, c, s);
+  track_stance(d, c, s, ring_t, ring_s);
+  if (guarded) return RUNNING;
+  double force = normal_force(d);
+  if (s->ignore_liftoff) {
+    if (force > 0.0) s->ignore_liftoff = 0;
+    return RUNNING;
+  }
+  return force > 0.0 ? RUNNING : LIFTOFF;
+}
+
+/* Does the periodic check (fall, instability) need Python's attention? */
+static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
+  for (int i = 0; i < mjNWARNING; i++)
+    if (d->warning[i].number) return 1;
+  for (int i = 0; i < m->nq; i++)
+    if (!isfinite(d->qpos[i])) return 1;
+  for (int i = 0; i < m->nv; i++)
+    if (!isfinite(d->qvel[i])) return 1;
+  int sites[3] = {c->site_B, c->site_C, c->site_D};
+  for (int k = 0; k < 3; k++)
+    if (d->site_xpos[3 * sites[k] + 2] < 0.0) return 1;
+  return d->site_xpos[3 * c->site_D + 2] < c->hip_min;
+}
+
+/* Step until time >= t_stop, max_steps steps, or an event; return the event code. */
+int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                double* ring_t, double* ring_s, double t_stop, long max_steps) {
+  int n = mj_stateSize(m, c->spec);
+  for (long k = 0; k < max_steps && d->time < t_stop; k++) {
+    int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
+                              : flight_step(m, d, c, s, bufs, n);
+    s->n_steps++;
+    if (event != RUNNING) return event;
+    if (s->n_steps % c->check_every == 0 && unhealthy(m, d, c)) return HEALTH;
+  }
+  return RUNNING;
+}

@@ -1,0 +1,126 @@
+"""Build and load the C stepping core (``_core.c``) with ctypes.
+
+The core is compiled once per (source, MuJoCo version) against the headers and the
+``libmujoco`` that ship in the ``mujoco`` wheel, into a cache directory (``$MJHOP_CACHE``, else
+``$XDG_CACHE_HOME/mjhop``, else ``~/.cache/mjhop``), written under a temporary name and renamed,
+so concurrent worker processes never load a half-written library. Without a C compiler
+:func:`load` returns ``None`` and the simulator uses its Python backend (same numbers, slower).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from functools import cache
+from pathlib import Path
+
+import mujoco
+
+SOURCE = Path(__file__).with_name("_core.c")
+
+
+class HopConst(ctypes.Structure):
+    """Constants of one simulator: gains, geometry, thresholds (mirrors ``hop_const``)."""
+
+    _fields_ = [
+        (name, ctypes.c_double)
+        for name in (
+            "D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r", "mass", "tip_radius",
+            "liftoff_guard", "rebound_window", "slip_end_margin", "hip_min",
+        )
+    ] + [
+        (name, ctypes.c_int)
+        for name in (
+            "root", "site_B", "site_C", "site_D", "check_every", "ring_cap", "spec",
+            "law_enabled",
+        )
+    ]  # fmt: skip
+
+
+class HopState(ctypes.Structure):
+    """The per-step event state: phase, K_v, touchdown arming, trackers (``hop_state``)."""
+
+    _fields_ = [
+        ("phase", ctypes.c_int),
+        ("armed", ctypes.c_int),
+        ("ignore_liftoff", ctypes.c_int),
+        ("flip", ctypes.c_int),
+        ("n_steps", ctypes.c_long),
+    ] + [
+        (name, ctypes.c_double)
+        for name in (
+            "K_v", "t_touchdown", "x_A_td", "th1_td", "toe_apex", "com_apex", "rebound",
+            "penetration", "slip_old_max",
+        )
+    ] + [
+        ("ring_head", ctypes.c_int),
+        ("ring_len", ctypes.c_int),
+        ("extra", ctypes.c_double * 3),
+    ]  # fmt: skip
+
+    def copy(self) -> HopState:
+        return HopState.from_buffer_copy(self)
+
+
+def _include_and_lib() -> tuple[Path, Path]:
+    root = Path(mujoco.__file__).resolve().parent
+    libs = sorted(root.glob("libmujoco.so*")) + sorted(root.glob("libmujoco*.dylib"))
+    if not libs:
+        raise FileNotFoundError(f"no libmujoco in {root}")
+    return root / "include", libs[0]
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get("MJHOP_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "mjhop"
+
+
+def _build(target: Path) -> None:
+    include, lib = _include_and_lib()
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise FileNotFoundError("no C compiler (cc/gcc) on PATH")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.part")
+    os.close(fd)
+    cmd = [
+        cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", f"-I{include}", str(SOURCE),
+        "-o", tmp, str(lib), f"-Wl,-rpath,{lib.parent}",
+    ]  # fmt: skip
+    try:
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+@cache
+def load() -> ctypes.CDLL | None:
+    """The compiled core, building it if needed; ``None`` if it cannot be built here."""
+    if os.environ.get("MJHOP_BACKEND") == "python":
+        return None
+    key = hashlib.sha256(SOURCE.read_bytes() + mujoco.__version__.encode()).hexdigest()[:16]
+    target = _cache_dir() / f"core-{key}.so"
+    try:
+        if not target.exists():
+            _build(target)
+        lib = ctypes.CDLL(str(target))
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    p = ctypes.c_void_p
+    dp = ctypes.POINTER(ctypes.c_double)
+    const, state = ctypes.POINTER(HopConst), ctypes.POINTER(HopState)
+    lib.hop_advance.argtypes = [p, p, const, state, dp, dp, dp, ctypes.c_double, ctypes.c_long]
+    lib.hop_advance.restype = ctypes.c_int
+    for name in ("hop_controlled_step", "hop_torques"):
+        getattr(lib, name).argtypes = [p, p, const, state]
+        getattr(lib, name).restype = None
+    return lib
