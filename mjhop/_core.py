@@ -44,7 +44,7 @@ class HopConst(ctypes.Structure):
 class HopState(ctypes.Structure):
     """The per-step event state: phase, K_v, touchdown arming, trackers (``hop_state``)."""
 
-    _fields_ = [
+    _fields_ = [  # type: ignore[assignment]
         ("phase", ctypes.c_int),
         ("armed", ctypes.c_int),
         ("ignore_liftoff", ctypes.c_int),

@@ -250,7 +250,8 @@ class Simulator:
 
     @property
     def extra_torque(self) -> tuple[float, float, float]:
-        return tuple(self.ev.extra)  # type: ignore[return-value]
+        e = self.ev.extra
+        return (e[0], e[1], e[2])
 
     @extra_torque.setter
     def extra_torque(self, tau: Any) -> None:
@@ -380,7 +381,9 @@ class Simulator:
         extra = ev.extra
         return law[0] + extra[0], law[1] + extra[1], law[2] + extra[2]
 
-    def _flight_law(self, cm: tuple[float, float, float, float, float]) -> tuple[float, ...]:
+    def _flight_law(
+        self, cm: tuple[float, float, float, float, float]
+    ) -> tuple[float, float, float]:
         qpos, qvel = self.data.qpos, self.data.qvel
         x_G, xdot_G, _, _, Pi_A = cm
         return flight_torques(

@@ -1,0 +1,79 @@
+"""`mjhop run`: the JSON layout scripts rely on, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mjhop.params import MODEL_XML
+
+
+def mjhop(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "mjhop.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_run_json_has_the_documented_keys() -> None:
+    out = mjhop("run", "--case", "C", "--hops", "3", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert set(doc) == {"v_d", "hops", "fell", "fall", "split_stances", "strides", "impacts",
+                        "summary"}  # fmt: skip
+    assert doc["v_d"] == -0.3 and doc["hops"] == 3 and doc["fell"] is False
+    assert [s["index"] for s in doc["strides"]] == [1, 2, 3]
+    assert {"index", "t_liftoff", "period", "toe_apex", "com_apex", "speed", "sigma",
+            "K_v"} <= set(doc["strides"][0])  # fmt: skip
+    assert set(doc["impacts"][0]) >= {"rebound_speed", "slip", "penetration"}
+    assert set(doc["summary"]) >= {"mean_speed", "speed_error", "toe_apex_spread",
+                                   "speed_spread", "settled_impacts"}  # fmt: skip
+    # sigma and K_v obey eqs. (18), (22) stride by stride
+    for prev, s in zip(doc["strides"], doc["strides"][1:]):
+        assert s["sigma"] == pytest.approx((s["speed"] - doc["v_d"]) * s["period"], abs=1e-15)
+        assert s["K_v"] == pytest.approx(prev["K_v"] - 0.2 * s["sigma"], abs=1e-15)
+
+
+def test_run_table_prints_a_row_per_stride() -> None:
+    out = mjhop("run", "--speed", "0.2", "--hops", "2")
+    assert out.returncode == 0, out.stderr
+    rows = [line for line in out.stdout.splitlines() if line.strip()[:1].isdigit()]
+    assert len(rows) == 2
+
+
+def _bad_xml(tmp_path: Path, old: str, new: str) -> str:
+    path = tmp_path / f"m{len(list(tmp_path.iterdir()))}.xml"
+    path.write_text(MODEL_XML.read_text().replace(old, new))
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--case", "D"], "unknown case 'D'"),
+        (["--speed", "inf"], "'inf' is not a finite number"),
+        (["--hops", "0"], "0 must be at least 1"),
+        (["--xml", "/nonexistent/hopper.xml"], "not found"),
+    ],
+)
+def test_bad_input_exits_nonzero_with_one_line(args: list[str], needle: str) -> None:
+    out = mjhop("run", *args)
+    assert out.returncode != 0
+    assert needle in out.stderr and "Traceback" not in out.stderr
+
+
+def test_bad_models_exit_nonzero_with_one_line(tmp_path: Path) -> None:
+    cases = [
+        (_bad_xml(tmp_path, "</mujoco>", ""), "malformed MJCF"),
+        (_bad_xml(tmp_path, 'site name="D"', 'site name="hip"'), "site 'D'"),
+        (_bad_xml(tmp_path, 'mass="3.3"', 'mass="-3.3"'), "mass"),
+        (_bad_xml(tmp_path, 'name="M_C"', 'name="knee"'), "actuator 'M_C'"),
+    ]
+    for path, needle in cases:
+        out = mjhop("run", "--xml", path, "--hops", "1")
+        assert out.returncode != 0, needle
+        lines = out.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0], out.stderr

@@ -1,0 +1,91 @@
+"""HopperParams come from the MJCF and are validated; bad models fail with a clear error."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from mjhop.params import (
+    CASES,
+    MODEL_XML,
+    Gains,
+    HopperParams,
+    ModelError,
+    com_offset_x,
+    get_case,
+    load_model,
+    standing_drop,
+)
+
+
+def test_params_are_the_issue_parameter_set() -> None:
+    p = HopperParams.from_model(load_model())
+    assert (p.m1, p.m2, p.m3, p.m_r) == (1.0, 3.3, 7.0, 58.7)
+    assert (p.l1, p.l2, p.l3) == (0.2, 0.43, 0.43)
+    for m, l, c, J in (
+        (p.m1, p.l1, p.c1, p.J1),
+        (p.m2, p.l2, p.c2, p.J2),
+        (p.m3, p.l3, p.c3, p.J3),
+    ):
+        assert c == pytest.approx(l / 2, rel=1e-15)  # homogeneous rod: CoM at mid-segment
+        assert J == pytest.approx(m * l * l / 12, rel=1e-14)  # and m l^2 / 12 about it
+    assert p.J_r == 5.0 and p.k_B == 600.0 and p.k_C == 1500.0
+    assert p.alpha12 == pytest.approx(math.radians(-60), rel=1e-15)
+    assert p.alpha23 == pytest.approx(math.radians(25), rel=1e-15)
+    assert p.g == 9.81
+
+
+def test_standing_drop_puts_the_com_over_the_origin_and_E0_is_20_J_above_it() -> None:
+    import mujoco
+
+    model = load_model()
+    p = HopperParams.from_model(model)
+    x = standing_drop(p)
+    d = mujoco.MjData(model)
+    d.qpos[:] = x[:6]
+    mujoco.mj_forward(model, d)
+    assert abs(d.subtree_com[1, 0]) < 1e-15
+    assert com_offset_x(p, x[:6]) == pytest.approx(-x[0], rel=1e-15)
+    assert Gains().E0 == pytest.approx(d.energy[0] + d.energy[1] + 20.0, abs=1e-4)
+
+
+def _variant(tmp_path: Path, old: str, new: str) -> Path:
+    text = MODEL_XML.read_text()
+    assert old in text
+    path = tmp_path / "variant.xml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def test_nonphysical_parameter_names_field_and_value(tmp_path: Path) -> None:
+    path = _variant(tmp_path, 'stiffness="600"', 'stiffness="-600"')
+    with pytest.raises(ModelError, match=r"k_B=-600\.0"):
+        HopperParams.from_model(load_model(path))
+
+
+def test_missing_joint_is_named(tmp_path: Path) -> None:
+    path = _variant(tmp_path, '"th_r"', '"wheel_angle"')
+    with pytest.raises(ModelError, match="joint 'th_r'"):
+        load_model(path)
+
+
+def test_missing_and_malformed_files(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="not found"):
+        load_model(tmp_path / "nope.xml")
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body>")
+    with pytest.raises(ModelError, match="malformed MJCF"):
+        load_model(bad)
+
+
+def test_gains_and_cases_reject_bad_names_and_values() -> None:
+    with pytest.raises(ValueError, match="unknown gain"):
+        Gains().with_(P_sigmaa=0.1)
+    with pytest.raises(ValueError, match="P_E=nan"):
+        Gains(P_E=float("nan"))
+    assert Gains().with_(P_sigma=0.1).P_sigma == 0.1
+    with pytest.raises(ValueError, match="unknown case 'D'"):
+        get_case("D")
+    assert [CASES[c].v_d for c in "ABC"] == [0.5, 0.0, -0.3]

@@ -1,0 +1,164 @@
+"""The event-located simulator: the paper's three cases, the emulated impact, event location,
+determinism, and the two backends."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjhop.control import Phase, stance_torques
+from mjhop.ideal import impact_velocity, pinned_model
+from mjhop.params import CASES, standing_drop
+from mjhop.sim import Event, RunResult, SimulationError, Simulator
+
+SECTION = [0, 2, 3, 4, 5, 8, 9, 10, 11, 12]  # x_A, 4 angles, 4 rates, K_v (along lift-off)
+
+
+def _drop(v_d: float, **kw: object) -> Simulator:
+    sim = Simulator(v_d=v_d, **kw)  # type: ignore[arg-type]
+    sim.reset(standing_drop(sim.params))
+    return sim
+
+
+@pytest.fixture(scope="module", params=["A", "B", "C"])
+def case_run(request: pytest.FixtureRequest) -> RunResult:
+    return _drop(CASES[request.param].v_d).run(150)
+
+
+def test_cases_hop_stably_at_the_target_speed(case_run: RunResult) -> None:
+    assert case_run.fall is None and len(case_run.strides) == 150
+    s = case_run.summary()
+    assert abs(s["speed_error"]) <= 0.01
+    assert s["speed_spread"] <= 0.01
+    assert s["toe_apex_spread"] <= 1e-3
+
+
+def test_touchdown_emulates_the_inelastic_no_slip_impact(case_run: RunResult) -> None:
+    settled = case_run.summary()["settled_impacts"]
+    assert settled["rebound_speed"] <= 0.02
+    assert settled["slip"] <= 1e-4
+    assert settled["penetration"] <= 5e-4
+    worst = case_run.summary()["worst_impacts"]
+    assert all(worst[k] >= settled[k] for k in settled)
+
+
+@pytest.mark.parametrize("case", ["A", "B", "C"])
+def test_joint_velocities_5ms_after_touchdown_match_the_ideal_impact(case: str) -> None:
+    """(I - P_c) qdot- (eqs. 5-6) from MuJoCo's own H and tiptoe Jacobian, then 5 ms of stance
+    with the tiptoe pinned exactly, against the soft contact at the same instant."""
+    sim = _drop(CASES[case].v_d)
+    sim.run(40)
+    while sim.step() is not Event.TOUCHDOWN:
+        pass
+    twin = pinned_model()
+    import mujoco
+
+    td = mujoco.MjData(twin)
+    td.qpos[:] = sim.data.qpos[2:]
+    probe = mujoco.MjData(sim.model)
+    probe.qpos[:] = sim.data.qpos
+    probe.qvel[:] = sim.data.qvel
+    td.qvel[:] = impact_velocity(sim.model, probe)[2:]
+    for _ in range(50):
+        sim.step()
+        mujoco.mj_step1(twin, td)
+        td.ctrl[:] = stance_torques(
+            sim.gains, td.qpos[1], td.qpos[2], td.qpos[3], td.qvel[3], td.energy[0] + td.energy[1]
+        )
+        mujoco.mj_step2(twin, td)
+    assert sim.phase is Phase.STANCE
+    assert sim.time - sim.ev.t_touchdown == pytest.approx(0.005, abs=1e-9)
+    soft, ideal = sim.data.qvel[2:], td.qvel
+    assert np.linalg.norm(soft - ideal) / np.linalg.norm(ideal) <= 0.05
+
+
+def _stride_jacobian(sim: Simulator, x0: np.ndarray, eps: float) -> np.ndarray:
+    cols = []
+    for i in SECTION:
+        e = np.zeros(13)
+        e[i] = eps
+        cols.append((sim.stride_map(x0 + e)[0] - sim.stride_map(x0 - e)[0]) / (2 * eps))
+    return np.array(cols).T
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["A", "B", "C"])
+def test_event_location_makes_the_stride_map_smooth(case: str) -> None:
+    """Central differences agree to 5 significant digits for eps from 1e-5 to 1e-7."""
+    sim = _drop(CASES[case].v_d)
+    sim.run(60)
+    x0 = sim.x_hat()
+    ref = _stride_jacobian(sim, x0, 1e-6)
+    scale = np.abs(ref).max(axis=0)
+    for eps in (1e-5, 1e-7):
+        rel = np.abs(_stride_jacobian(sim, x0, eps) - ref).max(axis=0) / scale
+        assert rel.max() <= 1e-5, (eps, rel)
+
+
+def _records(sim: Simulator, hops: int) -> list[object]:
+    return list(sim.run(hops).strides)
+
+
+def test_runs_are_bit_identical_twice_and_interleaved() -> None:
+    first = _records(_drop(0.5), 8)
+    second = _records(_drop(0.5), 8)
+    assert first == second
+    a, b = _drop(0.5), _drop(-0.3)
+    strides_a = []
+    while len(strides_a) < 8:
+        b.step()
+        if a.step() is Event.LIFTOFF:
+            strides_a.append(a.last_stride)
+    assert strides_a == first
+
+
+def test_save_run_restore_run_is_bit_identical() -> None:
+    sim = _drop(0.5)
+    sim.run(3)
+    for _ in range(1234):  # somewhere mid-stride
+        sim.step()
+    snap = sim.save()
+    one = sim.run(4)
+    sim.restore(snap)
+    two = sim.run(4)
+    assert one.to_json() == two.to_json()
+
+
+def test_c_core_and_python_backend_are_bit_identical() -> None:
+    c = _drop(0.5, backend="c").run(6)
+    py = _drop(0.5, backend="python").run(6)
+    assert c.to_json() == py.to_json()
+
+
+def test_extra_torque_and_law_switch_match_between_backends() -> None:
+    runs = []
+    for backend in ("c", "python"):
+        sim = _drop(0.0, backend=backend)
+        sim.extra_torque = (1.0, -2.0, 3.0)
+        sim.advance(0.3)
+        sim.law_enabled = False
+        sim.advance(0.35)
+        runs.append(sim.x_hat())
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_fall_is_reported_with_time_and_reason() -> None:
+    sim = _drop(0.0)
+    sim.law_enabled = False
+    result = sim.run(50)
+    assert result.fall is not None and result.fall.time > 0
+    assert "below" in result.fall.reason
+    with pytest.raises(SimulationError, match="fell"):
+        sim.step()
+
+
+def test_bad_inputs() -> None:
+    with pytest.raises(ValueError, match="v_d=nan"):
+        Simulator(v_d=float("nan"))
+    sim = Simulator()
+    with pytest.raises(ValueError, match="13 finite"):
+        sim.reset(np.zeros(12))
+    with pytest.raises(ValueError, match="hops=0"):
+        sim.run(0)
+    with pytest.raises(ValueError, match="extra_torque"):
+        sim.extra_torque = (1.0, float("inf"), 0.0)
