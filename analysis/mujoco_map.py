@@ -1,0 +1,144 @@
+"""The MuJoCo simulator as a :class:`~analysis.poincare.PoincareMap`, and its contact settings.
+
+:class:`MuJoCoMap` runs one stride of the event-located :class:`mjhop.sim.Simulator` from a
+lift-off state x_hat = [q, qdot, K_v] to the next lift-off. The simulator treats the start as a
+lift-off, so a perturbed start perturbs the "previous lift-off" x_G and time with it and sigma
+(eq. 18) and the K_v row stay consistent. The map pickles without its simulator (each worker
+process builds its own), so the finite-difference monodromy can farm strides out to a pool.
+
+:class:`Contact` is one rung of the soft-contact ladder: direct stiffness k and damping b of
+the tiptoe contact (MuJoCo ``solref="-k -b"``), the time step and the tiptoe sphere radius.
+:meth:`Contact.stiffer` refines it the way the convergence study needs: dt ~ 1/sqrt(k) and
+b ~ sqrt(k), so that the damping ratio and b dt stay fixed, and the sphere shrinks with dt (its
+rolling moves x_A by r times the change of th1, which no stiffness removes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from analysis.poincare import StrideError, StrideInfo
+from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure
+from mjhop.sim import FallError, SimulationError, Simulator
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Tiptoe contact setting: stiffness (N/m per unit mass-scaled constraint, solref -k),
+    damping (solref -b), time step dt (s) and sphere radius (m). Defaults: assets/hopper.xml."""
+
+    stiffness: float = 1e6
+    damping: float = 1e4
+    dt: float = 1e-4
+    radius: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "damping", "dt", "radius"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"contact {name}={value!r} must be finite and positive")
+
+    def stiffer(self, factor: float) -> Contact:
+        """k * factor, b * sqrt(factor), dt / sqrt(factor), radius / sqrt(factor)."""
+        s = math.sqrt(factor)
+        return Contact(self.stiffness * factor, self.damping * s, self.dt / s, self.radius / s)
+
+    @property
+    def damping_dt(self) -> float:
+        """b dt: the implicitness of the contact damping per step (kept well below 2)."""
+        return self.damping * self.dt
+
+    def model(self, xml_path: str | Path | None = None) -> mujoco.MjModel:
+        """The hopper MJCF with this contact setting (floor lowered by the radius)."""
+        spec = mujoco.MjSpec.from_file(str(xml_path or MODEL_XML))
+        spec.option.timestep = self.dt
+        spec.pairs[0].solref = [-self.stiffness, -self.damping]
+        spec.geom("tiptoe").size[0] = self.radius
+        spec.geom("floor").pos[2] = -self.radius
+        model = spec.compile()
+        check_structure(model)
+        return model
+
+
+class MuJoCoMap:
+    """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``)."""
+
+    def __init__(
+        self,
+        gains: Gains,
+        v_d: float,
+        contact: Contact | None = None,
+        xml_path: str | Path | None = None,
+    ) -> None:
+        self._gains = gains
+        self._v_d = float(v_d)
+        self.contact = contact or Contact()
+        self.xml_path = xml_path
+        self._sim: Simulator | None = None
+
+    @property
+    def sim(self) -> Simulator:
+        if self._sim is None:
+            self._sim = Simulator(self._gains, self._v_d, model=self.contact.model(self.xml_path))
+        return self._sim
+
+    @property
+    def params(self) -> HopperParams:
+        return self.sim.params
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    @property
+    def v_d(self) -> float:
+        return self._v_d
+
+    def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
+        try:
+            x_next, rec = self.sim.stride_map(x_hat)
+        except FallError as exc:
+            raise StrideError("fell", str(exc)) from None
+        except SimulationError as exc:
+            raise StrideError("MuJoCo instability", str(exc)) from None
+        info = StrideInfo(
+            period=rec.period,
+            flight_time=rec.flight_time,
+            stance_time=rec.stance_time,
+            toe_apex=rec.toe_apex,
+            speed=rec.speed,
+            sigma=rec.sigma,
+        )
+        return x_next, info
+
+    def with_gains(self, gains: Gains) -> MuJoCoMap:
+        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path)
+
+    def with_contact(self, contact: Contact) -> MuJoCoMap:
+        return MuJoCoMap(self._gains, self._v_d, contact, self.xml_path)
+
+    def with_speed(self, v_d: float) -> MuJoCoMap:
+        return MuJoCoMap(self._gains, v_d, self.contact, self.xml_path)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_sim"] = None
+        return state
+
+    def __repr__(self) -> str:
+        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact})"
+
+
+def default_contact() -> Contact:
+    """The contact of assets/hopper.xml, read from the compiled model."""
+    model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
+    tip = model.geom("tiptoe").id
+    k, b = -model.pair_solref[0]
+    return replace(Contact(), stiffness=float(k), damping=float(b),
+                   dt=float(model.opt.timestep), radius=float(model.geom_size[tip, 0]))  # fmt: skip
