@@ -1,0 +1,97 @@
+"""The periodic gait on a speed grid: ``assets/orbits.json``, read without importing ``analysis``.
+
+``mjhop-analyse orbits --write`` stores, for the default gains on a grid of v_d over the
+supported range, the lift-off state x_hat = [q, qdot, K_v] of the periodic orbit (shifted so
+that x_G = 0 there), with the SHA-256 of the MJCF and the gains it was computed for. The
+simulator's users (the Gymnasium environment, the figures) start on the gait with
+:meth:`GaitTable.state`, linearly interpolated in v_d. A table whose hash or gains do not
+match the current ones is stale: :func:`load_gait` then returns ``None`` (callers fall back to
+the standing drop) and a test fails until the file is rewritten.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjhop.params import ASSETS, MODEL_XML, N_HAT, Gains
+
+ORBITS_JSON = ASSETS / "orbits.json"
+
+
+def mjcf_sha256(xml_path: str | Path | None = None) -> str:
+    """SHA-256 of the MJCF file's bytes."""
+    return hashlib.sha256(Path(xml_path or MODEL_XML).read_bytes()).hexdigest()
+
+
+@dataclass(frozen=True)
+class GaitTable:
+    """Lift-off states of the periodic gait at increasing speeds ``v_d`` (m/s)."""
+
+    v_d: np.ndarray
+    x_hat: np.ndarray
+    period: np.ndarray
+    mjcf_sha256: str
+    gains: dict[str, float]
+
+    def state(self, v_d: float) -> np.ndarray:
+        """x_hat on the gait at v_d, interpolated; an error outside the table's range."""
+        lo, hi = float(self.v_d[0]), float(self.v_d[-1])
+        if not lo <= v_d <= hi:
+            raise ValueError(f"v_d={v_d} is outside the gait table's range [{lo}, {hi}] m/s")
+        return np.array([np.interp(v_d, self.v_d, self.x_hat[:, i]) for i in range(N_HAT)])
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "mjcf_sha256": self.mjcf_sha256,
+            "gains": self.gains,
+            "orbits": [
+                {"v_d": float(v), "period": float(T), "x_hat": [float(x) for x in xs]}
+                for v, T, xs in zip(self.v_d, self.period, self.x_hat)
+            ],
+        }
+
+    @classmethod
+    def from_json(cls, doc: dict[str, Any]) -> GaitTable:
+        rows = sorted(doc["orbits"], key=lambda r: r["v_d"])
+        x_hat = np.array([r["x_hat"] for r in rows], dtype=float)
+        if x_hat.ndim != 2 or x_hat.shape[1] != N_HAT or len(rows) < 2:
+            raise ValueError(f"orbits table needs >= 2 rows of {N_HAT} numbers")
+        return cls(
+            v_d=np.array([r["v_d"] for r in rows], dtype=float),
+            x_hat=x_hat,
+            period=np.array([r["period"] for r in rows], dtype=float),
+            mjcf_sha256=str(doc["mjcf_sha256"]),
+            gains={k: float(v) for k, v in doc["gains"].items()},
+        )
+
+    def is_fresh(self, gains: Gains | None = None, xml_path: str | Path | None = None) -> bool:
+        """Computed for this MJCF and these gains (default gains and MJCF)?"""
+        return (
+            self.mjcf_sha256 == mjcf_sha256(xml_path) and self.gains == (gains or Gains()).as_dict()
+        )
+
+    def write(self, path: str | Path = ORBITS_JSON) -> None:
+        """Write atomically (temporary file, then rename)."""
+        path = Path(path)
+        tmp = path.with_suffix(".json.part")
+        tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")
+        tmp.replace(path)
+
+
+def load_gait(
+    gains: Gains | None = None,
+    xml_path: str | Path | None = None,
+    path: str | Path = ORBITS_JSON,
+) -> GaitTable | None:
+    """The gait table if it exists and is fresh for these gains and MJCF, else ``None``."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    table = GaitTable.from_json(json.loads(path.read_text()))
+    return table if table.is_fresh(gains, xml_path) else None
