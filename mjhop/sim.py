@@ -17,11 +17,13 @@ so several simulators in one process never share state. Event policy (all times 
 * lift-off is tested from ``LIFTOFF_GUARD`` after touchdown on (the first contact step can
   reverse the tip velocity for one step); the force is the one MuJoCo computes at the end of a
   step with the stance torques, and the step length is bisected on "normal force > 0";
-* a split stance: if the contact force comes back within ``MIN_FLIGHT`` of a located lift-off
-  (soft contact can let go for a fraction of a millisecond when the ground force dips in
-  mid-stance; the rigid model has no such event), the loss of contact is counted and the stance
-  goes on, with no phase switch and no K_v update. The look-ahead that decides this is rolled
-  back, so a caller never sees its steps.
+* a split stance: soft contact can let go for a fraction of a millisecond when the ground force
+  dips (the rigid model has no such event). At a located zero of the force the simulator looks
+  ahead ``MIN_FLIGHT`` with the stance law; if the contact force comes back in that time, the
+  loss of contact is counted and the stance goes on, with no phase switch and no K_v update.
+  The look-ahead is rolled back either way, so a caller never sees its steps. (Looking ahead
+  with the flight law instead was tried: it turns the mid-stance dips of case A's transient
+  into lift-offs and the hopper falls.)
 """
 
 from __future__ import annotations
@@ -614,7 +616,7 @@ class Simulator:
         if d.warning.number.any() or not (
             np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
         ):
-            names = [w.name for w, s in zip(mujoco.mjtWarning, d.warning) if s.number > 0]
+            names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
             raise SimulationError(
                 f"MuJoCo instability at t={d.time:.6f} s (warnings: {names or 'none'}; "
                 f"state finite: {bool(np.all(np.isfinite(d.qpos)))})"
