@@ -162,3 +162,11 @@ def test_bad_inputs() -> None:
         sim.run(0)
     with pytest.raises(ValueError, match="extra_torque"):
         sim.extra_torque = (1.0, float("inf"), 0.0)
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_mujoco_instability_raises_instead_of_handing_on_nan(backend: str) -> None:
+    sim = _drop(0.0, backend=backend)
+    sim.extra_torque = (1e12, 0.0, 0.0)  # beyond MuJoCo's mjMAXVAL: a bad-control warning
+    with pytest.raises(SimulationError, match="mjWARN_BADCTRL"):
+        sim.advance(1.0)
