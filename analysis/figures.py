@@ -1,0 +1,572 @@
+"""Figures of the analyser (issue 7): the paper's Fig. 3, the stability diagram and the
+convergence plot, all in one style.
+
+* :func:`fig3`: forward hopping (A), hopping on the spot (B) and backward hopping (C), five hops
+  each from the MuJoCo simulator started on the periodic gait: the path of the centre of mass
+  G (blue) and of the tiptoe A (red), and stroboscopic stick figures of the leg (foot, shank,
+  thigh, reaction wheel), one per period at increasing phase shifts, with equal scales on both
+  axes. The plotted data are returned (:class:`Fig3Data`), so they can be checked against a
+  direct simulation. ``reference=True`` overlays the reference (rigid-contact) model's paths
+  from the same start, dashed.
+* :func:`stability_diagram`: |mu| of the internal and the controlled Floquet multipliers versus
+  v_d per model, the unit-circle line |mu| = 1 and the stable speed band shaded; below, the
+  period and the tiptoe apex.
+* :func:`convergence_plot`: the largest difference of the nontrivial multipliers versus the
+  contact stiffness (log axes), and the wall time of each rung.
+
+Command line: ``mjhop-analyse figure fig3 [--out FILE.png]`` (:func:`add_figure_parser`), or
+``python -m analysis.figures fig3 --out docs/fig3.png`` (:func:`main_figure`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, cast
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from mjhop.params import BODIES, CASES, SITES, get_case, load_model  # noqa: E402
+from mjhop.render import gait_start  # noqa: E402
+from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
+
+#: Image formats the figure functions write.
+FIGURE_FORMATS = (".png", ".pdf", ".svg")
+#: Colours: the paper's blue CoM path and red tiptoe path; one colour per model elsewhere.
+COM_COLOUR = "tab:blue"
+TOE_COLOUR = "tab:red"
+MODEL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
+STICK_COLOUR = "0.15"
+WHEEL_GEOM = "wheel"
+#: Sampling interval (s) of the recorded paths; events are sampled too.
+SAMPLE_DT = 1e-3
+
+
+class FigureError(ValueError):
+    """Bad input for a figure (case, path, extension, rows): reported in one line."""
+
+
+# ------------------------------------------------------------------------------ style
+@contextmanager
+def house_style() -> Iterator[None]:
+    """The common look of every figure of the project."""
+    style: dict[str, Any] = {
+        "figure.dpi": 110,
+        "savefig.dpi": 110,
+        "font.size": 9,
+        "axes.titlesize": 10,
+        "axes.labelsize": 9,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+        "grid.linewidth": 0.6,
+        "legend.fontsize": 8,
+        "legend.framealpha": 0.85,
+        "axes.spines.top": False,
+        "axes.spines.right": False,
+        "lines.linewidth": 1.4,
+    }
+    with plt.rc_context(cast(Any, style)):
+        yield
+
+
+def check_figure_path(out: str | Path) -> Path:
+    """``out`` if its extension is a supported image format and its folder is writable."""
+    path = Path(out)
+    if path.suffix.lower() not in FIGURE_FORMATS:
+        raise FigureError(
+            f"unsupported figure extension {path.suffix or '(none)'!r} for {path}; "
+            f"use one of {', '.join(FIGURE_FORMATS)}"
+        )
+    folder = path.parent
+    if not folder.is_dir():
+        raise FigureError(f"cannot write {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise FigureError(f"cannot write {path}: permission denied")
+    return path
+
+
+def _save(fig: Figure, path: Path) -> None:
+    try:
+        fig.savefig(path, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+
+
+# ------------------------------------------------------------------------------ Fig. 3 data
+@dataclass
+class CasePaths:
+    """What Fig. 3 plots for one case, in the simulator's world coordinates (m, s).
+
+    ``t`` (N,): sample times from the start lift-off; ``qpos`` (N, 6) the simulator's q there;
+    ``com`` (N, 2): x_G, z_G (``data.subtree_com`` of the root body); ``toe`` (N, 2): x_A, z_A
+    (site A); ``points`` (N, 4, 2): the sites A, B, C, D (tiptoe, ankle, knee, hip);
+    ``wheel_angle`` (N,): the wheel's absolute angle th1 + th12 + th23 + th_r. ``liftoffs``:
+    times of the lift-offs ending each hop; ``strobe``: sample indices of the stick figures.
+    ``x_shift`` is subtracted from x in the picture (x_G = 0 at the start).
+    """
+
+    case: str
+    v_d: float
+    start: str
+    x_hat0: np.ndarray
+    t: np.ndarray
+    qpos: np.ndarray
+    com: np.ndarray
+    toe: np.ndarray
+    points: np.ndarray
+    wheel_angle: np.ndarray
+    liftoffs: np.ndarray
+    touchdowns: np.ndarray
+    strobe: np.ndarray
+    x_shift: float
+    reference: dict[str, np.ndarray] | None = None
+
+
+@dataclass
+class Fig3Data:
+    """The figure file and the per-case data it shows."""
+
+    out: Path | None
+    hops: int
+    cases: dict[str, CasePaths] = field(default_factory=dict)
+
+
+class Kinematics:
+    """Positions of G and of the sites A-D for given q (a scratch MjData: the simulator's own
+    data are never touched)."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
+        self.sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in SITES]
+
+    def __call__(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(com (N, 2), points (N, 4, 2)) for qpos (N, 6)."""
+        qpos = np.atleast_2d(qpos)
+        com = np.empty((len(qpos), 2))
+        points = np.empty((len(qpos), len(self.sites), 2))
+        m, d = self.model, self.data
+        for i, q in enumerate(qpos):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            com[i] = d.subtree_com[self.root, [0, 2]]
+            points[i] = d.site_xpos[self.sites][:, [0, 2]]
+        return com, points
+
+
+def record_hops(
+    sim: Simulator, hops: int, sample_dt: float = SAMPLE_DT
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Step ``hops`` strides from the simulator's current state; sample q every ``sample_dt``
+    and at every touchdown and lift-off. Returns (t, qpos, lift-off times, touchdown times),
+    times relative to the start."""
+    t0 = sim.time
+    times, qs = [0.0], [sim.data.qpos.copy()]
+    liftoffs: list[float] = []
+    touchdowns: list[float] = []
+    k = 1
+    while len(liftoffs) < hops:
+        event = sim.advance(t0 + k * sample_dt)
+        t = sim.time - t0
+        if event is Event.FALL:
+            fall = sim.fall
+            raise SimulationError(f"the hopper fell: {fall.reason if fall else 'unknown'}")
+        if event is Event.LIFTOFF:
+            liftoffs.append(t)
+        elif event is Event.TOUCHDOWN:
+            touchdowns.append(t)
+        if t > times[-1]:
+            times.append(t)
+            qs.append(sim.data.qpos.copy())
+        if t >= k * sample_dt - 1e-12:
+            k = int(math.floor(t / sample_dt + 1e-9)) + 1
+    return np.array(times), np.array(qs), np.array(liftoffs), np.array(touchdowns)
+
+
+def strobe_indices(t: np.ndarray, liftoffs: np.ndarray, phases: Sequence[float]) -> np.ndarray:
+    """One sample per period: in hop k (from lift-off k-1 to lift-off k) the sample nearest to
+    the phase ``phases[k]`` of that period."""
+    starts = np.concatenate([[0.0], liftoffs[:-1]])
+    idx = []
+    for k, (a, b) in enumerate(zip(starts, liftoffs)):
+        target = a + phases[k % len(phases)] * (b - a)
+        idx.append(int(np.argmin(np.abs(t - target))))
+    return np.array(idx, dtype=int)
+
+
+def case_paths(
+    case: str,
+    hops: int = 5,
+    *,
+    settle_hops: int | None = None,
+    phases: Sequence[float] | None = None,
+    sample_dt: float = SAMPLE_DT,
+    reference: bool = False,
+) -> CasePaths:
+    """Simulate one case of Fig. 3 on its periodic gait and collect what the figure shows."""
+    c = get_case(case)
+    sim = Simulator(v_d=c.v_d)
+    x_hat0, how = gait_start(sim, settle_hops, case)
+    t, qpos, liftoffs, touchdowns = record_hops(sim, hops, sample_dt)
+    com, points = Kinematics(sim.model)(qpos)
+    if phases is None:
+        phases = [k / hops for k in range(hops)]
+    strobe = strobe_indices(t, liftoffs, phases)
+    paths = CasePaths(
+        case=case,
+        v_d=c.v_d,
+        start=how,
+        x_hat0=x_hat0,
+        t=t,
+        qpos=qpos,
+        com=com,
+        toe=points[:, 0, :].copy(),
+        points=points,
+        wheel_angle=qpos[:, 2:6].sum(axis=1),
+        liftoffs=liftoffs,
+        touchdowns=touchdowns,
+        strobe=strobe,
+        x_shift=float(com[0, 0]),
+    )
+    if reference:
+        paths.reference = reference_paths(sim, x_hat0, hops)
+    return paths
+
+
+def reference_paths(sim: Simulator, x_hat0: np.ndarray, hops: int) -> dict[str, np.ndarray]:
+    """The reference model's CoM and tiptoe paths for ``hops`` strides from ``x_hat0`` (the
+    soft-contact lift-off state with the tiptoe put on the ground at rest)."""
+    try:
+        from analysis.reference.trajectory import sample_strides
+    except ImportError as exc:
+        raise FigureError(f"the reference overlay needs analysis.reference: {exc}") from None
+    x = np.array(x_hat0, dtype=float)
+    x[1] = x[6] = x[7] = 0.0
+    qpos = sample_strides(sim.params, sim.gains, sim.v_d, x, hops)
+    com, points = Kinematics(sim.model)(qpos)
+    return {"qpos": qpos, "com": com, "toe": points[:, 0, :].copy()}
+
+
+# ------------------------------------------------------------------------------ Fig. 3 plot
+def _wheel_radius(model: mujoco.MjModel) -> float:
+    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, WHEEL_GEOM)
+    return float(model.geom_size[g, 0]) if g >= 0 else 0.15
+
+
+def draw_stick(
+    ax: Axes, points: np.ndarray, wheel_angle: float, radius: float, alpha: float = 1.0
+) -> None:
+    """The leg at one instant: foot A-B, shank B-C, thigh C-D, the wheel at D with a spoke."""
+    ax.plot(points[:, 0], points[:, 1], "-", color=STICK_COLOUR, lw=1.6, alpha=alpha, zorder=3)
+    ax.plot(points[1:, 0], points[1:, 1], "o", ms=2.8, mfc="white", mec=STICK_COLOUR,
+            mew=0.8, alpha=alpha, zorder=4)  # fmt: skip
+    D = points[3]
+    ax.add_patch(Circle((D[0], D[1]), radius, fc="0.85", ec=STICK_COLOUR, lw=0.9,
+                        alpha=0.55 * alpha, zorder=2))  # fmt: skip
+    tip = D + radius * np.array([math.cos(wheel_angle), math.sin(wheel_angle)])
+    ax.plot([D[0], tip[0]], [D[1], tip[1]], "-", color=STICK_COLOUR, lw=1.0, alpha=alpha, zorder=3)
+
+
+def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
+    """Draw the panels of :class:`Fig3Data` side by side with equal, shared scales."""
+    names = list(data.cases)
+    spans = []
+    for p in data.cases.values():
+        x = np.concatenate([p.points[:, :, 0].ravel(), p.com[:, 0]]) - p.x_shift
+        spans.append((x.min() - radius, x.max() + radius))
+    width = max(b - a for a, b in spans) + 0.1
+    z_top = max(float(p.points[:, :, 1].max()) for p in data.cases.values()) + radius + 0.05
+    with house_style():
+        fig, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 4.2), squeeze=False)
+        for ax, name, (a, b) in zip(axes[0], names, spans):
+            p = data.cases[name]
+            dx = p.x_shift
+            mid = 0.5 * (a + b)
+            ax.axhspan(-0.06, 0.0, color="0.88", zorder=0)
+            ax.axhline(0.0, color="0.4", lw=0.8, zorder=1)
+            for j, i in enumerate(p.strobe):
+                draw_stick(ax, p.points[i] - [dx, 0.0], float(p.wheel_angle[i]), radius,
+                           alpha=0.45 + 0.55 * (j + 1) / len(p.strobe))  # fmt: skip
+            ax.plot(p.com[:, 0] - dx, p.com[:, 1], color=COM_COLOUR, lw=1.5, zorder=5,
+                    label="CoM G (MuJoCo)")  # fmt: skip
+            ax.plot(p.toe[:, 0] - dx, p.toe[:, 1], color=TOE_COLOUR, lw=1.5, zorder=5,
+                    label="tiptoe A (MuJoCo)")  # fmt: skip
+            if p.reference is not None:
+                ref = p.reference
+                ax.plot(ref["com"][:, 0] - dx, ref["com"][:, 1], "--", color="navy", lw=1.0,
+                        zorder=6, label="CoM G (reference)")  # fmt: skip
+                ax.plot(ref["toe"][:, 0] - dx, ref["toe"][:, 1], "--", color="darkred", lw=1.0,
+                        zorder=6, label="tiptoe A (reference)")  # fmt: skip
+            ax.set_xlim(mid - width / 2, mid + width / 2)
+            ax.set_ylim(-0.06, z_top)
+            ax.set_aspect("equal", adjustable="box")
+            title = CASES[name].title if name in CASES else name
+            ax.set_title(f"{name}: {title}, v_d = {p.v_d:+.1f} m/s", fontsize=9)
+            ax.set_xlabel("x − x_G(0) [m]")
+        axes[0][0].set_ylabel("z [m]")
+        axes[0][0].legend(loc="upper left", fontsize=7)
+        fig.suptitle(f"Fig. 3: {data.hops} hops on the periodic gait (MuJoCo), a stick figure "
+                     f"once per period at phase shift k/{data.hops}", fontsize=10)  # fmt: skip
+        fig.tight_layout()
+        if out is not None:
+            _save(fig, out)
+    return fig
+
+
+def fig3(
+    out: str | Path | None,
+    cases: str | Sequence[str] = "ABC",
+    hops: int = 5,
+    reference: bool = False,
+    *,
+    settle_hops: int | None = None,
+    phases: Sequence[float] | None = None,
+) -> Fig3Data:
+    """The paper's Fig. 3: simulate each case and write the figure to ``out`` (None: only
+    compute). Returns the plotted data (:class:`Fig3Data`).
+
+    ``settle_hops`` overrides the start: that many hops from the standing drop instead of the
+    periodic gait of ``assets/orbits.json`` (or the default settling, see
+    :func:`mjhop.render.gait_start`). ``phases``: stick-figure phase per period (default k/hops).
+    """
+    path = check_figure_path(out) if out is not None else None
+    names = list(cases)
+    if not names:
+        raise FigureError("no cases to plot")
+    for name in names:
+        if name not in CASES:
+            raise FigureError(f"unknown case {name!r}; choose from {''.join(sorted(CASES))}")
+    if hops < 1:
+        raise FigureError(f"hops={hops} must be at least 1")
+    data = Fig3Data(path, hops)
+    for name in names:
+        data.cases[name] = case_paths(
+            name, hops, settle_hops=settle_hops, phases=phases, reference=reference
+        )
+    plot_fig3(data, _wheel_radius(load_model()), path)
+    return data
+
+
+# ------------------------------------------------------------------------------ sweep plots
+def _col(rows: Sequence[dict[str, Any]], key: str) -> np.ndarray:
+    """A row field as floats (None and missing -> nan)."""
+    out = []
+    for r in rows:
+        v = r.get(key)
+        out.append(math.nan if v is None else float(v))
+    return np.array(out, dtype=float)
+
+
+def _ok(rows: Sequence[dict[str, Any]]) -> np.ndarray:
+    return np.array([not r.get("error") for r in rows], dtype=bool)
+
+
+def stable_bands(v: np.ndarray, stable: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous runs of stable grid speeds, as (first, last) v_d of each run."""
+    order = np.argsort(v)
+    v, stable = v[order], stable[order]
+    bands: list[tuple[float, float]] = []
+    start: float | None = None
+    for i, s in enumerate(stable):
+        if s and start is None:
+            start = float(v[i])
+        if start is not None and (not s or i == len(v) - 1):
+            end = float(v[i] if s else v[i - 1])
+            bands.append((start, end))
+            start = None
+    return bands
+
+
+def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) -> dict[str, Any]:
+    """|mu| (internal and controlled) vs v_d per model with the stable band; writes ``out``.
+
+    ``rows[model]`` are the sweep's rows: ``v_d``, ``period``, ``toe_apex``,
+    ``max_internal_abs``, ``controlled_abs``, ``internal_stable``, ``orbit_stable``, ``error``.
+    Returns what was plotted: per model the arrays and the stable bands.
+    """
+    path = check_figure_path(out)
+    if not rows or not any(rows.values()):
+        raise FigureError("no sweep rows to plot")
+    plotted: dict[str, Any] = {}
+    with house_style():
+        fig, (ax, ax2) = plt.subplots(
+            2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": [2, 1.2]}
+        )
+        ax.axhline(1.0, color="k", lw=0.9, ls=":", label="|μ| = 1 (unit circle)")
+        ax3 = ax2.twinx()
+        ax3.spines["right"].set_visible(True)
+        for k, (model, mrows) in enumerate(rows.items()):
+            rows_sorted = sorted(mrows, key=lambda r: float(r["v_d"]))
+            colour = MODEL_COLOURS[k % len(MODEL_COLOURS)]
+            v = _col(rows_sorted, "v_d")
+            ok = _ok(rows_sorted)
+            internal = _col(rows_sorted, "max_internal_abs")
+            controlled = _col(rows_sorted, "controlled_abs")
+            stable = ok & np.array([bool(r.get("orbit_stable")) for r in rows_sorted])
+            bands = stable_bands(v, stable)
+            for j, (a, b) in enumerate(bands):
+                pad = 0.004 * max(1e-9, float(np.ptp(v)))
+                ax.axvspan(a - pad, b + pad, color=colour, alpha=0.10, lw=0,
+                           label=f"{model}: stable band" if j == 0 else None)  # fmt: skip
+            ax.plot(v[ok], internal[ok], "o-", color=colour, ms=3.5,
+                    label=f"{model}: max |μ| internal")  # fmt: skip
+            ax.plot(v[ok], controlled[ok], "s--", color=colour, ms=3.0, mfc="white",
+                    label=f"{model}: |μ| controlled")  # fmt: skip
+            if (~ok).any():
+                ax.plot(v[~ok], np.zeros((~ok).sum()), "x", color=colour, ms=6, clip_on=False,
+                        label=f"{model}: no orbit")  # fmt: skip
+            ax2.plot(v[ok], _col(rows_sorted, "period")[ok], "o-", color=colour, ms=3)
+            ax3.plot(v[ok], 1e3 * _col(rows_sorted, "toe_apex")[ok], "^:", color=colour, ms=3)
+            plotted[model] = {"v_d": v, "internal": internal, "controlled": controlled,
+                              "stable": stable, "bands": bands, "ok": ok}  # fmt: skip
+        ax.set_ylabel("|μ|")
+        ax.set_ylim(bottom=0.0)
+        ax.set_title("Stability of the periodic gait vs target speed")
+        ax.legend(loc="best", ncol=2)
+        ax2.set_xlabel("v_d [m/s]")
+        ax2.set_ylabel("period T [s] (o)")
+        ax3.set_ylabel("tiptoe apex [mm] (^)")
+        ax3.grid(False)
+        fig.tight_layout()
+        _save(fig, path)
+    return plotted
+
+
+def convergence_plot(rows: Sequence[dict[str, Any]], out: str | Path) -> dict[str, Any]:
+    """max |mu - mu_ref| of the nontrivial multipliers vs contact stiffness; writes ``out``.
+
+    ``rows``: the converge rows ``rung``, ``stiffness`` (None for the ideal/reference rungs,
+    drawn as horizontal lines), ``dt``, ``radius``, ``max_nontrivial_diff``, ``wall``.
+    Returns what was plotted.
+    """
+    path = check_figure_path(out)
+    if not rows:
+        raise FigureError("no convergence rows to plot")
+    soft = sorted(
+        (r for r in rows if r.get("stiffness") is not None), key=lambda r: float(r["stiffness"])
+    )
+    rigid = [r for r in rows if r.get("stiffness") is None]
+    k = _col(soft, "stiffness")
+    diff = _col(soft, "max_nontrivial_diff")
+    wall = _col(soft, "wall")
+    good = np.isfinite(diff) & (diff > 0) & np.isfinite(k) & (k > 0)
+    with house_style():
+        fig, (ax, ax2) = plt.subplots(
+            1, 2, figsize=(9.0, 3.8), gridspec_kw={"width_ratios": [3, 2]}
+        )
+        ax.loglog(k[good], diff[good], "o-", color=MODEL_COLOURS[0], ms=4,
+                  label="soft contact (MuJoCo)")  # fmt: skip
+        for r, kk, dd in zip(soft, k, diff):
+            if np.isfinite(dd) and dd > 0:
+                ax.annotate(f"dt={float(r['dt']):.0e}", (kk, dd), textcoords="offset points",
+                            xytext=(4, 4), fontsize=7)  # fmt: skip
+        for j, r in enumerate(rigid):
+            d = r.get("max_nontrivial_diff")
+            if d is not None and math.isfinite(float(d)) and float(d) > 0:
+                ax.axhline(float(d), color=MODEL_COLOURS[(j + 1) % len(MODEL_COLOURS)], ls="--",
+                           lw=1.0, label=f"{r['rung']} (rigid)")  # fmt: skip
+        ax.set_xlabel("contact stiffness [N/m per unit mass]")
+        ax.set_ylabel("max |Δμ| nontrivial")
+        ax.set_title("Multipliers vs the reference model")
+        if good.any() or rigid:
+            ax.legend(loc="best")
+        labels = [str(r["rung"]) for r in soft] + [str(r["rung"]) for r in rigid]
+        walls = list(wall) + list(_col(rigid, "wall"))
+        ax2.bar(range(len(labels)), walls, color=MODEL_COLOURS[0], alpha=0.7)
+        ax2.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=7)
+        ax2.set_ylabel("wall time [s]")
+        ax2.set_title("Cost per rung")
+        fig.tight_layout()
+        _save(fig, path)
+    return {"stiffness": k, "diff": diff, "wall": wall, "rigid": rigid}
+
+
+# ------------------------------------------------------------------------------ command line
+def _read_rows(path: str) -> Any:
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise FigureError(f"cannot read {path}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise FigureError(f"{path} is not JSON: {exc.msg} at line {exc.lineno}") from None
+    return doc.get("rows", doc) if isinstance(doc, dict) else doc
+
+
+def cmd_figure(args: argparse.Namespace) -> int:
+    """Run ``figure NAME``: errors are one line on stderr and exit status 2."""
+    try:
+        if args.name == "fig3":
+            out = args.out or "fig3.png"
+            data = fig3(out, args.cases, args.hops, args.reference, settle_hops=args.settle)
+            for p in data.cases.values():
+                print(f"case {p.case}: {p.start}; {len(p.liftoffs)} hops in {p.t[-1]:.3f} s")
+        elif args.name == "stability":
+            rows = _need_rows(args)
+            if not isinstance(rows, dict):
+                raise FigureError("stability rows must be an object {model: [rows]}")
+            stability_diagram(rows, args.out or "stability.png")
+        else:
+            rows = _need_rows(args)
+            if isinstance(rows, dict):
+                rows = [r for rs in rows.values() for r in rs]
+            convergence_plot(rows, args.out or "convergence.png")
+    except (FigureError, ValueError, OSError, SimulationError, KeyError, TypeError) as exc:
+        print(f"mjhop-analyse figure: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out or args.name + '.png'}")
+    return 0
+
+
+def _need_rows(args: argparse.Namespace) -> Any:
+    if not args.rows:
+        raise FigureError(f"figure {args.name} needs --rows FILE.json (the analyser's rows)")
+    return _read_rows(args.rows)
+
+
+def add_figure_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``figure`` on an argparse subparsers object (``mjhop-analyse figure ...``).
+
+    Sets ``func=cmd_figure`` (returns the exit status)."""
+    p = subparsers.add_parser("figure", help="draw a figure: fig3 | stability | convergence")
+    p.add_argument("name", choices=("fig3", "stability", "convergence"), help="which figure")
+    p.add_argument("--out", help="output image (.png, .pdf, .svg); default NAME.png")
+    p.add_argument("--cases", default="ABC", help="fig3: cases to draw (default ABC)")
+    p.add_argument("--hops", type=int, default=5, help="fig3: hops per case (default 5)")
+    p.add_argument("--reference", action="store_true", help="fig3: overlay the reference model")
+    p.add_argument("--settle", type=int, default=None,
+                   help="fig3: settle this many hops from the standing drop instead of "
+                   "starting from assets/orbits.json")  # fmt: skip
+    p.add_argument("--rows", help="stability/convergence: JSON file of the analyser's rows")
+    p.set_defaults(func=cmd_figure)
+    return p
+
+
+def main_figure(argv: Sequence[str] | None = None) -> int:
+    """``python -m analysis.figures NAME ...``: the ``figure`` subcommand on its own."""
+    parser = argparse.ArgumentParser(prog="mjhop-analyse figure")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_figure_parser(sub)
+    args = parser.parse_args(["figure", *(sys.argv[1:] if argv is None else argv)])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main_figure())
