@@ -25,11 +25,10 @@ import json
 import math
 import os
 import sys
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import matplotlib
 
@@ -44,6 +43,7 @@ from matplotlib.patches import Circle  # noqa: E402
 
 from mjhop.params import BODIES, CASES, SITES, get_case, load_model  # noqa: E402
 from mjhop.render import gait_start  # noqa: E402
+from mjhop.runplot import house_style  # noqa: E402
 from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
 
 #: Image formats the figure functions write.
@@ -63,28 +63,6 @@ class FigureError(ValueError):
 
 
 # ------------------------------------------------------------------------------ style
-@contextmanager
-def house_style() -> Iterator[None]:
-    """The common look of every figure of the project."""
-    style: dict[str, Any] = {
-        "figure.dpi": 110,
-        "savefig.dpi": 110,
-        "font.size": 9,
-        "axes.titlesize": 10,
-        "axes.labelsize": 9,
-        "axes.grid": True,
-        "grid.alpha": 0.3,
-        "grid.linewidth": 0.6,
-        "legend.fontsize": 8,
-        "legend.framealpha": 0.85,
-        "axes.spines.top": False,
-        "axes.spines.right": False,
-        "lines.linewidth": 1.4,
-    }
-    with plt.rc_context(cast(Any, style)):
-        yield
-
-
 def check_figure_path(out: str | Path) -> Path:
     """``out`` if its extension is a supported image format and its folder is writable."""
     path = Path(out)
