@@ -106,6 +106,107 @@ def print_run(result: RunResult) -> None:
         )
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    """``mjhop render``: a real-time video of a simulated run (--case/--speed) or a log."""
+    from mjhop import render
+
+    out = render.check_output(args.out)
+    view = render.View(width=args.width, height=args.height, camera=args.camera)
+    if args.log is not None:
+        if args.case is not None or args.speed is not None:
+            raise UserError("give either a log FILE.mcap or --case/--speed, not both")
+        traj, model = render.trajectory_from_mcap(args.log, args.allow_incomplete)
+    else:
+        v_d = target_speed(args)
+        fps = args.fps if args.fps is not None else render.DEFAULT_FPS[out.suffix.lower()]
+        if out.suffix.lower() == ".gif":
+            fps = render.gif_fps(fps)
+        case = args.case or ("B" if args.speed is None else None)
+        traj = render.simulate(
+            v_d,
+            args.hops,
+            fps,
+            start=args.start,
+            case=case,
+            settle_hops=args.settle,
+            xml_path=args.xml,
+            max_frames=args.frames,
+        )
+        model = render.render_model(args.xml)
+    path, n, fps = render.render_video(
+        traj,
+        out,
+        fps=args.fps,
+        view=view,
+        max_frames=args.frames,
+        model=model,
+        progress=not args.quiet,
+    )
+    print(f"wrote {path}: {n} frames, {view.width}x{view.height}, {fps:g} fps")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """``mjhop plot``: time series of a logged run."""
+    from mjhop.runplot import plot_run
+
+    path, series = plot_run(args.log, args.out, args.allow_incomplete)
+    print(f"wrote {path}: {len(series['t'])} samples, {len(series['stride_t'])} strides")
+    return 0
+
+
+def add_render_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``mjhop render [FILE.mcap] [--case A | --speed V] --out FILE.mp4|FILE.gif``."""
+    p = sub.add_parser("render", help="render a video (.mp4 or .gif) of hops or of a log")
+    p.add_argument("log", nargs="?", help="a run log FILE.mcap (else simulate --case/--speed)")
+    add_target_args(p)
+    p.add_argument("--hops", type=positive_int, default=5, help="strides to show (default 5)")
+    p.add_argument("--out", required=True, help="output video, .mp4 or .gif")
+    p.add_argument(
+        "--start",
+        choices=("gait", "drop"),
+        default="gait",
+        help="start on the periodic gait (default) or from the standing drop",
+    )
+    p.add_argument(
+        "--settle",
+        type=positive_int,
+        default=None,
+        help="settle this many hops from the standing drop (ignore orbits.json)",
+    )
+    p.add_argument(
+        "--fps",
+        type=finite_float,
+        default=None,
+        help="frames per (simulated and played) second; default 30 mp4, 25 gif",
+    )
+    p.add_argument("--width", type=positive_int, default=640, help="frame width (px)")
+    p.add_argument("--height", type=positive_int, default=480, help="frame height (px)")
+    p.add_argument(
+        "--camera",
+        choices=("follow", "track"),
+        default="follow",
+        help="follow: side view following G; track: the MJCF trackcom camera",
+    )
+    p.add_argument("--frames", type=positive_int, default=None, help="stop after N frames")
+    p.add_argument(
+        "--allow-incomplete", action="store_true", help="render what is readable of a truncated log"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_render)
+
+
+def add_plot_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``mjhop plot FILE.mcap [--out FILE.png]``."""
+    p = sub.add_parser("plot", help="plot the time series of a run log")
+    p.add_argument("log", help="a run log FILE.mcap")
+    p.add_argument("--out", help="output image (.png, .pdf, .svg); default FILE.png")
+    p.add_argument(
+        "--allow-incomplete", action="store_true", help="plot what is readable of a truncated log"
+    )
+    p.set_defaults(func=cmd_plot)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -114,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=cmd_run)
+    add_render_parser(sub)
+    add_plot_parser(sub)
     return parser
 
 
