@@ -236,10 +236,10 @@ def trajectory_from_mcap(
 ) -> tuple[Trajectory, mujoco.MjModel]:
     """The ``/hopper/state`` q samples of a logged run (:func:`mjhop.mcap_log.read_run`) and a
     render model compiled from the MJCF the log carries."""
-    from mjhop.mcap_log import read_run
+    from mjhop.runplot import read_log
 
     p = Path(path)
-    log = read_run(p, allow_incomplete=allow_incomplete)
+    log = read_log(p, allow_incomplete)
     state = log.channels.get("/hopper/state", {})
     if "time" not in state or "q" not in state or len(state["time"]) == 0:
         raise RenderError(f"{p} has no /hopper/state samples to render")

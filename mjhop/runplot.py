@@ -75,6 +75,23 @@ def check_plot_path(out: str | Path) -> Path:
     return path
 
 
+def read_log(path: Path, allow_incomplete: bool = False) -> Any:
+    """:func:`mjhop.mcap_log.read_run`, with any failure of a damaged file as one
+    :class:`ValueError` line naming the file."""
+    from mjhop.mcap_log import LogError, read_run
+
+    if not path.is_file():
+        raise PlotError(f"log file not found: {path}")
+    try:
+        return read_run(path, allow_incomplete=allow_incomplete)
+    except LogError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a damaged file can fail the reader anywhere
+        lines = str(exc).strip().splitlines()
+        detail = f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__
+        raise PlotError(f"cannot read {path} as an mjhop run log ({detail})") from None
+
+
 def stance_intervals(t: np.ndarray, phase: np.ndarray) -> list[tuple[float, float]]:
     """(start, end) times of the runs of samples with phase == 1 (stance)."""
     stance = np.asarray(phase).astype(int) == 1
@@ -150,11 +167,9 @@ def plot_run(
 ) -> tuple[Path, dict[str, Any]]:
     """``mjhop plot``: read the log at ``path`` and write the time series to ``out`` (default:
     the log's name with ``.png``). Returns the output path and the plotted arrays."""
-    from mjhop.mcap_log import read_run
-
     src = Path(path)
     dest = check_plot_path(out if out is not None else src.with_suffix(".png"))
-    log = read_run(src, allow_incomplete=allow_incomplete)
+    log = read_log(src, allow_incomplete)
     series = run_series(log)
     _draw(series, dest, _title(src, series))
     return dest, series
