@@ -28,15 +28,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolution, solve_ivp
 
 from analysis.poincare import StrideError, StrideInfo
 from analysis.reference import dynamics as dy
 from mjhop import control
-from mjhop.params import N_HAT, Gains, HopperParams
+from mjhop.params import N_HAT, Gains, HopperParams, load_model
 
 #: Size of the flow state X = [q, qdot, K_v, xi] and the index of xi.
 N_X = N_HAT + 1
@@ -50,16 +50,34 @@ MAX_PHASE_TIME = 5.0
 Field = Callable[[np.ndarray], np.ndarray]
 
 
-def _apply_law(law: Callable[..., tuple[Any, Any, Any]], *args: np.ndarray) -> np.ndarray:
-    """Evaluate a scalar control law of :mod:`mjhop.control` elementwise over a batch."""
-    rows = zip(*(np.ravel(a).tolist() for a in args), strict=True)
-    return np.array([law(*row) for row in rows]).reshape(np.shape(args[0]) + (3,))
+def _columns(X: np.ndarray) -> list[Any]:
+    """The 14 coordinates of X (14,) as Python scalars, or of X (N, 14) as arrays."""
+    return X.tolist() if X.ndim == 1 else list(np.ascontiguousarray(X.T))
+
+
+def _stack(cols: list[Any], X: np.ndarray) -> np.ndarray:
+    if X.ndim == 1:
+        return np.array(cols)
+    return np.stack([np.broadcast_to(c, X.shape[:1]) for c in cols], axis=-1)
+
+
+def _law(law: Callable[..., tuple[Any, Any, Any]], *args: Any) -> tuple[Any, Any, Any]:
+    """A scalar control law of :mod:`mjhop.control` on scalars, or elementwise on arrays."""
+    if not isinstance(args[0], np.ndarray):
+        return law(*args)
+    rows = np.array([law(*row) for row in zip(*(a.tolist() for a in args), strict=True)])
+    return rows[:, 0], rows[:, 1], rows[:, 2]
+
+
+def _no_torques(*args: Any) -> tuple[float, float, float]:
+    return 0.0, 0.0, 0.0
 
 
 @dataclass(frozen=True)
 class Fields:
-    """The augmented vector fields f_F, f_G of eqs. (23)-(24), extended by xidot.
+    """The augmented vector fields f_F, f_G of eqs. (23)-(24), extended by xidot = xdot_G - v_d.
 
+    Each takes X = [q, qdot, K_v, xi] of shape (14,) (real or complex) or (N, 14).
     ``torques_on=False`` switches the controller off (M_B = M_C = M_D = 0), for energy checks.
     """
 
@@ -68,54 +86,55 @@ class Fields:
     v_d: float
     torques_on: bool = True
 
-    def flight_torques(self, X: np.ndarray) -> np.ndarray:
-        """(M_B, M_C, M_D) of eqs. (11)-(13), shape (..., 3)."""
-        q, qdot = X[..., :6], X[..., 6:12]
-        if not self.torques_on:
-            return np.zeros(q.shape[:-1] + (3,), dtype=X.dtype)
-        x_G, _, xdot_G, _ = dy.com(self.rc, q, qdot)
-        args = (qdot[..., 3], qdot[..., 4], q[..., 0], qdot[..., 0], x_G, xdot_G)
-        law = partial(control.flight_torques, self.gains)
-        return _apply_law(law, *args, dy.Pi_A(self.rc, q, qdot), X[..., 12])
+    def flight_torques(self, P: dy.Pose, x: list[Any]) -> tuple[Any, Any, Any]:
+        """(M_B, M_C, M_D) of eqs. (11)-(13) at the coordinates x of X."""
+        q, qdot = x[:6], x[6:12]
+        x_G, _, xdot_G, _ = dy.com(self.rc, P, q, qdot)
+        law = partial(control.flight_torques, self.gains) if self.torques_on else _no_torques
+        args = (qdot[3], qdot[4], q[0], qdot[0], x_G, xdot_G, dy.Pi_A(self.rc, P, qdot), x[12])
+        return _law(law, *args)
 
-    def stance_torques(self, X: np.ndarray) -> np.ndarray:
-        """(M_B, M_C, M_D) of eqs. (15)-(17), shape (..., 3)."""
-        q, qdot = X[..., :6], X[..., 6:12]
-        if not self.torques_on:
-            return np.zeros(q.shape[:-1] + (3,), dtype=X.dtype)
-        E = dy.energy(self.rc, q, qdot)
-        law = partial(control.stance_torques, self.gains)
-        return _apply_law(law, q[..., 3], q[..., 4], q[..., 5], qdot[..., 5], E)
-
-    def _xidot(self, X: np.ndarray) -> np.ndarray:
-        return dy.com(self.rc, X[..., :6], X[..., 6:12])[2] - self.v_d
+    def stance_torques(self, P: dy.Pose, x: list[Any]) -> tuple[Any, Any, Any]:
+        """(M_B, M_C, M_D) of eqs. (15)-(17) at the coordinates x of X."""
+        q, qdot = x[:6], x[6:12]
+        E = dy.energy(self.rc, P, q, qdot)
+        law = partial(control.stance_torques, self.gains) if self.torques_on else _no_torques
+        return _law(law, q[3], q[4], q[5], qdot[5], E)
 
     def flight(self, X: np.ndarray) -> np.ndarray:
         """f_F with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
-        q, qdot = X[..., :6], X[..., 6:12]
-        qddot = dy.flight_acceleration(self.rc, q, qdot, self.flight_torques(X))
-        return self._assemble(qdot, qddot, X)
+        x = _columns(X)
+        P = dy.pose(self.rc, x)
+        qddot = dy.flight_qddot(self.rc, P, x[:6], x[6:12], self.flight_torques(P, x))
+        return _stack(x[6:12] + qddot + [0.0, self._xidot(P, x)], X)
 
     def stance(self, X: np.ndarray) -> np.ndarray:
         """f_G with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
-        q, qdot = X[..., :6], X[..., 6:12]
-        qddot, _ = dy.stance_solution(self.rc, q, qdot, self.stance_torques(X))
-        qdot_red = np.concatenate([np.zeros_like(qdot[..., :2]), qdot[..., 2:]], axis=-1)
-        return self._assemble(qdot_red, qddot, X)
+        x = _columns(X)
+        P = dy.pose(self.rc, x)
+        qddot, _ = dy.stance_qddot(self.rc, P, x[:6], x[6:12], self.stance_torques(P, x))
+        return _stack([0.0, 0.0] + x[8:12] + qddot + [0.0, self._xidot(P, x)], X)
 
-    def _assemble(self, qdot: np.ndarray, qddot: np.ndarray, X: np.ndarray) -> np.ndarray:
-        rest = np.stack([np.zeros_like(X[..., 12]), self._xidot(X)], axis=-1)
-        return np.concatenate([qdot, qddot, rest], axis=-1)
+    def _xidot(self, P: dy.Pose, x: list[Any]) -> Any:
+        return dy.com(self.rc, P, x[:6], x[6:12])[2] - self.v_d
 
     def contact_force(self, X: np.ndarray) -> np.ndarray:
-        """lambda = (lambda_x, lambda_z) of eq. (9) under the stance torques, shape (..., 2)."""
-        q, qdot = X[..., :6], X[..., 6:12]
-        return dy.stance_solution(self.rc, q, qdot, self.stance_torques(X))[1]
+        """lambda = (lambda_x, lambda_z) of eq. (9) under the stance torques."""
+        x = _columns(X)
+        P = dy.pose(self.rc, x)
+        _, lam = dy.stance_qddot(self.rc, P, x[:6], x[6:12], self.stance_torques(P, x))
+        return _stack(list(lam), X)
 
-    def fall_margin(self, X: np.ndarray) -> np.ndarray:
-        """min(z_B, z_C, z_D - FALL_HIP_HEIGHT): negative once the hopper has fallen."""
-        z = dy.joint_heights(self.rc, X[..., :6])
-        return np.minimum(np.minimum(z[..., 0], z[..., 1]), z[..., 2] - FALL_HIP_HEIGHT)
+    def fall_margin(self, X: np.ndarray) -> float:
+        """min(z_B, z_C, z_D - FALL_HIP_HEIGHT) for one real state: negative once fallen."""
+        x = X.tolist()
+        z_B, z_C, z_D = dy.joint_heights(self.rc, dy.pose(self.rc, x), x)
+        return min(z_B, z_C, z_D - FALL_HIP_HEIGHT)
+
+    def x_G(self, X: np.ndarray) -> float:
+        """x_G of one real state."""
+        x = X.tolist()
+        return float(dy.com(self.rc, dy.pose(self.rc, x), x[:6], x[6:12])[0])
 
 
 def impact_reset(fields: Fields, X: np.ndarray) -> np.ndarray:
@@ -146,35 +165,21 @@ class Tolerances:
     atol: float = 1e-12
 
 
-class Augmentation(Protocol):
-    """Extra quantities integrated along with X (the variational equations, or nothing)."""
+@dataclass(frozen=True)
+class Phase:
+    """A smooth phase from t = 0 to its end event: its duration, the state just before the
+    event, the integrator's step grid and (if asked for) its dense output."""
 
-    @property
-    def size(self) -> int: ...
-
-    def initial(self) -> np.ndarray: ...
-
-    def rhs(self, f: Field) -> Callable[[float, np.ndarray], np.ndarray]: ...
-
-
-class _Plain:
-    """No augmentation: y = X."""
-
-    size = 0
-
-    def initial(self) -> np.ndarray:
-        return np.empty(0)
-
-    def rhs(self, f: Field) -> Callable[[float, np.ndarray], np.ndarray]:
-        return lambda t, y: f(y)
+    duration: float
+    X_end: np.ndarray
+    t: np.ndarray = field(repr=False)
+    X: np.ndarray = field(repr=False)
+    dense: OdeSolution | None = field(default=None, repr=False)
 
 
-PLAIN: Augmentation = _Plain()
-
-
-def _event(fn: Callable[[np.ndarray], Any], direction: float, terminal: bool) -> Any:
+def _event(fn: Callable[[np.ndarray], float], direction: float, terminal: bool) -> Any:
     def event(t: float, y: np.ndarray) -> float:
-        return float(fn(y[:N_X]))
+        return fn(y)
 
     event.direction = direction  # type: ignore[attr-defined]
     event.terminal = terminal  # type: ignore[attr-defined]
@@ -182,81 +187,90 @@ def _event(fn: Callable[[np.ndarray], Any], direction: float, terminal: bool) ->
 
 
 def _integrate(
-    rhs: Callable[[float, np.ndarray], np.ndarray],
-    y0: np.ndarray,
-    events: list[Any],
-    tol: Tolerances,
-    phase: str,
+    f: Field, X0: np.ndarray, events: list[Any], tol: Tolerances, dense: bool, phase: str
 ) -> Any:
     sol = solve_ivp(
-        rhs, (0.0, MAX_PHASE_TIME), y0, method="DOP853", rtol=tol.rtol, atol=tol.atol, events=events
+        lambda t, y: f(y),
+        (0.0, MAX_PHASE_TIME),
+        X0,
+        method="DOP853",
+        rtol=tol.rtol,
+        atol=tol.atol,
+        events=events,
+        dense_output=dense,
     )
-    if sol.status < 0:
+    if sol.status < 0 or not np.all(np.isfinite(sol.y[:, -1])):
         raise StrideError("integration failed", f"{phase}: {sol.message}")
-    if not np.all(np.isfinite(sol.y[:, -1])):
-        raise StrideError("integration failed", f"{phase}: non-finite state")
+    if sol.t_events[-1].size:
+        raise StrideError(
+            "fell",
+            f"a joint below the ground or the hip below {FALL_HIP_HEIGHT} m in {phase}, "
+            f"{sol.t_events[-1][0]:.4f} s after it began",
+        )
+    if not sol.t_events[0].size:
+        raise StrideError(f"no {phase} end", f"the {phase} did not end within {MAX_PHASE_TIME} s")
     return sol
 
 
-@dataclass(frozen=True)
-class PhaseEnd:
-    """End of a smooth phase: its duration, the augmented state y there, and the samples."""
-
-    duration: float
-    y: np.ndarray
-    samples: np.ndarray = field(repr=False)
-    toe_apex: float = 0.0
+def _phase(sol: Any) -> Phase:
+    return Phase(float(sol.t_events[0][0]), sol.y_events[0][0], sol.t, sol.y.T, sol.sol)
 
 
-def _check_fall(sol: Any, fall_index: int, phase: str) -> None:
-    if sol.t_events[fall_index].size:
-        t = float(sol.t_events[fall_index][0])
-        raise StrideError("fell", f"a joint below the ground or the hip below {FALL_HIP_HEIGHT} m "
-                          f"in {phase}, {t:.4f} s after it began")
+def integrate_flight(
+    fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False
+) -> tuple[Phase, float]:
+    """Flight (f_F) from a lift-off until the armed touchdown z_A = 0 downwards (eq. 4).
 
-
-def integrate_flight(fields: Fields, y0: np.ndarray, tol: Tolerances, aug: Augmentation) -> PhaseEnd:
-    """Flight (f_F) from a lift-off until the armed touchdown z_A = 0 downwards (eq. 4)."""
+    Returns the phase and the tiptoe apex (the largest z_A at the zdot_A = 0 crossings).
+    """
     events = [
-        _event(lambda X: X[1], -1.0, True),
-        _event(lambda X: X[7], -1.0, False),
+        _event(lambda y: y[1], -1.0, True),
+        _event(lambda y: y[7], -1.0, False),
         _event(fields.fall_margin, -1.0, True),
     ]
-    sol = _integrate(aug.rhs(fields.flight), y0, events, tol, "flight")
-    _check_fall(sol, 2, "flight")
-    if not sol.t_events[0].size:
-        raise StrideError("no touchdown", f"the tiptoe did not land within {MAX_PHASE_TIME} s")
-    t_td = float(sol.t_events[0][0])
-    apexes = sol.y_events[1]
-    if not len(apexes) or sol.t_events[1][0] >= t_td:
+    sol = _integrate(fields.flight, X0, events, tol, dense, "flight")
+    t_apex, X_apex = sol.t_events[1], sol.y_events[1]
+    if not t_apex.size or t_apex[0] >= sol.t_events[0][0]:
         raise StrideError(
             "ill-posed lift-off", "the tiptoe went below z = 0 before touchdown was armed"
         )
-    return PhaseEnd(t_td, sol.y_events[0][0], sol.y, float(np.max(apexes[:, 1])))
+    return _phase(sol), float(np.max(X_apex[:, 1]))
 
 
-def integrate_stance(fields: Fields, y0: np.ndarray, tol: Tolerances, aug: Augmentation) -> PhaseEnd:
+def integrate_stance(fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False) -> Phase:
     """Stance (f_G) from a touchdown until lambda_z of eq. (9) crosses zero upwards (eq. 7)."""
-    lam_z0 = float(fields.contact_force(y0[:N_X])[1])
+    lam_z0 = float(fields.contact_force(X0)[1])
     if lam_z0 >= 0:
         raise StrideError(
-            "ill-posed touchdown", f"the ground would pull right after impact (lambda_z = {lam_z0:g} N)"
+            "ill-posed touchdown",
+            f"the ground would pull right after the impact (lambda_z = {lam_z0:.4g} N)",
         )
     events = [
-        _event(lambda X: fields.contact_force(X)[1], 1.0, True),
+        _event(lambda y: float(fields.contact_force(y)[1]), 1.0, True),
         _event(fields.fall_margin, -1.0, True),
     ]
-    sol = _integrate(aug.rhs(fields.stance), y0, events, tol, "stance")
-    _check_fall(sol, 1, "stance")
-    if not sol.t_events[0].size:
-        raise StrideError("no lift-off", f"the stance did not end within {MAX_PHASE_TIME} s")
-    return PhaseEnd(float(sol.t_events[0][0]), sol.y_events[0][0], sol.y)
+    return _phase(_integrate(fields.stance, X0, events, tol, dense, "stance"))
 
 
-def required_friction(fields: Fields, samples: np.ndarray) -> float:
-    """max |lambda_x / lambda_z| over the stance's integrator steps, lift-off excluded."""
-    lam = fields.contact_force(samples[:N_X, :-1].T)
-    return float(np.max(np.abs(lam[:, 0] / lam[:, 1])))
+#: Part of the stance that counts for the friction needed: |lambda_z| at least this fraction of
+#: its peak. lambda_x does not vanish at lift-off on these gaits, so |lambda_x / lambda_z|
+#: diverges in the last instants of every stance; no finite friction holds the tiptoe there.
+FRICTION_LOAD_FRACTION = 0.05
+
+
+def required_friction(fields: Fields, X_touchdown: np.ndarray, stance: Phase) -> float:
+    """The friction coefficient the no-slip assumption needs (Sec. 2.2).
+
+    The larger of the impact impulse ratio |Lambda_x / Lambda_z| (the impulse is
+    -gamma_q H dqdot, eqs. 5-6) and max |lambda_x / lambda_z| at the stance's integrator steps
+    while |lambda_z| >= FRICTION_LOAD_FRACTION of its peak.
+    """
+    q, qdot = X_touchdown[:6], X_touchdown[6:12]
+    impulse = dy.mass_matrix(fields.rc, q) @ (dy.impact(fields.rc, q, qdot) - qdot)
+    lam = fields.contact_force(stance.X)
+    loaded = np.abs(lam[:, 1]) >= FRICTION_LOAD_FRACTION * np.max(np.abs(lam[:, 1]))
+    ratios = np.abs(lam[loaded, 0] / lam[loaded, 1])
+    return float(max(abs(impulse[0] / impulse[1]), np.max(ratios)))
 
 
 def check_liftoff(fields: Fields, X: np.ndarray) -> None:
@@ -272,59 +286,58 @@ def check_liftoff(fields: Fields, X: np.ndarray) -> None:
 
 @dataclass(frozen=True)
 class StrideRecord:
-    """A stride with what the variational analysis needs: the states just before each jump
-    (X_touchdown, X_liftoff, the latter with xi = sigma) and the augmentations there."""
+    """A stride and its two phases (X_end of the stance has xi = sigma, before the reset)."""
 
     x_next: np.ndarray
     info: StrideInfo
-    X_touchdown: np.ndarray
-    X_liftoff: np.ndarray
-    aug_flight: np.ndarray
-    aug_stance: np.ndarray
+    flight: Phase
+    stance: Phase
 
 
-def stride(
-    fields: Fields, x_hat: np.ndarray, tol: Tolerances, aug: Augmentation = PLAIN
-) -> StrideRecord:
+def stride(fields: Fields, x_hat: np.ndarray, tol: Tolerances, dense: bool = False) -> StrideRecord:
     """One lift-off-to-lift-off stride from x_hat, treated as a lift-off (xi = 0)."""
     X0 = np.append(np.asarray(x_hat, dtype=float), 0.0)
-    fl = integrate_flight(fields, np.concatenate([X0, aug.initial()]), tol, aug)
-    X_td = fl.y[:N_X]
-    X_plus = impact_reset(fields, X_td)
-    st = integrate_stance(fields, np.concatenate([X_plus, aug.initial()]), tol, aug)
-    X_lo = st.y[:N_X]
-    X_next = liftoff_reset(fields.gains, X_lo)
+    flight, toe_apex = integrate_flight(fields, X0, tol, dense)
+    stance = integrate_stance(fields, impact_reset(fields, flight.X_end), tol, dense)
+    X_next = liftoff_reset(fields.gains, stance.X_end)
     check_liftoff(fields, X_next)
-    T = fl.duration + st.duration
-    dx_G = float(dy.com(fields.rc, X_lo[:6], X_lo[6:12])[0] - dy.com(fields.rc, X0[:6], X0[6:12])[0])
+    T = flight.duration + stance.duration
     info = StrideInfo(
         period=T,
-        flight_time=fl.duration,
-        stance_time=st.duration,
-        toe_apex=fl.toe_apex,
-        speed=dx_G / T,
-        sigma=float(X_lo[XI]),
-        required_friction=required_friction(fields, st.samples),
+        flight_time=flight.duration,
+        stance_time=stance.duration,
+        toe_apex=toe_apex,
+        speed=(fields.x_G(stance.X_end) - fields.x_G(X0)) / T,
+        sigma=float(stance.X_end[XI]),
+        required_friction=required_friction(fields, flight.X_end, stance),
     )
-    return StrideRecord(X_next[:N_HAT], info, X_td, X_lo, fl.y[N_X:], st.y[N_X:])
+    return StrideRecord(X_next[:N_HAT], info, flight, stance)
 
 
 @dataclass(frozen=True)
 class ReferenceModel:
     """The rigid-contact reference model as a :class:`analysis.poincare.PoincareMap`.
 
-    ``ReferenceModel.build(params, gains, v_d)``; calling it on a lift-off state x_hat gives
-    the next lift-off state and the stride's :class:`StrideInfo`.
+    Calling it on a lift-off state x_hat gives the next lift-off state and the stride's
+    :class:`StrideInfo`; ``fields`` are its vector fields (23)-(24).
     """
 
     params: HopperParams
     gains: Gains
     v_d: float
     tol: Tolerances = Tolerances()
+    fields: Fields = field(init=False, repr=False, compare=False)
 
-    @property
-    def fields(self) -> Fields:
-        return Fields(dy.RodChain.from_params(self.params), self.gains, self.v_d)
+    def __post_init__(self) -> None:
+        rc = dy.RodChain.from_params(self.params)
+        object.__setattr__(self, "fields", Fields(rc, self.gains, self.v_d))
+
+    @classmethod
+    def load(
+        cls, v_d: float, gains: Gains | None = None, xml_path: str | None = None
+    ) -> ReferenceModel:
+        """The model with the parameters of the MJCF (default: the package's hopper.xml)."""
+        return cls(HopperParams.from_model(load_model(xml_path)), gains or Gains(), v_d)
 
     def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
         rec = stride(self.fields, x_hat, self.tol)
