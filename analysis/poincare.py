@@ -43,8 +43,9 @@ class StrideInfo:
 
     period: T between the lift-offs; flight_time, stance_time: its two phases; toe_apex: the
     largest tiptoe height z_A in flight; speed: (x_G(T) - x_G(0)) / T; sigma: eq. (18);
-    required_friction: max |lambda_x / lambda_z| over the stance, the friction coefficient the
-    no-slip assumption needs (None where the model does not compute it).
+    required_friction: the friction coefficient the no-slip assumption needs, max |lambda_x /
+    lambda_z| over the impact and the loaded stance (None where the model does not compute it;
+    see :func:`analysis.reference.hybrid.required_friction`).
     """
 
     period: float

@@ -1,0 +1,127 @@
+"""Floquet multipliers of the lift-off map DP and their labels (Sec. 3.2, eq. 28).
+
+The 13 multipliers of DP split by construction, for either model:
+
+* translation (1): x_A is cyclic, so DP e_xA = e_xA; its multiplier is DP[x_A, x_A];
+* structural zeros (4): three because the impact sets z_A, xdot_A, zdot_A to zero at every
+  touchdown (their rows of DP vanish, or, in finite differences, their columns are left zero),
+  and one because every stride ends on the lift-off section lambda_z = 0, so the image of DP
+  has one dimension less (the direction along the flow is lost);
+* the other eight, the eigenvalues of DP on the nine coordinates (angles, rates, K_v) minus the
+  section's zero. Among them the controlled multiplier is the one with the largest
+  |d mu / d P_sigma| (eq. 28; a complex pair is labelled together); the rest are internal.
+
+With x_A and the three contact coordinates split off, DP is block triangular, so these are
+exactly DP's eigenvalues. The fourth structural zero is the smallest of the nine; an internal
+multiplier as small (below the accuracy of DP) could not be told from it, and the exchange of
+labels would change neither verdict. d mu / d P_sigma = u^H (dDP/dP_sigma) v / (u^H v) with the
+left and right eigenvectors u, v: DP is affine in P_sigma and the orbit does not depend on it
+(sigma = 0 on it), so no orbit is re-solved.
+
+Verdicts: ``internal_stable`` (every internal multiplier inside the unit circle: the paper's
+question) and ``orbit_stable`` (every nontrivial multiplier, controlled included, inside).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy.optimize import linear_sum_assignment
+
+from analysis.monodromy import Monodromy
+from analysis.poincare import CONTACT_COORDS, SECTION_COORDS, X_A
+
+#: The nine coordinates that carry the nontrivial multipliers (and the section's zero).
+NONTRIVIAL_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
+LABELS = ("translation", "controlled", "internal", "structural")
+
+
+@dataclass(frozen=True)
+class Multiplier:
+    """A Floquet multiplier mu, |d mu / d P_sigma| and its label (one of :data:`LABELS`)."""
+
+    mu: complex
+    dmu_dPsigma: float
+    label: str
+
+    def as_dict(self) -> dict[str, float | str]:
+        return {
+            "re": float(self.mu.real),
+            "im": float(self.mu.imag),
+            "abs": float(abs(self.mu)),
+            "dmu_dPsigma": self.dmu_dPsigma,
+            "label": self.label,
+        }
+
+
+@dataclass(frozen=True)
+class Floquet:
+    """The labelled multipliers (translation, controlled, internal by |mu|, structural)."""
+
+    multipliers: tuple[Multiplier, ...]
+
+    def of(self, label: str) -> list[Multiplier]:
+        return [m for m in self.multipliers if m.label == label]
+
+    @property
+    def max_internal_abs(self) -> float:
+        return max((abs(m.mu) for m in self.of("internal")), default=0.0)
+
+    @property
+    def internal_stable(self) -> bool:
+        """Every internal multiplier inside the unit circle."""
+        return self.max_internal_abs < 1.0
+
+    @property
+    def orbit_stable(self) -> bool:
+        """Every nontrivial (controlled or internal) multiplier inside the unit circle."""
+        return all(abs(m.mu) < 1.0 for m in self.of("controlled") + self.of("internal"))
+
+
+def _sensitivities(A: np.ndarray, dA: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues of A and their derivatives u^H dA v / (u^H v) along dA."""
+    mu, vl, vr = scipy.linalg.eig(A, left=True, right=True)
+    dmu = np.einsum("ij,ik,kj->j", vl.conj(), dA, vr) / np.einsum("ij,ij->j", vl.conj(), vr)
+    return mu, dmu
+
+
+def _controlled(mu: np.ndarray, dmu: np.ndarray, candidates: list[int]) -> set[int]:
+    """The candidate with the largest |d mu / d P_sigma|, with its complex conjugate."""
+    best = max(candidates, key=lambda i: abs(dmu[i]))
+    if mu[best].imag == 0:
+        return {best}
+    partner = min(
+        (i for i in candidates if i != best), key=lambda i: abs(mu[i] - np.conj(mu[best]))
+    )
+    return {best, partner}
+
+
+def analyse(mono: Monodromy) -> Floquet:
+    """Label the multipliers of DP (see the module docstring)."""
+    idx = list(NONTRIVIAL_COORDS)
+    mu, dmu = _sensitivities(mono.DP[np.ix_(idx, idx)], mono.dDP_dPsigma[np.ix_(idx, idx)])
+    section_zero = int(np.argmin(np.abs(mu)))
+    others = [i for i in range(len(mu)) if i != section_zero]
+    controlled = _controlled(mu, dmu, others)
+    internal = sorted(set(others) - controlled, key=lambda i: -abs(mu[i]))
+    rows = [Multiplier(complex(mono.DP[X_A, X_A]), 0.0, "translation")]
+    rows += [
+        Multiplier(complex(mu[i]), float(abs(dmu[i])), "controlled") for i in sorted(controlled)
+    ]
+    rows += [Multiplier(complex(mu[i]), float(abs(dmu[i])), "internal") for i in internal]
+    rows.append(Multiplier(complex(mu[section_zero]), float(abs(dmu[section_zero])), "structural"))
+    rows += [Multiplier(0j, 0.0, "structural") for _ in CONTACT_COORDS]
+    return Floquet(tuple(rows))
+
+
+def match(a: Floquet, b: Floquet) -> tuple[list[int], float]:
+    """For each multiplier of ``a`` the index of its nearest partner in ``b`` (one to one), and
+    the largest |mu_a - mu_b| over the pairs."""
+    mu_a = np.array([m.mu for m in a.multipliers])
+    mu_b = np.array([m.mu for m in b.multipliers])
+    cost = np.abs(mu_a[:, None] - mu_b[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
+    return order, float(cost[np.arange(len(order)), order].max())

@@ -1,0 +1,130 @@
+"""Monodromy DP of a lift-off Poincaré map: central finite differences, or the paper's way.
+
+``monodromy(map, orbit, method)`` returns DP (13 x 13, on x_hat = [q, qdot, K_v]) at the orbit's
+lift-off state, and dDP/dP_sigma for eq. (28):
+
+* ``"fd"`` works on any :class:`analysis.poincare.PoincareMap`: central differences with
+  per-coordinate steps h_j = eps (1 + |x_j|) in the ten coordinates along the lift-off section
+  (:data:`analysis.poincare.SECTION_COORDS`). The columns of z_A, xdot_A, zdot_A are left zero:
+  the impact fixes these three at every touchdown, so (with the rows or the columns of those
+  coordinates zero) they carry the multiplier 0 whatever their columns hold. The 2 x 10 stride
+  maps run in a process pool; results come back in order, so DP is bit-identical for any number
+  of workers.
+* ``"saltation"`` (the reference model only): variational equations (26) and saltation
+  matrices composed as (27), projected onto the section (:mod:`analysis.reference.variational`).
+
+DP depends on P_sigma only through the K_v jump (22), K_v+ = K_v - P_sigma sigma(x), so
+dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same strides'
+:attr:`StrideInfo.sigma`.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from functools import partial
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from analysis.poincare import K_V, SECTION_COORDS, PoincareMap, StrideInfo
+from analysis.reference.hybrid import ReferenceModel
+from analysis.reference.variational import linearize as linearize_reference
+from mjhop.params import N_HAT
+
+if TYPE_CHECKING:
+    from analysis.orbit import Orbit
+
+#: Relative step of the central differences; the reference map (tolerance 1e-12) plateaus for
+#: eps from about 1e-6 to 1e-4.
+FD_EPS = 1e-5
+METHODS = ("saltation", "fd")
+
+
+@dataclass(frozen=True)
+class Monodromy:
+    """DP and dDP/dP_sigma at one lift-off state, how they were obtained and in what time."""
+
+    DP: np.ndarray
+    dDP_dPsigma: np.ndarray
+    method: str
+    seconds: float
+
+
+def _stride(pmap: PoincareMap, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
+    return pmap(x_hat)
+
+
+def map_many(
+    pmap: PoincareMap, states: list[np.ndarray], workers: int | None = None
+) -> list[tuple[np.ndarray, StrideInfo]]:
+    """pmap on each state, in order: in-process for one worker, else in a process pool."""
+    if workers == 1:
+        return [pmap(x) for x in states]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(partial(_stride, pmap), states))
+
+
+def fd_steps(x_hat: np.ndarray, eps: float = FD_EPS) -> np.ndarray:
+    """Per-coordinate steps h_j = eps (1 + |x_j|)."""
+    return eps * (1.0 + np.abs(x_hat))
+
+
+def _linearize_fd(
+    pmap: PoincareMap, x_hat: np.ndarray, eps: float, workers: int | None
+) -> tuple[np.ndarray, StrideInfo, np.ndarray, np.ndarray]:
+    h = fd_steps(x_hat, eps)
+    states = [x_hat]
+    for j in SECTION_COORDS:
+        for sign in (1.0, -1.0):
+            x = x_hat.copy()
+            x[j] += sign * h[j]
+            states.append(x)
+    (x_next, info), *pairs = map_many(pmap, states, workers)
+    DP = np.zeros((N_HAT, N_HAT))
+    grad_sigma = np.zeros(N_HAT)
+    for k, j in enumerate(SECTION_COORDS):
+        (x_p, info_p), (x_m, info_m) = pairs[2 * k], pairs[2 * k + 1]
+        DP[:, j] = (x_p - x_m) / (2 * h[j])
+        grad_sigma[j] = (info_p.sigma - info_m.sigma) / (2 * h[j])
+    return x_next, info, DP, grad_sigma
+
+
+def default_method(pmap: PoincareMap) -> str:
+    """The paper's saltation method where the map supports it, finite differences otherwise."""
+    return "saltation" if isinstance(pmap, ReferenceModel) else "fd"
+
+
+def linearize(
+    pmap: PoincareMap,
+    x_hat: np.ndarray,
+    method: str = "fd",
+    workers: int | None = None,
+    eps: float = FD_EPS,
+) -> tuple[np.ndarray, StrideInfo, Monodromy]:
+    """P(x_hat), its stride and DP at x_hat by ``method`` ("saltation" or "fd")."""
+    start = time.perf_counter()
+    x_hat = np.asarray(x_hat, dtype=float)
+    if method == "fd":
+        x_next, info, DP, grad_sigma = _linearize_fd(pmap, x_hat, eps, workers)
+    elif method == "saltation":
+        if not isinstance(pmap, ReferenceModel):
+            raise ValueError("method 'saltation' needs the reference model; use method='fd'")
+        lin = linearize_reference(pmap, x_hat)
+        x_next, info, DP, grad_sigma = lin.x_next, lin.info, lin.DP, lin.grad_sigma
+    else:
+        raise ValueError(f"unknown monodromy method {method!r}; choose one of {list(METHODS)}")
+    dDP = -np.outer(np.eye(N_HAT)[K_V], grad_sigma)
+    return x_next, info, Monodromy(DP, dDP, method, time.perf_counter() - start)
+
+
+def monodromy(
+    pmap: PoincareMap,
+    orbit: Orbit,
+    method: str = "saltation",
+    workers: int | None = None,
+    eps: float = FD_EPS,
+) -> Monodromy:
+    """DP at the orbit's lift-off state by ``method`` ("saltation" or "fd")."""
+    return linearize(pmap, orbit.x_hat, method, workers, eps)[2]

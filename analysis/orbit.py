@@ -1,0 +1,142 @@
+"""The relative periodic orbit of a lift-off Poincaré map, by Newton shooting (Sec. 3.2).
+
+x_A is cyclic (the dynamics and the controller see only x_A - x_G and Pi_A about A), so the gait
+is periodic modulo a shift of x_A: P(x*) = x* + s e_xA. x_A is held fixed (the translation
+phase); its equation only defines the shift s = P(x)_xA - x_A. The unknowns are the nine
+other section coordinates (the four angles, their rates, K_v), the equations their entries of
+P(x) - x; z_A = xdot_A = zdot_A = 0 hold on the section by construction, and so does the
+lift-off condition lambda_z = 0 (the phase along the orbit), since P maps onto the section.
+The Jacobian, (DP - I) on these nine coordinates, is regular as long as no nontrivial
+multiplier is 1 (P_sigma = 0 makes the K_v direction neutral: singular).
+
+The start is a settled state: the map iterated from ``x0`` (default: the standing drop) until
+the stride-to-stride change is small (0.1 suffices for the paper's cases; if Newton fails from
+there, settling continues). Newton refreshes DP only when the residual fails to shrink tenfold
+(a chord step otherwise), which matters where DP is expensive (finite differences).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.monodromy import default_method, linearize
+from analysis.poincare import SECTION_COORDS, X_A, PoincareMap, StrideError, StrideInfo
+from mjhop.params import standing_drop
+
+#: The Newton unknowns besides the shift: the section coordinates other than x_A.
+NEWTON_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
+
+
+class NoOrbitError(RuntimeError):
+    """No periodic orbit was found; the message names v_d and the reason."""
+
+    def __init__(self, v_d: float, reason: str, detail: str = "") -> None:
+        message = f"no periodic orbit at v_d = {v_d:+g} m/s: {reason}"
+        super().__init__(message + (f" ({detail})" if detail else ""))
+        self.v_d = v_d
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A lift-off state x_hat of the relative periodic orbit: P(x_hat) = x_hat + shift e_xA.
+
+    residual: max |P(x_hat) - x_hat - shift e_xA| over all 13 coordinates; info: its stride.
+    """
+
+    v_d: float
+    x_hat: np.ndarray
+    shift: float
+    info: StrideInfo
+    residual: float
+    newton_steps: int
+    settle_hops: int
+
+
+def _residual(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
+    """P(x) - x - shift e_xA with the shift that zeroes its x_A entry."""
+    r = x_next - x
+    r[X_A] = 0.0
+    return r
+
+
+def settle(
+    pmap: PoincareMap, x0: np.ndarray, settle_tol: float, max_hops: int
+) -> tuple[np.ndarray, int]:
+    """Iterate the map from x0 until max |P(x) - x| (x_A excluded) <= settle_tol."""
+    x = np.asarray(x0, dtype=float)
+    for hop in range(1, max_hops + 1):
+        x_next, _ = pmap(x)
+        change = np.abs(_residual(x, x_next)).max()
+        x = x_next
+        if change <= settle_tol:
+            return x, hop
+    return x, max_hops
+
+
+def periodic_orbit(
+    pmap: PoincareMap,
+    x0: np.ndarray | None = None,
+    *,
+    method: str | None = None,
+    tol: float = 1e-10,
+    max_newton: int = 8,
+    settle_tols: tuple[float, ...] = (0.1, 1e-3),
+    max_hops: int = 300,
+    workers: int | None = None,
+) -> Orbit:
+    """Newton shooting for the relative periodic orbit of ``pmap`` (see the module docstring).
+
+    The map is iterated from ``x0`` (default: the standing drop) until its stride-to-stride
+    change is below ``settle_tols[0]``; if Newton fails from there, settling continues to the
+    next tolerance and Newton is tried again. ``method`` is the DP Newton uses ("saltation" or
+    "fd"; default: the best ``pmap`` supports). Raises :class:`NoOrbitError` if the hopper falls,
+    a stride is ill-posed, or Newton diverges or has not reached ``tol`` in ``max_newton`` steps.
+    """
+    method = method or default_method(pmap)
+    x = standing_drop(pmap.params) if x0 is None else np.asarray(x0, dtype=float)
+    hops = 0
+    try:
+        for k, settle_tol in enumerate(settle_tols):
+            x, n = settle(pmap, x, settle_tol, max_hops - hops)
+            hops += n
+            try:
+                return _newton(pmap, x, hops, method, tol, max_newton, workers)
+            except NoOrbitError:
+                if k == len(settle_tols) - 1:
+                    raise
+    except StrideError as exc:
+        raise NoOrbitError(pmap.v_d, exc.reason, exc.detail) from None
+    raise ValueError("settle_tols must not be empty")
+
+
+def _newton(
+    pmap: PoincareMap,
+    x: np.ndarray,
+    hops: int,
+    method: str,
+    tol: float,
+    max_newton: int,
+    workers: int | None,
+) -> Orbit:
+    idx = list(NEWTON_COORDS)
+    x_next, info, mono = linearize(pmap, x, method, workers)
+    J = (mono.DP - np.eye(len(x)))[np.ix_(idx, idx)]
+    r = first = float(np.abs(_residual(x, x_next)).max())
+    for step in range(1, max_newton + 1):
+        x = x.copy()
+        x[idx] -= np.linalg.solve(J, _residual(x, x_next)[idx])
+        r_old = r
+        x_next, info = pmap(x)
+        r = float(np.abs(_residual(x, x_next)).max())
+        if r <= tol:
+            return Orbit(pmap.v_d, x, float(x_next[X_A] - x[X_A]), info, r, step, hops)
+        if not np.isfinite(r) or r > 1e3 * first:
+            raise NoOrbitError(pmap.v_d, "Newton diverged", f"residual {r:.3g} after {step} steps")
+        if r > 0.1 * r_old:
+            J = (linearize(pmap, x, method, workers)[2].DP - np.eye(len(x)))[np.ix_(idx, idx)]
+    raise NoOrbitError(
+        pmap.v_d, f"no convergence after {max_newton} Newton steps", f"residual {r:.3g}"
+    )
