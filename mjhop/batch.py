@@ -1,0 +1,348 @@
+"""Headless batch runs over a grid of speeds and gains, one MCAP log per run.
+
+Every run is a standing-drop run of ``hops`` strides at its v_d with its gains, logged by
+:func:`mjhop.mcap_log.record_run`. The runs go to a ``concurrent.futures``-style executor: local
+worker processes (:class:`~concurrent.futures.ProcessPoolExecutor`, spawn) by default, or a Dask
+cluster (``dask.distributed``, the optional extra ``dask``) through its ``Client.get_executor``;
+both through the same code path. The MJCF is read once and shipped with every task, so remote
+workers need no file. Runs are deterministic and independent, so the results do not depend on
+the number of workers or the executor.
+
+Outputs in the batch directory: ``runNNN_vd+0.5000[_NAME=V...].mcap`` per run, and, once every
+run is done, ``summary.json`` (``{"grid": ..., "runs": [...]}``) and ``summary.csv`` (one row per
+run, nested keys dotted), both written under a temporary name and renamed. A run's row has the
+keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_stances``,
+``summary``) plus ``run``, ``file``, ``gains``, ``n_strides``, ``toe_apex`` (mean tiptoe apex of
+the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and ``error``
+(null, or the message of a run that raised ``SimulationError``); NaN is written as null.
+``resume`` skips every run whose complete file exists (its row is read back from the file).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from mjhop.mcap_log import GAINS_META, RESULT_META, RUN_META, json_clean, read_summary, record_run
+from mjhop.params import MODEL_XML, Gains, ModelError
+from mjhop.sim import RunResult, SimulationError
+
+SUMMARY_JSON = "summary.json"
+SUMMARY_CSV = "summary.csv"
+GAIN_NAMES = tuple(Gains().as_dict())
+
+
+class BatchError(ValueError):
+    """A malformed grid, an unusable output directory, a conflicting existing file."""
+
+
+# ---------------------------------------------------------------------------- the grid
+def parse_speeds(text: str) -> list[float]:
+    """``LOW:HIGH:N`` (N evenly spaced speeds, rounded to 12 decimals) or ``V1,V2,...``."""
+    try:
+        if ":" in text:
+            low_s, high_s, n_s = text.split(":")
+            low, high, n = float(low_s), float(high_s), int(n_s)
+            if n < 1 or (n == 1 and low != high):
+                raise ValueError
+            values = [low] if n == 1 else [low + (high - low) * i / (n - 1) for i in range(n)]
+            speeds = [round(v, 12) + 0.0 for v in values]
+        else:
+            speeds = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise BatchError(
+            f"malformed --speeds {text!r}: use LOW:HIGH:N (N >= 1; N = 1 needs LOW = HIGH) "
+            "or a comma list V1,V2,..."
+        ) from None
+    if not all(math.isfinite(v) for v in speeds):
+        raise BatchError(f"malformed --speeds {text!r}: speeds must be finite")
+    return speeds
+
+
+def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
+    """``NAME=V1,V2,...`` items (gains by name) -> {name: values}."""
+    out: dict[str, list[float]] = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not values.strip():
+            raise BatchError(f"malformed --set {item!r}: use NAME=V1,V2,...")
+        if name not in GAIN_NAMES:
+            raise BatchError(
+                f"unknown gain {name!r} in --set; known gains: {', '.join(GAIN_NAMES)}"
+            )
+        if name in out:
+            raise BatchError(f"gain {name!r} given twice in --set")
+        try:
+            numbers = [float(v) for v in values.split(",")]
+        except ValueError:
+            raise BatchError(f"malformed --set {item!r}: values must be numbers") from None
+        if not all(math.isfinite(v) for v in numbers):
+            raise BatchError(f"malformed --set {item!r}: values must be finite")
+        out[name] = numbers
+    return out
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch: its index, v_d (m/s), the gains it changes, strides, file name."""
+
+    index: int
+    v_d: float
+    changes: dict[str, float] = field(hash=False)
+    hops: int
+    file: str
+
+    @property
+    def gains(self) -> Gains:
+        return Gains().with_(**self.changes)
+
+
+def make_grid(speeds: Sequence[float], sets: dict[str, list[float]], hops: int) -> list[RunSpec]:
+    """Every combination of the gain values (outer, in the order given) and the speeds."""
+    if hops < 1:
+        raise BatchError(f"hops={hops} must be a positive number of strides")
+    names = list(sets)
+    specs: list[RunSpec] = []
+    for combo in itertools.product(*(sets[n] for n in names)):
+        changes = dict(zip(names, combo))
+        for v_d in speeds:
+            i = len(specs)
+            tag = "".join(f"_{n}={v:g}" for n, v in changes.items())
+            specs.append(RunSpec(i, v_d, changes, hops, f"run{i:03d}_vd{v_d:+.4f}{tag}.mcap"))
+    return specs
+
+
+# ---------------------------------------------------------------------------- one run
+@dataclass(frozen=True)
+class Settings:
+    """What every run of a batch shares: the MJCF (bytes), its name, the log rates."""
+
+    mjcf: bytes
+    mjcf_name: str
+    state_rate: float = 1000.0
+    frame_rate: float = 100.0
+
+
+def _row(
+    spec: RunSpec, result: dict[str, Any] | None, wall: float | None, error: str | None
+) -> dict[str, Any]:
+    """A run's summary row from its ``mjhop run --json`` object (JSON-clean: NaN -> null)."""
+    row: dict[str, Any] = {
+        "run": spec.index,
+        "file": spec.file if error is None else None,
+        "v_d": spec.v_d,
+        "hops": spec.hops,
+        "gains": spec.gains.as_dict(),
+    }
+    if result is None:
+        row.update(fell=None, fall=None, split_stances=None, n_strides=None, summary=None)
+        row.update(toe_apex=None)
+    else:
+        settled = result["strides"][-RunResult.SETTLED :]
+        apexes = [s["toe_apex"] for s in settled]
+        row.update(
+            fell=result["fell"],
+            fall=result["fall"],
+            split_stances=result["split_stances"],
+            n_strides=len(result["strides"]),
+            summary=result["summary"],
+            toe_apex=float(np.mean(apexes)) if apexes else None,
+        )
+    row.update(wall_time=wall, error=error)
+    clean: dict[str, Any] = json_clean(row)
+    return clean
+
+
+def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
+    """Worker task: record one run into ``out_dir`` and return its summary row."""
+    try:
+        logged = record_run(
+            Path(out_dir) / spec.file,
+            v_d=spec.v_d,
+            hops=spec.hops,
+            gains=spec.gains,
+            mjcf=settings.mjcf,
+            mjcf_name=settings.mjcf_name,
+            state_rate=settings.state_rate,
+            frame_rate=settings.frame_rate,
+        )
+    except SimulationError as exc:
+        return _row(spec, None, None, f"SimulationError: {exc}")
+    # Through JSON, so that a row is the same whether it comes from here or from the file.
+    result = json.loads(json.dumps(json_clean(logged.result.to_json())))
+    return _row(spec, result, logged.wall_time, None)
+
+
+def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any] | None:
+    """The row of a complete existing file for this spec; None if there is none; an error if
+    the file is a complete log of a different run."""
+    meta = read_summary(path)
+    if meta is None:
+        return None
+    run, gains = meta[RUN_META], meta[GAINS_META]
+    want = {
+        "v_d": spec.v_d,
+        "hops": spec.hops,
+        "state_rate": settings.state_rate,
+        "frame_rate": settings.frame_rate,
+        "mjcf_sha256": hashlib.sha256(settings.mjcf).hexdigest(),
+    }
+    differs = [k for k, v in want.items() if run.get(k) != v]
+    differs += [k for k, v in spec.gains.as_dict().items() if gains.get(k) != v]
+    if differs:
+        raise BatchError(
+            f"{path} exists but is a log of a different run ({', '.join(differs)} differ); "
+            "remove it or use another output directory"
+        )
+    result = meta[RESULT_META]
+    return _row(spec, result["result"], result["wall_time"], None)
+
+
+# ---------------------------------------------------------------------------- executors
+@contextlib.contextmanager
+def executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[cf.Executor]:
+    """Local worker processes (default: one per core), or the Dask cluster at ``scheduler``."""
+    if scheduler is None:
+        n = workers if workers is not None else (os.cpu_count() or 1)
+        if n < 1:
+            raise BatchError(f"--workers {n} must be at least 1")
+        pool = cf.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))
+        with pool:
+            yield pool
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise BatchError("--scheduler needs dask.distributed: pip install 'mjhop[dask]'") from None
+    try:
+        client = Client(scheduler, timeout="10s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise BatchError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        pool = client.get_executor()
+        with pool:
+            yield pool
+    finally:
+        client.close()
+
+
+# ---------------------------------------------------------------------------- the batch
+def check_out_dir(out_dir: Path) -> None:
+    """Create the output directory if needed and check that files can be written there."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out_dir):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        if isinstance(exc, FileExistsError):
+            reason = "it exists and is not a directory"
+        raise BatchError(f"cannot write to output directory {out_dir}: {reason}") from None
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    part = path.with_name(path.name + ".part")
+    part.write_text(text)
+    os.replace(part, path)
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    """One line per run; the gains and the summary by their own names, other nested keys
+    dotted (``fall.time``, ``settled_impacts.slip``); null as an empty field."""
+    flat = []
+    for row in rows:
+        out: dict[str, Any] = {}
+        for key, value in row.items():
+            if isinstance(value, dict):
+                out.update(_flat(value, "" if key in ("gains", "summary") else f"{key}."))
+            elif not (key in ("fall", "summary") and value is None):
+                out[key] = value
+        flat.append(out)
+    keys = list(dict.fromkeys(k for r in flat for k in r))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+    writer.writeheader()
+    for r in flat:
+        writer.writerow({k: "" if r.get(k) is None else r[k] for k in keys})
+    return buf.getvalue()
+
+
+def run_batch(
+    specs: Sequence[RunSpec],
+    out_dir: str | Path,
+    *,
+    xml_path: str | Path | None = None,
+    state_rate: float = 1000.0,
+    frame_rate: float = 100.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    grid: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the grid, write ``summary.json`` and ``summary.csv``, return the rows (by index)."""
+    out = Path(out_dir)
+    src = Path(xml_path) if xml_path is not None else MODEL_XML
+    try:
+        mjcf = src.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
+    settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate))
+    check_out_dir(out)
+    rows: dict[int, dict[str, Any]] = {}
+    todo = []
+    for spec in specs:
+        row = _resumed_row(spec, out / spec.file, settings) if resume else None
+        if row is None:
+            todo.append(spec)
+        else:
+            rows[spec.index] = row
+    bar = tqdm(total=len(specs), initial=len(rows), unit="run", desc="batch", disable=not progress)
+    with bar, executor(workers, scheduler) as pool:
+        futures = [pool.submit(run_one, spec, str(out), settings) for spec in todo]
+        try:
+            for fut in cf.as_completed(futures):
+                row = fut.result()
+                rows[row["run"]] = row
+                bar.update(1)
+        finally:  # on an error or Ctrl-C, do not start the runs still queued
+            for fut in futures:
+                fut.cancel()
+    ordered = [rows[s.index] for s in specs]
+    summary = {
+        "grid": grid or {},
+        "state_rate": settings.state_rate,
+        "frame_rate": settings.frame_rate,
+        "mjcf": settings.mjcf_name,
+        "runs": ordered,
+    }
+    _write_atomic(out / SUMMARY_JSON, json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    _write_atomic(out / SUMMARY_CSV, _csv(ordered))
+    return ordered
