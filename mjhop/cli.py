@@ -65,9 +65,12 @@ def target_speed(args: argparse.Namespace) -> float:
 
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
-    sim = Simulator(v_d=v_d, xml_path=args.xml)
-    sim.reset(standing_drop(sim.params))
-    result = sim.run(args.hops)
+    if args.out is not None:
+        result = record_run_to(args, v_d)
+    else:
+        sim = Simulator(v_d=v_d, xml_path=args.xml)
+        sim.reset(standing_drop(sim.params))
+        result = sim.run(args.hops)
     if args.json:
         json.dump(result.to_json(), sys.stdout, indent=1)
         print()
@@ -207,6 +210,150 @@ def add_plot_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.set_defaults(func=cmd_plot)
 
 
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return value
+
+
+class ProgressLine:
+    """``mjhop run --out`` progress on stderr: simulated time and strides, every 0.5 s of
+    simulated time (one line each; rewritten in place on a terminal)."""
+
+    EVERY = 0.5
+
+    def __init__(self, hops: int) -> None:
+        self.hops = hops
+        self.next = 0.0
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, t: float, strides: int) -> None:
+        if t < self.next:
+            return
+        self.next = (math.floor(t / self.EVERY) + 1) * self.EVERY
+        line = f"mjhop run: t = {t:.3f} s simulated, {strides}/{self.hops} strides"
+        print(line, end="\r" if self.tty else "\n", file=sys.stderr, flush=True)
+
+
+def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
+    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.mcap_log`)."""
+    from mjhop.mcap_log import record_run
+
+    case = args.case or ("B" if args.speed is None else None)
+    progress = ProgressLine(args.hops)
+    logged = record_run(
+        args.out,
+        v_d=v_d,
+        hops=args.hops,
+        xml_path=args.xml,
+        case=case,
+        state_rate=args.state_rate,
+        frame_rate=args.frame_rate,
+        progress=progress,
+    )
+    end = "\n" if progress.tty else ""
+    print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
+    return logged.result
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete."""
+    from mjhop.mcap_log import describe, read_run
+
+    log = read_run(args.file, allow_incomplete=True)
+    print("\n".join(describe(log)))
+    return 0 if log.complete else 1
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """``mjhop replay FILE.mcap``: re-run a log from its metadata and MJCF; exit 1 on a
+    mismatch."""
+    from mjhop.mcap_log import replay
+
+    report = replay(args.file)
+    if report.match:
+        print(f"replay: MATCH: {report.logged} strides identical bit for bit ({args.file})")
+        return 0
+    print(f"replay: MISMATCH: {len(report.mismatches)} differences ({args.file})")
+    for line in report.mismatches[:20]:
+        print(f"  {line}")
+    if len(report.mismatches) > 20:
+        print(f"  ... and {len(report.mismatches) - 20} more")
+    return 1
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    """``mjhop batch``: a grid of logged runs and their summary; exit 1 if a run failed."""
+    from mjhop import batch
+
+    speeds = batch.parse_speeds(args.speeds)
+    sets = batch.parse_set(args.set)
+    specs = batch.make_grid(speeds, sets, args.hops)
+    rows = batch.run_batch(
+        specs,
+        args.out,
+        xml_path=args.xml,
+        state_rate=args.state_rate,
+        frame_rate=args.frame_rate,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        grid={"speeds": speeds, "hops": args.hops, "set": sets},
+    )
+    fell = sum(1 for r in rows if r["fell"])
+    failed = [r for r in rows if r["error"] is not None]
+    print(f"batch: {len(rows)} runs in {args.out} ({fell} fell, {len(failed)} failed); "
+          f"{batch.SUMMARY_JSON}, {batch.SUMMARY_CSV}")  # fmt: skip
+    for r in failed:
+        print(f"  run {r['run']} (v_d = {r['v_d']:+.4f}): {r['error']}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def add_rate_args(p: argparse.ArgumentParser) -> None:
+    """--state-rate and --frame-rate of a log."""
+    p.add_argument("--state-rate", type=positive_float, default=1000.0,
+                   help="/hopper/state messages per simulated second (default 1000)")  # fmt: skip
+    p.add_argument("--frame-rate", type=positive_float, default=100.0,
+                   help="/hopper/tf messages per simulated second (default 100)")  # fmt: skip
+
+
+def add_log_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``mjhop info``, ``mjhop replay``, ``mjhop batch``."""
+    info = sub.add_parser("info", help="summarize a run log FILE.mcap")
+    info.add_argument("file", help="a run log FILE.mcap (or a FILE.mcap.part)")
+    info.set_defaults(func=cmd_info)
+    rep = sub.add_parser("replay", help="re-run a log and compare its strides bit for bit")
+    rep.add_argument("file", help="a complete run log FILE.mcap")
+    rep.set_defaults(func=cmd_replay)
+    b = sub.add_parser("batch", help="logged runs over a grid of speeds and gains")
+    b.add_argument("--speeds", required=True, help="LOW:HIGH:N or V1,V2,... (m/s)")
+    b.add_argument("--hops", type=positive_int, default=40, help="strides per run (default 40)")
+    b.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="gain values to combine (repeatable)")  # fmt: skip
+    b.add_argument("--out", required=True, help="output directory")
+    where = b.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="local processes (default: all cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
+    b.add_argument("--resume", action="store_true", help="skip runs whose complete file exists")
+    b.add_argument("--xml", help="MJCF file (default: the package's assets/hopper.xml)")
+    add_rate_args(b)
+    b.set_defaults(func=cmd_batch)
+
+
+def glue_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--speeds -0.6:0.6:13`` -> ``--speeds=-0.6:0.6:13`` (argparse takes a value starting
+    with '-' that is not a plain number for an option)."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] == "--speeds" and arg.startswith("-"):
+            out[-1] = f"--speeds={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -214,14 +361,17 @@ def build_parser() -> argparse.ArgumentParser:
     add_target_args(run)
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
+    add_rate_args(run)
     run.set_defaults(func=cmd_run)
     add_render_parser(sub)
     add_plot_parser(sub)
+    add_log_parsers(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(glue_negative_values(sys.argv[1:] if argv is None else argv))
     func: Command = args.func
     try:
         return func(args)
