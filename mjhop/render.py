@@ -47,6 +47,8 @@ FORMATS = (".gif", ".mp4")
 #: Default frame rates: GIF stores frame durations in 10 ms ticks, so 25 fps is exact there.
 DEFAULT_FPS = {".gif": 25.0, ".mp4": 30.0}
 CAMERAS = ("follow", "track")
+#: Shadow map size (px) of the render model: MuJoCo's 4096 doubles the software-GL frame time.
+SHADOW_SIZE = 2048
 #: Hops from the standing drop that settle the gait (simulator issue: A ~150, B and C ~60).
 SETTLE_HOPS = {"A": 150, "B": 60, "C": 60}
 #: Hops after starting from an interpolated orbit state (not exactly on the grid).
@@ -100,7 +102,7 @@ def _one_line(exc: BaseException) -> str:
 
 def render_model(xml: str | Path | bytes | None = None) -> mujoco.MjModel:
     """The hopper MJCF (a file, default the package's, or the text of one, e.g. a log's
-    attachment) with a light gradient sky added for pictures.
+    attachment) with a light gradient sky added and a smaller shadow map, for pictures.
 
     Only looks change: bodies, joints and geoms are the simulator's, so any q of the simulator
     renders as it is."""
@@ -123,7 +125,9 @@ def render_model(xml: str | Path | bytes | None = None) -> mujoco.MjModel:
         width=64,
         height=64,
     )
-    return spec.compile()
+    model = spec.compile()
+    model.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), SHADOW_SIZE)
+    return model
 
 
 # --------------------------------------------------------------------------------- trajectories
