@@ -19,15 +19,15 @@ typedef struct {
 } hop_const;
 
 typedef struct {
-  int phase, armed, ignore_liftoff, flip;
-  long n_steps;
+  int phase, armed, soft_lost, flip;
+  long n_steps, n_split;
   double K_v, t_touchdown, x_A_td, th1_td, toe_apex, com_apex, rebound, penetration;
   double slip_old_max;
   int ring_head, ring_len;
   double extra[3];
 } hop_state;
 
-enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3 };
+enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4 };
 
 static double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
 
@@ -138,6 +138,22 @@ static void track_stance(const mjData* d, const hop_const* c, hop_state* s, doub
 
 static double normal_force(const mjData* d) { return d->nefc > 0 ? d->efc_force[0] : 0.0; }
 
+/* The vertical ground force -lambda_z of eq. (9): what a rigid, pinned tiptoe would need at the
+ * state of the last mj_fwdAcceleration. With the constraint Jacobian G = [I_2 0] (the tiptoe is
+ * the origin of the slides), lambda = (G H^-1 G^T)^-1 G qacc_smooth. */
+double hop_rigid_normal_force(const mjModel* m, mjData* d) {
+  int nv = m->nv;
+  mjtNum y[2 * 64] = {0}, x[2 * 64];
+  if (nv > 64) return NAN;
+  y[0] = 1.0;
+  y[nv + 1] = 1.0;
+  mj_solveM(m, d, x, y, 2);
+  double A00 = x[0], A10 = x[1], A01 = x[nv], A11 = x[nv + 1];
+  double det = A00 * A11 - A01 * A10;
+  double lambda_z = (-A10 * d->qacc_smooth[0] + A00 * d->qacc_smooth[1]) / det;
+  return -lambda_z;
+}
+
 static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
                        double* bufs, int n, double* ring_t, double* ring_s) {
   int guarded = d->time - s->t_touchdown < c->liftoff_guard;
@@ -146,12 +162,16 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   hop_controlled_step(m, d, c, s);
   track_stance(d, c, s, ring_t, ring_s);
   if (guarded) return RUNNING;
-  double force = normal_force(d);
-  if (s->ignore_liftoff) {
-    if (force > 0.0) s->ignore_liftoff = 0;
-    return RUNNING;
+  if (hop_rigid_normal_force(m, d) <= 0.0) return LIFTOFF;
+  /* A split stance: the soft contact lets go while the rigid contact would still push. */
+  if (normal_force(d) > 0.0) {
+    s->soft_lost = 0;
+  } else if (!s->soft_lost) {
+    s->soft_lost = 1;
+    s->n_split++;
+    return SPLIT;
   }
-  return force > 0.0 ? RUNNING : LIFTOFF;
+  return RUNNING;
 }
 
 /* Does the periodic check (fall, instability) need Python's attention? */

@@ -15,6 +15,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import warnings
 from functools import cache
 from pathlib import Path
 
@@ -47,9 +48,10 @@ class HopState(ctypes.Structure):
     _fields_ = [  # type: ignore[assignment]
         ("phase", ctypes.c_int),
         ("armed", ctypes.c_int),
-        ("ignore_liftoff", ctypes.c_int),
+        ("soft_lost", ctypes.c_int),
         ("flip", ctypes.c_int),
         ("n_steps", ctypes.c_long),
+        ("n_split", ctypes.c_long),
     ] + [
         (name, ctypes.c_double)
         for name in (
@@ -113,13 +115,20 @@ def load() -> ctypes.CDLL | None:
         if not target.exists():
             _build(target)
         lib = ctypes.CDLL(str(target))
-    except (OSError, subprocess.CalledProcessError):
+    except subprocess.CalledProcessError as exc:
+        warnings.warn(
+            f"mjhop: building the C core failed, using Python:\n{exc.stderr}", stacklevel=2
+        )
+        return None
+    except OSError:
         return None
     p = ctypes.c_void_p
     dp = ctypes.POINTER(ctypes.c_double)
     const, state = ctypes.POINTER(HopConst), ctypes.POINTER(HopState)
     lib.hop_advance.argtypes = [p, p, const, state, dp, dp, dp, ctypes.c_double, ctypes.c_long]
     lib.hop_advance.restype = ctypes.c_int
+    lib.hop_rigid_normal_force.argtypes = [p, p]
+    lib.hop_rigid_normal_force.restype = ctypes.c_double
     for name in ("hop_controlled_step", "hop_torques"):
         getattr(lib, name).argtypes = [p, p, const, state]
         getattr(lib, name).restype = None

@@ -15,15 +15,16 @@ so several simulators in one process never share state. Event policy (all times 
   rounding cannot decide whether the next step sees the contact; in flight the Euler step is
   quadratic in its length, so the root is exact;
 * lift-off is tested from ``LIFTOFF_GUARD`` after touchdown on (the first contact step can
-  reverse the tip velocity for one step); the force is the one MuJoCo computes at the end of a
-  step with the stance torques, and the step length is bisected on "normal force > 0";
-* a split stance: soft contact can let go for a fraction of a millisecond when the ground force
-  dips (the rigid model has no such event). At a located zero of the force the simulator looks
-  ahead ``MIN_FLIGHT`` with the stance law; if the contact force comes back in that time, the
-  loss of contact is counted and the stance goes on, with no phase switch and no K_v update.
-  The look-ahead is rolled back either way, so a caller never sees its steps. (Looking ahead
-  with the flight law instead was tried: it turns the mid-stance dips of case A's transient
-  into lift-offs and the hopper falls.)
+  reverse the tip velocity for one step). The lift-off condition is the paper's, eq. (7) with
+  lambda from eq. (9): the vertical force that a rigid, pinned tiptoe would need at the current
+  state, computed from MuJoCo's own H, bias forces and controls, reaches zero. It is evaluated at
+  the end of a step with the stance torques, and the step length is bisected on "that force
+  > 0". (MuJoCo's soft contact force is not used for the event: it reaches zero early, with the
+  tiptoe still pressed in and creeping out, which shifts the multipliers by ~0.3 against the
+  rigid model, and in stiffer settings it chatters at lift-off; see the README.)
+* a split stance: the soft contact lets go while the rigid-contact force is still positive (the
+  ground force dips in mid-stance during case A's speed transient; the rigid model has no such
+  event). It is counted, and the stance goes on: no phase switch, no K_v update.
 """
 
 from __future__ import annotations
@@ -55,7 +56,6 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 TOUCHDOWN_TARGET = -1e-12
 LIFTOFF_GUARD = 0.010
-MIN_FLIGHT = 0.002
 LIFTOFF_BISECTIONS = 40
 REBOUND_WINDOW = 0.020
 SLIP_END_MARGIN = 0.005
@@ -126,7 +126,6 @@ class _RunState:
     t_prev_liftoff: float = 0.0
     x_G_prev_liftoff: float = 0.0
     n_strides: int = 0
-    n_split: int = 0
     fall: Fall | None = None
 
 
@@ -143,7 +142,7 @@ class Snapshot:
 
 
 # Codes returned by a stepping loop (both backends; see _core.c).
-_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH = 0, 1, 2, 3
+_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH, _SPLIT = 0, 1, 2, 3, 4
 
 
 class Simulator:
@@ -349,6 +348,8 @@ class Simulator:
             return Event.TOUCHDOWN
         if code == _LIFTOFF:
             return self._land_liftoff()
+        if code == _SPLIT:
+            return Event.SPLIT_STANCE
         if code == _HEALTH:
             self._check_health()
             return Event.FALL if self.run_state.fall is not None else None
@@ -441,12 +442,15 @@ class Simulator:
         self._py_track_stance()
         if guarded:
             return _RUNNING
-        force = self._normal_force()
-        if ev.ignore_liftoff:
-            if force > 0.0:
-                ev.ignore_liftoff = 0
-            return _RUNNING
-        return _RUNNING if force > 0.0 else _LIFTOFF
+        if self._rigid_normal_force() <= 0.0:
+            return _LIFTOFF
+        if self._normal_force() > 0.0:
+            ev.soft_lost = 0
+        elif not ev.soft_lost:
+            ev.soft_lost = 1
+            ev.n_split += 1
+            return _SPLIT
+        return _RUNNING
 
     def _py_track_stance(self) -> None:
         """Rebound, penetration and the slip ring: samples older than SLIP_END_MARGIN can no
@@ -510,7 +514,7 @@ class Simulator:
             self._controlled_step(min(max(h, 0.0), self.dt))
         ev.phase = int(Phase.STANCE)
         ev.armed = 0
-        ev.ignore_liftoff = 0
+        ev.soft_lost = 0
         ev.t_touchdown = float(d.time)
         ev.x_A_td = float(d.qpos[0])
         ev.th1_td = float(d.qpos[2])
@@ -519,14 +523,28 @@ class Simulator:
         ev.slip_old_max = 0.0
         ev.ring_head = ev.ring_len = 0
 
+    def _rigid_normal_force(self) -> float:
+        """-lambda_z of eq. (9) at the state of the last ``mj_fwdAcceleration``: with the
+        constraint Jacobian G = [I_2 0], lambda = (G H^-1 G^T)^-1 G qacc_smooth."""
+        if self._lib is not None:
+            return float(self._lib.hop_rigid_normal_force(*self._c_args[:2]))
+        m, d = self.model, self.data
+        y = np.zeros((2, m.nv))
+        y[0, 0] = y[1, 1] = 1.0
+        x = np.empty_like(y)
+        mujoco.mj_solveM(m, d, x, y)
+        A00, A10, A01, A11 = x[0, 0], x[0, 1], x[1, 0], x[1, 1]
+        det = A00 * A11 - A01 * A10
+        return -float((-A10 * d.qacc_smooth[0] + A00 * d.qacc_smooth[1]) / det)
+
     def _normal_force(self) -> float:
         """Normal contact force MuJoCo computed in the last step (at the step's start state)."""
         d = self.data
         return float(d.efc_force[0]) if d.nefc > 0 else 0.0
 
     def _force_after(self, start: np.ndarray, h: float) -> float:
-        """Normal force at the state reached from ``start`` by a stance step of length h,
-        evaluated with the stance torques there."""
+        """The rigid-contact normal force at the state reached from ``start`` by a stance step
+        of length h, evaluated with the stance torques there."""
         m, d = self.model, self.data
         mujoco.mj_setState(m, d, start, STATE_SPEC)
         self._controlled_step(h)
@@ -537,12 +555,11 @@ class Simulator:
             self._set_ctrl(self._torques())
         mujoco.mj_fwdActuation(m, d)
         mujoco.mj_fwdAcceleration(m, d)
-        mujoco.mj_fwdConstraint(m, d)
-        return float(d.efc_force[0]) if d.nefc > 0 else 0.0
+        return self._rigid_normal_force()
 
     def _land_liftoff(self) -> Event:
-        """G2F (eq. 7): bisect the previous step's length on "normal force > 0", look ahead
-        MIN_FLIGHT to tell a split stance from a lift-off, and land on the lift-off."""
+        """G2F (eq. 7): bisect the previous step's length on "rigid normal force > 0" and land
+        on the lift-off."""
         m, d = self.model, self.data
         start = self._bufs[1 - self.ev.flip].copy()
         lo, hi = 0.0, self.dt
@@ -556,24 +573,8 @@ class Simulator:
                 hi = mid
         mujoco.mj_setState(m, d, start, STATE_SPEC)
         self._controlled_step(hi)
-        here = self.save()
-        returns = self._contact_returns()
-        self.restore(here)
-        if returns:
-            self.ev.ignore_liftoff = 1
-            self.run_state.n_split += 1
-            return Event.SPLIT_STANCE
         self._close_stride()
         return Event.LIFTOFF
-
-    def _contact_returns(self) -> bool:
-        """Keep the stance law for MIN_FLIGHT: does the normal force come back?"""
-        t_end = self.data.time + MIN_FLIGHT
-        while self.data.time < t_end:
-            self._controlled_step()
-            if self._normal_force() > 0.0:
-                return True
-        return False
 
     def _close_stride(self) -> None:
         """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
@@ -661,7 +662,7 @@ class Simulator:
                 break
             elif event is None:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
-        return RunResult(self.v_d, hops, strides, impacts, self.fall, self.run_state.n_split)
+        return RunResult(self.v_d, hops, strides, impacts, self.fall, int(self.ev.n_split))
 
 
 @dataclass(frozen=True)

@@ -170,3 +170,33 @@ def test_mujoco_instability_raises_instead_of_handing_on_nan(backend: str) -> No
     sim.extra_torque = (1e12, 0.0, 0.0)  # beyond MuJoCo's mjMAXVAL: a bad-control warning
     with pytest.raises(SimulationError, match="mjWARN_BADCTRL"):
         sim.advance(1.0)
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_liftoff_is_where_the_eq9_contact_force_vanishes(backend: str) -> None:
+    """The lift-off condition (7) uses lambda of eq. (9); check the simulator's closed form
+    against the dense saddle-point system [[H, G^T], [G, 0]] [qdd; lambda] = [Q - C; 0]."""
+    import mujoco
+
+    from mjhop.ideal import mass_matrix, tiptoe_jacobian
+
+    sim = _drop(0.0, backend=backend)
+    sim.run(3)
+    while sim.step() is not Event.TOUCHDOWN:
+        pass
+    for _ in range(300):  # mid-stance
+        sim.step()
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    H, G = mass_matrix(m, d), tiptoe_jacobian(m, d)
+    kkt = np.block([[H, G.T], [G, np.zeros((2, 2))]])
+    rhs = np.concatenate([d.qfrc_smooth, np.zeros(2)])
+    lam = np.linalg.solve(kkt, rhs)[-2:]
+    assert sim._rigid_normal_force() == pytest.approx(-lam[1], rel=1e-10)
+    assert -lam[1] > 0  # the ground pushes in mid-stance
+    while sim.step() is not Event.LIFTOFF:
+        pass
+    assert sim.phase is Phase.FLIGHT
+    state = sim.save().mj_state
+    sim.ev.phase = int(Phase.STANCE)  # evaluate with the stance torques, as the detector does
+    assert sim._force_after(state, 0.0) <= 0.0 < sim._force_after(state, -1e-9)
