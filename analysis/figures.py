@@ -155,27 +155,37 @@ def record_hops(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Step ``hops`` strides from the simulator's current state; sample q every ``sample_dt``
     and at every touchdown and lift-off. Returns (t, qpos, lift-off times, touchdown times),
-    times relative to the start."""
+    times relative to the start.
+
+    The simulator detects a lift-off one step late and lands on it by redoing that step
+    shortened; a sample taken in between is dropped, so every sample lies on the trajectory.
+    """
     t0 = sim.time
     times, qs = [0.0], [sim.data.qpos.copy()]
     liftoffs: list[float] = []
     touchdowns: list[float] = []
     k = 1
+    half = 0.5 * sim.dt  # sample at the step nearest to each grid time
     while len(liftoffs) < hops:
-        event = sim.advance(t0 + k * sample_dt)
+        event = sim.advance(t0 + k * sample_dt - half)
         t = sim.time - t0
         if event is Event.FALL:
             fall = sim.fall
             raise SimulationError(f"the hopper fell: {fall.reason if fall else 'unknown'}")
         if event is Event.LIFTOFF:
             liftoffs.append(t)
+            # the lift-off is found one step late and landed on by rolling that step back:
+            # a sample taken after the rolled-back step is not on the trajectory
+            while times and times[-1] > t:
+                times.pop()
+                qs.pop()
         elif event is Event.TOUCHDOWN:
             touchdowns.append(t)
         if t > times[-1]:
             times.append(t)
             qs.append(sim.data.qpos.copy())
-        if t >= k * sample_dt - 1e-12:
-            k = int(math.floor(t / sample_dt + 1e-9)) + 1
+        if t >= k * sample_dt - half:
+            k = int(math.floor((t + half) / sample_dt)) + 1
     return np.array(times), np.array(qs), np.array(liftoffs), np.array(touchdowns)
 
 

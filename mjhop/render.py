@@ -225,6 +225,12 @@ def simulate(
         event = sim.advance(t_frame)
         if event is Event.LIFTOFF:
             liftoffs += 1
+            # a lift-off is landed on by redoing the step before it shortened: a frame sampled
+            # after that step is not on the trajectory; sample it again
+            while times[-1] > sim.time:
+                times.pop()
+                qs.pop()
+                k -= 1
         elif event is Event.FALL:
             break
         if sim.time >= t_frame:
