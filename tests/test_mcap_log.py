@@ -1,0 +1,423 @@
+"""MCAP run logs: bit-exact content, Foxglove schemas, metadata, crash safety, info/replay."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from mjhop import mcap_log as ml
+from mjhop.cli import main
+from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
+from mjhop.quantities import com_motion, energy
+from mjhop.sim import Event, Simulator
+
+FIXTURES = Path(__file__).parent / "fixtures" / "foxglove"
+HOPS = 5
+V_D = 0.5
+STATE_RATE, FRAME_RATE = 1000.0, 100.0
+
+
+def bits(a: Any) -> bytes:
+    """The IEEE bytes of an array (or a number) as float64: equal bits, not just equal values."""
+    return np.asarray(a, dtype=np.float64).tobytes()
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory: pytest.TempPathFactory) -> ml.LoggedRun:
+    path = tmp_path_factory.mktemp("log") / "run.mcap"
+    return ml.record_run(path, v_d=V_D, hops=HOPS, case="A")
+
+
+@pytest.fixture(scope="module")
+def log(logged: ml.LoggedRun) -> ml.RunLog:
+    return ml.read_run(logged.path)
+
+
+@pytest.fixture(scope="module")
+def reference() -> dict[str, Any]:
+    """The same run stepped one step at a time: every step's state, the events, the result."""
+    sim = Simulator(Gains(), V_D)
+    sim.reset(standing_drop(sim.params))
+    steps: dict[float, tuple[np.ndarray, ...]] = {}
+    events: list[tuple[str, float, np.ndarray]] = []
+
+    def keep() -> None:
+        d = sim.data
+        steps[d.time] = (
+            d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), np.array([sim.K_v, int(sim.phase)])
+        )  # fmt: skip
+
+    keep()
+    strides = 0
+    while strides < HOPS:
+        event = sim.step()
+        keep()
+        if event is not None:
+            events.append((event.value, sim.time, sim.x_hat()))
+            strides += int(event is Event.LIFTOFF)
+    plain = Simulator(Gains(), V_D)
+    plain.reset(standing_drop(plain.params))
+    return {"steps": steps, "events": events, "result": plain.run(HOPS), "sim": sim}
+
+
+def test_logged_run_equals_the_plain_run_bit_for_bit(
+    logged: ml.LoggedRun, log: ml.RunLog, reference: dict[str, Any]
+) -> None:
+    want = reference["result"]
+    assert ml.dumps(logged.result.to_json()) == ml.dumps(want.to_json())
+    assert ml.dumps(log.result) == ml.dumps(want.to_json())
+    s = log.strides
+    assert list(s["index"]) == list(range(1, HOPS + 1))
+    for key in ("t_liftoff", "period", "toe_apex", "com_apex", "speed", "sigma", "K_v"):
+        assert bits(s[key]) == bits([getattr(r, key) for r in want.strides]), key
+    for key in ("t_touchdown", "rebound_speed", "slip", "penetration"):
+        assert bits(s[f"impact.{key}"]) == bits([getattr(r, key) for r in want.impacts]), key
+
+
+def test_state_messages_are_the_simulator_state_on_the_grid(
+    log: ml.RunLog, reference: dict[str, Any]
+) -> None:
+    st, steps = log.state, reference["steps"]
+    n = len(st["time"])
+    end = reference["result"].strides[-1].t_liftoff
+    half = 0.5e-4  # dt / 2
+    grid = np.arange(n) / STATE_RATE
+    # one sample per grid time up to the end, each at the first step ending at or after t_k - dt/2
+    assert n == math.floor((end + half) * STATE_RATE) + 1
+    assert np.all(st["time"] >= grid - half - 1e-12) and np.all(st["time"] < grid + half + 1e-12)
+    assert list(st["log_time"]) == [round(t * 1e9) for t in st["time"]]
+    for i, t in enumerate(st["time"]):
+        qpos, qvel, ctrl, kv_phase = steps[float(t)]
+        assert bits(st["q"][i]) == bits(qpos) and bits(st["qdot"][i]) == bits(qvel)
+        assert bits(st["torques"][i]) == bits(ctrl)
+        assert bits(st["K_v"][i]) == bits(kv_phase[0]) and st["phase"][i] == kv_phase[1]
+    # derived quantities: exactly what mjhop.quantities gives after mj_forward at that state
+    model = reference["sim"].model
+    d = mujoco.MjData(model)
+    for i in range(0, n, 97):
+        d.qpos[:], d.qvel[:] = st["q"][i], st["qdot"][i]
+        mujoco.mj_forward(model, d)
+        cm = com_motion(model, d)
+        assert bits([st["x_G"][i], st["xdot_G"][i], st["Pi_A"][i], st["E"][i]]) == bits(
+            [cm.x_G, cm.xdot_G, cm.Pi_A, energy(d)]
+        )
+
+
+def test_events_carry_the_state_where_they_were_located(
+    log: ml.RunLog, reference: dict[str, Any]
+) -> None:
+    ev, want = log.events, reference["events"]
+    assert list(ev["kind"]) == [k for k, _, _ in want]
+    assert bits(ev["time"]) == bits([t for _, t, _ in want])
+    x_hat = np.hstack([ev["q"], ev["qdot"], ev["K_v"][:, None]])
+    assert bits(x_hat) == bits([x for _, _, x in want])
+    kinds = list(ev["kind"])
+    assert kinds.count("touchdown") == kinds.count("liftoff") == HOPS
+    assert kinds.count("split_stance") == reference["result"].split_stances
+    assert list(log.channels[ml.LOG_TOPIC]["message"]) == [
+        f"{k} at t={t:.6f} s (stride {s})" for k, t, s in zip(kinds, ev["time"], ev["stride"])
+    ]
+
+
+def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) -> None:
+    end = logged.result.strides[-1].t_liftoff
+    n_events = len(log.events["kind"])
+    assert log.counts == {
+        ml.SCENE_TOPIC: 1,
+        ml.STATE_TOPIC: math.floor((end + 0.5e-4) * STATE_RATE) + 1,
+        ml.TF_TOPIC: math.floor((end + 0.5e-4) * FRAME_RATE) + 1,
+        ml.EVENT_TOPIC: n_events,
+        ml.LOG_TOPIC: n_events,
+        ml.STRIDE_TOPIC: HOPS,
+    }
+    assert log.complete and log.stop is None
+    run = log.run
+    assert run["v_d"] == V_D and run["hops"] == HOPS and run["case"] == "A" and run["seed"] == 0
+    assert run["state_rate"] == STATE_RATE and run["frame_rate"] == FRAME_RATE
+    assert log.gains == Gains()
+    sim = Simulator(Gains(), V_D)
+    assert HopperParams(**log.metadata[ml.PARAMS_META]) == sim.params
+    assert bits(log.initial_state) == bits(standing_drop(sim.params))
+    versions = log.metadata[ml.VERSIONS_META]
+    assert versions["mujoco"] == mujoco.__version__
+    assert versions["python"] == ".".join(map(str, sys.version_info[:3]))
+    assert log.mjcf == MODEL_XML.read_bytes()
+    assert log.attachments == {"hopper.xml": MODEL_XML.read_bytes()}
+    assert log.frame_ids == ["foot", "shank", "thigh", "wheel"]
+    assert log.channels[ml.TF_TOPIC]["translation"].shape == (log.counts[ml.TF_TOPIC], 4, 3)
+
+
+def strict(schema: Any) -> Any:
+    """The schema with no extra properties allowed anywhere (catches misspelt field names)."""
+    if isinstance(schema, dict):
+        out: dict[str, Any] = {k: strict(v) for k, v in schema.items()}
+        if schema.get("type") == "object" and "properties" in schema:
+            out["additionalProperties"] = False
+        return out
+    if isinstance(schema, list):
+        return [strict(v) for v in schema]
+    return schema
+
+
+def test_messages_validate_against_the_published_and_embedded_schemas(logged: ml.LoggedRun) -> None:
+    published = {
+        f"foxglove.{n}": json.loads((FIXTURES / f"{n}.json").read_text())
+        for n in ("FrameTransforms", "SceneUpdate", "Log")
+    }
+    seen: dict[str, int] = {}
+    validators: dict[str, list[Any]] = {}
+    with logged.path.open("rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
+            if schema.name not in validators:
+                embedded = json.loads(schema.data)
+                assert embedded["title"] == schema.name
+                wanted = [embedded]
+                if schema.name.startswith("foxglove."):
+                    wanted.append(strict(published[schema.name]))
+                validators[schema.name] = [
+                    jsonschema.validators.validator_for(w)(w) for w in wanted
+                ]
+            doc = json.loads(message.data)
+            for validator in validators[schema.name]:
+                validator.validate(doc)
+            if schema.name.startswith("foxglove."):
+                ts = [doc["timestamp"]] if "timestamp" in doc else [
+                    x["timestamp"] for x in doc.get("transforms", doc.get("entities", []))
+                ]  # fmt: skip
+                assert all(t["sec"] * 10**9 + t["nsec"] == message.log_time for t in ts)
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+    assert set(seen) == set(ml.CHANNELS)
+    names = {ml.CHANNELS[t][0] for t in seen}
+    assert {"foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.Log"} <= names
+    for name, schema in published.items():
+        assert ml.FOXGLOVE_SCHEMAS[name]["title"] == schema["title"] == name
+        assert ml.FOXGLOVE_SCHEMAS[name]["required"] == schema["required"]
+    # the published schemas do catch a missing field or a float nanosecond
+    frame = {
+        "timestamp": {"sec": 0, "nsec": 0.5},
+        "parent_frame_id": "world",
+        "child_frame_id": "foot",
+        "translation": {"x": 0, "y": 0, "z": 0},
+        "rotation": {"x": 0, "y": 0, "z": 0, "w": 1},
+    }
+    tf: dict[str, Any] = {"transforms": [frame]}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(tf, published["foxglove.FrameTransforms"])
+    tf["transforms"][0]["timestamp"]["nsec"] = 0
+    jsonschema.validate(tf, published["foxglove.FrameTransforms"])
+    del tf["transforms"][0]["rotation"]["w"]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(tf, published["foxglove.FrameTransforms"])
+
+
+def test_json_encoders_give_the_same_values() -> None:
+    edge = [0.1, -0.0, 5e-324, 1e-300, 1e16, 2.0**53 + 2, 1 / 3, -123456.789e-7]
+    doc = {"x": edge, "nan": math.nan, "inf": [math.inf, -math.inf], "n": 3, "s": "a"}
+    std = json.loads(ml.dumps_std(doc))
+    assert std["nan"] is None and std["inf"] == [None, None]
+    assert b"".join(struct.pack("<d", v) for v in std["x"]) == bits(edge)
+    orjson = pytest.importorskip("orjson")
+    assert json.loads(orjson.dumps(doc)) == std
+
+
+def truncated_copy(src: Path, dst: Path, fraction: float) -> Path:
+    data = src.read_bytes()
+    dst.write_bytes(data[: int(len(data) * fraction)])
+    return dst
+
+
+def test_read_run_refuses_a_truncated_file_unless_asked(log: ml.RunLog, tmp_path: Path) -> None:
+    cut = truncated_copy(log.path, tmp_path / "cut.mcap", 0.5)
+    with pytest.raises(ml.LogError, match=r"incomplete: truncated at byte \d+"):
+        ml.read_run(cut)
+    part = ml.read_run(cut, allow_incomplete=True)
+    assert not part.complete and part.result is None
+    n = len(part.state["time"])
+    assert 0 < n < len(log.state["time"])
+    for key in ("time", "q", "qdot", "E"):  # the readable part is the file's own prefix
+        assert bits(part.state[key]) == bits(log.state[key][:n])
+    assert part.end_time == part.state["time"][-1] < log.end_time
+
+
+def test_read_run_reports_corruption_and_foreign_files(log: ml.RunLog, tmp_path: Path) -> None:
+    data = bytearray(log.path.read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 64] = bytes(64)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    damaged = ml.read_run(bad, allow_incomplete=True)
+    assert not damaged.complete and damaged.stop is not None
+    assert re.match(r"(corrupt|truncated) ", damaged.stop)
+    (tmp_path / "text.mcap").write_text("not an mcap file\n")
+    for path, msg in ((tmp_path / "text.mcap", "not an MCAP file"),
+                      (tmp_path / "missing.mcap", "cannot read")):  # fmt: skip
+        with pytest.raises(ml.LogError, match=msg):
+            ml.read_run(path, allow_incomplete=True)
+
+
+def test_an_error_mid_run_leaves_a_finished_part_file(tmp_path: Path) -> None:
+    final = tmp_path / "abort.mcap"
+
+    def stop_at(t: float, strides: int) -> None:
+        if t >= 0.3:
+            raise RuntimeError("stopped by the test")
+
+    with pytest.raises(RuntimeError, match="stopped by the test"):
+        ml.record_run(final, v_d=0.0, hops=3, progress=stop_at)
+    assert not final.exists()
+    part = ml.part_path(final)
+    with pytest.raises(ml.LogError, match="aborted: RuntimeError: stopped by the test"):
+        ml.read_run(part)
+    got = ml.read_run(part, allow_incomplete=True)
+    assert got.end_time >= 0.3 and got.metadata[ml.ERROR_META]["time"] >= 0.3
+
+
+def rewrite_with_attachment(src: Path, dst: Path, edit: Any) -> None:
+    """A copy of the log whose attachment is ``edit(bytes)``, everything else the same."""
+    with src.open("rb") as f, dst.open("wb") as out:
+        reader = make_reader(f)
+        writer = Writer(out)
+        writer.start()
+        ids: dict[int, int] = {}
+        schemas: dict[int, int] = {}
+        summary = reader.get_summary()
+        assert summary is not None
+        for sid, schema in summary.schemas.items():
+            schemas[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        for cid, ch in summary.channels.items():
+            ids[cid] = writer.register_channel(ch.topic, ch.message_encoding, schemas[ch.schema_id])
+        for meta in reader.iter_metadata():
+            writer.add_metadata(meta.name, meta.metadata)
+        for att in reader.iter_attachments():
+            writer.add_attachment(att.create_time, att.log_time, att.name, att.media_type,
+                                  edit(att.data))  # fmt: skip
+        for _, ch, msg in reader.iter_messages():
+            writer.add_message(ids[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        writer.finish()
+
+
+def test_replay_matches_and_an_edited_attachment_does_not(
+    logged: ml.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["replay", str(logged.path)]) == 0
+    assert f"MATCH: {HOPS} strides identical bit for bit" in capsys.readouterr().out
+    same = tmp_path / "same.mcap"
+    rewrite_with_attachment(logged.path, same, lambda b: b)
+    assert ml.replay(same).match
+    edited = tmp_path / "edited.mcap"
+    rewrite_with_attachment(
+        logged.path, edited, lambda b: b.replace(b'stiffness="600"', b'stiffness="601"', 1)
+    )
+    report = ml.replay(edited)
+    assert not report.match and report.logged == report.replayed == HOPS
+    assert report.mismatches[0] == "the MJCF attachment differs from the one recorded (sha256)"
+    assert any(m.startswith("stride 1 t_liftoff:") for m in report.mismatches)
+    assert main(["replay", str(edited)]) == 1
+    assert "MISMATCH" in capsys.readouterr().out
+
+
+def test_info_and_replay_of_bad_files_fail_in_one_line(
+    logged: ml.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["info", str(logged.path)]) == 0
+    out = capsys.readouterr().out
+    assert "status: complete" in out and "/hopper/state" in out
+    cut = truncated_copy(logged.path, tmp_path / "cut.mcap", 0.6)
+    assert main(["info", str(cut)]) == 1
+    assert "status: INCOMPLETE: truncated at byte" in capsys.readouterr().out
+    (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
+    (tmp_path / "text.mcap").write_text("hello\n")
+    cases = [("replay", cut, "is incomplete"), ("info", tmp_path / "text.mcap", "not an MCAP"),
+             ("replay", tmp_path / "text.mcap", "not an MCAP"),
+             ("info", tmp_path / "junk.mcap", "not an mjhop run log"),
+             ("replay", tmp_path / "nope.mcap", "cannot read")]  # fmt: skip
+    for cmd, path, msg in cases:
+        assert main([cmd, str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and err.startswith(f"mjhop {cmd}: error: ") and msg in err
+
+
+def test_run_out_writes_the_log_and_the_same_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "c.mcap"
+    assert main(["run", "--case", "C", "--hops", "3", "--json", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert main(["run", "--case", "C", "--hops", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == doc
+    assert re.search(r"mjhop run: t = \d+\.\d{3} s simulated, \d/3 strides", captured.err)
+    assert f"wrote {out}" in captured.err
+    log = ml.read_run(out)
+    assert log.run["case"] == "C" and len(log.strides["index"]) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.mcap"]
+    missing = tmp_path / "no" / "such" / "dir.mcap"
+    assert main(["run", "--hops", "1", "--out", str(missing)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mjhop run: error: cannot write") and "\n" not in err
+    assert not (tmp_path / "no").exists()
+
+
+def test_sigkill_leaves_a_part_file_readable_to_the_last_progress(tmp_path: Path) -> None:
+    """Kill a logging run (SIGKILL) after about 1 s of wall time: the .part file's readable
+    state reaches within 0.1 s of simulated time of the last progress line it printed."""
+    out = tmp_path / "killed.mcap"
+    cmd = [sys.executable, "-m", "mjhop.cli", "run", "--case", "A", "--hops", "200",
+           "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    started = threading.Event()
+
+    def read() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            started.set()
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    t0 = time.monotonic()
+    try:
+        assert started.wait(120), "no progress reported"
+        time.sleep(max(0.0, 1.0 - (time.monotonic() - t0)) + 0.3)
+        assert proc.poll() is None, "the run finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(30)
+        reader.join(30)
+    assert proc.returncode == -signal.SIGKILL
+    progress = [float(m.group(1)) for m in map(re.compile(r"t = ([\d.]+) s simulated").search,
+                                                lines) if m]  # fmt: skip
+    assert progress, lines
+    assert not out.exists()
+    part = ml.part_path(out)
+    log = ml.read_run(part, allow_incomplete=True)
+    assert not log.complete
+    margin = log.end_time - progress[-1]
+    print(f"SIGKILL: last progress t = {progress[-1]:.3f} s, readable to {log.end_time:.3f} s "
+          f"(margin {margin:+.3f} s)")  # fmt: skip
+    assert margin >= -0.1
+    assert len(log.state["time"]) == math.floor((log.end_time + 0.5e-4) * STATE_RATE) + 1
+    info = subprocess.run([sys.executable, "-m", "mjhop.cli", "info", str(part)],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert info.returncode == 1 and "status: INCOMPLETE" in info.stdout
