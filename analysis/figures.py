@@ -303,6 +303,8 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
                         zorder=6, label="CoM G (reference)")  # fmt: skip
                 ax.plot(ref["toe"][:, 0] - dx, ref["toe"][:, 1], "--", color="darkred", lw=1.0,
                         zorder=6, label="tiptoe A (reference)")  # fmt: skip
+            ax.text(0.98, 0.02, f"start: {p.start}", transform=ax.transAxes, ha="right",
+                    va="bottom", fontsize=6, color="0.35", zorder=7)  # fmt: skip
             ax.set_xlim(mid - width / 2, mid + width / 2)
             ax.set_ylim(-0.06, z_top)
             ax.set_aspect("equal", adjustable="box")

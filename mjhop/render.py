@@ -270,8 +270,8 @@ class View:
     width: int = 640
     height: int = 480
     camera: str = "follow"
-    distance: float = 2.6
-    height_m: float = 0.6
+    distance: float = 2.0
+    height_m: float = 0.55
     elevation: float = -8.0
     overlay: bool = True
 
