@@ -41,7 +41,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from mjhop.params import BODIES, CASES, SITES, get_case, load_model  # noqa: E402
+from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model  # noqa: E402
 from mjhop.render import gait_start  # noqa: E402
 from mjhop.runplot import house_style  # noqa: E402
 from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
@@ -235,22 +235,41 @@ def case_paths(
         x_shift=float(com[0, 0]),
     )
     if reference:
-        paths.reference = reference_paths(sim, x_hat0, hops)
+        paths.reference = reference_paths(sim, x_hat0, hops, sample_dt)
     return paths
 
 
-def reference_paths(sim: Simulator, x_hat0: np.ndarray, hops: int) -> dict[str, np.ndarray]:
-    """The reference model's CoM and tiptoe paths for ``hops`` strides from ``x_hat0`` (the
-    soft-contact lift-off state with the tiptoe put on the ground at rest)."""
-    try:
-        from analysis.reference.trajectory import sample_strides
-    except ImportError as exc:
-        raise FigureError(f"the reference overlay needs analysis.reference: {exc}") from None
+def reference_paths(
+    sim: Simulator, x_hat0: np.ndarray, hops: int, sample_dt: float = SAMPLE_DT
+) -> dict[str, np.ndarray]:
+    """The reference (rigid-contact) model's CoM and tiptoe paths for ``hops`` strides from
+    ``x_hat0``, the soft-contact lift-off state with the tiptoe put on the ground at rest
+    (z_A = xdot_A = zdot_A = 0: a rigid lift-off). Sampled every ``sample_dt`` on the
+    integrator's dense output; the positions come from the same MJCF kinematics."""
+    from analysis.poincare import StrideError
+    from analysis.reference.hybrid import ReferenceModel, stride
+
+    model = ReferenceModel(sim.params, sim.gains, sim.v_d)
     x = np.array(x_hat0, dtype=float)
     x[1] = x[6] = x[7] = 0.0
-    qpos = sample_strides(sim.params, sim.gains, sim.v_d, x, hops)
+    t_all, q_all = [np.zeros(1)], [x[None, :N_Q]]
+    t0 = 0.0
+    for k in range(hops):
+        try:
+            rec = stride(model.fields, x, model.tol, dense=True)
+        except StrideError as exc:
+            raise FigureError(f"reference model, stride {k + 1} at v_d={sim.v_d}: {exc}") from None
+        for phase in (rec.flight, rec.stance):
+            assert phase.dense is not None
+            ts = np.append(np.arange(sample_dt, phase.duration, sample_dt), phase.duration)
+            t_all.append(t0 + ts)
+            q_all.append(np.asarray(phase.dense(ts)).T[:, :N_Q])
+            t0 += phase.duration
+        x = rec.x_next
+    t = np.concatenate(t_all)
+    qpos = np.concatenate(q_all)
     com, points = Kinematics(sim.model)(qpos)
-    return {"qpos": qpos, "com": com, "toe": points[:, 0, :].copy()}
+    return {"t": t, "qpos": qpos, "com": com, "toe": points[:, 0, :].copy()}
 
 
 # ------------------------------------------------------------------------------ Fig. 3 plot
@@ -312,10 +331,11 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
             ax.set_title(f"{name}: {title}, v_d = {p.v_d:+.1f} m/s", fontsize=9)
             ax.set_xlabel("x − x_G(0) [m]")
         axes[0][0].set_ylabel("z [m]")
-        axes[0][0].legend(loc="upper left", fontsize=7)
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
         fig.suptitle(f"Fig. 3: {data.hops} hops on the periodic gait (MuJoCo), a stick figure "
                      f"once per period at phase shift k/{data.hops}", fontsize=10)  # fmt: skip
-        fig.tight_layout()
+        fig.tight_layout(rect=(0.0, 0.05, 1.0, 1.0))
         if out is not None:
             _save(fig, out)
     return fig

@@ -107,6 +107,19 @@ def test_fig3_image_has_equal_axis_scales(fig3_data: figures.Fig3Data) -> None:
     assert figures.COM_COLOUR in colours and figures.TOE_COLOUR in colours
 
 
+def test_fig3_reference_overlay_follows_the_simulator() -> None:
+    data = figures.fig3(None, cases="C", hops=HOPS, reference=True, settle_hops=SETTLE)
+    p = data.cases["C"]
+    ref = p.reference
+    assert ref is not None and ref["com"].shape == (len(ref["t"]), 2)
+    # rigid and soft contact: the same gait to within millimetres over the two hops
+    assert ref["t"][-1] == pytest.approx(p.t[-1], abs=5e-3)
+    for j in (0, 1):
+        mj = np.interp(ref["t"], p.t, p.com[:, j])
+        assert np.abs(ref["com"][:, j] - mj).max() < 5e-3
+    assert abs(ref["toe"][:, 1].min()) < 1e-9  # the rigid tiptoe rests exactly on z = 0
+
+
 def _sweep_rows() -> dict[str, list[dict[str, object]]]:
     def row(v: float, mu: float, stable: bool, error: str | None = None) -> dict[str, object]:
         return {"v_d": v, "period": 0.28, "toe_apex": 0.045, "max_internal_abs": mu,
