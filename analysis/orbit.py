@@ -11,8 +11,7 @@ multiplier is 1 (P_sigma = 0 makes the K_v direction neutral: singular).
 
 The start is a settled state: the map iterated from ``x0`` (default: the standing drop) until
 the stride-to-stride change is small (0.1 suffices for the paper's cases; if Newton fails from
-there, settling continues). Newton refreshes DP only when the residual fails to shrink tenfold
-(a chord step otherwise), which matters where DP is expensive (finite differences).
+there, settling continues).
 """
 
 from __future__ import annotations
@@ -34,7 +33,7 @@ class NoOrbitError(RuntimeError):
 
     def __init__(self, v_d: float, reason: str, detail: str = "") -> None:
         message = f"no periodic orbit at v_d = {v_d:+g} m/s: {reason}"
-        super().__init__(message + (f" ({detail})" if detail else ""))
+        super().__init__(message + (f": {detail}" if detail else ""))
         self.v_d = v_d
         self.reason = reason
 
@@ -121,22 +120,33 @@ def _newton(
     max_newton: int,
     workers: int | None,
 ) -> Orbit:
+    """Newton on the nine coordinates; DP refreshed at every step where it is cheap (the
+    saltation method costs about two strides), else only when the residual shrinks less than
+    tenfold (a chord step otherwise: finite differences cost 21 strides)."""
     idx = list(NEWTON_COORDS)
-    x_next, info, mono = linearize(pmap, x, method, workers)
-    J = (mono.DP - np.eye(len(x)))[np.ix_(idx, idx)]
+    cheap = method == "saltation"
+
+    def newton_matrix(x: np.ndarray) -> tuple[np.ndarray, StrideInfo, np.ndarray]:
+        x_next, info, mono = linearize(pmap, x, method, workers)
+        return x_next, info, (mono.DP - np.eye(len(x)))[np.ix_(idx, idx)]
+
+    x_next, info, J = newton_matrix(x)
     r = first = float(np.abs(_residual(x, x_next)).max())
     for step in range(1, max_newton + 1):
         x = x.copy()
         x[idx] -= np.linalg.solve(J, _residual(x, x_next)[idx])
         r_old = r
-        x_next, info = pmap(x)
+        if cheap:
+            x_next, info, J = newton_matrix(x)
+        else:
+            x_next, info = pmap(x)
         r = float(np.abs(_residual(x, x_next)).max())
         if r <= tol:
             return Orbit(pmap.v_d, x, float(x_next[X_A] - x[X_A]), info, r, step, hops)
         if not np.isfinite(r) or r > 1e3 * first:
             raise NoOrbitError(pmap.v_d, "Newton diverged", f"residual {r:.3g} after {step} steps")
-        if r > 0.1 * r_old:
-            J = (linearize(pmap, x, method, workers)[2].DP - np.eye(len(x)))[np.ix_(idx, idx)]
+        if not cheap and r > 0.1 * r_old:
+            J = newton_matrix(x)[2]
     raise NoOrbitError(
         pmap.v_d, f"no convergence after {max_newton} Newton steps", f"residual {r:.3g}"
     )

@@ -9,8 +9,9 @@ the 13 numbers [q, qdot, K_v] is exact.
 One stride, started as a lift-off:
 
 * flight with f_F (eq. 3) and the flight torques (11)-(13) until z_A = 0 downwards (eq. 4).
-  Touchdown is armed only after the tiptoe's first apex (zdot_A = 0 downwards): a tiptoe that
-  goes below z = 0 before that means the previous lift-off was ill-posed, and raises;
+  The start must leave the ground (:func:`check_liftoff`), and touchdown is armed only after
+  the tiptoe's first apex (zdot_A = 0 downwards): a tiptoe that goes below z = 0 before that
+  means the lift-off was ill-posed, and raises;
 * the impact (5)-(6) and K_v unchanged (21);
 * stance with f_G (eq. 3), the stance torques (15)-(17), until the vertical contact force
   lambda_z of eq. (9) crosses zero upwards (eq. 7: the ground would have to pull);
@@ -28,7 +29,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from scipy.integrate import OdeSolution, solve_ivp
@@ -202,14 +203,16 @@ def _integrate(
     if sol.status < 0 or not np.all(np.isfinite(sol.y[:, -1])):
         raise StrideError("integration failed", f"{phase}: {sol.message}")
     if sol.t_events[-1].size:
-        raise StrideError(
-            "fell",
-            f"a joint below the ground or the hip below {FALL_HIP_HEIGHT} m in {phase}, "
-            f"{sol.t_events[-1][0]:.4f} s after it began",
-        )
+        _fell(f"in {phase}, {sol.t_events[-1][0]:.4f} s after it began")
     if not sol.t_events[0].size:
         raise StrideError(f"no {phase} end", f"the {phase} did not end within {MAX_PHASE_TIME} s")
     return sol
+
+
+def _fell(when: str) -> NoReturn:
+    raise StrideError(
+        "fell", f"a joint below the ground or the hip below {FALL_HIP_HEIGHT} m {when}"
+    )
 
 
 def _phase(sol: Any) -> Phase:
@@ -274,13 +277,22 @@ def required_friction(fields: Fields, X_touchdown: np.ndarray, stance: Phase) ->
 
 
 def check_liftoff(fields: Fields, X: np.ndarray) -> None:
-    """Raise unless the tiptoe accelerates upwards under the flight law right after lift-off."""
+    """Raise unless a flight starting at X leaves the ground at once.
+
+    Applied at every lift-off (z_A = zdot_A = 0: the tiptoe must accelerate upwards under the
+    flight law, or the foot would re-enter the ground at once and the hybrid model is
+    ill-posed) and to the start of every stride, which may be a perturbed lift-off: on or
+    below the ground the tiptoe must move, or else accelerate, upwards.
+    """
+    z_A, zdot_A = float(X[1]), float(X[7])
+    if z_A > 0:
+        return
     zddot_A = float(fields.flight(X)[7])
-    if zddot_A <= 0:
+    if z_A < 0 or zdot_A < 0 or (zdot_A == 0 and zddot_A <= 0):
         raise StrideError(
             "ill-posed lift-off",
-            f"under the flight law the tiptoe would accelerate into the ground "
-            f"(zddot_A = {zddot_A:.4g} m/s^2)",
+            f"the tiptoe would go into the ground under the flight law (z_A = {z_A:.3g} m, "
+            f"zdot_A = {zdot_A:.3g} m/s, zddot_A = {zddot_A:.4g} m/s^2)",
         )
 
 
@@ -297,6 +309,9 @@ class StrideRecord:
 def stride(fields: Fields, x_hat: np.ndarray, tol: Tolerances, dense: bool = False) -> StrideRecord:
     """One lift-off-to-lift-off stride from x_hat, treated as a lift-off (xi = 0)."""
     X0 = np.append(np.asarray(x_hat, dtype=float), 0.0)
+    if fields.fall_margin(X0) < 0:
+        _fell("at the start")
+    check_liftoff(fields, X0)
     flight, toe_apex = integrate_flight(fields, X0, tol, dense)
     stance = integrate_stance(fields, impact_reset(fields, flight.X_end), tol, dense)
     X_next = liftoff_reset(fields.gains, stance.X_end)

@@ -1,0 +1,185 @@
+"""``mjhop-analyse``: the stability analyser's command line.
+
+``mjhop-analyse floquet --case A|B|C | --speed V [--model NAME] [--json] [--workers N]`` finds
+the relative periodic orbit (Newton shooting), DP by the model's best method (the reference
+model: variational equations and saltation matrices, eqs. 26-27) with the finite-difference DP
+beside it, and the labelled Floquet multipliers with the two verdicts (eq. 28). ``--model``
+chooses among :data:`MODELS`; the JSON keeps one entry per model under ``"models"``.
+
+``mjhop-analyse figure ...`` is :mod:`analysis.figures`.
+
+A user error (bad argument, a speed without a periodic orbit) prints one line on stderr and
+exits with status 2 (argument) or 1 (no orbit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
+
+from analysis.figures import add_figure_parser
+from analysis.floquet import Floquet, analyse, match
+from analysis.monodromy import default_method, monodromy
+from analysis.orbit import NoOrbitError, Orbit, periodic_orbit
+from analysis.poincare import PoincareMap
+from analysis.reference import ReferenceModel
+from mjhop.params import Gains, ModelError, get_case
+
+#: The models ``--model`` offers: name -> builder (v_d, gains) -> PoincareMap.
+MODELS: dict[str, Callable[[float, Gains], PoincareMap]] = {
+    "reference": lambda v_d, gains: ReferenceModel.load(v_d, gains),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1: {value}")
+    return value
+
+
+def _orbit_summary(orbit: Orbit) -> dict[str, Any]:
+    info = orbit.info
+    return {
+        "period": info.period,
+        "flight_time": info.flight_time,
+        "stance_time": info.stance_time,
+        "toe_apex": info.toe_apex,
+        "mean_speed": info.speed,
+        "residual": orbit.residual,
+        "newton_steps": orbit.newton_steps,
+        "settle_hops": orbit.settle_hops,
+        "required_friction": info.required_friction,
+    }
+
+
+def _verdicts(fl: Floquet) -> dict[str, Any]:
+    return {
+        "max_internal_abs": fl.max_internal_abs,
+        "internal_stable": fl.internal_stable,
+        "orbit_stable": fl.orbit_stable,
+    }
+
+
+def analyse_model(pmap: PoincareMap, workers: int | None = None) -> dict[str, Any]:
+    """Orbit, multipliers by the map's best method and by finite differences, verdicts."""
+    start = time.perf_counter()
+    orbit = periodic_orbit(pmap, workers=workers)
+    method = default_method(pmap)
+    fl = analyse(monodromy(pmap, orbit, method, workers))
+    fl_fd = fl if method == "fd" else analyse(monodromy(pmap, orbit, "fd", workers))
+    order, difference = match(fl, fl_fd)
+    return {
+        **_orbit_summary(orbit),
+        "method": method,
+        "multipliers": [m.as_dict() for m in fl.multipliers],
+        "fd_multipliers": [fl_fd.multipliers[j].as_dict() for j in order],
+        "fd_vs_saltation": None if method == "fd" else difference,
+        **_verdicts(fl),
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _print_model(name: str, r: dict[str, Any]) -> None:
+    print(f"model {name}")
+    print(
+        f"  orbit: period {r['period']:.6f} s (flight {r['flight_time']:.6f} s, stance "
+        f"{r['stance_time']:.6f} s), tiptoe apex {1e3 * r['toe_apex']:.3f} mm, mean speed "
+        f"{r['mean_speed']:+.6f} m/s"
+    )
+    friction = r["required_friction"]
+    print(
+        f"  Newton residual {r['residual']:.2e} ({r['newton_steps']} steps after "
+        f"{r['settle_hops']} settling hops)"
+        + ("" if friction is None else f", required friction {friction:.3f}")
+    )
+    print(
+        f"  {'mu (' + r['method'] + ')':>26} {'|mu|':>9} {'|dmu/dP_s|':>10}  {'label':<12}"
+        f"{'mu (finite differences)':>26} {'|diff|':>9}"
+    )
+    for m, f in zip(r["multipliers"], r["fd_multipliers"], strict=True):
+        diff = abs(complex(m["re"], m["im"]) - complex(f["re"], f["im"]))
+        print(
+            f"  {m['re']:+12.8f} {m['im']:+12.8f}j {m['abs']:9.6f} {m['dmu_dPsigma']:10.5f}  "
+            f"{m['label']:<12}{f['re']:+12.8f} {f['im']:+12.8f}j {diff:9.2e}"
+        )
+    if r["fd_vs_saltation"] is not None:
+        print(f"  largest |mu_saltation - mu_fd|: {r['fd_vs_saltation']:.2e}")
+    yes = {True: "yes", False: "NO"}
+    print(
+        f"  internal_stable: {yes[r['internal_stable']]} (max internal |mu| "
+        f"{r['max_internal_abs']:.6f}); orbit_stable: {yes[r['orbit_stable']]}"
+    )
+    print(f"  {r['seconds']:.2f} s")
+
+
+def cmd_floquet(args: argparse.Namespace) -> int:
+    """Run ``floquet``: the report of every chosen model, or one error line."""
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    gains = Gains()
+    models = {}
+    try:
+        for name in [args.model]:
+            models[name] = analyse_model(MODELS[name](v_d, gains), args.workers)
+    except (NoOrbitError, ModelError) as exc:
+        print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps({"v_d": v_d, "models": models}, indent=2))
+        return 0
+    case = "" if args.case is None else f" (case {args.case})"
+    print(f"Floquet analysis at v_d = {v_d:+g} m/s{case}")
+    for name, report in models.items():
+        _print_model(name, report)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mjhop-analyse", description="Stability analysis of the hopper.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    fl = sub.add_parser("floquet", help="periodic orbit and labelled Floquet multipliers")
+    speed = fl.add_mutually_exclusive_group(required=True)
+    speed.add_argument("--case", choices=("A", "B", "C"), help="the paper's case (Sec. 4)")
+    speed.add_argument("--speed", type=_finite, help="target speed v_d in m/s")
+    fl.add_argument("--model", choices=sorted(MODELS), default="reference", help="model")
+    fl.add_argument("--json", action="store_true", help="print one JSON object")
+    fl.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    fl.set_defaults(func=cmd_floquet)
+    add_figure_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``mjhop-analyse``."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
