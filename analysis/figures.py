@@ -332,10 +332,11 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
             ax.set_xlabel("x − x_G(0) [m]")
         axes[0][0].set_ylabel("z [m]")
         handles, labels = axes[0][0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                   ncol=len(labels), frameon=False)  # fmt: skip
         fig.suptitle(f"Fig. 3: {data.hops} hops on the periodic gait (MuJoCo), a stick figure "
                      f"once per period at phase shift k/{data.hops}", fontsize=10)  # fmt: skip
-        fig.tight_layout(rect=(0.0, 0.05, 1.0, 1.0))
+        fig.tight_layout()
         if out is not None:
             _save(fig, out)
     return fig
