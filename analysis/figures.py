@@ -494,7 +494,7 @@ def convergence_plot(rows: Sequence[dict[str, Any]], out: str | Path) -> dict[st
             if d is not None and math.isfinite(float(d)) and float(d) > 0:
                 ax.axhline(float(d), color=MODEL_COLOURS[(j + 1) % len(MODEL_COLOURS)], ls="--",
                            lw=1.0, label=f"{r['rung']} (rigid)")  # fmt: skip
-        ax.set_xlabel("contact stiffness [N/m per unit mass]")
+        ax.set_xlabel("contact stiffness (direct solref)")
         ax.set_ylabel("max |Δμ| nontrivial")
         ax.set_title("Multipliers vs the reference model")
         if good.any() or rigid:
@@ -528,7 +528,8 @@ def cmd_figure(args: argparse.Namespace) -> int:
             out = args.out or "fig3.png"
             data = fig3(out, args.cases, args.hops, args.reference, settle_hops=args.settle)
             for p in data.cases.values():
-                print(f"case {p.case}: {p.start}; {len(p.liftoffs)} hops in {p.t[-1]:.3f} s")
+                n = len(p.liftoffs)
+                print(f"case {p.case}: {p.start}; {n} hop{'s' * (n != 1)} in {p.t[-1]:.3f} s")
         elif args.name == "stability":
             rows = _need_rows(args)
             if not isinstance(rows, dict):
