@@ -31,6 +31,7 @@ import math
 import multiprocessing
 import os
 import tempfile
+import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,7 +142,7 @@ class Settings:
 
 
 def _row(
-    spec: RunSpec, result: dict[str, Any] | None, wall: float | None, error: str | None
+    spec: RunSpec, result: dict[str, Any] | None, wall: float, error: str | None
 ) -> dict[str, Any]:
     """A run's summary row from its ``mjhop run --json`` object (JSON-clean: NaN -> null)."""
     row: dict[str, Any] = {
@@ -172,6 +173,7 @@ def _row(
 
 def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
     """Worker task: record one run into ``out_dir`` and return its summary row."""
+    t0 = time.perf_counter()
     try:
         logged = record_run(
             Path(out_dir) / spec.file,
@@ -184,7 +186,7 @@ def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
             frame_rate=settings.frame_rate,
         )
     except SimulationError as exc:
-        return _row(spec, None, None, f"SimulationError: {exc}")
+        return _row(spec, None, time.perf_counter() - t0, f"SimulationError: {exc}")
     # Through JSON, so that a row is the same whether it comes from here or from the file.
     result = json.loads(json.dumps(json_clean(logged.result.to_json())))
     return _row(spec, result, logged.wall_time, None)
@@ -324,8 +326,12 @@ def run_batch(
             todo.append(spec)
         else:
             rows[spec.index] = row
-    bar = tqdm(total=len(specs), initial=len(rows), unit="run", desc="batch", disable=not progress)
-    with bar, executor(workers, scheduler) as pool:
+    with (
+        executor(workers, scheduler) as pool,
+        tqdm(
+            total=len(specs), initial=len(rows), unit="run", desc="batch", disable=not progress
+        ) as bar,
+    ):
         futures = [pool.submit(run_one, spec, str(out), settings) for spec in todo]
         try:
             for fut in cf.as_completed(futures):
