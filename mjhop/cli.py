@@ -285,7 +285,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    """``mjhop batch``: a grid of logged runs and their summary; exit 1 if a run failed."""
+    """``mjhop batch``: a grid of logged runs and their summary. A run that raised
+    ``SimulationError`` (a numerical blow-up) is an outcome of the grid, not an error of the
+    batch: its row says so, and a warning names it."""
     from mjhop import batch
 
     speeds = batch.parse_speeds(args.speeds)
@@ -307,8 +309,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
     print(f"batch: {len(rows)} runs in {args.out} ({fell} fell, {len(failed)} failed); "
           f"{batch.SUMMARY_JSON}, {batch.SUMMARY_CSV}")  # fmt: skip
     for r in failed:
-        print(f"  run {r['run']} (v_d = {r['v_d']:+.4f}): {r['error']}", file=sys.stderr)
-    return 1 if failed else 0
+        print(f"mjhop batch: warning: run {r['run']} (v_d = {r['v_d']:+.4f}): {r['error']}",
+              file=sys.stderr)  # fmt: skip
+    return 0
 
 
 def add_rate_args(p: argparse.ArgumentParser) -> None:
