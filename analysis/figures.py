@@ -28,23 +28,19 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import mujoco
+import numpy as np
 
-matplotlib.use("Agg")
+from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model
+from mjhop.render import gait_start
+from mjhop.runplot import house_style, pyplot
 
-import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-
-from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model  # noqa: E402
-from mjhop.render import gait_start  # noqa: E402
-from mjhop.runplot import house_style  # noqa: E402
-from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+from mjhop.sim import Event, SimulationError, Simulator
 
 #: Image formats the figure functions write.
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
@@ -83,7 +79,7 @@ def _save(fig: Figure, path: Path) -> None:
     try:
         fig.savefig(path, bbox_inches="tight")
     finally:
-        plt.close(fig)
+        pyplot().close(fig)
 
 
 # ------------------------------------------------------------------------------ Fig. 3 data
@@ -286,6 +282,8 @@ def draw_stick(
     ax.plot(points[1:, 0], points[1:, 1], "o", ms=2.8, mfc="white", mec=STICK_COLOUR,
             mew=0.8, alpha=alpha, zorder=4)  # fmt: skip
     D = points[3]
+    from matplotlib.patches import Circle
+
     ax.add_patch(Circle((D[0], D[1]), radius, fc="0.85", ec=STICK_COLOUR, lw=0.9,
                         alpha=0.55 * alpha, zorder=2))  # fmt: skip
     tip = D + radius * np.array([math.cos(wheel_angle), math.sin(wheel_angle)])
@@ -301,6 +299,7 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
         spans.append((x.min() - radius, x.max() + radius))
     width = max(b - a for a, b in spans) + 0.1
     z_top = max(float(p.points[:, :, 1].max()) for p in data.cases.values()) + radius + 0.05
+    plt = pyplot()
     with house_style():
         fig, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 4.2), squeeze=False)
         for ax, name, (a, b) in zip(axes[0], names, spans):
@@ -417,6 +416,7 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
     if not rows or not any(rows.values()):
         raise FigureError("no sweep rows to plot")
     plotted: dict[str, Any] = {}
+    plt = pyplot()
     with house_style():
         fig, (ax, ax2) = plt.subplots(
             2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": [2, 1.2]}
@@ -479,6 +479,7 @@ def convergence_plot(rows: Sequence[dict[str, Any]], out: str | Path) -> dict[st
     diff = _col(soft, "max_nontrivial_diff")
     wall = _col(soft, "wall")
     good = np.isfinite(diff) & (diff > 0) & np.isfinite(k) & (k > 0)
+    plt = pyplot()
     with house_style():
         fig, (ax, ax2) = plt.subplots(
             1, 2, figsize=(9.0, 3.8), gridspec_kw={"width_ratios": [3, 2]}

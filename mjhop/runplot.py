@@ -19,18 +19,24 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, cast
 
-import matplotlib
+import mujoco
+import numpy as np
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from mjhop.params import BODIES, check_structure  # noqa: E402
+from mjhop.params import BODIES, check_structure
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 STANCE_COLOUR = "0.85"
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the non-interactive Agg backend (imported on first use: it is slow
+    to import, and the command lines that never draw should not pay for it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 @contextmanager
@@ -51,7 +57,7 @@ def house_style() -> Iterator[None]:
         "axes.spines.right": False,
         "lines.linewidth": 1.4,
     }
-    with plt.rc_context(cast(Any, style)):
+    with pyplot().rc_context(cast(Any, style)):
         yield
 
 
@@ -189,6 +195,7 @@ def _title(src: Path, s: dict[str, Any]) -> str:
 
 def _draw(s: dict[str, Any], out: Path, title: str) -> None:
     t = s["t"]
+    plt = pyplot()
     with house_style():
         fig, axes = plt.subplots(5, 1, figsize=(9.0, 9.0), sharex=True)
         _shade(axes, s["stance"])
