@@ -142,11 +142,11 @@ def _print_model(name: str, r: dict[str, Any]) -> None:
 def cmd_floquet(args: argparse.Namespace) -> int:
     """Run ``floquet``: the report of every chosen model, or one error line."""
     v_d = args.speed if args.case is None else get_case(args.case).v_d
-    gains = Gains()
+    names = [args.model]  # one name per model; a "both" choice would list several
     models = {}
     try:
-        for name in [args.model]:
-            models[name] = analyse_model(MODELS[name](v_d, gains), args.workers)
+        for name in names:
+            models[name] = analyse_model(MODELS[name](v_d, Gains()), args.workers)
     except (NoOrbitError, ModelError) as exc:
         print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
         return 1

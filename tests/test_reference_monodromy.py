@@ -18,7 +18,7 @@ from scipy.optimize import linear_sum_assignment
 from analysis.cli import main
 from analysis.floquet import NONTRIVIAL_COORDS, Floquet, analyse, match
 from analysis.monodromy import Monodromy, linearize, map_many, monodromy
-from analysis.orbit import Orbit, periodic_orbit
+from analysis.orbit import NoOrbitError, Orbit, periodic_orbit
 from analysis.poincare import CONTACT_COORDS, K_V, SECTION_COORDS, StrideInfo
 from analysis.reference import ReferenceModel
 from analysis.reference.variational import linearize as linearize_reference
@@ -153,6 +153,22 @@ def test_controlled_multiplier_is_the_one_P_sigma_moves() -> None:
     for m in fl.of("internal"):
         i = int(np.argmin(np.abs(start - m.mu)))
         assert abs(end[i] - 1) > 0.1
+
+
+def test_variational_integration_is_converged_on_the_state_grid() -> None:
+    a = analysed("B")
+    one = linearize_reference(a.model, a.orbit.x_hat).DP
+    two = linearize_reference(a.model, a.orbit.x_hat, substeps=2).DP
+    assert np.abs(one - two).max() <= 1e-9 * np.abs(one).max()
+
+
+def test_no_orbit_errors_name_v_d_and_the_reason() -> None:
+    model = analysed("B").model
+    with pytest.raises(NoOrbitError, match=r"v_d = \+0 m/s: no convergence after 1 Newton steps"):
+        periodic_orbit(model, settle_tols=(10.0,), max_newton=1)
+    with pytest.raises(NoOrbitError, match=r"v_d = \+5 m/s: ill-posed") as exc:
+        periodic_orbit(ReferenceModel.load(5.0))
+    assert exc.value.v_d == 5.0
 
 
 def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:

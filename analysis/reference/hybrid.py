@@ -29,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
+from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
@@ -264,8 +265,8 @@ FRICTION_LOAD_FRACTION = 0.05
 def required_friction(fields: Fields, X_touchdown: np.ndarray, stance: Phase) -> float:
     """The friction coefficient the no-slip assumption needs (Sec. 2.2).
 
-    The larger of the impact impulse ratio |Lambda_x / Lambda_z| (the impulse is
-    -gamma_q H dqdot, eqs. 5-6) and max |lambda_x / lambda_z| at the stance's integrator steps
+    The larger of the impact's ratio |Lambda_x / Lambda_z| (the ground's impulse on the tiptoe
+    is (H dqdot)_A, eqs. 5-6) and max |lambda_x / lambda_z| at the stance's integrator steps
     while |lambda_z| >= FRICTION_LOAD_FRACTION of its peak.
     """
     q, qdot = X_touchdown[:6], X_touchdown[6:12]
@@ -349,7 +350,7 @@ class ReferenceModel:
 
     @classmethod
     def load(
-        cls, v_d: float, gains: Gains | None = None, xml_path: str | None = None
+        cls, v_d: float, gains: Gains | None = None, xml_path: str | Path | None = None
     ) -> ReferenceModel:
         """The model with the parameters of the MJCF (default: the package's hopper.xml)."""
         return cls(HopperParams.from_model(load_model(xml_path)), gains or Gains(), v_d)
