@@ -36,19 +36,36 @@ def contact_free_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
     return spec.compile()
 
 
-class IdealContactMap:
-    """Lift-off-to-lift-off map of MuJoCo with rigid, inelastic, no-slip contact."""
+def _with_dt(model: mujoco.MjModel, dt: float | None) -> mujoco.MjModel:
+    if dt is not None:
+        model.opt.timestep = dt
+    return model
 
-    def __init__(self, gains: Gains, v_d: float, xml_path: str | Path | None = None) -> None:
+
+class IdealContactMap:
+    """Lift-off-to-lift-off map of MuJoCo with rigid, inelastic, no-slip contact; ``dt`` is the
+    time step of both phases (default: the MJCF's)."""
+
+    def __init__(
+        self,
+        gains: Gains,
+        v_d: float,
+        xml_path: str | Path | None = None,
+        dt: float | None = None,
+    ) -> None:
+        if dt is not None and not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt={dt!r} must be a positive time step in s")
         self._gains = gains
         self._v_d = float(v_d)
         self.xml_path = xml_path
+        self.dt = dt
         self._parts: tuple[Simulator, mujoco.MjModel, mujoco.MjData] | None = None
 
     def _built(self) -> tuple[Simulator, mujoco.MjModel, mujoco.MjData]:
         if self._parts is None:
-            flight = Simulator(self._gains, self._v_d, model=contact_free_model(self.xml_path))
-            twin = pinned_model(self.xml_path)
+            free = _with_dt(contact_free_model(self.xml_path), self.dt)
+            flight = Simulator(self._gains, self._v_d, model=free)
+            twin = _with_dt(pinned_model(self.xml_path), self.dt)
             self._parts = (flight, twin, mujoco.MjData(twin))
         return self._parts
 
@@ -65,10 +82,7 @@ class IdealContactMap:
         return self._v_d
 
     def with_gains(self, gains: Gains) -> IdealContactMap:
-        return IdealContactMap(gains, self._v_d, self.xml_path)
-
-    def with_speed(self, v_d: float) -> IdealContactMap:
-        return IdealContactMap(self._gains, v_d, self.xml_path)
+        return IdealContactMap(gains, self._v_d, self.xml_path, self.dt)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

@@ -16,7 +16,7 @@ rolling moves x_A by r times the change of th1, which no stiffness removes).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +30,21 @@ from mjhop.sim import FallError, SimulationError, Simulator
 
 @dataclass(frozen=True)
 class Contact:
-    """Tiptoe contact setting: stiffness (N/m per unit mass-scaled constraint, solref -k),
-    damping (solref -b), time step dt (s) and sphere radius (m). Defaults: assets/hopper.xml."""
+    """Tiptoe contact setting: stiffness k and damping b of the direct ``solref="-k -b"``
+    (the contact's reference acceleration is -b v - k r), time step dt (s), sphere radius (m)."""
 
-    stiffness: float = 1e6
-    damping: float = 1e4
-    dt: float = 1e-4
-    radius: float = 1e-3
+    stiffness: float
+    damping: float
+    dt: float
+    radius: float
+
+    @classmethod
+    def of(cls, xml_path: str | Path | None = None) -> Contact:
+        """The setting of the MJCF (default: assets/hopper.xml)."""
+        model = mujoco.MjModel.from_xml_path(str(xml_path or MODEL_XML))
+        k, b = -model.pair_solref[0]
+        radius = model.geom_size[model.geom("tiptoe").id, 0]
+        return cls(float(k), float(b), float(model.opt.timestep), float(radius))
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping", "dt", "radius"):
@@ -67,7 +75,8 @@ class Contact:
 
 
 class MuJoCoMap:
-    """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``)."""
+    """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
+    as it is, or with another :class:`Contact` setting."""
 
     def __init__(
         self,
@@ -78,14 +87,15 @@ class MuJoCoMap:
     ) -> None:
         self._gains = gains
         self._v_d = float(v_d)
-        self.contact = contact or Contact()
+        self.contact = contact
         self.xml_path = xml_path
         self._sim: Simulator | None = None
 
     @property
     def sim(self) -> Simulator:
         if self._sim is None:
-            self._sim = Simulator(self._gains, self._v_d, model=self.contact.model(self.xml_path))
+            model = None if self.contact is None else self.contact.model(self.xml_path)
+            self._sim = Simulator(self._gains, self._v_d, model=model, xml_path=self.xml_path)
         return self._sim
 
     @property
@@ -120,11 +130,6 @@ class MuJoCoMap:
     def with_gains(self, gains: Gains) -> MuJoCoMap:
         return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path)
 
-    def with_contact(self, contact: Contact) -> MuJoCoMap:
-        return MuJoCoMap(self._gains, self._v_d, contact, self.xml_path)
-
-    def with_speed(self, v_d: float) -> MuJoCoMap:
-        return MuJoCoMap(self._gains, v_d, self.contact, self.xml_path)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -134,11 +139,3 @@ class MuJoCoMap:
     def __repr__(self) -> str:
         return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact})"
 
-
-def default_contact() -> Contact:
-    """The contact of assets/hopper.xml, read from the compiled model."""
-    model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
-    tip = model.geom("tiptoe").id
-    k, b = -model.pair_solref[0]
-    return replace(Contact(), stiffness=float(k), damping=float(b),
-                   dt=float(model.opt.timestep), radius=float(model.geom_size[tip, 0]))  # fmt: skip

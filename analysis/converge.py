@@ -1,0 +1,91 @@
+"""The cross-check ladder from soft to rigid contact (the analyser issue, item 8).
+
+Rungs: MuJoCo's soft contact at increasing stiffness, each with the time step refined with it
+(dt ~ 1/sqrt(k), damping ~ sqrt(k): the damping ratio and b dt stay fixed, see
+:meth:`analysis.mujoco_map.Contact.stiffer`) and the tiptoe sphere shrunk with it; then MuJoCo
+with ideal contact (:class:`analysis.ideal_map.IdealContactMap`: impact projection, tiptoe
+pinned exactly, release at lambda_z = 0); then the reference model. Every rung reports its
+largest matched nontrivial-multiplier difference from the reference model and the orbit-level
+differences.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from analysis.compare import ModelResult, compare, solve
+from analysis.ideal_map import IdealContactMap
+from analysis.mujoco_map import Contact, MuJoCoMap
+from analysis.reference.hybrid import ReferenceModel
+from mjhop.params import Gains
+
+#: Stiffness factors of the soft rungs over the default contact.
+FACTORS = (1.0, 4.0, 16.0)
+#: Time step of the ideal-contact rung (its Euler error is ~1e-3 in the multipliers at 1e-4).
+IDEAL_DT = 2.5e-5
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One rung: its name, contact setting (None for rigid), time step, sphere radius, the
+    largest nontrivial multiplier difference from the reference and the orbit differences."""
+
+    rung: str
+    stiffness: float | None
+    damping: float | None
+    dt: float | None
+    radius: float | None
+    max_nontrivial_diff: float
+    orbit_diff: dict[str, float]
+    wall: float
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def ladder(
+    v_d: float,
+    gains: Gains | None = None,
+    factors: tuple[float, ...] = FACTORS,
+    workers: int | None = None,
+) -> list[Rung]:
+    """Solve every rung at v_d and compare it with the reference model."""
+    gains = gains or Gains()
+    reference = solve(ReferenceModel.load(v_d, gains), workers=workers)
+    rungs: list[Rung] = []
+    x0: np.ndarray | None = reference.orbit.x_hat
+    base = Contact.of()
+    for f in factors:
+        contact = base.stiffer(f)
+        result = solve(MuJoCoMap(gains, v_d, contact), x0, workers=workers, method="fd")
+        x0 = result.orbit.x_hat
+        rungs.append(_rung(f"soft k x{f:g}", contact, result, reference))
+    ideal = solve(IdealContactMap(gains, v_d, dt=IDEAL_DT), reference.orbit.x_hat,
+                  workers=workers, method="fd")  # fmt: skip
+    rungs.append(_rung("ideal contact", None, ideal, reference, dt=IDEAL_DT))
+    rungs.append(_rung("reference", None, reference, reference))
+    return rungs
+
+
+def _rung(
+    name: str,
+    contact: Contact | None,
+    result: ModelResult,
+    reference: ModelResult,
+    dt: float | None = None,
+) -> Rung:
+    start = time.perf_counter()
+    cmp = compare(result, reference)
+    return Rung(
+        rung=name,
+        stiffness=None if contact is None else contact.stiffness,
+        damping=None if contact is None else contact.damping,
+        dt=contact.dt if contact is not None else dt,
+        radius=None if contact is None else contact.radius,
+        max_nontrivial_diff=cmp.max_nontrivial_diff,
+        orbit_diff=cmp.orbit_diff,
+        wall=result.seconds + (time.perf_counter() - start),
+    )

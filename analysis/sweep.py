@@ -1,0 +1,148 @@
+"""Speed sweeps: the periodic orbit and its Floquet verdicts over a range of v_d.
+
+Each speed's orbit is continued from its neighbour's (Newton starts from the previous lift-off
+state, which settles in a few hops where the gait changes smoothly with v_d). Where two
+neighbouring speeds get different verdicts (stable / unstable / no orbit), the edge between
+them is located by bisection to ``edge_tol`` (0.02 m/s by default), continuing from the stable
+side. A speed is *stable* when its orbit exists and every nontrivial multiplier is inside the
+unit circle (``orbit_stable``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from analysis.floquet import analyse
+from analysis.monodromy import monodromy
+from analysis.orbit import NoOrbitError, Orbit, periodic_orbit
+from analysis.poincare import PoincareMap
+
+MapAt = Callable[[float], PoincareMap]
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One speed of a sweep; ``error`` says why there is no orbit (the other numbers are NaN)."""
+
+    v_d: float
+    period: float
+    toe_apex: float
+    max_internal_abs: float
+    controlled_abs: float
+    internal_stable: bool
+    orbit_stable: bool
+    error: str | None = None
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def evaluate(
+    map_at: MapAt, v_d: float, x0: np.ndarray | None, workers: int | None
+) -> tuple[SweepRow, Orbit | None]:
+    """The sweep row at v_d (orbit from x0, monodromy by the map's default method)."""
+    pmap = map_at(v_d)
+    try:
+        orbit = periodic_orbit(pmap, x0, workers=workers)
+    except NoOrbitError as exc:
+        nan = math.nan
+        return SweepRow(v_d, nan, nan, nan, nan, False, False, str(exc)), None
+    fl = analyse(monodromy(pmap, orbit, "fd", workers))
+    controlled = max((abs(m.mu) for m in fl.of("controlled")), default=math.nan)
+    row = SweepRow(
+        v_d,
+        orbit.info.period,
+        orbit.info.toe_apex,
+        fl.max_internal_abs,
+        controlled,
+        fl.internal_stable,
+        fl.orbit_stable,
+    )
+    return row, orbit
+
+
+def sweep(
+    map_at: MapAt,
+    speeds: Iterable[float],
+    workers: int | None = None,
+    progress: Callable[[SweepRow], None] | None = None,
+) -> tuple[list[SweepRow], dict[float, Orbit]]:
+    """Rows for the speeds in order, each orbit continued from the previous one found."""
+    rows: list[SweepRow] = []
+    orbits: dict[float, Orbit] = {}
+    x0: np.ndarray | None = None
+    for v_d in speeds:
+        row, orbit = evaluate(map_at, float(v_d), x0, workers)
+        rows.append(row)
+        if orbit is not None:
+            orbits[row.v_d] = orbit
+            x0 = orbit.x_hat
+        if progress is not None:
+            progress(row)
+    return rows, orbits
+
+
+def stable_range(
+    map_at: MapAt,
+    rows: list[SweepRow],
+    orbits: dict[float, Orbit],
+    edge_tol: float = 0.02,
+    workers: int | None = None,
+) -> tuple[float, float] | None:
+    """The stable interval around the sweep's stable speeds, edges bisected to ``edge_tol``.
+
+    ``None`` if no speed of the sweep is stable. An edge at the end of the sweep is the sweep's
+    end (the range may extend beyond it). If the stable speeds are not contiguous, the interval
+    spans the first to the last stable one (the README reports the rows).
+    """
+    stable = [i for i, r in enumerate(rows) if r.orbit_stable]
+    if not stable:
+        return None
+    lo_i, hi_i = stable[0], stable[-1]
+    lo = rows[lo_i].v_d
+    hi = rows[hi_i].v_d
+    if lo_i > 0:
+        lo = _bisect_edge(map_at, rows[lo_i].v_d, rows[lo_i - 1].v_d, orbits, edge_tol, workers)
+    if hi_i < len(rows) - 1:
+        hi = _bisect_edge(map_at, rows[hi_i].v_d, rows[hi_i + 1].v_d, orbits, edge_tol, workers)
+    return (lo, hi)
+
+
+def _bisect_edge(
+    map_at: MapAt,
+    good: float,
+    bad: float,
+    orbits: dict[float, Orbit],
+    edge_tol: float,
+    workers: int | None,
+) -> float:
+    """The last stable speed from ``good`` towards ``bad``, within edge_tol."""
+    x_good = orbits[good].x_hat
+    while abs(bad - good) > edge_tol:
+        mid = 0.5 * (good + bad)
+        row, orbit = evaluate(map_at, mid, x_good, workers)
+        if row.orbit_stable and orbit is not None:
+            good, x_good = mid, orbit.x_hat
+        else:
+            bad = mid
+    return good
+
+
+def parse_speeds(text: str) -> np.ndarray:
+    """``LOW:HIGH:N`` -> N speeds from LOW to HIGH (m/s), or a ValueError saying what is wrong."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError(f"--speeds must be LOW:HIGH:N, got {text!r}")
+    try:
+        low, high, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"--speeds must be LOW:HIGH:N with numbers, got {text!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high)) or low > high or n < 1:
+        raise ValueError(f"--speeds needs finite LOW <= HIGH and N >= 1, got {text!r}")
+    if n == 1 and low != high:
+        raise ValueError(f"--speeds with N = 1 needs LOW = HIGH, got {text!r}")
+    return np.linspace(low, high, n)
