@@ -29,7 +29,7 @@ are clipped to [-1, 1]. Default ``torque_scale``:
 =========  ================  ======================================================
 mode       torque_scale N m  why
 =========  ================  ======================================================
-torque     (400, 400, 250)   covers the law's peaks on the gait (376, 376, 245 N m)
+torque     (400, 400, 250)   covers the law's peaks, drop to gait (382, 382, 245 N m)
 residual   (40, 40, 25)      10 % of that: corrections around the paper's law
 =========  ================  ======================================================
 
@@ -63,7 +63,8 @@ Reward
 ------
 ``reward = reward_survive + reward_speed + reward_ctrl`` (each term is in ``info``):
 
-* ``reward_survive = healthy_reward`` (default 1) on every step that does not terminate.
+* ``reward_survive = healthy_reward`` (default 1) on every step that does not terminate, in
+  every mode (so that ending an episode early never pays).
 * ``reward_speed = -speed_cost_weight * (v - v_target)^2`` (default weight 10): in the torque
   modes ``v`` is the CoM's mean horizontal velocity over the env step, (x_G(t1) - x_G(t0)) /
   (t1 - t0); in ``"speed"`` mode it is the stride speed (x_G difference over the period, the
@@ -77,13 +78,13 @@ Episode end
 hip below 0.4 m), on a simulator failure (MuJoCo instability, non-finite state), when an
 observed state entry leaves ``healthy_state_range`` (default (-1e3, 1e3); x_A is exempt), when
 the paper's law is on and the tiptoe is more than 2 mm above the ground in the stance phase (a
-lift-off the simulator missed: a simulator failure), and in
-``"speed"`` mode when no lift-off comes within 5 s. ``info["termination"]`` is then one of
+lift-off the simulator missed: a simulator failure), and in ``"speed"`` mode when no lift-off
+comes within 5 s. ``info["termination"]`` is then one of
 ``"fall"``, ``"simulation_error"``, ``"state_out_of_range"``, ``"no_liftoff"`` and
 ``info["termination_detail"]`` the message. After a simulator failure the observation (and
 ``info``'s x_G, xdot_G, time) is the one from before the failing step, since MuJoCo may have reset
-its data; an out-of-range observation is clipped into the box. Truncation comes from the
-``TimeLimit`` of the registration (1000 env steps by default).
+its data or the state is not finite; an out-of-range observation is clipped into the box.
+Truncation comes from the ``TimeLimit`` of the registration (1000 env steps by default).
 
 Reset
 -----
@@ -166,10 +167,10 @@ TORQUE_SCALE: dict[str, tuple[float, float, float]] = {
 #: Half-width (m/s) of the symmetric "speed"-mode action box.
 SPEED_ACTION_BOUND = max(abs(SUPPORTED_SPEEDS[0]), abs(SUPPORTED_SPEEDS[1]))
 #: A tiptoe higher than this (m) in the stance phase means the simulator missed a lift-off
-#: (soft-contact penetration is ~0.1 mm; under perturbations a split stance can be declared
-#: whose contact never returns): with the paper's law on, which acts by phase, the episode
-#: ends as a simulator failure. In "torque" mode the physics does not depend on the phase and
-#: the episode goes on (the observed phase is then stale).
+#: (soft-contact penetration is ~0.1 mm; under random residual torques the simulator has been
+#: seen to stay in stance with the tiptoe 2-36 mm up): with the paper's law on, which acts by
+#: phase, the episode ends as a simulator failure. In "torque" mode the physics does not depend
+#: on the phase and the episode goes on (the observed phase is then stale).
 STANCE_MAX_HEIGHT = 2e-3
 #: Observation bound for x_A (m), which is exempt from the healthy state range.
 X_A_BOUND = 1e6
@@ -404,6 +405,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._k = 0
         self._obs = np.zeros(self.observation_space.shape)
         self._i_phase = n_state
+        self._healthy = (lo, hi)
+        self._i_z = 0 if self._exclude_x else 1
+        self._law_enabled = control != "torque"
+        self._scale_tuple = (float(self._scale[0]), float(self._scale[1]), float(self._scale[2]))
         self._scratch = mujoco.MjData(self.sim.model)
         self._x_G = self._xdot_G = 0.0
         self._done: dict[str, str] | None = None
@@ -442,7 +447,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         sim.v_d = target
         self._k = 0
         self._done = None
-        self._obs = self._observe()
+        self._obs = self._observe()[0]
         self._x_G, self._xdot_G = self._com()
         info = {
             "x_G": self._x_G,
@@ -471,31 +476,39 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             return obs, 0.0, True, False, {"target_speed": self.target_speed, **self._done}
 
         sim = self.sim
-        t0, x_G0 = sim.time, self._x_G
+        t0, x_G0 = float(sim.data.time), self._x_G
         n0 = sim.run_state.n_strides
         if self.control == "speed":
-            v_d = float(np.clip(a[0], *SUPPORTED_SPEEDS))
+            v_d = min(max(a[0], SUPPORTED_SPEEDS[0]), SUPPORTED_SPEEDS[1])
             sim.v_d = v_d
             ctrl_cost = 0.0
             done = self._run(self._to_liftoff)
         else:
             v_d = self.target_speed
-            a = np.clip(a, -1.0, 1.0)
-            tau = a * self._scale
-            sim.extra_torque = (float(tau[0]), float(tau[1]), float(tau[2]))
-            ctrl_cost = self._ctrl_cost_weight * float(a @ a)
+            a0, a1, a2 = (
+                min(max(a[0], -1.0), 1.0),
+                min(max(a[1], -1.0), 1.0),
+                min(max(a[2], -1.0), 1.0),
+            )
+            s0, s1, s2 = self._scale_tuple
+            sim.extra_torque = (a0 * s0, a1 * s1, a2 * s2)
+            ctrl_cost = self._ctrl_cost_weight * (a0 * a0 + a1 * a1 + a2 * a2)
             self._k += 1
             done = self._run(self._to_time)
         stride = sim.last_stride if sim.run_state.n_strides > n0 else None
 
-        if done is not None and done["termination"] == "simulation_error":
-            obs, t1 = self._obs.copy(), t0  # MuJoCo may have reset its data: keep the last state
-        else:
-            obs, t1 = self._observe(), sim.time
-            self._x_G, self._xdot_G = self._com()
+        if done is None or done["termination"] != "simulation_error":
+            (obs, in_box), t1 = self._observe(), float(sim.data.time)
+            x_G, xdot_G = self._com()
             if done is None:
-                done = self._check_state(obs)
-        obs = np.clip(obs, self._obs_low, self._obs_high)
+                done = self._check_state(obs, in_box, x_G + xdot_G)
+        if done is not None and done["termination"] == "simulation_error":
+            # MuJoCo may have reset its data, or the state is not finite: keep the last state
+            obs, t1 = self._obs.copy(), t0
+        else:
+            self._x_G, self._xdot_G = x_G, xdot_G
+        if done is not None:
+            obs = np.clip(obs, self._obs_low, self._obs_high)
 
         if self.control == "speed":
             v = stride.speed if stride is not None else math.nan
@@ -528,19 +541,22 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._obs = obs
         if self.render_mode == "human":
             self.render()
-        return obs.copy(), float(reward), done is not None, False, info
+        return obs.copy(), reward, done is not None, False, info
 
-    def _check_state(self, obs: np.ndarray) -> dict[str, str] | None:
-        """Termination info if the new state is non-finite or outside the healthy range."""
-        if not (np.all(np.isfinite(obs)) and math.isfinite(self._x_G + self._xdot_G)):
-            return {"termination": "simulation_error", "termination_detail": "non-finite state"}
-        z_A = float(self.sim.data.qpos[1])
-        if self.sim.law_enabled and obs[self._i_phase] == 1.0 and z_A > STANCE_MAX_HEIGHT:
+    def _check_state(self, obs: np.ndarray, in_box: bool, x: float) -> dict[str, str] | None:
+        """Termination info if the new state is non-finite, outside the healthy range, or in
+        stance with the tiptoe in the air (``in_box``: from :meth:`_observe`; ``x``: the sum of
+        x_G and xdot_G, a finiteness probe)."""
+        if self._law_enabled and obs[self._i_phase] == 1.0 and obs[self._i_z] > STANCE_MAX_HEIGHT:
             return {
                 "termination": "simulation_error",
-                "termination_detail": f"lift-off missed: the tiptoe is {z_A * 1e3:.1f} mm above "
-                "the ground in the stance phase",
+                "termination_detail": f"lift-off missed: the tiptoe is {obs[self._i_z] * 1e3:.1f} "
+                "mm above the ground in the stance phase",
             }
+        if in_box and math.isfinite(x):
+            return None
+        if not (np.all(np.isfinite(obs)) and math.isfinite(x)):
+            return {"termination": "simulation_error", "termination_detail": "non-finite state"}
         outside = (obs < self._obs_low) | (obs > self._obs_high)
         if outside.any():
             bad = np.flatnonzero(outside)
@@ -551,19 +567,26 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             }
         return None
 
-    def _check_action(self, action: Any) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action {action!r} is not an array of numbers") from None
+    def _check_action(self, action: Any) -> list[float]:
+        """The action as floats; ValueError naming a wrong shape or a NaN/inf entry."""
         shape = self.action_space.shape
-        if self.control == "speed" and a.shape == ():
-            a = a.reshape(1)
-        if a.shape != shape:
-            raise ValueError(f"action has shape {a.shape}, expected {shape} ({self.control} mode)")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action {a.tolist()} has non-finite entries (NaN or inf)")
-        return a
+        if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiub":
+            a: list[float] = action.tolist()
+        else:
+            try:
+                arr = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"action {action!r} is not an array of numbers") from None
+            if self.control == "speed" and arr.shape == ():
+                arr = arr.reshape(1)
+            if arr.shape != shape:
+                raise ValueError(
+                    f"action has shape {arr.shape}, expected {shape} ({self.control} mode)"
+                )
+            a = arr.tolist()
+        if not all(map(math.isfinite, a)):
+            raise ValueError(f"action {a} has non-finite entries (NaN or inf)")
+        return [float(x) for x in a]
 
     def _run(self, advance: Callable[[], str | None]) -> dict[str, str] | None:
         """Run ``advance`` (which returns a termination code or None); termination info.
@@ -624,18 +647,30 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             if event is None:
                 return "no_liftoff"
 
-    def _observe(self) -> np.ndarray:
+    def _observe(self) -> tuple[np.ndarray, bool]:
+        """The observation, and whether it is finite and inside the box (checked on Python
+        floats: cheaper than numpy reductions on 14 numbers)."""
         d, ev = self.sim.data, self.sim.ev
-        q = d.qpos[1:] if self._exclude_x else d.qpos
-        return np.concatenate((q, d.qvel, (float(ev.phase), ev.K_v, self.target_speed)))
+        q: list[float] = d.qpos.tolist()
+        state = q[1:] if self._exclude_x else q
+        state += d.qvel.tolist()
+        K_v = float(ev.K_v)
+        lo, hi = self._healthy
+        checked = state if self._exclude_x else state[1:]
+        total = sum(checked) + K_v  # NaN or inf if any entry is
+        ok = total - total == 0.0 and lo <= min(checked) and max(checked) <= hi and lo <= K_v <= hi
+        if not self._exclude_x:
+            ok = ok and -X_A_BOUND <= q[0] <= X_A_BOUND
+        state += (float(ev.phase), K_v, self.target_speed)
+        return np.array(state), ok
 
     def _com(self) -> tuple[float, float]:
         """x_G, xdot_G at the current (qpos, qvel). The simulator's own kinematics are one step
         stale after a step; recomputing them in place would change the solver's warm start, so
         a scratch MjData is used."""
         m, d, s = self.sim.model, self.sim.data, self._scratch
-        s.qpos[:] = d.qpos
-        s.qvel[:] = d.qvel
+        np.copyto(s.qpos, d.qpos)
+        np.copyto(s.qvel, d.qvel)
         mujoco.mj_kinematics(m, s)
         mujoco.mj_comPos(m, s)
         mujoco.mj_comVel(m, s)

@@ -481,6 +481,22 @@ def test_simulator_failure_terminates(monkeypatch: pytest.MonkeyPatch) -> None:
     assert not env.step(np.zeros(3, np.float32))[2]
 
 
+@pytest.mark.parametrize("bad", [(np.inf, -np.inf), (np.nan, 0.0), (2e3, 0.0)])
+def test_non_finite_or_out_of_range_state_terminates(
+    bad: tuple[float, float], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    env = make()
+    obs0, _ = env.reset(seed=0)
+    monkeypatch.setattr(env.sim, "advance", lambda t_stop: None)
+    env.sim.data.qvel[3], env.sim.data.qvel[4] = bad
+    obs, _, terminated, _, info = env.step(np.zeros(3, np.float32))
+    assert terminated and np.all(np.isfinite(obs)) and obs in env.observation_space
+    finite = bool(np.all(np.isfinite(bad)))
+    assert info["termination"] == ("state_out_of_range" if finite else "simulation_error")
+    if not finite:
+        assert np.array_equal(obs, obs0)  # the last finite observation
+
+
 def test_huge_torques_end_with_a_reason() -> None:
     env = make(control="torque", torque_scale=1e6)
     env.reset(seed=0)
