@@ -113,7 +113,8 @@ several); ``termination`` and ``termination_detail`` at a terminal step.
 Rendering
 ---------
 ``render_mode`` ``"rgb_array"`` ((height, width, 3) uint8), ``"depth_array"`` ((height, width)
-float32, metres) or ``"human"`` (MuJoCo's passive viewer, paced to real time).
+float32, metres) or ``"human"`` (MuJoCo's passive viewer, paced to real time; it needs a display,
+and on Linux construction fails with a clear error without one).
 :meth:`HopperEnv.render_segmentation` gives (height, width, 2) int32 (object id, object type)
 with -1 for the background. Off-screen rendering uses :class:`mujoco.Renderer`, created on the
 first render; headless machines need ``MUJOCO_GL=egl`` (or ``osmesa``) set before ``mujoco`` is
@@ -126,6 +127,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -392,6 +395,16 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         if orbits_file is not None and Path(orbits_file).is_file():
             self.orbits = OrbitTable.load(orbits_file, self.xml_file, self.gains)
 
+        if (
+            render_mode == "human"
+            and sys.platform.startswith("linux")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        ):
+            # MuJoCo's viewer would end the process ("could not initialize GLFW")
+            raise RuntimeError(
+                "render_mode='human' needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                "use 'rgb_array' on a headless machine"
+            )
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         if self.width < 1 or self.height < 1:

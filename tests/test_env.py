@@ -227,6 +227,14 @@ def test_render_larger_than_the_mjcf_framebuffer_and_mjcf_camera() -> None:
         make(camera="nope")
 
 
+def test_human_mode_without_a_display_fails_clearly(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    with pytest.raises(RuntimeError, match="needs a display"):
+        HopperEnv(render_mode="human")
+
+
 # ---------------------------------------------------------------------------- physics
 @pytest.mark.slow
 @pytest.mark.parametrize("target", [0.5, 0.0, -0.3])
