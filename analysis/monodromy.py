@@ -36,9 +36,10 @@ from mjhop.params import N_HAT
 if TYPE_CHECKING:
     from analysis.orbit import Orbit
 
-#: Relative step of the central differences. On the reference map (tolerance 1e-12), case B,
-#: max |DP_fd - DP_saltation| / max |DP| is 2e-7 at eps = 1e-7, 2e-8 at 1e-6, 8e-9 at 3e-6,
-#: 2e-8 at 1e-5 and 2e-6 at 1e-4 (round-off below, truncation above).
+#: Relative step of the central differences. On the reference map (tolerance 1e-12), cases
+#: A, B, C, max |DP_fd - DP_saltation| / max |DP| is 0.7-2.3e-7 at eps = 1e-7, 0.6-1.8e-8 at
+#: 1e-6, 3.5-7.7e-9 at 3e-6, 1.4-2.6e-8 at 1e-5 and 1.4-2.7e-6 at 1e-4 (integration noise
+#: below, truncation above).
 FD_EPS = 3e-6
 METHODS = ("saltation", "fd")
 
