@@ -73,29 +73,53 @@ def fd_steps(x_hat: np.ndarray, eps: float = FD_EPS) -> np.ndarray:
     return eps * (1.0 + np.abs(x_hat))
 
 
-def _linearize_fd(
-    pmap: PoincareMap, x_hat: np.ndarray, eps: float, workers: int | None
-) -> tuple[np.ndarray, StrideInfo, np.ndarray, np.ndarray]:
+Stride = tuple[np.ndarray, StrideInfo]
+
+
+def _fd(
+    pmap: PoincareMap, x_hat: np.ndarray, eps: float, workers: int | None, center: bool
+) -> tuple[Stride | None, np.ndarray, np.ndarray]:
+    """(P(x_hat) if ``center``, DP, grad sigma) by central differences."""
     h = fd_steps(x_hat, eps)
-    states = [x_hat]
+    states = [x_hat] if center else []
     for j in SECTION_COORDS:
         for sign in (1.0, -1.0):
             x = x_hat.copy()
             x[j] += sign * h[j]
             states.append(x)
-    (x_next, info), *pairs = map_many(pmap, states, workers)
+    results = map_many(pmap, states, workers)
+    pairs = results[1:] if center else results
     DP = np.zeros((N_HAT, N_HAT))
     grad_sigma = np.zeros(N_HAT)
     for k, j in enumerate(SECTION_COORDS):
         (x_p, info_p), (x_m, info_m) = pairs[2 * k], pairs[2 * k + 1]
         DP[:, j] = (x_p - x_m) / (2 * h[j])
         grad_sigma[j] = (info_p.sigma - info_m.sigma) / (2 * h[j])
-    return x_next, info, DP, grad_sigma
+    return (results[0] if center else None), DP, grad_sigma
 
 
 def default_method(pmap: PoincareMap) -> str:
     """The paper's saltation method where the map supports it, finite differences otherwise."""
     return "saltation" if isinstance(pmap, ReferenceModel) else "fd"
+
+
+def _derivatives(
+    pmap: PoincareMap, x_hat: np.ndarray, method: str, workers: int | None, eps: float, center: bool
+) -> tuple[Stride | None, Monodromy]:
+    start = time.perf_counter()
+    x_hat = np.asarray(x_hat, dtype=float)
+    stride: Stride | None
+    if method == "fd":
+        stride, DP, grad_sigma = _fd(pmap, x_hat, eps, workers, center)
+    elif method == "saltation":
+        if not isinstance(pmap, ReferenceModel):
+            raise ValueError("method 'saltation' needs the reference model; use method='fd'")
+        lin = linearize_reference(pmap, x_hat)
+        stride, DP, grad_sigma = (lin.x_next, lin.info), lin.DP, lin.grad_sigma
+    else:
+        raise ValueError(f"unknown monodromy method {method!r}; choose one of {list(METHODS)}")
+    dDP = -np.outer(np.eye(N_HAT)[K_V], grad_sigma)
+    return stride, Monodromy(DP, dDP, method, time.perf_counter() - start)
 
 
 def linearize(
@@ -106,19 +130,9 @@ def linearize(
     eps: float = FD_EPS,
 ) -> tuple[np.ndarray, StrideInfo, Monodromy]:
     """P(x_hat), its stride and DP at x_hat by ``method`` ("saltation" or "fd")."""
-    start = time.perf_counter()
-    x_hat = np.asarray(x_hat, dtype=float)
-    if method == "fd":
-        x_next, info, DP, grad_sigma = _linearize_fd(pmap, x_hat, eps, workers)
-    elif method == "saltation":
-        if not isinstance(pmap, ReferenceModel):
-            raise ValueError("method 'saltation' needs the reference model; use method='fd'")
-        lin = linearize_reference(pmap, x_hat)
-        x_next, info, DP, grad_sigma = lin.x_next, lin.info, lin.DP, lin.grad_sigma
-    else:
-        raise ValueError(f"unknown monodromy method {method!r}; choose one of {list(METHODS)}")
-    dDP = -np.outer(np.eye(N_HAT)[K_V], grad_sigma)
-    return x_next, info, Monodromy(DP, dDP, method, time.perf_counter() - start)
+    stride, mono = _derivatives(pmap, x_hat, method, workers, eps, center=True)
+    assert stride is not None
+    return stride[0], stride[1], mono
 
 
 def monodromy(
@@ -128,5 +142,5 @@ def monodromy(
     workers: int | None = None,
     eps: float = FD_EPS,
 ) -> Monodromy:
-    """DP at the orbit's lift-off state by ``method`` ("saltation" or "fd")."""
-    return linearize(pmap, orbit.x_hat, method, workers, eps)[2]
+    """DP at the orbit's lift-off state by ``method``: "saltation", or "fd" (2 x 10 strides)."""
+    return _derivatives(pmap, orbit.x_hat, method, workers, eps, center=False)[1]
