@@ -419,7 +419,7 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
     plt = pyplot()
     with house_style():
         fig, (ax, ax2) = plt.subplots(
-            2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": [2, 1.2]}
+            2, 1, figsize=(8.6, 5.6), sharex=True, gridspec_kw={"height_ratios": [2, 1.2]}
         )
         ax.axhline(1.0, color="k", lw=0.9, ls=":", label="|μ| = 1 (unit circle)")
         ax3 = ax2.twinx()
@@ -441,17 +441,23 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
                     label=f"{model}: max |μ| internal")  # fmt: skip
             ax.plot(v[ok], controlled[ok], "s--", color=colour, ms=3.0, mfc="white",
                     label=f"{model}: |μ| controlled")  # fmt: skip
-            if (~ok).any():
-                ax.plot(v[~ok], np.zeros((~ok).sum()), "x", color=colour, ms=6, clip_on=False,
+            if (~ok).any():  # along the bottom edge, whatever the |mu| range
+                y = np.full((~ok).sum(), 0.03 + 0.04 * k)
+                ax.plot(v[~ok], y, "x", color=colour, ms=6, transform=ax.get_xaxis_transform(),
                         label=f"{model}: no orbit")  # fmt: skip
             ax2.plot(v[ok], _col(rows_sorted, "period")[ok], "o-", color=colour, ms=3)
             ax3.plot(v[ok], 1e3 * _col(rows_sorted, "toe_apex")[ok], "^:", color=colour, ms=3)
             plotted[model] = {"v_d": v, "internal": internal, "controlled": controlled,
                               "stable": stable, "bands": bands, "ok": ok}  # fmt: skip
         ax.set_ylabel("|μ|")
-        ax.set_ylim(bottom=0.0)
+        values = np.concatenate([np.r_[d["internal"], d["controlled"]] for d in plotted.values()])
+        values = values[np.isfinite(values)]
+        lo = min(float(values.min()) if values.size else 0.0, 1.0)
+        hi = max(float(values.max()) if values.size else 1.0, 1.0)
+        pad = 0.08 * max(hi - lo, 0.1)
+        ax.set_ylim(max(0.0, lo - 2 * pad), hi + pad)
         ax.set_title("Stability of the periodic gait vs target speed")
-        ax.legend(loc="best", ncol=2)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
         ax2.set_xlabel("v_d [m/s]")
         ax2.set_ylabel("period T [s] (o)")
         ax3.set_ylabel("tiptoe apex [mm] (^)")
