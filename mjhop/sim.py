@@ -578,7 +578,9 @@ class Simulator:
 
     def _close_stride(self) -> None:
         """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
-        d, ev, rs = self.data, self.ev, self.run_state
+        m, d, ev, rs = self.model, self.data, self.ev, self.run_state
+        mujoco.mj_kinematics(m, d)  # the landing step left subtree_com at its start state
+        mujoco.mj_comPos(m, d)
         t = float(d.time)
         x_G = float(d.subtree_com[ROOT_BODY, 0])
         T = t - rs.t_prev_liftoff

@@ -200,3 +200,23 @@ def test_liftoff_is_where_the_eq9_contact_force_vanishes(backend: str) -> None:
     state = sim.save().mj_state
     sim.ev.phase = int(Phase.STANCE)  # evaluate with the stance torques, as the detector does
     assert sim._force_after(state, 0.0) <= 0.0 < sim._force_after(state, -1e-9)
+
+
+def test_stride_map_is_continuous_where_liftoff_crosses_a_step_boundary() -> None:
+    """Sweep the start along one direction so that the lift-off moves over several time steps:
+    the map must stay smooth (no jump, no kink) where its step count changes."""
+    sim = _drop(-0.3)
+    sim.run(40)
+    x0 = sim.x_hat()
+    e = np.zeros(13)
+    e[8] = 1.0  # foot rate
+    s = np.linspace(-2e-2, 2e-2, 41)
+    out, steps = [], []
+    for si in s:
+        x1, _ = sim.stride_map(x0 + si * e)
+        out.append(x1[12])
+        steps.append(sim.ev.n_steps)
+    assert len(set(steps)) >= 4  # the lift-off crossed at least three step boundaries
+    fit = np.polyval(np.polyfit(s, out, 3), s)
+    # A stale x_G at the landing step once made K_v jump by 6e-6 here (1e-1 of a sample step).
+    assert np.abs(out - fit).max() <= 1e-3 * np.abs(np.diff(out)).max()
