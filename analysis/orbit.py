@@ -21,7 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.monodromy import default_method, linearize
-from analysis.poincare import SECTION_COORDS, X_A, PoincareMap, StrideError, StrideInfo
+from analysis.poincare import (
+    CONTACT_COORDS,
+    SECTION_COORDS,
+    X_A,
+    PoincareMap,
+    StrideError,
+    StrideInfo,
+)
 from mjhop.params import standing_drop
 
 #: The Newton unknowns besides the shift: the section coordinates other than x_A.
@@ -80,7 +87,7 @@ def periodic_orbit(
     x0: np.ndarray | None = None,
     *,
     method: str | None = None,
-    tol: float = 1e-10,
+    tol: float = 1e-9,
     max_newton: int = 8,
     settle_tols: tuple[float, ...] = (0.1, 1e-3),
     max_hops: int = 300,
@@ -135,6 +142,10 @@ def _newton(
     for step in range(1, max_newton + 1):
         x = x.copy()
         x[idx] -= np.linalg.solve(J, _residual(x, x_next)[idx])
+        # Soft contact lifts off with the tiptoe slightly pressed in and moving: z_A, xdot_A,
+        # zdot_A are then small functions of the rest; take them from the image (exact zeros
+        # for the rigid models).
+        x[list(CONTACT_COORDS)] = x_next[list(CONTACT_COORDS)]
         r_old = r
         if cheap:
             x_next, info, J = newton_matrix(x)
