@@ -88,10 +88,12 @@ class Fields:
     v_d: float
     torques_on: bool = True
 
-    def flight_torques(self, P: dy.Pose, x: list[Any]) -> tuple[Any, Any, Any]:
-        """(M_B, M_C, M_D) of eqs. (11)-(13) at the coordinates x of X."""
+    def flight_torques(
+        self, P: dy.Pose, x: list[Any], cm: tuple[Any, ...] | None = None
+    ) -> tuple[Any, Any, Any]:
+        """(M_B, M_C, M_D) of eqs. (11)-(13) at the coordinates x of X (cm: its dy.com)."""
         q, qdot = x[:6], x[6:12]
-        x_G, _, xdot_G, _ = dy.com(self.rc, P, q, qdot)
+        x_G, _, xdot_G, _ = cm or dy.com(self.rc, P, q, qdot)
         law = partial(control.flight_torques, self.gains) if self.torques_on else _no_torques
         args = (qdot[3], qdot[4], q[0], qdot[0], x_G, xdot_G, dy.Pi_A(self.rc, P, qdot), x[12])
         return _law(law, *args)
@@ -107,18 +109,17 @@ class Fields:
         """f_F with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
         x = _columns(X)
         P = dy.pose(self.rc, x)
-        qddot = dy.flight_qddot(self.rc, P, x[:6], x[6:12], self.flight_torques(P, x))
-        return _stack(x[6:12] + qddot + [0.0, self._xidot(P, x)], X)
+        cm = dy.com(self.rc, P, x[:6], x[6:12])
+        qddot = dy.flight_qddot(self.rc, P, x[:6], x[6:12], self.flight_torques(P, x, cm))
+        return _stack(x[6:12] + qddot + [0.0, cm[2] - self.v_d], X)
 
     def stance(self, X: np.ndarray) -> np.ndarray:
         """f_G with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
         x = _columns(X)
         P = dy.pose(self.rc, x)
         qddot, _ = dy.stance_qddot(self.rc, P, x[:6], x[6:12], self.stance_torques(P, x))
-        return _stack([0.0, 0.0] + x[8:12] + qddot + [0.0, self._xidot(P, x)], X)
-
-    def _xidot(self, P: dy.Pose, x: list[Any]) -> Any:
-        return dy.com(self.rc, P, x[:6], x[6:12])[2] - self.v_d
+        xidot = dy.com(self.rc, P, x[:6], x[6:12])[2] - self.v_d
+        return _stack([0.0, 0.0] + x[8:12] + qddot + [0.0, xidot], X)
 
     def contact_force(self, X: np.ndarray) -> np.ndarray:
         """lambda = (lambda_x, lambda_z) of eq. (9) under the stance torques."""

@@ -93,7 +93,7 @@ def fundamental_matrix(phase: Phase, f: Field, substeps: int = 1) -> np.ndarray:
         blocks.transpose(0, 1, 3, 2, 4).reshape(-1, s * n, s * n),
         np.tile(np.eye(n), (s, 1)),
     ).reshape(-1, s, n, n)
-    R = np.eye(n) + np.einsum("k,i,kiab,kibc->kac", h, GAUSS_B, A, stages)
+    R = np.eye(n) + np.sum((h[:, None] * GAUSS_B)[:, :, None, None] * (A @ stages), axis=1)
     Phi = np.eye(n)
     for R_k in R:
         Phi = R_k @ Phi
