@@ -390,27 +390,26 @@ class _Probe:
         mujoco.mj_subtreeVel,
     )
 
-    def __init__(self, sim: Simulator) -> None:
-        self.model = sim.model
-        self.data = p = mujoco.MjData(sim.model)
-        self.mass = float(sim.model.body_subtreemass[ROOT_BODY])
-        self.bodies = [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
-        self._src = (sim.data.qpos, sim.data.qvel)
-        self._dst = (p.qpos, p.qvel)
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = p = mujoco.MjData(model)
+        self.mass = float(model.body_subtreemass[ROOT_BODY])
+        self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
+        self._qpos, self._qvel = p.qpos, p.qvel
         self._com, self._linvel, self._angmom = p.subtree_com, p.subtree_linvel, p.subtree_angmom
         self._energy, self._xpos, self._xquat = p.energy, p.xpos, p.xquat
 
-    def update(self) -> None:
-        """Copy q, qdot from the simulator and compute positions, velocities, energy."""
+    def update(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Set q, qdot and compute positions, velocities, energy."""
         m, p = self.model, self.data
-        self._dst[0][:] = self._src[0]
-        self._dst[1][:] = self._src[1]
+        self._qpos[:] = qpos
+        self._qvel[:] = qvel
         for stage in self.STAGES:
             stage(m, p)
 
     def quantities(self) -> tuple[float, float, float, float]:
         """x_G, xdot_G, Pi_A, E (as :mod:`mjhop.quantities` computes them)."""
-        com, vel, q, r = self._com, self._linvel, self._dst[0], ROOT_BODY
+        com, vel, q, r = self._com, self._linvel, self._qpos, ROOT_BODY
         x_G, z_G = com.item(r, 0), com.item(r, 2)
         xdot_G, zdot_G = vel.item(r, 0), vel.item(r, 2)
         M = self.mass
@@ -551,30 +550,34 @@ class _LogWriter:
 
 
 class _Recorder:
-    """Writes the messages of one run as it is simulated."""
+    """Writes the messages of a run as it is simulated: the state and frames at the sample
+    times, the events and strides, flushes followed by progress reports."""
 
-    def __init__(self, log: _LogWriter, sim: Simulator) -> None:
+    def __init__(self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None) -> None:
         self.log = log
         self.sim = sim
-        self.probe = _Probe(sim)
+        self.progress = progress
+        self.probe = _Probe(sim.model)
         self.n_strides = 0
         d = sim.data
         self._data, self._qpos, self._qvel, self._ctrl = d, d.qpos, d.qvel, d.ctrl
+        # phase and K_v change only at events: kept here, refreshed in event()
+        self._phase, self._K_v = int(sim.phase), sim.K_v
 
     def sample(self, state: bool, frames: bool) -> None:
         """Log the state and/or the frame transforms at the current time."""
         t = self._data.time
-        self.probe.update()
+        probe, qpos, qvel = self.probe, self._qpos, self._qvel
+        probe.update(qpos, qvel)
         if state:
-            x_G, xdot_G, Pi_A, E = self.probe.quantities()
-            sim = self.sim
+            x_G, xdot_G, Pi_A, E = probe.quantities()
             msg = {
                 "time": t,
-                "q": self._qpos.tolist(),
-                "qdot": self._qvel.tolist(),
-                "phase": int(sim.phase),
+                "q": qpos.tolist(),
+                "qdot": qvel.tolist(),
+                "phase": self._phase,
                 "torques": self._ctrl.tolist(),
-                "K_v": sim.K_v,
+                "K_v": self._K_v,
                 "x_G": x_G,
                 "xdot_G": xdot_G,
                 "Pi_A": Pi_A,
@@ -582,45 +585,46 @@ class _Recorder:
             }
             self.log.message(STATE_TOPIC, t, msg)
         if frames:
-            self.log.message(TF_TOPIC, t, self.probe.transforms(t))
+            self.log.message(TF_TOPIC, t, probe.transforms(t))
+
+    def flush(self, t: float, strides: int) -> None:
+        """Close the open chunk and flush the file, then report progress(t, strides)."""
+        self.log.writer.flush()
+        if self.progress is not None:
+            self.progress(t, strides)
 
     def event(self, event: Event) -> None:
-        sim, log = self.sim, self.log
+        """Log the event (and the stride, at a lift-off) with the state there."""
+        sim, message = self.sim, self.log.message
         t = sim.time
+        self._phase, self._K_v = int(sim.phase), sim.K_v
         if event is Event.LIFTOFF:
             assert sim.last_stride is not None and sim.last_impact is not None
             self.n_strides += 1
-            rec = {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)}
-            log.message(STRIDE_TOPIC, t, rec)
+            message(STRIDE_TOPIC, t, {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)})
         detail = sim.fall.reason if event is Event.FALL and sim.fall is not None else ""
-        log.message(
-            EVENT_TOPIC,
-            t,
-            {
-                "time": t,
-                "kind": event.value,
-                "stride": self.n_strides,
-                "detail": detail,
-                "q": sim.data.qpos.tolist(),
-                "qdot": sim.data.qvel.tolist(),
-                "K_v": sim.K_v,
-                "phase": int(sim.phase),
-            },
-        )
+        msg = {
+            "time": t,
+            "kind": event.value,
+            "stride": self.n_strides,
+            "detail": detail,
+            "q": self._qpos.tolist(),
+            "qdot": self._qvel.tolist(),
+            "K_v": self._K_v,
+            "phase": self._phase,
+        }
+        message(EVENT_TOPIC, t, msg)
         level = {Event.SPLIT_STANCE: LOG_WARNING, Event.FALL: LOG_ERROR}.get(event, LOG_INFO)
         text = f"{event.value} at t={t:.6f} s (stride {self.n_strides})"
-        log.message(
-            LOG_TOPIC,
-            t,
-            {
-                "timestamp": stamp(t),
-                "level": level,
-                "message": text + (f": {detail}" if detail else ""),
-                "name": "mjhop",
-                "file": "",
-                "line": 0,
-            },
-        )
+        line = {
+            "timestamp": stamp(t),
+            "level": level,
+            "message": text + (f": {detail}" if detail else ""),
+            "name": "mjhop",
+            "file": "",
+            "line": 0,
+        }
+        message(LOG_TOPIC, t, line)
 
 
 class _Grid:
@@ -646,7 +650,6 @@ def _simulate(
     state_rate: float,
     frame_rate: float,
     flush_every: float,
-    progress: ProgressCallback | None,
 ) -> RunResult:
     """Step ``hops`` strides (or to a fall), sampling the state and frames on their grids.
 
@@ -655,7 +658,7 @@ def _simulate(
     same grid time."""
     half = 0.5 * sim.dt
     states, frames = _Grid(state_rate, half), _Grid(frame_rate, half)
-    data, advance, flush = sim.data, sim.advance, rec.log.writer.flush
+    data, advance = sim.data, sim.advance
     strides: list[StrideRecord] = []
     impacts: list[ImpactRecord] = []
     t_limit = data.time + MAX_STRIDE_TIME * hops
@@ -672,9 +675,7 @@ def _simulate(
             if due_frame:
                 frames.passed(t)
         if t >= t_flush or done:
-            flush()
-            if progress is not None:
-                progress(t, len(strides))
+            rec.flush(t, len(strides))
             t_flush = (math.floor(t / flush_every) + 1) * flush_every
             if done:
                 break
@@ -731,7 +732,8 @@ def record_run(
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
-    ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated).
+    ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
+    an exception it raises ends the run (the ``.part`` file stays).
     The strides are bit-identical to ``Simulator.run`` from the same state.
     """
     if hops < 1:
@@ -784,8 +786,8 @@ def record_run(
             log.metadata(VERSIONS_META, versions(sim))
             log.writer.add_attachment(0, 0, mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
-            rec = _Recorder(log, sim)
-            result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every, progress)
+            rec = _Recorder(log, sim, progress)
+            result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every)
             wall = time.perf_counter() - t0
             log.metadata(
                 RESULT_META,
