@@ -53,8 +53,9 @@ def main() -> None:
         f"steps, residual {orbit.residual:.1e})"
     )
     print(
-        f"monodromy: saltation {t_salt:.3f} s, finite differences {t_fd:.3f} s "
-        f"({args.workers} workers): ratio {t_fd / t_salt:.1f} (target >= 5)"
+        f"monodromy: saltation {t_salt:.3f} s (= {t_salt / t_hop:.2f} strides), finite "
+        f"differences {t_fd:.3f} s (20 strides, {args.workers} workers): "
+        f"ratio {t_fd / t_salt:.1f} (target >= 5)"
     )
     print(f"orbit + saltation monodromy {t_orbit + t_salt:.2f} s (target < 5 s)")
 
