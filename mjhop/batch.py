@@ -13,8 +13,9 @@ run is done, ``summary.json`` (``{"grid": ..., "runs": [...]}``) and ``summary.c
 run, nested keys dotted), both written under a temporary name and renamed. A run's row has the
 keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_stances``,
 ``summary``) plus ``run``, ``file``, ``gains``, ``n_strides``, ``toe_apex`` (mean tiptoe apex of
-the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and ``error``
-(null, or the message of a run that raised ``SimulationError``); NaN is written as null.
+the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and ``error``:
+null, or the message of a run that raised ``SimulationError`` (a numerical blow-up; its ``file``
+is null and its aborted log stays as ``FILE.part``). NaN is written as null.
 ``resume`` skips every run whose complete file exists (its row is read back from the file).
 """
 

@@ -976,7 +976,8 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
         col = _Collector()
         stop = col.consume(stream)
     if RUN_META not in col.metadata:
-        raise LogError(f"{path} is not an mjhop run log (no {RUN_META} metadata)")
+        why = f"; {stop}" if stop else ""
+        raise LogError(f"{path} is not an mjhop run log (no {RUN_META} metadata{why})")
     if stop is None and RESULT_META not in col.metadata:
         error = col.metadata.get(ERROR_META, {}).get("error")
         stop = f"the run was aborted: {error}" if error else "the run did not finish"
@@ -997,8 +998,7 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
     )
     if stop is not None and not allow_incomplete:
         raise LogError(
-            f"{path} is incomplete: {stop} (readable up to t = {log.end_time:.3f} s; "
-            "read_run(..., allow_incomplete=True) recovers it)"
+            f"{path} is incomplete: {stop} (state readable up to t = {log.end_time:.3f} s)"
         )
     return log
 
@@ -1030,8 +1030,8 @@ def describe(log: RunLog) -> list[str]:
         f"state {run['state_rate']:g} Hz, frames {run['frame_rate']:g} Hz, dt {run['timestep']:g} s"
     )
     t = log.state.get("time", np.empty(0))
-    span = f"{t[0]:.4f} .. {t[-1]:.4f} s" if len(t) else "no state messages"
-    lines.append(f"simulated: {span} (state messages)")
+    span = f"{t[0]:.4f} .. {t[-1]:.4f} s (state messages)" if len(t) else "no state messages"
+    lines.append(f"simulated: {span}")
     lines.append("channels:")
     for topic, n in log.counts.items():
         lines.append(f"  {topic:16s} {log.schemas.get(topic, ''):26s} {n:8d} messages")
