@@ -1,0 +1,93 @@
+"""Cost of MCAP logging, and batch throughput with 1 and 2 worker processes.
+
+1. The same run (case A from the standing drop) without logging (``Simulator.run``) and logged
+   by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
+   scene, events, strides), interleaved and repeated in one process (these machines are noisy);
+   the printed ratio is (logged time) / (plain time), best of the repeats, target <= 1.3. The
+   simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces Python).
+2. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
+   second and the speed-up.
+
+Usage: ``python bench/bench_log.py [--hops N] [--repeats R] [--batch-speeds S] [--batch-hops H]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from mjhop import batch
+from mjhop.mcap_log import STATE_TOPIC, read_run, record_run
+from mjhop.params import CASES, standing_drop
+from mjhop.sim import Simulator
+
+
+def time_plain(v_d: float, hops: int) -> tuple[float, str]:
+    t0 = time.perf_counter()
+    sim = Simulator(v_d=v_d)
+    sim.reset(standing_drop(sim.params))
+    sim.run(hops)
+    return time.perf_counter() - t0, sim.backend
+
+
+def time_logged(v_d: float, hops: int, path: Path) -> float:
+    t0 = time.perf_counter()
+    record_run(path, v_d=v_d, hops=hops)
+    return time.perf_counter() - t0
+
+
+def bench_logging(hops: int, repeats: int) -> None:
+    v_d = CASES["A"].v_d
+    best_plain = best_logged = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.mcap"
+        for _ in range(repeats):
+            plain, backend = time_plain(v_d, hops)
+            best_plain = min(best_plain, plain)
+            best_logged = min(best_logged, time_logged(v_d, hops, path))
+        log = read_run(path)
+        n_state = log.counts[STATE_TOPIC]
+        size = path.stat().st_size
+    sim_s = log.end_time
+    print(
+        f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={backend}): "
+        f"plain {best_plain:.3f} s, logged {best_logged:.3f} s, "
+        f"ratio (logged/plain) = {best_logged / best_plain:.2f}  (target <= 1.3)"
+    )
+    print(
+        f"  {n_state} state messages, {sum(log.counts.values())} messages in all: "
+        f"{1e6 * (best_logged - best_plain) / n_state:.1f} us of logging per state sample; "
+        f"file {size / 1e6:.2f} MB ({size / 1e6 / sim_s:.2f} MB per simulated s)"
+    )
+
+
+def bench_batch(n_speeds: int, hops: int) -> None:
+    specs = batch.make_grid(batch.parse_speeds(f"-0.3:0.5:{n_speeds}"), {}, hops)
+    walls = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            batch.run_batch(specs, tmp, workers=workers, progress=False)
+            walls[workers] = time.perf_counter() - t0
+        print(
+            f"batch {n_speeds} runs x {hops} hops, {workers} worker(s): {walls[workers]:.2f} s "
+            f"({n_speeds / walls[workers]:.2f} runs/s)"
+        )
+    print(f"  speed-up 2 workers / 1 worker = {walls[1] / walls[2]:.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hops", type=int, default=20, help="strides of the logged run")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--batch-speeds", type=int, default=8, help="runs in the batch")
+    ap.add_argument("--batch-hops", type=int, default=20, help="strides per batch run")
+    args = ap.parse_args()
+    bench_logging(args.hops, args.repeats)
+    bench_batch(args.batch_speeds, args.batch_hops)
+
+
+if __name__ == "__main__":
+    main()
