@@ -99,8 +99,9 @@ the gains (P_sigma excepted: the orbit does not depend on it); otherwise the sta
 velocities; for z_A and zdot_A its absolute value (the tiptoe never starts in or into the
 floor). x_A is then set so that x_G = 0.
 
-``orbits.json`` schema: ``{"mjcf_sha256": <hex sha256 of the MJCF file's bytes>,
-"gains": {<Gains field>: value, ...}, "orbits": [{"v_d": float, "x_hat": [13 floats]}, ...]}``.
+The file is read with :mod:`mjhop.gait` (``{"mjcf_sha256": ..., "gains": {...}, "orbits":
+[{"v_d": ..., "period": ..., "x_hat": [13 numbers]}, ...]}``); a mismatch warns once, at
+construction.
 
 Info
 ----
@@ -124,7 +125,6 @@ name or id selects an MJCF camera (-1: MuJoCo's free camera).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -141,10 +141,9 @@ import mujoco
 import numpy as np
 from gymnasium import logger, spaces, utils
 
+from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
 from mjhop.params import (
-    ASSETS,
     MODEL_XML,
-    N_HAT,
     N_Q,
     SUPPORTED_SPEEDS,
     Gains,
@@ -177,7 +176,6 @@ SPEED_ACTION_BOUND = max(abs(SUPPORTED_SPEEDS[0]), abs(SUPPORTED_SPEEDS[1]))
 STANCE_MAX_HEIGHT = 2e-3
 #: Observation bound for x_A (m), which is exempt from the healthy state range.
 X_A_BOUND = 1e6
-DEFAULT_ORBITS = ASSETS / "orbits.json"
 DEFAULT_CAMERA_CONFIG: dict[str, float] = {
     "trackbodyid": ROOT_BODY,
     "distance": 3.0,
@@ -187,65 +185,39 @@ DEFAULT_CAMERA_CONFIG: dict[str, float] = {
 DEFAULT_SIZE = 480
 
 
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes (the MJCF fingerprint of ``orbits.json``)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-class OrbitTable:
-    """Lift-off states of the periodic gait on a speed grid, interpolated linearly in v_d."""
-
-    def __init__(self, speeds: np.ndarray, states: np.ndarray) -> None:
-        order = np.argsort(speeds)
-        self.speeds = np.asarray(speeds, dtype=float)[order]
-        self.states = np.asarray(states, dtype=float)[order]
-
-    def state_at(self, v_d: float) -> np.ndarray:
-        """x_hat at v_d, linear between grid points, the nearest end beyond the grid."""
-        return np.array([np.interp(v_d, self.speeds, col) for col in self.states.T])
-
-    @classmethod
-    def load(cls, path: str | Path, mjcf: str | Path, gains: Gains) -> OrbitTable | None:
-        """Read ``orbits.json``; ``None`` (with a warning saying why) if it does not match the
-        MJCF (sha256 of its bytes) or the gains (all but P_sigma), or is malformed."""
-        path = Path(path)
-        try:
-            doc = json.loads(path.read_text())
-            entries = doc["orbits"]
-            speeds = np.array([float(e["v_d"]) for e in entries])
-            states = np.array([[float(x) for x in e["x_hat"]] for e in entries])
-            if len(entries) == 0 or states.shape != (len(entries), N_HAT):
-                raise ValueError(f"need a non-empty list of {N_HAT}-number x_hat")
-            if not (np.all(np.isfinite(states)) and np.all(np.isfinite(speeds))):
-                raise ValueError("non-finite numbers")
-            file_hash = str(doc["mjcf_sha256"])
-            file_gains = {str(k): float(v) for k, v in doc["gains"].items()}
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            warnings.warn(
-                f"ignoring {path} ({type(exc).__name__}: {exc}); resets use the standing drop",
-                stacklevel=3,
-            )
-            return None
-        if file_hash != file_sha256(mjcf):
-            warnings.warn(
-                f"ignoring {path}: it was computed for another MJCF than {mjcf} "
-                "(sha256 differs); resets use the standing drop",
-                stacklevel=3,
-            )
-            return None
-        mismatched = [
-            k
-            for k, v in gains.as_dict().items()
-            if k != "P_sigma" and not math.isclose(file_gains.get(k, math.nan), v, rel_tol=1e-12)
-        ]
-        if mismatched:
-            warnings.warn(
-                f"ignoring {path}: computed with other gains ({', '.join(mismatched)}); "
-                "resets use the standing drop",
-                stacklevel=3,
-            )
-            return None
-        return cls(speeds, states)
+def load_gait_table(path: str | Path, mjcf: str | Path, gains: Gains) -> GaitTable | None:
+    """The gait table of ``path`` (:mod:`mjhop.gait`) if it fits the MJCF (SHA-256 of its bytes)
+    and the gains; else ``None``, with a warning saying why. P_sigma is exempt: on the orbit
+    sigma = 0, so the orbit, K_v included, does not depend on it."""
+    path = Path(path)
+    try:
+        table = GaitTable.from_json(json.loads(path.read_text()))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        warnings.warn(
+            f"ignoring {path} ({type(exc).__name__}: {exc}); resets use the standing drop",
+            stacklevel=3,
+        )
+        return None
+    if table.mjcf_sha256 != mjcf_sha256(mjcf):
+        warnings.warn(
+            f"ignoring {path}: it was computed for another MJCF than {mjcf} "
+            "(SHA-256 differs); resets use the standing drop",
+            stacklevel=3,
+        )
+        return None
+    mismatched = [
+        k
+        for k, v in gains.as_dict().items()
+        if k != "P_sigma" and not math.isclose(table.gains.get(k, math.nan), v, rel_tol=1e-12)
+    ]
+    if mismatched:
+        warnings.warn(
+            f"ignoring {path}: computed with other gains ({', '.join(mismatched)}); "
+            "resets use the standing drop",
+            stacklevel=3,
+        )
+        return None
+    return table
 
 
 def _speed_range(target: float | Sequence[float], what: str) -> tuple[float, float]:
@@ -296,7 +268,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         ctrl_cost_weight: float = 1e-3,
         healthy_state_range: tuple[float, float] = (-1e3, 1e3),
         exclude_current_positions_from_observation: bool = True,
-        orbits_file: str | Path | None = DEFAULT_ORBITS,
+        orbits_file: str | Path | None = ORBITS_JSON,
     ) -> None:
         utils.EzPickle.__init__(
             self,
@@ -391,9 +363,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._healthy_reward = float(healthy_reward)
         self._speed_cost_weight = float(speed_cost_weight)
         self._ctrl_cost_weight = float(ctrl_cost_weight)
-        self.orbits: OrbitTable | None = None
+        self.gait: GaitTable | None = None
         if orbits_file is not None and Path(orbits_file).is_file():
-            self.orbits = OrbitTable.load(orbits_file, self.xml_file, self.gains)
+            self.gait = load_gait_table(orbits_file, self.xml_file, self.gains)
 
         if (
             render_mode == "human"
@@ -441,8 +413,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         else:
             low, high = self._target_range
         target = low if low == high else float(self.np_random.uniform(low, high))
-        if self.orbits is not None:
-            x_hat, source = self.orbits.state_at(target), "gait"
+        if self.gait is not None:
+            lo, hi = float(self.gait.v_d[0]), float(self.gait.v_d[-1])
+            x_hat, source = self.gait.state(min(max(target, lo), hi)), "gait"
         else:
             x_hat, source = standing_drop(self.sim.params), "standing_drop"
         s = self._reset_noise_scale

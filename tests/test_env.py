@@ -24,9 +24,9 @@ from mjhop.env import (
     NOMINAL_STRIDE_PERIOD,
     TORQUE_SCALE,
     HopperEnv,
-    OrbitTable,
-    file_sha256,
+    load_gait_table,
 )
+from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
 from mjhop.sim import Event, SimulationError, Simulator
 
@@ -44,18 +44,26 @@ def make(**kwargs: Any) -> HopperEnv:
 
 @pytest.fixture(scope="module")
 def orbits_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An ``orbits.json`` in the analyser's schema, made by hopping 120 strides from the
-    standing drop (the speed loop has settled by then) at three speeds."""
-    entries = []
+    """An ``orbits.json`` written by :class:`mjhop.gait.GaitTable`, with lift-off states made by
+    hopping 120 strides from the standing drop (the speed loop has settled by then)."""
+    speeds, states, periods = [], [], []
     for v_d in (-0.3, 0.0, 0.5):
         sim = Simulator(v_d=v_d)
         sim.reset(standing_drop(sim.params))
         result = sim.run(120)
         assert result.fall is None
-        entries.append({"v_d": v_d, "x_hat": sim.x_hat().tolist()})
-    doc = {"mjcf_sha256": file_sha256(MODEL_XML), "gains": Gains().as_dict(), "orbits": entries}
+        speeds.append(v_d)
+        states.append(sim.x_hat())
+        periods.append(result.strides[-1].period)
+    table = GaitTable(
+        v_d=np.array(speeds),
+        x_hat=np.array(states),
+        period=np.array(periods),
+        mjcf_sha256=mjcf_sha256(MODEL_XML),
+        gains=Gains().as_dict(),
+    )
     path = tmp_path_factory.mktemp("orbits") / "orbits.json"
-    path.write_text(json.dumps(doc))
+    table.write(path)
     return path
 
 
@@ -336,11 +344,10 @@ def test_speed_mode_clips_to_the_supported_range() -> None:
 
 # ---------------------------------------------------------------------------- resets
 def test_reset_on_the_gait_interpolates(orbits_file: Path) -> None:
-    table = OrbitTable.load(orbits_file, MODEL_XML, Gains())
+    table = load_gait_table(orbits_file, MODEL_XML, Gains())
     assert table is not None
-    mid = table.state_at(0.25)
-    assert np.allclose(mid, 0.5 * (table.states[1] + table.states[2]))
-    assert np.array_equal(table.state_at(0.9), table.states[2])  # nearest end beyond the grid
+    mid = table.state(0.25)
+    assert np.allclose(mid, 0.5 * (table.x_hat[1] + table.x_hat[2]))
 
     env = make(target_speed=0.25, orbits_file=orbits_file, reset_noise_scale=0.0)
     obs, info = env.reset(seed=0)
@@ -354,6 +361,15 @@ def test_reset_on_the_gait_interpolates(orbits_file: Path) -> None:
         if "stride" in info:
             speeds.append(info["stride"]["speed"])
     assert len(speeds) >= 3 and max(abs(v - 0.25) for v in speeds) < 0.05
+
+
+@pytest.mark.skipif(not ORBITS_JSON.is_file(), reason="assets/orbits.json not written yet")
+def test_the_packaged_gait_table_is_used_by_default() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = make(target_speed=0.5)
+    assert env.gait is not None
+    assert env.reset(seed=0)[1]["reset_from"] == "gait"
 
 
 def test_orbits_for_another_model_or_gains_are_ignored(tmp_path: Path, orbits_file: Path) -> None:
