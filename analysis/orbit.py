@@ -4,8 +4,9 @@ x_A is cyclic (the dynamics and the controller see only x_A - x_G and Pi_A about
 is periodic modulo a shift of x_A: P(x*) = x* + s e_xA. x_A is held fixed (the translation
 phase); its equation only defines the shift s = P(x)_xA - x_A. The unknowns are the nine
 other section coordinates (the four angles, their rates, K_v), the equations their entries of
-P(x) - x; z_A = xdot_A = zdot_A = 0 hold on the section by construction, and so does the
-lift-off condition lambda_z = 0 (the phase along the orbit), since P maps onto the section.
+P(x) - x. z_A, xdot_A, zdot_A are taken from the image P(x) (zero for the rigid models;
+soft contact lifts off with the tiptoe slightly pressed in), and the lift-off condition (the
+phase along the orbit) holds automatically, since P maps onto the section.
 The Jacobian, (DP - I) on these nine coordinates, is regular as long as no nontrivial
 multiplier is 1 (P_sigma = 0 makes the K_v direction neutral: singular).
 
@@ -31,7 +32,7 @@ from analysis.poincare import (
 )
 from mjhop.params import standing_drop
 
-#: The Newton unknowns besides the shift: the section coordinates other than x_A.
+#: The Newton unknowns: the section coordinates other than x_A.
 NEWTON_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
 
 
