@@ -4,19 +4,21 @@ The 13 multipliers of DP split by construction, for either model:
 
 * translation (1): x_A is cyclic, so DP e_xA = e_xA; its multiplier is DP[x_A, x_A];
 * structural zeros (4): three because the impact sets z_A, xdot_A, zdot_A to zero at every
-  touchdown (their rows of DP vanish, or, in finite differences, their columns are left zero),
-  and one because every stride ends on the lift-off section lambda_z = 0, so the image of DP
-  has one dimension less (the direction along the flow is lost);
-* the other eight, the eigenvalues of DP on the nine coordinates (angles, rates, K_v) minus the
-  section's zero. Among them the controlled multiplier is the one with the largest
+  touchdown (their rows of DP vanish, or, in rigid-contact finite differences, their columns
+  are left zero), and one because every stride ends on the lift-off section lambda_z = 0, so the
+  image of DP has one dimension less (the direction along the flow is lost);
+* the other eight. Among them the controlled multiplier is the one with the largest
   |d mu / d P_sigma| (eq. 28; a complex pair is labelled together); the rest are internal.
 
-With x_A and the three contact coordinates split off, DP is block triangular, so these are
-exactly DP's eigenvalues. The fourth structural zero is the smallest of the nine; an internal
-multiplier as small (below the accuracy of DP) could not be told from it, and the exchange of
-labels would change neither verdict. d mu / d P_sigma = u^H (dDP/dP_sigma) v / (u^H v) with the
-left and right eigenvectors u, v: DP is affine in P_sigma and the orbit does not depend on it
-(sigma = 0 on it), so no orbit is re-solved.
+With x_A split off, DP is block triangular, so the other twelve are the eigenvalues of DP on
+every coordinate but x_A; the four smallest in modulus are the structural ones. For the rigid
+models three are exact zeros and the fourth is at round-off; soft contact, which lifts off with
+the tiptoe slightly pressed in and moving, turns them into small numbers (1e-5 and below at the
+default contact): the contact's own fast dynamics. An internal multiplier as small (below the
+accuracy of DP) could not be told from them, and the exchange of labels would change neither
+verdict. d mu / d P_sigma = u^H (dDP/dP_sigma) v / (u^H v) with the left and right eigenvectors
+u, v: DP is affine in P_sigma and the orbit does not depend on it (sigma = 0 on it), so no orbit
+is re-solved.
 
 Verdicts: ``internal_stable`` (every internal multiplier inside the unit circle: the paper's
 question) and ``orbit_stable`` (every nontrivial multiplier, controlled included, inside).
@@ -35,6 +37,8 @@ from analysis.poincare import CONTACT_COORDS, SECTION_COORDS, X_A
 
 #: The nine coordinates that carry the nontrivial multipliers (and the section's zero).
 NONTRIVIAL_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
+#: Every coordinate but x_A: DP's block on these holds all multipliers but the translation.
+ANALYSED_COORDS = tuple(j for j in range(13) if j != X_A)
 LABELS = ("translation", "controlled", "internal", "structural")
 
 
@@ -100,19 +104,20 @@ def _controlled(mu: np.ndarray, dmu: np.ndarray, candidates: list[int]) -> set[i
 
 def analyse(mono: Monodromy) -> Floquet:
     """Label the multipliers of DP (see the module docstring)."""
-    idx = list(NONTRIVIAL_COORDS)
+    idx = list(ANALYSED_COORDS)
     mu, dmu = _sensitivities(mono.DP[np.ix_(idx, idx)], mono.dDP_dPsigma[np.ix_(idx, idx)])
-    section_zero = int(np.argmin(np.abs(mu)))
-    others = [i for i in range(len(mu)) if i != section_zero]
+    by_size = sorted(range(len(mu)), key=lambda i: abs(mu[i]))
+    structural = by_size[: len(CONTACT_COORDS) + 1]
+    others = by_size[len(structural) :]
     controlled = _controlled(mu, dmu, others)
     internal = sorted(set(others) - controlled, key=lambda i: -abs(mu[i]))
     rows = [Multiplier(complex(mono.DP[X_A, X_A]), 0.0, "translation")]
-    rows += [
-        Multiplier(complex(mu[i]), float(abs(dmu[i])), "controlled") for i in sorted(controlled)
-    ]
-    rows += [Multiplier(complex(mu[i]), float(abs(dmu[i])), "internal") for i in internal]
-    rows.append(Multiplier(complex(mu[section_zero]), float(abs(dmu[section_zero])), "structural"))
-    rows += [Multiplier(0j, 0.0, "structural") for _ in CONTACT_COORDS]
+    for label, group in (
+        ("controlled", sorted(controlled)),
+        ("internal", internal),
+        ("structural", structural[::-1]),
+    ):
+        rows += [Multiplier(complex(mu[i]), float(abs(dmu[i])), label) for i in group]
     return Floquet(tuple(rows))
 
 

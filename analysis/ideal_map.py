@@ -18,7 +18,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from analysis.poincare import StrideError, StrideInfo
+from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from mjhop.control import K_v_update, sigma, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import MODEL_XML, Gains, HopperParams
@@ -45,6 +45,8 @@ def _with_dt(model: mujoco.MjModel, dt: float | None) -> mujoco.MjModel:
 class IdealContactMap:
     """Lift-off-to-lift-off map of MuJoCo with rigid, inelastic, no-slip contact; ``dt`` is the
     time step of both phases (default: the MJCF's)."""
+
+    fd_coords = SECTION_COORDS
 
     def __init__(
         self,

@@ -4,12 +4,13 @@
 lift-off state, and dDP/dP_sigma for eq. (28):
 
 * ``"fd"`` works on any :class:`analysis.poincare.PoincareMap`: central differences with
-  per-coordinate steps h_j = eps (1 + |x_j|) in the ten coordinates along the lift-off section
-  (:data:`analysis.poincare.SECTION_COORDS`). The columns of z_A, xdot_A, zdot_A are left zero:
-  the impact fixes these three at every touchdown, so (with the rows or the columns of those
-  coordinates zero) they carry the multiplier 0 whatever their columns hold. The 2 x 10 stride
-  maps run in a process pool; results come back in order, so DP is bit-identical for any number
-  of workers.
+  per-coordinate steps h_j = eps (1 + |x_j|) in the map's ``fd_coords``. For the rigid models
+  these are the ten coordinates along the lift-off section
+  (:data:`analysis.poincare.SECTION_COORDS`) and the columns of z_A, xdot_A, zdot_A are left
+  zero: the impact fixes these three at every touchdown, so (with the rows or the columns of
+  those coordinates zero) they carry the multiplier 0 whatever their columns hold. Soft contact
+  perturbs all 13 (see :mod:`analysis.poincare`). The perturbed stride maps run in a process
+  pool; results come back in order, so DP is bit-identical for any number of workers.
 * ``"saltation"`` (the reference model only): variational equations (26) and saltation
   matrices composed as (27), projected onto the section (:mod:`analysis.reference.variational`).
 
@@ -28,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from analysis.poincare import K_V, SECTION_COORDS, PoincareMap, StrideInfo
+from analysis.poincare import K_V, PoincareMap, StrideInfo
 from analysis.reference.hybrid import ReferenceModel
 from analysis.reference.variational import linearize as linearize_reference
 from mjhop.params import N_HAT
@@ -82,7 +83,7 @@ def _fd(
     """(P(x_hat) if ``center``, DP, grad sigma) by central differences."""
     h = fd_steps(x_hat, eps)
     states = [x_hat] if center else []
-    for j in SECTION_COORDS:
+    for j in pmap.fd_coords:
         for sign in (1.0, -1.0):
             x = x_hat.copy()
             x[j] += sign * h[j]
@@ -91,7 +92,7 @@ def _fd(
     pairs = results[1:] if center else results
     DP = np.zeros((N_HAT, N_HAT))
     grad_sigma = np.zeros(N_HAT)
-    for k, j in enumerate(SECTION_COORDS):
+    for k, j in enumerate(pmap.fd_coords):
         (x_p, info_p), (x_m, info_m) = pairs[2 * k], pairs[2 * k + 1]
         DP[:, j] = (x_p - x_m) / (2 * h[j])
         grad_sigma[j] = (info_p.sigma - info_m.sigma) / (2 * h[j])

@@ -23,7 +23,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from analysis.poincare import StrideError, StrideInfo
+from analysis.poincare import ALL_COORDS, StrideError, StrideInfo
 from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure
 from mjhop.sim import FallError, SimulationError, Simulator
 
@@ -76,7 +76,10 @@ class Contact:
 
 class MuJoCoMap:
     """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
-    as it is, or with another :class:`Contact` setting."""
+    as it is, or with another :class:`Contact` setting. Finite differences perturb all 13
+    coordinates (see :mod:`analysis.poincare`)."""
+
+    fd_coords = ALL_COORDS
 
     def __init__(
         self,
@@ -130,7 +133,6 @@ class MuJoCoMap:
     def with_gains(self, gains: Gains) -> MuJoCoMap:
         return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path)
 
-
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_sim"] = None
@@ -138,4 +140,3 @@ class MuJoCoMap:
 
     def __repr__(self) -> str:
         return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact})"
-

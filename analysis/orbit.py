@@ -2,13 +2,14 @@
 
 x_A is cyclic (the dynamics and the controller see only x_A - x_G and Pi_A about A), so the gait
 is periodic modulo a shift of x_A: P(x*) = x* + s e_xA. x_A is held fixed (the translation
-phase); its equation only defines the shift s = P(x)_xA - x_A. The unknowns are the nine
-other section coordinates (the four angles, their rates, K_v), the equations their entries of
-P(x) - x. z_A, xdot_A, zdot_A are taken from the image P(x) (zero for the rigid models;
-soft contact lifts off with the tiptoe slightly pressed in), and the lift-off condition (the
-phase along the orbit) holds automatically, since P maps onto the section.
-The Jacobian, (DP - I) on these nine coordinates, is regular as long as no nontrivial
-multiplier is 1 (P_sigma = 0 makes the K_v direction neutral: singular).
+phase); its equation only defines the shift s = P(x)_xA - x_A. The unknowns are the map's
+``fd_coords`` other than x_A: for the rigid models the nine other section coordinates (the four
+angles, their rates, K_v), whose z_A, xdot_A, zdot_A are zero on the section; for soft contact,
+which lifts off with the tiptoe slightly pressed in and moving, those three as well. The
+equations are their entries of P(x) - x; the lift-off condition (the phase along the orbit)
+holds automatically, since P maps onto the section. The Jacobian, (DP - I) on the unknowns, is
+regular as long as no nontrivial multiplier is 1 (P_sigma = 0 makes the K_v direction neutral:
+singular).
 
 The start is a settled state: the map iterated from ``x0`` (default: the standing drop) until
 the stride-to-stride change is small (0.1 suffices for the paper's cases; if Newton fails from
@@ -24,16 +25,12 @@ import numpy as np
 from analysis.monodromy import default_method, linearize
 from analysis.poincare import (
     CONTACT_COORDS,
-    SECTION_COORDS,
     X_A,
     PoincareMap,
     StrideError,
     StrideInfo,
 )
 from mjhop.params import standing_drop
-
-#: The Newton unknowns: the section coordinates other than x_A.
-NEWTON_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
 
 
 class NoOrbitError(RuntimeError):
@@ -128,10 +125,13 @@ def _newton(
     max_newton: int,
     workers: int | None,
 ) -> Orbit:
-    """Newton on the nine coordinates; DP refreshed at every step where it is cheap (the
+    """Newton on the map's ``fd_coords`` but x_A (the nine section coordinates for rigid
+    contact; twelve for soft contact, whose lift-off leaves z_A, xdot_A, zdot_A free); the
+    others are taken from the image. DP is refreshed at every step where it is cheap (the
     saltation method costs about two strides), else only when the residual shrinks less than
-    tenfold (a chord step otherwise: finite differences cost 21 strides)."""
-    idx = list(NEWTON_COORDS)
+    tenfold (a chord step otherwise: finite differences cost 21 or more strides)."""
+    idx = [j for j in pmap.fd_coords if j != X_A]
+    rest = [j for j in CONTACT_COORDS if j not in idx]
     cheap = method == "saltation"
 
     def newton_matrix(x: np.ndarray) -> tuple[np.ndarray, StrideInfo, np.ndarray]:
@@ -143,10 +143,7 @@ def _newton(
     for step in range(1, max_newton + 1):
         x = x.copy()
         x[idx] -= np.linalg.solve(J, _residual(x, x_next)[idx])
-        # Soft contact lifts off with the tiptoe slightly pressed in and moving: z_A, xdot_A,
-        # zdot_A are then small functions of the rest; take them from the image (exact zeros
-        # for the rigid models).
-        x[list(CONTACT_COORDS)] = x_next[list(CONTACT_COORDS)]
+        x[rest] = x_next[rest]
         r_old = r
         if cheap:
             x_next, info, J = newton_matrix(x)

@@ -13,7 +13,14 @@ Members of the protocol:
   target speed the map was built with;
 * ``map(x_hat) -> (x_next, info)``: one stride; :class:`StrideInfo` describes it. A stride
   that cannot be completed raises :class:`StrideError` with a short ``reason``;
-* ``map.with_gains(gains)``: the same map with other gains (e.g. P_sigma = 0 for eq. 28).
+* ``map.with_gains(gains)``: the same map with other gains (e.g. P_sigma = 0 for eq. 28);
+* ``fd_coords``: the coordinates a finite-difference DP perturbs. :data:`SECTION_COORDS` for a
+  rigid-contact map, whose lift-off states have z_A = xdot_A = zdot_A = 0 exactly (their
+  columns carry no multiplier); :data:`ALL_COORDS` for soft contact, which lifts off with the
+  tiptoe slightly pressed in and moving, so that those three coordinates are small but
+  sensitive functions of the state and feed back into the next stride (leaving their columns
+  out moved a multiplier of case B by 0.02-0.03 at stiff contact and made the soft-to-rigid
+  ladder diverge; with them it converges, see the README).
 
 Coordinates: :data:`SECTION_COORDS` are the ten coordinates that lie along the lift-off
 section (x_A, the four angles, their four rates, K_v); :data:`CONTACT_COORDS` are z_A,
@@ -35,6 +42,8 @@ X_A, K_V = 0, 12
 SECTION_COORDS = (0, 2, 3, 4, 5, 8, 9, 10, 11, 12)
 #: z_A, xdot_A, zdot_A: zero after every touchdown (eqs. 5-6), so zero at every lift-off.
 CONTACT_COORDS = (1, 6, 7)
+#: Every coordinate of x_hat.
+ALL_COORDS = tuple(range(13))
 
 
 @dataclass(frozen=True)
@@ -79,5 +88,8 @@ class PoincareMap(Protocol):
     def v_d(self) -> float: ...
 
     def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]: ...
+
+    @property
+    def fd_coords(self) -> tuple[int, ...]: ...
 
     def with_gains(self, gains: Gains) -> PoincareMap: ...

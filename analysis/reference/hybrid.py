@@ -30,12 +30,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 from scipy.integrate import OdeSolution, solve_ivp
 
-from analysis.poincare import StrideError, StrideInfo
+from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from analysis.reference import dynamics as dy
 from mjhop import control
 from mjhop.params import N_HAT, Gains, HopperParams, load_model
@@ -343,6 +343,7 @@ class ReferenceModel:
     gains: Gains
     v_d: float
     tol: Tolerances = Tolerances()
+    fd_coords: ClassVar[tuple[int, ...]] = SECTION_COORDS
     fields: Fields = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
