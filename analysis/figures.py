@@ -76,10 +76,14 @@ def check_figure_path(out: str | Path) -> Path:
 
 
 def _save(fig: Figure, path: Path) -> None:
+    """Write under a temporary name and rename: an interrupted save leaves no partial file."""
+    tmp = path.with_name(f".{path.name}.part")
     try:
-        fig.savefig(path, bbox_inches="tight")
+        fig.savefig(tmp, bbox_inches="tight", format=path.suffix.lstrip(".").lower())
+        os.replace(tmp, path)
     finally:
         pyplot().close(fig)
+        tmp.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------------------ Fig. 3 data
