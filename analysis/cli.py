@@ -22,19 +22,34 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, NoReturn
 
+import numpy as np
+from tqdm import tqdm
+
 from analysis.compare import ModelResult, compare, solve
-from analysis.figures import add_figure_parser
+from analysis.converge import ladder
+from analysis.figures import (
+    FigureError,
+    add_figure_parser,
+    check_figure_path,
+    convergence_plot,
+    stability_diagram,
+)
 from analysis.floquet import Floquet, analyse, match
+from analysis.gait_table import gait_table
 from analysis.monodromy import monodromy
 from analysis.mujoco_map import MuJoCoMap
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
 from analysis.reference import ReferenceModel
+from analysis.sweep import parse_speeds, stable_range, sweep
+from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, ModelError, get_case
 
 #: The models ``--model`` offers: name -> builder (v_d, gains) -> PoincareMap.
@@ -206,6 +221,121 @@ def _print_matched(doc: dict[str, Any]) -> None:
     print(f"  orbit differences (MuJoCo - reference): {diffs}")
 
 
+def _write_json(path: str, doc: Any) -> None:
+    """Write JSON under a temporary name and rename."""
+    out = Path(path)
+    tmp = out.with_name(f".{out.name}.part")
+    try:
+        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _speeds(text: str) -> np.ndarray:
+    try:
+        return parse_speeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """One model's sweep with a progress bar, and its stable range."""
+    build = MODELS[name]
+
+    def map_at(v: float) -> PoincareMap:
+        return build(v, Gains())
+
+    desc = f"sweep {name}"
+    with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
+        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update())
+    edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
+    return {
+        "rows": [r.as_dict() for r in rows],
+        "stable_range": None if edges is None else list(edges),
+    }
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
+    if args.png:
+        check_figure_path(args.png)
+    doc = {"models": {name: _sweep_model(name, args) for name in _model_names(args.model)}}
+    if args.png:
+        stability_diagram({k: v["rows"] for k, v in doc["models"].items()}, args.png)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        for name, model in doc["models"].items():
+            _print_sweep(name, model)
+    return 0
+
+
+def _print_sweep(name: str, model: dict[str, Any]) -> None:
+    yes = {True: "yes", False: "no"}
+    print(f"model {name}")
+    head = ("v_d", "T [s]", "apex [mm]", "max|mu| int", "|mu| ctrl", "internal", "orbit")
+    print("  " + " ".join(f"{h:>11}" for h in head))
+    for r in model["rows"]:
+        if r["error"]:
+            print(f"  {r['v_d']:+11.3f}  no orbit: {r['error']}")
+            continue
+        cells = (
+            f"{r['v_d']:+11.3f}",
+            f"{r['period']:11.5f}",
+            f"{1e3 * r['toe_apex']:11.3f}",
+            f"{r['max_internal_abs']:11.5f}",
+            f"{r['controlled_abs']:11.5f}",
+            f"{yes[r['internal_stable']]:>11}",
+            f"{yes[r['orbit_stable']]:>11}",
+        )
+        print("  " + " ".join(cells))
+    edges = model["stable_range"]
+    if edges is None:
+        print("  stable range: none")
+    else:
+        print(f"  stable range: {edges[0]:+.3f} .. {edges[1]:+.3f} m/s")
+
+
+def cmd_converge(args: argparse.Namespace) -> int:
+    """Run ``converge``: the soft-to-rigid ladder at one speed."""
+    if args.png:
+        check_figure_path(args.png)
+    v_d = args.speed if args.speed is not None else get_case(args.case).v_d
+    rungs = ladder(v_d, workers=args.workers)
+    rows = [r.as_dict() for r in rungs]
+    if args.png:
+        convergence_plot(rows, args.png)
+    if args.json:
+        print(json.dumps({"v_d": v_d, "rungs": rows}, indent=2))
+        return 0
+    print(f"cross-check ladder at v_d = {v_d:+g} m/s (differences from the reference model)")
+    head = ("k [1/s^2]", "b [1/s]", "dt [s]", "r [m]", "max|dmu|", "dT [s]", "dK_v [m]", "wall [s]")
+    print(f"  {'rung':<14} " + " ".join(f"{h:>10}" for h in head))
+    for r in rungs:
+        cells = [_num(r.stiffness), _num(r.damping), _num(r.dt), _num(r.radius)]
+        cells += [_num(r.max_nontrivial_diff), _num(r.orbit_diff["period"])]
+        cells += [_num(r.orbit_diff["K_v"]), f"{r.wall:10.1f}"]
+        print(f"  {r.rung:<14} " + " ".join(f"{c:>10}" for c in cells))
+    return 0
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2e}"
+
+
+def cmd_orbits(args: argparse.Namespace) -> int:
+    """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
+    table = gait_table(workers=args.workers)
+    if args.write:
+        table.write(args.out)
+        span = f"{table.v_d[0]:+.2f} .. {table.v_d[-1]:+.2f} m/s"
+        print(f"wrote {len(table.v_d)} orbits ({span}) to {args.out}")
+    else:
+        print(json.dumps(table.to_json(), indent=1))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mjhop-analyse", description="Stability analysis of the hopper.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -219,6 +349,32 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--json", action="store_true", help="print one JSON object")
     fl.add_argument("--workers", type=_positive_int, help="processes for finite differences")
     fl.set_defaults(func=cmd_floquet)
+
+    sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
+    sw.add_argument("--speeds", type=_speeds, required=True, help="LOW:HIGH:N in m/s")
+    sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
+    sw.add_argument("--png", help="stability diagram image")
+    sw.add_argument("--json", action="store_true", help="print one JSON object")
+    sw.add_argument("--edge-tol", type=_finite, default=0.02, help="edge bisection tolerance")
+    sw.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
+
+    cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
+    target = cv.add_mutually_exclusive_group()
+    target.add_argument("--case", choices=("A", "B", "C"), default="B")
+    target.add_argument("--speed", type=_finite, help="target speed v_d in m/s")
+    cv.add_argument("--png", help="convergence plot image")
+    cv.add_argument("--json", action="store_true", help="print one JSON object")
+    cv.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    cv.set_defaults(func=cmd_converge)
+
+    ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
+    ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
+    ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
+    ob.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    ob.set_defaults(func=cmd_orbits)
+
     add_figure_parser(sub)
     return parser
 
@@ -226,7 +382,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mjhop-analyse``."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except (NoOrbitError, ModelError, FigureError, OSError) as exc:
+        print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"mjhop-analyse {args.command}: interrupted; no output written", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
