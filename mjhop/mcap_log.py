@@ -29,13 +29,16 @@ last progress it reported.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import importlib
 import json
 import math
 import os
 import platform
+import queue
 import struct
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, fields
@@ -399,7 +402,7 @@ class _Probe:
         self._com, self._linvel, self._angmom = p.subtree_com, p.subtree_linvel, p.subtree_angmom
         self._energy, self._xpos, self._xquat = p.energy, p.xpos, p.xquat
 
-    def update(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    def update(self, qpos: list[float], qvel: list[float]) -> None:
         """Set q, qdot and compute positions, velocities, energy."""
         m, p = self.model, self.data
         self._qpos[:] = qpos
@@ -549,59 +552,86 @@ class _LogWriter:
         self.writer.add_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
 
 
+_SAMPLE, _MESSAGE, _FLUSH = range(3)
+_Item = tuple[Any, ...]
+
+
 class _Recorder:
     """Writes the messages of a run as it is simulated: the state and frames at the sample
-    times, the events and strides, flushes followed by progress reports."""
+    times, the events and strides, flushes followed by progress reports.
 
-    def __init__(self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None) -> None:
+    The simulating thread turns each into an item (a copy of the state it needs) and hands it
+    to :meth:`_handle`, which computes the derived quantities, encodes JSON and writes MCAP:
+    directly, or with ``thread=True`` in a writer thread fed by a FIFO queue, so that the
+    logging overlaps with the C core's stepping (which releases the GIL) where a core is free.
+    Use as a context manager: leaving it stops and joins the writer and re-raises an error the
+    writer met (:meth:`flush` raises it early)."""
+
+    def __init__(
+        self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None, thread: bool
+    ) -> None:
         self.log = log
         self.sim = sim
         self.progress = progress
-        self.probe = _Probe(sim.model)
+        self.probe = _Probe(copy.deepcopy(sim.model))  # the simulator changes its time step
         self.n_strides = 0
+        self.error: BaseException | None = None
+        self.queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
+        self.writer: threading.Thread | None = None
+        self._emit: Callable[[_Item], None] = self._handle
+        if thread:
+            self.writer = threading.Thread(target=self._drain, name="mjhop-mcap", daemon=True)
+            self._emit = self.queue.put
         d = sim.data
         self._data, self._qpos, self._qvel, self._ctrl = d, d.qpos, d.qvel, d.ctrl
         # phase and K_v change only at events: kept here, refreshed in event()
         self._phase, self._K_v = int(sim.phase), sim.K_v
 
+    def __enter__(self) -> _Recorder:
+        if self.writer is not None:
+            self.writer.start()
+        return self
+
+    def __exit__(self, exc_type: Any, *_: Any) -> None:
+        if self.writer is not None:
+            self.queue.put(None)
+            self.writer.join()
+        if self.error is not None and exc_type is None:
+            raise self.error
+
+    # ---- the simulating thread
     def sample(self, state: bool, frames: bool) -> None:
-        """Log the state and/or the frame transforms at the current time."""
-        t = self._data.time
-        probe, qpos, qvel = self.probe, self._qpos, self._qvel
-        probe.update(qpos, qvel)
-        if state:
-            x_G, xdot_G, Pi_A, E = probe.quantities()
-            msg = {
-                "time": t,
-                "q": qpos.tolist(),
-                "qdot": qvel.tolist(),
-                "phase": self._phase,
-                "torques": self._ctrl.tolist(),
-                "K_v": self._K_v,
-                "x_G": x_G,
-                "xdot_G": xdot_G,
-                "Pi_A": Pi_A,
-                "E": E,
-            }
-            self.log.message(STATE_TOPIC, t, msg)
-        if frames:
-            self.log.message(TF_TOPIC, t, probe.transforms(t))
+        """The state and/or the frame transforms at the current time."""
+        self._emit(
+            (
+                _SAMPLE,
+                self._data.time,
+                self._qpos.tolist(),
+                self._qvel.tolist(),
+                self._ctrl.tolist(),
+                self._K_v,
+                self._phase,
+                state,
+                frames,
+            )
+        )
 
     def flush(self, t: float, strides: int) -> None:
         """Close the open chunk and flush the file, then report progress(t, strides)."""
-        self.log.writer.flush()
-        if self.progress is not None:
-            self.progress(t, strides)
+        if self.error is not None:
+            raise self.error
+        self._emit((_FLUSH, t, strides))
 
     def event(self, event: Event) -> None:
-        """Log the event (and the stride, at a lift-off) with the state there."""
-        sim, message = self.sim, self.log.message
+        """The event (and the stride, at a lift-off) with the state there."""
+        sim, emit = self.sim, self._emit
         t = sim.time
         self._phase, self._K_v = int(sim.phase), sim.K_v
         if event is Event.LIFTOFF:
             assert sim.last_stride is not None and sim.last_impact is not None
             self.n_strides += 1
-            message(STRIDE_TOPIC, t, {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)})
+            rec = {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)}
+            emit((_MESSAGE, STRIDE_TOPIC, t, rec))
         detail = sim.fall.reason if event is Event.FALL and sim.fall is not None else ""
         msg = {
             "time": t,
@@ -613,7 +643,7 @@ class _Recorder:
             "K_v": self._K_v,
             "phase": self._phase,
         }
-        message(EVENT_TOPIC, t, msg)
+        emit((_MESSAGE, EVENT_TOPIC, t, msg))
         level = {Event.SPLIT_STANCE: LOG_WARNING, Event.FALL: LOG_ERROR}.get(event, LOG_INFO)
         text = f"{event.value} at t={t:.6f} s (stride {self.n_strides})"
         line = {
@@ -624,7 +654,52 @@ class _Recorder:
             "file": "",
             "line": 0,
         }
-        message(LOG_TOPIC, t, line)
+        emit((_MESSAGE, LOG_TOPIC, t, line))
+
+    # ---- the writing side
+    def _drain(self) -> None:
+        """The writer thread: handle the queued items until None."""
+        get = self.queue.get
+        try:
+            while True:
+                item = get()
+                if item is None:
+                    return
+                self._handle(item)
+        except BaseException as exc:  # handed to the simulating thread
+            self.error = exc
+
+    def _handle(self, item: _Item) -> None:
+        kind, message = item[0], self.log.message
+        if kind == _SAMPLE:
+            _, t, qpos, qvel, ctrl, K_v, phase, state, frames = item
+            probe = self.probe
+            probe.update(qpos, qvel)
+            if state:
+                x_G, xdot_G, Pi_A, E = probe.quantities()
+                msg = {
+                    "time": t,
+                    "q": qpos,
+                    "qdot": qvel,
+                    "phase": phase,
+                    "torques": ctrl,
+                    "K_v": K_v,
+                    "x_G": x_G,
+                    "xdot_G": xdot_G,
+                    "Pi_A": Pi_A,
+                    "E": E,
+                }
+                message(STATE_TOPIC, t, msg)
+            if frames:
+                message(TF_TOPIC, t, probe.transforms(t))
+        elif kind == _MESSAGE:
+            _, topic, t, payload = item
+            message(topic, t, payload)
+        else:
+            _, t, strides = item
+            self.log.writer.flush()
+            if self.progress is not None:
+                self.progress(t, strides)
 
 
 class _Grid:
@@ -727,13 +802,16 @@ def record_run(
     frame_rate: float = 100.0,
     flush_every: float = 0.1,
     progress: ProgressCallback | None = None,
+    writer_thread: bool = True,
 ) -> LoggedRun:
     """Simulate ``hops`` strides at v_d from ``x_hat0`` (default: the standing drop) and log them.
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
     ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
-    an exception it raises ends the run (the ``.part`` file stays).
+    an exception it raises ends the run (the ``.part`` file stays). With ``writer_thread``
+    the encoding and writing run in a second thread, where the progress callback is called
+    too; that pays where a core is free (not in a batch that keeps every core busy).
     The strides are bit-identical to ``Simulator.run`` from the same state.
     """
     if hops < 1:
@@ -786,8 +864,8 @@ def record_run(
             log.metadata(VERSIONS_META, versions(sim))
             log.writer.add_attachment(0, 0, mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
-            rec = _Recorder(log, sim, progress)
-            result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every)
+            with _Recorder(log, sim, progress, writer_thread) as rec:
+                result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every)
             wall = time.perf_counter() - t0
             log.metadata(
                 RESULT_META,
@@ -833,7 +911,8 @@ class RunLog:
     objects as dotted names, e.g. ``impact.slip``; every channel has ``log_time`` in ns). The
     transforms have ``time``, ``translation`` (N, bodies, 3) and ``rotation`` (N, bodies, 4, as
     x, y, z, w) with the bodies in ``frame_ids``; the log lines ``time``, ``level``,
-    ``message``. ``scene`` holds the SceneUpdate messages as decoded JSON. ``complete`` is
+    ``message``; the scene updates the numbers of ``entities`` and ``deletions``, and ``scene``
+    holds them as decoded JSON. ``complete`` is
     False for a truncated, corrupt or aborted log, and ``stop`` then says where reading stopped.
     """
 
@@ -950,6 +1029,8 @@ def _channel_columns(topic: str, rows: list[dict[str, Any]], times: list[int]) -
             }
             for r in rows
         ]
+    elif topic == SCENE_TOPIC:
+        rows = [{"entities": len(r["entities"]), "deletions": len(r["deletions"])} for r in rows]
     elif topic == LOG_TOPIC:
         rows = [
             {"time": _seconds(r["timestamp"]), "level": r["level"], "message": r["message"]}
