@@ -136,6 +136,22 @@ def test_events_carry_the_state_where_they_were_located(
     ]
 
 
+def test_writing_in_the_calling_thread_gives_the_same_log(log: ml.RunLog, tmp_path: Path) -> None:
+    direct = ml.read_run(
+        ml.record_run(
+            tmp_path / "direct.mcap", v_d=V_D, hops=HOPS, case="A", writer_thread=False
+        ).path
+    )
+    assert direct.counts == log.counts
+    for topic, columns in log.channels.items():
+        assert set(direct.channels[topic]) == set(columns)
+        for key, values in columns.items():
+            if values.dtype.kind == "f":
+                assert bits(direct.channels[topic][key]) == bits(values), (topic, key)
+            else:
+                assert np.array_equal(direct.channels[topic][key], values), (topic, key)
+
+
 def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) -> None:
     end = logged.result.strides[-1].t_liftoff
     n_events = len(log.events["kind"])
@@ -161,6 +177,10 @@ def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) ->
     assert log.mjcf == MODEL_XML.read_bytes()
     assert log.attachments == {"hopper.xml": MODEL_XML.read_bytes()}
     assert log.frame_ids == ["foot", "shank", "thigh", "wheel"]
+    bodies = ["world", "foot", "shank", "thigh", "wheel"]
+    assert [e["id"] for e in log.scene[0]["entities"]] == bodies
+    assert [e["frame_id"] for e in log.scene[0]["entities"]] == bodies
+    assert list(log.channels[ml.SCENE_TOPIC]["entities"]) == [5]
     assert log.channels[ml.TF_TOPIC]["translation"].shape == (log.counts[ml.TF_TOPIC], 4, 3)
 
 
