@@ -24,7 +24,8 @@ finished, so a file under its final name is whole. The writer is finished in ``f
 error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
 simulated time (0.1 s) the open chunk is closed and the file flushed before progress is
 reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to at least the
-last progress it reported.
+last progress it reported. (With the writer thread, the default for single runs, the progress
+is reported by that thread after its flush, so the guarantee is the same.)
 """
 
 from __future__ import annotations
