@@ -14,7 +14,7 @@
 typedef struct {
   /* gains, eqs. (11)-(17) */
   double D_B, D_C, P, D, P_Pi, E0, P_E, P_r, D_r;
-  double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min;
+  double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min, max_airborne;
   int root, site_B, site_C, site_D, check_every, ring_cap, spec, law_enabled;
 } hop_const;
 
@@ -22,12 +22,12 @@ typedef struct {
   int phase, armed, soft_lost, flip;
   long n_steps, n_split;
   double K_v, t_touchdown, x_A_td, th1_td, toe_apex, com_apex, rebound, penetration;
-  double slip_old_max;
+  double slip_old_max, t_soft_lost;
   int ring_head, ring_len;
   double extra[3];
 } hop_state;
 
-enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4 };
+enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4, AIRBORNE = 5 };
 
 static double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
 
@@ -161,15 +161,19 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   mj_getState(m, d, bufs + n * s->flip, c->spec);
   hop_controlled_step(m, d, c, s);
   track_stance(d, c, s, ring_t, ring_s);
-  if (guarded) return RUNNING;
-  if (hop_rigid_normal_force(m, d) <= 0.0) return LIFTOFF;
+  if (!guarded && hop_rigid_normal_force(m, d) <= 0.0) return LIFTOFF;
   /* A split stance: the soft contact lets go while the rigid contact would still push. */
   if (normal_force(d) > 0.0) {
     s->soft_lost = 0;
   } else if (!s->soft_lost) {
     s->soft_lost = 1;
-    s->n_split++;
-    return SPLIT;
+    s->t_soft_lost = d->time;
+    if (!guarded) { /* in the guard window it is the first contact step's bounce */
+      s->n_split++;
+      return SPLIT;
+    }
+  } else if (d->time - s->t_soft_lost > c->max_airborne) {
+    return AIRBORNE; /* off the ground too long for a split stance: a lift-off after all */
   }
   return RUNNING;
 }

@@ -31,7 +31,7 @@ class HopConst(ctypes.Structure):
         (name, ctypes.c_double)
         for name in (
             "D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r", "mass", "tip_radius",
-            "liftoff_guard", "rebound_window", "slip_end_margin", "hip_min",
+            "liftoff_guard", "rebound_window", "slip_end_margin", "hip_min", "max_airborne",
         )
     ] + [
         (name, ctypes.c_int)
@@ -56,7 +56,7 @@ class HopState(ctypes.Structure):
         (name, ctypes.c_double)
         for name in (
             "K_v", "t_touchdown", "x_A_td", "th1_td", "toe_apex", "com_apex", "rebound",
-            "penetration", "slip_old_max",
+            "penetration", "slip_old_max", "t_soft_lost",
         )
     ] + [
         ("ring_head", ctypes.c_int),

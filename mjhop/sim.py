@@ -24,7 +24,10 @@ so several simulators in one process never share state. Event policy (all times 
   rigid model, and in stiffer settings it chatters at lift-off; see the README.)
 * a split stance: the soft contact lets go while the rigid-contact force is still positive (the
   ground force dips in mid-stance during case A's speed transient; the rigid model has no such
-  event). It is counted, and the stance goes on: no phase switch, no K_v update.
+  event). It is counted, and the stance goes on: no phase switch, no K_v update. If the
+  tiptoe stays off the ground for ``MAX_AIRBORNE`` (external torques can throw it up while the
+  rigid force still says "stance"), the stride is closed there after all (not located: a
+  fallback that the paper's controller on its own never takes).
 """
 
 from __future__ import annotations
@@ -58,6 +61,8 @@ TOUCHDOWN_TARGET = -1e-12
 LIFTOFF_GUARD = 0.010
 LIFTOFF_BISECTIONS = 40
 REBOUND_WINDOW = 0.020
+#: A split stance that stays off the ground longer than this (s) is a lift-off after all.
+MAX_AIRBORNE = 0.002
 SLIP_END_MARGIN = 0.005
 #: A fall: the hip D below this height (m), or the ankle, knee or hip below the ground.
 HIP_MIN_HEIGHT = 0.4
@@ -142,7 +147,7 @@ class Snapshot:
 
 
 # Codes returned by a stepping loop (both backends; see _core.c).
-_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH, _SPLIT = 0, 1, 2, 3, 4
+_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH, _SPLIT, _AIRBORNE = 0, 1, 2, 3, 4, 5
 
 
 class Simulator:
@@ -189,6 +194,7 @@ class Simulator:
             rebound_window=REBOUND_WINDOW,
             slip_end_margin=SLIP_END_MARGIN,
             hip_min=HIP_MIN_HEIGHT,
+            max_airborne=MAX_AIRBORNE,
             root=ROOT_BODY,
             site_B=site["B"],
             site_C=site["C"],
@@ -350,6 +356,9 @@ class Simulator:
             return self._land_liftoff()
         if code == _SPLIT:
             return Event.SPLIT_STANCE
+        if code == _AIRBORNE:
+            self._close_stride()
+            return Event.LIFTOFF
         if code == _HEALTH:
             self._check_health()
             return Event.FALL if self.run_state.fall is not None else None
@@ -440,16 +449,18 @@ class Simulator:
         mujoco.mj_getState(m, d, self._bufs[ev.flip], STATE_SPEC)
         self._controlled_step()
         self._py_track_stance()
-        if guarded:
-            return _RUNNING
-        if self._rigid_normal_force() <= 0.0:
+        if not guarded and self._rigid_normal_force() <= 0.0:
             return _LIFTOFF
         if self._normal_force() > 0.0:
             ev.soft_lost = 0
         elif not ev.soft_lost:
             ev.soft_lost = 1
-            ev.n_split += 1
-            return _SPLIT
+            ev.t_soft_lost = d.time
+            if not guarded:  # in the guard window it is the first contact step's bounce
+                ev.n_split += 1
+                return _SPLIT
+        elif d.time - ev.t_soft_lost > MAX_AIRBORNE:
+            return _AIRBORNE
         return _RUNNING
 
     def _py_track_stance(self) -> None:

@@ -220,3 +220,25 @@ def test_stride_map_is_continuous_where_liftoff_crosses_a_step_boundary() -> Non
     fit = np.polyval(np.polyfit(s, out, 3), s)
     # A stale x_G at the landing step once made K_v jump by 6e-6 here (1e-1 of a sample step).
     assert np.abs(out - fit).max() <= 1e-3 * np.abs(np.diff(out)).max()
+
+
+def test_random_torques_never_leave_the_stance_phase_in_the_air() -> None:
+    """Soft contact lost while the eq. (9) force still says 'stance' is a split stance; a tiptoe
+    kept off the ground longer than MAX_AIRBORNE closes the stride after all. Under random
+    residual torques (the Gymnasium environment's case) the stance phase never runs with the
+    tiptoe more than 1 mm up (without the fallback: 31 mm here)."""
+    rng = np.random.default_rng(0)
+    sim = _drop(0.0)
+    counts = {e: 0 for e in Event}
+    highest = 0.0
+    while sim.time < 10.0:
+        sim.extra_torque = rng.uniform(-1, 1, 3) * np.array([40.0, 40.0, 25.0])
+        t_end = sim.time + 0.01
+        while sim.time < t_end:
+            event = sim.advance(t_end)
+            if event is not None:
+                counts[event] += 1
+            if sim.phase is Phase.STANCE:
+                highest = max(highest, float(sim.data.qpos[1]))
+    assert sim.fall is None and counts[Event.SPLIT_STANCE] > 0 and counts[Event.LIFTOFF] > 3
+    assert highest <= 1e-3
