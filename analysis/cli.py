@@ -351,7 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
     fl.set_defaults(func=cmd_floquet)
 
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
-    sw.add_argument("--speeds", type=_speeds, required=True, help="LOW:HIGH:N in m/s")
+    sw.add_argument(
+        "--speeds", type=_speeds, required=True, help="LOW:HIGH:N in m/s (--speeds=-0.6:0.6:13)"
+    )
     sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
     sw.add_argument("--png", help="stability diagram image")
     sw.add_argument("--json", action="store_true", help="print one JSON object")

@@ -1,7 +1,8 @@
 """Speed sweeps: the periodic orbit and its Floquet verdicts over a range of v_d.
 
 Each speed's orbit is continued from its neighbour's (Newton starts from the previous lift-off
-state, which settles in a few hops where the gait changes smoothly with v_d). Where two
+state, which settles in a few hops where the gait changes smoothly with v_d), outwards from the
+speed nearest 0. Where two
 neighbouring speeds get different verdicts (stable / unstable / no orbit), the edge between
 them is located by bisection to ``edge_tol`` (0.02 m/s by default), continuing from the stable
 side. A speed is *stable* when its orbit exists and every nontrivial multiplier is inside the
@@ -71,19 +72,28 @@ def sweep(
     workers: int | None = None,
     progress: Callable[[SweepRow], None] | None = None,
 ) -> tuple[list[SweepRow], dict[float, Orbit]]:
-    """Rows for the speeds in order, each orbit continued from the previous one found."""
-    rows: list[SweepRow] = []
+    """Rows for the speeds (in increasing order). The sweep starts at the speed nearest 0
+    (from the standing drop) and continues outwards both ways, each orbit from its neighbour's,
+    so that an orbit that exists is not missed for want of a good start."""
+    grid = sorted(float(v) for v in speeds)
+    start = min(range(len(grid)), key=lambda i: abs(grid[i]))
+    rows: dict[float, SweepRow] = {}
     orbits: dict[float, Orbit] = {}
-    x0: np.ndarray | None = None
-    for v_d in speeds:
-        row, orbit = evaluate(map_at, float(v_d), x0, workers)
-        rows.append(row)
-        if orbit is not None:
-            orbits[row.v_d] = orbit
-            x0 = orbit.x_hat
-        if progress is not None:
-            progress(row)
-    return rows, orbits
+    for branch in (grid[start:], grid[start::-1][1:]):
+        x0 = (
+            orbits[grid[start]].x_hat
+            if branch[0] != grid[start] and grid[start] in orbits
+            else None
+        )
+        for v_d in branch:
+            row, orbit = evaluate(map_at, v_d, x0, workers)
+            rows[v_d] = row
+            if orbit is not None:
+                orbits[v_d] = orbit
+                x0 = orbit.x_hat
+            if progress is not None:
+                progress(row)
+    return [rows[v] for v in grid], orbits
 
 
 def stable_range(
