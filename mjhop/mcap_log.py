@@ -561,12 +561,15 @@ class _Recorder:
     """Writes the messages of a run as it is simulated: the state and frames at the sample
     times, the events and strides, flushes followed by progress reports.
 
-    The simulating thread turns each into an item (a copy of the state it needs) and hands it
-    to :meth:`_handle`, which computes the derived quantities, encodes JSON and writes MCAP:
-    directly, or with ``thread=True`` in a writer thread fed by a FIFO queue, so that the
-    logging overlaps with the C core's stepping (which releases the GIL) where a core is free.
-    Use as a context manager: leaving it stops and joins the writer and re-raises an error the
-    writer met (:meth:`flush` raises it early)."""
+    The simulating thread only turns each into an item (a copy of the state it needs) and
+    collects the items; at every flush the batch is handed to :meth:`_handle`, which computes
+    the derived quantities, encodes JSON and writes MCAP. Batching keeps the simulator's
+    working set in the cache between samples (writing after every sample slowed the stepping
+    more than the writing cost). With ``thread=True`` the batches go to a writer thread through
+    a FIFO queue, so that the writing overlaps the C core's stepping (which releases the GIL)
+    where a core is free. Use as a context manager: leaving it writes what is pending, stops
+    and joins the writer and re-raises an error the writer met (:meth:`flush` raises it
+    early)."""
 
     def __init__(
         self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None, thread: bool
@@ -577,12 +580,12 @@ class _Recorder:
         self.probe = _Probe(copy.deepcopy(sim.model))  # the simulator changes its time step
         self.n_strides = 0
         self.error: BaseException | None = None
-        self.queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
+        self.pending: list[_Item] = []
+        self.queue: queue.SimpleQueue[list[_Item] | None] = queue.SimpleQueue()
         self.writer: threading.Thread | None = None
-        self._emit: Callable[[_Item], None] = self._handle
         if thread:
             self.writer = threading.Thread(target=self._drain, name="mjhop-mcap", daemon=True)
-            self._emit = self.queue.put
+        self._emit = self.pending.append
         d = sim.data
         self._data, self._qpos, self._qvel, self._ctrl = d, d.qpos, d.qvel, d.ctrl
         # phase and K_v change only at events: kept here, refreshed in event()
@@ -594,11 +597,22 @@ class _Recorder:
         return self
 
     def __exit__(self, exc_type: Any, *_: Any) -> None:
+        if self.error is None:
+            self._hand_over()
         if self.writer is not None:
             self.queue.put(None)
             self.writer.join()
         if self.error is not None and exc_type is None:
             raise self.error
+
+    def _hand_over(self) -> None:
+        """Write the pending items (or queue them for the writer thread)."""
+        batch = self.pending[:]
+        self.pending.clear()
+        if self.writer is not None:
+            self.queue.put(batch)
+        else:
+            self._handle_all(batch)
 
     # ---- the simulating thread
     def sample(self, state: bool, frames: bool) -> None:
@@ -618,10 +632,14 @@ class _Recorder:
         )
 
     def flush(self, t: float, strides: int) -> None:
-        """Close the open chunk and flush the file, then report progress(t, strides)."""
+        """Write what is pending, close the open chunk and flush the file, then report
+        progress(t, strides)."""
         if self.error is not None:
             raise self.error
         self._emit((_FLUSH, t, strides))
+        self._hand_over()
+        if self.error is not None:
+            raise self.error
 
     def event(self, event: Event) -> None:
         """The event (and the stride, at a lift-off) with the state there."""
@@ -659,15 +677,19 @@ class _Recorder:
 
     # ---- the writing side
     def _drain(self) -> None:
-        """The writer thread: handle the queued items until None."""
+        """The writer thread: write the queued batches until None."""
         get = self.queue.get
+        while (batch := get()) is not None:
+            self._handle_all(batch)
+
+    def _handle_all(self, batch: list[_Item]) -> None:
+        """Write a batch; an error is kept for the simulating thread, and ends the writing."""
+        if self.error is not None:
+            return
         try:
-            while True:
-                item = get()
-                if item is None:
-                    return
+            for item in batch:
                 self._handle(item)
-        except BaseException as exc:  # handed to the simulating thread
+        except BaseException as exc:
             self.error = exc
 
     def _handle(self, item: _Item) -> None:
