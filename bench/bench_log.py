@@ -2,8 +2,9 @@
 
 1. The same run (case A from the standing drop) without logging (``Simulator.run``) and logged
    by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
-   scene, events, strides), interleaved and repeated in one process (these machines are noisy);
-   the printed ratio is (logged time) / (plain time), best of the repeats, target <= 1.3. The
+   scene, events, strides), with the writer thread (the default) and in the calling thread (as
+   batch runs do), interleaved and repeated in one process (these machines are noisy); the
+   printed ratio is (logged time) / (plain time), best of the repeats, target <= 1.3. The
    simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces Python).
 2. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
    second and the speed-up.
@@ -32,35 +33,37 @@ def time_plain(v_d: float, hops: int) -> tuple[float, str]:
     return time.perf_counter() - t0, sim.backend
 
 
-def time_logged(v_d: float, hops: int, path: Path) -> float:
+def time_logged(v_d: float, hops: int, path: Path, thread: bool) -> float:
     t0 = time.perf_counter()
-    record_run(path, v_d=v_d, hops=hops)
+    record_run(path, v_d=v_d, hops=hops, writer_thread=thread)
     return time.perf_counter() - t0
 
 
 def bench_logging(hops: int, repeats: int) -> None:
     v_d = CASES["A"].v_d
-    best_plain = best_logged = float("inf")
+    best = {"plain": float("inf"), "thread": float("inf"), "direct": float("inf")}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.mcap"
         for _ in range(repeats):
             plain, backend = time_plain(v_d, hops)
-            best_plain = min(best_plain, plain)
-            best_logged = min(best_logged, time_logged(v_d, hops, path))
+            best["plain"] = min(best["plain"], plain)
+            for mode in ("thread", "direct"):
+                best[mode] = min(best[mode], time_logged(v_d, hops, path, mode == "thread"))
         log = read_run(path)
         n_state = log.counts[STATE_TOPIC]
         size = path.stat().st_size
     sim_s = log.end_time
     print(
-        f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={backend}): "
-        f"plain {best_plain:.3f} s, logged {best_logged:.3f} s, "
-        f"ratio (logged/plain) = {best_logged / best_plain:.2f}  (target <= 1.3)"
-    )
-    print(
-        f"  {n_state} state messages, {sum(log.counts.values())} messages in all: "
-        f"{1e6 * (best_logged - best_plain) / n_state:.1f} us of logging per state sample; "
+        f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={backend}, {n_state} state "
+        f"messages, {sum(log.counts.values())} in all): plain {best['plain']:.3f} s; "
         f"file {size / 1e6:.2f} MB ({size / 1e6 / sim_s:.2f} MB per simulated s)"
     )
+    for mode, what in (("thread", "writer thread (default)"), ("direct", "calling thread")):
+        extra = 1e6 * (best[mode] - best["plain"]) / n_state
+        print(
+            f"  logged, {what:23s}: {best[mode]:.3f} s, ratio (logged/plain) = "
+            f"{best[mode] / best['plain']:.2f} (target <= 1.3), {extra:.1f} us per state sample"
+        )
 
 
 def bench_batch(n_speeds: int, hops: int) -> None:
