@@ -24,22 +24,18 @@ finished, so a file under its final name is whole. The writer is finished in ``f
 error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
 simulated time (0.1 s) the open chunk is closed and the file flushed before progress is
 reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to at least the
-last progress it reported. (With the writer thread, the default for single runs, the progress
-is reported by that thread after its flush, so the guarantee is the same.)
+last progress it reported.
 """
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import importlib
 import json
 import math
 import os
 import platform
-import queue
 import struct
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, fields
@@ -561,60 +557,44 @@ class _Recorder:
     """Writes the messages of a run as it is simulated: the state and frames at the sample
     times, the events and strides, flushes followed by progress reports.
 
-    The simulating thread only turns each into an item (a copy of the state it needs) and
-    collects the items; at every flush the batch is handed to :meth:`_handle`, which computes
-    the derived quantities, encodes JSON and writes MCAP. Batching keeps the simulator's
-    working set in the cache between samples (writing after every sample slowed the stepping
-    more than the writing cost). With ``thread=True`` the batches go to a writer thread through
-    a FIFO queue, so that the writing overlaps the C core's stepping (which releases the GIL)
-    where a core is free. Use as a context manager: leaving it writes what is pending, stops
-    and joins the writer and re-raises an error the writer met (:meth:`flush` raises it
-    early)."""
+    Between flushes the simulating loop only turns each into an item (a copy of the state it
+    needs); at every flush the items are written (:meth:`_handle`: derived quantities, JSON,
+    MCAP). Batching keeps the simulator's working set in the cache between samples: writing
+    after every sample slowed the stepping itself by about 20 us per sample. (A writer thread
+    was tried as well: the hand-over of the GIL after every C stepping call cost more than the
+    overlap gained, even with a free core.) Use as a context manager: leaving it, also on an
+    error of the simulation, writes what is still pending."""
 
-    def __init__(
-        self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None, thread: bool
-    ) -> None:
+    def __init__(self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None) -> None:
         self.log = log
         self.sim = sim
         self.progress = progress
-        self.probe = _Probe(copy.deepcopy(sim.model))  # the simulator changes its time step
+        self.probe = _Probe(sim.model)
         self.n_strides = 0
-        self.error: BaseException | None = None
         self.pending: list[_Item] = []
-        self.queue: queue.SimpleQueue[list[_Item] | None] = queue.SimpleQueue()
-        self.writer: threading.Thread | None = None
-        if thread:
-            self.writer = threading.Thread(target=self._drain, name="mjhop-mcap", daemon=True)
         self._emit = self.pending.append
+        self.broken = False
         d = sim.data
         self._data, self._qpos, self._qvel, self._ctrl = d, d.qpos, d.qvel, d.ctrl
         # phase and K_v change only at events: kept here, refreshed in event()
         self._phase, self._K_v = int(sim.phase), sim.K_v
 
     def __enter__(self) -> _Recorder:
-        if self.writer is not None:
-            self.writer.start()
         return self
 
-    def __exit__(self, exc_type: Any, *_: Any) -> None:
-        if self.error is None:
-            self._hand_over()
-        if self.writer is not None:
-            self.queue.put(None)
-            self.writer.join()
-        if self.error is not None and exc_type is None:
-            raise self.error
+    def __exit__(self, *_: Any) -> None:
+        if not self.broken:  # a run that stopped on an error keeps its last samples
+            self._write_pending()
 
-    def _hand_over(self) -> None:
-        """Write the pending items (or queue them for the writer thread)."""
+    def _write_pending(self) -> None:
         batch = self.pending[:]
         self.pending.clear()
-        if self.writer is not None:
-            self.queue.put(batch)
-        else:
-            self._handle_all(batch)
+        self.broken = True  # until the batch is written: an error there ends the writing
+        for item in batch:
+            self._handle(item)
+        self.broken = False
 
-    # ---- the simulating thread
+    # ---- the simulating loop
     def sample(self, state: bool, frames: bool) -> None:
         """The state and/or the frame transforms at the current time."""
         self._emit(
@@ -634,12 +614,8 @@ class _Recorder:
     def flush(self, t: float, strides: int) -> None:
         """Write what is pending, close the open chunk and flush the file, then report
         progress(t, strides)."""
-        if self.error is not None:
-            raise self.error
         self._emit((_FLUSH, t, strides))
-        self._hand_over()
-        if self.error is not None:
-            raise self.error
+        self._write_pending()
 
     def event(self, event: Event) -> None:
         """The event (and the stride, at a lift-off) with the state there."""
@@ -675,23 +651,7 @@ class _Recorder:
         }
         emit((_MESSAGE, LOG_TOPIC, t, line))
 
-    # ---- the writing side
-    def _drain(self) -> None:
-        """The writer thread: write the queued batches until None."""
-        get = self.queue.get
-        while (batch := get()) is not None:
-            self._handle_all(batch)
-
-    def _handle_all(self, batch: list[_Item]) -> None:
-        """Write a batch; an error is kept for the simulating thread, and ends the writing."""
-        if self.error is not None:
-            return
-        try:
-            for item in batch:
-                self._handle(item)
-        except BaseException as exc:
-            self.error = exc
-
+    # ---- the writing
     def _handle(self, item: _Item) -> None:
         kind, message = item[0], self.log.message
         if kind == _SAMPLE:
@@ -825,16 +785,13 @@ def record_run(
     frame_rate: float = 100.0,
     flush_every: float = 0.1,
     progress: ProgressCallback | None = None,
-    writer_thread: bool = True,
 ) -> LoggedRun:
     """Simulate ``hops`` strides at v_d from ``x_hat0`` (default: the standing drop) and log them.
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
     ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
-    an exception it raises ends the run (the ``.part`` file stays). With ``writer_thread``
-    the encoding and writing run in a second thread, where the progress callback is called
-    too; that pays where a core is free (not in a batch that keeps every core busy).
+    an exception it raises ends the run (the ``.part`` file stays).
     The strides are bit-identical to ``Simulator.run`` from the same state.
     """
     if hops < 1:
@@ -887,7 +844,7 @@ def record_run(
             log.metadata(VERSIONS_META, versions(sim))
             log.writer.add_attachment(0, 0, mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
-            with _Recorder(log, sim, progress, writer_thread) as rec:
+            with _Recorder(log, sim, progress) as rec:
                 result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every)
             wall = time.perf_counter() - t0
             log.metadata(
