@@ -185,7 +185,6 @@ def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
             mjcf_name=settings.mjcf_name,
             state_rate=settings.state_rate,
             frame_rate=settings.frame_rate,
-            writer_thread=False,  # the batch keeps the cores busy with runs
         )
     except SimulationError as exc:
         return _row(spec, None, time.perf_counter() - t0, f"SimulationError: {exc}")
