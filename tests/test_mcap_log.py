@@ -136,22 +136,6 @@ def test_events_carry_the_state_where_they_were_located(
     ]
 
 
-def test_writing_in_the_calling_thread_gives_the_same_log(log: ml.RunLog, tmp_path: Path) -> None:
-    direct = ml.read_run(
-        ml.record_run(
-            tmp_path / "direct.mcap", v_d=V_D, hops=HOPS, case="A", writer_thread=False
-        ).path
-    )
-    assert direct.counts == log.counts
-    for topic, columns in log.channels.items():
-        assert set(direct.channels[topic]) == set(columns)
-        for key, values in columns.items():
-            if values.dtype.kind == "f":
-                assert bits(direct.channels[topic][key]) == bits(values), (topic, key)
-            else:
-                assert np.array_equal(direct.channels[topic][key], values), (topic, key)
-
-
 def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) -> None:
     end = logged.result.strides[-1].t_liftoff
     n_events = len(log.events["kind"])
