@@ -2,10 +2,10 @@
 
 1. The same run (case A from the standing drop) without logging (``Simulator.run``) and logged
    by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
-   scene, events, strides), with the writer thread (the default) and in the calling thread (as
-   batch runs do), interleaved and repeated in one process (these machines are noisy); the
-   printed ratio is (logged time) / (plain time), best of the repeats, target <= 1.3. The
-   simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces Python).
+   scene, events, strides), interleaved and repeated in one process (these machines are noisy);
+   the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
+   the repeats, target <= 1.3. The simulator backend is whatever ``Simulator`` picks
+   (``MJHOP_BACKEND=python`` forces Python).
 2. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
    second and the speed-up.
 
@@ -24,46 +24,57 @@ from mjhop.mcap_log import STATE_TOPIC, read_run, record_run
 from mjhop.params import CASES, standing_drop
 from mjhop.sim import Simulator
 
+Times = tuple[float, float]  # wall, CPU (s)
 
-def time_plain(v_d: float, hops: int) -> tuple[float, str]:
-    t0 = time.perf_counter()
+
+def _clock() -> Times:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(t0: Times) -> Times:
+    t1 = _clock()
+    return t1[0] - t0[0], t1[1] - t0[1]
+
+
+def time_plain(v_d: float, hops: int) -> tuple[Times, str]:
+    t0 = _clock()
     sim = Simulator(v_d=v_d)
     sim.reset(standing_drop(sim.params))
     sim.run(hops)
-    return time.perf_counter() - t0, sim.backend
+    return _since(t0), sim.backend
 
 
-def time_logged(v_d: float, hops: int, path: Path, thread: bool) -> float:
-    t0 = time.perf_counter()
-    record_run(path, v_d=v_d, hops=hops, writer_thread=thread)
-    return time.perf_counter() - t0
+def time_logged(v_d: float, hops: int, path: Path) -> Times:
+    t0 = _clock()
+    record_run(path, v_d=v_d, hops=hops)
+    return _since(t0)
 
 
 def bench_logging(hops: int, repeats: int) -> None:
     v_d = CASES["A"].v_d
-    best = {"plain": float("inf"), "thread": float("inf"), "direct": float("inf")}
+    inf = (float("inf"),) * 2
+    best: dict[str, Times] = {"plain": inf, "logged": inf}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.mcap"
         for _ in range(repeats):
             plain, backend = time_plain(v_d, hops)
             best["plain"] = min(best["plain"], plain)
-            for mode in ("thread", "direct"):
-                best[mode] = min(best[mode], time_logged(v_d, hops, path, mode == "thread"))
+            best["logged"] = min(best["logged"], time_logged(v_d, hops, path))
         log = read_run(path)
         n_state = log.counts[STATE_TOPIC]
         size = path.stat().st_size
     sim_s = log.end_time
+    p, g = best["plain"], best["logged"]
     print(
         f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={backend}, {n_state} state "
-        f"messages, {sum(log.counts.values())} in all): plain {best['plain']:.3f} s; "
-        f"file {size / 1e6:.2f} MB ({size / 1e6 / sim_s:.2f} MB per simulated s)"
+        f"messages, {sum(log.counts.values())} in all; file {size / 1e6:.2f} MB, "
+        f"{size / 1e6 / sim_s:.2f} MB per simulated s)"
     )
-    for mode, what in (("thread", "writer thread (default)"), ("direct", "calling thread")):
-        extra = 1e6 * (best[mode] - best["plain"]) / n_state
-        print(
-            f"  logged, {what:23s}: {best[mode]:.3f} s, ratio (logged/plain) = "
-            f"{best[mode] / best['plain']:.2f} (target <= 1.3), {extra:.1f} us per state sample"
-        )
+    print(
+        f"  plain {p[0]:.3f} s wall / {p[1]:.3f} s CPU, logged {g[0]:.3f} s / {g[1]:.3f} s: "
+        f"ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} (target <= 1.3); "
+        f"{1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
+    )
 
 
 def bench_batch(n_speeds: int, hops: int) -> None:
