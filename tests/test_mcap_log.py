@@ -26,7 +26,7 @@ from mjhop import mcap_log as ml
 from mjhop.cli import main
 from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.quantities import com_motion, energy
-from mjhop.sim import Event, Simulator
+from mjhop.sim import Event, SimulationError, Simulator
 
 FIXTURES = Path(__file__).parent / "fixtures" / "foxglove"
 HOPS = 5
@@ -294,6 +294,26 @@ def test_an_error_mid_run_leaves_a_finished_part_file(tmp_path: Path) -> None:
         ml.read_run(part)
     got = ml.read_run(part, allow_incomplete=True)
     assert got.end_time >= 0.3 and got.metadata[ml.ERROR_META]["time"] >= 0.3
+
+
+def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    advance = Simulator.advance
+
+    def failing(self: Simulator, t_stop: float) -> Event | None:
+        if self.time > 0.355:
+            raise SimulationError("injected by the test")
+        return advance(self, t_stop)
+
+    monkeypatch.setattr(Simulator, "advance", failing)
+    final = tmp_path / "blowup.mcap"
+    with pytest.raises(SimulationError, match="injected"):
+        ml.record_run(final, v_d=0.0, hops=3)
+    log = ml.read_run(ml.part_path(final), allow_incomplete=True)
+    assert log.stop == "the run was aborted: SimulationError: injected by the test"
+    assert 0.355 < log.end_time < 0.357  # past the last flush at 0.3 s
+    assert len(log.state["time"]) == math.floor((log.end_time + 0.5e-4) * STATE_RATE) + 1
 
 
 def rewrite_with_attachment(src: Path, dst: Path, edit: Any) -> None:
