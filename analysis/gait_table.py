@@ -2,7 +2,8 @@
 
 The MuJoCo simulator's periodic orbits for the default gains on a speed grid over
 :data:`mjhop.params.SUPPORTED_SPEEDS`, each continued from its neighbour, each lift-off state
-shifted along x_A so that x_G = 0 there (x_A is cyclic, so this is the same orbit).
+shifted along x_A so that x_G = 0 there (x_A is cyclic, so this is the same orbit). The orbits
+are continued outwards from 0 m/s (:func:`analysis.sweep.outwards`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from analysis.mujoco_map import MuJoCoMap
 from analysis.orbit import Orbit, periodic_orbit
+from analysis.sweep import outwards
 from mjhop.gait import GaitTable, mjcf_sha256
 from mjhop.params import SUPPORTED_SPEEDS, Gains, com_offset_x
 
@@ -36,22 +38,21 @@ def gait_table(
     """The table for ``speeds`` (default :func:`default_speeds`); orbits continued in order."""
     gains = gains or Gains()
     speeds = default_speeds() if speeds is None else np.asarray(speeds, dtype=float)
-    states, periods = [], []
-    x0: np.ndarray | None = None
-    for v_d in speeds:
-        pmap = MuJoCoMap(gains, float(v_d))
-        orbit = periodic_orbit(pmap, x0, workers=workers)
-        x = orbit.x_hat.copy()
-        x[0] = -com_offset_x(pmap.params, x[:6])
-        states.append(x)
-        periods.append(orbit.info.period)
-        x0 = orbit.x_hat
+
+    def step(v_d: float, x0: np.ndarray | None) -> tuple[Orbit, Orbit]:
+        orbit = periodic_orbit(MuJoCoMap(gains, v_d), x0, workers=workers)
         if progress is not None:
             progress(orbit)
+        return orbit, orbit
+
+    orbits = [orbit for _, orbit in outwards(speeds, step)]
+    params = MuJoCoMap(gains, 0.0).params
+    states = np.array([o.x_hat for o in orbits])
+    states[:, 0] = [-com_offset_x(params, x[:6]) for x in states]
     return GaitTable(
-        v_d=speeds,
-        x_hat=np.array(states),
-        period=np.array(periods),
+        v_d=np.array([o.v_d for o in orbits]),
+        x_hat=states,
+        period=np.array([o.info.period for o in orbits]),
         mjcf_sha256=mjcf_sha256(),
         gains=gains.as_dict(),
     )

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from analysis.poincare import K_V, PoincareMap, StrideInfo
+from analysis.poincare import CONTACT_COORDS, K_V, PoincareMap, StrideInfo
 from analysis.reference.hybrid import ReferenceModel
 from analysis.reference.variational import linearize as linearize_reference
 from mjhop.params import N_HAT
@@ -69,9 +69,17 @@ def map_many(
         return list(pool.map(partial(_stride, pmap), states))
 
 
+#: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they
+#: are ~2e-5 m and a few mm/s, so a step of eps (1 + |x|) would reach half the tiptoe's
+#: penetration at eps = 1e-5 and bend the differences (abs(mu) moved by 2e-4 there).
+CONTACT_SCALE = 1e-2
+
+
 def fd_steps(x_hat: np.ndarray, eps: float = FD_EPS) -> np.ndarray:
-    """Per-coordinate steps h_j = eps (1 + |x_j|)."""
-    return eps * (1.0 + np.abs(x_hat))
+    """Per-coordinate steps h_j = eps (1 + |x_j|), times CONTACT_SCALE for z_A, xdot_A, zdot_A."""
+    h = eps * (1.0 + np.abs(x_hat))
+    h[list(CONTACT_COORDS)] *= CONTACT_SCALE
+    return h
 
 
 Stride = tuple[np.ndarray, StrideInfo]

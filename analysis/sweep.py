@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -66,34 +67,48 @@ def evaluate(
     return row, orbit
 
 
+T = TypeVar("T")
+
+
+def outwards(
+    speeds: Iterable[float], step: Callable[[float, np.ndarray | None], tuple[T, Orbit | None]]
+) -> list[tuple[float, T]]:
+    """``step(v_d, x0)`` over the speeds in increasing order of v_d, called from the speed
+    nearest 0 outwards both ways, each with the previous orbit's lift-off state as ``x0``
+    (``None`` at the start: the standing drop), so that an orbit that exists is not missed for
+    want of a good start."""
+    grid = sorted(float(v) for v in speeds)
+    start = min(range(len(grid)), key=lambda i: abs(grid[i]))
+    done: dict[float, T] = {}
+    start_orbit: Orbit | None = None
+    for branch in (grid[start:], grid[start::-1][1:]):
+        x0 = None if start_orbit is None else start_orbit.x_hat
+        for v_d in branch:
+            done[v_d], orbit = step(v_d, x0)
+            if orbit is not None:
+                x0 = orbit.x_hat
+                start_orbit = orbit if v_d == grid[start] else start_orbit
+    return [(v, done[v]) for v in grid]
+
+
 def sweep(
     map_at: MapAt,
     speeds: Iterable[float],
     workers: int | None = None,
     progress: Callable[[SweepRow], None] | None = None,
 ) -> tuple[list[SweepRow], dict[float, Orbit]]:
-    """Rows for the speeds (in increasing order). The sweep starts at the speed nearest 0
-    (from the standing drop) and continues outwards both ways, each orbit from its neighbour's,
-    so that an orbit that exists is not missed for want of a good start."""
-    grid = sorted(float(v) for v in speeds)
-    start = min(range(len(grid)), key=lambda i: abs(grid[i]))
-    rows: dict[float, SweepRow] = {}
+    """Rows for the speeds (in increasing order), continued :func:`outwards`."""
     orbits: dict[float, Orbit] = {}
-    for branch in (grid[start:], grid[start::-1][1:]):
-        x0 = (
-            orbits[grid[start]].x_hat
-            if branch[0] != grid[start] and grid[start] in orbits
-            else None
-        )
-        for v_d in branch:
-            row, orbit = evaluate(map_at, v_d, x0, workers)
-            rows[v_d] = row
-            if orbit is not None:
-                orbits[v_d] = orbit
-                x0 = orbit.x_hat
-            if progress is not None:
-                progress(row)
-    return [rows[v] for v in grid], orbits
+
+    def step(v_d: float, x0: np.ndarray | None) -> tuple[SweepRow, Orbit | None]:
+        row, orbit = evaluate(map_at, v_d, x0, workers)
+        if orbit is not None:
+            orbits[v_d] = orbit
+        if progress is not None:
+            progress(row)
+        return row, orbit
+
+    return [row for _, row in outwards(speeds, step)], orbits
 
 
 def stable_range(

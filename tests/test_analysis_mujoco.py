@@ -1,0 +1,144 @@
+"""The analyser on MuJoCo: cross-check against the reference model, the soft-to-rigid ladder,
+the finite-difference step study, worker independence, the speed range and the gait table."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from functools import cache
+
+import numpy as np
+import pytest
+
+from analysis.compare import ModelResult, compare, solve
+from analysis.converge import ladder
+from analysis.floquet import analyse
+from analysis.monodromy import monodromy
+from analysis.mujoco_map import MuJoCoMap
+from analysis.reference import ReferenceModel
+from analysis.sweep import evaluate, parse_speeds
+from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
+from mjhop.params import CASES, SUPPORTED_SPEEDS, Gains
+
+
+@cache
+def reference(case: str) -> ModelResult:
+    return solve(ReferenceModel.load(CASES[case].v_d))
+
+
+@cache
+def mujoco(case: str) -> ModelResult:
+    return solve(MuJoCoMap(Gains(), CASES[case].v_d), reference(case).orbit.x_hat)
+
+
+@pytest.mark.parametrize("case", ["A", "B", "C"])
+def test_mujoco_multipliers_agree_with_the_reference_model(case: str) -> None:
+    mj, ref = mujoco(case), reference(case)
+    assert mj.orbit.residual <= 1e-8
+    cmp = compare(mj, ref)
+    assert cmp.max_nontrivial_diff <= 0.02
+    # Both models label the same multipliers as controlled (eq. 28).
+    for a, b in cmp.pairs:
+        assert (a.label == "controlled") == (b.label == "controlled"), (a, b)
+    assert abs(cmp.orbit_diff["period"]) < 2e-3
+
+
+@pytest.mark.slow
+def test_soft_to_rigid_ladder_converges() -> None:
+    rungs = ladder(0.0)
+    soft = [r.max_nontrivial_diff for r in rungs if r.stiffness is not None]
+    assert len(soft) >= 3
+    assert all(b < a for a, b in zip(soft, soft[1:])), soft
+    ideal = next(r for r in rungs if r.rung == "ideal contact")
+    assert ideal.max_nontrivial_diff <= 2e-3
+    assert rungs[-1].rung == "reference" and rungs[-1].max_nontrivial_diff == 0.0
+
+
+@pytest.mark.slow
+def test_finite_difference_step_study() -> None:
+    """MuJoCo multipliers change by <= 1e-4 over FD steps from 1e-7 to 1e-5."""
+    pmap = MuJoCoMap(Gains(), 0.0)
+    orbit = mujoco("B").orbit
+    spectra = []
+    for eps in (1e-7, 1e-6, 1e-5):
+        fl = analyse(monodromy(pmap, orbit, "fd", workers=2, eps=eps))
+        spectra.append(np.array([m.mu for m in fl.multipliers if m.label != "structural"]))
+    for mu in spectra[1:]:
+        assert np.abs(mu - spectra[0]).max() <= 1e-4
+
+
+def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:
+    pmap = MuJoCoMap(Gains(), 0.0)
+    orbit = mujoco("B").orbit
+    one = monodromy(pmap, orbit, "fd", workers=1)
+    two = monodromy(pmap, orbit, "fd", workers=2)
+    np.testing.assert_array_equal(one.DP, two.DP)
+    np.testing.assert_array_equal(one.dDP_dPsigma, two.dDP_dPsigma)
+
+
+@pytest.mark.slow
+def test_supported_speed_range_is_the_stable_range_of_the_sweep() -> None:
+    """The ends of SUPPORTED_SPEEDS are stable on MuJoCo; 0.1 m/s beyond them they are not
+    (the sweep's bisected edges lie within the 0.02 m/s tolerance of that)."""
+
+    def at(v: float) -> MuJoCoMap:
+        return MuJoCoMap(Gains(), v)
+
+    x0 = mujoco("B").orbit.x_hat
+    lo, hi = SUPPORTED_SPEEDS
+    for v, stable in ((lo, True), (hi, True), (lo - 0.1, False), (hi + 0.1, False)):
+        row, _ = evaluate(at, v, x0, workers=2)
+        assert row.orbit_stable is stable, row
+
+
+def test_gait_table_is_fresh_and_its_states_are_on_the_orbit() -> None:
+    table = load_gait()
+    assert table is not None, f"{ORBITS_JSON} is missing or stale: run mjhop-analyse orbits --write"
+    lo, hi = SUPPORTED_SPEEDS
+    assert table.v_d[0] == pytest.approx(lo) and table.v_d[-1] == pytest.approx(hi)
+    v = float(table.v_d[len(table.v_d) // 2])
+    x = table.state(v)
+    x_next, _ = MuJoCoMap(Gains(), v)(x)
+    residual = x_next - x
+    residual[0] = 0.0
+    assert np.abs(residual).max() <= 1e-7
+
+
+def test_stale_gait_table_is_not_used(tmp_path: pytest.TempPathFactory) -> None:
+    doc = json.loads(ORBITS_JSON.read_text())
+    doc["gains"]["P_sigma"] = 0.3
+    path = tmp_path / "orbits.json"  # type: ignore[operator]
+    path.write_text(json.dumps(doc))
+    assert load_gait(path=path) is None
+    assert GaitTable.from_json(doc).is_fresh() is False
+
+
+def _analyse(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "analysis.cli", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+def test_unreachable_speed_names_v_d_and_reason() -> None:
+    out = _analyse("floquet", "--speed", "5", "--model", "mujoco")
+    assert out.returncode != 0
+    assert "v_d = +5" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("bad", ["0.1:0.5", "a:b:3", "0.5:0.1:3", "0:1:0"])
+def test_malformed_speeds_get_a_usage_message(bad: str) -> None:
+    out = _analyse("sweep", "--speeds", bad)
+    assert out.returncode == 2 and "--speeds" in out.stderr
+    with pytest.raises(ValueError):
+        parse_speeds(bad)
+
+
+def test_floquet_both_json_reports_the_matched_difference() -> None:
+    out = _analyse("floquet", "--case", "B", "--json", "--workers", "2")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert set(doc["models"]) == {"mujoco", "reference"}
+    assert 0 < doc["max_nontrivial_diff"] <= 0.02
+    assert set(doc["orbit_diff"]) == {"period", "flight_time", "stance_time", "toe_apex", "K_v"}
+    assert len(doc["matched"]) == 8
