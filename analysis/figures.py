@@ -325,8 +325,6 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
                         zorder=6, label="CoM G (reference)")  # fmt: skip
                 ax.plot(ref["toe"][:, 0] - dx, ref["toe"][:, 1], "--", color="darkred", lw=1.0,
                         zorder=6, label="tiptoe A (reference)")  # fmt: skip
-            ax.text(0.98, 0.02, f"start: {p.start}", transform=ax.transAxes, ha="right",
-                    va="bottom", fontsize=6, color="0.35", zorder=7)  # fmt: skip
             ax.set_xlim(mid - width / 2, mid + width / 2)
             ax.set_ylim(-0.06, z_top)
             ax.set_aspect("equal", adjustable="box")
@@ -337,6 +335,13 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
         handles, labels = axes[0][0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                    ncol=len(labels), frameon=False)  # fmt: skip
+        starts = {p.start for p in data.cases.values()}
+        start = (
+            starts.pop()
+            if len(starts) == 1
+            else "; ".join(f"{n}: {p.start}" for n, p in data.cases.items())
+        )
+        fig.text(0.5, -0.06, f"start: {start}", ha="center", va="top", fontsize=7, color="0.35")
         fig.suptitle(f"Fig. 3: {data.hops} hops on the periodic gait (MuJoCo), a stick figure "
                      f"once per period at phase shift k/{data.hops}", fontsize=10)  # fmt: skip
         fig.tight_layout()

@@ -175,8 +175,8 @@ def gait_start(
         x_hat = table.state(sim.v_d)
         if np.any(np.isclose(table.v_d, sim.v_d, rtol=0.0, atol=1e-12)):
             sim.reset(x_hat)
-            return x_hat, "orbits.json"
-        start, hops, how = x_hat, SETTLE_FROM_ORBIT, "orbits.json (interpolated, settled)"
+            return x_hat, "the periodic orbit of assets/orbits.json"
+        start, hops, how = x_hat, SETTLE_FROM_ORBIT, "assets/orbits.json, interpolated and settled"
     else:
         hops = settle_hops if settle_hops is not None else SETTLE_HOPS.get(case or "", 150)
         start, how = standing_drop(sim.params), f"{hops} hops from the standing drop"

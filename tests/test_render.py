@@ -151,7 +151,7 @@ def test_gait_start_uses_a_fresh_orbit_table(monkeypatch: pytest.MonkeyPatch) ->
                       "sha", Gains().as_dict())  # fmt: skip
     monkeypatch.setattr(render, "load_gait", lambda gains: table)
     x_hat, how = render.gait_start(sim)
-    assert how == "orbits.json"
+    assert how == "the periodic orbit of assets/orbits.json"
     np.testing.assert_array_equal(x_hat, drop)
     sim.v_d = 0.1  # between the grid points: interpolated, then settled for a few hops
     x_hat, how = render.gait_start(sim)
