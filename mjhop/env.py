@@ -23,8 +23,9 @@ gait's period is 0.26-0.28 s over the supported speeds) in ``"speed"`` mode;
 Action space
 ------------
 Torque modes: ``Box(-1, 1, (3,), float32)``; action ``a`` gives the torques
-``tau = a * torque_scale`` (N m) on (th12, th23, th_r), i.e. (M_B, M_C, M_D) of Fig. 1. Actions
-are clipped to [-1, 1]. Default ``torque_scale``:
+``tau = a * torque_scale`` (N m) on (th12, th23, th_r), i.e. (M_B, M_C, M_D) of Fig. 1. An
+action outside the box raises ``ValueError`` (nothing is clipped; wrap the env in
+``gymnasium.wrappers.ClipAction`` if your agent needs that). Default ``torque_scale``:
 
 =========  ================  ======================================================
 mode       torque_scale N m  why
@@ -33,10 +34,9 @@ torque     (400, 400, 250)   covers the law's peaks, drop to gait (382, 382, 245
 residual   (40, 40, 25)      10 % of that: corrections around the paper's law
 =========  ================  ======================================================
 
-``"speed"`` mode: ``Box(-0.5, 0.5, (1,), float32)`` in m/s: the v_d of the next stride. The box
-is symmetric (Gymnasium's checker warns about asymmetric action boxes) and covers
-``mjhop.params.SUPPORTED_SPEEDS = (-0.3, 0.5)``; actions are clipped to the supported range
-(``info["v_d"]`` is the value used). A plain float is accepted too.
+``"speed"`` mode: ``Box(-0.65, 0.65, (1,), float32)`` in m/s, the supported range
+``mjhop.params.SUPPORTED_SPEEDS``: the v_d of the next stride (``info["v_d"]``). A plain float
+is accepted too.
 
 Observation space
 -----------------
@@ -465,17 +465,13 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         t0, x_G0 = float(sim.data.time), self._x_G
         n0 = sim.run_state.n_strides
         if self.control == "speed":
-            v_d = min(max(a[0], SUPPORTED_SPEEDS[0]), SUPPORTED_SPEEDS[1])
+            v_d = a[0]
             sim.v_d = v_d
             ctrl_cost = 0.0
             done = self._run(self._to_liftoff)
         else:
             v_d = self.target_speed
-            a0, a1, a2 = (
-                min(max(a[0], -1.0), 1.0),
-                min(max(a[1], -1.0), 1.0),
-                min(max(a[2], -1.0), 1.0),
-            )
+            a0, a1, a2 = a
             s0, s1, s2 = self._scale_tuple
             sim.extra_torque = (a0 * s0, a1 * s1, a2 * s2)
             ctrl_cost = self._ctrl_cost_weight * (a0 * a0 + a1 * a1 + a2 * a2)
@@ -572,6 +568,12 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             a = arr.tolist()
         if not all(map(math.isfinite, a)):
             raise ValueError(f"action {a} has non-finite entries (NaN or inf)")
+        low, high = self.action_space.low, self.action_space.high
+        if any(x < lo or x > hi for x, lo, hi in zip(a, low, high)):
+            raise ValueError(
+                f"action {a} is outside the action space [{low.tolist()}, {high.tolist()}] "
+                f"({self.control} mode); it is not clipped"
+            )
         return [float(x) for x in a]
 
     def _run(self, advance: Callable[[], str | None]) -> dict[str, str] | None:

@@ -325,7 +325,8 @@ def test_speed_mode_follows_a_schedule(orbits_file: Path) -> None:
         for _ in range(40):
             _, reward, terminated, _, info = env.step(np.array([target], np.float32))
             assert not terminated, info
-            assert info["v_d"] == target and info["stride"]["index"] == info["n_strides"]
+            assert info["v_d"] == pytest.approx(target, abs=1e-7)
+            assert info["stride"]["index"] == info["n_strides"]
             assert 0.2 < info["stride"]["period"] < 0.35
             speeds.append(info["stride"]["speed"])
             assert reward == pytest.approx(1.0 - 10.0 * (info["stride"]["speed"] - 0.0) ** 2)
@@ -333,13 +334,17 @@ def test_speed_mode_follows_a_schedule(orbits_file: Path) -> None:
         assert errors[30:].max() < 0.02, (target, errors.round(4))
 
 
-def test_speed_mode_clips_to_the_supported_range() -> None:
+def test_actions_outside_the_box_raise_instead_of_being_clipped() -> None:
     env = make(control="speed", target_speed=0.0)
     env.reset(seed=0)
-    _, _, _, _, info = env.step(np.array([-0.5], np.float32))
-    assert info["v_d"] == SUPPORTED_SPEEDS[0]
+    with pytest.raises(ValueError, match=r"outside the action space"):
+        env.step(np.array([SUPPORTED_SPEEDS[0] - 0.1], np.float32))
     _, _, _, _, info = env.step(0.1)  # a plain float is accepted
     assert info["v_d"] == pytest.approx(0.1)
+    env = make(control="torque", target_speed=0.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"outside the action space"):
+        env.step(np.array([0.0, 1.5, 0.0]))
 
 
 # ---------------------------------------------------------------------------- resets
@@ -575,7 +580,7 @@ def test_bad_speed_action_raises() -> None:
     [
         ({"control": "pid"}, "control='pid': choose one of residual, torque, speed"),
         ({"target_speed": 0.9}, "outside the supported speed range"),
-        ({"target_speed": (-0.5, 0.0)}, "outside the supported speed range"),
+        ({"target_speed": (-0.7, 0.0)}, "outside the supported speed range"),
         ({"target_speed": (0.3, 0.1)}, "low <= high"),
         ({"target_speed": "fast"}, "must be a speed in m/s"),
         ({"control_dt": 0.00015}, "multiple of the model's time step"),
