@@ -199,7 +199,7 @@ def test_saltation_needs_the_reference_model() -> None:
 
 
 def test_cli_floquet_json(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["floquet", "--case", "B", "--json"]) == 0
+    assert main(["floquet", "--case", "B", "--model", "reference", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) == {"v_d", "models"} and doc["v_d"] == 0.0
     r = doc["models"]["reference"]
