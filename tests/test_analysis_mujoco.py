@@ -4,9 +4,13 @@ the finite-difference step study, worker independence, the speed range and the g
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,10 +109,10 @@ def test_gait_table_is_fresh_and_its_states_are_on_the_orbit() -> None:
     assert np.abs(residual).max() <= 1e-7
 
 
-def test_stale_gait_table_is_not_used(tmp_path: pytest.TempPathFactory) -> None:
+def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:
     doc = json.loads(ORBITS_JSON.read_text())
     doc["gains"]["P_sigma"] = 0.3
-    path = tmp_path / "orbits.json"  # type: ignore[operator]
+    path = tmp_path / "orbits.json"
     path.write_text(json.dumps(doc))
     assert load_gait(path=path) is None
     assert GaitTable.from_json(doc).is_fresh() is False
@@ -142,3 +146,48 @@ def test_floquet_both_json_reports_the_matched_difference() -> None:
     assert 0 < doc["max_nontrivial_diff"] <= 0.02
     assert set(doc["orbit_diff"]) == {"period", "flight_time", "stance_time", "toe_apex", "K_v"}
     assert len(doc["matched"]) == 8
+
+
+def _children(pid: int) -> set[int]:
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return set()
+    return {int(c) for c in text.split()}
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to see the worker processes")
+def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Path) -> None:
+    png = tmp_path / "stability.png"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "analysis.cli",
+            "sweep",
+            "--speeds=-0.3:0.3:7",
+            "--png",
+            str(png),
+            "--workers",
+            "2",
+            "--quiet",
+        ],  # fmt: skip
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's Ctrl-C addresses
+    )
+    workers: set[int] = set()
+    deadline = time.monotonic() + 120
+    while not workers and time.monotonic() < deadline and proc.poll() is None:
+        workers = _children(proc.pid)
+        time.sleep(0.05)
+    assert workers, "the sweep never started its worker processes"
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no PNG, no partial file
+    time.sleep(0.5)
+    assert all(not Path(f"/proc/{w}").exists() for w in workers)
