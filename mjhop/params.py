@@ -34,8 +34,8 @@ N_Q = 6
 N_HAT = 2 * N_Q + 1
 
 #: Speeds v_d (m/s) over which the default gains give a stable gait: the MuJoCo sweep's stable
-#: range (`mjhop-analyse sweep --speeds=-0.8:0.8:17`: orbit_stable from -0.650 to +0.6625,
-#: edges bisected to 0.02 m/s; the reference model: -0.6625 to +0.6625) rounded inwards to
+#: range (`mjhop-analyse sweep --speeds=-0.8:0.8:17 --model both`: orbit_stable from -0.6625
+#: to +0.6625 on both models, edges bisected to 0.02 m/s) rounded inwards to
 #: 0.05 m/s. Beyond it the controlled multiplier leaves the unit circle (|mu| 1.02 at +-0.7);
 #: towards its ends it nears 1 (0.96 at -0.6), so the speed loop converges slowly there.
 #: tests/test_analysis_mujoco.py keeps this and the sweep consistent.
