@@ -22,7 +22,7 @@ typedef struct {
   int phase, armed, soft_lost, flip;
   long n_steps, n_split;
   double K_v, t_touchdown, x_A_td, th1_td, toe_apex, com_apex, rebound, penetration;
-  double slip_old_max, t_soft_lost;
+  double slip_old_max, t_soft_lost, t_step;
   int ring_head, ring_len;
   double extra[3];
 } hop_state;
@@ -197,6 +197,10 @@ int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, d
                 double* ring_t, double* ring_s, double t_stop, long max_steps) {
   int n = mj_stateSize(m, c->spec);
   for (long k = 0; k < max_steps && d->time < t_stop; k++) {
+    /* MuJoCo resets the data (time included) on an instability: stop at once, and keep the
+     * time before the reset for the error message. */
+    if (d->time < s->t_step) return HEALTH;
+    s->t_step = d->time;
     int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
                               : flight_step(m, d, c, s, bufs, n);
     s->n_steps++;

@@ -56,7 +56,7 @@ class HopState(ctypes.Structure):
         (name, ctypes.c_double)
         for name in (
             "K_v", "t_touchdown", "x_A_td", "th1_td", "toe_apex", "com_apex", "rebound",
-            "penetration", "slip_old_max", "t_soft_lost",
+            "penetration", "slip_old_max", "t_soft_lost", "t_step",
         )
     ] + [
         ("ring_head", ctypes.c_int),

@@ -349,6 +349,12 @@ class Simulator:
             code = self._lib.hop_advance(*self._c_args, *self._c_arrays, t_stop, max_steps)
         else:
             code = self._py_advance(t_stop, max_steps)
+        event = self._handle(code)
+        self.ev.t_step = self.data.time  # event landing may have stepped back in time
+        return event
+
+    def _handle(self, code: int) -> Event | None:
+        """Land the event a stepping loop stopped at (see the module docstring)."""
         if code == _TOUCHDOWN:
             self._land_touchdown()
             return Event.TOUCHDOWN
@@ -370,6 +376,9 @@ class Simulator:
         for _ in range(max_steps):
             if self.data.time >= t_stop:
                 break
+            if self.data.time < ev.t_step:  # MuJoCo reset the data after an instability
+                return _HEALTH
+            ev.t_step = self.data.time
             code = self._py_stance_step() if ev.phase else self._py_flight_step()
             ev.n_steps += 1
             if code != _RUNNING:
@@ -632,7 +641,8 @@ class Simulator:
         ):
             names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
             raise SimulationError(
-                f"MuJoCo instability at t={d.time:.6f} s (warnings: {names or 'none'}; "
+                f"MuJoCo instability at t={max(d.time, self.ev.t_step):.6f} s "
+                f"(warnings: {names or 'none'}; "
                 f"state finite: {bool(np.all(np.isfinite(d.qpos)))})"
             )
         c = self._const

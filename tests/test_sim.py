@@ -242,3 +242,16 @@ def test_random_torques_never_leave_the_stance_phase_in_the_air() -> None:
                 highest = max(highest, float(sim.data.qpos[1]))
     assert sim.fall is None and counts[Event.SPLIT_STANCE] > 0 and counts[Event.LIFTOFF] > 3
     assert highest <= 1e-3
+
+
+def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
+    """At +0.6 m/s the standing drop is outside the gait's basin: the hopper collapses and the
+    light foot's dynamics blow up about 3 s in. MuJoCo then resets data.time to 0; the error
+    names the time before that."""
+    import re
+
+    sim = _drop(0.6)
+    with pytest.raises(SimulationError) as info:
+        sim.run(40)
+    t = float(re.search(r"t=([0-9.]+) s", str(info.value)).group(1))  # type: ignore[union-attr]
+    assert t > 1.0
