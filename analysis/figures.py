@@ -446,16 +446,19 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
                 pad = 0.004 * max(1e-9, float(np.ptp(v)))
                 ax.axvspan(a - pad, b + pad, color=colour, alpha=0.10, lw=0,
                            label=f"{model}: stable band" if j == 0 else None)  # fmt: skip
-            ax.plot(v[ok], internal[ok], "o-", color=colour, ms=3.5,
+            # later models thinner and with smaller marks, so that coinciding curves stay visible
+            lw, ms = max(0.8, 2.0 - 0.6 * k), max(2.0, 4.5 - 1.2 * k)
+            ax.plot(v[ok], internal[ok], "o-", color=colour, ms=ms, lw=lw,
                     label=f"{model}: max |μ| internal")  # fmt: skip
-            ax.plot(v[ok], controlled[ok], "s--", color=colour, ms=3.0, mfc="white",
+            ax.plot(v[ok], controlled[ok], "s--", color=colour, ms=ms, lw=lw, mfc="white",
                     label=f"{model}: |μ| controlled")  # fmt: skip
             if (~ok).any():  # along the bottom edge, whatever the |mu| range
                 y = np.full((~ok).sum(), 0.03 + 0.04 * k)
                 ax.plot(v[~ok], y, "x", color=colour, ms=6, transform=ax.get_xaxis_transform(),
                         label=f"{model}: no orbit")  # fmt: skip
-            ax2.plot(v[ok], _col(rows_sorted, "period")[ok], "o-", color=colour, ms=3)
-            ax3.plot(v[ok], 1e3 * _col(rows_sorted, "toe_apex")[ok], "^:", color=colour, ms=3)
+            ax2.plot(v[ok], _col(rows_sorted, "period")[ok], "o-", color=colour, ms=ms, lw=lw)
+            ax3.plot(v[ok], 1e3 * _col(rows_sorted, "toe_apex")[ok], "^:", color=colour, ms=ms,
+                     lw=lw)  # fmt: skip
             plotted[model] = {"v_d": v, "internal": internal, "controlled": controlled,
                               "stable": stable, "bands": bands, "ok": ok}  # fmt: skip
         ax.set_ylabel("|μ|")
@@ -534,7 +537,20 @@ def _read_rows(path: str) -> Any:
         raise FigureError(f"cannot read {path}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise FigureError(f"{path} is not JSON: {exc.msg} at line {exc.lineno}") from None
-    return doc.get("rows", doc) if isinstance(doc, dict) else doc
+    return rows_from_json(doc)
+
+
+def rows_from_json(doc: Any) -> Any:
+    """The rows in a JSON document: the analyser's ``sweep --json`` (``{"models": {name:
+    {"rows": [...]}}}``) or ``converge --json`` (``{"rungs": [...]}``) output, ``{"rows": ...}``,
+    or the rows themselves."""
+    if isinstance(doc, dict):
+        if isinstance(doc.get("models"), dict):
+            return {k: v["rows"] if isinstance(v, dict) else v for k, v in doc["models"].items()}
+        for key in ("rows", "rungs"):
+            if key in doc:
+                return doc[key]
+    return doc
 
 
 def cmd_figure(args: argparse.Namespace) -> int:
@@ -582,7 +598,7 @@ def add_figure_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--settle", type=int, default=None,
                    help="fig3: settle this many hops from the standing drop instead of "
                    "starting from assets/orbits.json")  # fmt: skip
-    p.add_argument("--rows", help="stability/convergence: JSON file of the analyser's rows")
+    p.add_argument("--rows", help="stability/convergence: the analyser's sweep/converge --json")
     p.set_defaults(func=cmd_figure)
     return p
 

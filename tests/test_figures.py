@@ -191,7 +191,9 @@ def test_figure_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     rows = tmp_path / "rows.json"
     import json
 
-    rows.write_text(json.dumps({"rows": _sweep_rows()}))
+    # the analyser's `sweep --json` layout
+    doc = {"models": {k: {"rows": v, "stable_range": None} for k, v in _sweep_rows().items()}}
+    rows.write_text(json.dumps(doc))
     rc = figures.main_figure(["stability", "--rows", str(rows), "--out", str(tmp_path / "s.png")])
     assert rc == 0 and (tmp_path / "s.png").exists()
     for argv, needle in (
