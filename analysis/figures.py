@@ -35,7 +35,7 @@ import numpy as np
 
 from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model
 from mjhop.render import gait_start
-from mjhop.runplot import house_style, pyplot
+from mjhop.runplot import check_plot_path, house_style, pyplot
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -43,7 +43,6 @@ if TYPE_CHECKING:
 from mjhop.sim import Event, SimulationError, Simulator
 
 #: Image formats the figure functions write.
-FIGURE_FORMATS = (".png", ".pdf", ".svg")
 #: Colours: the paper's blue CoM path and red tiptoe path; one colour per model elsewhere.
 COM_COLOUR = "tab:blue"
 TOE_COLOUR = "tab:red"
@@ -61,18 +60,7 @@ class FigureError(ValueError):
 # ------------------------------------------------------------------------------ style
 def check_figure_path(out: str | Path) -> Path:
     """``out`` if its extension is a supported image format and its folder is writable."""
-    path = Path(out)
-    if path.suffix.lower() not in FIGURE_FORMATS:
-        raise FigureError(
-            f"unsupported figure extension {path.suffix or '(none)'!r} for {path}; "
-            f"use one of {', '.join(FIGURE_FORMATS)}"
-        )
-    folder = path.parent
-    if not folder.is_dir():
-        raise FigureError(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise FigureError(f"cannot write {path}: permission denied")
-    return path
+    return check_plot_path(out, FigureError)
 
 
 def _save(fig: Figure, path: Path) -> None:

@@ -65,19 +65,20 @@ class PlotError(ValueError):
     """Bad input for ``mjhop plot``: reported in one line by the CLI."""
 
 
-def check_plot_path(out: str | Path) -> Path:
-    """``out`` if its extension is a supported image format and its folder is writable."""
+def check_plot_path(out: str | Path, error: type[Exception] = PlotError) -> Path:
+    """``out`` if its extension is a supported image format and its folder is writable; else
+    ``error`` (one line naming the path and what is allowed)."""
     path = Path(out)
     if path.suffix.lower() not in PLOT_FORMATS:
-        raise PlotError(
-            f"unsupported plot extension {path.suffix or '(none)'!r} for {path}; "
+        raise error(
+            f"unsupported figure extension {path.suffix or '(none)'!r} for {path}; "
             f"use one of {', '.join(PLOT_FORMATS)}"
         )
     folder = path.parent
     if not folder.is_dir():
-        raise PlotError(f"cannot write {path}: folder {folder} does not exist")
+        raise error(f"cannot write {path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise PlotError(f"cannot write {path}: permission denied")
+        raise error(f"cannot write {path}: permission denied")
     return path
 
 

@@ -226,7 +226,7 @@ def test_cli_render_and_plot_write_their_files(
         (["plot", "{tmp}/corrupt.mcap"], "not an MCAP file"),
         (["plot", "{tmp}/truncated.mcap", "--out", "{tmp}/t.png"], "incomplete"),
         (["plot", "{tmp}/nothere.mcap"], "not found"),
-        (["plot", "{log}", "--out", "{tmp}/x.jpg"], "unsupported plot extension"),
+        (["plot", "{log}", "--out", "{tmp}/x.jpg"], "unsupported figure extension"),
         (["plot", "{log}", "--out", "{tmp}/missing/x.png"], "does not exist"),
     ],
 )
