@@ -192,11 +192,71 @@ static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
   return d->site_xpos[3 * c->site_D + 2] < c->hip_min;
 }
 
-/* Step until time >= t_stop, max_steps steps, or an event; return the event code. */
-int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
-                double* ring_t, double* ring_s, double t_stop, long max_steps) {
+/* A state sampler on the time grid k / rate (k = 0, 1, ...): the grid time t_k is sampled at
+ * the end of the first step that ends at or after due = t_k - half (half = dt/2). A row is
+ * [time, qpos, qvel, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
+ * on the separate data `probe` with the stages mj_forward uses for them (mjhop.mcap_log._Probe),
+ * so that sampling cannot perturb the simulation. Mirrored by mjhop._core.HopSampler. */
+typedef struct {
+  const mjModel* m;
+  mjData* d;
+  const hop_const* c;
+  hop_state* s;
+  double *bufs, *ring_t, *ring_s, *rows;
+  mjData* probe;
+  double rate, half, due;
+  long k;
+  int row_len, cap, n_rows;
+} hop_sampler;
+
+/* Append a row if the current time is due (and there is room), and move to the next grid time
+ * still ahead. Mirrored by Simulator._py_sample_due. */
+void hop_sample_due(hop_sampler* g) {
+  const mjModel* m = g->m;
+  const mjData* d = g->d;
+  if (d->time < g->due || g->n_rows >= g->cap) return;
+  double* row = g->rows + (long)g->row_len * g->n_rows;
+  int i = 0;
+  row[i++] = d->time;
+  for (int j = 0; j < m->nq; j++) row[i++] = d->qpos[j];
+  for (int j = 0; j < m->nv; j++) row[i++] = d->qvel[j];
+  for (int j = 0; j < m->nu; j++) row[i++] = d->ctrl[j];
+  row[i++] = g->s->K_v;
+  row[i++] = g->s->phase;
+  mjData* p = g->probe;
+  mju_copy(p->qpos, d->qpos, m->nq);
+  mju_copy(p->qvel, d->qvel, m->nv);
+  mj_kinematics(m, p);
+  mj_comPos(m, p);
+  mj_energyPos(m, p);
+  mj_crb(m, p);
+  mj_comVel(m, p);
+  mj_energyVel(m, p);
+  mj_subtreeVel(m, p);
+  int r = g->c->root;
+  double x_G = p->subtree_com[3 * r], z_G = p->subtree_com[3 * r + 2];
+  double xdot_G = p->subtree_linvel[3 * r], zdot_G = p->subtree_linvel[3 * r + 2];
+  double M = g->c->mass;
+  double dx = x_G - p->qpos[0], dz = z_G - p->qpos[1];
+  row[i++] = x_G;
+  row[i++] = xdot_G;
+  row[i++] = p->subtree_angmom[3 * r + 1] + dz * (M * xdot_G) - dx * (M * zdot_G);
+  row[i++] = p->energy[0] + p->energy[1];
+  g->n_rows++;
+  long k = g->k + 1;
+  while ((double)k / g->rate - g->half <= d->time) k++;
+  g->k = k;
+  g->due = (double)k / g->rate - g->half;
+}
+
+/* The stepping loop of hop_advance; with a sampler, it samples after every step that ends on
+ * the grid without an event, and stops before a step when the sampler is full. */
+static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                   double* ring_t, double* ring_s, double t_stop, long max_steps,
+                   hop_sampler* g) {
   int n = mj_stateSize(m, c->spec);
   for (long k = 0; k < max_steps && d->time < t_stop; k++) {
+    if (g && g->n_rows >= g->cap) break;
     /* MuJoCo resets the data (time included) on an instability: stop at once, and keep the
      * time before the reset for the error message. */
     if (d->time < s->t_step) return HEALTH;
@@ -206,6 +266,19 @@ int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, d
     s->n_steps++;
     if (event != RUNNING) return event;
     if (s->n_steps % c->check_every == 0 && unhealthy(m, d, c)) return HEALTH;
+    if (g) hop_sample_due(g);
   }
   return RUNNING;
+}
+
+/* Step until time >= t_stop, max_steps steps, or an event; return the event code. */
+int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                double* ring_t, double* ring_s, double t_stop, long max_steps) {
+  return advance(m, d, c, s, bufs, ring_t, ring_s, t_stop, max_steps, NULL);
+}
+
+/* hop_advance with the sampler g (which holds the other arguments: one pointer to pass); it
+ * also returns RUNNING, before t_stop, when g is full. */
+int hop_advance_sampled(hop_sampler* g, double t_stop, long max_steps) {
+  return advance(g->m, g->d, g->c, g->s, g->bufs, g->ring_t, g->ring_s, t_stop, max_steps, g);
 }

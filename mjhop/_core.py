@@ -68,6 +68,25 @@ class HopState(ctypes.Structure):
         return HopState.from_buffer_copy(self)
 
 
+class HopSampler(ctypes.Structure):
+    """A state sampler on a time grid and its row buffer (mirrors ``hop_sampler``)."""
+
+    _fields_ = [  # type: ignore[assignment]
+        (name, ctypes.c_void_p)
+        for name in (
+            "m", "d", "c", "s", "bufs", "ring_t", "ring_s", "rows", "probe",
+        )
+    ] + [
+        ("rate", ctypes.c_double),
+        ("half", ctypes.c_double),
+        ("due", ctypes.c_double),
+        ("k", ctypes.c_long),
+        ("row_len", ctypes.c_int),
+        ("cap", ctypes.c_int),
+        ("n_rows", ctypes.c_int),
+    ]  # fmt: skip
+
+
 def _include_and_lib() -> tuple[Path, Path]:
     root = Path(mujoco.__file__).resolve().parent
     libs = sorted(root.glob("libmujoco.so*")) + sorted(root.glob("libmujoco*.dylib"))
@@ -127,6 +146,10 @@ def load() -> ctypes.CDLL | None:
     const, state = ctypes.POINTER(HopConst), ctypes.POINTER(HopState)
     lib.hop_advance.argtypes = [p, p, const, state, dp, dp, dp, ctypes.c_double, ctypes.c_long]
     lib.hop_advance.restype = ctypes.c_int
+    lib.hop_advance_sampled.argtypes = [p, ctypes.c_double, ctypes.c_long]
+    lib.hop_advance_sampled.restype = ctypes.c_int
+    lib.hop_sample_due.argtypes = [p]
+    lib.hop_sample_due.restype = None
     lib.hop_rigid_normal_force.argtypes = [p, p]
     lib.hop_rigid_normal_force.restype = ctypes.c_double
     for name in ("hop_controlled_step", "hop_torques"):

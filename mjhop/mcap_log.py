@@ -51,12 +51,12 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from mjhop.params import BODIES, MODEL_XML, Gains, ModelError, check_structure, standing_drop
-from mjhop.quantities import ROOT_BODY, Pi_A_from
 from mjhop.sim import (
     MAX_STRIDE_TIME,
     Event,
     ImpactRecord,
     RunResult,
+    Sampler,
     SimulationError,
     Simulator,
     StrideRecord,
@@ -375,48 +375,28 @@ def versions(sim: Simulator) -> dict[str, str]:
 
 
 class _Probe:
-    """Derived quantities and body poses at the simulator's current state, computed on a
-    separate ``MjData`` with the functions ``mj_forward`` uses for them, so that logging cannot
-    perturb the simulation (the simulator's own derived fields are one step stale after
-    ``mj_step2``). The numpy views are made once: each attribute access builds a new one."""
+    """Body poses at the simulator's current state, computed on a separate ``MjData`` with the
+    functions ``mj_forward`` uses for them, so that logging cannot perturb the simulation (the
+    simulator's own derived fields are one step stale after ``mj_step2``). The numpy views are
+    made once: each attribute access builds a new one. (The state's derived quantities come
+    from the simulator's :class:`~mjhop.sim.Sampler`, computed the same way.)"""
 
-    STAGES = (
-        mujoco.mj_kinematics,
-        mujoco.mj_comPos,
-        mujoco.mj_energyPos,
-        mujoco.mj_crb,
-        mujoco.mj_comVel,
-        mujoco.mj_energyVel,
-        mujoco.mj_subtreeVel,
-    )
+    STAGES = Sampler.STAGES
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
         self.data = p = mujoco.MjData(model)
-        self.mass = float(model.body_subtreemass[ROOT_BODY])
         self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
         self._qpos, self._qvel = p.qpos, p.qvel
-        self._com, self._linvel, self._angmom = p.subtree_com, p.subtree_linvel, p.subtree_angmom
-        self._energy, self._xpos, self._xquat = p.energy, p.xpos, p.xquat
+        self._xpos, self._xquat = p.xpos, p.xquat
 
     def update(self, qpos: list[float], qvel: list[float]) -> None:
-        """Set q, qdot and compute positions, velocities, energy."""
+        """Set q, qdot and compute the body poses (and velocities, energy)."""
         m, p = self.model, self.data
         self._qpos[:] = qpos
         self._qvel[:] = qvel
         for stage in self.STAGES:
             stage(m, p)
-
-    def quantities(self) -> tuple[float, float, float, float]:
-        """x_G, xdot_G, Pi_A, E (as :mod:`mjhop.quantities` computes them)."""
-        com, vel, q, r = self._com, self._linvel, self._qpos, ROOT_BODY
-        x_G, z_G = com.item(r, 0), com.item(r, 2)
-        xdot_G, zdot_G = vel.item(r, 0), vel.item(r, 2)
-        M = self.mass
-        Pi_A = Pi_A_from(
-            self._angmom.item(r, 1), x_G - q.item(0), z_G - q.item(1), M * xdot_G, M * zdot_G
-        )
-        return x_G, xdot_G, Pi_A, self._energy.item(0) + self._energy.item(1)
 
     def transforms(self, t: float) -> dict[str, Any]:
         """foxglove.FrameTransforms: world -> each body frame."""
@@ -549,7 +529,7 @@ class _LogWriter:
         self.writer.add_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
 
 
-_SAMPLE, _MESSAGE, _FLUSH = range(3)
+_STATE, _FRAMES, _MESSAGE, _FLUSH = range(4)
 _Item = tuple[Any, ...]
 
 
@@ -557,19 +537,31 @@ class _Recorder:
     """Writes the messages of a run as it is simulated: the state and frames at the sample
     times, the events and strides, flushes followed by progress reports.
 
-    Between flushes the simulating loop only turns each into an item (a copy of the state it
-    needs); at every flush the items are written (:meth:`_handle`: derived quantities, JSON,
-    MCAP). Batching keeps the simulator's working set in the cache between samples: writing
+    The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
+    on the state grid: rows with the derived quantities, taken inside the stepping loop); its
+    rows are moved to the items (:meth:`drain`) before any other item, so the items stay in
+    time order. Between flushes the simulating loop only turns each into an item (a copy of
+    the state it needs); at every flush the items are written (:meth:`_handle`: JSON, MCAP).
+    Batching keeps the simulator's working set in the cache between samples: writing
     after every sample slowed the stepping itself by about 20 us per sample. (A writer thread
     was tried as well: the hand-over of the GIL after every C stepping call cost more than the
     overlap gained, even with a free core.) Use as a context manager: leaving it, also on an
     error of the simulation, writes what is still pending."""
 
-    def __init__(self, log: _LogWriter, sim: Simulator, progress: ProgressCallback | None) -> None:
+    def __init__(
+        self,
+        log: _LogWriter,
+        sim: Simulator,
+        progress: ProgressCallback | None,
+        state_rate: float = 1000.0,
+    ) -> None:
         self.log = log
         self.sim = sim
         self.progress = progress
         self.probe = _Probe(sim.model)
+        self.sampler = Sampler(sim, state_rate)
+        m = sim.model
+        self._cuts = np.cumsum([1, m.nq, m.nv, m.nu]).tolist()
         self.n_strides = 0
         self.pending: list[_Item] = []
         self._emit = self.pending.append
@@ -586,7 +578,12 @@ class _Recorder:
         if not self.broken:  # a run that stopped on an error keeps its last samples
             self._write_pending()
 
+    def drain(self) -> None:
+        """Move the sampler's rows to the items."""
+        self.pending.extend([(_STATE, row) for row in self.sampler.take()])
+
     def _write_pending(self) -> None:
+        self.drain()
         batch = self.pending[:]
         self.pending.clear()
         self.broken = True  # until the batch is written: an error there ends the writing
@@ -595,21 +592,10 @@ class _Recorder:
         self.broken = False
 
     # ---- the simulating loop
-    def sample(self, state: bool, frames: bool) -> None:
-        """The state and/or the frame transforms at the current time."""
-        self._emit(
-            (
-                _SAMPLE,
-                self._data.time,
-                self._qpos.tolist(),
-                self._qvel.tolist(),
-                self._ctrl.tolist(),
-                self._K_v,
-                self._phase,
-                state,
-                frames,
-            )
-        )
+    def frames(self) -> None:
+        """The frame transforms at the current time."""
+        self.drain()
+        self._emit((_FRAMES, self._data.time, self._qpos.tolist(), self._qvel.tolist()))
 
     def flush(self, t: float, strides: int) -> None:
         """Write what is pending, close the open chunk and flush the file, then report
@@ -620,6 +606,7 @@ class _Recorder:
     def event(self, event: Event) -> None:
         """The event (and the stride, at a lift-off) with the state there."""
         sim, emit = self.sim, self._emit
+        self.drain()
         t = sim.time
         self._phase, self._K_v = int(sim.phase), sim.K_v
         if event is Event.LIFTOFF:
@@ -654,27 +641,27 @@ class _Recorder:
     # ---- the writing
     def _handle(self, item: _Item) -> None:
         kind, message = item[0], self.log.message
-        if kind == _SAMPLE:
-            _, t, qpos, qvel, ctrl, K_v, phase, state, frames = item
-            probe = self.probe
-            probe.update(qpos, qvel)
-            if state:
-                x_G, xdot_G, Pi_A, E = probe.quantities()
-                msg = {
-                    "time": t,
-                    "q": qpos,
-                    "qdot": qvel,
-                    "phase": phase,
-                    "torques": ctrl,
-                    "K_v": K_v,
-                    "x_G": x_G,
-                    "xdot_G": xdot_G,
-                    "Pi_A": Pi_A,
-                    "E": E,
-                }
-                message(STATE_TOPIC, t, msg)
-            if frames:
-                message(TF_TOPIC, t, probe.transforms(t))
+        if kind == _STATE:
+            row = item[1]
+            a, b, c, e = self._cuts
+            t = row[0]
+            msg = {
+                "time": t,
+                "q": row[a:b],
+                "qdot": row[b:c],
+                "phase": int(row[e + 1]),
+                "torques": row[c:e],
+                "K_v": row[e],
+                "x_G": row[e + 2],
+                "xdot_G": row[e + 3],
+                "Pi_A": row[e + 4],
+                "E": row[e + 5],
+            }
+            message(STATE_TOPIC, t, msg)
+        elif kind == _FRAMES:
+            _, t, qpos, qvel = item
+            self.probe.update(qpos, qvel)
+            message(TF_TOPIC, t, self.probe.transforms(t))
         elif kind == _MESSAGE:
             _, topic, t, payload = item
             message(topic, t, payload)
@@ -705,7 +692,6 @@ def _simulate(
     sim: Simulator,
     rec: _Recorder,
     hops: int,
-    state_rate: float,
     frame_rate: float,
     flush_every: float,
 ) -> RunResult:
@@ -713,10 +699,24 @@ def _simulate(
 
     A grid time t_k is sampled at the end of the first step that ends at or after t_k - dt/2.
     ``advance`` returns early at an event; the loop logs the event and goes on towards the
-    same grid time."""
+    same grid time. The state is sampled by the simulator (``rec.sampler``, the same rule
+    applied inside the stepping loop), the frames here."""
     half = 0.5 * sim.dt
-    states, frames = _Grid(state_rate, half), _Grid(frame_rate, half)
+    frames = _Grid(frame_rate, half)
+    states = rec.sampler
+    sim.sampler = states
+    try:
+        return _simulate_sampled(sim, rec, hops, frames, flush_every)
+    finally:
+        sim.sampler = None
+
+
+def _simulate_sampled(
+    sim: Simulator, rec: _Recorder, hops: int, frames: _Grid, flush_every: float
+) -> RunResult:
+    states = rec.sampler
     data, advance = sim.data, sim.advance
+    sim.sample_due()  # the initial state
     strides: list[StrideRecord] = []
     impacts: list[ImpactRecord] = []
     t_limit = data.time + MAX_STRIDE_TIME * hops
@@ -725,18 +725,16 @@ def _simulate(
     done = False
     while True:
         t = data.time
-        due_state, due_frame = t >= states.due, t >= frames.due
-        if due_state or due_frame:
-            rec.sample(due_state, due_frame)
-            if due_state:
-                states.passed(t)
-            if due_frame:
-                frames.passed(t)
+        if t >= frames.due:
+            rec.frames()
+            frames.passed(t)
         if t >= t_flush or done:
             rec.flush(t, len(strides))
             t_flush = (math.floor(t / flush_every) + 1) * flush_every
             if done:
                 break
+        if states.full:
+            rec.drain()
         event = advance(min(states.due, frames.due))
         if event is None:
             if data.time > t_limit:
@@ -844,8 +842,8 @@ def record_run(
             log.metadata(VERSIONS_META, versions(sim))
             log.writer.add_attachment(0, 0, mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
-            with _Recorder(log, sim, progress) as rec:
-                result = _simulate(sim, rec, hops, state_rate, frame_rate, flush_every)
+            with _Recorder(log, sim, progress, state_rate) as rec:
+                result = _simulate(sim, rec, hops, frame_rate, flush_every)
             wall = time.perf_counter() - t0
             log.metadata(
                 RESULT_META,

@@ -44,7 +44,7 @@ import mujoco
 import numpy as np
 
 from mjhop import _core
-from mjhop._core import HopConst, HopState
+from mjhop._core import HopConst, HopSampler, HopState
 from mjhop.control import (
     K_v_update,
     Phase,
@@ -213,6 +213,8 @@ class Simulator:
         self.run_state = _RunState()
         self.last_stride: StrideRecord | None = None
         self.last_impact: ImpactRecord | None = None
+        #: a :class:`Sampler` made for this simulator: stepping then samples on its grid
+        self.sampler: Sampler | None = None
         p, dp = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
         self._c_args = (
             p(self.model._address),
@@ -334,23 +336,41 @@ class Simulator:
         return self._advance(math.inf, 1)
 
     def advance(self, t_stop: float) -> Event | None:
-        """Step until ``time >= t_stop`` or an event, whichever comes first."""
+        """Step until ``time >= t_stop`` or an event, whichever comes first (or, with a
+        ``sampler``, until it is full: then the return is None before t_stop)."""
         while self.data.time < t_stop:
             event = self._advance(t_stop, 1 << 62)
             if event is not None:
                 return event
+            if self.sampler is not None and self.sampler.full:
+                break
         return None
+
+    def sample_due(self) -> None:
+        """Let the ``sampler`` take the current state if it is due (as after a step)."""
+        sp = self.sampler
+        if sp is None:
+            return
+        if self._lib is not None:
+            self._lib.hop_sample_due(sp.address)
+        else:
+            self._py_sample_due(sp)
 
     def _advance(self, t_stop: float, max_steps: int) -> Event | None:
         if self.run_state.fall is not None:
             fall = self.run_state.fall
             raise SimulationError(f"the hopper fell at t={fall.time:.4f} s; reset first")
-        if self._lib is not None:
+        sp = self.sampler
+        if sp is not None and self._lib is not None:
+            code = self._lib.hop_advance_sampled(sp.address, t_stop, max_steps)
+        elif self._lib is not None:
             code = self._lib.hop_advance(*self._c_args, *self._c_arrays, t_stop, max_steps)
         else:
             code = self._py_advance(t_stop, max_steps)
         event = self._handle(code)
         self.ev.t_step = self.data.time  # event landing may have stepped back in time
+        if sp is not None and code != _RUNNING:
+            self.sample_due()  # the state the event was landed on (a step that was redone)
         return event
 
     def _handle(self, code: int) -> Event | None:
@@ -372,9 +392,9 @@ class Simulator:
 
     # ---- the Python backend: the per-step loop that _core.c runs in C
     def _py_advance(self, t_stop: float, max_steps: int) -> int:
-        ev = self.ev
+        ev, sp = self.ev, self.sampler
         for _ in range(max_steps):
-            if self.data.time >= t_stop:
+            if self.data.time >= t_stop or (sp is not None and sp.full):
                 break
             if self.data.time < ev.t_step:  # MuJoCo reset the data after an instability
                 return _HEALTH
@@ -385,7 +405,37 @@ class Simulator:
                 return code
             if ev.n_steps % CHECK_EVERY == 0 and self._unhealthy():
                 return _HEALTH
+            if sp is not None:
+                self._py_sample_due(sp)
         return _RUNNING
+
+    def _py_sample_due(self, sp: Sampler) -> None:
+        """hop_sample_due of _core.c: the row and the grid step, with the same operations."""
+        g, d = sp.grid, self.data
+        t = d.time
+        if t < g.due or g.n_rows >= g.cap:
+            return
+        p = sp.probe
+        p.qpos[:] = d.qpos
+        p.qvel[:] = d.qvel
+        for stage in Sampler.STAGES:
+            stage(self.model, p)
+        x_G, z_G = p.subtree_com[ROOT_BODY, 0], p.subtree_com[ROOT_BODY, 2]
+        xdot_G, zdot_G = p.subtree_linvel[ROOT_BODY, 0], p.subtree_linvel[ROOT_BODY, 2]
+        M = self.mass
+        Pi_A = Pi_A_from(
+            p.subtree_angmom[ROOT_BODY, 1], x_G - p.qpos[0], z_G - p.qpos[1], M * xdot_G, M * zdot_G
+        )
+        E = p.energy[0] + p.energy[1]
+        sp.rows[g.n_rows] = np.concatenate(
+            [[t], d.qpos, d.qvel, d.ctrl, [self.ev.K_v, self.ev.phase, x_G, xdot_G, Pi_A, E]]
+        )
+        g.n_rows += 1
+        k = g.k + 1
+        while k / g.rate - g.half <= t:
+            k += 1
+        g.k = k
+        g.due = k / g.rate - g.half
 
     def _torques(self) -> tuple[float, float, float]:
         """The law of the current phase at the current state (after ``mj_step1``), plus
@@ -686,6 +736,73 @@ class Simulator:
             elif event is None:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
         return RunResult(self.v_d, hops, strides, impacts, self.fall, int(self.ev.n_split))
+
+
+class Sampler:
+    """Samples a simulator's state on the time grid k / rate (k = 0, 1, ...) from inside its
+    stepping loop: set ``sim.sampler`` to it. The grid time t_k is taken at the end of the first
+    step that ends at or after t_k - dt/2 (after an event step, at the state it was landed on).
+    A row is [time, qpos, qvel, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E], the derived
+    quantities as :mod:`mjhop.quantities` gives them after ``mj_forward`` (computed on a
+    separate ``MjData``). Up to ``cap`` rows are kept; ``advance`` returns early (None) when
+    it is full, and :meth:`take` empties it, so the caller's loop must take the rows (``run``
+    and ``stride_map`` do not: detach the sampler, ``sim.sampler = None``, before them)."""
+
+    #: the stages of ``mj_forward`` that the derived quantities need (hop_sample_due)
+    STAGES = (
+        mujoco.mj_kinematics,
+        mujoco.mj_comPos,
+        mujoco.mj_energyPos,
+        mujoco.mj_crb,
+        mujoco.mj_comVel,
+        mujoco.mj_energyVel,
+        mujoco.mj_subtreeVel,
+    )
+
+    def __init__(self, sim: Simulator, rate: float, cap: int = 256) -> None:
+        if not (math.isfinite(rate) and rate > 0) or cap < 1:
+            raise ValueError(f"rate={rate!r} must be a positive rate in Hz, cap={cap} >= 1")
+        m = sim.model
+        self.row_len = 1 + m.nq + m.nv + m.nu + 6
+        self.rows = np.zeros((cap, self.row_len))
+        self.probe = mujoco.MjData(m)
+        half = 0.5 * sim.dt
+        bufs, ring_t, ring_s = sim._c_arrays
+        self.grid = HopSampler(
+            m=m._address,
+            d=sim.data._address,
+            c=ctypes.addressof(sim._const),
+            s=ctypes.addressof(sim.ev),
+            bufs=ctypes.cast(bufs, ctypes.c_void_p),
+            ring_t=ctypes.cast(ring_t, ctypes.c_void_p),
+            ring_s=ctypes.cast(ring_s, ctypes.c_void_p),
+            rows=self.rows.ctypes.data,
+            probe=self.probe._address,
+            rate=float(rate),
+            half=half,
+            due=-half,
+            k=0,
+            row_len=self.row_len,
+            cap=cap,
+            n_rows=0,
+        )
+        self.address = ctypes.addressof(self.grid)
+        self._sim = sim  # keeps the arrays the pointers point into alive
+
+    @property
+    def due(self) -> float:
+        """The time from which the next grid time is due."""
+        return float(self.grid.due)
+
+    @property
+    def full(self) -> bool:
+        return self.grid.n_rows >= self.grid.cap
+
+    def take(self) -> list[list[float]]:
+        """The rows taken since the last call (as lists of floats), oldest first."""
+        n = self.grid.n_rows
+        self.grid.n_rows = 0
+        return self.rows[:n].tolist()
 
 
 @dataclass(frozen=True)

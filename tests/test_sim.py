@@ -9,7 +9,7 @@ import pytest
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import CASES, standing_drop
-from mjhop.sim import Event, RunResult, SimulationError, Simulator
+from mjhop.sim import Event, RunResult, Sampler, SimulationError, Simulator
 
 SECTION = [0, 2, 3, 4, 5, 8, 9, 10, 11, 12]  # x_A, 4 angles, 4 rates, K_v (along lift-off)
 
@@ -128,6 +128,44 @@ def test_c_core_and_python_backend_are_bit_identical() -> None:
     c = _drop(0.5, backend="c").run(6)
     py = _drop(0.5, backend="python").run(6)
     assert c.to_json() == py.to_json()
+
+
+def _sampled(
+    sim: Simulator, t_end: float, cap: int
+) -> tuple[np.ndarray, list[tuple[Event, float]]]:
+    """The sampler's rows (1 kHz) and the events up to t_end, stepping with the sampler."""
+    sp = Sampler(sim, 1000.0, cap=cap)
+    sim.sampler = sp
+    sim.sample_due()
+    rows: list[list[float]] = []
+    events = []
+    while sim.time < t_end:
+        event = sim.advance(t_end)
+        rows += sp.take()
+        if event is not None:
+            events.append((event, sim.time))
+    sim.sampler = None
+    return np.array(rows), events
+
+
+def test_sampled_stepping_matches_between_backends_and_leaves_the_run_unchanged() -> None:
+    t_end = 0.9  # two touchdowns, a lift-off
+    c, py, plain = _drop(0.5, backend="c"), _drop(0.5, backend="python"), _drop(0.5)
+    rows_c, events_c = _sampled(c, t_end, cap=7)  # a small buffer: advance returns when full
+    rows_py, events_py = _sampled(py, t_end, cap=300)
+    assert rows_c.tobytes() == rows_py.tobytes() and events_c == events_py
+    events = []
+    while plain.time < t_end:
+        event = plain.advance(t_end)
+        if event is not None:
+            events.append((event, plain.time))
+    assert events == events_c and len(events) >= 3
+    assert c.x_hat().tobytes() == plain.x_hat().tobytes() == py.x_hat().tobytes()
+    # one row per grid time k / 1000, taken within dt/2 of it; at an event, the landed state
+    half = 0.5 * plain.dt
+    assert len(rows_c) == int((c.time + half) * 1000) + 1
+    grid = np.arange(len(rows_c)) / 1000.0
+    assert np.all(np.abs(rows_c[:, 0] - grid) < half + 1e-12)
 
 
 def test_extra_torque_and_law_switch_match_between_backends() -> None:
