@@ -59,7 +59,8 @@
       <geom name="tiptoe" type="sphere" size="0.001" pos="0 0 0" group="0"/>
       <geom name="foot" type="capsule" fromto="0 0 0 0.2 0 0" size="0.012" material="foot"/>
       <site name="A" pos="0 0 0" size="0.005"/>
-      <camera name="track" mode="trackcom" pos="0 -3.2 0.2" xyaxes="1 0 0 0 0 1"/>
+      <!-- trackcom keeps the offset from the CoM at qpos0 (x_G = 0.994 m there): centred on G. -->
+      <camera name="track" mode="trackcom" pos="0.994 -3.2 -0.4" xyaxes="1 0 0 0 0 1"/>
 
       <!-- Segment 2: the shank, from the ankle B to the knee C. -->
       <body name="shank" pos="0.2 0 0">
