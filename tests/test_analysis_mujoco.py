@@ -158,6 +158,9 @@ def _children(pid: int) -> set[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to see the worker processes")
 def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Path) -> None:
+    from mjhop import _core
+
+    _core.load()  # build the C core first: its compiler must not be the child we catch
     png = tmp_path / "stability.png"
     proc = subprocess.Popen(
         [
@@ -176,6 +179,8 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, as a terminal's Ctrl-C addresses
+        # A background job inherits SIGINT ignored, and Python then leaves it so: restore it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     workers: set[int] = set()
     deadline = time.monotonic() + 120
