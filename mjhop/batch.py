@@ -41,7 +41,15 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from mjhop.mcap_log import GAINS_META, RESULT_META, RUN_META, json_clean, read_summary, record_run
+from mjhop.mcap_log import (
+    GAINS_META,
+    RESULT_META,
+    RUN_META,
+    flatten,
+    json_clean,
+    read_summary,
+    record_run,
+)
 from mjhop.params import MODEL_XML, Gains, ModelError
 from mjhop.sim import RunResult, SimulationError
 
@@ -266,16 +274,6 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(part, path)
 
 
-def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[prefix + k] = v
-    return out
-
-
 def _csv(rows: list[dict[str, Any]]) -> str:
     """One line per run; the gains and the summary by their own names, other nested keys
     dotted (``fall.time``, ``settled_impacts.slip``); null as an empty field."""
@@ -284,7 +282,7 @@ def _csv(rows: list[dict[str, Any]]) -> str:
         out: dict[str, Any] = {}
         for key, value in row.items():
             if isinstance(value, dict):
-                out.update(_flat(value, "" if key in ("gains", "summary") else f"{key}."))
+                out.update(flatten(value, "" if key in ("gains", "summary") else f"{key}."))
             elif not (key in ("fall", "summary") and value is None):
                 out[key] = value
         flat.append(out)

@@ -151,15 +151,20 @@ def _vec(n: int, description: str) -> dict[str, Any]:
     }
 
 
-def _object(title: str, description: str, props: dict[str, Any]) -> dict[str, Any]:
+def _fg(title: str, description: str, props: dict[str, Any]) -> dict[str, Any]:
+    """A Foxglove-style object schema: every field required (as in the published schemas)."""
     return {
         "title": title,
         "description": description,
         "type": "object",
         "properties": props,
         "required": list(props),
-        "additionalProperties": False,
     }
+
+
+def _object(title: str, description: str, props: dict[str, Any]) -> dict[str, Any]:
+    """An mjhop object schema: every field required, no others allowed."""
+    return {**_fg(title, description, props), "additionalProperties": False}
 
 
 _PHASE = {"type": "integer", "enum": [0, 1], "description": "controller phase: 0 flight, 1 stance"}
@@ -211,17 +216,6 @@ EVENT_SCHEMA = _object(
         "phase": _PHASE,
     },
 )
-
-
-def _fg(title: str, description: str, props: dict[str, Any]) -> dict[str, Any]:
-    """A Foxglove-style object schema: every field required (as in the published schemas)."""
-    return {
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": props,
-        "required": list(props),
-    }
 
 
 def _fg_time(title: str = "time") -> dict[str, Any]:
@@ -859,11 +853,12 @@ def record_run(
 
 
 # ---------------------------------------------------------------------------- reading
-def _flatten(obj: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(obj: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dicts as one level with dotted keys ({"a": {"b": 1}} -> {"a.b": 1})."""
     out: dict[str, Any] = {}
     for k, v in obj.items():
         if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[prefix + k] = v
     return out
@@ -871,7 +866,7 @@ def _flatten(obj: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _columns(rows: list[dict[str, Any]], log_times: list[int]) -> dict[str, np.ndarray]:
     """Per-field arrays of a channel's messages (nested objects as dotted names)."""
-    flat = [_flatten(r) for r in rows]
+    flat = [flatten(r) for r in rows]
     cols = {k: np.array([r[k] for r in flat]) for k in (flat[0] if flat else {})}
     cols["log_time"] = np.array(log_times, dtype=np.int64)
     return cols
