@@ -21,6 +21,7 @@ dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same s
 
 from __future__ import annotations
 
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -62,11 +63,23 @@ def _stride(pmap: PoincareMap, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInf
 def map_many(
     pmap: PoincareMap, states: list[np.ndarray], workers: int | None = None
 ) -> list[tuple[np.ndarray, StrideInfo]]:
-    """pmap on each state, in order: in-process for one worker, else in a process pool."""
+    """pmap on each state, in order: in-process for one worker, else in a process pool.
+
+    Ctrl-C: the workers ignore SIGINT (killed mid-task they can leave the pool hanging); the
+    caller's KeyboardInterrupt cancels the strides not started, lets the running ones finish
+    (a stride takes milliseconds) and shuts the workers down before it propagates."""
     if workers == 1:
         return [pmap(x) for x in states]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(partial(_stride, pmap), states))
+    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
+        try:
+            return list(pool.map(partial(_stride, pmap), states))
+        except KeyboardInterrupt:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 #: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they
