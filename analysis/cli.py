@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -49,6 +48,7 @@ from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
 from analysis.reference import ReferenceModel
 from analysis.sweep import parse_speeds, stable_range, sweep
+from mjhop.cli import finite_float, positive_int
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, ModelError, get_case
 
@@ -67,26 +67,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(2)
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1: {value}")
-    return value
 
 
 def _orbit_summary(orbit: Orbit) -> dict[str, Any]:
@@ -342,12 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
     fl = sub.add_parser("floquet", help="periodic orbit and labelled Floquet multipliers")
     speed = fl.add_mutually_exclusive_group(required=True)
     speed.add_argument("--case", choices=("A", "B", "C"), help="the paper's case (Sec. 4)")
-    speed.add_argument("--speed", type=_finite, help="target speed v_d in m/s")
+    speed.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
     fl.add_argument(
         "--model", choices=[*sorted(MODELS), "both"], default="both", help="model (default both)"
     )
     fl.add_argument("--json", action="store_true", help="print one JSON object")
-    fl.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
     fl.set_defaults(func=cmd_floquet)
 
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
@@ -357,24 +337,24 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
     sw.add_argument("--png", help="stability diagram image")
     sw.add_argument("--json", action="store_true", help="print one JSON object")
-    sw.add_argument("--edge-tol", type=_finite, default=0.02, help="edge bisection tolerance")
-    sw.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
+    sw.add_argument("--workers", type=positive_int, help="processes for finite differences")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
 
     cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
     target = cv.add_mutually_exclusive_group()
     target.add_argument("--case", choices=("A", "B", "C"), default="B")
-    target.add_argument("--speed", type=_finite, help="target speed v_d in m/s")
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
     cv.add_argument("--png", help="convergence plot image")
     cv.add_argument("--json", action="store_true", help="print one JSON object")
-    cv.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
     cv.set_defaults(func=cmd_converge)
 
     ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
     ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
     ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
-    ob.add_argument("--workers", type=_positive_int, help="processes for finite differences")
+    ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
     ob.set_defaults(func=cmd_orbits)
 
     add_figure_parser(sub)

@@ -249,9 +249,16 @@ def test_human_mode_without_a_display_fails_clearly(monkeypatch: pytest.MonkeyPa
 def test_residual_zero_action_hops_stably_from_the_standing_drop(target: float) -> None:
     """2000 steps of the default control_dt (20 s): no termination, mean xdot_G over the last
     1000 steps at the target."""
-    env = make(target_speed=target, orbits_file=None)
+    _assert_zero_residual_holds(
+        make(target_speed=target, orbits_file=None), "standing_drop", target
+    )
+
+
+def _assert_zero_residual_holds(env: Any, start: str, target: float) -> None:
+    """2000 zero-action steps from ``start``: no termination, mean xdot_G of the last 1000
+    within 0.02 m/s of the target."""
     _, info = env.reset(seed=0)
-    assert info["reset_from"] == "standing_drop"
+    assert info["reset_from"] == start
     xdot = []
     for _ in range(2000):
         _, _, terminated, _, info = env.step(np.zeros(3, np.float32))
@@ -265,14 +272,7 @@ def test_residual_zero_action_hops_stably_from_the_standing_drop(target: float) 
 def test_residual_zero_action_hops_stably_from_the_gait(target: float, orbits_file: Path) -> None:
     """Reset on the gait (orbits.json): the same at a 5x finer control_dt (2000 steps = 4 s)."""
     env = make(target_speed=target, orbits_file=orbits_file, control_dt=0.002)
-    _, info = env.reset(seed=0)
-    assert info["reset_from"] == "gait"
-    xdot = []
-    for _ in range(2000):
-        _, _, terminated, _, info = env.step(np.zeros(3, np.float32))
-        assert not terminated, info
-        xdot.append(info["xdot_G"])
-    assert abs(np.mean(xdot[-1000:]) - target) < 0.02
+    _assert_zero_residual_holds(env, "gait", target)
 
 
 def test_zero_residual_is_the_bare_simulator_bit_for_bit() -> None:
