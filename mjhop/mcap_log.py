@@ -43,12 +43,13 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import IO, Any
 
+import foxglove
 import mujoco
 import numpy as np
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 
 from mjhop.params import BODIES, MODEL_XML, Gains, ModelError, check_structure, standing_drop
 from mjhop.sim import (
@@ -363,34 +364,29 @@ def versions(sim: Simulator) -> dict[str, str]:
         "mujoco": mujoco.__version__,
         "python": platform.python_version(),
         "mcap": importlib_metadata.version("mcap"),
+        "foxglove-sdk": importlib_metadata.version("foxglove-sdk"),
         "numpy": np.__version__,
         "backend": sim.backend,
     }
 
 
 class _Probe:
-    """Body poses at the simulator's current state, computed on a separate ``MjData`` with the
-    functions ``mj_forward`` uses for them, so that logging cannot perturb the simulation (the
-    simulator's own derived fields are one step stale after ``mj_step2``). The numpy views are
-    made once: each attribute access builds a new one. (The state's derived quantities come
-    from the simulator's :class:`~mjhop.sim.Sampler`, computed the same way.)"""
-
-    STAGES = Sampler.STAGES
+    """Body poses at a configuration q, computed by ``mj_kinematics`` on a separate ``MjData``,
+    so that logging cannot perturb the simulation (the simulator's own derived fields are one
+    step stale after ``mj_step2``). The numpy views are made once: each attribute access
+    builds a new one. (The state's derived quantities come from the simulator's
+    :class:`~mjhop.sim.Sampler`, computed the same way.)"""
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
         self.data = p = mujoco.MjData(model)
         self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
-        self._qpos, self._qvel = p.qpos, p.qvel
-        self._xpos, self._xquat = p.xpos, p.xquat
+        self._qpos, self._xpos, self._xquat = p.qpos, p.xpos, p.xquat
 
-    def update(self, qpos: list[float], qvel: list[float]) -> None:
-        """Set q, qdot and compute the body poses (and velocities, energy)."""
-        m, p = self.model, self.data
+    def update(self, qpos: list[float]) -> None:
+        """Set q and compute the body poses."""
         self._qpos[:] = qpos
-        self._qvel[:] = qvel
-        for stage in self.STAGES:
-            stage(m, p)
+        mujoco.mj_kinematics(self.model, self.data)
 
     def transforms(self, t: float) -> dict[str, Any]:
         """foxglove.FrameTransforms: world -> each body frame."""
@@ -502,28 +498,62 @@ def scene(model: mujoco.MjModel) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------- writing
 class _LogWriter:
-    """The mcap ``Writer`` with this log's channels (chunked, zstd; no context manager)."""
+    """An MCAP file with this log's channels: chunked, zstd, JSON messages.
 
-    def __init__(self, stream: IO[bytes]) -> None:
-        self.writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self.writer.start(profile="", library=f"mjhop {importlib_metadata.version('mjhop')}")
-        self.ids: dict[str, int] = {}
-        self.seq: dict[str, int] = {}
-        for topic, (name, schema) in CHANNELS.items():
-            sid = self.writer.register_schema(name, "jsonschema", dumps(schema))
-            self.ids[topic] = self.writer.register_channel(topic, "json", sid)
-            self.seq[topic] = 0
+    Written with the Foxglove SDK's writer (Rust): 1.2 us per message, against 7 us for the
+    ``mcap`` package's Python ``Writer``, which alone made a 1 kHz state log cost 0.2 of the
+    simulation's time (bench/bench_log.py). The ``mcap`` package reads the files. One SDK
+    ``Context`` per log keeps its channels apart from any other log in the process."""
+
+    def __init__(self, path: Path) -> None:
+        self.context = foxglove.Context()
+        options = MCAPWriteOptions(
+            compression=MCAPCompression.Zstd,
+            chunk_size=CHUNK_SIZE,
+            compression_level=1,  # smaller and faster than the default 3 on these messages
+            compression_threads=0,  # single-threaded: deterministic and no extra cores
+            profile="",
+        )
+        self.writer = foxglove.open_mcap(
+            path, allow_overwrite=True, context=self.context, writer_options=options
+        )
+        self.channels = {
+            topic: foxglove.Channel(
+                topic,
+                schema=foxglove.Schema(name=name, encoding="jsonschema", data=dumps(schema)),
+                message_encoding="json",
+                context=self.context,
+            )
+            for topic, (name, schema) in CHANNELS.items()
+        }
+        #: topic -> log(data, log_time in ns): the SDK's typed ``BaseChannel.log``, without
+        #: ``Channel.log``'s dispatch on the message type (1 us per message).
+        self.publish: dict[str, Callable[[bytes, int], None]] = {
+            topic: ch.base.log for topic, ch in self.channels.items()
+        }
 
     def message(self, topic: str, t: float, payload: dict[str, Any]) -> None:
-        ns = round(t * 1e9)
-        self.writer.add_message(self.ids[topic], ns, dumps(payload), ns, self.seq[topic])
-        self.seq[topic] += 1
+        self.publish[topic](dumps(payload), round(t * 1e9))
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
-        self.writer.add_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
+        self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        self.writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
+
+    def flush(self) -> None:
+        """Close the open chunk and flush the file."""
+        self.writer.flush()
+
+    def __enter__(self) -> _LogWriter:
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        """Write the summary and close the file (also after an error)."""
+        self.writer.close()
 
 
-_STATE, _FRAMES, _MESSAGE, _FLUSH = range(4)
+_STATES, _FRAMES, _MESSAGE, _FLUSH = range(4)
 _Item = tuple[Any, ...]
 
 
@@ -533,8 +563,8 @@ class _Recorder:
 
     The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
     on the state grid: rows with the derived quantities, taken inside the stepping loop); its
-    rows are moved to the items (:meth:`drain`) before any other item, so the items stay in
-    time order. Between flushes the simulating loop only turns each into an item (a copy of
+    rows are moved to the items as one item (:meth:`drain`) before any other item, so the
+    items stay in time order. Between flushes the simulating loop only turns each into an item (a copy of
     the state it needs); at every flush the items are written (:meth:`_handle`: JSON, MCAP).
     Batching keeps the simulator's working set in the cache between samples: writing
     after every sample slowed the stepping itself by about 20 us per sample. (A writer thread
@@ -573,8 +603,10 @@ class _Recorder:
             self._write_pending()
 
     def drain(self) -> None:
-        """Move the sampler's rows to the items."""
-        self.pending.extend([(_STATE, row) for row in self.sampler.take()])
+        """Move the sampler's rows to the items (one item)."""
+        rows = self.sampler.take()
+        if rows:
+            self._emit((_STATES, rows))
 
     def _write_pending(self) -> None:
         self.drain()
@@ -589,7 +621,7 @@ class _Recorder:
     def frames(self) -> None:
         """The frame transforms at the current time."""
         self.drain()
-        self._emit((_FRAMES, self._data.time, self._qpos.tolist(), self._qvel.tolist()))
+        self._emit((_FRAMES, self._data.time, self._qpos.tolist()))
 
     def flush(self, t: float, strides: int) -> None:
         """Write what is pending, close the open chunk and flush the file, then report
@@ -635,9 +667,26 @@ class _Recorder:
     # ---- the writing
     def _handle(self, item: _Item) -> None:
         kind, message = item[0], self.log.message
-        if kind == _STATE:
-            row = item[1]
-            a, b, c, e = self._cuts
+        if kind == _STATES:
+            self._write_states(item[1])
+        elif kind == _FRAMES:
+            _, t, qpos = item
+            self.probe.update(qpos)
+            message(TF_TOPIC, t, self.probe.transforms(t))
+        elif kind == _MESSAGE:
+            _, topic, t, payload = item
+            message(topic, t, payload)
+        else:
+            _, t, strides = item
+            self.log.flush()
+            if self.progress is not None:
+                self.progress(t, strides)
+
+    def _write_states(self, rows: list[list[float]]) -> None:
+        """mjhop.State messages of the sampler's rows (the one loop per logged sample)."""
+        a, b, c, e = self._cuts
+        publish = self.log.publish[STATE_TOPIC]
+        for row in rows:
             t = row[0]
             msg = {
                 "time": t,
@@ -651,19 +700,7 @@ class _Recorder:
                 "Pi_A": row[e + 4],
                 "E": row[e + 5],
             }
-            message(STATE_TOPIC, t, msg)
-        elif kind == _FRAMES:
-            _, t, qpos, qvel = item
-            self.probe.update(qpos, qvel)
-            message(TF_TOPIC, t, self.probe.transforms(t))
-        elif kind == _MESSAGE:
-            _, topic, t, payload = item
-            message(topic, t, payload)
-        else:
-            _, t, strides = item
-            self.log.writer.flush()
-            if self.progress is not None:
-                self.progress(t, strides)
+            publish(dumps(msg), round(t * 1e9))
 
 
 class _Grid:
@@ -729,7 +766,7 @@ def _simulate_sampled(
                 break
         if states.full:
             rec.drain()
-        event = advance(min(states.due, frames.due))
+        event = advance(frames.due)
         if event is None:
             if data.time > t_limit:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
@@ -809,11 +846,10 @@ def record_run(
     part = part_path(final)
     t0 = time.perf_counter()
     try:
-        stream = part.open("wb")
+        log = _LogWriter(part)
     except OSError as exc:
-        raise OSError(f"cannot write {part}: {exc.strerror}") from None
-    with stream:
-        log = _LogWriter(stream)
+        raise OSError(f"cannot write {part}: {exc.strerror or exc}") from None
+    with log:
         try:
             log.metadata(
                 RUN_META,
@@ -834,7 +870,7 @@ def record_run(
             log.metadata(PARAMS_META, asdict(sim.params))
             log.metadata(INITIAL_META, {"x_hat": x0.tolist(), "phase": int(sim.phase)})
             log.metadata(VERSIONS_META, versions(sim))
-            log.writer.add_attachment(0, 0, mjcf_name, "application/xml", mjcf)
+            log.attach(mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
             with _Recorder(log, sim, progress, state_rate) as rec:
                 result = _simulate(sim, rec, hops, frame_rate, flush_every)
@@ -846,8 +882,6 @@ def record_run(
         except BaseException as exc:
             log.metadata(ERROR_META, {"error": f"{type(exc).__name__}: {exc}", "time": sim.time})
             raise
-        finally:
-            log.writer.finish()
     os.replace(part, final)
     return LoggedRun(result, final, wall)
 
@@ -957,7 +991,9 @@ class _Collector:
         self.attachments: dict[str, bytes] = {}
 
     def consume(self, stream: IO[bytes]) -> str | None:
-        """Read records to the end; None if the file is a whole MCAP, else where it stops."""
+        """Read records to the end; None if the file is a whole MCAP, else where it stops
+        ("truncated" if the file ends inside a record, else "corrupt")."""
+        size = os.fstat(stream.fileno()).st_size
         records: Iterator[Any] = iter(StreamReader(stream, validate_crcs=True).records)
         while True:
             try:
@@ -965,7 +1001,7 @@ class _Collector:
             except StopIteration:
                 return None
             except Exception as exc:  # any decoding failure of damaged bytes
-                what = "truncated" if type(exc).__name__ == "EndOfFile" else "corrupt"
+                what = "truncated" if stream.tell() >= size else "corrupt"
                 detail = f" ({type(exc).__name__}: {exc})" if str(exc) else ""
                 return f"{what} at byte {stream.tell()}{detail}"
             try:
@@ -1043,7 +1079,8 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
         metadata=col.metadata,
         attachments=col.attachments,
         channels=channels,
-        counts={t: len(r) for t, r in col.rows.items()},
+        # every channel of CHANNELS, also one with no messages (its record comes with the first)
+        counts={t: len(col.rows.get(t, ())) for t in {**CHANNELS, **col.rows}},
         schemas=col.schemas,
         scene=col.rows.get(SCENE_TOPIC, []),
         frame_ids=[tf["child_frame_id"] for tf in col.rows[TF_TOPIC][0]["transforms"]]

@@ -300,9 +300,11 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     advance = Simulator.advance
+    raised_at: list[float] = []
 
     def failing(self: Simulator, t_stop: float) -> Event | None:
         if self.time > 0.355:
+            raised_at.append(self.time)
             raise SimulationError("injected by the test")
         return advance(self, t_stop)
 
@@ -312,7 +314,8 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
         ml.record_run(final, v_d=0.0, hops=3)
     log = ml.read_run(ml.part_path(final), allow_incomplete=True)
     assert log.stop == "the run was aborted: SimulationError: injected by the test"
-    assert 0.355 < log.end_time < 0.357  # past the last flush at 0.3 s
+    # everything sampled up to the error is kept, also what came after the last flush (0.3 s)
+    assert log.end_time == raised_at[0]
     assert len(log.state["time"]) == math.floor((log.end_time + 0.5e-4) * STATE_RATE) + 1
 
 
