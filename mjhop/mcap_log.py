@@ -564,8 +564,9 @@ class _Recorder:
     The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
     on the state grid: rows with the derived quantities, taken inside the stepping loop); its
     rows are moved to the items as one item (:meth:`drain`) before any other item, so the
-    items stay in time order. Between flushes the simulating loop only turns each into an item (a copy of
-    the state it needs); at every flush the items are written (:meth:`_handle`: JSON, MCAP).
+    items stay in time order. Between flushes the simulating loop only turns each into an
+    item (a copy of the state it needs); at every flush the items are written
+    (:meth:`_handle`: JSON, MCAP).
     Batching keeps the simulator's working set in the cache between samples: writing
     after every sample slowed the stepping itself by about 20 us per sample. (A writer thread
     was tried as well: the hand-over of the GIL after every C stepping call cost more than the
