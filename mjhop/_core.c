@@ -160,8 +160,9 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   s->flip ^= 1;
   mj_getState(m, d, bufs + n * s->flip, c->spec);
   hop_controlled_step(m, d, c, s);
-  track_stance(d, c, s, ring_t, ring_s);
+  /* the force is that at the step's start: the lift-off lies in the previous step */
   if (!guarded && hop_rigid_normal_force(m, d) <= 0.0) return LIFTOFF;
+  track_stance(d, c, s, ring_t, ring_s);
   /* A split stance: the soft contact lets go while the rigid contact would still push. */
   if (normal_force(d) > 0.0) {
     s->soft_lost = 0;
@@ -176,6 +177,31 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
     return AIRBORNE; /* off the ground too long for a split stance: a lift-off after all */
   }
   return RUNNING;
+}
+
+/* The lift-off test of the next stance step, made now: is the current state already past a
+ * lift-off? The test (mj_step1, the stance law, the eq. (9) force) is the first half of that
+ * step, which repeats it bit for bit. It runs before a state is handed out (sampled, or
+ * returned to Python, or the last row the sampler has room for), so that nobody sees a state
+ * that the lift-off landing then takes back.
+ * Past a lift-off the current state becomes the start of the step that was not taken, as that
+ * step would have made it, and Python lands the lift-off in the previous step; otherwise the
+ * state is restored (the controls too). Mirrored by Simulator._py_liftoff_ahead. */
+static int liftoff_ahead(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
+                         double* bufs, int n) {
+  if (s->phase != 1 || d->time - s->t_touchdown < c->liftoff_guard) return RUNNING;
+  double* next = bufs + n * (1 - s->flip);
+  mj_getState(m, d, next, c->spec);
+  mj_step1(m, d);
+  hop_torques(m, d, c, s);
+  mj_fwdActuation(m, d);
+  mj_fwdAcceleration(m, d);
+  if (hop_rigid_normal_force(m, d) > 0.0) {
+    mj_setState(m, d, next, c->spec);
+    return RUNNING;
+  }
+  s->flip ^= 1;
+  return LIFTOFF;
 }
 
 /* Does the periodic check (fall, instability) need Python's attention? */
@@ -204,8 +230,8 @@ typedef struct {
   hop_state* s;
   double *bufs, *ring_t, *ring_s, *rows;
   mjData* probe;
-  double rate, half, due;
-  long k;
+  double rate, half, due, due_prev;
+  long k, k_prev;
   int row_len, cap, n_rows;
 } hop_sampler;
 
@@ -243,14 +269,29 @@ void hop_sample_due(hop_sampler* g) {
   row[i++] = p->subtree_angmom[3 * r + 1] + dz * (M * xdot_G) - dx * (M * zdot_G);
   row[i++] = p->energy[0] + p->energy[1];
   g->n_rows++;
+  g->k_prev = g->k;
+  g->due_prev = g->due;
   long k = g->k + 1;
   while ((double)k / g->rate - g->half <= d->time) k++;
   g->k = k;
   g->due = (double)k / g->rate - g->half;
 }
 
+/* A lift-off seen by the stance step that started at time t lies in the step before: a row
+ * taken at t lay past it, so it is taken back, and its grid time with it (one row at most:
+ * every step tests its start state). */
+static void retract_row_at(hop_sampler* g, double t) {
+  if (g->n_rows == 0 || g->rows[(long)g->row_len * (g->n_rows - 1)] != t) return;
+  g->n_rows--;
+  g->k = g->k_prev;
+  g->due = g->due_prev;
+}
+
 /* The stepping loop of hop_advance; with a sampler, it samples after every step that ends on
- * the grid without an event, and stops before a step when the sampler is full. */
+ * the grid without an event, and stops before a step when the sampler is full. A row is final
+ * once the next step has passed its lift-off test; the state the loop stops at is tested at
+ * once (liftoff_ahead), so neither a returned state nor a row handed out lies past a lift-off
+ * (this costs a half step per return, nothing per row). */
 static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
                    double* ring_t, double* ring_s, double t_stop, long max_steps,
                    hop_sampler* g) {
@@ -264,9 +305,15 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
     int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
                               : flight_step(m, d, c, s, bufs, n);
     s->n_steps++;
-    if (event != RUNNING) return event;
+    if (event != RUNNING) {
+      if (event == LIFTOFF && g) retract_row_at(g, s->t_step);
+      return event;
+    }
     if (s->n_steps % c->check_every == 0 && unhealthy(m, d, c)) return HEALTH;
-    if (g) hop_sample_due(g);
+    int sampling = g && d->time >= g->due && g->n_rows < g->cap;
+    int stopping = d->time >= t_stop || k + 1 >= max_steps || (sampling && g->n_rows + 1 >= g->cap);
+    if (stopping && liftoff_ahead(m, d, c, s, bufs, n) == LIFTOFF) return LIFTOFF;
+    if (sampling) hop_sample_due(g);
   }
   return RUNNING;
 }

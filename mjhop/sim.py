@@ -21,7 +21,11 @@ so several simulators in one process never share state. Event policy (all times 
   the end of a step with the stance torques, and the step length is bisected on "that force
   > 0". (MuJoCo's soft contact force is not used for the event: it reaches zero early, with the
   tiptoe still pressed in and creeping out, which shifts the multipliers by ~0.3 against the
-  rigid model, and in stiffer settings it chatters at lift-off; see the README.)
+  rigid model, and in stiffer settings it chatters at lift-off; see the README.) A step's
+  force is that of its start state, so a lift-off is seen one step late and landed in the
+  previous step; before a state is handed out (returned by ``advance``, or sampled) the next
+  step's test is therefore made at once, so that no returned or sampled state lies past a
+  lift-off (``liftoff_ahead`` in _core.c);
 * a split stance: the soft contact lets go while the rigid-contact force is still positive (the
   ground force dips in mid-stance during case A's speed transient; the rigid model has no such
   event). It is counted, and the stance goes on: no phase switch, no K_v update. If the
@@ -392,22 +396,53 @@ class Simulator:
 
     # ---- the Python backend: the per-step loop that _core.c runs in C
     def _py_advance(self, t_stop: float, max_steps: int) -> int:
-        ev, sp = self.ev, self.sampler
-        for _ in range(max_steps):
-            if self.data.time >= t_stop or (sp is not None and sp.full):
+        ev, sp, d = self.ev, self.sampler, self.data
+        for k in range(max_steps):
+            if d.time >= t_stop or (sp is not None and sp.full):
                 break
-            if self.data.time < ev.t_step:  # MuJoCo reset the data after an instability
+            if d.time < ev.t_step:  # MuJoCo reset the data after an instability
                 return _HEALTH
-            ev.t_step = self.data.time
+            ev.t_step = d.time
             code = self._py_stance_step() if ev.phase else self._py_flight_step()
             ev.n_steps += 1
             if code != _RUNNING:
+                if code == _LIFTOFF and sp is not None:
+                    self._py_retract_row_at(sp, ev.t_step)
                 return code
             if ev.n_steps % CHECK_EVERY == 0 and self._unhealthy():
                 return _HEALTH
-            if sp is not None:
+            sampling = sp is not None and d.time >= sp.grid.due and not sp.full
+            fills = sampling and sp is not None and sp.grid.n_rows + 1 >= sp.grid.cap
+            stopping = d.time >= t_stop or k + 1 >= max_steps or fills
+            if stopping and self._py_liftoff_ahead():
+                return _LIFTOFF
+            if sampling:
+                assert sp is not None
                 self._py_sample_due(sp)
         return _RUNNING
+
+    @staticmethod
+    def _py_retract_row_at(sp: Sampler, t: float) -> None:
+        """retract_row_at of _core.c: take back a row taken at t, past the lift-off just seen."""
+        g = sp.grid
+        if g.n_rows == 0 or sp.rows[g.n_rows - 1, 0] != t:
+            return
+        g.n_rows -= 1
+        g.k, g.due = g.k_prev, g.due_prev
+
+    def _py_liftoff_ahead(self) -> bool:
+        """liftoff_ahead of _core.c: is the current state already past a lift-off? (The next
+        stance step's own test, made before the state is handed out; see there.)"""
+        m, d, ev = self.model, self.data, self.ev
+        if not ev.phase or d.time - ev.t_touchdown < LIFTOFF_GUARD:
+            return False
+        nxt = self._bufs[1 - ev.flip]
+        mujoco.mj_getState(m, d, nxt, STATE_SPEC)
+        if self._force_here() > 0.0:
+            mujoco.mj_setState(m, d, nxt, STATE_SPEC)
+            return False
+        ev.flip ^= 1
+        return True
 
     def _py_sample_due(self, sp: Sampler) -> None:
         """hop_sample_due of _core.c: the row and the grid step, with the same operations."""
@@ -431,6 +466,7 @@ class Simulator:
             [[t], d.qpos, d.qvel, d.ctrl, [self.ev.K_v, self.ev.phase, x_G, xdot_G, Pi_A, E]]
         )
         g.n_rows += 1
+        g.k_prev, g.due_prev = g.k, g.due
         k = g.k + 1
         while k / g.rate - g.half <= t:
             k += 1
@@ -507,9 +543,10 @@ class Simulator:
         ev.flip ^= 1
         mujoco.mj_getState(m, d, self._bufs[ev.flip], STATE_SPEC)
         self._controlled_step()
-        self._py_track_stance()
+        # the force is that at the step's start: the lift-off lies in the previous step
         if not guarded and self._rigid_normal_force() <= 0.0:
             return _LIFTOFF
+        self._py_track_stance()
         if self._normal_force() > 0.0:
             ev.soft_lost = 0
         elif not ev.soft_lost:
@@ -615,9 +652,14 @@ class Simulator:
     def _force_after(self, start: np.ndarray, h: float) -> float:
         """The rigid-contact normal force at the state reached from ``start`` by a stance step
         of length h, evaluated with the stance torques there."""
-        m, d = self.model, self.data
-        mujoco.mj_setState(m, d, start, STATE_SPEC)
+        mujoco.mj_setState(self.model, self.data, start, STATE_SPEC)
         self._controlled_step(h)
+        return self._force_here()
+
+    def _force_here(self) -> float:
+        """The rigid-contact normal force at the current state with the stance torques there
+        (the first half of a stance step: mj_step1, the law, the smooth acceleration)."""
+        m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         if self._lib is not None:
             self._lib.hop_torques(*self._c_args)
@@ -744,9 +786,12 @@ class Sampler:
     step that ends at or after t_k - dt/2 (after an event step, at the state it was landed on).
     A row is [time, qpos, qvel, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E], the derived
     quantities as :mod:`mjhop.quantities` gives them after ``mj_forward`` (computed on a
-    separate ``MjData``). Up to ``cap`` rows are kept; ``advance`` returns early (None) when
-    it is full, and :meth:`take` empties it, so the caller's loop must take the rows (``run``
-    and ``stride_map`` do not: detach the sampler, ``sim.sampler = None``, before them)."""
+    separate ``MjData``). No row lies past a lift-off: one taken at the state where the next
+    step sees a lift-off (seen one step late, and landed in the step before) is taken back,
+    and the last row before a return is tested at once. Up to ``cap`` rows are kept;
+    ``advance`` returns early (None) when it is full, and :meth:`take` empties it, so the
+    caller's loop must take the rows (``run`` and ``stride_map`` do not: detach the sampler,
+    ``sim.sampler = None``, before them)."""
 
     #: the stages of ``mj_forward`` that the derived quantities need (hop_sample_due)
     STAGES = (
@@ -781,7 +826,9 @@ class Sampler:
             rate=float(rate),
             half=half,
             due=-half,
+            due_prev=-half,
             k=0,
+            k_prev=0,
             row_len=self.row_len,
             cap=cap,
             n_rows=0,

@@ -9,7 +9,7 @@ import pytest
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import CASES, standing_drop
-from mjhop.sim import Event, RunResult, Sampler, SimulationError, Simulator
+from mjhop.sim import LIFTOFF_GUARD, Event, RunResult, Sampler, SimulationError, Simulator
 
 SECTION = [0, 2, 3, 4, 5, 8, 9, 10, 11, 12]  # x_A, 4 angles, 4 rates, K_v (along lift-off)
 
@@ -293,3 +293,45 @@ def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
         sim.run(40)
     t = float(re.search(r"t=([0-9.]+) s", str(info.value)).group(1))  # type: ignore[union-attr]
     assert t > 1.0
+
+
+def _stance_forces(sim: Simulator, states: list[np.ndarray], t_td: list[float]) -> np.ndarray:
+    """The vertical ground force -lambda_z of eq. (9) by the reference model (independent of
+    the simulator's) at stance states [t, q, qdot] at least LIFTOFF_GUARD after touchdown."""
+    from analysis.reference.dynamics import RodChain
+    from analysis.reference.hybrid import Fields
+
+    fields = Fields(RodChain.from_params(sim.params), sim.gains, sim.v_d)
+    X = np.array([np.concatenate([s[1:13], [0.0, 0.0]]) for s in states])
+    late = np.array([s[0] - max(t for t in t_td if t <= s[0]) >= LIFTOFF_GUARD for s in states])
+    return -fields.contact_force(X[late])[:, 1]
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_no_state_handed_out_lies_past_a_lift_off(backend: str) -> None:
+    """A step's eq. (9) force is that of its start, so a lift-off is seen one step late and
+    landed in the previous step. Neither a state that step() returns nor a row the sampler
+    takes (here at every step, in 10 ms advances) may lie beyond a lift-off: the rigid
+    vertical force is >= 0 at every one of them in stance (8 strides; the reference model and
+    MuJoCo agree to ~1e-9)."""
+    for sampled in (False, True):
+        sim = _drop(0.5, backend=backend)
+        sim.run(3)
+        if sampled:
+            sim.sampler = Sampler(sim, 1.0 / sim.dt)
+        states: list[np.ndarray] = []
+        t_td: list[float] = []
+        n_liftoffs = 0
+        while n_liftoffs < 8:
+            # without a sampler every step is handed out; with it, rows are taken mid-loop
+            event = sim.advance(sim.time + 0.01) if sampled else sim.step()
+            n_liftoffs += event is Event.LIFTOFF
+            if event is Event.TOUCHDOWN:
+                t_td.append(sim.time)
+            if sim.sampler is not None:
+                rows = sim.sampler.take()
+                states += [np.array(r[:13]) for r in rows if r[-5] == Phase.STANCE]
+            elif event is None and sim.phase is Phase.STANCE:
+                states.append(np.concatenate([[sim.time], sim.data.qpos, sim.data.qvel]))
+        force = _stance_forces(sim, states, t_td)
+        assert len(force) > 8 * 1000 and force.min() >= -1e-6, (sampled, force.min())
