@@ -1,10 +1,11 @@
 """Headless batch runs over a grid of speeds and gains, one MCAP log per run.
 
-Every run is a standing-drop run of ``hops`` strides at its v_d with its gains, logged by
-:func:`mjhop.mcap_log.record_run`. The runs go to a ``concurrent.futures``-style executor: local
-worker processes (:class:`~concurrent.futures.ProcessPoolExecutor`, spawn) by default, or a Dask
-cluster (``dask.distributed``, the optional extra ``dask``) through its ``Client.get_executor``;
-both through the same code path. The MJCF is read once and shipped with every task, so remote
+Every run is ``hops`` strides at its v_d with its gains, from the standing drop or on the
+periodic gait (``start``), logged by :func:`mjhop.mcap_log.record_run`. The runs go to a
+``concurrent.futures``-style executor: local worker processes
+(:class:`~concurrent.futures.ProcessPoolExecutor`, spawn) by default, or a Dask cluster
+(``dask.distributed``, the optional extra ``dask``) through its ``Client.get_executor``; both
+through the same code path. The MJCF is read once and shipped with every task, so remote
 workers need no file. Runs are deterministic and independent, so the results do not depend on
 the number of workers or the executor.
 
@@ -12,10 +13,10 @@ Outputs in the batch directory: ``runNNN_vd+0.5000[_NAME=V...].mcap`` per run, a
 run is done, ``summary.json`` (``{"grid": ..., "runs": [...]}``) and ``summary.csv`` (one row per
 run, nested keys dotted), both written under a temporary name and renamed. A run's row has the
 keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_stances``,
-``summary``) plus ``run``, ``file``, ``gains``, ``n_strides``, ``toe_apex`` (mean tiptoe apex of
-the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and ``error``:
-null, or the message of a run that raised ``SimulationError`` (a numerical blow-up; its ``file``
-is null and its aborted log stays as ``FILE.part``). NaN is written as null.
+``summary``) plus ``run``, ``file``, ``start``, ``gains``, ``n_strides``, ``toe_apex`` (mean
+tiptoe apex of the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and
+``error``: null, or the message of a run that raised ``SimulationError`` (a numerical blow-up;
+its ``file`` is null and its aborted log stays as ``FILE.part``). NaN is written as null.
 ``resume`` skips every run whose complete file exists (its row is read back from the file).
 """
 
@@ -41,6 +42,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from mjhop.gait import STARTS, gait_state
 from mjhop.mcap_log import (
     GAINS_META,
     RESULT_META,
@@ -111,23 +113,29 @@ def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a batch: its index, v_d (m/s), the gains it changes, strides, file name."""
+    """One run of a batch: its index, v_d (m/s), the gains it changes, strides, file name, and
+    its start (:data:`mjhop.gait.STARTS`)."""
 
     index: int
     v_d: float
     changes: dict[str, float] = field(hash=False)
     hops: int
     file: str
+    start: str = "drop"
 
     @property
     def gains(self) -> Gains:
         return Gains().with_(**self.changes)
 
 
-def make_grid(speeds: Sequence[float], sets: dict[str, list[float]], hops: int) -> list[RunSpec]:
+def make_grid(
+    speeds: Sequence[float], sets: dict[str, list[float]], hops: int, start: str = "drop"
+) -> list[RunSpec]:
     """Every combination of the gain values (outer, in the order given) and the speeds."""
     if hops < 1:
         raise BatchError(f"hops={hops} must be a positive number of strides")
+    if start not in STARTS:
+        raise BatchError(f"start={start!r}: choose one of {', '.join(STARTS)}")
     names = list(sets)
     specs: list[RunSpec] = []
     for combo in itertools.product(*(sets[n] for n in names)):
@@ -135,7 +143,8 @@ def make_grid(speeds: Sequence[float], sets: dict[str, list[float]], hops: int) 
         for v_d in speeds:
             i = len(specs)
             tag = "".join(f"_{n}={v:g}" for n, v in changes.items())
-            specs.append(RunSpec(i, v_d, changes, hops, f"run{i:03d}_vd{v_d:+.4f}{tag}.mcap"))
+            name = f"run{i:03d}_vd{v_d:+.4f}{tag}.mcap"
+            specs.append(RunSpec(i, v_d, changes, hops, name, start))
     return specs
 
 
@@ -159,6 +168,7 @@ def _row(
         "file": spec.file if error is None else None,
         "v_d": spec.v_d,
         "hops": spec.hops,
+        "start": spec.start,
         "gains": spec.gains.as_dict(),
     }
     if result is None:
@@ -193,6 +203,7 @@ def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
             mjcf_name=settings.mjcf_name,
             state_rate=settings.state_rate,
             frame_rate=settings.frame_rate,
+            start=spec.start,
         )
     except SimulationError as exc:
         return _row(spec, None, time.perf_counter() - t0, f"SimulationError: {exc}")
@@ -216,6 +227,7 @@ def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any
         "mjcf_sha256": hashlib.sha256(settings.mjcf).hexdigest(),
     }
     differs = [k for k, v in want.items() if run.get(k) != v]
+    differs += ["start"] if run.get("start", "drop") != spec.start else []
     differs += [k for k, v in spec.gains.as_dict().items() if gains.get(k) != v]
     if differs:
         raise BatchError(
@@ -255,6 +267,16 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
 
 
 # ---------------------------------------------------------------------------- the batch
+def check_starts(specs: Sequence[RunSpec], mjcf: bytes) -> None:
+    """Every run that starts on the gait has its periodic orbit (before any run starts)."""
+    for spec in specs:
+        if spec.start == "gait":
+            try:
+                gait_state(spec.v_d, spec.gains, mjcf)
+            except ValueError as exc:
+                raise BatchError(f"run {spec.index} (v_d = {spec.v_d:+.4f}): {exc}") from None
+
+
 def check_out_dir(out_dir: Path) -> None:
     """Create the output directory if needed and check that files can be written there."""
     try:
@@ -316,6 +338,7 @@ def run_batch(
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
     settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate))
+    check_starts(specs, mjcf)
     check_out_dir(out)
     rows: dict[int, dict[str, Any]] = {}
     todo = []

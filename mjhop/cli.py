@@ -12,8 +12,10 @@ import json
 import math
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from mjhop.params import ModelError, get_case, standing_drop
+from mjhop.gait import STARTS, start_state
+from mjhop.params import ModelError, get_case
 from mjhop.sim import RunResult, SimulationError, Simulator
 
 Command = Callable[[argparse.Namespace], int]
@@ -69,7 +71,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = record_run_to(args, v_d)
     else:
         sim = Simulator(v_d=v_d, xml_path=args.xml)
-        sim.reset(standing_drop(sim.params))
+        mjcf = None if args.xml is None else Path(args.xml).read_bytes()
+        sim.reset(start_state(args.start, v_d, sim.params, sim.gains, mjcf))
         result = sim.run(args.hops)
     if args.json:
         json.dump(result.to_json(), sys.stdout, indent=1)
@@ -249,6 +252,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         hops=args.hops,
         xml_path=args.xml,
         case=case,
+        start=args.start,
         state_rate=args.state_rate,
         frame_rate=args.frame_rate,
         progress=progress,
@@ -292,7 +296,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     speeds = batch.parse_speeds(args.speeds)
     sets = batch.parse_set(args.set)
-    specs = batch.make_grid(speeds, sets, args.hops)
+    specs = batch.make_grid(speeds, sets, args.hops, args.start)
     rows = batch.run_batch(
         specs,
         args.out,
@@ -302,7 +306,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         resume=args.resume,
-        grid={"speeds": speeds, "hops": args.hops, "set": sets},
+        grid={"speeds": speeds, "hops": args.hops, "set": sets, "start": args.start},
     )
     fell = sum(1 for r in rows if r["fell"])
     failed = [r for r in rows if r["error"] is not None]
@@ -312,6 +316,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(f"mjhop batch: warning: run {r['run']} (v_d = {r['v_d']:+.4f}): {r['error']}",
               file=sys.stderr)  # fmt: skip
     return 0
+
+
+def add_start_arg(p: argparse.ArgumentParser) -> None:
+    """--start drop|gait."""
+    p.add_argument("--start", choices=STARTS, default="drop",
+                   help="the standing drop (default) or the periodic gait of "
+                        "assets/orbits.json at v_d")  # fmt: skip
 
 
 def add_rate_args(p: argparse.ArgumentParser) -> None:
@@ -340,6 +351,7 @@ def add_log_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     where.add_argument("--workers", type=positive_int, help="local processes (default: all cores)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
     b.add_argument("--resume", action="store_true", help="skip runs whose complete file exists")
+    add_start_arg(b)
     b.add_argument("--xml", help="MJCF file (default: the package's assets/hopper.xml)")
     add_rate_args(b)
     b.set_defaults(func=cmd_batch)
@@ -360,8 +372,9 @@ def glue_negative_values(argv: Sequence[str]) -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="simulate hops from the standing drop")
+    run = sub.add_parser("run", help="simulate hops (from the standing drop or on the gait)")
     add_target_args(run)
+    add_start_arg(run)
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")

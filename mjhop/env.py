@@ -198,24 +198,9 @@ def load_gait_table(path: str | Path, mjcf: str | Path, gains: Gains) -> GaitTab
             stacklevel=3,
         )
         return None
-    if table.mjcf_sha256 != mjcf_sha256(mjcf):
-        warnings.warn(
-            f"ignoring {path}: it was computed for another MJCF than {mjcf} "
-            "(SHA-256 differs); resets use the standing drop",
-            stacklevel=3,
-        )
-        return None
-    mismatched = [
-        k
-        for k, v in gains.as_dict().items()
-        if k != "P_sigma" and not math.isclose(table.gains.get(k, math.nan), v, rel_tol=1e-12)
-    ]
-    if mismatched:
-        warnings.warn(
-            f"ignoring {path}: computed with other gains ({', '.join(mismatched)}); "
-            "resets use the standing drop",
-            stacklevel=3,
-        )
+    why = table.mismatch(gains, mjcf_sha256(mjcf))
+    if why is not None:
+        warnings.warn(f"ignoring {path}: {why}; resets use the standing drop", stacklevel=3)
         return None
     return table
 

@@ -6,22 +6,27 @@ that x_G = 0 there), with the SHA-256 of the MJCF and the gains it was computed 
 simulator's users (the Gymnasium environment, the figures) start on the gait with
 :meth:`GaitTable.state`, linearly interpolated in v_d. A table whose hash or gains do not
 match the current ones is stale: :func:`load_gait` then returns ``None`` (callers fall back to
-the standing drop) and a test fails until the file is rewritten.
+the standing drop) and a test fails until the file is rewritten. P_sigma is exempt: on the
+orbit sigma = 0 (eq. 18), so the orbit, K_v included, does not depend on it (eq. 22).
+:func:`start_state` is the initial state of a run, from the standing drop or on the gait.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mjhop.params import ASSETS, MODEL_XML, N_HAT, Gains
+from mjhop.params import ASSETS, MODEL_XML, N_HAT, Gains, HopperParams, standing_drop
 
 ORBITS_JSON = ASSETS / "orbits.json"
+#: How a run starts: the standing drop, or the lift-off state of the periodic gait at v_d.
+STARTS = ("drop", "gait")
 
 
 def mjcf_sha256(xml_path: str | Path | None = None) -> str:
@@ -70,11 +75,21 @@ class GaitTable:
             gains={k: float(v) for k, v in doc["gains"].items()},
         )
 
+    def mismatch(self, gains: Gains, sha256: str) -> str | None:
+        """Why the table does not fit these gains and the MJCF of this SHA-256 (None: it fits;
+        P_sigma is exempt)."""
+        if self.mjcf_sha256 != sha256:
+            return "it was computed for another MJCF (SHA-256 differs)"
+        other = [
+            k
+            for k, v in gains.as_dict().items()
+            if k != "P_sigma" and not math.isclose(self.gains.get(k, math.nan), v, rel_tol=1e-12)
+        ]
+        return f"it was computed with other gains ({', '.join(other)})" if other else None
+
     def is_fresh(self, gains: Gains | None = None, xml_path: str | Path | None = None) -> bool:
         """Computed for this MJCF and these gains (default gains and MJCF)?"""
-        return (
-            self.mjcf_sha256 == mjcf_sha256(xml_path) and self.gains == (gains or Gains()).as_dict()
-        )
+        return self.mismatch(gains or Gains(), mjcf_sha256(xml_path)) is None
 
     def write(self, path: str | Path = ORBITS_JSON) -> None:
         """Write atomically (temporary file, then rename)."""
@@ -95,3 +110,31 @@ def load_gait(
         return None
     table = GaitTable.from_json(json.loads(path.read_text()))
     return table if table.is_fresh(gains, xml_path) else None
+
+
+def start_state(
+    start: str, v_d: float, params: HopperParams, gains: Gains, mjcf: bytes | None = None
+) -> np.ndarray:
+    """x_hat of a run's start: ``"drop"``, the standing drop; ``"gait"``, :func:`gait_state`."""
+    if start == "drop":
+        return standing_drop(params)
+    if start != "gait":
+        raise ValueError(f"start={start!r}: choose one of {', '.join(STARTS)}")
+    return gait_state(v_d, gains, mjcf)
+
+
+def gait_state(v_d: float, gains: Gains, mjcf: bytes | None = None) -> np.ndarray:
+    """The lift-off state of the periodic gait at v_d from ``assets/orbits.json``
+    (interpolated between its speeds); an error unless the table fits the MJCF (``mjcf``: its
+    bytes; default the package's) and the gains, and covers v_d."""
+    sha = hashlib.sha256(mjcf if mjcf is not None else MODEL_XML.read_bytes()).hexdigest()
+    if not ORBITS_JSON.is_file():
+        raise ValueError(f"start 'gait' needs {ORBITS_JSON}: run mjhop-analyse orbits --write")
+    table = GaitTable.from_json(json.loads(ORBITS_JSON.read_text()))
+    why = table.mismatch(gains, sha)
+    if why is not None:
+        raise ValueError(f"start 'gait': {ORBITS_JSON.name} does not fit this run: {why}")
+    try:
+        return table.state(v_d)
+    except ValueError as exc:
+        raise ValueError(f"start 'gait': {exc}") from None

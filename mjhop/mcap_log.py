@@ -51,7 +51,8 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from mjhop.params import BODIES, MODEL_XML, Gains, ModelError, check_structure, standing_drop
+from mjhop.gait import start_state
+from mjhop.params import BODIES, MODEL_XML, Gains, ModelError, check_structure
 from mjhop.sim import (
     MAX_STRIDE_TIME,
     Event,
@@ -811,12 +812,14 @@ def record_run(
     mjcf_name: str | None = None,
     case: str | None = None,
     x_hat0: np.ndarray | None = None,
+    start: str = "drop",
     state_rate: float = 1000.0,
     frame_rate: float = 100.0,
     flush_every: float = 0.1,
     progress: ProgressCallback | None = None,
 ) -> LoggedRun:
-    """Simulate ``hops`` strides at v_d from ``x_hat0`` (default: the standing drop) and log them.
+    """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
+    standing drop, or ``"gait"``: :func:`mjhop.gait.start_state`), and log them.
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
@@ -840,7 +843,10 @@ def record_run(
         mjcf_name = mjcf_name or src.name
     mjcf_name = mjcf_name or "hopper.xml"
     sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name))
-    x0 = standing_drop(sim.params) if x_hat0 is None else np.asarray(x_hat0, dtype=float)
+    if x_hat0 is None:
+        x0 = start_state(start, sim.v_d, sim.params, sim.gains, mjcf)
+    else:
+        x0, start = np.asarray(x_hat0, dtype=float), "given"
     sim.reset(x0)
 
     final = Path(path)
@@ -858,6 +864,7 @@ def record_run(
                     "v_d": sim.v_d,
                     "hops": hops,
                     "case": case,
+                    "start": start,
                     "seed": SEED,
                     "state_rate": float(state_rate),
                     "frame_rate": float(frame_rate),
@@ -1108,6 +1115,9 @@ def read_summary(path: str | Path) -> dict[str, dict[str, Any]] | None:
     return meta if RUN_META in meta and RESULT_META in meta else None
 
 
+_START_NAMES = {"drop": "standing drop", "gait": "periodic gait", "given": "given state"}
+
+
 def describe(log: RunLog) -> list[str]:
     """The lines ``mjhop info`` prints."""
     run = log.run
@@ -1118,7 +1128,8 @@ def describe(log: RunLog) -> list[str]:
         lines.append(f"status: INCOMPLETE: {log.stop}")
     case = f", case {run['case']}" if run.get("case") else ""
     lines.append(
-        f"run: v_d = {run['v_d']:+.4f} m/s{case}, {run['hops']} hops asked, seed {run['seed']}, "
+        f"run: v_d = {run['v_d']:+.4f} m/s{case}, {run['hops']} hops asked from the "
+        f"{_START_NAMES.get(run.get('start', 'drop'), 'given state')}, seed {run['seed']}, "
         f"state {run['state_rate']:g} Hz, frames {run['frame_rate']:g} Hz, dt {run['timestep']:g} s"
     )
     t = log.state.get("time", np.empty(0))

@@ -107,11 +107,16 @@ def test_gait_table_is_fresh_and_its_states_are_on_the_orbit() -> None:
     residual = x_next - x
     residual[0] = 0.0
     assert np.abs(residual).max() <= 1e-7
+    # P_sigma is exempt from the freshness check: on the orbit sigma = 0 (eqs. 18, 22)
+    other = Gains().with_(P_sigma=0.35)
+    assert table.is_fresh(other)
+    x_next, _ = MuJoCoMap(other, v)(x)
+    assert np.abs((x_next - x)[1:]).max() <= 1e-7
 
 
 def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:
     doc = json.loads(ORBITS_JSON.read_text())
-    doc["gains"]["P_sigma"] = 0.3
+    doc["gains"]["P_E"] *= 1.1
     path = tmp_path / "orbits.json"
     path.write_text(json.dumps(doc))
     assert load_gait(path=path) is None

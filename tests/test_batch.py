@@ -19,6 +19,7 @@ import pytest
 from mjhop import batch
 from mjhop import mcap_log as ml
 from mjhop.cli import main
+from mjhop.gait import gait_state
 from mjhop.params import Gains, standing_drop
 from mjhop.sim import Simulator
 
@@ -225,3 +226,36 @@ def test_the_13_speed_40_hop_batch_local_dask_and_killed_then_resumed(tmp_path: 
     print(f"13x40 batch: 2 workers {t_local:.1f} s, Dask LocalCluster(2) {t_dask:.1f} s, "
           f"killed after {len(done)}/13 runs, resume {t_resume:.1f} s; "
           f"{sum(bool(r['fell']) for r in want)} fell, {len(aborted)} SimulationError")  # fmt: skip
+
+
+def test_a_batch_on_the_gait_hops_the_whole_grid(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--start gait: every run starts on its periodic orbit (assets/orbits.json has these
+    speeds), so it hops at v_d from the first stride, the ends of the grid included (from the
+    standing drop, +-0.6 m/s collapse after ~3 s: outside the gait's basin)."""
+    out = tmp_path / "gait"
+    assert run_batch_cli(out, "--workers", "2", "--start", "gait", "--set", "P_sigma=0.1") == 0
+    runs = runs_without_wall_times(out)
+    assert [r["v_d"] for r in runs] == GRID_SPEEDS
+    for r in runs:
+        assert r["start"] == "gait" and r["error"] is None and r["fell"] is False
+        assert r["n_strides"] == int(FAST_HOPS)
+        assert abs(r["summary"]["speed_error"]) <= 1e-6 and r["summary"]["speed_spread"] <= 1e-6
+        log = ml.read_run(out / r["file"])
+        assert log.run["start"] == "gait"
+        assert log.initial_state.tolist() == gait_state(r["v_d"], Gains()).tolist()
+    capsys.readouterr()
+    # the same directory with the other start is another batch: resume refuses it
+    assert run_batch_cli(out, "--resume", "--set", "P_sigma=0.1") == 2
+    assert "start differ" in capsys.readouterr().err
+    bad = [
+        (["--speeds", "0.8"], "outside the gait table's range"),
+        (["--speeds", "0", "--set", "P_E=2000"], "computed with other gains (P_E)"),
+    ]
+    for argv, msg in bad:
+        argv += ["--start", "gait", "--out", str(tmp_path / "bad")]
+        assert main(["batch", "--hops", "1", *argv]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("mjhop batch: error: run 0 (v_d = ") and msg in err, err
+    assert not (tmp_path / "bad").exists()

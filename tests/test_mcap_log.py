@@ -448,3 +448,29 @@ def test_sigkill_leaves_a_part_file_readable_to_the_last_progress(tmp_path: Path
     info = subprocess.run([sys.executable, "-m", "mjhop.cli", "info", str(part)],
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert info.returncode == 1 and "status: INCOMPLETE" in info.stdout
+
+
+def test_run_on_the_gait_logs_its_start_and_replays(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``mjhop run --start gait``: from the periodic orbit at v_d (here +0.6 m/s, where the
+    standing drop collapses after ~3 s), the same strides with and without --out; the start
+    is in the metadata and the replay matches."""
+    out = tmp_path / "gait.mcap"
+    argv = ["run", "--speed", "0.6", "--start", "gait", "--hops", "3", "--json"]
+    assert main([*argv, "--out", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out) == doc
+    assert abs(doc["summary"]["speed_error"]) <= 1e-6 and doc["fall"] is None
+    log = ml.read_run(out)
+    assert log.run["start"] == "gait" and ml.replay(out).match
+    assert main(["info", str(out)]) == 0
+    assert "3 hops asked from the periodic gait" in capsys.readouterr().out
+    for speed, msg in (("0.8", "outside the gait table's range"), ("0.3", "")):
+        code = main(["run", "--speed", speed, "--start", "gait", "--hops", "1"])
+        err = capsys.readouterr().err.strip()
+        assert code == (2 if msg else 0) and (msg in err if msg else err == ""), err
+    with pytest.raises(ValueError, match="start='up': choose one of drop, gait"):
+        ml.record_run(tmp_path / "up.mcap", v_d=0.0, hops=1, start="up")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap"]
