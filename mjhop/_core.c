@@ -181,9 +181,9 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
 
 /* The lift-off test of the next stance step, made now: is the current state already past a
  * lift-off? The test (mj_step1, the stance law, the eq. (9) force) is the first half of that
- * step, which repeats it bit for bit. It runs before a state is handed out (sampled, or
- * returned to Python, or the last row the sampler has room for), so that nobody sees a state
- * that the lift-off landing then takes back.
+ * step, which repeats it bit for bit. It runs where the loop stops (the state returned to
+ * Python, which may also be the last row the sampler has room for), so that nobody sees a
+ * state that the lift-off landing then takes back (other rows: retract_row_at).
  * Past a lift-off the current state becomes the start of the step that was not taken, as that
  * step would have made it, and Python lands the lift-off in the previous step; otherwise the
  * state is restored (the controls too). Mirrored by Simulator._py_liftoff_ahead. */
@@ -311,7 +311,8 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
     }
     if (s->n_steps % c->check_every == 0 && unhealthy(m, d, c)) return HEALTH;
     int sampling = g && d->time >= g->due && g->n_rows < g->cap;
-    int stopping = d->time >= t_stop || k + 1 >= max_steps || (sampling && g->n_rows + 1 >= g->cap);
+    int fills = sampling && g->n_rows + 1 >= g->cap;
+    int stopping = d->time >= t_stop || k + 1 >= max_steps || fills;
     if (stopping && liftoff_ahead(m, d, c, s, bufs, n) == LIFTOFF) return LIFTOFF;
     if (sampling) hop_sample_due(g);
   }

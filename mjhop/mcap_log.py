@@ -374,9 +374,9 @@ def versions(sim: Simulator) -> dict[str, str]:
 class _Probe:
     """Body poses at a configuration q, computed by ``mj_kinematics`` on a separate ``MjData``,
     so that logging cannot perturb the simulation (the simulator's own derived fields are one
-    step stale after ``mj_step2``). The numpy views are made once: each attribute access
-    builds a new one. (The state's derived quantities come from the simulator's
-    :class:`~mjhop.sim.Sampler`, computed the same way.)"""
+    step stale after ``mj_step2``; the state's derived quantities come from the simulator's
+    :class:`~mjhop.sim.Sampler`, on a separate ``MjData`` too). The numpy views are made once:
+    each attribute access builds a new one."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
@@ -593,7 +593,7 @@ class _Recorder:
         self._emit = self.pending.append
         self.broken = False
         d = sim.data
-        self._data, self._qpos, self._qvel, self._ctrl = d, d.qpos, d.qvel, d.ctrl
+        self._data, self._qpos, self._qvel = d, d.qpos, d.qvel
         # phase and K_v change only at events: kept here, refreshed in event()
         self._phase, self._K_v = int(sim.phase), sim.K_v
 

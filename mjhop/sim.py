@@ -23,9 +23,9 @@ so several simulators in one process never share state. Event policy (all times 
   tiptoe still pressed in and creeping out, which shifts the multipliers by ~0.3 against the
   rigid model, and in stiffer settings it chatters at lift-off; see the README.) A step's
   force is that of its start state, so a lift-off is seen one step late and landed in the
-  previous step; before a state is handed out (returned by ``advance``, or sampled) the next
-  step's test is therefore made at once, so that no returned or sampled state lies past a
-  lift-off (``liftoff_ahead`` in _core.c);
+  previous step. So that no state handed out lies past a lift-off, the state a stepping loop
+  stops at gets the next step's test at once (``liftoff_ahead`` in _core.c), and a sampled
+  row at the start of a step that sees a lift-off is taken back (``retract_row_at``);
 * a split stance: the soft contact lets go while the rigid-contact force is still positive (the
   ground force dips in mid-stance during case A's speed transient; the rigid model has no such
   event). It is counted, and the stance goes on: no phase switch, no K_v update. If the
