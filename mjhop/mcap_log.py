@@ -504,7 +504,12 @@ class _LogWriter:
     Written with the Foxglove SDK's writer (Rust): 1.2 us per message, against 7 us for the
     ``mcap`` package's Python ``Writer``, which alone made a 1 kHz state log cost 0.2 of the
     simulation's time (bench/bench_log.py). The ``mcap`` package reads the files. One SDK
-    ``Context`` per log keeps its channels apart from any other log in the process."""
+    ``Context`` per log keeps its channels apart from any other log in the process. The
+    channels are the SDK's typed ``BaseChannel``, made by ``Context._create_channel`` (what
+    ``foxglove.Channel`` does inside): ``foxglove.Channel`` objects stay in a process-wide
+    registry that closing does not empty (15 kB per log, schemas included, in a batch worker),
+    and ``BaseChannel.log`` skips ``Channel.log``'s dispatch on the message type (1 us per
+    message)."""
 
     def __init__(self, path: Path) -> None:
         self.context = foxglove.Context()
@@ -519,18 +524,16 @@ class _LogWriter:
             path, allow_overwrite=True, context=self.context, writer_options=options
         )
         self.channels = {
-            topic: foxglove.Channel(
+            topic: self.context._create_channel(
                 topic,
-                schema=foxglove.Schema(name=name, encoding="jsonschema", data=dumps(schema)),
                 message_encoding="json",
-                context=self.context,
+                schema=foxglove.Schema(name=name, encoding="jsonschema", data=dumps(schema)),
             )
             for topic, (name, schema) in CHANNELS.items()
         }
-        #: topic -> log(data, log_time in ns): the SDK's typed ``BaseChannel.log``, without
-        #: ``Channel.log``'s dispatch on the message type (1 us per message).
+        #: topic -> log(data, log_time in ns)
         self.publish: dict[str, Callable[[bytes, int], None]] = {
-            topic: ch.base.log for topic, ch in self.channels.items()
+            topic: ch.log for topic, ch in self.channels.items()
         }
 
     def message(self, topic: str, t: float, payload: dict[str, Any]) -> None:
@@ -550,8 +553,12 @@ class _LogWriter:
         return self
 
     def __exit__(self, *_: Any) -> None:
-        """Write the summary and close the file (also after an error)."""
-        self.writer.close()
+        """Write the summary and close the file (also after an error), then the channels."""
+        try:
+            self.writer.close()
+        finally:
+            for channel in self.channels.values():
+                channel.close()
 
 
 _STATES, _FRAMES, _MESSAGE, _FLUSH = range(4)

@@ -474,3 +474,15 @@ def test_run_on_the_gait_logs_its_start_and_replays(
     with pytest.raises(ValueError, match="start='up': choose one of drop, gait"):
         ml.record_run(tmp_path / "up.mcap", v_d=0.0, hops=1, start="up")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap"]
+
+
+def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
+    """Each log's channels are closed with it and never enter the SDK's process-wide
+    registry of ``foxglove.Channel`` objects (which closing does not empty): a batch worker
+    writing thousands of logs does not grow."""
+    import foxglove.channel
+
+    before = len(foxglove.channel._channels_by_id)
+    for i in range(3):
+        ml.record_run(tmp_path / f"r{i}.mcap", v_d=0.0, hops=1)
+    assert len(foxglove.channel._channels_by_id) == before
