@@ -201,6 +201,7 @@ static int liftoff_ahead(const mjModel* m, mjData* d, const hop_const* c, hop_st
     return RUNNING;
   }
   s->flip ^= 1;
+  s->n_steps++; /* the step that saw the lift-off, as stance_step counts it */
   return LIFTOFF;
 }
 
@@ -305,10 +306,18 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
     int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
                               : flight_step(m, d, c, s, bufs, n);
     s->n_steps++;
-    if (event != RUNNING) {
-      if (event == LIFTOFF && g) retract_row_at(g, s->t_step);
+    if (event == LIFTOFF) {
+      if (g) retract_row_at(g, s->t_step);
       return event;
     }
+    /* a split stance or the airborne fallback hands out its state: past a lift-off, it was
+     * none (the rigid force reached zero first), and the lift-off is landed instead */
+    if (event == SPLIT || event == AIRBORNE) {
+      if (liftoff_ahead(m, d, c, s, bufs, n) != LIFTOFF) return event;
+      if (event == SPLIT) s->n_split--;
+      return LIFTOFF;
+    }
+    if (event != RUNNING) return event;
     if (s->n_steps % c->check_every == 0 && unhealthy(m, d, c)) return HEALTH;
     int sampling = g && d->time >= g->due && g->n_rows < g->cap;
     int fills = sampling && g->n_rows + 1 >= g->cap;

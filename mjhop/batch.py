@@ -190,8 +190,11 @@ def _row(
     return clean
 
 
-def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
-    """Worker task: record one run into ``out_dir`` and return its summary row."""
+def run_one(
+    spec: RunSpec, out_dir: str, settings: Settings, x_hat0: list[float] | None = None
+) -> dict[str, Any]:
+    """Worker task: record one run into ``out_dir`` (from ``x_hat0`` if given: the state of
+    its ``start``) and return its summary row."""
     t0 = time.perf_counter()
     try:
         logged = record_run(
@@ -203,6 +206,7 @@ def run_one(spec: RunSpec, out_dir: str, settings: Settings) -> dict[str, Any]:
             mjcf_name=settings.mjcf_name,
             state_rate=settings.state_rate,
             frame_rate=settings.frame_rate,
+            x_hat0=None if x_hat0 is None else np.array(x_hat0),
             start=spec.start,
         )
     except SimulationError as exc:
@@ -267,14 +271,17 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
 
 
 # ---------------------------------------------------------------------------- the batch
-def check_starts(specs: Sequence[RunSpec], mjcf: bytes) -> None:
-    """Every run that starts on the gait has its periodic orbit (before any run starts)."""
+def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]:
+    """The start state of every run that starts on the gait, by index, found before any run
+    starts (and shipped with its task: a remote worker needs no orbits file)."""
+    states = {}
     for spec in specs:
         if spec.start == "gait":
             try:
-                gait_state(spec.v_d, spec.gains, mjcf)
+                states[spec.index] = gait_state(spec.v_d, spec.gains, mjcf).tolist()
             except ValueError as exc:
                 raise BatchError(f"run {spec.index} (v_d = {spec.v_d:+.4f}): {exc}") from None
+    return states
 
 
 def check_out_dir(out_dir: Path) -> None:
@@ -338,7 +345,7 @@ def run_batch(
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
     settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate))
-    check_starts(specs, mjcf)
+    starts = gait_starts(specs, mjcf)
     check_out_dir(out)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
@@ -354,7 +361,9 @@ def run_batch(
             total=len(specs), initial=len(rows), unit="run", desc="batch", disable=not progress
         ) as bar,
     ):
-        futures = [pool.submit(run_one, spec, str(out), settings) for spec in todo]
+        futures = [
+            pool.submit(run_one, spec, str(out), settings, starts.get(spec.index)) for spec in todo
+        ]
         try:
             for fut in cf.as_completed(futures):
                 row = fut.result()

@@ -128,9 +128,16 @@ def gait_state(v_d: float, gains: Gains, mjcf: bytes | None = None) -> np.ndarra
     (interpolated between its speeds); an error unless the table fits the MJCF (``mjcf``: its
     bytes; default the package's) and the gains, and covers v_d."""
     sha = hashlib.sha256(mjcf if mjcf is not None else MODEL_XML.read_bytes()).hexdigest()
-    if not ORBITS_JSON.is_file():
-        raise ValueError(f"start 'gait' needs {ORBITS_JSON}: run mjhop-analyse orbits --write")
-    table = GaitTable.from_json(json.loads(ORBITS_JSON.read_text()))
+    try:
+        table = GaitTable.from_json(json.loads(ORBITS_JSON.read_text()))
+    except FileNotFoundError:
+        raise ValueError(
+            f"start 'gait' needs {ORBITS_JSON}: run mjhop-analyse orbits --write"
+        ) from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(
+            f"start 'gait': cannot read {ORBITS_JSON} ({type(exc).__name__}: {exc})"
+        ) from None
     why = table.mismatch(gains, sha)
     if why is not None:
         raise ValueError(f"start 'gait': {ORBITS_JSON.name} does not fit this run: {why}")

@@ -29,12 +29,14 @@ last progress it reported.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import json
 import math
 import os
 import platform
+import re
 import struct
 import time
 from collections.abc import Callable, Iterator
@@ -509,9 +511,20 @@ class _LogWriter:
     ``foxglove.Channel`` does inside): ``foxglove.Channel`` objects stay in a process-wide
     registry that closing does not empty (15 kB per log, schemas included, in a batch worker),
     and ``BaseChannel.log`` skips ``Channel.log``'s dispatch on the message type (1 us per
-    message)."""
+    message). The SDK reports a failed write (disk full, file too large) as a RuntimeError at
+    the next flush or metadata write (messages are written with their chunk); it is raised as
+    an ``OSError`` naming the file, and ``failed`` stays set: the file takes no more writes."""
 
     def __init__(self, path: Path) -> None:
+        self.path = path
+        self.failed = False
+        try:
+            self._open(path)
+        except OSError as exc:  # "No such file or directory (os error 2)"
+            reason = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
+            raise OSError(f"cannot write {path}: {reason}") from None
+
+    def _open(self, path: Path) -> None:
         self.context = foxglove.Context()
         options = MCAPWriteOptions(
             compression=MCAPCompression.Zstd,
@@ -540,22 +553,41 @@ class _LogWriter:
         self.publish[topic](dumps(payload), round(t * 1e9))
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
-        self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
+        with self._writing():
+            self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
 
     def attach(self, name: str, media_type: str, data: bytes) -> None:
-        self.writer.attach(log_time=0, create_time=0, name=name, media_type=media_type, data=data)
+        with self._writing():
+            self.writer.attach(
+                log_time=0, create_time=0, name=name, media_type=media_type, data=data
+            )
 
     def flush(self) -> None:
         """Close the open chunk and flush the file."""
-        self.writer.flush()
+        with self._writing():
+            self.writer.flush()
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        try:
+            yield
+        except RuntimeError as exc:  # "FoxgloveError: MCAP error: I/O error from writing..."
+            self.failed = True
+            reason = str(exc).removeprefix("FoxgloveError: ").removeprefix("MCAP error: ")
+            raise OSError(f"cannot write {self.path}: {reason}") from None
 
     def __enter__(self) -> _LogWriter:
         return self
 
-    def __exit__(self, *_: Any) -> None:
-        """Write the summary and close the file (also after an error), then the channels."""
+    def __exit__(self, exc_type: type[BaseException] | None, *_: Any) -> None:
+        """Write the summary and close the file (also after an error: then a failure to close
+        does not hide that error), then the channels."""
         try:
-            self.writer.close()
+            with self._writing():
+                self.writer.close()
+        except OSError:
+            if exc_type is None:
+                raise
         finally:
             for channel in self.channels.values():
                 channel.close()
@@ -819,14 +851,15 @@ def record_run(
     mjcf_name: str | None = None,
     case: str | None = None,
     x_hat0: np.ndarray | None = None,
-    start: str = "drop",
+    start: str | None = None,
     state_rate: float = 1000.0,
     frame_rate: float = 100.0,
     flush_every: float = 0.1,
     progress: ProgressCallback | None = None,
 ) -> LoggedRun:
     """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
-    standing drop, or ``"gait"``: :func:`mjhop.gait.start_state`), and log them.
+    standing drop, the default, or ``"gait"``: :func:`mjhop.gait.start_state`), and log them.
+    With ``x_hat0`` given, ``start`` only names it in the metadata (default ``"given"``).
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
@@ -851,18 +884,16 @@ def record_run(
     mjcf_name = mjcf_name or "hopper.xml"
     sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name))
     if x_hat0 is None:
+        start = start or "drop"
         x0 = start_state(start, sim.v_d, sim.params, sim.gains, mjcf)
     else:
-        x0, start = np.asarray(x_hat0, dtype=float), "given"
+        x0, start = np.asarray(x_hat0, dtype=float), start or "given"
     sim.reset(x0)
 
     final = Path(path)
     part = part_path(final)
     t0 = time.perf_counter()
-    try:
-        log = _LogWriter(part)
-    except OSError as exc:
-        raise OSError(f"cannot write {part}: {exc.strerror or exc}") from None
+    log = _LogWriter(part)
     with log:
         try:
             log.metadata(
@@ -895,7 +926,9 @@ def record_run(
                 {"result": result.to_json(), "end_time": sim.time, "wall_time": wall},
             )
         except BaseException as exc:
-            log.metadata(ERROR_META, {"error": f"{type(exc).__name__}: {exc}", "time": sim.time})
+            if not log.failed:
+                error = {"error": f"{type(exc).__name__}: {exc}", "time": sim.time}
+                log.metadata(ERROR_META, error)
             raise
     os.replace(part, final)
     return LoggedRun(result, final, wall)
@@ -1011,14 +1044,15 @@ class _Collector:
         size = os.fstat(stream.fileno()).st_size
         records: Iterator[Any] = iter(StreamReader(stream, validate_crcs=True).records)
         while True:
+            start = stream.tell()
             try:
                 record = next(records)
             except StopIteration:
                 return None
             except Exception as exc:  # any decoding failure of damaged bytes
-                what = "truncated" if stream.tell() >= size else "corrupt"
+                what = "truncated" if _ends_inside(stream, start, size) else "corrupt"
                 detail = f" ({type(exc).__name__}: {exc})" if str(exc) else ""
-                return f"{what} at byte {stream.tell()}{detail}"
+                return f"{what} at byte {start}{detail}"  # where the failing record starts
             try:
                 self._add(record)
             except (ValueError, KeyError, TypeError) as exc:
@@ -1041,6 +1075,17 @@ class _Collector:
             self.metadata[record.name] = {k: json.loads(v) for k, v in record.metadata.items()}
         elif isinstance(record, Attachment):
             self.attachments[record.name] = bytes(record.data)
+
+
+def _ends_inside(stream: IO[bytes], start: int, size: int) -> bool:
+    """Does the file end inside the record at ``start``? (Also when its length is still the
+    writer's placeholder, 2^64 - 1, for a chunk that was never closed.)"""
+    stream.seek(start)
+    head = stream.read(9)
+    if len(head) < 9:
+        return True
+    (length,) = struct.unpack("<Q", head[1:])
+    return start + 9 + length > size
 
 
 def _channel_columns(topic: str, rows: list[dict[str, Any]], times: list[int]) -> Any:
@@ -1086,7 +1131,12 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
     if stop is None and RESULT_META not in col.metadata:
         error = col.metadata.get(ERROR_META, {}).get("error")
         stop = f"the run was aborted: {error}" if error else "the run did not finish"
-    channels = {t: _channel_columns(t, col.rows[t], col.times[t]) for t in col.rows}
+    # every channel of CHANNELS, in that order, also one without messages (its records come
+    # with its first message), then any other channel of the file
+    topics = list({**CHANNELS, **col.rows})
+    rows = {t: col.rows.get(t, []) for t in topics}
+    channels = {t: _channel_columns(t, rows[t], col.times.get(t, [])) for t in topics}
+    schemas = {t: col.schemas[t] if t in col.schemas else CHANNELS[t][0] for t in topics}
     log = RunLog(
         path=path,
         complete=stop is None,
@@ -1094,9 +1144,8 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
         metadata=col.metadata,
         attachments=col.attachments,
         channels=channels,
-        # every channel of CHANNELS, also one with no messages (its record comes with the first)
-        counts={t: len(col.rows.get(t, ())) for t in {**CHANNELS, **col.rows}},
-        schemas=col.schemas,
+        counts={t: len(r) for t, r in rows.items()},
+        schemas=schemas,
         scene=col.rows.get(SCENE_TOPIC, []),
         frame_ids=[tf["child_frame_id"] for tf in col.rows[TF_TOPIC][0]["transforms"]]
         if col.rows.get(TF_TOPIC)
@@ -1134,9 +1183,10 @@ def describe(log: RunLog) -> list[str]:
     else:
         lines.append(f"status: INCOMPLETE: {log.stop}")
     case = f", case {run['case']}" if run.get("case") else ""
+    start = _START_NAMES.get(run.get("start", ""))  # not recorded in older logs
     lines.append(
-        f"run: v_d = {run['v_d']:+.4f} m/s{case}, {run['hops']} hops asked from the "
-        f"{_START_NAMES.get(run.get('start', 'drop'), 'given state')}, seed {run['seed']}, "
+        f"run: v_d = {run['v_d']:+.4f} m/s{case}, {run['hops']} hops asked"
+        f"{f' from the {start}' if start else ''}, seed {run['seed']}, "
         f"state {run['state_rate']:g} Hz, frames {run['frame_rate']:g} Hz, dt {run['timestep']:g} s"
     )
     t = log.state.get("time", np.empty(0))

@@ -405,9 +405,18 @@ class Simulator:
             ev.t_step = d.time
             code = self._py_stance_step() if ev.phase else self._py_flight_step()
             ev.n_steps += 1
-            if code != _RUNNING:
-                if code == _LIFTOFF and sp is not None:
+            if code == _LIFTOFF:
+                if sp is not None:
                     self._py_retract_row_at(sp, ev.t_step)
+                return code
+            # a split stance or the airborne fallback past a lift-off was none (see _core.c)
+            if code in (_SPLIT, _AIRBORNE):
+                if not self._py_liftoff_ahead():
+                    return code
+                if code == _SPLIT:
+                    ev.n_split -= 1
+                return _LIFTOFF
+            if code != _RUNNING:
                 return code
             if ev.n_steps % CHECK_EVERY == 0 and self._unhealthy():
                 return _HEALTH
@@ -442,6 +451,7 @@ class Simulator:
             mujoco.mj_setState(m, d, nxt, STATE_SPEC)
             return False
         ev.flip ^= 1
+        ev.n_steps += 1  # the step that saw the lift-off, as _py_stance_step counts it
         return True
 
     def _py_sample_due(self, sp: Sampler) -> None:

@@ -22,6 +22,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from mjhop import gait
 from mjhop import mcap_log as ml
 from mjhop.cli import main
 from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
@@ -451,7 +452,7 @@ def test_sigkill_leaves_a_part_file_readable_to_the_last_progress(tmp_path: Path
 
 
 def test_run_on_the_gait_logs_its_start_and_replays(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """``mjhop run --start gait``: from the periodic orbit at v_d (here +0.6 m/s, where the
     standing drop collapses after ~3 s), the same strides with and without --out; the start
@@ -473,7 +474,12 @@ def test_run_on_the_gait_logs_its_start_and_replays(
         assert code == (2 if msg else 0) and (msg in err if msg else err == ""), err
     with pytest.raises(ValueError, match="start='up': choose one of drop, gait"):
         ml.record_run(tmp_path / "up.mcap", v_d=0.0, hops=1, start="up")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap"]
+    bad = tmp_path / "orbits.json"
+    bad.write_text("{")
+    monkeypatch.setattr(gait, "ORBITS_JSON", bad)
+    with pytest.raises(ValueError, match=r"start 'gait': cannot read .*orbits.json \(JSONDecode"):
+        ml.record_run(tmp_path / "bad.mcap", v_d=0.0, hops=1, start="gait")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap", "orbits.json"]
 
 
 def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
@@ -486,3 +492,29 @@ def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
     for i in range(3):
         ml.record_run(tmp_path / f"r{i}.mcap", v_d=0.0, hops=1)
     assert len(foxglove.channel._channels_by_id) == before
+
+
+def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -> None:
+    """The file may grow to 50 kB only (RLIMIT_FSIZE): the run stops at the first flush that
+    cannot be written with one line naming the file, and exit status 2; the .part file is
+    readable up to where it was cut (inside a chunk that was never closed: truncated)."""
+    import resource
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, 50_000))
+
+    out = tmp_path / "full.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mjhop.cli", "run", "--hops", "3", "--out", str(out)],
+        capture_output=True, text=True, preexec_fn=limit, timeout=120,
+    )  # fmt: skip
+    last = proc.stderr.strip().splitlines()[-1]
+    assert proc.returncode == 2, proc.stderr
+    assert last.startswith(f"mjhop run: error: cannot write {ml.part_path(out)}: I/O error")
+    assert "Traceback" not in proc.stderr and not out.exists()
+    log = ml.read_run(ml.part_path(out), allow_incomplete=True)
+    assert log.stop is not None and log.stop.startswith("truncated at byte")
+    assert log.end_time >= 0.1  # what the flushes before the full one wrote
+    # no stride yet: its channel has no records in the file, and is listed all the same
+    assert log.counts[ml.STRIDE_TOPIC] == 0 and len(log.strides["log_time"]) == 0
+    assert list(log.counts) == list(ml.CHANNELS) and log.schemas[ml.STRIDE_TOPIC] == "mjhop.Stride"

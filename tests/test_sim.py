@@ -297,14 +297,21 @@ def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
 
 def _stance_forces(sim: Simulator, states: list[np.ndarray], t_td: list[float]) -> np.ndarray:
     """The vertical ground force -lambda_z of eq. (9) by the reference model (independent of
-    the simulator's) at stance states [t, q, qdot] at least LIFTOFF_GUARD after touchdown."""
-    from analysis.reference.dynamics import RodChain
-    from analysis.reference.hybrid import Fields
+    the simulator's), under the stance law plus the simulator's extra torque, at stance states
+    [t, q, qdot] at least LIFTOFF_GUARD after their touchdown."""
+    from analysis.reference import dynamics as dy
 
-    fields = Fields(RodChain.from_params(sim.params), sim.gains, sim.v_d)
-    X = np.array([np.concatenate([s[1:13], [0.0, 0.0]]) for s in states])
-    late = np.array([s[0] - max(t for t in t_td if t <= s[0]) >= LIFTOFF_GUARD for s in states])
-    return -fields.contact_force(X[late])[:, 1]
+    rc = dy.RodChain.from_params(sim.params)
+    forces = []
+    for s in states:
+        if s[0] - max(t for t in t_td if t <= s[0]) < LIFTOFF_GUARD:
+            continue
+        q, qdot = s[1:7], s[7:13]
+        P = dy.pose(rc, q)
+        law = stance_torques(sim.gains, q[3], q[4], q[5], qdot[5], dy.energy(rc, P, q, qdot))
+        tau = np.add(law, sim.extra_torque)
+        forces.append(-dy.stance_qddot(rc, P, q, qdot, tau)[1][1])
+    return np.array(forces)
 
 
 @pytest.mark.parametrize("backend", ["c", "python"])
@@ -335,3 +342,63 @@ def test_no_state_handed_out_lies_past_a_lift_off(backend: str) -> None:
                 states.append(np.concatenate([[sim.time], sim.data.qpos, sim.data.qvel]))
         force = _stance_forces(sim, states, t_td)
         assert len(force) > 8 * 1000 and force.min() >= -1e-6, (sampled, force.min())
+
+
+SPLIT_TORQUES = [(0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (0.0, 0.0, 8.0), (0.0, 0.0, -8.0), (0, 3.0, 0)]
+
+
+@pytest.mark.parametrize(
+    ("backend", "torques"), [("c", SPLIT_TORQUES), ("python", SPLIT_TORQUES[:2])]
+)
+def test_split_stances_past_a_lift_off_are_lift_offs(
+    backend: str, torques: list[tuple[float, float, float]]
+) -> None:
+    """From the standing drop at -0.5 m/s (with small constant extra torques) the soft contact
+    lets go in mid-stance: split stances. One whose state lies past a lift-off was none (the
+    rigid force reached zero first; before the fix 5 of the 25 here), and the lift-off is
+    landed instead. So every split stance state keeps a rigid vertical force >= 0 (reference
+    model), the count matches the events, and event times never go back."""
+    states: list[np.ndarray] = []
+    for tau in torques:
+        sim = _drop(-0.5, backend=backend)
+        sim.extra_torque = tau
+        t_td: list[float] = []
+        times: list[float] = []
+        found: list[np.ndarray] = []
+        n_liftoffs = 0
+        while n_liftoffs < 25:
+            event = sim.step()
+            if event is None:
+                continue
+            times.append(sim.time)
+            n_liftoffs += event is Event.LIFTOFF
+            if event is Event.TOUCHDOWN:
+                t_td.append(sim.time)
+            elif event is Event.SPLIT_STANCE:
+                found.append(np.concatenate([[sim.time], sim.data.qpos, sim.data.qvel]))
+        assert sim.ev.n_split == len(found) and np.all(np.diff(times) >= 0.0)
+        force = _stance_forces(sim, found, t_td)
+        assert len(force) == len(found) and force.min() >= -1e-6, (tau, force.min())
+        states += found
+    assert len(states) >= 2 * len(torques)
+
+
+def test_stopping_every_step_changes_nothing() -> None:
+    """step() after step() (a look-ahead at every stance state) gives the same steps, the
+    same strides and the same fall as run() (the fall check runs every 10 steps, so a step
+    counted differently moves the fall time)."""
+
+    def falling() -> Simulator:
+        sim = _drop(0.3)
+        sim.run(3)
+        sim.law_enabled = False
+        return sim
+
+    a, b = falling(), falling()
+    result = a.run(30)
+    strides = []
+    while b.fall is None:
+        if b.step() is Event.LIFTOFF:
+            strides.append(b.last_stride)
+    assert result.fall is not None and result.fall == b.fall
+    assert strides == result.strides and a.ev.n_steps == b.ev.n_steps
