@@ -25,9 +25,13 @@ typedef struct {
   double slip_old_max, t_soft_lost, t_step;
   int ring_head, ring_len;
   double extra[3];
+  int controls_changed; /* the caller changed the torques since the last step */
 } hop_state;
 
-enum { RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4, AIRBORNE = 5 };
+enum {
+  RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4, AIRBORNE = 5,
+  LIFTOFF_HERE = 6 /* a lift-off at the start of the step just taken */
+};
 
 static double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
 
@@ -160,8 +164,10 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   s->flip ^= 1;
   mj_getState(m, d, bufs + n * s->flip, c->spec);
   hop_controlled_step(m, d, c, s);
-  /* the force is that at the step's start: the lift-off lies in the previous step */
-  if (!guarded && hop_rigid_normal_force(m, d) <= 0.0) return LIFTOFF;
+  /* the force is that at the step's start: the lift-off lies in the previous step, or, when
+   * the caller has just changed the torques (which makes the force jump), at that start */
+  if (!guarded && hop_rigid_normal_force(m, d) <= 0.0)
+    return s->controls_changed ? LIFTOFF_HERE : LIFTOFF;
   track_stance(d, c, s, ring_t, ring_s);
   /* A split stance: the soft contact lets go while the rigid contact would still push. */
   if (normal_force(d) > 0.0) {
@@ -306,6 +312,7 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
     int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
                               : flight_step(m, d, c, s, bufs, n);
     s->n_steps++;
+    s->controls_changed = 0;
     if (event == LIFTOFF) {
       if (g) retract_row_at(g, s->t_step);
       return event;

@@ -62,6 +62,7 @@ class HopState(ctypes.Structure):
         ("ring_head", ctypes.c_int),
         ("ring_len", ctypes.c_int),
         ("extra", ctypes.c_double * 3),
+        ("controls_changed", ctypes.c_int),
     ]  # fmt: skip
 
     def copy(self) -> HopState:

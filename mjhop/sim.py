@@ -151,7 +151,7 @@ class Snapshot:
 
 
 # Codes returned by a stepping loop (both backends; see _core.c).
-_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH, _SPLIT, _AIRBORNE = 0, 1, 2, 3, 4, 5
+_RUNNING, _TOUCHDOWN, _LIFTOFF, _HEALTH, _SPLIT, _AIRBORNE, _LIFTOFF_HERE = range(7)
 
 
 class Simulator:
@@ -259,7 +259,9 @@ class Simulator:
 
     @law_enabled.setter
     def law_enabled(self, on: bool) -> None:
-        self._const.law_enabled = int(bool(on))
+        if int(bool(on)) != self._const.law_enabled:
+            self._const.law_enabled = int(bool(on))
+            self.ev.controls_changed = 1
 
     @property
     def extra_torque(self) -> tuple[float, float, float]:
@@ -271,7 +273,9 @@ class Simulator:
         values = [float(x) for x in tau]
         if len(values) != 3 or not all(math.isfinite(x) for x in values):
             raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {tau!r}")
-        self.ev.extra[:] = values
+        if values != list(self.ev.extra):
+            self.ev.extra[:] = values
+            self.ev.controls_changed = 1
 
     # ------------------------------------------------------------------ state
     def reset(self, x_hat: np.ndarray, phase: Phase = Phase.FLIGHT) -> None:
@@ -389,6 +393,10 @@ class Simulator:
         if code == _AIRBORNE:
             self._close_stride()
             return Event.LIFTOFF
+        if code == _LIFTOFF_HERE:  # at the start of the step just taken
+            mujoco.mj_setState(self.model, self.data, self._bufs[self.ev.flip], STATE_SPEC)
+            self._close_stride()
+            return Event.LIFTOFF
         if code == _HEALTH:
             self._check_health()
             return Event.FALL if self.run_state.fall is not None else None
@@ -405,6 +413,7 @@ class Simulator:
             ev.t_step = d.time
             code = self._py_stance_step() if ev.phase else self._py_flight_step()
             ev.n_steps += 1
+            ev.controls_changed = 0
             if code == _LIFTOFF:
                 if sp is not None:
                     self._py_retract_row_at(sp, ev.t_step)
@@ -553,9 +562,10 @@ class Simulator:
         ev.flip ^= 1
         mujoco.mj_getState(m, d, self._bufs[ev.flip], STATE_SPEC)
         self._controlled_step()
-        # the force is that at the step's start: the lift-off lies in the previous step
+        # the force is that at the step's start: the lift-off lies in the previous step, or at
+        # that start if the caller has just changed the torques (see _core.c)
         if not guarded and self._rigid_normal_force() <= 0.0:
-            return _LIFTOFF
+            return _LIFTOFF_HERE if ev.controls_changed else _LIFTOFF
         self._py_track_stance()
         if self._normal_force() > 0.0:
             ev.soft_lost = 0
