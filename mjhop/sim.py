@@ -376,7 +376,8 @@ class Simulator:
         else:
             code = self._py_advance(t_stop, max_steps)
         event = self._handle(code)
-        self.ev.t_step = self.data.time  # event landing may have stepped back in time
+        if code != _RUNNING:  # event landing may have stepped back in time
+            self.ev.t_step = self.data.time
         if sp is not None and code != _RUNNING:
             self.sample_due()  # the state the event was landed on (a step that was redone)
         return event

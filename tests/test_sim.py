@@ -300,11 +300,16 @@ def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
     names the time before that."""
     import re
 
-    sim = _drop(0.6)
-    with pytest.raises(SimulationError) as info:
-        sim.run(40)
-    t = float(re.search(r"t=([0-9.]+) s", str(info.value)).group(1))  # type: ignore[union-attr]
-    assert t > 1.0
+    for stepwise in (False, True):  # the reset also happens between two step() calls
+        sim = _drop(0.6)
+        with pytest.raises(SimulationError) as info:
+            if stepwise:
+                while True:
+                    sim.step()
+            else:
+                sim.run(40)
+        match = re.search(r"t=([0-9.]+) s", str(info.value))
+        assert match is not None and float(match.group(1)) > 1.0, str(info.value)
 
 
 def _stance_forces(sim: Simulator, states: list[np.ndarray], t_td: list[float]) -> np.ndarray:
