@@ -96,9 +96,13 @@
           friction="1.5 1.5 0.005 0.0001 0.0001" solref="-1e6 -1e4" margin="0"/>
   </contact>
 
+  <!-- Torque limits of the motors (N m): a third above the largest torques on the orbits of the
+       supported speed range (|M_B| = |M_C| <= 376, |M_D| <= 277), so that they never bind on
+       the gait; off it they keep the energy law (15)-(16) of a collapsing hopper physical.
+       mjhop's Simulator(torque_limits=False) removes them (the paper's unbounded motors). -->
   <actuator>
-    <motor name="M_B" joint="th12" gear="1"/>
-    <motor name="M_C" joint="th23" gear="1"/>
-    <motor name="M_D" joint="th_r" gear="1"/>
+    <motor name="M_B" joint="th12" gear="1" ctrlrange="-500 500"/>
+    <motor name="M_C" joint="th23" gear="1" ctrlrange="-500 500"/>
+    <motor name="M_D" joint="th_r" gear="1" ctrlrange="-400 400"/>
   </actuator>
 </mujoco>

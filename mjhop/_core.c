@@ -1,7 +1,7 @@
 /* mjhop stepping core: the per-step loop of mjhop/sim.py in C.
  *
  * It runs the same steps as the Python backend of mjhop.sim.Simulator (the readable spec:
- * Simulator._flight_step, _stance_step, _track_stance, _health) with the same floating-point
+ * Simulator._py_flight_step, _py_stance_step, _py_track_stance, _unhealthy) with the same floating-point
  * operations in the same order, and returns to Python at every event, which Python then
  * locates (touchdown landing, lift-off bisection, split-stance look-ahead, stride records).
  * tests/test_sim.py checks that both backends give bit-identical trajectories.
@@ -15,6 +15,7 @@ typedef struct {
   /* gains, eqs. (11)-(17) */
   double D_B, D_C, P, D, P_Pi, E0, P_E, P_r, D_r;
   double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min, max_airborne;
+  double airborne_height, omega_max;
   int root, site_B, site_C, site_D, check_every, ring_cap, spec, law_enabled;
 } hop_const;
 
@@ -169,6 +170,9 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   if (!guarded && hop_rigid_normal_force(m, d) <= 0.0)
     return s->controls_changed ? LIFTOFF_HERE : LIFTOFF;
   track_stance(d, c, s, ring_t, ring_s);
+  /* The tiptoe clearly off the ground in the stance phase (thrown up off the nominal gait):
+   * the stance ends here, as it does after an airborne time of max_airborne. */
+  if (d->qpos[1] > c->airborne_height) return AIRBORNE;
   /* A split stance: the soft contact lets go while the rigid contact would still push. */
   if (normal_force(d) > 0.0) {
     s->soft_lost = 0;
@@ -211,23 +215,40 @@ static int liftoff_ahead(const mjModel* m, mjData* d, const hop_const* c, hop_st
   return LIFTOFF;
 }
 
-/* Does the periodic check (fall, instability) need Python's attention? */
-static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
+/* Did MuJoCo flag an instability (a warning), or is the state not finite? */
+static int flagged(const mjModel* m, const mjData* d) {
   for (int i = 0; i < mjNWARNING; i++)
     if (d->warning[i].number) return 1;
   for (int i = 0; i < m->nq; i++)
     if (!isfinite(d->qpos[i])) return 1;
   for (int i = 0; i < m->nv; i++)
     if (!isfinite(d->qvel[i])) return 1;
+  return 0;
+}
+
+/* Does the periodic check (instability, fall, runaway joint) need Python's attention? */
+static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
+  if (flagged(m, d)) return 1;
+  for (int i = 2; i < m->nv; i++) /* the hinges th1, th12, th23, th_r */
+    if (fabs(d->qvel[i]) > c->omega_max) return 1;
   int sites[3] = {c->site_B, c->site_C, c->site_D};
   for (int k = 0; k < 3; k++)
     if (d->site_xpos[3 * sites[k] + 2] < 0.0) return 1;
   return d->site_xpos[3 * c->site_D + 2] < c->hip_min;
 }
 
+/* The torque motor j applied in the step that ended here: its control within the torque
+ * limits (ctrlrange), as mj_fwdActuation clamps it. (d->actuator_force is not used: the
+ * lift-off look-ahead overwrites it with the next step's.) */
+static double applied(const mjModel* m, const mjData* d, int j) {
+  double u = d->ctrl[j];
+  if (!m->actuator_ctrllimited[j]) return u;
+  return mju_clip(u, m->actuator_ctrlrange[2 * j], m->actuator_ctrlrange[2 * j + 1]);
+}
+
 /* A state sampler on the time grid k / rate (k = 0, 1, ...): the grid time t_k is sampled at
  * the end of the first step that ends at or after due = t_k - half (half = dt/2). A row is
- * [time, qpos, qvel, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
+ * [time, qpos, qvel, applied torques, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
  * on the separate data `probe` with the stages mj_forward uses for them (mjhop.mcap_log._Probe),
  * so that sampling cannot perturb the simulation. Mirrored by mjhop._core.HopSampler. */
 typedef struct {
@@ -253,7 +274,7 @@ void hop_sample_due(hop_sampler* g) {
   row[i++] = d->time;
   for (int j = 0; j < m->nq; j++) row[i++] = d->qpos[j];
   for (int j = 0; j < m->nv; j++) row[i++] = d->qvel[j];
-  for (int j = 0; j < m->nu; j++) row[i++] = d->ctrl[j];
+  for (int j = 0; j < m->nu; j++) row[i++] = applied(m, d, j);
   row[i++] = g->s->K_v;
   row[i++] = g->s->phase;
   mjData* p = g->probe;
@@ -332,7 +353,9 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
     if (stopping && liftoff_ahead(m, d, c, s, bufs, n) == LIFTOFF) return LIFTOFF;
     if (sampling) hop_sample_due(g);
   }
-  return RUNNING;
+  /* the state handed back is checked for an instability whatever the step count (the fall
+   * checks keep their grid, so that how a caller slices the run cannot move a fall) */
+  return flagged(m, d) ? HEALTH : RUNNING;
 }
 
 /* Step until time >= t_stop, max_steps steps, or an event; return the event code. */

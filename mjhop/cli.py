@@ -14,9 +14,9 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from mjhop.gait import STARTS, start_state
-from mjhop.params import ModelError, get_case
-from mjhop.sim import RunResult, SimulationError, Simulator
+from mjhop.gait import STARTS, begin_run
+from mjhop.params import SUPPORTED_SPEEDS, ModelError, get_case
+from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -65,14 +65,26 @@ def target_speed(args: argparse.Namespace) -> float:
         raise UserError(str(exc)) from None
 
 
+def warn_unsupported(v_d: float) -> None:
+    """One line on stderr when v_d lies outside the analysed stable range."""
+    lo, hi = SUPPORTED_SPEEDS
+    if not lo <= v_d <= hi:
+        print(
+            f"mjhop: warning: v_d = {v_d:+g} m/s lies outside the analysed stable range "
+            f"{lo:+g} .. {hi:+g} m/s; running anyway (it may fall)",
+            file=sys.stderr,
+        )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
+    warn_unsupported(v_d)
     if args.out is not None:
         result = record_run_to(args, v_d)
     else:
-        sim = Simulator(v_d=v_d, xml_path=args.xml)
+        sim = Simulator(xml_path=args.xml, torque_limits=not args.no_torque_limits)
         mjcf = None if args.xml is None else Path(args.xml).read_bytes()
-        sim.reset(start_state(args.start, v_d, sim.params, sim.gains, mjcf))
+        begin_run(sim, args.start, v_d, ramp=not args.no_ramp, mjcf=mjcf)
         result = sim.run(args.hops)
     if args.json:
         json.dump(result.to_json(), sys.stdout, indent=1)
@@ -319,10 +331,18 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def add_start_arg(p: argparse.ArgumentParser) -> None:
-    """--start drop|gait."""
+    """--start drop|gait, --no-ramp and --no-torque-limits."""
     p.add_argument("--start", choices=STARTS, default="drop",
                    help="the standing drop (default) or the periodic gait of "
                         "assets/orbits.json at v_d")  # fmt: skip
+    p.add_argument("--no-ramp", action="store_true",
+                   help=f"from the drop, track v_d from the first stride instead of ramping "
+                        f"it up from 0 (at most {RAMP_RATE} m/s per stride)")  # fmt: skip
+    p.add_argument(
+        "--no-torque-limits",
+        action="store_true",
+        help="lift the motors' torque limits (the paper's unbounded motors)",
+    )
 
 
 def add_rate_args(p: argparse.ArgumentParser) -> None:

@@ -161,19 +161,11 @@ RENDER_MODES: list[str] = ["human", "rgb_array", "depth_array"]
 DEFAULT_CONTROL_DT = 0.01
 #: Time per env step assumed in "speed" mode (s); the gait's period is 0.26-0.28 s.
 NOMINAL_STRIDE_PERIOD = 0.27
-#: Torque per unit action (N m) on (th12, th23, th_r), by mode.
-TORQUE_SCALE: dict[str, tuple[float, float, float]] = {
-    "torque": (400.0, 400.0, 250.0),
-    "residual": (40.0, 40.0, 25.0),
-}
+#: Torque per unit action (N m) on (th12, th23, th_r) in "residual" mode; in "torque" mode the
+#: default is the motors' torque limits (the MJCF's ``ctrlrange``), so the box maps onto them.
+RESIDUAL_TORQUE_SCALE = (40.0, 40.0, 25.0)
 #: Half-width (m/s) of the symmetric "speed"-mode action box.
 SPEED_ACTION_BOUND = max(abs(SUPPORTED_SPEEDS[0]), abs(SUPPORTED_SPEEDS[1]))
-#: A tiptoe higher than this (m) in the stance phase means the simulator missed a lift-off
-#: (soft-contact penetration is ~0.1 mm; under random residual torques the simulator has been
-#: seen to stay in stance with the tiptoe 2-36 mm up): with the paper's law on, which acts by
-#: phase, the episode ends as a simulator failure. In "torque" mode the physics does not depend
-#: on the phase and the episode goes on (the observed phase is then stale).
-STANCE_MAX_HEIGHT = 2e-3
 #: Observation bound for x_A (m), which is exempt from the healthy state range.
 X_A_BOUND = 1e6
 DEFAULT_CAMERA_CONFIG: dict[str, float] = {
@@ -318,10 +310,19 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
                 -SPEED_ACTION_BOUND, SPEED_ACTION_BOUND, shape=(1,), dtype=np.float32
             )
         else:
-            scale = TORQUE_SCALE[control] if torque_scale is None else torque_scale
+            limits = self.sim.torque_limits
+            if torque_scale is not None:
+                scale: Any = torque_scale
+            else:
+                scale = RESIDUAL_TORQUE_SCALE if control == "residual" else limits
             self._scale = np.broadcast_to(np.asarray(scale, dtype=float), (3,)).copy()
             if not (np.all(np.isfinite(self._scale)) and np.all(self._scale > 0)):
                 raise ValueError(f"torque_scale={torque_scale!r} must be positive and finite")
+            if control == "torque" and np.any(self._scale > np.asarray(limits)):
+                raise ValueError(
+                    f"torque_scale={torque_scale!r} exceeds the motors' torque limits "
+                    f"{limits} N m (the MJCF's ctrlrange): the action box would be clipped"
+                )
             self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 
         lo, hi = (float(x) for x in healthy_state_range)
@@ -511,15 +512,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         return obs.copy(), reward, done is not None, False, info
 
     def _check_state(self, obs: np.ndarray, in_box: bool, x: float) -> dict[str, str] | None:
-        """Termination info if the new state is non-finite, outside the healthy range, or in
-        stance with the tiptoe in the air (``in_box``: from :meth:`_observe`; ``x``: the sum of
-        x_G and xdot_G, a finiteness probe)."""
-        if self._law_enabled and obs[self._i_phase] == 1.0 and obs[self._i_z] > STANCE_MAX_HEIGHT:
-            return {
-                "termination": "simulation_error",
-                "termination_detail": f"lift-off missed: the tiptoe is {obs[self._i_z] * 1e3:.1f} "
-                "mm above the ground in the stance phase",
-            }
+        """Termination info if the new state is non-finite or outside the healthy range
+        (``in_box``: from :meth:`_observe`; ``x``: the sum of x_G and xdot_G, a finiteness
+        probe)."""
         if in_box and math.isfinite(x):
             return None
         if not (np.all(np.isfinite(obs)) and math.isfinite(x)):
@@ -587,7 +582,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             return None
         if code == "fall":
             fall = self.sim.fall
-            detail = f"{fall.reason} at t={fall.time:.4f} s" if fall is not None else "fall"
+            detail = f"{fall.kind}: {fall.reason} at t={fall.time:.4f} s" if fall else "fall"
             return {"termination": "fall", "termination_detail": detail}
         if code == "no_liftoff":
             detail = f"no lift-off within {MAX_STRIDE_TIME} s"

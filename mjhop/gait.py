@@ -8,7 +8,8 @@ simulator's users (the Gymnasium environment, the figures) start on the gait wit
 match the current ones is stale: :func:`load_gait` then returns ``None`` (callers fall back to
 the standing drop) and a test fails until the file is rewritten. P_sigma is exempt: on the
 orbit sigma = 0 (eq. 18), so the orbit, K_v included, does not depend on it (eq. 22).
-:func:`start_state` is the initial state of a run, from the standing drop or on the gait.
+:func:`start_state` is the initial state of a run, from the standing drop or on the gait;
+:func:`begin_run` resets a simulator to it (with the speed ramp from the drop).
 """
 
 from __future__ import annotations
@@ -18,11 +19,14 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mjhop.params import ASSETS, MODEL_XML, N_HAT, Gains, HopperParams, standing_drop
+
+if TYPE_CHECKING:
+    from mjhop.sim import Simulator
 
 ORBITS_JSON = ASSETS / "orbits.json"
 #: How a run starts: the standing drop, or the lift-off state of the periodic gait at v_d.
@@ -121,6 +125,20 @@ def start_state(
     if start != "gait":
         raise ValueError(f"start={start!r}: choose one of {', '.join(STARTS)}")
     return gait_state(v_d, gains, mjcf)
+
+
+def begin_run(
+    sim: Simulator, start: str, v_d: float, *, ramp: bool = True, mjcf: bytes | None = None
+) -> None:
+    """Reset ``sim`` for a run at v_d from ``start`` (:func:`start_state`). From the standing
+    drop, at rest, v_d is ramped up from 0 (:meth:`mjhop.sim.Simulator.ramp`) unless ``ramp``
+    is false; on the gait the run tracks v_d from the first stride."""
+    sim.reset(start_state(start, v_d, sim.params, sim.gains, mjcf))
+    if start == "drop" and ramp:
+        sim.v_d = 0.0
+        sim.ramp(v_d)
+    else:
+        sim.v_d = v_d
 
 
 def gait_state(v_d: float, gains: Gains, mjcf: bytes | None = None) -> np.ndarray:

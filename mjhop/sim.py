@@ -47,7 +47,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mjhop import _core
+from mjhop import _core, mjwarn
 from mjhop._core import HopConst, HopSampler, HopState
 from mjhop.control import (
     K_v_update,
@@ -67,6 +67,14 @@ LIFTOFF_BISECTIONS = 40
 REBOUND_WINDOW = 0.020
 #: A split stance that stays off the ground longer than this (s) is a lift-off after all.
 MAX_AIRBORNE = 0.002
+#: A tiptoe higher than this (m) in the stance phase has left the ground: the stance ends there.
+#: 30x the highest stance z_A on the orbits of the supported range (16 um, the soft contact
+#: creeping out before the eq. (9) lift-off), half the tiptoe sphere's radius.
+AIRBORNE_HEIGHT = 5e-4
+#: A fall: a hinge (th1, th12, th23, th_r) spinning faster than this (rad/s) means the leg is
+#: out of control. 5x the fastest joint on the orbits of the supported range (19 rad/s, the
+#: ankle at touchdown).
+OMEGA_MAX = 100.0
 SLIP_END_MARGIN = 0.005
 #: A fall: the hip D below this height (m), or the ankle, knee or hip below the ground.
 HIP_MIN_HEIGHT = 0.4
@@ -74,6 +82,20 @@ HIP_MIN_HEIGHT = 0.4
 CHECK_EVERY = 10
 #: A stride longer than this (s) means the hopper is stuck (no lift-off or no touchdown).
 MAX_STRIDE_TIME = 5.0
+#: A fall: COLLAPSE_STRIDES strides in a row shorter than MIN_PERIOD (s): the hopper has stopped
+#: hopping and its tiptoe chatters on the ground (a collapsed leg under the stance law). The
+#: periods on the orbits of the supported range and of the ramps from the drop are >= 0.216 s.
+MIN_PERIOD = 0.05
+COLLAPSE_STRIDES = 3
+#: The speed ramp from the standing drop (:meth:`Simulator.ramp`): v_d moves towards the
+#: target by RAMP_GAIN times the gap, at most RAMP_RATE (m/s) per stride, and lands on it once
+#: within RAMP_SNAP (m/s). From rest, a step to v_d = +-0.6 overshoots to 0.98 m/s and collapses;
+#: a plain 0.01-0.02 m/s-per-stride ramp reaches +-0.65 but its kink excites the speed loop's
+#: slow pair there (|mu| near 1 at the ends of the range), still +-0.02 m/s after 150 strides;
+#: the geometric approach lands within 1e-4 m/s.
+RAMP_RATE = 0.02
+RAMP_GAIN = 0.1
+RAMP_SNAP = 1e-6
 
 
 class SimulationError(RuntimeError):
@@ -96,7 +118,8 @@ class StrideRecord:
     """One stride, lift-off to lift-off. Speeds in m/s, lengths in m, times in s.
 
     ``speed`` is the x_G difference over the period T; ``sigma`` is eq. (18) at this lift-off
-    and ``K_v`` the value after the update (22).
+    with the stride's target ``v_d`` (which a speed ramp moves from stride to stride) and ``K_v``
+    the value after the update (22).
     """
 
     index: int
@@ -109,6 +132,7 @@ class StrideRecord:
     K_v: float
     flight_time: float
     stance_time: float
+    v_d: float
 
 
 @dataclass(frozen=True)
@@ -124,8 +148,17 @@ class ImpactRecord:
 
 @dataclass(frozen=True)
 class Fall:
+    """How the run ended physically: ``kind`` is one of :data:`FALL_KINDS`."""
+
     time: float
     reason: str
+    kind: str
+
+
+#: "below_ground": the ankle, knee or hip below the ground; "hip_low": the hip D below
+#: HIP_MIN_HEIGHT; "runaway": a joint faster than OMEGA_MAX; "collapsed": COLLAPSE_STRIDES
+#: strides in a row shorter than MIN_PERIOD.
+FALL_KINDS = ("below_ground", "hip_low", "runaway", "collapsed")
 
 
 @dataclass
@@ -136,18 +169,23 @@ class _RunState:
     x_G_prev_liftoff: float = 0.0
     n_strides: int = 0
     fall: Fall | None = None
+    #: the fall has been returned as Event.FALL (stepping on is then an error)
+    fall_reported: bool = False
+    #: strides in a row shorter than MIN_PERIOD
+    n_short: int = 0
 
 
 @dataclass(frozen=True)
 class Snapshot:
     """A complete simulator state: MuJoCo's integration state (with warmstart), the event state,
-    the saved pre-step states the event location uses, and the slip tracker."""
+    the saved pre-step states the event location uses, the slip tracker and the v_d of a ramp."""
 
     mj_state: np.ndarray
     events: HopState
     run: _RunState
     bufs: np.ndarray
     ring: np.ndarray
+    v_d: float
 
 
 # Codes returned by a stepping loop (both backends; see _core.c).
@@ -167,7 +205,8 @@ class Simulator:
 
     ``extra_torque`` (3 numbers, N m) is added to the law's (M_B, M_C, M_D) in every step, and
     ``law_enabled = False`` switches the paper's law off (the Gymnasium environment's residual
-    and torque modes).
+    and torque modes). The motors apply at most the MJCF's ``ctrlrange`` (the torque limits);
+    ``torque_limits=False`` lifts them (the paper's unbounded motors).
     """
 
     def __init__(
@@ -178,10 +217,13 @@ class Simulator:
         model: mujoco.MjModel | None = None,
         xml_path: str | Path | None = None,
         backend: str = "auto",
+        torque_limits: bool = True,
     ) -> None:
         if backend not in ("auto", "c", "python"):
             raise ValueError(f"backend={backend!r}: choose 'auto', 'c' or 'python'")
         self.model = copy.deepcopy(model) if model is not None else load_model(xml_path)
+        if not torque_limits:
+            self.model.actuator_ctrllimited[:] = 0
         self.params = HopperParams.from_model(self.model)
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
@@ -199,6 +241,8 @@ class Simulator:
             slip_end_margin=SLIP_END_MARGIN,
             hip_min=HIP_MIN_HEIGHT,
             max_airborne=MAX_AIRBORNE,
+            airborne_height=AIRBORNE_HEIGHT,
+            omega_max=OMEGA_MAX,
             root=ROOT_BODY,
             site_B=site["B"],
             site_C=site["C"],
@@ -217,6 +261,8 @@ class Simulator:
         self.run_state = _RunState()
         self.last_stride: StrideRecord | None = None
         self.last_impact: ImpactRecord | None = None
+        #: MuJoCo's warning text since the last reset (see :mod:`mjhop.mjwarn`)
+        self.mujoco_warnings: list[str] = []
         #: a :class:`Sampler` made for this simulator: stepping then samples on its grid
         self.sampler: Sampler | None = None
         p, dp = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
@@ -234,6 +280,17 @@ class Simulator:
 
     # ------------------------------------------------------------------ settings
     @property
+    def torque_limits(self) -> tuple[float, float, float]:
+        """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) applies; inf where
+        the limit is lifted."""
+        m = self.model
+        lim = [
+            float(m.actuator_ctrlrange[i, 1]) if m.actuator_ctrllimited[i] else math.inf
+            for i in range(3)
+        ]
+        return (lim[0], lim[1], lim[2])
+
+    @property
     def gains(self) -> Gains:
         return self._gains
 
@@ -249,9 +306,22 @@ class Simulator:
 
     @v_d.setter
     def v_d(self, v_d: float) -> None:
+        """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
             raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
-        self._v_d = float(v_d)
+        self._v_d = self.v_target = float(v_d)
+        self._ramp_rate = 0.0
+
+    def ramp(self, v_target: float, rate: float = RAMP_RATE) -> None:
+        """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride
+        just closed (eqs. 18 and 22 use the v_d of that stride): by RAMP_GAIN times the gap,
+        at most ``rate`` (m/s), and onto it once the gap is below RAMP_SNAP."""
+        if not math.isfinite(v_target):
+            raise ValueError(f"v_target={v_target!r} must be a finite speed in m/s")
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate={rate!r} must be a positive speed step in m/s per stride")
+        self.v_target = float(v_target)
+        self._ramp_rate = float(rate)
 
     @property
     def law_enabled(self) -> bool:
@@ -277,6 +347,13 @@ class Simulator:
             self.ev.extra[:] = values
             self.ev.controls_changed = 1
 
+    def applied_torques(self) -> np.ndarray:
+        """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
+        limits, as MuJoCo clamps them."""
+        m, u = self.model, self.data.ctrl
+        lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
+        return np.where(m.actuator_ctrllimited != 0, np.minimum(np.maximum(u, lo), hi), u)
+
     # ------------------------------------------------------------------ state
     def reset(self, x_hat: np.ndarray, phase: Phase = Phase.FLIGHT) -> None:
         """Start from x_hat = [q, qdot, K_v] at time 0, taken as a lift-off (its x_G and time are
@@ -288,7 +365,9 @@ class Simulator:
         mujoco.mj_resetData(m, d)
         d.qpos[:] = x_hat[:N_Q]
         d.qvel[:] = x_hat[N_Q : 2 * N_Q]
-        mujoco.mj_forward(m, d)
+        self.mujoco_warnings = []
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)
         extra = list(self.ev.extra)
         ctypes.memset(ctypes.addressof(self.ev), 0, ctypes.sizeof(self.ev))
         self.ev.extra[:] = extra
@@ -325,7 +404,12 @@ class Simulator:
         state = np.empty(self._bufs.shape[1])
         mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
         return Snapshot(
-            state, self.ev.copy(), copy.copy(self.run_state), self._bufs.copy(), self._ring.copy()
+            state,
+            self.ev.copy(),
+            copy.copy(self.run_state),
+            self._bufs.copy(),
+            self._ring.copy(),
+            self._v_d,
         )
 
     def restore(self, snap: Snapshot) -> None:
@@ -337,6 +421,7 @@ class Simulator:
         self.run_state = copy.copy(snap.run)
         self._bufs[:] = snap.bufs
         self._ring[:] = snap.ring
+        self._v_d = snap.v_d  # the ramp's progress
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> Event | None:
@@ -365,9 +450,16 @@ class Simulator:
             self._py_sample_due(sp)
 
     def _advance(self, t_stop: float, max_steps: int) -> Event | None:
-        if self.run_state.fall is not None:
-            fall = self.run_state.fall
-            raise SimulationError(f"the hopper fell at t={fall.time:.4f} s; reset first")
+        with mjwarn.captured(self.mujoco_warnings):
+            return self._advance_captured(t_stop, max_steps)
+
+    def _advance_captured(self, t_stop: float, max_steps: int) -> Event | None:
+        rs = self.run_state
+        if rs.fall is not None:
+            if not rs.fall_reported:  # recorded at an event landed by the last call
+                rs.fall_reported = True
+                return Event.FALL
+            raise SimulationError(f"the hopper fell at t={rs.fall.time:.4f} s; reset first")
         sp = self.sampler
         if sp is not None and self._lib is not None:
             code = self._lib.hop_advance_sampled(sp.address, t_stop, max_steps)
@@ -376,6 +468,8 @@ class Simulator:
         else:
             code = self._py_advance(t_stop, max_steps)
         event = self._handle(code)
+        if code not in (_RUNNING, _HEALTH) and self._flagged():
+            self._check_health()  # the event landing's steps went unstable: raises
         if code != _RUNNING:  # event landing may have stepped back in time
             self.ev.t_step = self.data.time
         if sp is not None and code != _RUNNING:
@@ -400,7 +494,10 @@ class Simulator:
             return Event.LIFTOFF
         if code == _HEALTH:
             self._check_health()
-            return Event.FALL if self.run_state.fall is not None else None
+            if self.run_state.fall is None:
+                return None
+            self.run_state.fall_reported = True
+            return Event.FALL
         return None
 
     # ---- the Python backend: the per-step loop that _core.c runs in C
@@ -438,7 +535,7 @@ class Simulator:
             if sampling:
                 assert sp is not None
                 self._py_sample_due(sp)
-        return _RUNNING
+        return _HEALTH if self._flagged() else _RUNNING  # see the end of advance in _core.c
 
     @staticmethod
     def _py_retract_row_at(sp: Sampler, t: float) -> None:
@@ -483,7 +580,13 @@ class Simulator:
         )
         E = p.energy[0] + p.energy[1]
         sp.rows[g.n_rows] = np.concatenate(
-            [[t], d.qpos, d.qvel, d.ctrl, [self.ev.K_v, self.ev.phase, x_G, xdot_G, Pi_A, E]]
+            [
+                [t],
+                d.qpos,
+                d.qvel,
+                self.applied_torques(),
+                [self.ev.K_v, self.ev.phase, x_G, xdot_G, Pi_A, E],
+            ]
         )
         g.n_rows += 1
         g.k_prev, g.due_prev = g.k, g.due
@@ -568,6 +671,8 @@ class Simulator:
         if not guarded and self._rigid_normal_force() <= 0.0:
             return _LIFTOFF_HERE if ev.controls_changed else _LIFTOFF
         self._py_track_stance()
+        if d.qpos[1] > AIRBORNE_HEIGHT:  # thrown off the ground: the stance ends here
+            return _AIRBORNE
         if self._normal_force() > 0.0:
             ev.soft_lost = 0
         elif not ev.soft_lost:
@@ -603,11 +708,19 @@ class Simulator:
             ring_s[tail] = slip
             ev.ring_len += 1
 
+    def _flagged(self) -> bool:
+        """MuJoCo set a warning, or the state is not finite."""
+        d = self.data
+        return bool(
+            d.warning.number.any()
+            or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        )
+
     def _unhealthy(self) -> bool:
         d = self.data
-        if d.warning.number.any():
+        if self._flagged():
             return True
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if np.abs(d.qvel[2:]).max() > OMEGA_MAX:
             return True
         z = d.site_xpos[[self._const.site_B, self._const.site_C, self._const.site_D], 2]
         return bool(z.min() < 0.0 or z[2] < HIP_MIN_HEIGHT)
@@ -717,9 +830,17 @@ class Simulator:
         t = float(d.time)
         x_G = float(d.subtree_com[ROOT_BODY, 0])
         T = t - rs.t_prev_liftoff
-        s = sigma(x_G, rs.x_G_prev_liftoff, T, self.v_d)
+        v_d = self.v_d
+        s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)
         ev.K_v = float(K_v_update(ev.K_v, s, self.gains.P_sigma))
+        if self._ramp_rate > 0.0:
+            self._ramp_step()
         rs.n_strides += 1
+        rs.n_short = rs.n_short + 1 if T < MIN_PERIOD else 0
+        if rs.n_short >= COLLAPSE_STRIDES and rs.fall is None:
+            rs.fall = Fall(
+                t, f"{rs.n_short} strides in a row shorter than {MIN_PERIOD} s", "collapsed"
+            )
         self.last_stride = StrideRecord(
             index=rs.n_strides,
             t_liftoff=t,
@@ -731,12 +852,20 @@ class Simulator:
             K_v=ev.K_v,
             flight_time=ev.t_touchdown - rs.t_prev_liftoff,
             stance_time=t - ev.t_touchdown,
+            v_d=v_d,
         )
         self.last_impact = self._impact_record(t)
         ev.phase = int(Phase.FLIGHT)
         rs.t_prev_liftoff = t
         rs.x_G_prev_liftoff = x_G
         ev.toe_apex = ev.com_apex = -math.inf
+
+    def _ramp_step(self) -> None:
+        gap = self.v_target - self._v_d
+        if abs(gap) < RAMP_SNAP:
+            self._v_d = self.v_target
+        else:
+            self._v_d += max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev
@@ -749,22 +878,32 @@ class Simulator:
     def _check_health(self) -> None:
         """Raise on a MuJoCo instability or a non-finite state; record a fall."""
         d = self.data
-        if d.warning.number.any() or not (
-            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-        ):
+        if self._flagged():
             names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
+            text = f": {self.mujoco_warnings[-1].strip()}" if self.mujoco_warnings else ""
             raise SimulationError(
                 f"MuJoCo instability at t={max(d.time, self.ev.t_step):.6f} s "
                 f"(warnings: {names or 'none'}; "
-                f"state finite: {bool(np.all(np.isfinite(d.qpos)))})"
+                f"state finite: {bool(np.all(np.isfinite(d.qpos)))}){text}"
             )
         c = self._const
         for name, i in zip("BCD", (c.site_B, c.site_C, c.site_D)):
             if d.site_xpos[i, 2] < 0.0:
-                self.run_state.fall = Fall(float(d.time), f"point {name} below the ground")
+                self.run_state.fall = Fall(
+                    float(d.time), f"point {name} below the ground", "below_ground"
+                )
                 return
         if d.site_xpos[c.site_D, 2] < HIP_MIN_HEIGHT:
-            self.run_state.fall = Fall(float(d.time), f"hip D below {HIP_MIN_HEIGHT} m")
+            self.run_state.fall = Fall(float(d.time), f"hip D below {HIP_MIN_HEIGHT} m", "hip_low")
+            return
+        for name, rate in zip(("th1", "th12", "th23", "th_r"), d.qvel[2:]):
+            if abs(rate) > OMEGA_MAX:
+                self.run_state.fall = Fall(
+                    float(d.time),
+                    f"joint {name} at {rate:.0f} rad/s (limit {OMEGA_MAX:.0f})",
+                    "runaway",
+                )
+                return
 
     # ------------------------------------------------------------------ runs
     def stride_map(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideRecord]:
@@ -798,14 +937,15 @@ class Simulator:
                 break
             elif event is None:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
-        return RunResult(self.v_d, hops, strides, impacts, self.fall, int(self.ev.n_split))
+        return RunResult(self.v_target, hops, strides, impacts, self.fall, int(self.ev.n_split))
 
 
 class Sampler:
     """Samples a simulator's state on the time grid k / rate (k = 0, 1, ...) from inside its
     stepping loop: set ``sim.sampler`` to it. The grid time t_k is taken at the end of the first
     step that ends at or after t_k - dt/2 (after an event step, at the state it was landed on).
-    A row is [time, qpos, qvel, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E], the derived
+    A row is [time, qpos, qvel, applied torques (:meth:`Simulator.applied_torques`), K_v, phase,
+    x_G, xdot_G, Pi_A, E], the derived
     quantities as :mod:`mjhop.quantities` gives them after ``mj_forward`` (computed on a
     separate ``MjData``). No row lies past a lift-off: one taken at the state where the next
     step sees a lift-off (seen one step late, and landed in the step before) is taken back,

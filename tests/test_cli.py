@@ -33,7 +33,7 @@ def test_run_json_has_the_documented_keys() -> None:
                                    "speed_spread", "settled_impacts"}  # fmt: skip
     # sigma and K_v obey eqs. (18), (22) stride by stride
     for prev, s in zip(doc["strides"], doc["strides"][1:]):
-        assert s["sigma"] == pytest.approx((s["speed"] - doc["v_d"]) * s["period"], abs=1e-15)
+        assert s["sigma"] == pytest.approx((s["speed"] - s["v_d"]) * s["period"], abs=1e-15)
         assert s["K_v"] == pytest.approx(prev["K_v"] - 0.2 * s["sigma"], abs=1e-15)
 
 

@@ -22,7 +22,7 @@ import mjhop  # noqa: F401  (registers the environment)
 from mjhop.env import (
     DEFAULT_CONTROL_DT,
     NOMINAL_STRIDE_PERIOD,
-    TORQUE_SCALE,
+    RESIDUAL_TORQUE_SCALE,
     HopperEnv,
     load_gait_table,
 )
@@ -297,7 +297,7 @@ def test_residual_action_is_an_extra_torque_on_the_law() -> None:
         env.step(a)
     sim = Simulator(v_d=0.0)
     sim.reset(standing_drop(sim.params))
-    sim.extra_torque = np.asarray(a, float) * np.array(TORQUE_SCALE["residual"])
+    sim.extra_torque = np.asarray(a, float) * np.array(RESIDUAL_TORQUE_SCALE)
     while sim.advance(30 * DEFAULT_CONTROL_DT - 0.5 * sim.dt) is not None:
         pass
     assert np.array_equal(env.sim.x_hat(), sim.x_hat())
@@ -309,7 +309,9 @@ def test_torque_mode_applies_the_action_alone() -> None:
     env.reset(seed=0)
     a = np.array([0.1, -0.2, 0.3], np.float32)
     env.step(a)
-    expected = np.asarray(a, float) * np.array(TORQUE_SCALE["torque"])
+    # the action box maps onto the motors' torque limits (the MJCF's ctrlrange)
+    expected = np.asarray(a, float) * np.array(env.sim.torque_limits)
+    assert env.sim.torque_limits == (500.0, 500.0, 400.0)
     assert np.allclose(env.sim.data.ctrl, expected)
     assert np.allclose(env.sim.data.actuator_force, expected)
 
@@ -526,15 +528,23 @@ def test_non_finite_or_out_of_range_state_terminates(
         assert np.array_equal(obs, obs0)  # the last finite observation
 
 
-def test_huge_torques_end_with_a_reason() -> None:
-    env = make(control="torque", torque_scale=1e6)
+def test_full_torques_end_in_a_fall() -> None:
+    """The torque limits at full scale throw the light foot round: a runaway-joint fall, with
+    a finite observation, not a solver failure."""
+    env = make(control="torque")
     env.reset(seed=0)
     for _ in range(200):
         obs, _, terminated, _, info = env.step(np.ones(3, np.float32))
         assert np.all(np.isfinite(obs)) and obs in env.observation_space
         if terminated:
             break
-    assert terminated and info["termination"] in TERMINATIONS
+    assert terminated and info["termination"] == "fall"
+    assert info["termination_detail"].startswith("runaway: joint")
+
+
+def test_torque_scale_beyond_the_limits_is_refused() -> None:
+    with pytest.raises(ValueError, match="exceeds the motors' torque limits"):
+        make(control="torque", torque_scale=(501.0, 1.0, 1.0))
 
 
 def test_fall_terminates() -> None:

@@ -9,7 +9,16 @@ import pytest
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import CASES, standing_drop
-from mjhop.sim import LIFTOFF_GUARD, Event, RunResult, Sampler, SimulationError, Simulator
+from mjhop.sim import (
+    AIRBORNE_HEIGHT,
+    FALL_KINDS,
+    LIFTOFF_GUARD,
+    Event,
+    RunResult,
+    Sampler,
+    SimulationError,
+    Simulator,
+)
 
 SECTION = [0, 2, 3, 4, 5, 8, 9, 10, 11, 12]  # x_A, 4 angles, 4 rates, K_v (along lift-off)
 
@@ -204,10 +213,24 @@ def test_bad_inputs() -> None:
 
 @pytest.mark.parametrize("backend", ["c", "python"])
 def test_mujoco_instability_raises_instead_of_handing_on_nan(backend: str) -> None:
-    sim = _drop(0.0, backend=backend)
-    sim.extra_torque = (1e12, 0.0, 0.0)  # beyond MuJoCo's mjMAXVAL: a bad-control warning
-    with pytest.raises(SimulationError, match="mjWARN_BADCTRL"):
+    """Without the torque limits, a control beyond MuJoCo's mjMAXVAL is MuJoCo's bad-control
+    warning: a SimulationError that carries MuJoCo's own text (which went nowhere else)."""
+    sim = _drop(0.0, backend=backend, torque_limits=False)
+    sim.extra_torque = (1e12, 0.0, 0.0)
+    with pytest.raises(SimulationError, match="mjWARN_BADCTRL.*(?i:ctrl)"):
         sim.advance(1.0)
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_an_absurd_torque_within_the_limits_is_a_fall(backend: str) -> None:
+    """With the torque limits the same control is clamped to M_B = 500 N m, which throws the
+    light foot round: a runaway-joint fall, caught while the state is still sound."""
+    sim = _drop(0.0, backend=backend)
+    sim.extra_torque = (1e12, 0.0, 0.0)
+    assert sim.advance(1.0) is Event.FALL
+    assert sim.fall is not None and sim.fall.kind == "runaway"
+    assert np.all(np.isfinite(sim.x_hat())) and not sim.data.warning.number.any()
+    assert sim.applied_torques()[0] == 500.0
 
 
 @pytest.mark.parametrize("backend", ["c", "python"])
@@ -260,56 +283,52 @@ def test_stride_map_is_continuous_where_liftoff_crosses_a_step_boundary() -> Non
     assert np.abs(out - fit).max() <= 1e-3 * np.abs(np.diff(out)).max()
 
 
-def test_random_torques_never_leave_the_stance_phase_in_the_air() -> None:
-    """Soft contact lost while the eq. (9) force still says 'stance' is a split stance; a tiptoe
-    kept off the ground longer than MAX_AIRBORNE closes the stride after all. Under random
-    residual torques (the Gymnasium environment's case, 10 seeds x 10 s) the stance phase never
-    runs with the tiptoe more than 2 mm up (measured: at most 1.8 mm over 28 seeds; without
-    the fallback up to 8.4 mm in seeds 0-7). Such torques also make the light foot chatter, and
-    in some runs the chatter grows until MuJoCo goes unstable (3 of 28 seeds; 2 of 20 under the
-    lift-off rules before this session's): such a run is counted, and its heights are not, as
-    the foot flies off in the growing chatter before the error."""
+def test_random_torques_end_in_physics_and_never_leave_the_stance_phase_in_the_air() -> None:
+    """Under random residual torques (the Gymnasium environment's residual mode, 10 seeds x
+    10 s) every run completes or falls (a physical criterion, FALL_KINDS), never in a MuJoCo
+    instability; the light foot chatters (split stances), and the stance phase never runs with
+    the tiptoe above AIRBORNE_HEIGHT: higher, the stance ends (measured: at most 0.46 mm).
+    Before the torque limits, the airborne-height rule and the fall criteria, 3 of 28 such runs
+    ended in a MuJoCo instability."""
     counts = {e: 0 for e in Event}
-    highest, unstable = 0.0, 0
+    highest, falls = 0.0, []
     for seed in range(10):
         rng = np.random.default_rng(seed)
         sim = _drop(0.0)
-        run_highest = 0.0
-        try:
-            while sim.time < 10.0:
-                sim.extra_torque = rng.uniform(-1, 1, 3) * np.array([40.0, 40.0, 25.0])
-                t_end = sim.time + 0.01
-                while sim.time < t_end:
-                    event = sim.advance(t_end)
-                    if event is not None:
-                        counts[event] += 1
-                    if sim.phase is Phase.STANCE:
-                        run_highest = max(run_highest, float(sim.data.qpos[1]))
-        except SimulationError:
-            unstable += 1
-        else:
-            highest = max(highest, run_highest)
-        assert sim.fall is None
+        while sim.time < 10.0 and sim.fall is None:
+            sim.extra_torque = rng.uniform(-1, 1, 3) * np.array([40.0, 40.0, 25.0])
+            t_end = sim.time + 0.01
+            while sim.time < t_end and sim.fall is None:
+                event = sim.advance(t_end)  # a SimulationError fails the test
+                if event is not None:
+                    counts[event] += 1
+                if sim.phase is Phase.STANCE:
+                    highest = max(highest, float(sim.data.qpos[1]))
+        if sim.fall is not None:
+            falls.append(sim.fall)
     assert counts[Event.SPLIT_STANCE] > 0 and counts[Event.LIFTOFF] > 30
-    assert highest <= 2e-3 and unstable <= 3, (highest, unstable)
+    assert highest <= AIRBORNE_HEIGHT, highest
+    assert all(f.kind in FALL_KINDS for f in falls)
 
 
 def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
-    """At +0.6 m/s the standing drop is outside the gait's basin: the hopper collapses and the
-    light foot's dynamics blow up about 3 s in. MuJoCo then resets data.time to 0; the error
+    """Without the torque limits, 1e9 N m on the wheel gives accelerations beyond MuJoCo's
+    mjMAXVAL: MuJoCo warns (its text goes into the error) and resets data.time to 0; the error
     names the time before that."""
     import re
 
     for stepwise in (False, True):  # the reset also happens between two step() calls
-        sim = _drop(0.6)
-        with pytest.raises(SimulationError) as info:
+        sim = _drop(0.0, torque_limits=False)
+        sim.run(2)
+        sim.extra_torque = (0.0, 0.0, 1e9)
+        with pytest.raises(SimulationError, match="BADQACC.*The simulation is unstable") as info:
             if stepwise:
                 while True:
                     sim.step()
             else:
                 sim.run(40)
         match = re.search(r"t=([0-9.]+) s", str(info.value))
-        assert match is not None and float(match.group(1)) > 1.0, str(info.value)
+        assert match is not None and float(match.group(1)) > 0.4, str(info.value)
 
 
 def _stance_forces(sim: Simulator, states: list[np.ndarray], t_td: list[float]) -> np.ndarray:
