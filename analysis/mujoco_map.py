@@ -76,8 +76,10 @@ class Contact:
 
 class MuJoCoMap:
     """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
-    as it is, or with another :class:`Contact` setting. Finite differences perturb all 13
-    coordinates (see :mod:`analysis.poincare`)."""
+    as it is, or with another :class:`Contact` setting; ``torque_limits=False`` lifts the
+    motors' limits (they never bind on the gait or its perturbations: the maps are the same,
+    bit for bit). Finite differences perturb all 13 coordinates (see :mod:`analysis.poincare`).
+    """
 
     fd_coords = ALL_COORDS
 
@@ -87,18 +89,26 @@ class MuJoCoMap:
         v_d: float,
         contact: Contact | None = None,
         xml_path: str | Path | None = None,
+        torque_limits: bool = True,
     ) -> None:
         self._gains = gains
         self._v_d = float(v_d)
         self.contact = contact
         self.xml_path = xml_path
+        self.torque_limits = torque_limits
         self._sim: Simulator | None = None
 
     @property
     def sim(self) -> Simulator:
         if self._sim is None:
             model = None if self.contact is None else self.contact.model(self.xml_path)
-            self._sim = Simulator(self._gains, self._v_d, model=model, xml_path=self.xml_path)
+            self._sim = Simulator(
+                self._gains,
+                self._v_d,
+                model=model,
+                xml_path=self.xml_path,
+                torque_limits=self.torque_limits,
+            )
         return self._sim
 
     @property
@@ -131,7 +141,7 @@ class MuJoCoMap:
         return x_next, info
 
     def with_gains(self, gains: Gains) -> MuJoCoMap:
-        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path)
+        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path, self.torque_limits)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

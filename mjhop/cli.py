@@ -96,6 +96,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def print_run(result: RunResult) -> None:
     """A row per stride and the summary."""
+    fall = result.fall
+    fell = f"{fall.kind} ({fall.reason}) at t={fall.time:.3f} s" if fall else "no"
     print(f"v_d = {result.v_d:+.3f} m/s")
     print(
         f"{'stride':>6} {'T [s]':>9} {'toe apex [mm]':>14} {'speed [m/s]':>12} "
@@ -107,10 +109,7 @@ def print_run(result: RunResult) -> None:
             f"{1e3 * s.sigma:11.4f} {1e3 * s.K_v:9.4f}"
         )
     summ = result.summary()
-    print(
-        f"fell: {result.fall.reason + f' at t={result.fall.time:.3f} s' if result.fall else 'no'}"
-        f"; split stances: {result.split_stances}"
-    )
+    print(f"fell: {fell}; split stances: {result.split_stances}")
     print(
         f"last 10 strides: mean speed {summ['mean_speed']:+.5f} m/s "
         f"(error {summ['speed_error']:+.2e}), speed spread {summ['speed_spread']:.2e} m/s, "

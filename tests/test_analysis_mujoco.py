@@ -81,6 +81,20 @@ def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:
     np.testing.assert_array_equal(one.dDP_dPsigma, two.dDP_dPsigma)
 
 
+@pytest.mark.parametrize("case", ["A", "B", "C"])
+def test_torque_limits_never_bind_on_the_orbit_or_its_perturbations(case: str) -> None:
+    """The motors' torque limits (the MJCF's ctrlrange) change nothing on the orbit: the FD
+    monodromy (its 26 perturbed strides, and those of dDP/dP_sigma) is the same bit for bit
+    with the limits lifted, and so are the multipliers."""
+    orbit = mujoco(case).orbit
+    limited = monodromy(MuJoCoMap(Gains(), CASES[case].v_d), orbit, "fd", workers=2)
+    free = monodromy(MuJoCoMap(Gains(), CASES[case].v_d, torque_limits=False), orbit, "fd",
+                     workers=2)  # fmt: skip
+    np.testing.assert_array_equal(limited.DP, free.DP)
+    np.testing.assert_array_equal(limited.dDP_dPsigma, free.dDP_dPsigma)
+    assert [m.mu for m in analyse(limited).multipliers] == [m.mu for m in analyse(free).multipliers]
+
+
 @pytest.mark.slow
 def test_supported_speed_range_is_the_stable_range_of_the_sweep() -> None:
     """The ends of SUPPORTED_SPEEDS are stable on MuJoCo; 0.1 m/s beyond them they are not

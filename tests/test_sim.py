@@ -3,16 +3,23 @@ determinism, and the two backends."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from mjhop.control import Phase, stance_torques
+from mjhop.gait import begin_run
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import CASES, standing_drop
 from mjhop.sim import (
     AIRBORNE_HEIGHT,
     FALL_KINDS,
     LIFTOFF_GUARD,
+    RAMP_GAIN,
+    RAMP_RATE,
     Event,
     RunResult,
     Sampler,
@@ -311,6 +318,30 @@ def test_random_torques_end_in_physics_and_never_leave_the_stance_phase_in_the_a
     assert all(f.kind in FALL_KINDS for f in falls)
 
 
+def test_mujoco_prints_nothing_and_writes_no_log_file(tmp_path: Path) -> None:
+    """An instability (MuJoCo's BADQACC, as above) in a fresh process whose working directory
+    is empty: MuJoCo's text reaches neither stdout nor stderr, and no MUJOCO_LOG.TXT appears;
+    it is in the SimulationError."""
+    code = """
+from mjhop.params import standing_drop
+from mjhop.sim import SimulationError, Simulator
+for backend in ("c", "python"):
+    sim = Simulator(backend=backend, torque_limits=False)
+    sim.reset(standing_drop(sim.params))
+    sim.extra_torque = (0.0, 0.0, 1e9)
+    try:
+        sim.run(5)
+    except SimulationError as exc:
+        assert "The simulation is unstable" in str(exc), exc
+    else:
+        raise AssertionError("no instability")
+"""
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0 and out.stdout == "" and out.stderr == "", out
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_instability_reports_the_time_before_mujoco_resets_the_data() -> None:
     """Without the torque limits, 1e9 N m on the wheel gives accelerations beyond MuJoCo's
     mjMAXVAL: MuJoCo warns (its text goes into the error) and resets data.time to 0; the error
@@ -465,3 +496,41 @@ def test_a_torque_change_that_ends_the_stance_lifts_off_where_it_was_made(backen
     assert sim.step() is Event.LIFTOFF
     assert sim.time == t_k and sim.last_stride.t_liftoff == t_k
     assert np.array_equal(sim.x_hat()[:12], x_k[:12]) and sim.phase is Phase.FLIGHT
+
+
+def test_the_speed_ramp_moves_v_d_by_its_law_from_stride_to_stride() -> None:
+    """From the drop, stride k tracks v_d(k) (eq. 18 with it), and v_d(k+1) = v_d(k) +
+    clip(RAMP_GAIN (V - v_d(k)), +-RAMP_RATE), from v_d(1) = 0."""
+    sim = Simulator()
+    begin_run(sim, "drop", -0.5)
+    strides = sim.run(40).strides
+    v = 0.0
+    for s in strides:
+        assert s.v_d == v
+        assert s.sigma == pytest.approx((s.speed - s.v_d) * s.period, abs=1e-15)
+        v += max(-RAMP_RATE, min(RAMP_RATE, RAMP_GAIN * (-0.5 - v)))
+    assert strides[15].v_d == pytest.approx(-0.3, abs=1e-12)  # the rate-limited part
+
+
+def _ramped_run(v: float) -> tuple[float, bool, float]:
+    sim = Simulator()
+    begin_run(sim, "drop", v)
+    result = sim.run(150)
+    return v, result.fall is not None, result.summary()["mean_speed"]
+
+
+@pytest.mark.slow
+def test_every_supported_speed_is_reached_from_the_standing_drop() -> None:
+    """``mjhop run --speed V --hops 150`` (the ramp is on from the drop): no fall, and the mean
+    speed of the last 10 strides within 0.01 m/s of V for V = -0.65, -0.60, ..., +0.65
+    (measured: within 6.6e-5). Without the ramp the drop collapses at +-0.6."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    speeds = [round(-0.65 + 0.05 * k, 2) for k in range(27)]
+    with ProcessPoolExecutor(2) as pool:
+        results = list(pool.map(_ramped_run, speeds))
+    for v, fell, mean in results:
+        assert not fell and abs(mean - v) <= 0.01, (v, fell, mean)
+    sim = Simulator()
+    begin_run(sim, "drop", 0.6, ramp=False)
+    assert sim.run(60).fall is not None
