@@ -30,9 +30,12 @@ action outside the box raises ``ValueError`` (nothing is clipped; wrap the env i
 =========  ================  ======================================================
 mode       torque_scale N m  why
 =========  ================  ======================================================
-torque     (400, 400, 250)   covers the law's peaks, drop to gait (382, 382, 245 N m)
-residual   (40, 40, 25)      10 % of that: corrections around the paper's law
+torque     (500, 500, 400)   the motors' torque limits (the MJCF's ``ctrlrange``)
+residual   (40, 40, 25)      about 10 % of them: corrections around the paper's law
 =========  ================  ======================================================
+
+In torque mode a ``torque_scale`` above the limits is refused (the box would be clipped); in
+residual mode the law plus the residual saturates at the limits, as a motor does.
 
 ``"speed"`` mode: ``Box(-0.65, 0.65, (1,), float32)`` in m/s, the supported range
 ``mjhop.params.SUPPORTED_SPEEDS``: the v_d of the next stride (``info["v_d"]``). A plain float
@@ -74,14 +77,14 @@ Reward
 
 Episode end
 -----------
-``terminated=True`` on a fall (the simulator's test: ankle, knee or hip below the ground, or the
-hip below 0.4 m), on a simulator failure (MuJoCo instability, non-finite state), when an
-observed state entry leaves ``healthy_state_range`` (default (-1e3, 1e3); x_A is exempt), when
-the paper's law is on and the tiptoe is more than 2 mm above the ground in the stance phase (a
-lift-off the simulator missed: a simulator failure), and in ``"speed"`` mode when no lift-off
-comes within 5 s. ``info["termination"]`` is then one of
-``"fall"``, ``"simulation_error"``, ``"state_out_of_range"``, ``"no_liftoff"`` and
-``info["termination_detail"]`` the message. After a simulator failure the observation (and
+``terminated=True`` on a fall (the simulator's criteria, :data:`mjhop.sim.FALL_KINDS`: the
+ankle, knee or hip below the ground, the hip below 0.4 m, a joint faster than 100 rad/s, or
+three strides in a row shorter than 0.05 s; the detail starts with the kind), on a simulator
+failure (MuJoCo instability, non-finite state: a bug, never seen in the robustness runs of the
+README), when an observed state entry leaves ``healthy_state_range`` (default (-1e3, 1e3); x_A
+is exempt), and in ``"speed"`` mode when no lift-off comes within 5 s. ``info["termination"]``
+is then one of ``"fall"``, ``"simulation_error"``, ``"state_out_of_range"``, ``"no_liftoff"``
+and ``info["termination_detail"]`` the message. After a simulator failure the observation (and
 ``info``'s x_G, xdot_G, time) is the one from before the failing step, since MuJoCo may have reset
 its data or the state is not finite; an out-of-range observation is clipped into the box.
 Truncation comes from the ``TimeLimit`` of the registration (1000 env steps by default).
