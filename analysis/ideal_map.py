@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
+from mjhop import mjwarn
 from mjhop.control import K_v_update, sigma, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
 from mjhop.params import MODEL_XML, Gains, HopperParams
@@ -104,7 +105,11 @@ class IdealContactMap:
         mujoco.mj_resetData(twin, td)
         td.qpos[:] = flight.data.qpos[2:]
         td.qvel[:] = qdot_plus[2:]
-        self._stance(twin, td, flight.dt, t_td)
+        messages: list[str] = []
+        with mjwarn.captured(messages):
+            self._stance(twin, td, flight.dt, t_td)
+        if messages or td.warning.number.any():
+            raise StrideError("MuJoCo instability", "; ".join(messages) or "a MuJoCo warning")
         # Back to the full coordinates at lift-off: tiptoe at rest at (x_A, 0).
         q = np.concatenate([[x_A, 0.0], td.qpos])
         qdot = np.concatenate([[0.0, 0.0], td.qvel])

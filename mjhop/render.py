@@ -30,7 +30,7 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjhop.gait import load_gait  # noqa: E402
+from mjhop.gait import begin_run, load_gait  # noqa: E402
 from mjhop.params import (  # noqa: E402
     BODIES,
     MODEL_XML,
@@ -38,7 +38,6 @@ from mjhop.params import (  # noqa: E402
     ModelError,
     check_structure,
     load_model,
-    standing_drop,
 )
 from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
 
@@ -176,16 +175,18 @@ def gait_start(
         if np.any(np.isclose(table.v_d, sim.v_d, rtol=0.0, atol=1e-12)):
             sim.reset(x_hat)
             return x_hat, "the periodic orbit of assets/orbits.json"
-        start, hops, how = x_hat, SETTLE_FROM_ORBIT, "assets/orbits.json, interpolated and settled"
+        hops, how = SETTLE_FROM_ORBIT, "assets/orbits.json, interpolated and settled"
+        sim.reset(x_hat)
     else:
         hops = settle_hops if settle_hops is not None else SETTLE_HOPS.get(case or "", 150)
-        start, how = standing_drop(sim.params), f"{hops} hops from the standing drop"
-    sim.reset(start)
+        how = f"{hops} hops from the standing drop"
+        begin_run(sim, "drop", sim.v_d)  # with the speed ramp from rest
     if hops > 0:
         result = sim.run(hops)
         if result.fall is not None:
             raise SimulationError(f"the hopper fell while settling the gait: {result.fall.reason}")
     x_hat = sim.x_hat()
+    sim.v_d = sim.v_target  # a ramp cut short by a small settle_hops ends here
     sim.reset(x_hat)
     return x_hat, how
 
@@ -215,7 +216,7 @@ def simulate(
     if start == "gait":
         gait_start(sim, settle_hops, case)
     else:
-        sim.reset(standing_drop(sim.params))
+        begin_run(sim, "drop", v_d)
     t0 = sim.time
     times, qs = [t0], [sim.data.qpos.copy()]
     liftoffs = 0

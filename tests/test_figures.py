@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from analysis import figures
-from mjhop.params import BODIES, SITES, standing_drop
+from mjhop.gait import begin_run
+from mjhop.params import BODIES, SITES
 from mjhop.sim import Event, Simulator
 
 SETTLE = 12
@@ -26,12 +27,14 @@ def fig3_data(tmp_path_factory: pytest.TempPathFactory) -> figures.Fig3Data:
 
 
 def _direct(v_d: float, hops: int) -> dict[str, np.ndarray]:
-    """An independent run: settle SETTLE hops from the drop, then step one step at a time and
-    compute G and the sites after every step with a fresh mj_forward."""
-    sim = Simulator(v_d=v_d)
-    sim.reset(standing_drop(sim.params))
+    """An independent run: settle SETTLE hops from the drop (v_d ramped up from rest), then
+    step one step at a time and compute G and the sites after every step with a fresh
+    mj_forward."""
+    sim = Simulator()
+    begin_run(sim, "drop", v_d)
     sim.run(SETTLE)
     x0 = sim.x_hat()
+    sim.v_d = v_d
     sim.reset(x0)
     m = sim.model
     d = mujoco.MjData(m)
