@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from mjhop.params import MODEL_XML
+from mjhop.sim import FALL_KINDS
 
 
 def mjhop(*args: str) -> subprocess.CompletedProcess[str]:
@@ -77,3 +78,21 @@ def test_bad_models_exit_nonzero_with_one_line(tmp_path: Path) -> None:
         assert out.returncode != 0, needle
         lines = out.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0], out.stderr
+
+
+def test_a_speed_outside_the_supported_range_warns_and_runs() -> None:
+    """v_d = 5 m/s is outside the analysed stable range: a warning, and the run's result (a
+    fall is a valid outcome; MuJoCo says nothing)."""
+    out = mjhop("run", "--speed", "5", "--hops", "150", "--json")
+    assert out.returncode == 0
+    assert out.stderr.startswith("mjhop: warning: v_d = +5 m/s lies outside")
+    assert len(out.stderr.splitlines()) == 1
+    doc = json.loads(out.stdout)
+    assert doc["fell"] and doc["fall"]["kind"] in FALL_KINDS
+
+
+def test_no_ramp_tracks_v_d_from_the_first_stride() -> None:
+    ramped = json.loads(mjhop("run", "--speed", "0.3", "--hops", "3", "--json").stdout)
+    plain = json.loads(mjhop("run", "--speed", "0.3", "--hops", "3", "--json", "--no-ramp").stdout)
+    assert [s["v_d"] for s in ramped["strides"]] == [0.0, 0.02, 0.04]
+    assert [s["v_d"] for s in plain["strides"]] == [0.3, 0.3, 0.3]

@@ -28,7 +28,7 @@ from mjhop.env import (
 )
 from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
-from mjhop.sim import Event, SimulationError, Simulator
+from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
 
 ENV_ID = "mjhop/Hopper-v0"
 MODES = ("residual", "torque", "speed")
@@ -465,21 +465,24 @@ def test_vector_env_matches_single_envs(mode: str) -> None:
 
 # ---------------------------------------------------------------------------- robustness
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["residual", "torque"])
+@pytest.mark.parametrize("mode", ["residual", "torque", "speed"])
 def test_random_actions(mode: str) -> None:
-    """20 episodes of up to 1000 steps: no exception, finite observations in the box,
-    terminations with a reason."""
-    env = gym.make(ENV_ID, control=mode, max_episode_steps=1000)
+    """20 episodes of up to 1000 steps (40 strides in speed mode): no exception, finite
+    observations in the box, and every episode truncated or ended by a fall, never by a
+    simulator failure (bench/robustness.py runs 1000 seeds per mode and action distribution)."""
+    steps = 40 if mode == "speed" else 1000
+    env = gym.make(ENV_ID, control=mode, max_episode_steps=steps)
     env.action_space.seed(0)
     ends: Counter[str] = Counter()
     for episode in range(20):
         obs, _ = env.reset(seed=episode)
-        for _ in range(1000):
+        for _ in range(steps):
             obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
             assert np.all(np.isfinite(obs)) and obs in env.observation_space
             assert math.isfinite(reward)
             if terminated:
-                assert info["termination"] in TERMINATIONS and info["termination_detail"]
+                assert info["termination"] == "fall", info
+                assert info["termination_detail"].split(":")[0] in FALL_KINDS
                 ends[info["termination"]] += 1
                 break
             assert "termination" not in info

@@ -534,3 +534,39 @@ def test_every_supported_speed_is_reached_from_the_standing_drop() -> None:
     sim = Simulator()
     begin_run(sim, "drop", 0.6, ramp=False)
     assert sim.run(60).fall is not None
+
+
+@pytest.mark.slow
+def test_a_foot_thrown_off_the_ground_ends_the_stance_in_both_backends_alike() -> None:
+    """Random residual torques (seed 1, 4 s): the stance ends by the airborne-height rule
+    times, and the two backends agree on every state, event and stride, bit for bit."""
+
+    def run(backend: str) -> tuple[bytes, list[Event | None], list[float]]:
+        rng = np.random.default_rng(1)
+        sim = _drop(0.0, backend=backend)
+        events: list[Event | None] = []
+        thrown = []
+        while sim.time < 4.0 and sim.fall is None:
+            sim.extra_torque = rng.uniform(-1, 1, 3) * np.array([40.0, 40.0, 25.0])
+            t_end = sim.time + 0.01
+            while sim.time < t_end and sim.fall is None:
+                events.append(sim.advance(t_end))
+                if events[-1] is Event.LIFTOFF and sim.data.qpos[1] > AIRBORNE_HEIGHT:
+                    thrown.append(sim.time)
+        return sim.x_hat().tobytes(), events, thrown
+
+    c, py = run("c"), run("python")
+    assert c == py
+    assert len(c[2]) >= 3, c[2]  # lift-offs with the tiptoe above AIRBORNE_HEIGHT
+
+
+def test_a_collapse_from_the_drop_without_the_ramp_is_a_fall() -> None:
+    """+0.6 m/s from rest without the ramp: the speed overshoots and the hopper collapses (the
+    stance law's energy error reaches hundreds of J); it ends as a fall, with the state sound,
+    where MuJoCo used to go unstable at t = 3.11 s."""
+    sim = Simulator()
+    begin_run(sim, "drop", 0.6, ramp=False)
+    result = sim.run(60)
+    assert result.fall is not None and result.fall.kind in FALL_KINDS
+    assert 2.5 < result.fall.time < 3.11
+    assert np.all(np.isfinite(sim.x_hat())) and not sim.data.warning.number.any()
