@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 
 from mjhop import batch
-from mjhop.mcap_log import STATE_TOPIC, read_run, record_run
 from mjhop.params import CASES, standing_drop
+from mjhop.runlog import read_run, record_run
+from mjhop.runlog.schema import STATE_TOPIC
 from mjhop.sim import Simulator
 
 Times = tuple[float, float]  # wall, CPU (s)

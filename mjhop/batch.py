@@ -1,7 +1,7 @@
 """Headless batch runs over a grid of speeds and gains, one MCAP log per run.
 
 Every run is ``hops`` strides at its v_d with its gains, from the standing drop or on the
-periodic gait (``start``), logged by :func:`mjhop.mcap_log.record_run`. The runs go to a
+periodic gait (``start``), logged by :func:`mjhop.runlog.record_run`. The runs go to a
 ``concurrent.futures``-style executor: local worker processes
 (:class:`~concurrent.futures.ProcessPoolExecutor`, spawn) by default, or a Dask cluster
 (``dask.distributed``, the optional extra ``dask``) through its ``Client.get_executor``; both
@@ -43,16 +43,10 @@ import numpy as np
 from tqdm import tqdm
 
 from mjhop.gait import STARTS, gait_state
-from mjhop.mcap_log import (
-    GAINS_META,
-    RESULT_META,
-    RUN_META,
-    flatten,
-    json_clean,
-    read_summary,
-    record_run,
-)
 from mjhop.params import MODEL_XML, Gains, ModelError
+from mjhop.runlog import read_summary, record_run
+from mjhop.runlog.reader import flatten
+from mjhop.runlog.schema import GAINS_META, RESULT_META, RUN_META, json_clean
 from mjhop.sim import RunResult, SimulationError
 
 SUMMARY_JSON = "summary.json"

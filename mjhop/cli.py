@@ -241,8 +241,8 @@ class ProgressLine:
 
 
 def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
-    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.mcap_log`)."""
-    from mjhop.mcap_log import record_run
+    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`)."""
+    from mjhop.runlog import record_run
 
     case = args.case or ("B" if args.speed is None else None)
     progress = ProgressLine(args.hops)
@@ -264,7 +264,8 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
 
 def cmd_info(args: argparse.Namespace) -> int:
     """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete."""
-    from mjhop.mcap_log import describe, read_run
+    from mjhop.info import describe
+    from mjhop.runlog import read_run
 
     log = read_run(args.file, allow_incomplete=True)
     print("\n".join(describe(log)))
@@ -274,7 +275,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     """``mjhop replay FILE.mcap``: re-run a log from its metadata and MJCF; exit 1 on a
     mismatch."""
-    from mjhop.mcap_log import replay
+    from mjhop.runlog import replay
 
     report = replay(args.file)
     if report.match:

@@ -244,7 +244,7 @@ def simulate(
 def trajectory_from_mcap(
     path: str | Path, allow_incomplete: bool = False
 ) -> tuple[Trajectory, mujoco.MjModel]:
-    """The ``/hopper/state`` q samples of a logged run (:func:`mjhop.mcap_log.read_run`) and a
+    """The ``/hopper/state`` q samples of a logged run (:func:`mjhop.runlog.read_run`) and a
     render model compiled from the MJCF the log carries."""
     from mjhop.runplot import read_log
 

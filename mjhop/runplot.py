@@ -1,6 +1,6 @@
 """Time series of a logged run: ``mjhop plot FILE.mcap`` (issue 7).
 
-From a run log (:func:`mjhop.mcap_log.read_run`), one figure with a shared time axis:
+From a run log (:func:`mjhop.runlog.read_run`), one figure with a shared time axis:
 
 1. the CoM height z_G (computed from the logged q with the log's own MJCF);
 2. the tiptoe height z_A;
@@ -83,9 +83,9 @@ def check_plot_path(out: str | Path, error: type[Exception] = PlotError) -> Path
 
 
 def read_log(path: Path, allow_incomplete: bool = False) -> Any:
-    """:func:`mjhop.mcap_log.read_run`, with any failure of a damaged file as one
+    """:func:`mjhop.runlog.read_run`, with any failure of a damaged file as one
     :class:`ValueError` line naming the file."""
-    from mjhop.mcap_log import LogError, read_run
+    from mjhop.runlog import LogError, read_run
 
     if not path.is_file():
         raise PlotError(f"log file not found: {path}")
@@ -131,7 +131,7 @@ def com_height(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
 
 
 def run_series(log: Any) -> dict[str, Any]:
-    """The arrays the plot shows, from a :class:`mjhop.mcap_log.RunLog`."""
+    """The arrays the plot shows, from a :class:`mjhop.runlog.RunLog`."""
     state = log.channels.get("/hopper/state", {})
     needed = ("time", "q", "phase", "torques", "xdot_G")
     missing = [k for k in needed if k not in state]

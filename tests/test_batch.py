@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from mjhop import batch
-from mjhop import mcap_log as ml
+from mjhop import batch, runlog
 from mjhop.cli import main
 from mjhop.gait import gait_state
 from mjhop.params import Gains, standing_drop
+from mjhop.runlog import schema as rs
 from mjhop.sim import Simulator
 
 SPEEDS = "-0.6:0.6:13"
@@ -88,20 +88,20 @@ def test_one_complete_log_per_run_and_the_summaries(two_workers: Path) -> None:
     assert files == sorted([r["file"] for r in runs] + [batch.SUMMARY_JSON, batch.SUMMARY_CSV])
     for row in runs:
         assert RUN_JSON_KEYS <= set(row) and row["error"] is None
-        log = ml.read_run(two_workers / row["file"])
+        log = runlog.read_run(two_workers / row["file"])
         assert log.run["v_d"] == row["v_d"] and log.gains == Gains(**row["gains"])
         result = log.result
         assert result is not None
         for key in RUN_JSON_KEYS:
-            assert ml.dumps(row[key]) == ml.dumps(result[key]), key
+            assert rs.dumps(row[key]) == rs.dumps(result[key]), key
         assert row["n_strides"] == len(log.strides["index"]) == int(FAST_HOPS)
         assert row["toe_apex"] == float(np.mean(log.strides["toe_apex"][-10:]))
-        assert row["wall_time"] == log.metadata[ml.RESULT_META]["wall_time"]
+        assert row["wall_time"] == log.metadata[rs.RESULT_META]["wall_time"]
     # a row holds the same numbers as `mjhop run --json` at that speed
     sim = Simulator(Gains(), runs[9]["v_d"])
     sim.reset(standing_drop(sim.params))
     plain = sim.run(int(FAST_HOPS)).to_json()
-    assert ml.dumps(runs[9]["summary"]) == ml.dumps(plain["summary"])
+    assert rs.dumps(runs[9]["summary"]) == rs.dumps(plain["summary"])
     with (two_workers / batch.SUMMARY_CSV).open() as f:
         table = list(csv.DictReader(f))
     assert len(table) == 13
@@ -145,7 +145,7 @@ def test_resume_reruns_only_the_missing_runs(two_workers: Path, tmp_path: Path) 
         (out / name).unlink()
     # a run killed mid-way leaves only a .part file
     cut = out / runs[7]["file"]
-    ml.part_path(cut).write_bytes(cut.read_bytes()[:5000])
+    runlog.part_path(cut).write_bytes(cut.read_bytes()[:5000])
     cut.unlink()
     kept = {p.name: p.stat().st_mtime_ns for p in out.glob("*.mcap")}
     assert len(kept) == 9
@@ -214,7 +214,7 @@ def test_the_13_speed_40_hop_batch_local_dask_and_killed_then_resumed(tmp_path: 
         proc.wait(60)
     done = sorted(p.name for p in out.glob("*.mcap"))
     assert 6 <= len(done) < len(finished) and not (out / batch.SUMMARY_JSON).exists()
-    assert all(ml.read_summary(out / name) is not None for name in done)  # whole, by name
+    assert all(runlog.read_summary(out / name) is not None for name in done)  # whole, by name
     t0 = time.perf_counter()
     assert run_batch_cli(out, "--workers", "2", "--resume", hops="40") == 0
     t_resume = time.perf_counter() - t0
@@ -242,7 +242,7 @@ def test_a_batch_on_the_gait_hops_the_whole_grid(
         assert r["start"] == "gait" and r["error"] is None and r["fell"] is False
         assert r["n_strides"] == int(FAST_HOPS)
         assert abs(r["summary"]["speed_error"]) <= 1e-6 and r["summary"]["speed_spread"] <= 1e-6
-        log = ml.read_run(out / r["file"])
+        log = runlog.read_run(out / r["file"])
         assert log.run["start"] == "gait"
         assert log.initial_state.tolist() == gait_state(r["v_d"], Gains()).tolist()
     capsys.readouterr()

@@ -16,8 +16,8 @@ import pytest
 
 from mjhop import cli, render
 from mjhop.gait import GaitTable
-from mjhop.mcap_log import read_run, record_run
 from mjhop.params import BODIES, Gains, HopperParams, load_model, standing_drop
+from mjhop.runlog import read_run, record_run
 from mjhop.runplot import plot_run, stance_intervals
 from mjhop.sim import Simulator
 

@@ -19,14 +19,15 @@ import jsonschema
 import mujoco
 import numpy as np
 import pytest
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from mjhop import gait
-from mjhop import mcap_log as ml
+from mjhop import gait, runlog
 from mjhop.cli import main
 from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.quantities import com_motion, energy
+from mjhop.runlog import schema as rs
 from mjhop.sim import Event, SimulationError, Simulator
 
 FIXTURES = Path(__file__).parent / "fixtures" / "foxglove"
@@ -41,14 +42,14 @@ def bits(a: Any) -> bytes:
 
 
 @pytest.fixture(scope="module")
-def logged(tmp_path_factory: pytest.TempPathFactory) -> ml.LoggedRun:
+def logged(tmp_path_factory: pytest.TempPathFactory) -> runlog.LoggedRun:
     path = tmp_path_factory.mktemp("log") / "run.mcap"
-    return ml.record_run(path, v_d=V_D, hops=HOPS, case="A")
+    return runlog.record_run(path, v_d=V_D, hops=HOPS, case="A")
 
 
 @pytest.fixture(scope="module")
-def log(logged: ml.LoggedRun) -> ml.RunLog:
-    return ml.read_run(logged.path)
+def log(logged: runlog.LoggedRun) -> runlog.RunLog:
+    return runlog.read_run(logged.path)
 
 
 @pytest.fixture(scope="module")
@@ -79,11 +80,11 @@ def reference() -> dict[str, Any]:
 
 
 def test_logged_run_equals_the_plain_run_bit_for_bit(
-    logged: ml.LoggedRun, log: ml.RunLog, reference: dict[str, Any]
+    logged: runlog.LoggedRun, log: runlog.RunLog, reference: dict[str, Any]
 ) -> None:
     want = reference["result"]
-    assert ml.dumps(logged.result.to_json()) == ml.dumps(want.to_json())
-    assert ml.dumps(log.result) == ml.dumps(want.to_json())
+    assert rs.dumps(logged.result.to_json()) == rs.dumps(want.to_json())
+    assert rs.dumps(log.result) == rs.dumps(want.to_json())
     s = log.strides
     assert list(s["index"]) == list(range(1, HOPS + 1))
     for key in ("t_liftoff", "period", "toe_apex", "com_apex", "speed", "sigma", "K_v"):
@@ -93,7 +94,7 @@ def test_logged_run_equals_the_plain_run_bit_for_bit(
 
 
 def test_state_messages_are_the_simulator_state_on_the_grid(
-    log: ml.RunLog, reference: dict[str, Any]
+    log: runlog.RunLog, reference: dict[str, Any]
 ) -> None:
     st, steps = log.state, reference["steps"]
     n = len(st["time"])
@@ -122,7 +123,7 @@ def test_state_messages_are_the_simulator_state_on_the_grid(
 
 
 def test_events_carry_the_state_where_they_were_located(
-    log: ml.RunLog, reference: dict[str, Any]
+    log: runlog.RunLog, reference: dict[str, Any]
 ) -> None:
     ev, want = log.events, reference["events"]
     assert list(ev["kind"]) == [k for k, _, _ in want]
@@ -132,21 +133,21 @@ def test_events_carry_the_state_where_they_were_located(
     kinds = list(ev["kind"])
     assert kinds.count("touchdown") == kinds.count("liftoff") == HOPS
     assert kinds.count("split_stance") == reference["result"].split_stances
-    assert list(log.channels[ml.LOG_TOPIC]["message"]) == [
+    assert list(log.channels[rs.LOG_TOPIC]["message"]) == [
         f"{k} at t={t:.6f} s (stride {s})" for k, t, s in zip(kinds, ev["time"], ev["stride"])
     ]
 
 
-def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) -> None:
+def test_counts_metadata_and_attachment(logged: runlog.LoggedRun, log: runlog.RunLog) -> None:
     end = logged.result.strides[-1].t_liftoff
     n_events = len(log.events["kind"])
     assert log.counts == {
-        ml.SCENE_TOPIC: 1,
-        ml.STATE_TOPIC: math.floor((end + 0.5e-4) * STATE_RATE) + 1,
-        ml.TF_TOPIC: math.floor((end + 0.5e-4) * FRAME_RATE) + 1,
-        ml.EVENT_TOPIC: n_events,
-        ml.LOG_TOPIC: n_events,
-        ml.STRIDE_TOPIC: HOPS,
+        rs.SCENE_TOPIC: 1,
+        rs.STATE_TOPIC: math.floor((end + 0.5e-4) * STATE_RATE) + 1,
+        rs.TF_TOPIC: math.floor((end + 0.5e-4) * FRAME_RATE) + 1,
+        rs.EVENT_TOPIC: n_events,
+        rs.LOG_TOPIC: n_events,
+        rs.STRIDE_TOPIC: HOPS,
     }
     assert log.complete and log.stop is None
     run = log.run
@@ -154,9 +155,9 @@ def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) ->
     assert run["state_rate"] == STATE_RATE and run["frame_rate"] == FRAME_RATE
     assert log.gains == Gains()
     sim = Simulator(Gains(), V_D)
-    assert HopperParams(**log.metadata[ml.PARAMS_META]) == sim.params
+    assert HopperParams(**log.metadata[rs.PARAMS_META]) == sim.params
     assert bits(log.initial_state) == bits(standing_drop(sim.params))
-    versions = log.metadata[ml.VERSIONS_META]
+    versions = log.metadata[rs.VERSIONS_META]
     assert versions["mujoco"] == mujoco.__version__
     assert versions["python"] == ".".join(map(str, sys.version_info[:3]))
     assert log.mjcf == MODEL_XML.read_bytes()
@@ -165,8 +166,8 @@ def test_counts_metadata_and_attachment(logged: ml.LoggedRun, log: ml.RunLog) ->
     bodies = ["world", "foot", "shank", "thigh", "wheel"]
     assert [e["id"] for e in log.scene[0]["entities"]] == bodies
     assert [e["frame_id"] for e in log.scene[0]["entities"]] == bodies
-    assert list(log.channels[ml.SCENE_TOPIC]["entities"]) == [5]
-    assert log.channels[ml.TF_TOPIC]["translation"].shape == (log.counts[ml.TF_TOPIC], 4, 3)
+    assert list(log.channels[rs.SCENE_TOPIC]["entities"]) == [5]
+    assert log.channels[rs.TF_TOPIC]["translation"].shape == (log.counts[rs.TF_TOPIC], 4, 3)
 
 
 def strict(schema: Any) -> Any:
@@ -181,7 +182,9 @@ def strict(schema: Any) -> Any:
     return schema
 
 
-def test_messages_validate_against_the_published_and_embedded_schemas(logged: ml.LoggedRun) -> None:
+def test_messages_validate_against_the_published_and_embedded_schemas(
+    logged: runlog.LoggedRun,
+) -> None:
     published = {
         f"foxglove.{n}": json.loads((FIXTURES / f"{n}.json").read_text())
         for n in ("FrameTransforms", "SceneUpdate", "Log")
@@ -191,8 +194,11 @@ def test_messages_validate_against_the_published_and_embedded_schemas(logged: ml
     with logged.path.open("rb") as f:
         reader = make_reader(f)
         for schema, channel, message in reader.iter_messages():
-            assert schema is not None and schema.encoding == "jsonschema"
-            assert channel.message_encoding == "json"
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            assert schema is not None
+            if channel.topic == rs.STATE_TOPIC:  # protobuf: test_state_messages_are_protobuf
+                continue
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
             if schema.name not in validators:
                 embedded = json.loads(schema.data)
                 assert embedded["title"] == schema.name
@@ -210,13 +216,12 @@ def test_messages_validate_against_the_published_and_embedded_schemas(logged: ml
                     x["timestamp"] for x in doc.get("transforms", doc.get("entities", []))
                 ]  # fmt: skip
                 assert all(t["sec"] * 10**9 + t["nsec"] == message.log_time for t in ts)
-            seen[channel.topic] = seen.get(channel.topic, 0) + 1
-    assert set(seen) == set(ml.CHANNELS)
-    names = {ml.CHANNELS[t][0] for t in seen}
+    assert set(seen) == set(rs.CHANNELS)
+    names = {rs.CHANNELS[t].schema_name for t in seen}
     assert {"foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.Log"} <= names
     for name, schema in published.items():
-        assert ml.FOXGLOVE_SCHEMAS[name]["title"] == schema["title"] == name
-        assert ml.FOXGLOVE_SCHEMAS[name]["required"] == schema["required"]
+        assert rs.FOXGLOVE_SCHEMAS[name]["title"] == schema["title"] == name
+        assert rs.FOXGLOVE_SCHEMAS[name]["required"] == schema["required"]
     # the published schemas do catch a missing field or a float nanosecond
     frame = {
         "timestamp": {"sec": 0, "nsec": 0.5},
@@ -235,14 +240,49 @@ def test_messages_validate_against_the_published_and_embedded_schemas(logged: ml
         jsonschema.validate(tf, published["foxglove.FrameTransforms"])
 
 
-def test_json_encoders_give_the_same_values() -> None:
+def test_state_messages_are_protobuf_as_the_protobuf_runtime_reads_them(
+    logged: runlog.LoggedRun, log: runlog.RunLog
+) -> None:
+    """Decoded by Google's protobuf runtime from the FileDescriptorSet in the file (as
+    Foxglove does), every /hopper/state message gives the numbers read_run gives, bit for
+    bit; re-serialised by the runtime, a message with no zero field is the same bytes."""
+    with logged.path.open("rb") as f:
+        messages = [
+            (schema, message)
+            for schema, channel, message in make_reader(f).iter_messages()
+            if channel.topic == rs.STATE_TOPIC
+        ]
+    schema = messages[0][0]
+    assert schema.name == "mjhop.State" and schema.encoding == "protobuf"
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    state = message_factory.GetMessageClass(pool.FindMessageTypeByName("mjhop.State"))
+    decoded = [state.FromString(m.data) for _, m in messages]
+    st = log.state
+    assert len(decoded) == len(st["time"])
+    for key in ("time", "q", "qdot", "torques", "K_v", "x_G", "xdot_G", "Pi_A", "E"):
+        got = [list(getattr(d, key)) if st[key].ndim > 1 else getattr(d, key) for d in decoded]
+        assert bits(got) == bits(st[key]), key
+    assert [d.phase for d in decoded] == st["phase"].tolist() and set(st["phase"]) == {0, 1}
+    # proto3 leaves out a field that is 0: take a message where none is
+    whole = [i for i, d in enumerate(decoded) if d.phase and np.all(log_row(st, i) != 0)]
+    i = whole[len(whole) // 2]
+    assert decoded[i].SerializeToString() == messages[i][1].data
+
+
+def log_row(st: dict[str, np.ndarray], i: int) -> np.ndarray:
+    return np.hstack([np.ravel(st[k][i]) for k in st if k != "log_time"]).astype(float)
+
+
+def test_json_is_exact_and_has_no_nan() -> None:
+    """The JSON messages and metadata: floats in a form that reads back to the same bits,
+    NaN and infinities as null (JSON has neither)."""
     edge = [0.1, -0.0, 5e-324, 1e-300, 1e16, 2.0**53 + 2, 1 / 3, -123456.789e-7]
-    doc = {"x": edge, "nan": math.nan, "inf": [math.inf, -math.inf], "n": 3, "s": "a"}
-    std = json.loads(ml.dumps_std(doc))
-    assert std["nan"] is None and std["inf"] == [None, None]
-    assert b"".join(struct.pack("<d", v) for v in std["x"]) == bits(edge)
-    orjson = pytest.importorskip("orjson")
-    assert json.loads(orjson.dumps(doc)) == std
+    doc = json.loads(rs.dumps({"x": edge, "nan": math.nan, "inf": [math.inf, -math.inf]}))
+    assert doc["nan"] is None and doc["inf"] == [None, None]
+    assert b"".join(struct.pack("<d", v) for v in doc["x"]) == bits(edge)
+    assert rs.json_clean({"a": [math.nan, 1.5], "b": math.inf}) == {"a": [None, 1.5], "b": None}
 
 
 def truncated_copy(src: Path, dst: Path, fraction: float) -> Path:
@@ -251,11 +291,11 @@ def truncated_copy(src: Path, dst: Path, fraction: float) -> Path:
     return dst
 
 
-def test_read_run_refuses_a_truncated_file_unless_asked(log: ml.RunLog, tmp_path: Path) -> None:
+def test_read_run_refuses_a_truncated_file_unless_asked(log: runlog.RunLog, tmp_path: Path) -> None:
     cut = truncated_copy(log.path, tmp_path / "cut.mcap", 0.5)
-    with pytest.raises(ml.LogError, match=r"incomplete: truncated at byte \d+"):
-        ml.read_run(cut)
-    part = ml.read_run(cut, allow_incomplete=True)
+    with pytest.raises(runlog.LogError, match=r"incomplete: truncated at byte \d+"):
+        runlog.read_run(cut)
+    part = runlog.read_run(cut, allow_incomplete=True)
     assert not part.complete and part.result is None
     n = len(part.state["time"])
     assert 0 < n < len(log.state["time"])
@@ -264,20 +304,20 @@ def test_read_run_refuses_a_truncated_file_unless_asked(log: ml.RunLog, tmp_path
     assert part.end_time == part.state["time"][-1] < log.end_time
 
 
-def test_read_run_reports_corruption_and_foreign_files(log: ml.RunLog, tmp_path: Path) -> None:
+def test_read_run_reports_corruption_and_foreign_files(log: runlog.RunLog, tmp_path: Path) -> None:
     data = bytearray(log.path.read_bytes())
     mid = len(data) // 2
     data[mid : mid + 64] = bytes(64)
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
-    damaged = ml.read_run(bad, allow_incomplete=True)
+    damaged = runlog.read_run(bad, allow_incomplete=True)
     assert not damaged.complete and damaged.stop is not None
     assert re.match(r"(corrupt|truncated) ", damaged.stop)
     (tmp_path / "text.mcap").write_text("not an mcap file\n")
     for path, msg in ((tmp_path / "text.mcap", "not an MCAP file"),
                       (tmp_path / "missing.mcap", "cannot read")):  # fmt: skip
-        with pytest.raises(ml.LogError, match=msg):
-            ml.read_run(path, allow_incomplete=True)
+        with pytest.raises(runlog.LogError, match=msg):
+            runlog.read_run(path, allow_incomplete=True)
 
 
 def test_an_error_mid_run_leaves_a_finished_part_file(tmp_path: Path) -> None:
@@ -288,13 +328,13 @@ def test_an_error_mid_run_leaves_a_finished_part_file(tmp_path: Path) -> None:
             raise RuntimeError("stopped by the test")
 
     with pytest.raises(RuntimeError, match="stopped by the test"):
-        ml.record_run(final, v_d=0.0, hops=3, progress=stop_at)
+        runlog.record_run(final, v_d=0.0, hops=3, progress=stop_at)
     assert not final.exists()
-    part = ml.part_path(final)
-    with pytest.raises(ml.LogError, match="aborted: RuntimeError: stopped by the test"):
-        ml.read_run(part)
-    got = ml.read_run(part, allow_incomplete=True)
-    assert got.end_time >= 0.3 and got.metadata[ml.ERROR_META]["time"] >= 0.3
+    part = runlog.part_path(final)
+    with pytest.raises(runlog.LogError, match="aborted: RuntimeError: stopped by the test"):
+        runlog.read_run(part)
+    got = runlog.read_run(part, allow_incomplete=True)
+    assert got.end_time >= 0.3 and got.metadata[rs.ERROR_META]["time"] >= 0.3
 
 
 def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
@@ -312,8 +352,8 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     monkeypatch.setattr(Simulator, "advance", failing)
     final = tmp_path / "blowup.mcap"
     with pytest.raises(SimulationError, match="injected"):
-        ml.record_run(final, v_d=0.0, hops=3)
-    log = ml.read_run(ml.part_path(final), allow_incomplete=True)
+        runlog.record_run(final, v_d=0.0, hops=3)
+    log = runlog.read_run(runlog.part_path(final), allow_incomplete=True)
     assert log.stop == "the run was aborted: SimulationError: injected by the test"
     # everything sampled up to the error is kept, also what came after the last flush (0.3 s)
     assert log.end_time == raised_at[0]
@@ -345,18 +385,18 @@ def rewrite_with_attachment(src: Path, dst: Path, edit: Any) -> None:
 
 
 def test_replay_matches_and_an_edited_attachment_does_not(
-    logged: ml.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    logged: runlog.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["replay", str(logged.path)]) == 0
     assert f"MATCH: {HOPS} strides identical bit for bit" in capsys.readouterr().out
     same = tmp_path / "same.mcap"
     rewrite_with_attachment(logged.path, same, lambda b: b)
-    assert ml.replay(same).match
+    assert runlog.replay(same).match
     edited = tmp_path / "edited.mcap"
     rewrite_with_attachment(
         logged.path, edited, lambda b: b.replace(b'stiffness="600"', b'stiffness="601"', 1)
     )
-    report = ml.replay(edited)
+    report = runlog.replay(edited)
     assert not report.match and report.logged == report.replayed == HOPS
     assert report.mismatches[0] == "the MJCF attachment differs from the one recorded (sha256)"
     assert any(m.startswith("stride 1 t_liftoff:") for m in report.mismatches)
@@ -365,7 +405,7 @@ def test_replay_matches_and_an_edited_attachment_does_not(
 
 
 def test_info_and_replay_of_bad_files_fail_in_one_line(
-    logged: ml.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    logged: runlog.LoggedRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["info", str(logged.path)]) == 0
     out = capsys.readouterr().out
@@ -396,7 +436,7 @@ def test_run_out_writes_the_log_and_the_same_json(
     assert json.loads(capsys.readouterr().out) == doc
     assert re.search(r"mjhop run: t = \d+\.\d{3} s simulated, \d/3 strides", captured.err)
     assert f"wrote {out}" in captured.err
-    log = ml.read_run(out)
+    log = runlog.read_run(out)
     assert log.run["case"] == "C" and len(log.strides["index"]) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.mcap"]
     missing = tmp_path / "no" / "such" / "dir.mcap"
@@ -438,8 +478,8 @@ def test_sigkill_leaves_a_part_file_readable_to_the_last_progress(tmp_path: Path
                                                 lines) if m]  # fmt: skip
     assert progress, lines
     assert not out.exists()
-    part = ml.part_path(out)
-    log = ml.read_run(part, allow_incomplete=True)
+    part = runlog.part_path(out)
+    log = runlog.read_run(part, allow_incomplete=True)
     assert not log.complete
     margin = log.end_time - progress[-1]
     print(f"SIGKILL: last progress t = {progress[-1]:.3f} s, readable to {log.end_time:.3f} s "
@@ -464,8 +504,8 @@ def test_run_on_the_gait_logs_its_start_and_replays(
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out) == doc
     assert abs(doc["summary"]["speed_error"]) <= 1e-6 and doc["fall"] is None
-    log = ml.read_run(out)
-    assert log.run["start"] == "gait" and ml.replay(out).match
+    log = runlog.read_run(out)
+    assert log.run["start"] == "gait" and runlog.replay(out).match
     assert main(["info", str(out)]) == 0
     assert "3 hops asked from the periodic gait" in capsys.readouterr().out
     for speed, msg in (("0.8", "outside the gait table's range"), ("0.3", "")):
@@ -473,12 +513,12 @@ def test_run_on_the_gait_logs_its_start_and_replays(
         err = capsys.readouterr().err.strip()
         assert code == (2 if msg else 0) and (msg in err if msg else err == ""), err
     with pytest.raises(ValueError, match="start='up': choose one of drop, gait"):
-        ml.record_run(tmp_path / "up.mcap", v_d=0.0, hops=1, start="up")
+        runlog.record_run(tmp_path / "up.mcap", v_d=0.0, hops=1, start="up")
     bad = tmp_path / "orbits.json"
     bad.write_text("{")
     monkeypatch.setattr(gait, "ORBITS_JSON", bad)
     with pytest.raises(ValueError, match=r"start 'gait': cannot read .*orbits.json \(JSONDecode"):
-        ml.record_run(tmp_path / "bad.mcap", v_d=0.0, hops=1, start="gait")
+        runlog.record_run(tmp_path / "bad.mcap", v_d=0.0, hops=1, start="gait")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap", "orbits.json"]
 
 
@@ -490,7 +530,7 @@ def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
 
     before = len(foxglove.channel._channels_by_id)
     for i in range(3):
-        ml.record_run(tmp_path / f"r{i}.mcap", v_d=0.0, hops=1)
+        runlog.record_run(tmp_path / f"r{i}.mcap", v_d=0.0, hops=1)
     assert len(foxglove.channel._channels_by_id) == before
 
 
@@ -510,11 +550,11 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -
     )  # fmt: skip
     last = proc.stderr.strip().splitlines()[-1]
     assert proc.returncode == 2, proc.stderr
-    assert last.startswith(f"mjhop run: error: cannot write {ml.part_path(out)}: I/O error")
+    assert last.startswith(f"mjhop run: error: cannot write {runlog.part_path(out)}: I/O error")
     assert "Traceback" not in proc.stderr and not out.exists()
-    log = ml.read_run(ml.part_path(out), allow_incomplete=True)
+    log = runlog.read_run(runlog.part_path(out), allow_incomplete=True)
     assert log.stop is not None and log.stop.startswith("truncated at byte")
     assert log.end_time >= 0.1  # what the flushes before the full one wrote
     # no stride yet: its channel has no records in the file, and is listed all the same
-    assert log.counts[ml.STRIDE_TOPIC] == 0 and len(log.strides["log_time"]) == 0
-    assert list(log.counts) == list(ml.CHANNELS) and log.schemas[ml.STRIDE_TOPIC] == "mjhop.Stride"
+    assert log.counts[rs.STRIDE_TOPIC] == 0 and len(log.strides["log_time"]) == 0
+    assert list(log.counts) == list(rs.CHANNELS) and log.schemas[rs.STRIDE_TOPIC] == "mjhop.Stride"

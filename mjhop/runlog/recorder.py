@@ -1,0 +1,411 @@
+"""Record a run to a log: simulate it and write its messages as it goes (:func:`record_run`).
+
+Crash safety: a log is written to ``FILE.part`` and renamed to ``FILE`` only when the run has
+finished, so a file under its final name is whole. The writer is finished in ``finally`` on any
+error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
+simulated time (0.1 s) the open chunk is closed and the file flushed before progress is
+reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to at least the
+last progress it reported.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mjhop.gait import start_state
+from mjhop.params import MODEL_XML, Gains, ModelError, check_structure
+from mjhop.runlog.scene import FrameProbe, scene
+from mjhop.runlog.schema import (
+    ERROR_META,
+    EVENT_TOPIC,
+    GAINS_META,
+    INITIAL_META,
+    LOG_ERROR,
+    LOG_INFO,
+    LOG_TOPIC,
+    LOG_WARNING,
+    PARAMS_META,
+    RESULT_META,
+    RUN_META,
+    SCENE_TOPIC,
+    STRIDE_TOPIC,
+    TF_TOPIC,
+    VERSIONS_META,
+    stamp,
+)
+from mjhop.runlog.writer import LogWriter, StateBatch
+from mjhop.sim import (
+    MAX_STRIDE_TIME,
+    Event,
+    ImpactRecord,
+    RunResult,
+    Sampler,
+    SimulationError,
+    Simulator,
+    StrideRecord,
+)
+
+PART_SUFFIX = ".part"
+#: Seed of the run: the simulation is deterministic and has no noise source.
+SEED = 0
+
+ProgressCallback = Callable[[float, int], None]
+
+
+def compile_mjcf(xml: bytes, name: str = "hopper.xml") -> mujoco.MjModel:
+    """Compile an MJCF text (a log's attachment) and check that it is the hopper."""
+    try:
+        model = mujoco.MjModel.from_xml_string(xml.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        lines = str(exc).strip().splitlines()
+        raise ModelError(f"malformed MJCF {name}: {lines[0] if lines else 'parse error'}") from None
+    check_structure(model)
+    return model
+
+
+def versions(sim: Simulator) -> dict[str, str]:
+    """Versions of what produced a log (and the simulator backend, bit-identical either way)."""
+    return {
+        "mjhop": importlib_metadata.version("mjhop"),
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
+        "mcap": importlib_metadata.version("mcap"),
+        "foxglove-sdk": importlib_metadata.version("foxglove-sdk"),
+        "numpy": np.__version__,
+        "backend": sim.backend,
+    }
+
+
+_STATES, _FRAMES, _MESSAGE, _FLUSH = range(4)
+_Item = tuple[Any, ...]
+
+
+class _Recorder:
+    """Writes the messages of a run as it is simulated: the state and frames at the sample
+    times, the events and strides, flushes followed by progress reports.
+
+    The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
+    on the state grid: rows with the derived quantities, taken inside the stepping loop); its
+    rows are moved to ``rows`` and counted as one item (:meth:`drain`) before any other item,
+    so the items stay in time order. Between flushes the simulating loop only turns each into
+    an item (a copy of the state it needs); at every flush the rows are encoded together and
+    the items written in order (:meth:`_handle`).
+    Batching keeps the simulator's working set in the cache between samples: writing after
+    every sample slows the stepping itself by about 20 us per sample. A writer thread would
+    not help: handing the GIL over after every C stepping call costs more than the overlap
+    gains, even with a free core. Use as a context manager: leaving it, also on an error of
+    the simulation, writes what is still pending."""
+
+    def __init__(
+        self,
+        log: LogWriter,
+        sim: Simulator,
+        progress: ProgressCallback | None,
+        state_rate: float = 1000.0,
+    ) -> None:
+        self.log = log
+        self.sim = sim
+        self.progress = progress
+        self.probe = FrameProbe(sim.model)
+        self.sampler = Sampler(sim, state_rate)
+        self.n_strides = 0
+        self.pending: list[_Item] = []
+        self.rows: list[list[float]] = []
+        self._emit = self.pending.append
+        self.broken = False
+        d = sim.data
+        self._data, self._qpos, self._qvel = d, d.qpos, d.qvel
+        # phase and K_v change only at events: kept here, refreshed in event()
+        self._phase, self._K_v = int(sim.phase), sim.K_v
+
+    def __enter__(self) -> _Recorder:
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        if not self.broken:  # a run that stopped on an error keeps its last samples
+            self._write_pending()
+
+    def drain(self) -> None:
+        """Move the sampler's rows to ``rows``, as one item."""
+        rows = self.sampler.take()
+        if rows:
+            self.rows.extend(rows)
+            self._emit((_STATES, len(rows)))
+
+    def _write_pending(self) -> None:
+        self.drain()
+        batch = self.pending[:]
+        self.pending.clear()
+        self.broken = True  # until the batch is written: an error there ends the writing
+        states = self.log.states(self.rows)
+        self.rows = []
+        for item in batch:
+            self._handle(item, states)
+        self.broken = False
+
+    # ---- the simulating loop
+    def frames(self) -> None:
+        """The frame transforms at the current time."""
+        self.drain()
+        self._emit((_FRAMES, self._data.time, self._qpos.tolist()))
+
+    def flush(self, t: float, strides: int) -> None:
+        """Write what is pending, close the open chunk and flush the file, then report
+        progress(t, strides)."""
+        self._emit((_FLUSH, t, strides))
+        self._write_pending()
+
+    def event(self, event: Event) -> None:
+        """The event (and the stride, at a lift-off) with the state there."""
+        sim, emit = self.sim, self._emit
+        self.drain()
+        t = sim.time
+        self._phase, self._K_v = int(sim.phase), sim.K_v
+        if event is Event.LIFTOFF:
+            assert sim.last_stride is not None and sim.last_impact is not None
+            self.n_strides += 1
+            rec = {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)}
+            emit((_MESSAGE, STRIDE_TOPIC, t, rec))
+        detail = sim.fall.reason if event is Event.FALL and sim.fall is not None else ""
+        msg = {
+            "time": t,
+            "kind": event.value,
+            "stride": self.n_strides,
+            "detail": detail,
+            "q": self._qpos.tolist(),
+            "qdot": self._qvel.tolist(),
+            "K_v": self._K_v,
+            "phase": self._phase,
+        }
+        emit((_MESSAGE, EVENT_TOPIC, t, msg))
+        level = {Event.SPLIT_STANCE: LOG_WARNING, Event.FALL: LOG_ERROR}.get(event, LOG_INFO)
+        text = f"{event.value} at t={t:.6f} s (stride {self.n_strides})"
+        line = {
+            "timestamp": stamp(t),
+            "level": level,
+            "message": text + (f": {detail}" if detail else ""),
+            "name": "mjhop",
+            "file": "",
+            "line": 0,
+        }
+        emit((_MESSAGE, LOG_TOPIC, t, line))
+
+    # ---- the writing
+    def _handle(self, item: _Item, states: StateBatch) -> None:
+        kind, message = item[0], self.log.message
+        if kind == _STATES:
+            states.publish(item[1])
+        elif kind == _FRAMES:
+            _, t, qpos = item
+            self.probe.update(qpos)
+            message(TF_TOPIC, t, self.probe.transforms(t))
+        elif kind == _MESSAGE:
+            _, topic, t, payload = item
+            message(topic, t, payload)
+        else:
+            _, t, strides = item
+            self.log.flush()
+            if self.progress is not None:
+                self.progress(t, strides)
+
+
+class _Grid:
+    """Sample times k / rate (k = 0, 1, ...); a grid time is due from ``due`` = k / rate - dt/2
+    on (the steps are dt long except at events)."""
+
+    def __init__(self, rate: float, half_step: float) -> None:
+        self.rate, self.half, self.k = rate, half_step, 0
+        self.due = -half_step
+
+    def passed(self, t: float) -> None:
+        """Move to the first grid time still ahead of t."""
+        k = self.k + 1
+        while k / self.rate - self.half <= t:
+            k += 1
+        self.k, self.due = k, k / self.rate - self.half
+
+
+def _simulate(
+    sim: Simulator,
+    rec: _Recorder,
+    hops: int,
+    frame_rate: float,
+    flush_every: float,
+) -> RunResult:
+    """Step ``hops`` strides (or to a fall), sampling the state and frames on their grids.
+
+    A grid time t_k is sampled at the end of the first step that ends at or after t_k - dt/2.
+    ``advance`` returns early at an event; the loop logs the event and goes on towards the
+    same grid time. The state is sampled by the simulator (``rec.sampler``, the same rule
+    applied inside the stepping loop), the frames here."""
+    half = 0.5 * sim.dt
+    frames = _Grid(frame_rate, half)
+    states = rec.sampler
+    sim.sampler = states
+    try:
+        return _simulate_sampled(sim, rec, hops, frames, flush_every)
+    finally:
+        sim.sampler = None
+
+
+def _simulate_sampled(
+    sim: Simulator, rec: _Recorder, hops: int, frames: _Grid, flush_every: float
+) -> RunResult:
+    states = rec.sampler
+    data, advance = sim.data, sim.advance
+    sim.sample_due()  # the initial state
+    strides: list[StrideRecord] = []
+    impacts: list[ImpactRecord] = []
+    t_limit = data.time + MAX_STRIDE_TIME * hops
+    t_flush = data.time + flush_every
+    splits = 0
+    done = False
+    while True:
+        t = data.time
+        if t >= frames.due:
+            rec.frames()
+            frames.passed(t)
+        if t >= t_flush or done:
+            rec.flush(t, len(strides))
+            t_flush = (math.floor(t / flush_every) + 1) * flush_every
+            if done:
+                break
+        if states.full:
+            rec.drain()
+        event = advance(frames.due)
+        if event is None:
+            if data.time > t_limit:
+                raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
+            continue
+        rec.event(event)
+        if event is Event.LIFTOFF:
+            assert sim.last_stride is not None and sim.last_impact is not None
+            strides.append(sim.last_stride)
+            impacts.append(sim.last_impact)
+            done = len(strides) >= hops
+        elif event is Event.SPLIT_STANCE:
+            splits += 1
+        elif event is Event.FALL:
+            done = True
+    return RunResult(sim.v_d, hops, strides, impacts, sim.fall, splits)
+
+
+@dataclass(frozen=True)
+class LoggedRun:
+    """What :func:`record_run` returns: the run's records, the file, the wall time (s)."""
+
+    result: RunResult
+    path: Path
+    wall_time: float
+
+
+def part_path(path: str | Path) -> Path:
+    """The temporary name a log is written under until it is complete."""
+    p = Path(path)
+    return p.with_name(p.name + PART_SUFFIX)
+
+
+def record_run(
+    path: str | Path,
+    *,
+    v_d: float,
+    hops: int,
+    gains: Gains | None = None,
+    xml_path: str | Path | None = None,
+    mjcf: bytes | None = None,
+    mjcf_name: str | None = None,
+    case: str | None = None,
+    x_hat0: np.ndarray | None = None,
+    start: str | None = None,
+    state_rate: float = 1000.0,
+    frame_rate: float = 100.0,
+    flush_every: float = 0.1,
+    progress: ProgressCallback | None = None,
+) -> LoggedRun:
+    """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
+    standing drop, the default, or ``"gait"``: :func:`mjhop.gait.start_state`), and log them.
+    With ``x_hat0`` given, ``start`` only names it in the metadata (default ``"given"``).
+
+    The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
+    (default: the package's model); it is compiled from exactly the bytes that are attached.
+    ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
+    an exception it raises ends the run (the ``.part`` file stays).
+    The strides are bit-identical to ``Simulator.run`` from the same state.
+    """
+    if hops < 1:
+        raise ValueError(f"hops={hops} must be a positive number of strides")
+    for name, rate in (("state_rate", state_rate), ("frame_rate", frame_rate)):
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"{name}={rate!r} must be a positive rate in Hz")
+    if not (math.isfinite(flush_every) and flush_every > 0):
+        raise ValueError(f"flush_every={flush_every!r} must be a positive time in s")
+    if mjcf is None:
+        src = Path(xml_path) if xml_path is not None else MODEL_XML
+        try:
+            mjcf = src.read_bytes()
+        except OSError as exc:
+            raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
+        mjcf_name = mjcf_name or src.name
+    mjcf_name = mjcf_name or "hopper.xml"
+    sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name))
+    if x_hat0 is None:
+        start = start or "drop"
+        x0 = start_state(start, sim.v_d, sim.params, sim.gains, mjcf)
+    else:
+        x0, start = np.asarray(x_hat0, dtype=float), start or "given"
+    sim.reset(x0)
+
+    final = Path(path)
+    part = part_path(final)
+    t0 = time.perf_counter()
+    log = LogWriter(part)
+    with log:
+        try:
+            log.metadata(
+                RUN_META,
+                {
+                    "v_d": sim.v_d,
+                    "hops": hops,
+                    "case": case,
+                    "start": start,
+                    "seed": SEED,
+                    "state_rate": float(state_rate),
+                    "frame_rate": float(frame_rate),
+                    "flush_every": float(flush_every),
+                    "timestep": sim.dt,
+                    "mjcf": mjcf_name,
+                    "mjcf_sha256": hashlib.sha256(mjcf).hexdigest(),
+                },
+            )
+            log.metadata(GAINS_META, sim.gains.as_dict())
+            log.metadata(PARAMS_META, asdict(sim.params))
+            log.metadata(INITIAL_META, {"x_hat": x0.tolist(), "phase": int(sim.phase)})
+            log.metadata(VERSIONS_META, versions(sim))
+            log.attach(mjcf_name, "application/xml", mjcf)
+            log.message(SCENE_TOPIC, 0.0, scene(sim.model))
+            with _Recorder(log, sim, progress, state_rate) as rec:
+                result = _simulate(sim, rec, hops, frame_rate, flush_every)
+            wall = time.perf_counter() - t0
+            log.metadata(
+                RESULT_META,
+                {"result": result.to_json(), "end_time": sim.time, "wall_time": wall},
+            )
+        except BaseException as exc:
+            if not log.failed:
+                error = {"error": f"{type(exc).__name__}: {exc}", "time": sim.time}
+                log.metadata(ERROR_META, error)
+            raise
+    os.replace(part, final)
+    return LoggedRun(result, final, wall)

@@ -1,0 +1,65 @@
+"""Replay a log: re-run it from its own metadata and MJCF attachment and compare the strides
+bit for bit (``mjhop replay``)."""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mjhop.runlog.reader import read_run
+from mjhop.runlog.recorder import compile_mjcf
+from mjhop.runlog.schema import dumps
+from mjhop.sim import Simulator
+
+
+def _bits(x: Any) -> Any:
+    """A value's exact identity: the IEEE bits of a float, else the value."""
+    return struct.pack("<d", x) if isinstance(x, float) else x
+
+
+@dataclass(frozen=True)
+class ReplayReport:
+    """Result of :func:`replay`: the strides logged and replayed, the differences found."""
+
+    logged: int
+    replayed: int
+    mismatches: list[str]
+
+    @property
+    def match(self) -> bool:
+        return not self.mismatches
+
+
+def replay(path: str | Path) -> ReplayReport:
+    """Re-run a complete log from its own metadata and MJCF attachment (with
+    ``Simulator.run``) and compare every stride and impact record bit for bit."""
+    log = read_run(path)
+    run, mismatches = log.run, []
+    mjcf = log.mjcf
+    if hashlib.sha256(mjcf).hexdigest() != run["mjcf_sha256"]:
+        mismatches.append("the MJCF attachment differs from the one recorded (sha256)")
+    sim = Simulator(log.gains, run["v_d"], model=compile_mjcf(mjcf, run["mjcf"]))
+    sim.reset(log.initial_state)
+    result = sim.run(run["hops"]).to_json()
+    logged = log.result
+    assert logged is not None  # read_run refuses an unfinished log
+    n_log, n_rep = len(logged["strides"]), len(result["strides"])
+    if n_log != n_rep:
+        mismatches.append(f"{n_log} strides logged, {n_rep} replayed")
+    stride_cols = log.strides
+    for i in range(min(n_log, n_rep)):
+        rep = {
+            **result["strides"][i],
+            **{f"impact.{k}": v for k, v in result["impacts"][i].items()},
+        }
+        for key, value in rep.items():
+            got = stride_cols[key][i].item()
+            if _bits(got) != _bits(value):
+                mismatches.append(f"stride {i + 1} {key}: logged {got!r}, replayed {value!r}")
+    for key in ("fall", "split_stances"):
+        if dumps(logged[key]) != dumps(result[key]):
+            mismatches.append(f"{key}: logged {logged[key]!r}, replayed {result[key]!r}")
+    return ReplayReport(n_log, n_rep, mismatches)

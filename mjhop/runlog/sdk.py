@@ -1,0 +1,65 @@
+"""The Foxglove SDK as a run log uses it: one ``Context`` per log, an MCAP writer on it, and
+channels with mjhop's schemas on that context.
+
+Such a channel is made by ``Context._create_channel``, the one private name of foxglove-sdk
+(0.30) mjhop relies on; it is typed in the SDK's stub, and ``foxglove.Channel(...,
+context=...)`` calls it inside. The public ``foxglove.Channel`` puts each channel into a
+process-wide registry that closing does not empty (15 kB per log, schemas included, in a batch
+worker that writes thousands), and its ``log`` dispatches on the message type (1 us per
+message); the typed ``foxglove.channels.*Channel`` take a ``context=`` but carry only the
+SDK's own schemas. ``tests/test_runlog.py`` checks this module against the installed SDK.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Protocol
+
+import foxglove
+from foxglove.mcap import MCAPWriteOptions, MCAPWriter
+
+from mjhop.runlog.schema import ChannelSpec
+
+
+class SdkChannel(Protocol):
+    """What a run log uses of the SDK's channel (``BaseChannel``)."""
+
+    def log(self, msg: bytes, log_time: int | None = None) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class SdkError(RuntimeError):
+    """The installed foxglove-sdk lacks what this module needs."""
+
+
+def open_mcap(path: Path, options: MCAPWriteOptions) -> tuple[foxglove.Context, MCAPWriter]:
+    """A new context and an MCAP writer on it (overwriting ``path``); checks first that
+    channels can be made on it, so that no file is opened that could not be written."""
+    context = foxglove.Context()
+    _channel_factory(context)
+    writer = foxglove.open_mcap(path, allow_overwrite=True, context=context, writer_options=options)
+    return context, writer
+
+
+def create_channel(context: foxglove.Context, topic: str, spec: ChannelSpec) -> SdkChannel:
+    """A channel on ``context`` only, with ``spec``'s schema and message encoding."""
+    schema = foxglove.Schema(
+        name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
+    )
+    channel: SdkChannel = _channel_factory(context)(
+        topic, message_encoding=spec.message_encoding, schema=schema
+    )
+    return channel
+
+
+def _channel_factory(context: foxglove.Context) -> Any:
+    make = getattr(context, "_create_channel", None)
+    if make is None:
+        version = metadata.version("foxglove-sdk")
+        raise SdkError(
+            f"foxglove-sdk {version} has no Context._create_channel, which mjhop.runlog.sdk "
+            "needs to give a channel its own context: install foxglove-sdk 0.30"
+        )
+    return make

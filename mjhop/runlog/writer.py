@@ -1,0 +1,124 @@
+"""An MCAP file with a run log's channels (:data:`~mjhop.runlog.schema.CHANNELS`), written
+with the Foxglove SDK's writer (Rust): chunked, zstd.
+
+The SDK writes a message in 1.2 us, against 7 us for the ``mcap`` package's Python ``Writer``,
+which alone made a 1 kHz state log cost 0.2 of the simulation's time (bench/bench_log.py); the
+``mcap`` package reads the files. The SDK reports a failed write (disk full, file too large) as
+a RuntimeError at the next flush or metadata write (messages are written with their chunk); it
+is raised as an ``OSError`` naming the file, and ``failed`` stays set: the file takes no more
+writes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+from mjhop.runlog import sdk
+from mjhop.runlog.schema import CHANNELS, STATE_SIZE, STATE_TOPIC, dumps, encode_states
+
+#: Chunks are closed at every flush; this only bounds a chunk if flushes are rare.
+CHUNK_SIZE = 4 << 20
+COMPRESSION: MCAPCompression | None = MCAPCompression.Zstd
+COMPRESSION_LEVEL = 1
+
+
+class StateBatch:
+    """``mjhop.State`` messages of sampler rows, encoded together; :meth:`publish` writes the
+    next ``n`` of them."""
+
+    def __init__(self, log: Callable[[bytes, int], None], rows: list[list[float]]) -> None:
+        self._log, self._next = log, 0
+        self._data = encode_states(rows)
+        self._times = [round(row[0] * 1e9) for row in rows]
+
+    def publish(self, n: int) -> None:
+        data, times, log, size = self._data, self._times, self._log, STATE_SIZE
+        start = self._next
+        for i in range(start, start + n):
+            log(data[i * size : (i + 1) * size], times[i])
+        self._next = start + n
+
+
+class LogWriter:
+    """The MCAP file ``path`` with every channel of :data:`CHANNELS`; a context manager that
+    writes the summary and closes the file. The SDK context is kept with it: dropping the
+    context closes its channels."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.failed = False
+        options = MCAPWriteOptions(
+            compression=COMPRESSION,
+            chunk_size=CHUNK_SIZE,
+            compression_level=COMPRESSION_LEVEL,
+            compression_threads=0,  # single-threaded: deterministic and no extra cores
+            profile="",
+        )
+        try:
+            self.context, self.writer = sdk.open_mcap(path, options)
+        except OSError as exc:  # "No such file or directory (os error 2)"
+            reason = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
+            raise OSError(f"cannot write {path}: {reason}") from None
+        self.channels = {
+            topic: sdk.create_channel(self.context, topic, spec) for topic, spec in CHANNELS.items()
+        }
+        #: topic -> log(data, log_time in ns)
+        self.publish: dict[str, Callable[[bytes, int], None]] = {
+            topic: ch.log for topic, ch in self.channels.items()
+        }
+
+    def message(self, topic: str, t: float, payload: dict[str, Any]) -> None:
+        """A JSON message at simulated time t."""
+        self.publish[topic](dumps(payload), round(t * 1e9))
+
+    def states(self, rows: list[list[float]]) -> StateBatch:
+        """``mjhop.State`` messages of sampler rows (time first), encoded together, to be
+        published in order."""
+        return StateBatch(self.publish[STATE_TOPIC], rows)
+
+    def metadata(self, name: str, values: dict[str, Any]) -> None:
+        """A metadata record; the values as JSON texts."""
+        with self._writing():
+            self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        with self._writing():
+            self.writer.attach(
+                log_time=0, create_time=0, name=name, media_type=media_type, data=data
+            )
+
+    def flush(self) -> None:
+        """Close the open chunk and flush the file."""
+        with self._writing():
+            self.writer.flush()
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        try:
+            yield
+        except RuntimeError as exc:  # "FoxgloveError: MCAP error: I/O error from writing..."
+            self.failed = True
+            reason = str(exc).removeprefix("FoxgloveError: ").removeprefix("MCAP error: ")
+            raise OSError(f"cannot write {self.path}: {reason}") from None
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_: Any) -> None:
+        """Write the summary and close the file (also after an error: then a failure to close
+        does not hide that error), then the channels."""
+        try:
+            with self._writing():
+                self.writer.close()
+        except OSError:
+            if exc_type is None:
+                raise
+        finally:
+            for channel in self.channels.values():
+                channel.close()
