@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -15,10 +16,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import foxglove
 import jsonschema
 import mujoco
 import numpy as np
 import pytest
+from foxglove.mcap import MCAPWriteOptions
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 from mcap.writer import Writer
@@ -28,6 +31,8 @@ from mjhop.cli import main
 from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.quantities import com_motion, energy
 from mjhop.runlog import schema as rs
+from mjhop.runlog import sdk
+from mjhop.runlog.writer import LogWriter
 from mjhop.sim import Event, SimulationError, Simulator
 
 FIXTURES = Path(__file__).parent / "fixtures" / "foxglove"
@@ -522,16 +527,56 @@ def test_run_on_the_gait_logs_its_start_and_replays(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gait.mcap", "orbits.json"]
 
 
-def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
-    """Each log's channels are closed with it and never enter the SDK's process-wide
-    registry of ``foxglove.Channel`` objects (which closing does not empty): a batch worker
-    writing thousands of logs does not grow."""
-    import foxglove.channel
+def test_the_sdk_adapter_gives_each_log_its_own_channels(tmp_path: Path) -> None:
+    """mjhop.runlog.sdk on the installed foxglove-sdk: two files open at once, a channel of the
+    same topic on each, and each file holds its own schema, encoding and message only. (An
+    SDK without the private call it relies on fails here with SdkError saying so.)"""
+    spec = rs.CHANNELS[rs.STATE_TOPIC]
+    options = MCAPWriteOptions(compression=None, profile="")
+    opened = [sdk.open_mcap(tmp_path / f"{i}.mcap", options) for i in range(2)]
+    channels = [sdk.create_channel(context, rs.STATE_TOPIC, spec) for context, _ in opened]
+    for i, channel in enumerate(channels):
+        channel.log(b"message %d" % i, 1000 + i)
+    for (_, writer), channel in zip(opened, channels):
+        writer.close()
+        channel.close()
+    for i in range(2):
+        with (tmp_path / f"{i}.mcap").open("rb") as f:
+            got = [(s.name, s.encoding, s.data, c.topic, c.message_encoding, m.data, m.log_time)
+                   for s, c, m in make_reader(f).iter_messages()]  # fmt: skip
+        want = (spec.schema_name, spec.schema_encoding, spec.schema_data, rs.STATE_TOPIC,
+                spec.message_encoding, b"message %d" % i, 1000 + i)  # fmt: skip
+        assert got == [want]
 
-    before = len(foxglove.channel._channels_by_id)
-    for i in range(3):
-        runlog.record_run(tmp_path / f"r{i}.mcap", v_d=0.0, hops=1)
-    assert len(foxglove.channel._channels_by_id) == before
+
+def rss() -> int:
+    """Resident set size of this process, bytes."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def test_logs_leave_nothing_behind_in_the_foxglove_sdk(tmp_path: Path) -> None:
+    """Each log's channels go with it: 600 log files written one after the other leave no
+    ``foxglove.Channel`` alive and grow the process by less than 2 kB per log. Measured: 0.04
+    kB per log; with ``foxglove.Channel(..., context=...)``, which the SDK keeps in a
+    process-wide registry, 12 kB per log and 6 more live channels per log."""
+
+    def write(i: int) -> None:
+        with LogWriter(tmp_path / f"r{i % 4}.mcap") as log:
+            log.metadata(rs.RUN_META, {"i": i})
+            log.states([[float(k)] * 22 for k in range(3)]).publish(3)
+
+    def channels() -> int:
+        gc.collect()
+        return sum(isinstance(o, foxglove.Channel) for o in gc.get_objects())
+
+    for i in range(50):  # the SDK's and the allocator's own first growth
+        write(i)
+    n0, rss0 = channels(), rss()
+    for i in range(600):
+        write(i)
+    assert channels() == n0
+    assert rss() - rss0 < 600 * 2000
 
 
 def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -> None:

@@ -140,7 +140,7 @@ class _Recorder:
     def drain(self) -> None:
         """Move the sampler's rows to ``rows``, as one item."""
         rows = self.sampler.take()
-        if rows:
+        if len(rows):
             self.rows.extend(rows)
             self._emit((_STATES, len(rows)))
 

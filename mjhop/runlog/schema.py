@@ -151,11 +151,12 @@ STATE_DTYPE, _KEY_POS, _KEY_BYTES = _state_layout()
 STATE_SIZE = STATE_DTYPE.itemsize
 
 
-def encode_states(rows: list[list[float]]) -> bytes:
-    """Sampler rows as ``mjhop.State`` messages laid end to end, each ``STATE_SIZE`` bytes;
-    the doubles are the rows' own bits."""
+def encode_states(rows: list[list[float]]) -> tuple[bytes, list[int]]:
+    """Sampler rows as ``mjhop.State`` messages laid end to end, each ``STATE_SIZE`` bytes
+    (the doubles are the rows' own bits), and their log times (the rows' times in ns,
+    rounded half to even as ``round`` does)."""
     if not rows:
-        return b""
+        return b"", []
     a = np.array(rows, dtype=np.float64)
     raw = np.empty((len(a), STATE_SIZE), np.uint8)
     raw[:, _KEY_POS] = _KEY_BYTES
@@ -165,7 +166,7 @@ def encode_states(rows: list[list[float]]) -> bytes:
         rec[name] = a[:, _ROW_DOUBLES[col]] if n == 1 else a[:, _ROW_DOUBLES[col : col + n]]
         col += n
     rec[PHASE_FIELD] = a[:, _ROW_PHASE]
-    return raw.tobytes()
+    return raw.tobytes(), np.rint(a[:, 0] * 1e9).astype(np.int64).tolist()
 
 
 def decode_states(data: bytes) -> dict[str, np.ndarray]:

@@ -48,18 +48,26 @@ def create_channel(context: foxglove.Context, topic: str, spec: ChannelSpec) -> 
     schema = foxglove.Schema(
         name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
     )
-    channel: SdkChannel = _channel_factory(context)(
-        topic, message_encoding=spec.message_encoding, schema=schema
-    )
+    make = _channel_factory(context)
+    try:
+        channel: SdkChannel = make(topic, message_encoding=spec.message_encoding, schema=schema)
+    except TypeError as exc:
+        raise SdkError(
+            _changed(f"Context._create_channel(topic, message_encoding=, schema=) ({exc})")
+        ) from None
     return channel
 
 
 def _channel_factory(context: foxglove.Context) -> Any:
     make = getattr(context, "_create_channel", None)
     if make is None:
-        version = metadata.version("foxglove-sdk")
-        raise SdkError(
-            f"foxglove-sdk {version} has no Context._create_channel, which mjhop.runlog.sdk "
-            "needs to give a channel its own context: install foxglove-sdk 0.30"
-        )
+        raise SdkError(_changed("Context._create_channel is gone"))
     return make
+
+
+def _changed(what: str) -> str:
+    version = metadata.version("foxglove-sdk")
+    return (
+        f"foxglove-sdk {version}: {what}; mjhop.runlog.sdk needs it to give a channel its own "
+        "context: install foxglove-sdk 0.30 (pyproject.toml) or adapt mjhop/runlog/sdk.py"
+    )

@@ -34,8 +34,7 @@ class StateBatch:
 
     def __init__(self, log: Callable[[bytes, int], None], rows: list[list[float]]) -> None:
         self._log, self._next = log, 0
-        self._data = encode_states(rows)
-        self._times = [round(row[0] * 1e9) for row in rows]
+        self._data, self._times = encode_states(rows)
 
     def publish(self, n: int) -> None:
         data, times, log, size = self._data, self._times, self._log, STATE_SIZE
