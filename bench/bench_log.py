@@ -4,7 +4,7 @@
    by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
    scene, events, strides), interleaved and repeated in one process (these machines are noisy);
    the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
-   the repeats, target <= 1.3. The simulator backend is whatever ``Simulator`` picks
+   the repeats, target <= 1.15. The simulator backend is whatever ``Simulator`` picks
    (``MJHOP_BACKEND=python`` forces Python).
 2. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
    second and the speed-up.
@@ -73,7 +73,7 @@ def bench_logging(hops: int, repeats: int) -> None:
     )
     print(
         f"  plain {p[0]:.3f} s wall / {p[1]:.3f} s CPU, logged {g[0]:.3f} s / {g[1]:.3f} s: "
-        f"ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} (target <= 1.3); "
+        f"ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} (target <= 1.15); "
         f"{1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
     )
 

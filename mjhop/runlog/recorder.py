@@ -10,6 +10,7 @@ last progress it reported.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -77,6 +78,12 @@ def compile_mjcf(xml: bytes, name: str = "hopper.xml") -> mujoco.MjModel:
 
 def versions(sim: Simulator) -> dict[str, str]:
     """Versions of what produced a log (and the simulator backend, bit-identical either way)."""
+    return {**_installed_versions(), "backend": sim.backend}
+
+
+@functools.cache
+def _installed_versions() -> dict[str, str]:
+    """The versions of the installed packages (a look-up costs about 1 ms)."""
     return {
         "mjhop": importlib_metadata.version("mjhop"),
         "mujoco": mujoco.__version__,
@@ -84,24 +91,24 @@ def versions(sim: Simulator) -> dict[str, str]:
         "mcap": importlib_metadata.version("mcap"),
         "foxglove-sdk": importlib_metadata.version("foxglove-sdk"),
         "numpy": np.__version__,
-        "backend": sim.backend,
     }
 
 
-_STATES, _FRAMES, _MESSAGE, _FLUSH = range(4)
+_STATES, _MESSAGE, _FLUSH = range(3)
 _Item = tuple[Any, ...]
 
 
 class _Recorder:
-    """Writes the messages of a run as it is simulated: the state and frames at the sample
-    times, the events and strides, flushes followed by progress reports.
+    """Writes the messages of a run as it is simulated: the state at the sample times and the
+    frames at every state sample that is the first on or after a frame grid time, the events
+    and strides, flushes followed by progress reports.
 
     The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
     on the state grid: rows with the derived quantities, taken inside the stepping loop); its
     rows are moved to ``rows`` and counted as one item (:meth:`drain`) before any other item,
-    so the items stay in time order. Between flushes the simulating loop only turns each into
-    an item (a copy of the state it needs); at every flush the rows are encoded together and
-    the items written in order (:meth:`_handle`).
+    so the items stay in time order. Between flushes the simulating loop only turns each event
+    into an item (a copy of the state it needs); at every flush the rows are encoded together
+    and the items written in order (:meth:`_handle`), each frame after its state sample.
     Batching keeps the simulator's working set in the cache between samples: writing after
     every sample slows the stepping itself by about 20 us per sample. A writer thread would
     not help: handing the GIL over after every C stepping call costs more than the overlap
@@ -114,19 +121,22 @@ class _Recorder:
         sim: Simulator,
         progress: ProgressCallback | None,
         state_rate: float = 1000.0,
+        frame_rate: float = 100.0,
     ) -> None:
         self.log = log
         self.sim = sim
         self.progress = progress
         self.probe = FrameProbe(sim.model)
         self.sampler = Sampler(sim, state_rate)
+        self.frames = _Grid(frame_rate, 0.5 * sim.dt)
+        self._q = slice(1, 1 + sim.model.nq)  # q in a sampler row
         self.n_strides = 0
         self.pending: list[_Item] = []
         self.rows: list[list[float]] = []
         self._emit = self.pending.append
         self.broken = False
         d = sim.data
-        self._data, self._qpos, self._qvel = d, d.qpos, d.qvel
+        self._qpos, self._qvel = d.qpos, d.qvel
         # phase and K_v change only at events: kept here, refreshed in event()
         self._phase, self._K_v = int(sim.phase), sim.K_v
 
@@ -156,14 +166,10 @@ class _Recorder:
         self.broken = False
 
     # ---- the simulating loop
-    def frames(self) -> None:
-        """The frame transforms at the current time."""
-        self.drain()
-        self._emit((_FRAMES, self._data.time, self._qpos.tolist()))
-
     def flush(self, t: float, strides: int) -> None:
         """Write what is pending, close the open chunk and flush the file, then report
         progress(t, strides)."""
+        self.drain()
         self._emit((_FLUSH, t, strides))
         self._write_pending()
 
@@ -206,11 +212,7 @@ class _Recorder:
     def _handle(self, item: _Item, states: StateBatch) -> None:
         kind, message = item[0], self.log.message
         if kind == _STATES:
-            states.publish(item[1])
-        elif kind == _FRAMES:
-            _, t, qpos = item
-            self.probe.update(qpos)
-            message(TF_TOPIC, t, self.probe.transforms(t))
+            self._write_states(states, item[1])
         elif kind == _MESSAGE:
             _, topic, t, payload = item
             message(topic, t, payload)
@@ -219,6 +221,18 @@ class _Recorder:
             self.log.flush()
             if self.progress is not None:
                 self.progress(t, strides)
+
+    def _write_states(self, states: StateBatch, n: int) -> None:
+        """The next n state messages, and the frames at those samples that are due."""
+        frames, rows, start = self.frames, states.rows, states.next
+        for i in range(start, start + n):
+            t = rows[i][0]
+            if t >= frames.due:
+                states.publish(i + 1 - states.next)
+                self.probe.update(rows[i][self._q])
+                self.log.message(TF_TOPIC, t, self.probe.transforms(t))
+                frames.passed(t)
+        states.publish(start + n - states.next)
 
 
 class _Grid:
@@ -237,32 +251,19 @@ class _Grid:
         self.k, self.due = k, k / self.rate - self.half
 
 
-def _simulate(
-    sim: Simulator,
-    rec: _Recorder,
-    hops: int,
-    frame_rate: float,
-    flush_every: float,
-) -> RunResult:
-    """Step ``hops`` strides (or to a fall), sampling the state and frames on their grids.
-
-    A grid time t_k is sampled at the end of the first step that ends at or after t_k - dt/2.
-    ``advance`` returns early at an event; the loop logs the event and goes on towards the
-    same grid time. The state is sampled by the simulator (``rec.sampler``, the same rule
-    applied inside the stepping loop), the frames here."""
-    half = 0.5 * sim.dt
-    frames = _Grid(frame_rate, half)
-    states = rec.sampler
-    sim.sampler = states
+def _simulate(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:
+    """Step ``hops`` strides (or to a fall), the state sampled on its grid by the simulator
+    (``rec.sampler``: a grid time t_k is sampled at the end of the first step that ends at or
+    after t_k - dt/2). ``advance`` returns early at an event; the loop logs the event and goes
+    on towards the same flush time."""
+    sim.sampler = rec.sampler
     try:
-        return _simulate_sampled(sim, rec, hops, frames, flush_every)
+        return _simulate_sampled(sim, rec, hops, flush_every)
     finally:
         sim.sampler = None
 
 
-def _simulate_sampled(
-    sim: Simulator, rec: _Recorder, hops: int, frames: _Grid, flush_every: float
-) -> RunResult:
+def _simulate_sampled(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:
     states = rec.sampler
     data, advance = sim.data, sim.advance
     sim.sample_due()  # the initial state
@@ -274,9 +275,6 @@ def _simulate_sampled(
     done = False
     while True:
         t = data.time
-        if t >= frames.due:
-            rec.frames()
-            frames.passed(t)
         if t >= t_flush or done:
             rec.flush(t, len(strides))
             t_flush = (math.floor(t / flush_every) + 1) * flush_every
@@ -284,7 +282,7 @@ def _simulate_sampled(
                 break
         if states.full:
             rec.drain()
-        event = advance(frames.due)
+        event = advance(t_flush)
         if event is None:
             if data.time > t_limit:
                 raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
@@ -395,8 +393,8 @@ def record_run(
             log.metadata(VERSIONS_META, versions(sim))
             log.attach(mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
-            with _Recorder(log, sim, progress, state_rate) as rec:
-                result = _simulate(sim, rec, hops, frame_rate, flush_every)
+            with _Recorder(log, sim, progress, state_rate, frame_rate) as rec:
+                result = _simulate(sim, rec, hops, flush_every)
             wall = time.perf_counter() - t0
             log.metadata(
                 RESULT_META,

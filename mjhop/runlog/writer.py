@@ -1,5 +1,5 @@
 """An MCAP file with a run log's channels (:data:`~mjhop.runlog.schema.CHANNELS`), written
-with the Foxglove SDK's writer (Rust): chunked, zstd.
+with the Foxglove SDK's writer (Rust): chunked, lz4.
 
 The SDK writes a message in 1.2 us, against 7 us for the ``mcap`` package's Python ``Writer``,
 which alone made a 1 kHz state log cost 0.2 of the simulation's time (bench/bench_log.py); the
@@ -24,24 +24,26 @@ from mjhop.runlog.schema import CHANNELS, STATE_SIZE, STATE_TOPIC, dumps, encode
 
 #: Chunks are closed at every flush; this only bounds a chunk if flushes are rare.
 CHUNK_SIZE = 4 << 20
-COMPRESSION: MCAPCompression | None = MCAPCompression.Zstd
-COMPRESSION_LEVEL = 1
+#: lz4. On the case-A run of bench/bench_log.py: 0.25 MB per simulated second, against 0.23
+#: with zstd level 1 and 0.35 uncompressed; the logged run executes 1.161 times the
+#: instructions of the plain run, against 1.174 with zstd and 1.135 uncompressed.
+COMPRESSION = MCAPCompression.Lz4
 
 
 class StateBatch:
-    """``mjhop.State`` messages of sampler rows, encoded together; :meth:`publish` writes the
-    next ``n`` of them."""
+    """``mjhop.State`` messages of sampler ``rows``, encoded together, published in order:
+    :meth:`publish` writes the next n, from ``next`` on."""
 
     def __init__(self, log: Callable[[bytes, int], None], rows: list[list[float]]) -> None:
-        self._log, self._next = log, 0
+        self.rows, self.next, self._log = rows, 0, log
         self._data, self._times = encode_states(rows)
 
     def publish(self, n: int) -> None:
         data, times, log, size = self._data, self._times, self._log, STATE_SIZE
-        start = self._next
+        start = self.next
         for i in range(start, start + n):
             log(data[i * size : (i + 1) * size], times[i])
-        self._next = start + n
+        self.next = start + n
 
 
 class LogWriter:
@@ -55,7 +57,6 @@ class LogWriter:
         options = MCAPWriteOptions(
             compression=COMPRESSION,
             chunk_size=CHUNK_SIZE,
-            compression_level=COMPRESSION_LEVEL,
             compression_threads=0,  # single-threaded: deterministic and no extra cores
             profile="",
         )
