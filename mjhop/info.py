@@ -21,7 +21,7 @@ def describe(log: RunLog) -> list[str]:
     else:
         lines.append(f"status: INCOMPLETE: {log.stop}")
     case = f", case {run['case']}" if run.get("case") else ""
-    start = _START_NAMES.get(run.get("start", ""))  # not recorded in older logs
+    start = _START_NAMES.get(run.get("start", ""))  # a log may lack it
     lines.append(
         f"run: v_d = {run['v_d']:+.4f} m/s{case}, {run['hops']} hops asked"
         f"{f' from the {start}' if start else ''}, seed {run['seed']}, "
