@@ -366,8 +366,10 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     assert len(log.state["time"]) == math.floor((raised_at[0] + 0.5e-4) * STATE_RATE) + 1
 
 
-def rewrite_with_attachment(src: Path, dst: Path, edit: Any) -> None:
-    """A copy of the log whose attachment is ``edit(bytes)``, everything else the same."""
+def rewrite(src: Path, dst: Path, edit: Any = bytes, json_state: bool = False) -> None:
+    """A copy of the log whose attachment is ``edit(bytes)`` and, with ``json_state``, whose
+    /hopper/state messages are JSON objects with the same fields (a form read_run reads too),
+    everything else the same."""
     with src.open("rb") as f, dst.open("wb") as out:
         reader = make_reader(f)
         writer = Writer(out)
@@ -377,17 +379,38 @@ def rewrite_with_attachment(src: Path, dst: Path, edit: Any) -> None:
         summary = reader.get_summary()
         assert summary is not None
         for sid, schema in summary.schemas.items():
-            schemas[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            data, encoding = schema.data, schema.encoding
+            if json_state and schema.name == "mjhop.State":
+                data, encoding = rs.dumps({"title": "mjhop.State", "type": "object"}), "jsonschema"
+            schemas[sid] = writer.register_schema(schema.name, encoding, data)
         for cid, ch in summary.channels.items():
-            ids[cid] = writer.register_channel(ch.topic, ch.message_encoding, schemas[ch.schema_id])
+            to_json = json_state and ch.topic == rs.STATE_TOPIC
+            encoding = "json" if to_json else ch.message_encoding
+            ids[cid] = writer.register_channel(ch.topic, encoding, schemas[ch.schema_id])
         for meta in reader.iter_metadata():
             writer.add_metadata(meta.name, meta.metadata)
         for att in reader.iter_attachments():
             writer.add_attachment(att.create_time, att.log_time, att.name, att.media_type,
                                   edit(att.data))  # fmt: skip
         for _, ch, msg in reader.iter_messages():
-            writer.add_message(ids[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+            data = msg.data
+            if json_state and ch.topic == rs.STATE_TOPIC:
+                cols = rs.decode_states(data)
+                data = rs.dumps({k: v[0].tolist() for k, v in cols.items()})
+            writer.add_message(ids[ch.id], msg.log_time, data, msg.publish_time, msg.sequence)
         writer.finish()
+
+
+def test_a_log_with_json_state_messages_reads_the_same(log: runlog.RunLog, tmp_path: Path) -> None:
+    old = tmp_path / "json_state.mcap"
+    rewrite(log.path, old, json_state=True)
+    with old.open("rb") as f:
+        first = next(make_reader(f).iter_messages(topics=[rs.STATE_TOPIC]))
+    assert first[1].message_encoding == "json" and json.loads(first[2].data)["phase"] in (0, 1)
+    got = runlog.read_run(old)
+    assert list(got.state) == list(log.state)
+    for key, want in log.state.items():
+        assert got.state[key].dtype == want.dtype and bits(got.state[key]) == bits(want), key
 
 
 def test_replay_matches_and_an_edited_attachment_does_not(
@@ -396,12 +419,10 @@ def test_replay_matches_and_an_edited_attachment_does_not(
     assert main(["replay", str(logged.path)]) == 0
     assert f"MATCH: {HOPS} strides identical bit for bit" in capsys.readouterr().out
     same = tmp_path / "same.mcap"
-    rewrite_with_attachment(logged.path, same, lambda b: b)
+    rewrite(logged.path, same)
     assert runlog.replay(same).match
     edited = tmp_path / "edited.mcap"
-    rewrite_with_attachment(
-        logged.path, edited, lambda b: b.replace(b'stiffness="600"', b'stiffness="601"', 1)
-    )
+    rewrite(logged.path, edited, lambda b: b.replace(b'stiffness="600"', b'stiffness="601"', 1))
     report = runlog.replay(edited)
     assert not report.match and report.logged == report.replayed == HOPS
     assert report.mismatches[0] == "the MJCF attachment differs from the one recorded (sha256)"
