@@ -145,12 +145,15 @@ def make_grid(
 # ---------------------------------------------------------------------------- one run
 @dataclass(frozen=True)
 class Settings:
-    """What every run of a batch shares: the MJCF (bytes), its name, the log rates."""
+    """What every run of a batch shares: the MJCF (bytes), its name, the log rates, the speed
+    ramp from the drop and the torque limits (on or off)."""
 
     mjcf: bytes
     mjcf_name: str
     state_rate: float = 1000.0
     frame_rate: float = 100.0
+    ramp: bool = True
+    torque_limits: bool = True
 
 
 def _row(
@@ -202,6 +205,8 @@ def run_one(
             frame_rate=settings.frame_rate,
             x_hat0=None if x_hat0 is None else np.array(x_hat0),
             start=spec.start,
+            ramp=settings.ramp,
+            torque_limits=settings.torque_limits,
         )
     except SimulationError as exc:
         return _row(spec, None, time.perf_counter() - t0, f"SimulationError: {exc}")
@@ -223,6 +228,8 @@ def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any
         "state_rate": settings.state_rate,
         "frame_rate": settings.frame_rate,
         "mjcf_sha256": hashlib.sha256(settings.mjcf).hexdigest(),
+        "ramp": settings.ramp and spec.start == "drop",
+        "torque_limits": settings.torque_limits,
     }
     differs = [k for k, v in want.items() if run.get(k) != v]
     differs += ["start"] if run.get("start", "drop") != spec.start else []
@@ -330,6 +337,8 @@ def run_batch(
     resume: bool = False,
     progress: bool = True,
     grid: dict[str, Any] | None = None,
+    ramp: bool = True,
+    torque_limits: bool = True,
 ) -> list[dict[str, Any]]:
     """Run the grid, write ``summary.json`` and ``summary.csv``, return the rows (by index)."""
     out = Path(out_dir)
@@ -338,7 +347,7 @@ def run_batch(
         mjcf = src.read_bytes()
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
-    settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate))
+    settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits)
     starts = gait_starts(specs, mjcf)
     check_out_dir(out)
     rows: dict[int, dict[str, Any]] = {}

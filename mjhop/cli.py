@@ -267,6 +267,8 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         state_rate=args.state_rate,
         frame_rate=args.frame_rate,
         progress=progress,
+        ramp=not args.no_ramp,
+        torque_limits=not args.no_torque_limits,
     )
     end = "\n" if progress.tty else ""
     print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
@@ -319,6 +321,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         resume=args.resume,
         grid={"speeds": speeds, "hops": args.hops, "set": sets, "start": args.start},
+        ramp=not args.no_ramp,
+        torque_limits=not args.no_torque_limits,
     )
     fell = sum(1 for r in rows if r["fell"])
     failed = [r for r in rows if r["error"] is not None]

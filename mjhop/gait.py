@@ -135,8 +135,7 @@ def begin_run(
     is false; on the gait the run tracks v_d from the first stride."""
     sim.reset(start_state(start, v_d, sim.params, sim.gains, mjcf))
     if start == "drop" and ramp:
-        sim.v_d = 0.0
-        sim.ramp(v_d)
+        sim.ramp(v_d, start=0.0)
     else:
         sim.v_d = v_d
 

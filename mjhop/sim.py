@@ -312,10 +312,13 @@ class Simulator:
         self._v_d = self.v_target = float(v_d)
         self._ramp_rate = 0.0
 
-    def ramp(self, v_target: float, rate: float = RAMP_RATE) -> None:
+    def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
         """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride
         just closed (eqs. 18 and 22 use the v_d of that stride): by RAMP_GAIN times the gap,
-        at most ``rate`` (m/s), and onto it once the gap is below RAMP_SNAP."""
+        at most ``rate`` (m/s), and onto it once the gap is below RAMP_SNAP. v_d starts at
+        ``start`` (default: where it is)."""
+        if start is not None:
+            self.v_d = start
         if not math.isfinite(v_target):
             raise ValueError(f"v_target={v_target!r} must be a finite speed in m/s")
         if not (math.isfinite(rate) and rate > 0):

@@ -18,8 +18,8 @@ import pytest
 
 from mjhop import batch, runlog
 from mjhop.cli import main
-from mjhop.gait import gait_state
-from mjhop.params import Gains, standing_drop
+from mjhop.gait import begin_run, gait_state
+from mjhop.params import Gains
 from mjhop.runlog import schema as rs
 from mjhop.sim import Simulator
 
@@ -98,8 +98,8 @@ def test_one_complete_log_per_run_and_the_summaries(two_workers: Path) -> None:
         assert row["toe_apex"] == float(np.mean(log.strides["toe_apex"][-10:]))
         assert row["wall_time"] == log.metadata[rs.RESULT_META]["wall_time"]
     # a row holds the same numbers as `mjhop run --json` at that speed
-    sim = Simulator(Gains(), runs[9]["v_d"])
-    sim.reset(standing_drop(sim.params))
+    sim = Simulator(Gains())
+    begin_run(sim, "drop", runs[9]["v_d"])  # v_d ramped up from rest, as the batch does
     plain = sim.run(int(FAST_HOPS)).to_json()
     assert rs.dumps(runs[9]["summary"]) == rs.dumps(plain["summary"])
     with (two_workers / batch.SUMMARY_CSV).open() as f:

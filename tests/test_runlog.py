@@ -28,6 +28,7 @@ from mcap.writer import Writer
 
 from mjhop import gait, runlog
 from mjhop.cli import main
+from mjhop.gait import begin_run
 from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.quantities import com_motion, energy
 from mjhop.runlog import schema as rs
@@ -60,8 +61,8 @@ def log(logged: runlog.LoggedRun) -> runlog.RunLog:
 @pytest.fixture(scope="module")
 def reference() -> dict[str, Any]:
     """The same run stepped one step at a time: every step's state, the events, the result."""
-    sim = Simulator(Gains(), V_D)
-    sim.reset(standing_drop(sim.params))
+    sim = Simulator(Gains())
+    begin_run(sim, "drop", V_D)  # v_d ramped up from rest, as record_run does
     steps: dict[float, tuple[np.ndarray, ...]] = {}
     events: list[tuple[str, float, np.ndarray]] = []
 
@@ -79,8 +80,8 @@ def reference() -> dict[str, Any]:
         if event is not None:
             events.append((event.value, sim.time, sim.x_hat()))
             strides += int(event is Event.LIFTOFF)
-    plain = Simulator(Gains(), V_D)
-    plain.reset(standing_drop(plain.params))
+    plain = Simulator(Gains())
+    begin_run(plain, "drop", V_D)
     return {"steps": steps, "events": events, "result": plain.run(HOPS), "sim": sim}
 
 

@@ -25,7 +25,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mjhop.gait import start_state
+from mjhop.gait import begin_run
 from mjhop.params import MODEL_XML, Gains, ModelError, check_structure
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
@@ -297,7 +297,7 @@ def _simulate_sampled(sim: Simulator, rec: _Recorder, hops: int, flush_every: fl
             splits += 1
         elif event is Event.FALL:
             done = True
-    return RunResult(sim.v_d, hops, strides, impacts, sim.fall, splits)
+    return RunResult(sim.v_target, hops, strides, impacts, sim.fall, splits)
 
 
 @dataclass(frozen=True)
@@ -331,10 +331,14 @@ def record_run(
     frame_rate: float = 100.0,
     flush_every: float = 0.1,
     progress: ProgressCallback | None = None,
+    ramp: bool = True,
+    torque_limits: bool = True,
 ) -> LoggedRun:
     """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
-    standing drop, the default, or ``"gait"``: :func:`mjhop.gait.start_state`), and log them.
-    With ``x_hat0`` given, ``start`` only names it in the metadata (default ``"given"``).
+    standing drop, the default, with v_d ramped up from rest unless ``ramp`` is false; or
+    ``"gait"``: :func:`mjhop.gait.begin_run`), and log them. With ``x_hat0`` given, ``start``
+    only names it in the metadata (default ``"given"``). ``torque_limits=False`` lifts the
+    motors' limits.
 
     The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
     (default: the package's model); it is compiled from exactly the bytes that are attached.
@@ -357,13 +361,15 @@ def record_run(
             raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
         mjcf_name = mjcf_name or src.name
     mjcf_name = mjcf_name or "hopper.xml"
-    sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name))
+    sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name), torque_limits=torque_limits)
     if x_hat0 is None:
         start = start or "drop"
-        x0 = start_state(start, sim.v_d, sim.params, sim.gains, mjcf)
+        begin_run(sim, start, v_d, ramp=ramp, mjcf=mjcf)
     else:
-        x0, start = np.asarray(x_hat0, dtype=float), start or "given"
-    sim.reset(x0)
+        start = start or "given"
+        sim.reset(np.asarray(x_hat0, dtype=float))
+    x0 = sim.x_hat()
+    ramped = x_hat0 is None and start == "drop" and ramp
 
     final = Path(path)
     part = part_path(final)
@@ -374,7 +380,9 @@ def record_run(
             log.metadata(
                 RUN_META,
                 {
-                    "v_d": sim.v_d,
+                    "v_d": sim.v_target,
+                    "ramp": ramped,
+                    "torque_limits": torque_limits,
                     "hops": hops,
                     "case": case,
                     "start": start,

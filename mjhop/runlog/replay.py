@@ -35,14 +35,20 @@ class ReplayReport:
 
 def replay(path: str | Path) -> ReplayReport:
     """Re-run a complete log from its own metadata and MJCF attachment (with
-    ``Simulator.run``) and compare every stride and impact record bit for bit."""
+    ``Simulator.run``, the speed ramp and the torque limits as recorded) and compare every
+    stride and impact record bit for bit."""
     log = read_run(path)
     run, mismatches = log.run, []
     mjcf = log.mjcf
     if hashlib.sha256(mjcf).hexdigest() != run["mjcf_sha256"]:
         mismatches.append("the MJCF attachment differs from the one recorded (sha256)")
-    sim = Simulator(log.gains, run["v_d"], model=compile_mjcf(mjcf, run["mjcf"]))
+    model = compile_mjcf(mjcf, run["mjcf"])
+    # logs from before the ramp and the torque limits carry neither key
+    limits = run.get("torque_limits", True)
+    sim = Simulator(log.gains, run["v_d"], model=model, torque_limits=limits)
     sim.reset(log.initial_state)
+    if run.get("ramp", False):
+        sim.ramp(run["v_d"], start=0.0)
     result = sim.run(run["hops"]).to_json()
     logged = log.result
     assert logged is not None  # read_run refuses an unfinished log
