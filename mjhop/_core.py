@@ -17,11 +17,13 @@ import subprocess
 import tempfile
 import warnings
 from functools import cache
+from importlib.resources import as_file, files
 from pathlib import Path
 
 import mujoco
 
-SOURCE = Path(__file__).with_name("_core.c")
+#: The C source, package data of ``mjhop`` (compiled from where it is installed).
+SOURCE = files("mjhop").joinpath("_core.c")
 
 
 class HopConst(ctypes.Structure):
@@ -114,12 +116,13 @@ def _build(target: Path) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.part")
     os.close(fd)
-    cmd = [
-        cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", f"-I{include}", str(SOURCE),
-        "-o", tmp, str(lib), f"-Wl,-rpath,{lib.parent}",
-    ]  # fmt: skip
     try:
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        with as_file(SOURCE) as source:
+            cmd = [
+                cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", f"-I{include}", str(source),
+                "-o", tmp, str(lib), f"-Wl,-rpath,{lib.parent}",
+            ]  # fmt: skip
+            subprocess.run(cmd, check=True, capture_output=True, text=True)
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):

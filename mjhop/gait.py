@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from mjhop.params import ASSETS, MODEL_XML, N_HAT, Gains, HopperParams, standing_drop
+from mjhop.params import MODEL_XML, N_HAT, Gains, HopperParams, asset, standing_drop
 
-ORBITS_JSON = ASSETS / "orbits.json"
+ORBITS_JSON = asset("orbits.json")
 #: How a run starts: the standing drop, or the lift-off state of the periodic gait at v_d.
 STARTS = ("drop", "gait")
 

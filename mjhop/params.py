@@ -1,6 +1,7 @@
 """Mechanical parameters, controller gains and the paper's three cases.
 
-The MJCF (``assets/hopper.xml``) is the single source of the mechanical numbers (Sec. 2.1):
+The MJCF (``assets/hopper.xml``, package data found by :func:`asset`) is the single source of
+the mechanical numbers (Sec. 2.1):
 :class:`HopperParams` reads them back from a compiled :class:`mujoco.MjModel` and validates
 them. :class:`Gains` holds the control gains of eqs. (11)-(17) and (22). :data:`CASES` are the
 forward (A), on-the-spot (B) and backward (C) hopping of Sec. 4.
@@ -10,14 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
-
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
-MODEL_XML = ASSETS / "hopper.xml"
 
 #: Joint names in qpos order: q = [x_A, z_A, th1, th12, th23, th_r] (Sec. 2.1).
 JOINTS = ("x_A", "z_A", "th1", "th12", "th23", "th_r")
@@ -44,6 +43,18 @@ SUPPORTED_SPEEDS = (-0.65, 0.65)
 
 class ModelError(ValueError):
     """The MJCF is missing, malformed, or not the hopper this package expects."""
+
+
+def asset(name: str) -> Path:
+    """The data file ``name`` of the package ``mjhop.assets``: the source tree's ``assets/``,
+    mapped there by an editable install and shipped in the wheel; found by importlib.resources."""
+    resource = files("mjhop.assets").joinpath(name)
+    if not isinstance(resource, Path):  # a zipped install: MuJoCo and the writers need a file
+        raise ModelError(f"package data {name} is not a file on disk ({resource})")
+    return resource
+
+
+MODEL_XML = asset("hopper.xml")
 
 
 @dataclass(frozen=True)
