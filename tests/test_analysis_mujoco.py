@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from margins import assert_within
 
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
@@ -39,7 +40,7 @@ def mujoco(case: str) -> ModelResult:
 @pytest.mark.parametrize("case", ["A", "B", "C"])
 def test_mujoco_multipliers_agree_with_the_reference_model(case: str) -> None:
     mj, ref = mujoco(case), reference(case)
-    assert mj.orbit.residual <= 1e-8
+    assert_within(mj.orbit.residual, 1e-8, "orbit residual")
     cmp = compare(mj, ref)
     assert cmp.max_nontrivial_diff <= 0.02
     # Both models label the same multipliers as controlled (eq. 28).
@@ -69,7 +70,7 @@ def test_finite_difference_step_study() -> None:
         fl = analyse(monodromy(pmap, orbit, "fd", workers=2, eps=eps))
         spectra.append(np.array([m.mu for m in fl.multipliers if m.label != "structural"]))
     for mu in spectra[1:]:
-        assert np.abs(mu - spectra[0]).max() <= 1e-4
+        assert_within(np.abs(mu - spectra[0]).max(), 1e-4, "mu vs FD step")
 
 
 def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:
@@ -106,12 +107,12 @@ def test_gait_table_is_fresh_and_its_states_are_on_the_orbit() -> None:
     x_next, _ = MuJoCoMap(Gains(), v)(x)
     residual = x_next - x
     residual[0] = 0.0
-    assert np.abs(residual).max() <= 1e-7
+    assert_within(np.abs(residual).max(), 1e-7, "table state residual")
     # P_sigma is exempt from the freshness check: on the orbit sigma = 0 (eqs. 18, 22)
     other = Gains().with_(P_sigma=0.35)
     assert table.is_fresh(other)
     x_next, _ = MuJoCoMap(other, v)(x)
-    assert np.abs((x_next - x)[1:]).max() <= 1e-7
+    assert_within(np.abs((x_next - x)[1:]).max(), 1e-7, "residual at P_sigma = 0.35")
 
 
 def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:

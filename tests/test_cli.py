@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from margins import assert_within
 
 from mjhop.params import MODEL_XML
 
@@ -33,8 +34,9 @@ def test_run_json_has_the_documented_keys() -> None:
                                    "speed_spread", "settled_impacts"}  # fmt: skip
     # sigma and K_v obey eqs. (18), (22) stride by stride
     for prev, s in zip(doc["strides"], doc["strides"][1:]):
-        assert s["sigma"] == pytest.approx((s["speed"] - doc["v_d"]) * s["period"], abs=1e-15)
-        assert s["K_v"] == pytest.approx(prev["K_v"] - 0.2 * s["sigma"], abs=1e-15)
+        sigma = (s["speed"] - doc["v_d"]) * s["period"]
+        assert_within(abs(s["sigma"] - sigma), 1e-15, "sigma (eq. 18)")
+        assert_within(abs(s["K_v"] - (prev["K_v"] - 0.2 * s["sigma"])), 1e-15, "K_v (eq. 22)")
 
 
 def test_run_table_prints_a_row_per_stride() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from margins import assert_within
 
 from mjhop.control import (
     ControlCallback,
@@ -35,7 +36,8 @@ def test_flight_law_complex_step_matches_hand_jacobian() -> None:
         z = x.astype(complex)
         z[j] += 1j * h
         col = np.array([t.imag / h for t in flight_torques(G, *z)])
-        np.testing.assert_allclose(col, expected[:, j], rtol=1e-14, atol=1e-14)
+        err = np.abs(col - expected[:, j]) / (1e-14 + 1e-14 * np.abs(expected[:, j]))
+        assert_within(err.max(), 1.0, "d torque / (1e-14 + 1e-14 |d torque|)")
 
 
 def test_stance_law_drives_both_joints_to_extension_below_E0() -> None:

@@ -10,6 +10,7 @@ import imageio.v3 as iio
 import mujoco
 import numpy as np
 import pytest
+from margins import assert_within
 
 from analysis import figures
 from mjhop.params import BODIES, SITES, standing_drop
@@ -63,12 +64,12 @@ def test_fig3_plots_the_simulators_paths(fig3_data: figures.Fig3Data) -> None:
         p = fig3_data.cases[name]
         ref = _direct(v_d, HOPS)
         np.testing.assert_array_equal(p.x_hat0, ref["x0"])
-        assert p.liftoffs == pytest.approx(ref["liftoffs"], abs=1e-12)
+        assert_within(np.abs(p.liftoffs - ref["liftoffs"]).max(), 1e-12, "lift-off times")
         # every plotted sample is a step of the direct run, with the same G and A, B, C, D
         idx = np.searchsorted(ref["t"], p.t - 1e-12)
-        assert np.all(np.abs(ref["t"][idx] - p.t) < 1e-12)
-        np.testing.assert_allclose(p.com, ref["com"][idx], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(p.points, ref["points"][idx], rtol=0, atol=1e-12)
+        assert_within(np.abs(ref["t"][idx] - p.t).max(), 1e-12, "sample times")
+        assert_within(np.abs(p.com - ref["com"][idx]).max(), 1e-12, "G")
+        assert_within(np.abs(p.points - ref["points"][idx]).max(), 1e-12, "A, B, C, D")
         np.testing.assert_array_equal(p.toe, p.points[:, 0])
         # dense enough to draw the paths: a sample at least every millisecond
         assert np.diff(p.t).max() <= figures.SAMPLE_DT + 1e-9
@@ -117,7 +118,7 @@ def test_fig3_reference_overlay_follows_the_simulator() -> None:
     for j in (0, 1):
         mj = np.interp(ref["t"], p.t, p.com[:, j])
         assert np.abs(ref["com"][:, j] - mj).max() < 5e-3
-    assert abs(ref["toe"][:, 1].min()) < 1e-9  # the rigid tiptoe rests exactly on z = 0
+    assert_within(abs(ref["toe"][:, 1].min()), 1e-9, "z_A")  # the rigid tiptoe rests on z = 0
 
 
 def _sweep_rows() -> dict[str, list[dict[str, object]]]:

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+from margins import assert_within
 
 from mjhop.params import (
     CASES,
@@ -29,11 +30,11 @@ def test_params_are_the_issue_parameter_set() -> None:
         (p.m2, p.l2, p.c2, p.J2),
         (p.m3, p.l3, p.c3, p.J3),
     ):
-        assert c == pytest.approx(l / 2, rel=1e-15)  # homogeneous rod: CoM at mid-segment
-        assert J == pytest.approx(m * l * l / 12, rel=1e-14)  # and m l^2 / 12 about it
+        assert_within(abs(c - l / 2), 1e-15 * l / 2, "c")  # homogeneous rod: CoM at mid-segment
+        assert_within(abs(J - m * l * l / 12), 1e-14 * m * l * l / 12, "J")  # and m l^2 / 12
     assert p.J_r == 5.0 and p.k_B == 600.0 and p.k_C == 1500.0
-    assert p.alpha12 == pytest.approx(math.radians(-60), rel=1e-15)
-    assert p.alpha23 == pytest.approx(math.radians(25), rel=1e-15)
+    assert_within(abs(p.alpha12 - math.radians(-60)), 1e-15 * math.radians(60), "alpha12")
+    assert_within(abs(p.alpha23 - math.radians(25)), 1e-15 * math.radians(25), "alpha23")
     assert p.g == 9.81
 
 
@@ -46,8 +47,8 @@ def test_standing_drop_puts_the_com_over_the_origin_and_E0_is_20_J_above_it() ->
     d = mujoco.MjData(model)
     d.qpos[:] = x[:6]
     mujoco.mj_forward(model, d)
-    assert abs(d.subtree_com[1, 0]) < 1e-15
-    assert com_offset_x(p, x[:6]) == pytest.approx(-x[0], rel=1e-15)
+    assert_within(abs(d.subtree_com[1, 0]), 1e-15, "x_G")
+    assert_within(abs(com_offset_x(p, x[:6]) + x[0]), 1e-15 * abs(x[0]), "x_A")
     assert Gains().E0 == pytest.approx(d.energy[0] + d.energy[1] + 20.0, abs=1e-4)
 
 

@@ -12,6 +12,7 @@ import functools
 import mujoco
 import numpy as np
 import pytest
+from margins import assert_within
 from scipy.integrate import solve_ivp
 
 from analysis.poincare import StrideError
@@ -73,7 +74,8 @@ def test_mass_matrix_bias_and_springs_equal_mujoco() -> None:
                 rel(dy.spring_force(rc, q), d.qfrc_spring),
             ],
         )
-    assert np.all(worst <= 1e-9), worst
+    for w, what in zip(worst, ("H", "C - Q_gravity", "spring torques")):
+        assert_within(w, 1e-9, f"rel. difference of {what} to MuJoCo")
 
 
 def test_com_Pi_A_and_energy_equal_mujoco() -> None:
@@ -86,9 +88,11 @@ def test_com_Pi_A_and_energy_equal_mujoco() -> None:
         P = dy.pose(rc, list(q))
         x_G, z_G, xdot_G, zdot_G = dy.com(rc, P, list(q), list(qdot))
         cm = com_motion(m, d)
-        assert np.allclose([x_G, z_G, xdot_G, zdot_G], cm[:4], rtol=0, atol=1e-12)
-        assert dy.Pi_A(rc, P, list(qdot)) == pytest.approx(cm.Pi_A, rel=1e-12)
-        assert dy.energy(rc, P, list(q), list(qdot)) == pytest.approx(energy(d), rel=1e-12)
+        assert_within(np.abs(np.subtract([x_G, z_G, xdot_G, zdot_G], cm[:4])).max(), 1e-12, "G")
+        Pi_A = dy.Pi_A(rc, P, list(qdot))
+        assert_within(abs(Pi_A - cm.Pi_A), 1e-12 * abs(cm.Pi_A), "Pi_A")
+        E = dy.energy(rc, P, list(q), list(qdot))
+        assert_within(abs(E - energy(d)), 1e-12 * abs(energy(d)), "E")
 
 
 def test_structured_solves_equal_eq_1_and_eq_9() -> None:
@@ -101,11 +105,11 @@ def test_structured_solves_equal_eq_1_and_eq_9() -> None:
         H = dy.mass_matrix(rc, q)
         rhs = dy.generalized_force(rc, q, tau) - dy.coriolis(rc, q, qdot)
         qddot = dy.flight_qddot(rc, P, list(q), list(qdot), list(tau))
-        assert rel(qddot, np.linalg.solve(H, rhs)) <= 1e-12
+        assert_within(rel(qddot, np.linalg.solve(H, rhs)), 1e-12, "flight qddot")
         qddot_G, lam = dy.stance_qddot(rc, P, list(q), list(qdot), list(tau))
         qddot_kkt, lam_kkt = dy.contact_force_kkt(rc, q, qdot, tau)
-        assert rel(qddot_G, qddot_kkt) <= 1e-12
-        assert rel(lam, lam_kkt) <= 1e-12
+        assert_within(rel(qddot_G, qddot_kkt), 1e-12, "stance qddot")
+        assert_within(rel(lam, lam_kkt), 1e-12, "lambda")
 
 
 def _energy(fields: Fields, X: np.ndarray) -> complex:
@@ -128,7 +132,8 @@ def test_power_balance_with_the_controller(phase: str) -> None:
         x = Xk.tolist()
         tau = np.array(torques(dy.pose(fields.rc, x), x))
         power = tau @ Xk[9:12]
-        assert _dE_dt(fields, f, Xk) == pytest.approx(power, rel=1e-8, abs=1e-8 * np.abs(tau).max())
+        tol = max(1e-8 * abs(power), 1e-8 * np.abs(tau).max())
+        assert_within(abs(_dE_dt(fields, f, Xk) - power), tol, "dE/dt - tau . qdot")
 
 
 @pytest.mark.parametrize("phase", ["flight", "stance"])
@@ -139,7 +144,7 @@ def test_energy_is_constant_with_torques_off(phase: str) -> None:
     f = getattr(fields, phase)
     sol = solve_ivp(lambda t, y: f(y), (0, 1.0), x0, method="DOP853", rtol=1e-12, atol=1e-12)
     E = np.array([_energy(fields, X) for X in sol.y.T])
-    assert np.abs(E - E[0]).max() <= 1e-8 * abs(E[0])
+    assert_within(np.abs(E - E[0]).max(), 1e-8 * abs(E[0]), "energy drift")
 
 
 def test_newton_law_for_the_com_in_stance() -> None:
@@ -153,7 +158,7 @@ def test_newton_law_for_the_com_in_stance() -> None:
         a_G = np.array([xdot_G.imag, zdot_G.imag]) / H_CS
         lam = fields.contact_force(X)
         expected = np.array([0.0, -rc.params.g]) * rc.M - lam
-        assert np.abs(rc.M * a_G - expected).max() <= 1e-9 * rc.M * rc.params.g
+        assert_within(np.abs(rc.M * a_G - expected).max(), 1e-9 * rc.M * rc.params.g, "M a_G")
 
 
 def test_impact_projector_and_carnot_energy_loss() -> None:
@@ -162,15 +167,15 @@ def test_impact_projector_and_carnot_energy_loss() -> None:
     for s in states:
         q, qdot = s[:6], s[6:]
         H, Pc = dy.mass_matrix(rc, q), dy.impact_projector(rc, q)
-        assert np.abs(Pc @ Pc - Pc).max() <= 1e-12 * np.abs(Pc).max()
-        assert np.abs(H @ Pc - (H @ Pc).T).max() <= 1e-12 * np.abs(H).max()
+        assert_within(np.abs(Pc @ Pc - Pc).max(), 1e-12 * np.abs(Pc).max(), "P_c^2 - P_c")
+        assert_within(np.abs(H @ Pc - (H @ Pc).T).max(), 1e-12 * np.abs(H).max(), "H P_c sym.")
         qdot_plus = dy.impact(rc, q, qdot)
-        assert np.abs(dy.GAMMA_Q @ qdot_plus).max() <= 1e-12 * np.abs(qdot).max()
+        assert_within(np.abs(dy.GAMMA_Q @ qdot_plus).max(), 1e-12 * np.abs(qdot).max(), "G qd+")
         T_minus, T_plus = 0.5 * qdot @ H @ qdot, 0.5 * qdot_plus @ H @ qdot_plus
         jump = qdot - qdot_plus
-        assert T_minus - T_plus == pytest.approx(
-            0.5 * jump @ H @ jump, rel=1e-12, abs=1e-12 * T_minus
-        )
+        carnot = 0.5 * jump @ H @ jump
+        tol = max(1e-12 * abs(carnot), 1e-12 * T_minus)
+        assert_within(abs(T_minus - T_plus - carnot), tol, "Carnot loss")
 
 
 @pytest.mark.parametrize("phase", ["flight", "stance"])
@@ -183,19 +188,21 @@ def test_complex_step_jacobian_matches_finite_differences(phase: str) -> None:
     J_fd = np.column_stack(
         [(f(X + h[j] * e) - f(X - h[j] * e)) / (2 * h[j]) for j, e in enumerate(np.eye(14))]
     )
-    assert np.abs(J - J_fd).max() <= 1e-6 * np.abs(J).max()
+    assert_within(np.abs(J - J_fd).max(), 1e-6 * np.abs(J).max(), "J - J_fd")
 
 
 def test_stride_records_sigma_speed_and_friction() -> None:
     x, rec = gait()
     info, fields = rec.info, model().fields
-    assert info.period == pytest.approx(info.flight_time + info.stance_time, rel=1e-15)
+    parts = info.flight_time + info.stance_time
+    assert_within(abs(info.period - parts), 1e-15 * parts, "period")
     dx_G = fields.x_G(rec.stance.X_end) - fields.x_G(np.append(x, 0.0))
-    assert info.sigma == pytest.approx(dx_G - info.period * model().v_d, abs=1e-12)
-    assert info.speed == pytest.approx(dx_G / info.period, rel=1e-12)
+    assert_within(abs(info.sigma - (dx_G - info.period * model().v_d)), 1e-12, "sigma")
+    assert_within(abs(info.speed - dx_G / info.period), 1e-12 * abs(dx_G / info.period), "speed")
     assert 0.3 < info.required_friction < 2.0
     assert 0 < info.toe_apex < 0.1
-    assert rec.x_next[12] == pytest.approx(x[12] - model().gains.P_sigma * info.sigma, rel=1e-14)
+    K_v = x[12] - model().gains.P_sigma * info.sigma
+    assert_within(abs(rec.x_next[12] - K_v), 1e-14 * abs(K_v), "K_v (eq. 22)")
 
 
 def test_tiptoe_into_the_ground_before_touchdown_is_armed_raises() -> None:

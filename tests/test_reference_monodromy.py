@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from margins import assert_within
 from scipy.optimize import linear_sum_assignment
 
 from analysis.cli import main
@@ -51,22 +52,23 @@ def on_section(DP: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("case", "ABC")
 def test_orbit_residual_and_speed(case: str) -> None:
     a = analysed(case)
-    assert a.orbit.residual <= 1e-9
-    assert a.orbit.info.speed == pytest.approx(CASES[case].v_d, abs=1e-9)
-    assert abs(a.orbit.info.sigma) <= 1e-9
-    assert a.orbit.shift == pytest.approx(a.orbit.info.speed * a.orbit.info.period, abs=1e-9)
+    assert_within(a.orbit.residual, 1e-9, "orbit residual")
+    assert_within(abs(a.orbit.info.speed - CASES[case].v_d), 1e-9, "speed - v_d")
+    assert_within(abs(a.orbit.info.sigma), 1e-9, "sigma")
+    shift = a.orbit.info.speed * a.orbit.info.period
+    assert_within(abs(a.orbit.shift - shift), 1e-9, "shift")
 
 
 @pytest.mark.parametrize("case", "ABC")
 def test_saltation_equals_finite_differences(case: str) -> None:
     a = analysed(case)
     DP_s, DP_fd = on_section(a.saltation.DP), a.fd.DP
-    assert np.abs(DP_s - DP_fd).max() <= 1e-6 * np.abs(DP_s).max()
+    assert_within(np.abs(DP_s - DP_fd).max(), 1e-6 * np.abs(DP_s).max(), "DP")
     dDP_s = on_section(a.saltation.dDP_dPsigma)
-    assert np.abs(dDP_s - a.fd.dDP_dPsigma).max() <= 1e-6 * np.abs(dDP_s).max()
+    assert_within(np.abs(dDP_s - a.fd.dDP_dPsigma).max(), 1e-6 * np.abs(dDP_s).max(), "dDP")
     fl_s, fl_fd = analyse(a.saltation), analyse(a.fd)
     order, difference = match(fl_s, fl_fd)
-    assert difference <= 1e-5
+    assert_within(difference, 1e-5, "mu")
     assert [m.label for m in fl_s.multipliers] == [fl_fd.multipliers[j].label for j in order]
 
 
@@ -75,13 +77,13 @@ def test_spectrum_translation_four_structural_zeros_eight_others(case: str) -> N
     a = analysed(case)
     fl = analyse(a.saltation)
     mu = np.array([m.mu for m in fl.multipliers])
-    assert np.sort(np.abs(mu)) == pytest.approx(
-        np.sort(np.abs(np.linalg.eigvals(a.saltation.DP))), abs=1e-9
-    )
+    eig = np.sort(np.abs(np.linalg.eigvals(a.saltation.DP)))
+    assert_within(np.abs(np.sort(np.abs(mu)) - eig).max(), 1e-9, "|mu| vs eigvals")
     (translation,) = fl.of("translation")
-    assert translation.mu == pytest.approx(1.0, abs=1e-12)
+    assert_within(abs(translation.mu - 1.0), 1e-12, "translation mu - 1")
     structural = fl.of("structural")
-    assert len(structural) == 4 and max(abs(m.mu) for m in structural) <= 1e-10
+    assert len(structural) == 4
+    assert_within(max(abs(m.mu) for m in structural), 1e-10, "structural mu")
     controlled, internal = fl.of("controlled"), fl.of("internal")
     assert len(controlled) + len(internal) == 8
     assert len(controlled) == 2 and controlled[0].mu == pytest.approx(np.conj(controlled[1].mu))
@@ -108,7 +110,7 @@ def test_contact_columns_carry_no_multiplier() -> None:
     assert min(np.abs(c).max() for c in columns) > 1e-2  # the columns themselves are not zero
     mu_full, mu_fd = np.linalg.eigvals(full), np.linalg.eigvals(a.fd.DP)
     rows, cols = linear_sum_assignment(np.abs(mu_full[:, None] - mu_fd[None, :]))
-    assert np.abs(mu_full[rows] - mu_fd[cols]).max() <= 1e-10
+    assert_within(np.abs(mu_full[rows] - mu_fd[cols]).max(), 1e-10, "mu with contact columns")
 
 
 def test_eq_27_has_multiplier_one_where_DP_has_the_section_zero() -> None:
@@ -117,7 +119,7 @@ def test_eq_27_has_multiplier_one_where_DP_has_the_section_zero() -> None:
     mu_27 = np.linalg.eigvals(lin.Phi_27)
     mu_DP = np.append(np.linalg.eigvals(lin.DP), 1.0)
     rows, cols = linear_sum_assignment(np.abs(mu_27[:, None] - mu_DP[None, :]))
-    assert np.abs(mu_27[rows] - mu_DP[cols]).max() <= 1e-8
+    assert_within(np.abs(mu_27[rows] - mu_DP[cols]).max(), 1e-8, "mu of eq. 27 vs DP")
     assert np.sum(np.abs(mu_27 - 1) < 1e-8) == 2  # translation and the flow direction
 
 
@@ -137,10 +139,12 @@ def test_controlled_multiplier_is_the_one_P_sigma_moves() -> None:
     a = analysed("A")
     zero = a.model.with_gains(Gains().with_(P_sigma=0.0))
     x_next, info, DP0 = linearize(zero, a.orbit.x_hat, "saltation")
-    assert isinstance(info, StrideInfo) and np.abs(x_next - a.orbit.x_hat)[1:].max() <= 1e-9
-    assert np.abs(DP0.DP[K_V] - np.eye(13)[K_V]).max() <= 1e-12  # K_v row: e_Kv^T
+    assert isinstance(info, StrideInfo)
+    assert_within(np.abs(x_next - a.orbit.x_hat)[1:].max(), 1e-9, "orbit at P_sigma = 0")
+    assert_within(np.abs(DP0.DP[K_V] - np.eye(13)[K_V]).max(), 1e-12, "K_v row")  # e_Kv^T
     P = a.model.gains.P_sigma
-    assert np.abs(a.saltation.DP - (DP0.DP + P * a.saltation.dDP_dPsigma)).max() <= 1e-10
+    linear = DP0.DP + P * a.saltation.dDP_dPsigma
+    assert_within(np.abs(a.saltation.DP - linear).max(), 1e-10, "DP linear in P_sigma")
     idx = np.ix_(NONTRIVIAL_COORDS, NONTRIVIAL_COORDS)
     A0, dA = DP0.DP[idx], a.saltation.dDP_dPsigma[idx]
     start = np.linalg.eigvals(A0 + P * dA)
@@ -149,7 +153,7 @@ def test_controlled_multiplier_is_the_one_P_sigma_moves() -> None:
     controlled = [m.mu for m in fl.of("controlled")]
     neutral = [i for i, mu in enumerate(end) if abs(mu - 1) < 1e-9]
     assert len(neutral) == 1
-    assert min(abs(start[neutral[0]] - mu) for mu in controlled) < 1e-9
+    assert_within(min(abs(start[neutral[0]] - mu) for mu in controlled), 1e-9, "tracked mu")
     for m in fl.of("internal"):
         i = int(np.argmin(np.abs(start - m.mu)))
         assert abs(end[i] - 1) > 0.1
@@ -159,7 +163,7 @@ def test_variational_integration_is_converged_on_the_state_grid() -> None:
     a = analysed("B")
     one = linearize_reference(a.model, a.orbit.x_hat).DP
     two = linearize_reference(a.model, a.orbit.x_hat, substeps=2).DP
-    assert np.abs(one - two).max() <= 1e-9 * np.abs(one).max()
+    assert_within(np.abs(one - two).max(), 1e-9 * np.abs(one).max(), "DP substeps 1 vs 2")
 
 
 def test_no_orbit_errors_name_v_d_and_the_reason() -> None:
@@ -210,10 +214,11 @@ def test_cli_floquet_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert len(r["multipliers"]) == len(r["fd_multipliers"]) == 13
     for m in r["multipliers"] + r["fd_multipliers"]:
         assert set(m) == {"re", "im", "abs", "dmu_dPsigma", "label"}
-    assert r["residual"] <= 1e-9 and r["fd_vs_saltation"] <= 1e-5
+    assert_within(r["residual"], 1e-9, "residual")
+    assert_within(r["fd_vs_saltation"], 1e-5, "fd_vs_saltation")
     assert r["internal_stable"] is True and r["orbit_stable"] is True
     assert [m["label"] for m in r["multipliers"]].count("structural") == 4
-    assert analysed("B").orbit.info.period == pytest.approx(r["period"], abs=1e-9)
+    assert_within(abs(analysed("B").orbit.info.period - r["period"]), 1e-9, "period")
 
 
 def test_cli_floquet_text(capsys: pytest.CaptureFixture[str]) -> None:

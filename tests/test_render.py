@@ -13,6 +13,7 @@ import imageio.v3 as iio
 import mujoco
 import numpy as np
 import pytest
+from margins import assert_within
 
 from mjhop import cli, render
 from mjhop.gait import GaitTable
@@ -47,7 +48,7 @@ def _hopper_pixels(seg: np.ndarray, model: mujoco.MjModel) -> np.ndarray:
 
 
 def test_simulated_trajectory_samples_real_time_frames(drop_traj: render.Trajectory) -> None:
-    assert drop_traj.t == pytest.approx(np.arange(10) / 25.0, abs=1e-12)
+    assert_within(np.abs(drop_traj.t - np.arange(10) / 25.0).max(), 1e-12, "frame times")
     # the drop: the tiptoe starts 5 cm up, lands (z_A ~ 0) and lifts off again
     z_A = drop_traj.qpos[:, 1]
     assert z_A[0] == pytest.approx(0.05)
@@ -183,7 +184,7 @@ def test_plot_of_a_log(log_path: Path, tmp_path: Path) -> None:
     d.qpos[:] = log.state["q"][100]
     mujoco.mj_forward(m, d)
     root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
-    assert series["z_G"][100] == pytest.approx(d.subtree_com[root, 2], abs=1e-12)
+    assert_within(abs(series["z_G"][100] - d.subtree_com[root, 2]), 1e-12, "z_G")
 
 
 def test_stance_intervals() -> None:

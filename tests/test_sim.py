@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from margins import assert_within
 
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
@@ -67,7 +68,7 @@ def test_joint_velocities_5ms_after_touchdown_match_the_ideal_impact(case: str) 
         )
         mujoco.mj_step2(twin, td)
     assert sim.phase is Phase.STANCE
-    assert sim.time - sim.ev.t_touchdown == pytest.approx(0.005, abs=1e-9)
+    assert_within(abs(sim.time - sim.ev.t_touchdown - 0.005), 1e-9, "5 ms")
     soft, ideal = sim.data.qvel[2:], td.qvel
     assert np.linalg.norm(soft - ideal) / np.linalg.norm(ideal) <= 0.05
 
@@ -230,7 +231,7 @@ def test_liftoff_is_where_the_eq9_contact_force_vanishes(backend: str) -> None:
     kkt = np.block([[H, G.T], [G, np.zeros((2, 2))]])
     rhs = np.concatenate([d.qfrc_smooth, np.zeros(2)])
     lam = np.linalg.solve(kkt, rhs)[-2:]
-    assert sim._rigid_normal_force() == pytest.approx(-lam[1], rel=1e-10)
+    assert_within(abs(sim._rigid_normal_force() + lam[1]), 1e-10 * abs(lam[1]), "lambda_z")
     assert -lam[1] > 0  # the ground pushes in mid-stance
     while sim.step() is not Event.LIFTOFF:
         pass
