@@ -40,6 +40,7 @@ def mujoco(case: str) -> ModelResult:
 @pytest.mark.parametrize("case", ["A", "B", "C"])
 def test_mujoco_multipliers_agree_with_the_reference_model(case: str) -> None:
     mj, ref = mujoco(case), reference(case)
+    # Newton stops at residual <= 1e-9 (periodic_orbit's tol): this holds by construction
     assert_within(mj.orbit.residual, 1e-8, "orbit residual")
     cmp = compare(mj, ref)
     assert cmp.max_nontrivial_diff <= 0.02

@@ -34,6 +34,8 @@ def test_run_json_has_the_documented_keys() -> None:
                                    "speed_spread", "settled_impacts"}  # fmt: skip
     # sigma and K_v obey eqs. (18), (22) stride by stride
     for prev, s in zip(doc["strides"], doc["strides"][1:]):
+        # derived: both sides are <= 3 roundings of numbers below 1 (|speed|, |v_d|, period,
+        # |K_v|), so within a few 1e-16 of each other (measured: equal)
         sigma = (s["speed"] - doc["v_d"]) * s["period"]
         assert_within(abs(s["sigma"] - sigma), 1e-15, "sigma (eq. 18)")
         assert_within(abs(s["K_v"] - (prev["K_v"] - 0.2 * s["sigma"])), 1e-15, "K_v (eq. 22)")

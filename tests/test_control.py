@@ -36,8 +36,10 @@ def test_flight_law_complex_step_matches_hand_jacobian() -> None:
         z = x.astype(complex)
         z[j] += 1j * h
         col = np.array([t.imag / h for t in flight_torques(G, *z)])
-        err = np.abs(col - expected[:, j]) / (1e-14 + 1e-14 * np.abs(expected[:, j]))
-        assert_within(err.max(), 1.0, "d torque / (1e-14 + 1e-14 |d torque|)")
+        # derived: the imaginary part is h times a sum of <= 3 gain products, so within a few
+        # eps of the hand value; 1e-14 (1 + |d torque|) is >= 45 eps (measured: equal)
+        err = np.abs(col - expected[:, j]) / (1e-14 * (1 + np.abs(expected[:, j])))
+        assert_within(err.max(), 1.0, "d torque / (1e-14 (1 + |d torque|))")
 
 
 def test_stance_law_drives_both_joints_to_extension_below_E0() -> None:

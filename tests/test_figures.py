@@ -64,6 +64,8 @@ def test_fig3_plots_the_simulators_paths(fig3_data: figures.Fig3Data) -> None:
         p = fig3_data.cases[name]
         ref = _direct(v_d, HOPS)
         np.testing.assert_array_equal(p.x_hat0, ref["x0"])
+        # the same binary on the same inputs in one process: measured equal; 1e-12 s (m) is
+        # 4500 eps of the data's scale, room for an equivalent order of operations
         assert_within(np.abs(p.liftoffs - ref["liftoffs"]).max(), 1e-12, "lift-off times")
         # every plotted sample is a step of the direct run, with the same G and A, B, C, D
         idx = np.searchsorted(ref["t"], p.t - 1e-12)
@@ -118,6 +120,7 @@ def test_fig3_reference_overlay_follows_the_simulator() -> None:
     for j in (0, 1):
         mj = np.interp(ref["t"], p.t, p.com[:, j])
         assert np.abs(ref["com"][:, j] - mj).max() < 5e-3
+    # measured 5.9e-18 m: the pinned tiptoe's height is round-off of its kinematics
     assert_within(abs(ref["toe"][:, 1].min()), 1e-9, "z_A")  # the rigid tiptoe rests on z = 0
 
 

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
-from margins import assert_within
+from margins import EPS, assert_within
 
 from mjhop.params import (
     CASES,
@@ -30,9 +30,12 @@ def test_params_are_the_issue_parameter_set() -> None:
         (p.m2, p.l2, p.c2, p.J2),
         (p.m3, p.l3, p.c3, p.J3),
     ):
+        # derived: the MJCF's decimals against <= 3 roundings of the same numbers, no libm or
+        # BLAS: within 2 eps (measured <= 1.2 eps; the tolerances are 4.5 eps and 45 eps)
         assert_within(abs(c - l / 2), 1e-15 * l / 2, "c")  # homogeneous rod: CoM at mid-segment
         assert_within(abs(J - m * l * l / 12), 1e-14 * m * l * l / 12, "J")  # and m l^2 / 12
     assert p.J_r == 5.0 and p.k_B == 600.0 and p.k_C == 1500.0
+    # derived: springref is written as repr(radians(angle)), so at most one rounding apart
     assert_within(abs(p.alpha12 - math.radians(-60)), 1e-15 * math.radians(60), "alpha12")
     assert_within(abs(p.alpha23 - math.radians(25)), 1e-15 * math.radians(25), "alpha23")
     assert p.g == 9.81
@@ -47,7 +50,11 @@ def test_standing_drop_puts_the_com_over_the_origin_and_E0_is_20_J_above_it() ->
     d = mujoco.MjData(model)
     d.qpos[:] = x[:6]
     mujoco.mj_forward(model, d)
-    assert_within(abs(d.subtree_com[1, 0]), 1e-15, "x_G")
+    # derived: x_G is a mass-weighted mean of body positions, each a chain of <= 4 rotated
+    # segments (a few roundings each, at most l1 + l2 + l3 long): 8 eps (l1 + l2 + l3)
+    # (measured 0.26 eps (l1 + l2 + l3); cos/sin come from this machine's libm)
+    assert_within(abs(d.subtree_com[1, 0]), 8 * EPS * (p.l1 + p.l2 + p.l3), "x_G")
+    # standing_drop places x_A with com_offset_x itself: the same operations, equal
     assert_within(abs(com_offset_x(p, x[:6]) + x[0]), 1e-15 * abs(x[0]), "x_A")
     assert Gains().E0 == pytest.approx(d.energy[0] + d.energy[1] + 20.0, abs=1e-4)
 

@@ -12,7 +12,7 @@ import functools
 import mujoco
 import numpy as np
 import pytest
-from margins import assert_within
+from margins import EPS, assert_within
 from scipy.integrate import solve_ivp
 
 from analysis.poincare import StrideError
@@ -55,6 +55,12 @@ def rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b))
 
 
+def two_solves_bound(A: np.ndarray) -> float:
+    """Derived bound on rel() between two backward-stable solves of A x = b (each with a
+    backward error of about n eps, so a forward error up to cond(A) n eps): 2 n eps cond(A)."""
+    return 2 * len(A) * EPS * float(np.linalg.cond(A))
+
+
 def test_mass_matrix_bias_and_springs_equal_mujoco() -> None:
     m, rc = mujoco_model(), model().fields.rc
     d = mujoco.MjData(m)
@@ -74,7 +80,7 @@ def test_mass_matrix_bias_and_springs_equal_mujoco() -> None:
                 rel(dy.spring_force(rc, q), d.qfrc_spring),
             ],
         )
-    for w, what in zip(worst, ("H", "C - Q_gravity", "spring torques")):
+    for w, what in zip(worst, ("H", "C - Q_gravity", "spring torques")):  # measured <= 7.4e-15
         assert_within(w, 1e-9, f"rel. difference of {what} to MuJoCo")
 
 
@@ -88,6 +94,7 @@ def test_com_Pi_A_and_energy_equal_mujoco() -> None:
         P = dy.pose(rc, list(q))
         x_G, z_G, xdot_G, zdot_G = dy.com(rc, P, list(q), list(qdot))
         cm = com_motion(m, d)
+        # measured margins: G 2.7e-15 m (m/s), Pi_A and E 6e-14 relative: >= 375x
         assert_within(np.abs(np.subtract([x_G, z_G, xdot_G, zdot_G], cm[:4])).max(), 1e-12, "G")
         Pi_A = dy.Pi_A(rc, P, list(qdot))
         assert_within(abs(Pi_A - cm.Pi_A), 1e-12 * abs(cm.Pi_A), "Pi_A")
@@ -105,11 +112,13 @@ def test_structured_solves_equal_eq_1_and_eq_9() -> None:
         H = dy.mass_matrix(rc, q)
         rhs = dy.generalized_force(rc, q, tau) - dy.coriolis(rc, q, qdot)
         qddot = dy.flight_qddot(rc, P, list(q), list(qdot), list(tau))
-        assert_within(rel(qddot, np.linalg.solve(H, rhs)), 1e-12, "flight qddot")
+        # derived bounds (cond(H) ~ 1e4 here; measured at most 0.013 and 0.007 of them)
+        assert_within(rel(qddot, np.linalg.solve(H, rhs)), two_solves_bound(H), "flight qddot")
         qddot_G, lam = dy.stance_qddot(rc, P, list(q), list(qdot), list(tau))
         qddot_kkt, lam_kkt = dy.contact_force_kkt(rc, q, qdot, tau)
-        assert_within(rel(qddot_G, qddot_kkt), 1e-12, "stance qddot")
-        assert_within(rel(lam, lam_kkt), 1e-12, "lambda")
+        kkt = np.block([[H, dy.GAMMA_Q.T], [dy.GAMMA_Q, np.zeros((2, 2))]])
+        assert_within(rel(qddot_G, qddot_kkt), two_solves_bound(kkt), "stance qddot")
+        assert_within(rel(lam, lam_kkt), two_solves_bound(kkt), "lambda")
 
 
 def _energy(fields: Fields, X: np.ndarray) -> complex:
@@ -167,6 +176,7 @@ def test_impact_projector_and_carnot_energy_loss() -> None:
     for s in states:
         q, qdot = s[:6], s[6:]
         H, Pc = dy.mass_matrix(rc, q), dy.impact_projector(rc, q)
+        # measured margins: 2300x, 940x, 3700x and 240x (Carnot) over these 11 states
         assert_within(np.abs(Pc @ Pc - Pc).max(), 1e-12 * np.abs(Pc).max(), "P_c^2 - P_c")
         assert_within(np.abs(H @ Pc - (H @ Pc).T).max(), 1e-12 * np.abs(H).max(), "H P_c sym.")
         qdot_plus = dy.impact(rc, q, qdot)
@@ -194,6 +204,9 @@ def test_complex_step_jacobian_matches_finite_differences(phase: str) -> None:
 def test_stride_records_sigma_speed_and_friction() -> None:
     x, rec = gait()
     info, fields = rec.info, model().fields
+    # period and speed are the same operations as in stride() and K_v one rounding more:
+    # derived, equal to within a few eps (measured: equal); sigma is the integrated xi of
+    # eq. (18) against x_G differences, measured 2.3e-15 (a 400x margin)
     parts = info.flight_time + info.stance_time
     assert_within(abs(info.period - parts), 1e-15 * parts, "period")
     dx_G = fields.x_G(rec.stance.X_end) - fields.x_G(np.append(x, 0.0))

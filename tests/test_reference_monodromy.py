@@ -52,6 +52,7 @@ def on_section(DP: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("case", "ABC")
 def test_orbit_residual_and_speed(case: str) -> None:
     a = analysed(case)
+    # Newton stops at residual <= 1e-9 (periodic_orbit's tol); the rest, measured: >= 500x
     assert_within(a.orbit.residual, 1e-9, "orbit residual")
     assert_within(abs(a.orbit.info.speed - CASES[case].v_d), 1e-9, "speed - v_d")
     assert_within(abs(a.orbit.info.sigma), 1e-9, "sigma")
@@ -77,6 +78,7 @@ def test_spectrum_translation_four_structural_zeros_eight_others(case: str) -> N
     a = analysed(case)
     fl = analyse(a.saltation)
     mu = np.array([m.mu for m in fl.multipliers])
+    # measured margins: |mu| 3500x, translation exact, structural zeros 160x (6e-13)
     eig = np.sort(np.abs(np.linalg.eigvals(a.saltation.DP)))
     assert_within(np.abs(np.sort(np.abs(mu)) - eig).max(), 1e-9, "|mu| vs eigvals")
     (translation,) = fl.of("translation")
@@ -110,6 +112,7 @@ def test_contact_columns_carry_no_multiplier() -> None:
     assert min(np.abs(c).max() for c in columns) > 1e-2  # the columns themselves are not zero
     mu_full, mu_fd = np.linalg.eigvals(full), np.linalg.eigvals(a.fd.DP)
     rows, cols = linear_sum_assignment(np.abs(mu_full[:, None] - mu_fd[None, :]))
+    # zero rows: the same spectrum, measured equal (1e-10 leaves any LAPACK its round-off)
     assert_within(np.abs(mu_full[rows] - mu_fd[cols]).max(), 1e-10, "mu with contact columns")
 
 
@@ -140,6 +143,7 @@ def test_controlled_multiplier_is_the_one_P_sigma_moves() -> None:
     zero = a.model.with_gains(Gains().with_(P_sigma=0.0))
     x_next, info, DP0 = linearize(zero, a.orbit.x_hat, "saltation")
     assert isinstance(info, StrideInfo)
+    # measured: the orbit 2e-12 (500x), the K_v row and the linearity in P_sigma exact
     assert_within(np.abs(x_next - a.orbit.x_hat)[1:].max(), 1e-9, "orbit at P_sigma = 0")
     assert_within(np.abs(DP0.DP[K_V] - np.eye(13)[K_V]).max(), 1e-12, "K_v row")  # e_Kv^T
     P = a.model.gains.P_sigma
@@ -214,7 +218,7 @@ def test_cli_floquet_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert len(r["multipliers"]) == len(r["fd_multipliers"]) == 13
     for m in r["multipliers"] + r["fd_multipliers"]:
         assert set(m) == {"re", "im", "abs", "dmu_dPsigma", "label"}
-    assert_within(r["residual"], 1e-9, "residual")
+    assert_within(r["residual"], 1e-9, "residual")  # Newton's tol: by construction
     assert_within(r["fd_vs_saltation"], 1e-5, "fd_vs_saltation")
     assert r["internal_stable"] is True and r["orbit_stable"] is True
     assert [m["label"] for m in r["multipliers"]].count("structural") == 4

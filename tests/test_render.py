@@ -48,6 +48,7 @@ def _hopper_pixels(seg: np.ndarray, model: mujoco.MjModel) -> np.ndarray:
 
 
 def test_simulated_trajectory_samples_real_time_frames(drop_traj: render.Trajectory) -> None:
+    # measured equal (the same binary on the same inputs in one process); 1e-12 s is 4500 eps
     assert_within(np.abs(drop_traj.t - np.arange(10) / 25.0).max(), 1e-12, "frame times")
     # the drop: the tiptoe starts 5 cm up, lands (z_A ~ 0) and lifts off again
     z_A = drop_traj.qpos[:, 1]
@@ -184,6 +185,7 @@ def test_plot_of_a_log(log_path: Path, tmp_path: Path) -> None:
     d.qpos[:] = log.state["q"][100]
     mujoco.mj_forward(m, d)
     root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
+    # measured equal (the same binary on the same inputs in one process); 1e-12 m is 4500 eps
     assert_within(abs(series["z_G"][100] - d.subtree_com[root, 2]), 1e-12, "z_G")
 
 
