@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
@@ -72,7 +74,9 @@ def map_many(
         return [pmap(x) for x in states]
     with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
         try:
-            return list(pool.map(partial(_stride, pmap), states))
+            with _sigint_held():  # map submits every stride at once: the workers fork here
+                results = pool.map(partial(_stride, pmap), states)
+            return list(results)
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
@@ -80,6 +84,20 @@ def map_many(
 
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold SIGINT back while the pool forks: a Ctrl-C that lands in a fork is raised inside
+    an at-fork hook (logging's), where Python prints and drops it. Released, it is raised here."""
+    if not hasattr(signal, "pthread_sigmask"):  # no signal masks (Windows): nothing forks there
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 #: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they

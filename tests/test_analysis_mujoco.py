@@ -19,7 +19,7 @@ from margins import assert_within
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
 from analysis.floquet import analyse
-from analysis.monodromy import monodromy
+from analysis.monodromy import map_many, monodromy
 from analysis.mujoco_map import MuJoCoMap
 from analysis.reference import ReferenceModel
 from analysis.sweep import evaluate, parse_speeds
@@ -203,3 +203,22 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
     assert list(tmp_path.iterdir()) == []  # no PNG, no partial file
     time.sleep(0.5)
     assert all(not Path(f"/proc/{w}").exists() for w in workers)
+
+
+_interrupt_next_fork = [False]
+
+
+def _sigint_before_fork() -> None:
+    if _interrupt_next_fork[0]:
+        _interrupt_next_fork[0] = False
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_a_ctrl_c_while_the_pool_forks_its_workers_still_interrupts() -> None:
+    """A SIGINT that lands while map_many's pool forks (here sent from an at-fork hook, as a
+    Ctrl-C on a loaded machine can) must not be lost in Python's at-fork hooks: the map stops."""
+    os.register_at_fork(before=_sigint_before_fork)  # stays registered, disarmed once it fired
+    _interrupt_next_fork[0] = True
+    with pytest.raises(KeyboardInterrupt):
+        map_many(np.abs, [np.ones(3)] * 4, workers=2)
+    assert not _interrupt_next_fork[0]  # the hook did fire: a fork happened
