@@ -22,6 +22,7 @@ dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same s
 from __future__ import annotations
 
 import signal
+import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -74,7 +75,7 @@ def map_many(
         return [pmap(x) for x in states]
     with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
         try:
-            with _sigint_held():  # map submits every stride at once: the workers fork here
+            with _sigint_deferred():  # map submits every stride at once: the workers fork here
                 results = pool.map(partial(_stride, pmap), states)
             return list(results)
         except KeyboardInterrupt:
@@ -87,17 +88,23 @@ def _ignore_sigint() -> None:
 
 
 @contextmanager
-def _sigint_held() -> Iterator[None]:
-    """Hold SIGINT back while the pool forks: a Ctrl-C that lands in a fork is raised inside
-    an at-fork hook (logging's), where Python prints and drops it. Released, it is raised here."""
-    if not hasattr(signal, "pthread_sigmask"):  # no signal masks (Windows): nothing forks there
+def _sigint_deferred() -> Iterator[None]:
+    """Defer a Ctrl-C while the pool forks: one whose handler runs inside an at-fork hook
+    (logging's) is printed and dropped by Python. Noted here instead, it is re-raised after.
+    Only the main thread runs Python's signal handlers, so only there can one be dropped."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, previous)
+    if caught and callable(previous):
+        previous(signal.SIGINT, None)  # the default handler raises KeyboardInterrupt
+    elif caught and previous == signal.SIG_DFL:
+        signal.raise_signal(signal.SIGINT)
 
 
 #: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from functools import cache
 from pathlib import Path
@@ -216,9 +217,17 @@ def _sigint_before_fork() -> None:
 
 def test_a_ctrl_c_while_the_pool_forks_its_workers_still_interrupts() -> None:
     """A SIGINT that lands while map_many's pool forks (here sent from an at-fork hook, as a
-    Ctrl-C on a loaded machine can) must not be lost in Python's at-fork hooks: the map stops."""
+    Ctrl-C on a loaded machine can) must not be lost in Python's at-fork hooks: the map stops.
+    Another thread is alive, as after a Dask run, and may be the one the kernel signals."""
     os.register_at_fork(before=_sigint_before_fork)  # stays registered, disarmed once it fired
+    done = threading.Event()
+    other = threading.Thread(target=done.wait)
+    other.start()
     _interrupt_next_fork[0] = True
-    with pytest.raises(KeyboardInterrupt):
-        map_many(np.abs, [np.ones(3)] * 4, workers=2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            map_many(np.abs, [np.ones(3)] * 4, workers=2)
+    finally:
+        done.set()
+        other.join()
     assert not _interrupt_next_fork[0]  # the hook did fire: a fork happened
