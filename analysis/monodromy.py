@@ -22,8 +22,11 @@ dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same s
 from __future__ import annotations
 
 import signal
+import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
@@ -72,7 +75,9 @@ def map_many(
         return [pmap(x) for x in states]
     with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
         try:
-            return list(pool.map(partial(_stride, pmap), states))
+            with _sigint_deferred():  # map submits every stride at once: the workers fork here
+                results = pool.map(partial(_stride, pmap), states)
+            return list(results)
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
@@ -80,6 +85,26 @@ def map_many(
 
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Defer a Ctrl-C while the pool forks: one whose handler runs inside an at-fork hook
+    (logging's) is printed and dropped by Python. Noted here instead, it is re-raised after.
+    Only the main thread runs Python's signal handlers, so only there can one be dropped."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught and callable(previous):
+        previous(signal.SIGINT, None)  # the default handler raises KeyboardInterrupt
+    elif caught and previous == signal.SIG_DFL:
+        signal.raise_signal(signal.SIGINT)
 
 
 #: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they

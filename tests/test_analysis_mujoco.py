@@ -8,17 +8,19 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from margins import assert_within
 
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
 from analysis.floquet import analyse
-from analysis.monodromy import monodromy
+from analysis.monodromy import map_many, monodromy
 from analysis.mujoco_map import MuJoCoMap
 from analysis.reference import ReferenceModel
 from analysis.sweep import evaluate, parse_speeds
@@ -39,7 +41,8 @@ def mujoco(case: str) -> ModelResult:
 @pytest.mark.parametrize("case", ["A", "B", "C"])
 def test_mujoco_multipliers_agree_with_the_reference_model(case: str) -> None:
     mj, ref = mujoco(case), reference(case)
-    assert mj.orbit.residual <= 1e-8
+    # Newton stops at residual <= 1e-9 (periodic_orbit's tol): this holds by construction
+    assert_within(mj.orbit.residual, 1e-8, "orbit residual")
     cmp = compare(mj, ref)
     assert cmp.max_nontrivial_diff <= 0.02
     # Both models label the same multipliers as controlled (eq. 28).
@@ -69,7 +72,7 @@ def test_finite_difference_step_study() -> None:
         fl = analyse(monodromy(pmap, orbit, "fd", workers=2, eps=eps))
         spectra.append(np.array([m.mu for m in fl.multipliers if m.label != "structural"]))
     for mu in spectra[1:]:
-        assert np.abs(mu - spectra[0]).max() <= 1e-4
+        assert_within(np.abs(mu - spectra[0]).max(), 1e-4, "mu vs FD step")
 
 
 def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:
@@ -120,12 +123,12 @@ def test_gait_table_is_fresh_and_its_states_are_on_the_orbit() -> None:
     x_next, _ = MuJoCoMap(Gains(), v)(x)
     residual = x_next - x
     residual[0] = 0.0
-    assert np.abs(residual).max() <= 1e-7
+    assert_within(np.abs(residual).max(), 1e-7, "table state residual")
     # P_sigma is exempt from the freshness check: on the orbit sigma = 0 (eqs. 18, 22)
     other = Gains().with_(P_sigma=0.35)
     assert table.is_fresh(other)
     x_next, _ = MuJoCoMap(other, v)(x)
-    assert np.abs((x_next - x)[1:]).max() <= 1e-7
+    assert_within(np.abs((x_next - x)[1:]).max(), 1e-7, "residual at P_sigma = 0.35")
 
 
 def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:
@@ -215,3 +218,30 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
     assert list(tmp_path.iterdir()) == []  # no PNG, no partial file
     time.sleep(0.5)
     assert all(not Path(f"/proc/{w}").exists() for w in workers)
+
+
+_interrupt_next_fork = [False]
+
+
+def _sigint_before_fork() -> None:
+    if _interrupt_next_fork[0]:
+        _interrupt_next_fork[0] = False
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_a_ctrl_c_while_the_pool_forks_its_workers_still_interrupts() -> None:
+    """A SIGINT that lands while map_many's pool forks (here sent from an at-fork hook, as a
+    Ctrl-C on a loaded machine can) must not be lost in Python's at-fork hooks: the map stops.
+    Another thread is alive, as after a Dask run, and may be the one the kernel signals."""
+    os.register_at_fork(before=_sigint_before_fork)  # stays registered, disarmed once it fired
+    done = threading.Event()
+    other = threading.Thread(target=done.wait)
+    other.start()
+    _interrupt_next_fork[0] = True
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            map_many(np.abs, [np.ones(3)] * 4, workers=2)
+    finally:
+        done.set()
+        other.join()
+    assert not _interrupt_next_fork[0]  # the hook did fire: a fork happened
