@@ -1,0 +1,230 @@
+"""Codimension-one bifurcations of map fixed points along a branch: detected, located, named.
+
+Test functions on the nontrivial multipliers mu_i (AUTO's and MatCont's for maps; each is real
+because the multipliers come in conjugate pairs, and smooth along the branch):
+
+* fold (limit point): psi_LP = prod_i (mu_i - 1) = det(P_u - I), zero when a real multiplier
+  passes +1. If the tangent's p-component changes sign between the two points the branch turns
+  (a fold); otherwise a branch crosses (a branch point, +1 without a turn);
+* flip (period doubling): psi_PD = prod_i (mu_i + 1) = det(P_u + I), zero at a multiplier -1;
+* Neimark-Sacker: psi_NS = prod_{i<j} (mu_i mu_j - 1) (the bialternate product), zero when a
+  complex pair crosses |mu| = 1. It also vanishes where two real multipliers have mu_i mu_j = 1
+  (a neutral saddle, no bifurcation): a located zero is named Neimark-Sacker only if the pair
+  whose product is 1 is complex.
+
+A sign change between two consecutive points is located by the Illinois (regula falsi)
+method on the arclength of the segment, each trial point corrected onto the branch, until the
+bracket is ``p_tol`` wide in p (1e-6 by default). The crossing multiplier is reported at the
+located point. At a flip :func:`period_two` starts the branch of P o P's fixed points that
+are not P's (the period-2 orbit): from the flip point along the multiplier's eigenvector,
+made orthogonal to the period-1 tangent (on which P o P has fixed points too).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.continuation import (
+    Branch,
+    BranchEnd,
+    Family,
+    NotConverged,
+    Point,
+    Settings,
+    correct,
+    follow,
+    start,
+    tangent,
+)
+
+KINDS = ("fold", "flip", "neimark-sacker")
+
+
+def psi_fold(mu: np.ndarray) -> float:
+    return float(np.real(np.prod(mu - 1.0)))
+
+
+def psi_flip(mu: np.ndarray) -> float:
+    return float(np.real(np.prod(mu + 1.0)))
+
+
+def psi_ns(mu: np.ndarray) -> float:
+    pairs = [a * b - 1.0 for a, b in itertools.combinations(mu, 2)]
+    return float(np.real(np.prod(pairs))) if pairs else 1.0
+
+
+TEST_FUNCTIONS: dict[str, Callable[[np.ndarray], float]] = {
+    "fold": psi_fold,
+    "flip": psi_flip,
+    "neimark-sacker": psi_ns,
+}
+
+
+@dataclass(frozen=True)
+class Bifurcation:
+    """A located bifurcation: its name (``fold``, ``branch point``, ``flip``,
+    ``neimark-sacker``), the parameter, the bracket it was located in, the crossing multiplier
+    (for Neimark-Sacker the one with positive imaginary part) and the point itself."""
+
+    name: str
+    p: float
+    bracket: tuple[float, float]
+    multiplier: complex
+    point: Point
+
+    def as_dict(self) -> dict[str, object]:
+        mu = self.multiplier
+        return {
+            "name": self.name,
+            "p": self.p,
+            "bracket": list(self.bracket),
+            "multiplier": {"re": mu.real, "im": mu.imag, "abs": abs(mu)},
+            "angle": float(np.angle(mu)),
+        }
+
+
+def crossing(kind: str, mu: np.ndarray) -> tuple[complex, bool]:
+    """The multiplier that crosses at a zero of ``kind``'s test function, and whether the zero
+    is that bifurcation (False for a neutral saddle of psi_NS)."""
+    if kind == "fold":
+        return complex(mu[np.argmin(np.abs(mu - 1.0))]), True
+    if kind == "flip":
+        return complex(mu[np.argmin(np.abs(mu + 1.0))]), True
+    i, j = min(
+        itertools.combinations(range(len(mu)), 2), key=lambda ij: abs(mu[ij[0]] * mu[ij[1]] - 1)
+    )
+    a, b = complex(mu[i]), complex(mu[j])
+    is_pair = abs(a.imag) > 1e-9 * max(abs(a), 1.0) and abs(a - b.conjugate()) <= 1e-6 * abs(a)
+    return (a if a.imag > 0 else b), is_pair
+
+
+def _on_segment(family: Family, prev: Point, s: float, settings: Settings) -> Point:
+    z, ev, k = correct(family, prev.z(settings.p_scale) + s * prev.tangent, prev.tangent, settings)
+    n = family.dim
+    return Point(
+        z[:n], float(z[n] * settings.p_scale), tangent(ev, settings.p_scale, prev.tangent), ev, k, s
+    )
+
+
+def locate(family: Family, a: Point, b: Point, kind: str, settings: Settings) -> Bifurcation | None:
+    """The zero of ``kind``'s test function between consecutive points a and b (see the module
+    docstring); None if it is a neutral saddle or the location failed."""
+    psi = TEST_FUNCTIONS[kind]
+    lo, hi = (0.0, psi(a.ev.multipliers), a), (b.ds, psi(b.ev.multipliers), b)
+    side = 0
+    for _ in range(100):
+        if abs(hi[2].p - lo[2].p) <= settings.p_tol and hi[0] - lo[0] <= settings.p_tol:
+            break
+        s = (lo[0] * hi[1] - hi[0] * lo[1]) / (hi[1] - lo[1])
+        if not lo[0] < s < hi[0]:
+            s = 0.5 * (lo[0] + hi[0])
+        try:
+            point = _on_segment(family, a, s, settings)
+        except (BranchEnd, NotConverged):
+            return None
+        value = psi(point.ev.multipliers)
+        if np.sign(value) == np.sign(lo[1]):
+            lo = (s, value, point)
+            hi = (hi[0], hi[1] / 2, hi[2]) if side == -1 else hi
+            side = -1
+        else:
+            hi = (s, value, point)
+            lo = (lo[0], lo[1] / 2, lo[2]) if side == 1 else lo
+            side = 1
+    best = min((lo, hi), key=lambda e: abs(e[1]))[2]
+    mu, genuine = crossing(kind, best.ev.multipliers)
+    if not genuine:
+        return None
+    name = kind
+    if kind == "fold" and np.sign(a.tangent[-1]) == np.sign(b.tangent[-1]):
+        name = "branch point"
+    return Bifurcation(name, best.p, (lo[2].p, hi[2].p), mu, best)
+
+
+def scan(family: Family, branch: Branch, settings: Settings) -> list[Bifurcation]:
+    """Every sign change of a test function between consecutive points, located, in order."""
+    found: list[Bifurcation] = []
+    for a, b in itertools.pairwise(branch.points):
+        for kind, psi in TEST_FUNCTIONS.items():
+            if psi(a.ev.multipliers) * psi(b.ev.multipliers) < 0:
+                bif = locate(family, a, b, kind, settings)
+                if bif is not None:
+                    found.append(bif)
+    return found
+
+
+def period_two(
+    family: Family, flip: Bifurcation, settings: Settings, amplitude: float | None = None
+) -> Point:
+    """The first point of the period-2 branch born at ``flip``, on ``family.doubled()``, with
+    its tangent pointing away from the flip point. ``amplitude``: the distance (in z) of the
+    first point from the flip point (default settings.ds). Raises NotConverged if the
+    corrector ends on a period-1 point."""
+    s = settings.p_scale
+    n = family.dim
+    at = flip.point
+    assert at.ev.F_u is not None
+    mu, vecs = np.linalg.eig(at.ev.F_u + np.eye(n))
+    v = np.real(vecs[:, np.argmin(np.abs(mu + 1.0))])
+    w = np.append(v, 0.0)
+    w -= (w @ at.tangent) * at.tangent
+    w /= np.linalg.norm(w)
+    eps = amplitude or settings.ds
+    doubled = family.doubled()
+    z0 = at.z(s)
+    z, ev, k = correct(doubled, z0 + eps * w, w, settings)
+    once = family.evaluate(z[:n], z[n] * s, derivatives=False).residual
+    if np.max(np.abs(once)) <= 1e-3 * eps:
+        raise NotConverged("the period-2 corrector returned to the period-1 branch")
+    t = tangent(ev, s, z - z0)
+    return Point(z[:n], float(z[n] * s), t, ev, k, eps)
+
+
+@dataclass(frozen=True)
+class Diagram:
+    """Branches and their bifurcations: the period-1 branch first, then any period-2 branch
+    started at one of its flips (``parent``: the index of that flip in the first list)."""
+
+    branches: list[Branch]
+    bifurcations: list[list[Bifurcation]]
+    parents: list[int | None]
+
+
+def diagram(
+    family: Family,
+    u0: np.ndarray,
+    p0: float,
+    p_end: float,
+    settings: Settings,
+    p_bounds: tuple[float, float] | None = None,
+    switch: bool = True,
+) -> Diagram:
+    """The branch through (u0, p0) towards p_end, its bifurcations and, at each flip (with
+    ``switch``), the period-2 branch followed within the same bounds."""
+    bounds = p_bounds or (p0, p_end)
+    first = start(family, u0, p0, p_end - p0, settings)
+    main = follow(family, first, bounds, settings)
+    bifs = scan(family, main, settings)
+    d = Diagram([main], [bifs], [None])
+    if not switch:
+        return d
+    doubled = family.doubled()
+    for i, bif in enumerate(bifs):
+        if bif.name != "flip":
+            continue
+        try:
+            p2 = period_two(family, bif, settings)
+        except (NotConverged, BranchEnd) as exc:
+            d.branches.append(Branch([], f"no period-2 start: {exc}", 2))
+            d.bifurcations.append([])
+            d.parents.append(i)
+            continue
+        br = follow(doubled, p2, bounds, settings, period=2)
+        d.branches.append(br)
+        d.bifurcations.append(scan(doubled, br, settings))
+        d.parents.append(i)
+    return d

@@ -1,0 +1,354 @@
+"""Pseudo-arclength continuation of the fixed points of a parametrised map u -> P(u, p).
+
+A :class:`Family` evaluates, at (u, p), the residual F(u, p) = P(u, p) - u (n numbers), its
+Jacobians F_u (n x n) and F_p (n), the nontrivial multipliers of the fixed point (eigenvalues
+of P_u that decide its stability; a family leaves out multipliers fixed by construction, such
+as the hopper's structural zeros) and its *margins*: named numbers that stay positive while
+the fixed point is admissible (the hopper's tiptoe apex, say). A family raises
+:class:`BranchEnd` where the map cannot be evaluated at all (a stride that is ill-posed).
+
+The branch is the curve F(u, p) = 0 in z = (u, p / p_scale) (``p_scale`` makes the parameter
+commensurate with the state). From a point z_k with unit tangent t_k (the null vector of
+[F_u, F_p p_scale], oriented along t_{k-1}):
+
+* predictor: z = z_k + ds t_k;
+* corrector: Newton on F(u, p) = 0, t_k . (z - z_k - ds t_k) = 0 (Keller's arclength
+  condition), a chord method (the Jacobian of the predictor, refreshed when the residual
+  shrinks less than tenfold); the accepted point is evaluated with its own Jacobian;
+* step control: ds grows by 1.5 after a corrector of at most :attr:`Settings.fast_newton`
+  steps, halves when the corrector fails or the tangent turns by more than acos(min_cos);
+  the branch ends when ds falls below ds_min;
+* folds need no special treatment: the tangent's p-component changes sign and the branch
+  turns back.
+
+The branch ends at the ends of the parameter interval (the crossing point is corrected at the
+end value), where a margin reaches 0 or the map stops being evaluable (both located by
+bisection along the arclength to ``p_tol`` in the parameter), or where the step control gives
+up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The family at one (u, p): F, F_u, F_p (None when not asked for), multipliers, margins,
+    and the family's own record of the point (``data``, for reports)."""
+
+    residual: np.ndarray
+    F_u: np.ndarray | None
+    F_p: np.ndarray | None
+    multipliers: np.ndarray
+    margins: Mapping[str, float] = field(default_factory=dict)
+    data: Any = None
+
+
+class BranchEnd(RuntimeError):
+    """The map cannot be evaluated at this (u, p); ``reason`` names why (e.g. a hybrid event)."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(reason + (f": {detail}" if detail else ""))
+        self.reason = reason
+
+
+class NotConverged(RuntimeError):
+    """The corrector did not converge (the step is retried shorter)."""
+
+
+class Family(Protocol):
+    """Fixed points of u -> P(u, p) (see the module docstring)."""
+
+    @property
+    def dim(self) -> int: ...
+
+    def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation: ...
+
+    def doubled(self) -> Family:
+        """The family of P o P (its fixed points are P's period-2 points)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Step control and tolerances. ``ds`` etc. are arclengths in z = (u, p / p_scale);
+    ``tol`` bounds max |F| at an accepted point; ``p_tol`` is the location accuracy (in p) of
+    bifurcations and branch ends; ``dp_max`` caps |dp| per step (None: no cap)."""
+
+    ds: float = 0.02
+    ds_min: float = 1e-6
+    ds_max: float = 0.1
+    p_scale: float = 1.0
+    dp_max: float | None = None
+    tol: float = 1e-10
+    p_tol: float = 1e-6
+    max_newton: int = 8
+    fast_newton: int = 3
+    min_cos: float = 0.98
+    max_points: int = 400
+
+    def __post_init__(self) -> None:
+        for name in ("ds", "ds_min", "ds_max", "p_scale", "tol", "p_tol"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"continuation setting {name}={value!r} must be positive")
+        if not self.ds_min <= self.ds <= self.ds_max:
+            raise ValueError(f"need ds_min <= ds <= ds_max, got {self.ds_min}, {self.ds}, "
+                             f"{self.ds_max}")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Point:
+    """An accepted point of a branch: u, p, the unit tangent in z, its evaluation, the corrector
+    steps it took and the arclength ``ds`` from the previous point along that point's tangent."""
+
+    u: np.ndarray
+    p: float
+    tangent: np.ndarray
+    ev: Evaluation
+    newton_steps: int
+    ds: float = 0.0
+
+    def z(self, p_scale: float) -> np.ndarray:
+        return np.append(self.u, self.p / p_scale)
+
+
+@dataclass(frozen=True)
+class Branch:
+    """The accepted points in order, why the branch ended, and the family's period
+    (1: P itself; 2: P o P)."""
+
+    points: list[Point]
+    end: str
+    period: int = 1
+
+
+def _augmented(ev: Evaluation, p_scale: float) -> np.ndarray:
+    assert ev.F_u is not None and ev.F_p is not None
+    return np.column_stack([ev.F_u, ev.F_p * p_scale])
+
+
+def tangent(ev: Evaluation, p_scale: float, orient: np.ndarray) -> np.ndarray:
+    """Unit null vector of [F_u, F_p p_scale], with positive component along ``orient``."""
+    A = np.vstack([_augmented(ev, p_scale), orient])
+    rhs = np.zeros(len(orient))
+    rhs[-1] = 1.0
+    t = np.linalg.solve(A, rhs)
+    return t / np.linalg.norm(t)
+
+
+def _max_abs(r: np.ndarray) -> float:
+    return float(np.max(np.abs(r))) if r.size else 0.0
+
+
+def correct(
+    family: Family,
+    z_pred: np.ndarray,
+    normal: np.ndarray,
+    settings: Settings,
+) -> tuple[np.ndarray, Evaluation, int]:
+    """Newton (chord) on F = 0 and normal . (z - z_pred) = 0 from z_pred; returns z, its
+    evaluation (with derivatives) and the number of corrector steps. Raises
+    :class:`NotConverged` or the family's :class:`BranchEnd`."""
+    n, s = family.dim, settings.p_scale
+    z = z_pred.copy()
+    ev = family.evaluate(z[:n], z[n] * s)
+    A = np.vstack([_augmented(ev, s), normal])
+    r = first = _max_abs(ev.residual)
+    for step in range(1, settings.max_newton + 1):
+        rhs = np.append(ev.residual, normal @ (z - z_pred))
+        z = z - np.linalg.solve(A, rhs)
+        r_old = r
+        ev = family.evaluate(z[:n], z[n] * s, derivatives=False)
+        r = _max_abs(ev.residual)
+        if not np.isfinite(r) or r > 1e3 * max(first, settings.tol):
+            raise NotConverged(f"corrector diverged (residual {r:.3g})")
+        if r <= settings.tol:
+            return z, family.evaluate(z[:n], z[n] * s), step
+        if r > 0.1 * r_old:
+            ev = family.evaluate(z[:n], z[n] * s)
+            A = np.vstack([_augmented(ev, s), normal])
+    raise NotConverged(f"corrector: residual {r:.3g} after {settings.max_newton} steps")
+
+
+def start(family: Family, u0: np.ndarray, p0: float, direction: float, settings: Settings) -> Point:
+    """The fixed point at p = p0 by Newton from u0 (p held), with the tangent whose p-component
+    has the sign of ``direction``."""
+    n, s = family.dim, settings.p_scale
+    e_p = np.zeros(n + 1)
+    e_p[n] = 1.0
+    z, ev, steps = correct(family, np.append(np.asarray(u0, dtype=float), p0 / s), e_p, settings)
+    t = tangent(ev, s, np.sign(direction) * e_p)
+    return Point(z[:n], float(z[n] * s), t, ev, steps)
+
+
+def _step(
+    family: Family, prev: Point, ds: float, settings: Settings
+) -> tuple[np.ndarray, Evaluation, int]:
+    s = settings.p_scale
+    return correct(family, prev.z(s) + ds * prev.tangent, prev.tangent, settings)
+
+
+def _point(prev: Point, z: np.ndarray, ev: Evaluation, steps: int, ds: float, s: float) -> Point:
+    n = len(prev.u)
+    return Point(z[:n], float(z[n] * s), tangent(ev, s, prev.tangent), ev, steps, ds)
+
+
+def _bad_margin(ev: Evaluation) -> str | None:
+    return next((name for name, m in ev.margins.items() if not m > 0), None)
+
+
+def bisect_along(
+    family: Family,
+    prev: Point,
+    ds: float,
+    is_bad: Callable[[Point], bool],
+    settings: Settings,
+) -> tuple[list[Point], float]:
+    """Points after ``prev`` up to the last good one before the first bad one within arclength
+        ds along the branch (the point at ds being bad; a failed evaluation counts as bad), by
+        bisection until the bracket is p_tol wide in p. Every good trial point becomes the new base
+        (the predictor then starts from a nearer tangent), so the location does not suffer from the
+        tangent line's departure from the branch. Returns the good points and p at the bad end (NaN
+    if no bad point was found: the failure at ds was the corrector's, not the branch's)."""
+    s = settings.p_scale
+    base, hi = prev, ds
+    good: list[Point] = []
+    p_bad = float("nan")
+    for _ in range(200):
+        mid = 0.5 * hi
+        try:
+            z, ev, k = _step(family, base, mid, settings)
+            point: Point | None = _point(base, z, ev, k, mid, s)
+        except (BranchEnd, NotConverged):
+            point = None
+        if point is None or is_bad(point):
+            hi = mid
+            p_bad = float((base.z(s) + mid * base.tangent)[-1] * s) if point is None else point.p
+        else:
+            base, hi = point, hi - mid
+            good.append(point)
+        if np.isfinite(p_bad) and abs(p_bad - base.p) <= settings.p_tol:
+            break
+        if hi < 1e-3 * settings.ds_min:
+            break
+    return good, p_bad
+
+
+def follow(
+    family: Family,
+    first: Point,
+    p_bounds: tuple[float, float],
+    settings: Settings,
+    period: int = 1,
+) -> Branch:
+    """Continue from ``first`` (a point with its tangent) until the branch leaves p_bounds, a
+    margin or the map ends it, or the step control gives up (see the module docstring)."""
+    s = settings.p_scale
+    lo_p, hi_p = min(p_bounds), max(p_bounds)
+    points = [first]
+    ds = settings.ds
+    failure = ""
+    while len(points) < settings.max_points:
+        prev = points[-1]
+        if settings.dp_max is not None and abs(prev.tangent[-1]) * s * ds > settings.dp_max:
+            ds = max(settings.dp_max / (abs(prev.tangent[-1]) * s), settings.ds_min)
+        try:
+            z, ev, steps = _step(family, prev, ds, settings)
+            point = _point(prev, z, ev, steps, ds, s)
+        except BranchEnd as exc:
+            good, p_bad = bisect_along(family, prev, ds, lambda _: False, settings)
+            points += good
+            if np.isnan(p_bad):
+                continue
+            return Branch(points, f"{exc.reason} beyond p = {p_bad:.7g}", period)
+        except NotConverged as exc:
+            failure = str(exc)
+            ds *= 0.5
+            if ds < settings.ds_min:
+                return Branch(points, f"step control gave up ({failure})", period)
+            continue
+        if point.tangent @ prev.tangent < settings.min_cos:
+            ds *= 0.5
+            if ds < settings.ds_min:
+                return Branch(points, "step control gave up (tangent turns too fast)", period)
+            continue
+        bad = _bad_margin(point.ev)
+        if bad is not None:
+            good, p_bad = bisect_along(
+                family, prev, ds, lambda q: _bad_margin(q.ev) is not None, settings
+            )
+            points += good
+            return Branch(points, f"{bad} reaches 0 at p = {p_bad:.7g}", period)
+        if not lo_p <= point.p <= hi_p:
+            edge = hi_p if point.p > hi_p else lo_p
+            points.append(_at_parameter(family, prev, point, edge, settings))
+            return Branch(points, f"reached p = {edge:g}", period)
+        points.append(point)
+        ds = min(ds * 1.5, settings.ds_max) if steps <= settings.fast_newton else ds
+    return Branch(points, f"max_points = {settings.max_points} reached", period)
+
+
+def _at_parameter(
+    family: Family, prev: Point, nxt: Point, p_end: float, settings: Settings
+) -> Point:
+    """The branch point at p = p_end between prev and nxt: Newton with p held, from the
+    linear interpolation."""
+    s = settings.p_scale
+    w = (p_end - prev.p) / (nxt.p - prev.p)
+    u0 = prev.u + w * (nxt.u - prev.u)
+    e_p = np.zeros(len(u0) + 1)
+    e_p[-1] = 1.0
+    z, ev, steps = correct(family, np.append(u0, p_end / s), e_p, settings)
+    t = tangent(ev, s, prev.tangent)
+    return Point(z[:-1], p_end, t, ev, steps, float(np.linalg.norm(z - prev.z(s))))
+
+
+def branch(
+    family: Family,
+    u0: np.ndarray,
+    p0: float,
+    p_end: float,
+    settings: Settings,
+    p_bounds: tuple[float, float] | None = None,
+) -> Branch:
+    """The branch through the fixed point near u0 at p0, followed towards p_end (and, after a
+    fold, wherever it goes within p_bounds, default [p0, p_end])."""
+    first = start(family, u0, p0, p_end - p0, settings)
+    return follow(family, first, p_bounds or (p0, p_end), settings)
+
+
+# ---------------------------------------------------------------- a family from a formula
+MapFunction = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class MapFamily:
+    """The family of a smooth map given with its derivatives: ``f(u, p) -> (P, P_u, P_p)``;
+    ``iterations`` composes it (chain rule). Every multiplier is nontrivial; ``margins(u, p)``
+    (optional) gives the margins."""
+
+    f: MapFunction
+    dim: int
+    iterations: int = 1
+    margins: Callable[[np.ndarray, float], dict[str, float]] | None = None
+
+    def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
+        x = np.asarray(u, dtype=float)
+        P_u = np.eye(self.dim)
+        P_p = np.zeros(self.dim)
+        for _ in range(self.iterations):
+            x, J, dp = self.f(x, p)
+            P_u, P_p = J @ P_u, J @ P_p + dp
+        mu = np.linalg.eigvals(P_u)
+        F_u = P_u - np.eye(self.dim) if derivatives else None
+        margins = {} if self.margins is None else self.margins(np.asarray(u), p)
+        return Evaluation(x - u, F_u, P_p if derivatives else None, mu, margins)
+
+    def doubled(self) -> MapFamily:
+        return replace(self, iterations=2 * self.iterations)
