@@ -15,7 +15,8 @@ because the multipliers come in conjugate pairs, and smooth along the branch):
 A sign change between two consecutive points is located by the Illinois (regula falsi)
 method on the arclength of the segment, each trial point corrected onto the branch, until the
 bracket is ``p_tol`` wide in p (1e-6 by default). The crossing multiplier is reported at the
-located point. At a flip :func:`period_two` starts the branch of P o P's fixed points that
+located point. The zeros of a family's events (:attr:`Evaluation.events`) are located the same
+way. At a flip :func:`period_two` starts the branch of P o P's fixed points that
 are not P's (the period-2 orbit): from the flip point along the multiplier's eigenvector,
 made orthogonal to the period-1 tangent (on which P o P has fixed points too).
 """
@@ -66,14 +67,15 @@ TEST_FUNCTIONS: dict[str, Callable[[np.ndarray], float]] = {
 
 @dataclass(frozen=True)
 class Bifurcation:
-    """A located bifurcation: its name (``fold``, ``branch point``, ``flip``,
-    ``neimark-sacker``), the parameter, the bracket it was located in, the crossing multiplier
-    (for Neimark-Sacker the one with positive imaginary part) and the point itself."""
+    """A located special point: a bifurcation (``fold``, ``branch point``, ``flip``,
+    ``neimark-sacker``) with its crossing multiplier (for Neimark-Sacker the one with positive
+    imaginary part), or an event of the family (its name; ``multiplier`` None); the parameter,
+    the bracket it was located in and the point itself."""
 
     name: str
     p: float
     bracket: tuple[float, float]
-    multiplier: complex
+    multiplier: complex | None
     point: Point
 
     def as_dict(self) -> dict[str, object]:
@@ -82,8 +84,8 @@ class Bifurcation:
             "name": self.name,
             "p": self.p,
             "bracket": list(self.bracket),
-            "multiplier": {"re": mu.real, "im": mu.imag, "abs": abs(mu)},
-            "angle": float(np.angle(mu)),
+            "multiplier": None if mu is None else {"re": mu.real, "im": mu.imag, "abs": abs(mu)},
+            "angle": None if mu is None else float(np.angle(mu)),
         }
 
 
@@ -103,18 +105,23 @@ def crossing(kind: str, mu: np.ndarray) -> tuple[complex, bool]:
 
 
 def _on_segment(family: Family, prev: Point, s: float, settings: Settings) -> Point:
-    z, ev, k = correct(family, prev.z(settings.p_scale) + s * prev.tangent, prev.tangent, settings)
+    scale = settings.p_scale
+    z, ev, k = correct(family, prev.z(scale) + s * prev.tangent, prev.tangent, settings, prev.ev)
     n = family.dim
-    return Point(
-        z[:n], float(z[n] * settings.p_scale), tangent(ev, settings.p_scale, prev.tangent), ev, k, s
-    )
+    return Point(z[:n], float(z[n] * scale), tangent(ev, scale, prev.tangent), ev, k, s)
 
 
-def locate(family: Family, a: Point, b: Point, kind: str, settings: Settings) -> Bifurcation | None:
-    """The zero of ``kind``'s test function between consecutive points a and b (see the module
-    docstring); None if it is a neutral saddle or the location failed."""
-    psi = TEST_FUNCTIONS[kind]
-    lo, hi = (0.0, psi(a.ev.multipliers), a), (b.ds, psi(b.ev.multipliers), b)
+Located = tuple[Point, tuple[float, float]]
+
+
+def zero_on_segment(
+    family: Family, a: Point, b: Point, value: Callable[[Point], float], settings: Settings
+) -> Located | None:
+    """The zero of ``value`` between consecutive points a and b (values of opposite signs) by
+    the Illinois method on the arclength from a, each trial corrected onto the branch, until
+    the bracket is p_tol wide in p and in arclength; the point nearer the zero and the bracket
+    in p. None if a trial point cannot be corrected."""
+    lo, hi = (0.0, value(a), a), (b.ds, value(b), b)
     side = 0
     for _ in range(100):
         if abs(hi[2].p - lo[2].p) <= settings.p_tol and hi[0] - lo[0] <= settings.p_tol:
@@ -126,27 +133,43 @@ def locate(family: Family, a: Point, b: Point, kind: str, settings: Settings) ->
             point = _on_segment(family, a, s, settings)
         except (BranchEnd, NotConverged):
             return None
-        value = psi(point.ev.multipliers)
-        if np.sign(value) == np.sign(lo[1]):
-            lo = (s, value, point)
+        v = value(point)
+        if np.sign(v) == np.sign(lo[1]):
+            lo = (s, v, point)
             hi = (hi[0], hi[1] / 2, hi[2]) if side == -1 else hi
             side = -1
         else:
-            hi = (s, value, point)
+            hi = (s, v, point)
             lo = (lo[0], lo[1] / 2, lo[2]) if side == 1 else lo
             side = 1
     best = min((lo, hi), key=lambda e: abs(e[1]))[2]
+    return best, (lo[2].p, hi[2].p)
+
+
+def locate(family: Family, a: Point, b: Point, kind: str, settings: Settings) -> Bifurcation | None:
+    """The bifurcation ``kind`` between consecutive points a and b (see the module docstring);
+    None if it is a neutral saddle or the location failed."""
+    psi = TEST_FUNCTIONS[kind]
+    found = zero_on_segment(family, a, b, lambda q: psi(q.ev.multipliers), settings)
+    if found is None:
+        return None
+    best, bracket = found
     mu, genuine = crossing(kind, best.ev.multipliers)
     if not genuine:
         return None
     name = kind
     if kind == "fold" and np.sign(a.tangent[-1]) == np.sign(b.tangent[-1]):
         name = "branch point"
-    return Bifurcation(name, best.p, (lo[2].p, hi[2].p), mu, best)
+    return Bifurcation(name, best.p, bracket, mu, best)
+
+
+def _event_value(name: str) -> Callable[[Point], float]:
+    return lambda q: float(q.ev.events[name])
 
 
 def scan(family: Family, branch: Branch, settings: Settings) -> list[Bifurcation]:
-    """Every sign change of a test function between consecutive points, located, in order."""
+    """Every sign change of a test function or of an event between consecutive points,
+    located, in the order of the branch."""
     found: list[Bifurcation] = []
     for a, b in itertools.pairwise(branch.points):
         for kind, psi in TEST_FUNCTIONS.items():
@@ -154,6 +177,11 @@ def scan(family: Family, branch: Branch, settings: Settings) -> list[Bifurcation
                 bif = locate(family, a, b, kind, settings)
                 if bif is not None:
                     found.append(bif)
+        for name in a.ev.events:
+            if a.ev.events[name] * b.ev.events[name] < 0:
+                hit = zero_on_segment(family, a, b, _event_value(name), settings)
+                if hit is not None:
+                    found.append(Bifurcation(name, hit[0].p, hit[1], None, hit[0]))
     return found
 
 

@@ -13,11 +13,11 @@ commensurate with the state). From a point z_k with unit tangent t_k (the null v
 
 * predictor: z = z_k + ds t_k;
 * corrector: Newton on F(u, p) = 0, t_k . (z - z_k - ds t_k) = 0 (Keller's arclength
-  condition), a chord method (the Jacobian of the predictor, refreshed when the residual
+  condition), a chord method (the previous point's Jacobian, refreshed when the residual
   shrinks less than tenfold); the accepted point is evaluated with its own Jacobian;
 * step control: ds grows by 1.5 after a corrector of at most :attr:`Settings.fast_newton`
-  steps, halves when the corrector fails or the tangent turns by more than acos(min_cos);
-  the branch ends when ds falls below ds_min;
+  steps, shrinks by 0.7 after more than fast_newton + 2, halves when the corrector fails or
+  the tangent turns by more than acos(min_cos); the branch ends when ds falls below ds_min;
 * folds need no special treatment: the tangent's p-component changes sign and the branch
   turns back.
 
@@ -38,14 +38,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Evaluation:
-    """The family at one (u, p): F, F_u, F_p (None when not asked for), multipliers, margins,
-    and the family's own record of the point (``data``, for reports)."""
+    """The family at one (u, p): F, F_u, F_p (None when not asked for), multipliers, margins
+    (a branch ends where one reaches 0), events (their zeros are located and reported, the
+    branch goes on), and the family's own record of the point (``data``, for reports)."""
 
     residual: np.ndarray
     F_u: np.ndarray | None
     F_p: np.ndarray | None
     multipliers: np.ndarray
     margins: Mapping[str, float] = field(default_factory=dict)
+    events: Mapping[str, float] = field(default_factory=dict)
     data: Any = None
 
 
@@ -88,7 +90,7 @@ class Settings:
     tol: float = 1e-10
     p_tol: float = 1e-6
     max_newton: int = 8
-    fast_newton: int = 3
+    fast_newton: int = 4
     min_cos: float = 0.98
     max_points: int = 400
 
@@ -151,14 +153,16 @@ def correct(
     z_pred: np.ndarray,
     normal: np.ndarray,
     settings: Settings,
+    near: Evaluation | None = None,
 ) -> tuple[np.ndarray, Evaluation, int]:
     """Newton (chord) on F = 0 and normal . (z - z_pred) = 0 from z_pred; returns z, its
-    evaluation (with derivatives) and the number of corrector steps. Raises
+    evaluation (with derivatives) and the number of corrector steps. The chord matrix is the
+    Jacobian of ``near`` (the previous point's, when given) or of the predictor. Raises
     :class:`NotConverged` or the family's :class:`BranchEnd`."""
     n, s = family.dim, settings.p_scale
     z = z_pred.copy()
-    ev = family.evaluate(z[:n], z[n] * s)
-    A = np.vstack([_augmented(ev, s), normal])
+    ev = family.evaluate(z[:n], z[n] * s, derivatives=near is None)
+    A = np.vstack([_augmented(near or ev, s), normal])
     r = first = _max_abs(ev.residual)
     for step in range(1, settings.max_newton + 1):
         rhs = np.append(ev.residual, normal @ (z - z_pred))
@@ -191,7 +195,7 @@ def _step(
     family: Family, prev: Point, ds: float, settings: Settings
 ) -> tuple[np.ndarray, Evaluation, int]:
     s = settings.p_scale
-    return correct(family, prev.z(s) + ds * prev.tangent, prev.tangent, settings)
+    return correct(family, prev.z(s) + ds * prev.tangent, prev.tangent, settings, prev.ev)
 
 
 def _point(prev: Point, z: np.ndarray, ev: Evaluation, steps: int, ds: float, s: float) -> Point:
@@ -290,7 +294,10 @@ def follow(
             points.append(_at_parameter(family, prev, point, edge, settings))
             return Branch(points, f"reached p = {edge:g}", period)
         points.append(point)
-        ds = min(ds * 1.5, settings.ds_max) if steps <= settings.fast_newton else ds
+        if steps <= settings.fast_newton:
+            ds = min(ds * 1.5, settings.ds_max)
+        elif steps > settings.fast_newton + 2:
+            ds = max(ds * 0.7, settings.ds_min)
     return Branch(points, f"max_points = {settings.max_points} reached", period)
 
 
@@ -331,12 +338,13 @@ MapFunction = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.nda
 class MapFamily:
     """The family of a smooth map given with its derivatives: ``f(u, p) -> (P, P_u, P_p)``;
     ``iterations`` composes it (chain rule). Every multiplier is nontrivial; ``margins(u, p)``
-    (optional) gives the margins."""
+    and ``events(u, p)`` (optional) give the margins and the events."""
 
     f: MapFunction
     dim: int
     iterations: int = 1
     margins: Callable[[np.ndarray, float], dict[str, float]] | None = None
+    events: Callable[[np.ndarray, float], dict[str, float]] | None = None
 
     def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
         x = np.asarray(u, dtype=float)
@@ -348,7 +356,8 @@ class MapFamily:
         mu = np.linalg.eigvals(P_u)
         F_u = P_u - np.eye(self.dim) if derivatives else None
         margins = {} if self.margins is None else self.margins(np.asarray(u), p)
-        return Evaluation(x - u, F_u, P_p if derivatives else None, mu, margins)
+        events = {} if self.events is None else self.events(np.asarray(u), p)
+        return Evaluation(x - u, F_u, P_p if derivatives else None, mu, margins, events)
 
     def doubled(self) -> MapFamily:
         return replace(self, iterations=2 * self.iterations)

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from analysis.poincare import ALL_COORDS, StrideError, StrideInfo
-from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure
+from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure, load_model, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
 
 
@@ -76,8 +76,9 @@ class Contact:
 
 class MuJoCoMap:
     """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
-    as it is, or with another :class:`Contact` setting. Finite differences perturb all 13
-    coordinates (see :mod:`analysis.poincare`)."""
+    as it is, or with another :class:`Contact` setting, and with the ``springs`` settings
+    (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`) patched into the compiled
+    model. Finite differences perturb all 13 coordinates (see :mod:`analysis.poincare`)."""
 
     fd_coords = ALL_COORDS
 
@@ -87,17 +88,21 @@ class MuJoCoMap:
         v_d: float,
         contact: Contact | None = None,
         xml_path: str | Path | None = None,
+        springs: dict[str, float] | None = None,
     ) -> None:
         self._gains = gains
         self._v_d = float(v_d)
         self.contact = contact
         self.xml_path = xml_path
+        self.springs = dict(springs or {})
         self._sim: Simulator | None = None
 
     @property
     def sim(self) -> Simulator:
         if self._sim is None:
             model = None if self.contact is None else self.contact.model(self.xml_path)
+            if self.springs:
+                model = patch_model(model or load_model(self.xml_path), self.springs)
             self._sim = Simulator(self._gains, self._v_d, model=model, xml_path=self.xml_path)
         return self._sim
 
@@ -131,7 +136,7 @@ class MuJoCoMap:
         return x_next, info
 
     def with_gains(self, gains: Gains) -> MuJoCoMap:
-        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path)
+        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path, self.springs)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -139,4 +144,4 @@ class MuJoCoMap:
         return state
 
     def __repr__(self) -> str:
-        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact})"
+        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs})"

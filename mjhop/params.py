@@ -8,7 +8,9 @@ forward (A), on-the-spot (B) and backward (C) hopping of Sec. 4.
 
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -256,3 +258,88 @@ def check_structure(model: mujoco.MjModel) -> None:
 
 def _id(model: mujoco.MjModel, obj: Any, name: str) -> int:
     return int(mujoco.mj_name2id(model, obj, name))
+
+
+# ------------------------------------------------------------------ NAME=VALUE overrides
+#: Controller gains by name (the fields of :class:`Gains`).
+GAIN_NAMES = tuple(f.name for f in fields(Gains))
+#: Model parameters an override may change: the ankle and knee springs of the MJCF (stiffness
+#: of th12 and th23, N m/rad, and their rest angles, rad), patched into the compiled model.
+SPRING_NAMES = ("k_B", "k_C", "alpha12", "alpha23")
+#: Every name an override may set.
+SETTABLE = GAIN_NAMES + SPRING_NAMES
+#: The MJCF joint of each spring parameter.
+SPRING_JOINT = {"k_B": "th12", "k_C": "th23", "alpha12": "th12", "alpha23": "th23"}
+
+
+class SettingError(ValueError):
+    """An override with an unknown name or a nonphysical value (the message is one line)."""
+
+
+def _allowed(name: str) -> tuple[str, Any]:
+    """What ``name`` allows, as words and as a predicate."""
+    if name in ("alpha12", "alpha23"):
+        return "in (-pi, pi) rad", lambda v: -math.pi < v < math.pi
+    if name in ("E0", "k_B", "k_C"):
+        return "> 0", lambda v: v > 0
+    return ">= 0", lambda v: v >= 0
+
+
+def check_setting(name: str, value: float) -> float:
+    """``value`` as a float if ``name`` is settable and the value physical, else SettingError.
+
+    Gains are dampers, stiffnesses and loop gains: >= 0 (E0, the target energy: > 0); spring
+    stiffnesses > 0; spring rest angles within (-pi, pi)."""
+    if name not in SETTABLE:
+        raise SettingError(f"unknown parameter {name!r}; known: {', '.join(SETTABLE)}")
+    words, ok = _allowed(name)
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok(value)):
+        raise SettingError(f"nonphysical {name}={value!r}: must be finite and {words}")
+    return float(value)
+
+
+def parse_settings(items: Sequence[str]) -> dict[str, float]:
+    """``NAME=VALUE`` items -> {name: value}, each checked by :func:`check_setting`."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not text.strip():
+            raise SettingError(f"malformed --set {item!r}: use NAME=VALUE")
+        if name in out:
+            raise SettingError(f"parameter {name!r} given twice in --set")
+        try:
+            value = float(text)
+        except ValueError:
+            raise SettingError(f"malformed --set {item!r}: VALUE must be a number") from None
+        out[name] = check_setting(name, value)
+    return out
+
+
+def apply_gains(gains: Gains, settings: Mapping[str, float]) -> Gains:
+    """``gains`` with the settings that name gains applied."""
+    return gains.with_(**{k: v for k, v in settings.items() if k in GAIN_NAMES})
+
+
+def spring_settings(settings: Mapping[str, float]) -> dict[str, float]:
+    """The settings that name model parameters (:data:`SPRING_NAMES`)."""
+    return {k: check_setting(k, v) for k, v in settings.items() if k in SPRING_NAMES}
+
+
+def apply_params(params: HopperParams, settings: Mapping[str, float]) -> HopperParams:
+    """``params`` with the spring settings applied (the reference model's parameters)."""
+    return replace(params, **spring_settings(settings))
+
+
+def patch_model(model: mujoco.MjModel, settings: Mapping[str, float]) -> mujoco.MjModel:
+    """A copy of the compiled hopper with the spring settings patched in: ``jnt_stiffness``
+    (k_B, k_C) and ``qpos_spring`` (alpha12, alpha23) of th12 / th23. MuJoCo's passive spring
+    force and its energy (the stance law's E, eq. 15) both read these."""
+    patched = copy.deepcopy(model)
+    for name, value in spring_settings(settings).items():
+        jid = _id(patched, mujoco.mjtObj.mjOBJ_JOINT, SPRING_JOINT[name])
+        if name.startswith("k_"):
+            patched.jnt_stiffness[jid] = value
+        else:
+            patched.qpos_spring[patched.jnt_qposadr[jid]] = value
+    return patched

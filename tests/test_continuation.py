@@ -70,9 +70,11 @@ def test_quadratic_fold_turns_and_follows_the_other_branch() -> None:
     assert br.end == "reached p = 0"
     last = br.points[-1]
     assert last.p == 0.0 and abs(last.u[0] - 1.0) <= 1e-9  # the upper fixed point at c = 0
-    for pt in br.points:  # every point on one of the two closed-form branches
+    for pt in br.points:  # every point on one of the two closed-form branches, to within
+        # |F| / |F_u| (F = x^2 - x + c, |F| <= tol at an accepted point), x2 for the curvature
         root = math.sqrt(1 - 4 * pt.p)
-        assert min(abs(pt.u[0] - (1 - root) / 2), abs(pt.u[0] - (1 + root) / 2)) <= 1e-9
+        error = min(abs(pt.u[0] - (1 - root) / 2), abs(pt.u[0] - (1 + root) / 2))
+        assert error <= 2 * SETTINGS.tol / abs(2 * pt.u[0] - 1)
 
 
 def test_quadratic_flip_switches_to_the_period_two_branch() -> None:
@@ -148,6 +150,16 @@ def test_margin_and_failing_map_end_the_branch_where_they_should() -> None:
     # the iterates start on the tangent, a distance of order curvature * step^2 from the branch;
     # the steps shrink with the bracket, so the last good point is p_tol-close (x 10).
     assert abs(br.points[-1].p - (-0.6525)) <= 10 * P_TOL
+
+
+def test_events_are_located_and_the_branch_goes_on() -> None:
+    # x = -0.2 on the lower branch at c = x - x^2 = -0.24
+    fam = MapFamily(quadratic, 1, events=lambda u, c: {"x = -0.2": float(u[0] + 0.2)})
+    br = branch(fam, np.zeros(1), 0.0, -0.5, SETTINGS)
+    assert br.end == "reached p = -0.5"
+    (event,) = scan(fam, br, SETTINGS)
+    assert event.name == "x = -0.2" and event.multiplier is None
+    assert _near(event.p, event.bracket, -0.24)
 
 
 @pytest.mark.parametrize("bad", [{"ds": 0.0}, {"ds": 1.0, "ds_max": 0.1}])
