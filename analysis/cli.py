@@ -24,7 +24,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -41,22 +41,19 @@ from analysis.figures import (
     stability_diagram,
 )
 from analysis.floquet import Floquet, analyse, match
+from analysis.gait_continuation import orbit_at
+from analysis.gait_family import MODEL_NAMES, Setting, build_map
 from analysis.gait_table import gait_table
 from analysis.monodromy import monodromy
-from analysis.mujoco_map import MuJoCoMap
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
-from analysis.reference import ReferenceModel
 from analysis.sweep import parse_speeds, stable_range, sweep
-from mjhop.cli import finite_float, positive_int
+from mjhop.cli import add_set_arg, finite_float, positive_int
 from mjhop.gait import ORBITS_JSON
-from mjhop.params import Gains, ModelError, get_case
+from mjhop.params import Gains, ModelError, SettingError, apply_gains, get_case, spring_settings
 
-#: The models ``--model`` offers: name -> builder (v_d, gains) -> PoincareMap.
-MODELS: dict[str, Callable[[float, Gains], PoincareMap]] = {
-    "reference": lambda v_d, gains: ReferenceModel.load(v_d, gains),
-    "mujoco": lambda v_d, gains: MuJoCoMap(gains, v_d),
-}
+#: The models ``--model`` offers.
+MODELS = MODEL_NAMES
 #: ``--model both``: solved in this order (MuJoCo's Newton starts on the reference orbit).
 BOTH = ("reference", "mujoco")
 
@@ -154,19 +151,20 @@ def _model_names(choice: str) -> tuple[str, ...]:
 def cmd_floquet(args: argparse.Namespace) -> int:
     """Run ``floquet``: the report of every chosen model, or one error line."""
     v_d = args.speed if args.case is None else get_case(args.case).v_d
+    setting = Setting(v_d, args.set)
     models: dict[str, dict[str, Any]] = {}
     results: dict[str, ModelResult] = {}
     x0 = None
     try:
         for name in _model_names(args.model):
-            models[name], results[name] = analyse_model(
-                MODELS[name](v_d, Gains()), args.workers, x0
-            )
+            if args.set:  # by continuation from the nearest known orbit, not from the drop
+                x0 = orbit_at(name, setting, args.workers)[0]
+            models[name], results[name] = analyse_model(build_map(name, setting), args.workers, x0)
             x0 = results[name].orbit.x_hat
     except (NoOrbitError, ModelError) as exc:
         print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
         return 1
-    doc: dict[str, Any] = {"v_d": v_d}
+    doc: dict[str, Any] = {"v_d": v_d, "parameters": setting.as_dict()}
     if len(results) == 2:
         cmp = compare(results["mujoco"], results["reference"])
         doc["max_nontrivial_diff"] = cmp.max_nontrivial_diff
@@ -221,14 +219,17 @@ def _speeds(text: str) -> np.ndarray:
 
 def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """One model's sweep with a progress bar, and its stable range."""
-    build = MODELS[name]
 
     def map_at(v: float) -> PoincareMap:
-        return build(v, Gains())
+        return build_map(name, Setting(v, args.set))
 
+    x_start = None
+    if args.set:  # the first orbit by continuation from the nearest known one
+        v0 = min((float(v) for v in args.speeds), key=abs)
+        x_start = orbit_at(name, Setting(v0, args.set), args.workers)[0]
     desc = f"sweep {name}"
     with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
-        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update())
+        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update(), x_start)
     edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
     return {
         "rows": [r.as_dict() for r in rows],
@@ -240,13 +241,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
     if args.png:
         check_figure_path(args.png)
-    doc = {"models": {name: _sweep_model(name, args) for name in _model_names(args.model)}}
+    models = {name: _sweep_model(name, args) for name in _model_names(args.model)}
+    parameters = {k: v for k, v in Setting(0.0, args.set).as_dict().items() if k != "v_d"}
+    doc = {"parameters": parameters, "models": models}
     if args.png:
-        stability_diagram({k: v["rows"] for k, v in doc["models"].items()}, args.png)
+        stability_diagram({k: v["rows"] for k, v in models.items()}, args.png)
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
-        for name, model in doc["models"].items():
+        for name, model in models.items():
             _print_sweep(name, model)
     return 0
 
@@ -282,12 +285,15 @@ def cmd_converge(args: argparse.Namespace) -> int:
     if args.png:
         check_figure_path(args.png)
     v_d = args.speed if args.speed is not None else get_case(args.case).v_d
-    rungs = ladder(v_d, workers=args.workers)
+    _gains_only(args, "converge", "the ideal-contact rung does not patch springs")
+    setting = Setting(v_d, args.set)
+    x0 = orbit_at("reference", setting, args.workers)[0] if args.set else None
+    rungs = ladder(v_d, apply_gains(Gains(), args.set), workers=args.workers, x0=x0)
     rows = [r.as_dict() for r in rungs]
     if args.png:
         convergence_plot(rows, args.png)
     if args.json:
-        print(json.dumps({"v_d": v_d, "rungs": rows}, indent=2))
+        print(json.dumps({"v_d": v_d, "parameters": setting.as_dict(), "rungs": rows}, indent=2))
         return 0
     print(f"cross-check ladder at v_d = {v_d:+g} m/s (differences from the reference model)")
     head = ("k [1/s^2]", "b [1/s]", "dt [s]", "r [m]", "max|dmu|", "dT [s]", "dK_v [m]", "wall [s]")
@@ -306,7 +312,8 @@ def _num(x: float | None) -> str:
 
 def cmd_orbits(args: argparse.Namespace) -> int:
     """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
-    table = gait_table(workers=args.workers)
+    _gains_only(args, "orbits", "the gait table records gains, not springs")
+    table = gait_table(gains=apply_gains(Gains(), args.set), workers=args.workers)
     if args.write:
         table.write(args.out)
         span = f"{table.v_d[0]:+.2f} .. {table.v_d[-1]:+.2f} m/s"
@@ -314,6 +321,12 @@ def cmd_orbits(args: argparse.Namespace) -> int:
     else:
         print(json.dumps(table.to_json(), indent=1))
     return 0
+
+
+def _gains_only(args: argparse.Namespace, command: str, why: str) -> None:
+    springs = spring_settings(args.set)
+    if springs:
+        raise SettingError(f"{command} --set takes gains only ({why}); got {', '.join(springs)}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -328,6 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fl.add_argument("--json", action="store_true", help="print one JSON object")
     fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(fl)
     fl.set_defaults(func=cmd_floquet)
 
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
@@ -340,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
     sw.add_argument("--workers", type=positive_int, help="processes for finite differences")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)
 
     cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
@@ -349,12 +364,14 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("--png", help="convergence plot image")
     cv.add_argument("--json", action="store_true", help="print one JSON object")
     cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(cv)
     cv.set_defaults(func=cmd_converge)
 
     ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
     ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
     ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
     ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(ob)
     ob.set_defaults(func=cmd_orbits)
 
     add_figure_parser(sub)
@@ -366,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except SettingError as exc:
+        print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (NoOrbitError, ModelError, FigureError, OSError) as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 1

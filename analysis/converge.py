@@ -51,12 +51,14 @@ def ladder(
     gains: Gains | None = None,
     factors: tuple[float, ...] = FACTORS,
     workers: int | None = None,
+    x0: np.ndarray | None = None,
 ) -> list[Rung]:
-    """Solve every rung at v_d and compare it with the reference model."""
+    """Solve every rung at v_d and compare it with the reference model (its orbit found from
+    ``x0``, default the standing drop)."""
     gains = gains or Gains()
-    reference = solve(ReferenceModel.load(v_d, gains), workers=workers)
+    reference = solve(ReferenceModel.load(v_d, gains), x0, workers=workers)
     rungs: list[Rung] = []
-    x0: np.ndarray | None = reference.orbit.x_hat
+    x0 = reference.orbit.x_hat
     base = Contact.of()
     for f in factors:
         contact = base.stiffer(f)

@@ -71,18 +71,20 @@ T = TypeVar("T")
 
 
 def outwards(
-    speeds: Iterable[float], step: Callable[[float, np.ndarray | None], tuple[T, Orbit | None]]
+    speeds: Iterable[float],
+    step: Callable[[float, np.ndarray | None], tuple[T, Orbit | None]],
+    x_start: np.ndarray | None = None,
 ) -> list[tuple[float, T]]:
     """``step(v_d, x0)`` over the speeds in increasing order of v_d, called from the speed
     nearest 0 outwards both ways, each with the previous orbit's lift-off state as ``x0``
-    (``None`` at the start: the standing drop), so that an orbit that exists is not missed for
-    want of a good start."""
+    (``x_start`` at the start; None: the standing drop), so that an orbit that exists is not
+    missed for want of a good start."""
     grid = sorted(float(v) for v in speeds)
     start = min(range(len(grid)), key=lambda i: abs(grid[i]))
     done: dict[float, T] = {}
     start_orbit: Orbit | None = None
     for branch in (grid[start:], grid[start::-1][1:]):
-        x0 = None if start_orbit is None else start_orbit.x_hat
+        x0 = x_start if start_orbit is None else start_orbit.x_hat
         for v_d in branch:
             done[v_d], orbit = step(v_d, x0)
             if orbit is not None:
@@ -96,8 +98,10 @@ def sweep(
     speeds: Iterable[float],
     workers: int | None = None,
     progress: Callable[[SweepRow], None] | None = None,
+    x_start: np.ndarray | None = None,
 ) -> tuple[list[SweepRow], dict[float, Orbit]]:
-    """Rows for the speeds (in increasing order), continued :func:`outwards`."""
+    """Rows for the speeds (in increasing order), continued :func:`outwards` (from
+    ``x_start`` at the speed nearest 0; None: the standing drop)."""
     orbits: dict[float, Orbit] = {}
 
     def step(v_d: float, x0: np.ndarray | None) -> tuple[SweepRow, Orbit | None]:
@@ -108,7 +112,7 @@ def sweep(
             progress(row)
         return row, orbit
 
-    return [row for _, row in outwards(speeds, step)], orbits
+    return [row for _, row in outwards(speeds, step, x_start)], orbits
 
 
 def stable_range(

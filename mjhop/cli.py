@@ -15,7 +15,19 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from mjhop.gait import STARTS, start_state
-from mjhop.params import ModelError, get_case
+from mjhop.params import (
+    MODEL_XML,
+    Gains,
+    ModelError,
+    SettingError,
+    apply_gains,
+    get_case,
+    load_model,
+    parse_settings,
+    patch_mjcf,
+    patch_model,
+    spring_settings,
+)
 from mjhop.sim import RunResult, SimulationError, Simulator
 
 Command = Callable[[argparse.Namespace], int]
@@ -47,6 +59,34 @@ def positive_int(text: str) -> int:
     return value
 
 
+class SetAction(argparse.Action):
+    """``--set NAME=VALUE`` (repeatable) into a dict, checked by
+    :func:`mjhop.params.parse_settings`; a bad item is a one-line argparse error (status 2)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:  # fmt: skip
+        done = dict(getattr(namespace, self.dest) or {})
+        try:
+            item = parse_settings([str(values)])
+        except SettingError as exc:
+            parser.error(str(exc))
+        if set(item) & set(done):
+            parser.error(f"parameter {next(iter(item))!r} given twice in --set")
+        setattr(namespace, self.dest, {**done, **item})
+
+
+def add_set_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action=SetAction, default={}, metavar="NAME=VALUE",
+                   help="a gain, or a spring: k_B, k_C, alpha12, alpha23 (repeatable)")  # fmt: skip
+
+
+def run_mjcf(args: argparse.Namespace) -> bytes | None:
+    """The MJCF bytes of a run with spring settings patched in (None: the file as it is)."""
+    if not spring_settings(args.set):
+        return None
+    return patch_mjcf(Path(args.xml or MODEL_XML).read_bytes(), args.set)
+
+
 def add_target_args(p: argparse.ArgumentParser) -> None:
     """--case A|B|C or --speed V, and --xml."""
     target = p.add_mutually_exclusive_group()
@@ -70,8 +110,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.out is not None:
         result = record_run_to(args, v_d)
     else:
-        sim = Simulator(v_d=v_d, xml_path=args.xml)
-        mjcf = None if args.xml is None else Path(args.xml).read_bytes()
+        gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
+        model = patch_model(load_model(args.xml), args.set)
+        sim = Simulator(gains, v_d, model=model)
+        mjcf = patched if patched is not None or args.xml is None else Path(args.xml).read_bytes()
         sim.reset(start_state(args.start, v_d, sim.params, sim.gains, mjcf))
         result = sim.run(args.hops)
     if args.json:
@@ -246,11 +288,15 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
 
     case = args.case or ("B" if args.speed is None else None)
     progress = ProgressLine(args.hops)
+    patched = run_mjcf(args)
     logged = record_run(
         args.out,
         v_d=v_d,
         hops=args.hops,
-        xml_path=args.xml,
+        gains=apply_gains(Gains(), args.set),
+        xml_path=None if patched is not None else args.xml,
+        mjcf=patched,
+        mjcf_name=None if patched is None else Path(args.xml or MODEL_XML).name,
         case=case,
         start=args.start,
         state_rate=args.state_rate,
@@ -378,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
+    add_set_arg(run)
     add_rate_args(run)
     run.set_defaults(func=cmd_run)
     add_render_parser(sub)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -343,3 +344,26 @@ def patch_model(model: mujoco.MjModel, settings: Mapping[str, float]) -> mujoco.
         else:
             patched.qpos_spring[patched.jnt_qposadr[jid]] = value
     return patched
+
+
+#: The MJCF attribute of each spring parameter on its joint (the compiler's angles are radians).
+SPRING_ATTRIBUTE = {"k_B": "stiffness", "k_C": "stiffness", "alpha12": "springref",
+                    "alpha23": "springref"}  # fmt: skip
+
+
+def patch_mjcf(xml: bytes, settings: Mapping[str, float]) -> bytes:
+    """The MJCF text with the spring settings written into the ``<joint>`` tags of th12 / th23
+    (every other byte kept), so that a run's log carries the model it ran; the result compiles
+    to :func:`patch_model` of the original (``repr`` round-trips the doubles)."""
+    text = xml.decode()
+    for name, value in spring_settings(settings).items():
+        joint, attr = SPRING_JOINT[name], SPRING_ATTRIBUTE[name]
+        tag = re.search(rf'<joint\b[^>]*\bname="{joint}"[^>]*>', text)
+        if tag is None:
+            raise ModelError(f"MJCF lacks a <joint name={joint!r}> tag to set {name} in")
+        old = tag.group(0)
+        new, n = re.subn(rf'\b{attr}="[^"]*"', f'{attr}="{value!r}"', old)
+        if n == 0:
+            new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{value!r}"', 1)
+        text = text[: tag.start()] + new + text[tag.end() :]
+    return text.encode()

@@ -1,0 +1,168 @@
+"""Continuation of the gait: from a known orbit to any setting, and along any parameter.
+
+* :func:`known_orbit`: the nearest orbit that is known without search, the default-gain orbit at
+  v_d (clipped to the gait table's range) from ``assets/orbits.json`` if it fits the MJCF, else
+  the reference model's from the standing drop, Newton-corrected on the chosen model;
+* :func:`orbit_at`: the orbit at any setting by homotopy continuation from that known one
+  (every changed parameter moved linearly with theta from 0 to 1, the branch followed with
+  arclength steps and fold turning, the end corrected at theta = 1), not by settling from
+  the drop;
+* :func:`continue_gait`: the branch in one parameter from a start value, its bifurcations and,
+  at a flip, the period-2 branch (:func:`analysis.bifurcation.diagram`).
+
+:func:`diagram_report` turns a diagram into the JSON the command line prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from analysis.bifurcation import Bifurcation, Diagram, diagram
+from analysis.continuation import Branch, BranchEnd, NotConverged, Point, Settings, branch
+from analysis.gait_family import (
+    GaitFamily,
+    GaitPoint,
+    Setting,
+    build_map,
+    parameter_path,
+)
+from analysis.orbit import NoOrbitError, periodic_orbit
+from analysis.poincare import CONTACT_COORDS
+from analysis.reference import ReferenceModel
+from mjhop.gait import load_gait
+
+#: Settings of the homotopy from the known orbit (theta from 0 to 1).
+HOMOTOPY = Settings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_scale=1.0, dp_max=0.5)
+
+
+def known_orbit(model: str, v_d: float, workers: int | None = 1) -> tuple[Setting, np.ndarray]:
+    """The default-gain setting nearest v_d with a known orbit, and that orbit's lift-off state
+    on ``model`` (see the module docstring)."""
+    table = load_gait()
+    if table is not None:
+        v_known = float(np.clip(v_d, table.v_d[0], table.v_d[-1]))
+        x0 = table.state(v_known)
+    else:
+        v_known = float(np.clip(v_d, -0.6, 0.6))
+        x0 = periodic_orbit(ReferenceModel.load(v_known)).x_hat
+    if model == "reference":
+        x0 = x0.copy()
+        x0[list(CONTACT_COORDS)] = 0.0
+    setting = Setting(v_known)
+    orbit = periodic_orbit(build_map(model, setting), x0, workers=workers)
+    return setting, orbit.x_hat
+
+
+def orbit_at(
+    model: str, target: Setting, workers: int | None = 1
+) -> tuple[np.ndarray, Point, GaitFamily]:
+    """The lift-off state of the orbit at ``target`` by homotopy from :func:`known_orbit`, with
+    the last point of the homotopy and its family (theta = 1 there). Raises NoOrbitError naming
+    why the homotopy ended elsewhere."""
+    known, x_known = known_orbit(model, target.v_d, workers)
+    fam = GaitFamily(model, lambda theta: known.lerp(target, theta), x_known, workers=workers)
+    try:
+        br = branch(fam, x_known[fam.idx], 0.0, 1.0, HOMOTOPY)
+    except (BranchEnd, NotConverged) as exc:
+        raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
+    last = br.points[-1]
+    if last.p != 1.0:
+        raise NoOrbitError(target.v_d, "continuation from the known orbit ended", br.end)
+    return fam.embed(last.u), last, fam
+
+
+@dataclass(frozen=True)
+class Request:
+    """One continuation: ``model``, parameter ``name`` from ``p_from`` to ``p_to`` at ``base``
+    (the other parameters), with these settings; ``switch``: follow period-2 branches."""
+
+    model: str
+    name: str
+    p_from: float
+    p_to: float
+    base: Setting = field(default_factory=lambda: Setting(0.0))
+    settings: Settings = field(default_factory=Settings)
+    switch: bool = True
+    stop_at_friction: bool = False
+    workers: int | None = 1
+
+
+def default_settings(p_from: float, p_to: float) -> Settings:
+    """Arclength steps for a parameter range: p scaled by the range, at most a tenth of it per
+    step; Newton to 1e-9 (the reference map is accurate to about 1e-12)."""
+    span = abs(p_to - p_from)
+    return Settings(ds=0.05, ds_max=0.4, ds_min=1e-5, p_scale=span, dp_max=span / 10, tol=1e-9)
+
+
+def continue_gait(req: Request) -> Diagram:
+    """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
+    start = req.base.with_(req.name, req.p_from)
+    x0, _, _ = orbit_at(req.model, start, req.workers)
+    fam = GaitFamily(
+        req.model,
+        parameter_path(req.base, req.name),
+        x0,
+        workers=req.workers,
+        stop_at_friction=req.stop_at_friction,
+    )
+    return diagram(fam, x0[fam.idx], req.p_from, req.p_to, req.settings, switch=req.switch)
+
+
+def _mu(m: complex) -> dict[str, float]:
+    return {"re": m.real, "im": m.imag, "abs": abs(m)}
+
+
+def point_report(point: Point, period: int) -> dict[str, Any]:
+    """A branch point: p, the state, period, toe apex, friction, all multipliers, verdicts."""
+    data: GaitPoint = point.ev.data
+    fl = data.floquet
+    assert fl is not None
+    nontrivial = [m for m in fl.multipliers if m.label in ("controlled", "internal")]
+    return {
+        "p": point.p,
+        "period_strides": period,
+        "x_hat": [float(v) for v in data.x_hat],
+        "period": data.period,
+        "toe_apex": data.toe_apex,
+        "required_friction": data.required_friction,
+        "multipliers": [m.as_dict() for m in fl.multipliers],
+        "max_abs": max(abs(m.mu) for m in nontrivial),
+        "max_internal_abs": fl.max_internal_abs,
+        "internal_stable": fl.internal_stable,
+        "orbit_stable": fl.orbit_stable,
+        "newton_steps": point.newton_steps,
+    }
+
+
+def _bifurcation_report(bif: Bifurcation, period: int) -> dict[str, Any]:
+    return {**bif.as_dict(), "point": point_report(bif.point, period)}
+
+
+def branch_report(br: Branch, bifs: list[Bifurcation], parent: int | None) -> dict[str, Any]:
+    return {
+        "period_strides": br.period,
+        "parent_flip": parent,
+        "end": br.end,
+        "points": [point_report(pt, br.period) for pt in br.points],
+        "bifurcations": [_bifurcation_report(b, br.period) for b in bifs],
+    }
+
+
+def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
+    """The JSON of one continuation: what was asked, every parameter in effect at the start,
+    the branches with their points, bifurcations and ends, and the wall time."""
+    return {
+        "model": req.model,
+        "param": req.name,
+        "from": req.p_from,
+        "to": req.p_to,
+        "parameters": req.base.with_(req.name, req.p_from).as_dict(),
+        "branches": [
+            branch_report(br, bifs, parent)
+            for br, bifs, parent in zip(d.branches, d.bifurcations, d.parents, strict=True)
+        ],
+        "seconds": seconds,
+    }
