@@ -31,6 +31,8 @@ from typing import Any, NoReturn
 import numpy as np
 from tqdm import tqdm
 
+from analysis.branch_figures import branch_diagram, stability_chart
+from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
 from analysis.figures import (
@@ -41,8 +43,8 @@ from analysis.figures import (
     stability_diagram,
 )
 from analysis.floquet import Floquet, analyse, match
-from analysis.gait_continuation import orbit_at
-from analysis.gait_family import MODEL_NAMES, Setting, build_map
+from analysis.gait_continuation import Request, default_settings, orbit_at, run_requests
+from analysis.gait_family import MODEL_NAMES, PARAMETERS, Setting, build_map
 from analysis.gait_table import gait_table
 from analysis.monodromy import monodromy
 from analysis.orbit import NoOrbitError, Orbit
@@ -323,6 +325,105 @@ def cmd_orbits(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_continue(args: argparse.Namespace) -> int:
+    """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG."""
+    if args.png:
+        check_figure_path(args.png)
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    if args.param in args.set:
+        raise SettingError(f"--param {args.param} is also given in --set; give it once")
+    reqs = [
+        Request(
+            model,
+            args.param,
+            args.p_from,
+            p_to,
+            Setting(v_d, args.set),
+            default_settings(args.p_from, p_to, args.p_tol),
+            switch=not args.no_switch,
+            stop_at_friction=args.stop_at_friction,
+        )
+        for model in _model_names(args.model)
+        for p_to in args.p_to
+    ]
+    reports = run_requests(reqs, args.workers, args.scheduler)
+    if args.png:
+        branch_diagram(reports, args.png)
+    doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        for rep in reports:
+            _print_continuation(rep)
+    return 0
+
+
+def _print_continuation(rep: dict[str, Any]) -> None:
+    yes = {True: "yes", False: "no"}
+    print(f"model {rep['model']}: {rep['param']} from {rep['from']:g} to {rep['to']:g} "
+          f"({rep['seconds']:.1f} s)")  # fmt: skip
+    for br in rep["branches"]:
+        print(f"  period-{br['period_strides']} branch ({len(br['points'])} points)")
+        head = ("p", "T [s]", "apex [mm]", "th1", "K_v [m]", "max|mu|", "max|mu| int", "stable")
+        print("    " + " ".join(f"{h:>11}" for h in head))
+        for pt in br["points"]:
+            x = pt["x_hat"]
+            cells = (
+                f"{pt['p']:+11.6g}",
+                f"{pt['period']:11.5f}",
+                f"{1e3 * pt['toe_apex']:11.3f}",
+                f"{x[2]:11.5f}",
+                f"{x[12]:+11.5f}",
+                f"{pt['max_abs']:11.5f}",
+                f"{pt['max_internal_abs']:11.5f}",
+                f"{yes[pt['orbit_stable']]:>11}",
+            )
+            print("    " + " ".join(cells))
+        for bif in br["bifurcations"]:
+            lo, hi = sorted(bif["bracket"])
+            where = f"p = {bif['p']:.7g} (bracket {lo:.9g} .. {hi:.9g})"
+            mu = bif["multiplier"]
+            if mu is None:
+                print(f"    event: {bif['name']} reaches 0 at {where}")
+            else:
+                print(f"    {bif['name']} at {where}: mu = {mu['re']:+.6f} {mu['im']:+.6f}i, "
+                      f"|mu| = {mu['abs']:.6f}")  # fmt: skip
+        print(f"    branch ends: {br['end']}")
+
+
+def cmd_chart(args: argparse.Namespace) -> int:
+    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map."""
+    if args.png:
+        check_figure_path(args.png)
+    if args.x.name == args.y.name:
+        raise SettingError(f"--x and --y must be different parameters, got {args.x.name} twice")
+    both = {args.x.name, args.y.name} & set(args.set)
+    if both:
+        raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    base = Setting(v_d, args.set)
+    doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
+    if args.png:
+        stability_chart(doc, args.png)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    print(f"stability chart, model {doc['model']}: {args.x.name} x {args.y.name} "
+          f"({args.x.n} x {args.y.n}, {doc['seconds']:.1f} s of continuation)")  # fmt: skip
+    for name, lines in doc["boundaries"].items():
+        for k, pts in enumerate(lines):
+            cells = ", ".join(f"({p[0]:.4g}, {p[1]:.6g})" for p in pts)
+            print(f"  {name} curve {k + 1}: {cells}")
+    return 0
+
+
+def _axis(text: str) -> Axis:
+    try:
+        return parse_axis(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _gains_only(args: argparse.Namespace, command: str, why: str) -> None:
     springs = spring_settings(args.set)
     if springs:
@@ -374,8 +475,50 @@ def build_parser() -> argparse.ArgumentParser:
     add_set_arg(ob)
     ob.set_defaults(func=cmd_orbits)
 
+    co = sub.add_parser("continue", help="pseudo-arclength continuation of the gait")
+    co.add_argument("--param", required=True, choices=PARAMETERS, help="parameter to vary")
+    co.add_argument("--from", dest="p_from", type=finite_float, required=True, help="start")
+    co.add_argument("--to", dest="p_to", type=finite_float, action="append", required=True,
+                    help="end (repeatable: each continued from --from)")  # fmt: skip
+    target = co.add_mutually_exclusive_group()
+    target.add_argument("--case", choices=("A", "B", "C"), default="B")
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    co.add_argument("--model", choices=[*MODELS, "both"], default="reference")
+    co.add_argument("--p-tol", type=finite_float, default=1e-6,
+                    help="location accuracy of bifurcations, ends (parameter units)")  # fmt: skip
+    co.add_argument("--no-switch", action="store_true", help="no period-2 branches at flips")
+    co.add_argument("--stop-at-friction", action="store_true",
+                    help="end a reference branch where the required friction reaches the "
+                         "MJCF's (default: report it and go on)")  # fmt: skip
+    co.add_argument("--png", help="branch diagram image")
+    co.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_scale_out(co)
+    add_set_arg(co)
+    co.set_defaults(func=cmd_continue)
+
+    ch = sub.add_parser("chart", help="two-parameter stability chart")
+    ch.add_argument("--x", type=_axis, required=True, help="NAME:LO:HI:N (the columns)")
+    ch.add_argument("--y", type=_axis, required=True, help="NAME:LO:HI:N (continued in)")
+    target = ch.add_mutually_exclusive_group()
+    target.add_argument("--case", choices=("A", "B", "C"), default="B")
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    ch.add_argument("--model", choices=MODELS, default="reference")
+    ch.add_argument("--p-tol", type=finite_float, default=1e-6, help="boundary accuracy in y")
+    ch.add_argument("--png", help="chart image")
+    ch.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_scale_out(ch)
+    add_set_arg(ch)
+    ch.set_defaults(func=cmd_chart)
+
     add_figure_parser(sub)
     return parser
+
+
+def _add_scale_out(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int,
+                       help="local processes, one task each (default: this process)")  # fmt: skip
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -291,7 +291,7 @@ def follow(
             return Branch(points, f"{bad} reaches 0 at p = {p_bad:.7g}", period)
         if not lo_p <= point.p <= hi_p:
             edge = hi_p if point.p > hi_p else lo_p
-            points.append(_at_parameter(family, prev, point, edge, settings))
+            points.append(point_at(family, prev, point, edge, settings))
             return Branch(points, f"reached p = {edge:g}", period)
         points.append(point)
         if steps <= settings.fast_newton:
@@ -301,11 +301,9 @@ def follow(
     return Branch(points, f"max_points = {settings.max_points} reached", period)
 
 
-def _at_parameter(
-    family: Family, prev: Point, nxt: Point, p_end: float, settings: Settings
-) -> Point:
-    """The branch point at p = p_end between prev and nxt: Newton with p held, from the
-    linear interpolation."""
+def point_at(family: Family, prev: Point, nxt: Point, p_end: float, settings: Settings) -> Point:
+    """The branch point at p = p_end between consecutive points prev and nxt: Newton with p
+    held, from the linear interpolation."""
     s = settings.p_scale
     w = (p_end - prev.p) / (nxt.p - prev.p)
     u0 = prev.u + w * (nxt.u - prev.u)

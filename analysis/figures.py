@@ -63,7 +63,7 @@ def check_figure_path(out: str | Path) -> Path:
     return check_plot_path(out, FigureError)
 
 
-def _save(fig: Figure, path: Path) -> None:
+def save_figure(fig: Figure, path: Path) -> None:
     """Write under a temporary name and rename: an interrupted save leaves no partial file."""
     tmp = path.with_name(f".{path.name}.part")
     try:
@@ -334,7 +334,7 @@ def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
                      f"once per period at phase shift k/{data.hops}", fontsize=10)  # fmt: skip
         fig.tight_layout()
         if out is not None:
-            _save(fig, out)
+            save_figure(fig, out)
     return fig
 
 
@@ -463,7 +463,7 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
         ax3.set_ylabel("tiptoe apex [mm] (^)")
         ax3.grid(False)
         fig.tight_layout()
-        _save(fig, path)
+        save_figure(fig, path)
     return plotted
 
 
@@ -513,7 +513,7 @@ def convergence_plot(rows: Sequence[dict[str, Any]], out: str | Path) -> dict[st
         ax2.set_ylabel("wall time [s]")
         ax2.set_title("Cost per rung")
         fig.tight_layout()
-        _save(fig, path)
+        save_figure(fig, path)
     return {"stiffness": k, "diff": diff, "wall": wall, "rigid": rigid}
 
 

@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -90,11 +92,23 @@ class Request:
     workers: int | None = 1
 
 
-def default_settings(p_from: float, p_to: float) -> Settings:
+def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Settings:
     """Arclength steps for a parameter range: p scaled by the range, at most a tenth of it per
-    step; Newton to 1e-9 (the reference map is accurate to about 1e-12)."""
+    step; Newton to 1e-9 (the reference map is accurate to about 1e-12); bifurcations and ends
+    located to ``p_tol``."""
     span = abs(p_to - p_from)
-    return Settings(ds=0.05, ds_max=0.4, ds_min=1e-5, p_scale=span, dp_max=span / 10, tol=1e-9)
+    if not span > 0:
+        raise ValueError(f"--from and --to must differ, got {p_from:g} twice")
+    return Settings(
+        ds=0.05,
+        ds_max=0.6,
+        ds_min=1e-5,
+        p_scale=span,
+        dp_max=span / 10,
+        tol=1e-9,
+        p_tol=p_tol,
+        fast_newton=6,
+    )
 
 
 def continue_gait(req: Request) -> Diagram:
@@ -166,3 +180,25 @@ def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
         ],
         "seconds": seconds,
     }
+
+
+def run_request(req: Request) -> dict[str, Any]:
+    """One continuation and its report (the task a worker runs)."""
+    start = time.perf_counter()
+    d = continue_gait(req)
+    return diagram_report(req, d, time.perf_counter() - start)
+
+
+def run_requests(
+    reqs: Sequence[Request], workers: int | None = None, scheduler: str | None = None
+) -> list[dict[str, Any]]:
+    """The reports of ``reqs`` in order: in this process, or on ``workers`` local processes
+    or a Dask scheduler (:func:`mjhop.batch.executor`). Each task is a whole deterministic
+    continuation whose own finite differences run in its process, so the reports do not
+    depend on where they ran (but for ``seconds``)."""
+    if scheduler is None and workers in (None, 1):
+        return [run_request(r) for r in reqs]
+    from mjhop.batch import executor
+
+    with executor(workers, scheduler) as pool:
+        return list(pool.map(run_request, reqs))

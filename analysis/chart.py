@@ -1,0 +1,117 @@
+"""Two-parameter stability charts: boundary curves by continuation, over a coarse map of max |mu|.
+
+For each of the N_x values of x the gait is continued in y from y_LO to y_HI
+(:func:`analysis.gait_continuation.continue_gait`, no branch switching). Every bifurcation the
+test functions locate on that branch (to p_tol in y) is a point (x, y*) of a boundary curve
+(the curve of that codimension-one condition in the plane); the points of one kind, column by
+column in order along y, are joined into curves. The same branches give the shaded map: max
+|mu| of the nontrivial multipliers at the N_y grid values of y, interpolated along the branch
+between its two points that bracket y (NaN where the branch ended before y: no orbit found
+there). The columns are independent tasks (:func:`analysis.gait_continuation.run_requests`:
+local processes or a Dask cluster, the same numbers either way).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from analysis.gait_continuation import Request, default_settings, run_requests
+from analysis.gait_family import PARAMETERS, Setting
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A chart axis: parameter ``name`` at ``n`` values from ``lo`` to ``hi``."""
+
+    name: str
+    lo: float
+    hi: float
+    n: int
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.linspace(self.lo, self.hi, self.n)
+
+
+def parse_axis(text: str) -> Axis:
+    """``NAME:LO:HI:N`` -> Axis, or a ValueError saying what is wrong."""
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise ValueError(f"axis must be NAME:LO:HI:N, got {text!r}")
+    name = parts[0]
+    if name not in PARAMETERS:
+        raise ValueError(f"unknown parameter {name!r} in {text!r}; known: {', '.join(PARAMETERS)}")
+    try:
+        lo, hi, n = float(parts[1]), float(parts[2]), int(parts[3])
+    except ValueError:
+        raise ValueError(f"axis must be NAME:LO:HI:N with numbers, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi or n < 2:
+        raise ValueError(f"axis needs finite LO < HI and N >= 2, got {text!r}")
+    return Axis(name, lo, hi, n)
+
+
+def column_requests(
+    model: str, x: Axis, y: Axis, base: Setting, p_tol: float = 1e-6
+) -> list[Request]:
+    """One continuation in y per value of x."""
+    settings = default_settings(y.lo, y.hi, p_tol)
+    return [
+        Request(model, y.name, y.lo, y.hi, base.with_(x.name, float(v)), settings, switch=False)
+        for v in x.values
+    ]
+
+
+def _on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
+    """max |mu| at the grid values, interpolated between the first two branch points that
+    bracket each (NaN where none do)."""
+    out = np.full(len(grid), np.nan)
+    for j, g in enumerate(grid):
+        for a, b in zip(points, points[1:]):
+            if min(a["p"], b["p"]) <= g <= max(a["p"], b["p"]):
+                w = 0.0 if b["p"] == a["p"] else (g - a["p"]) / (b["p"] - a["p"])
+                out[j] = a["max_abs"] + w * (b["max_abs"] - a["max_abs"])
+                break
+    if len(points) == 1 and points[0]["p"] == grid[0]:
+        out[0] = points[0]["max_abs"]
+    return out
+
+
+def chart(
+    model: str,
+    x: Axis,
+    y: Axis,
+    base: Setting,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    p_tol: float = 1e-6,
+) -> dict[str, Any]:
+    """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
+    (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
+    [x, y, re mu, im mu] rows) and why each column's branch ended."""
+    reports = run_requests(column_requests(model, x, y, base, p_tol), workers, scheduler)
+    grid = np.array([_on_grid(r["branches"][0]["points"], y.values) for r in reports]).T
+    curves: dict[str, list[list[list[float | None]]]] = {}
+    for xv, rep in zip(x.values, reports, strict=True):
+        seen: dict[str, int] = {}
+        for bif in rep["branches"][0]["bifurcations"]:
+            name, mu = bif["name"], bif["multiplier"]
+            k = seen[name] = seen.get(name, -1) + 1
+            row = [float(xv), bif["p"]] + ([mu["re"], mu["im"]] if mu else [None, None])
+            lines = curves.setdefault(name, [])
+            lines += [[] for _ in range(k + 1 - len(lines))]
+            lines[k].append(row)
+    return {
+        "model": model,
+        "x": {"name": x.name, "values": x.values.tolist()},
+        "y": {"name": y.name, "values": y.values.tolist()},
+        "parameters": base.as_dict(),
+        "max_abs": [[None if math.isnan(v) else float(v) for v in row] for row in grid],
+        "boundaries": curves,
+        "ends": [rep["branches"][0]["end"] for rep in reports],
+        "seconds": sum(rep["seconds"] for rep in reports),
+    }
