@@ -7,8 +7,9 @@ test functions locate on that branch (to p_tol in y) is a point (x, y*) of a bou
 column in order along y, are joined into curves. The same branches give the shaded map: max
 |mu| of the nontrivial multipliers at the N_y grid values of y, interpolated along the branch
 between its two points that bracket y (NaN where the branch ended before y: no orbit found
-there). The columns are independent tasks (:func:`analysis.gait_continuation.run_requests`:
-local processes or a Dask cluster, the same numbers either way).
+there, and in a column whose start has no orbit). The columns are independent tasks
+(:func:`analysis.gait_continuation.run_requests`: local processes or a Dask cluster, the same
+numbers either way).
 """
 
 from __future__ import annotations
@@ -94,11 +95,12 @@ def chart(
     (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
     [x, y, re mu, im mu] rows) and why each column's branch ended."""
     reports = run_requests(column_requests(model, x, y, base, p_tol), workers, scheduler)
-    grid = np.array([_on_grid(r["branches"][0]["points"], y.values) for r in reports]).T
+    mains = [r["branches"][0] if r["branches"] else None for r in reports]
+    grid = np.array([_on_grid(b["points"] if b else [], y.values) for b in mains]).T
     curves: dict[str, list[list[list[float | None]]]] = {}
-    for xv, rep in zip(x.values, reports, strict=True):
+    for xv, main in zip(x.values, mains, strict=True):
         seen: dict[str, int] = {}
-        for bif in rep["branches"][0]["bifurcations"]:
+        for bif in main["bifurcations"] if main else []:
             name, mu = bif["name"], bif["multiplier"]
             k = seen[name] = seen.get(name, -1) + 1
             row = [float(xv), bif["p"]] + ([mu["re"], mu["im"]] if mu else [None, None])
@@ -112,6 +114,6 @@ def chart(
         "parameters": base.as_dict(),
         "max_abs": [[None if math.isnan(v) else float(v) for v in row] for row in grid],
         "boundaries": curves,
-        "ends": [rep["branches"][0]["end"] for rep in reports],
+        "ends": [rep["error"] or rep["branches"][0]["end"] for rep in reports],
         "seconds": sum(rep["seconds"] for rep in reports),
     }

@@ -12,6 +12,13 @@ stable range's edges by bisection; ``converge`` is the soft-to-rigid cross-check
 ``orbits --write`` writes the gait table ``assets/orbits.json``; ``figure ...`` is
 :mod:`analysis.figures`.
 
+``continue --param NAME --from A --to B`` follows the gait in one parameter by pseudo-arclength
+continuation (:mod:`analysis.gait_continuation`), locating and naming its bifurcations and
+branch ends; ``chart --x NAME:LO:HI:N --y NAME:LO:HI:N`` is the two-parameter stability chart
+(:mod:`analysis.chart`). Every command takes ``--set NAME=VALUE`` (a gain or a spring
+parameter, :data:`mjhop.params.SETTABLE`; repeatable); its ``--json`` echoes every parameter
+in effect, and with ``--set`` the orbit is found by continuation from the nearest known one.
+
 A user error (bad argument, a speed without a periodic orbit) prints one line on stderr and
 exits with status 2 (argument) or 1 (no orbit). Ctrl-C stops the worker processes and writes no
 output file (every file is written under a temporary name and renamed when complete).
@@ -347,6 +354,11 @@ def cmd_continue(args: argparse.Namespace) -> int:
         for p_to in args.p_to
     ]
     reports = run_requests(reqs, args.workers, args.scheduler)
+    for rep in reports:
+        if rep["error"]:
+            print(f"mjhop-analyse continue: error: {rep['model']} model: {rep['error']}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
     if args.png:
         branch_diagram(reports, args.png)
     doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}

@@ -72,7 +72,12 @@ def orbit_at(
         raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
     last = br.points[-1]
     if last.p != 1.0:
-        raise NoOrbitError(target.v_d, "continuation from the known orbit ended", br.end)
+        raise NoOrbitError(
+            target.v_d,
+            f"the homotopy from the known orbit (default parameters at v_d = {known.v_d:+g} "
+            f"m/s) ended at theta = {last.p:.6g} of 1",
+            br.end,
+        )
     return fam.embed(last.u), last, fam
 
 
@@ -183,10 +188,15 @@ def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
 
 
 def run_request(req: Request) -> dict[str, Any]:
-    """One continuation and its report (the task a worker runs)."""
+    """One continuation and its report (the task a worker runs); without an orbit at the
+    start, the report has ``error`` (why) and no branches."""
     start = time.perf_counter()
-    d = continue_gait(req)
-    return diagram_report(req, d, time.perf_counter() - start)
+    error: str | None = None
+    try:
+        d = continue_gait(req)
+    except NoOrbitError as exc:
+        d, error = Diagram([], [], []), str(exc)
+    return {**diagram_report(req, d, time.perf_counter() - start), "error": error}
 
 
 def run_requests(

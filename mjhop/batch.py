@@ -52,12 +52,20 @@ from mjhop.mcap_log import (
     read_summary,
     record_run,
 )
-from mjhop.params import MODEL_XML, Gains, ModelError
+from mjhop.params import (
+    MODEL_XML,
+    Gains,
+    ModelError,
+    SettingError,
+    apply_gains,
+    check_setting,
+    patch_mjcf,
+    spring_settings,
+)
 from mjhop.sim import RunResult, SimulationError
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
-GAIN_NAMES = tuple(Gains().as_dict())
 
 
 class BatchError(ValueError):
@@ -88,26 +96,24 @@ def parse_speeds(text: str) -> list[float]:
 
 
 def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
-    """``NAME=V1,V2,...`` items (gains by name) -> {name: values}."""
+    """``NAME=V1,V2,...`` items (gains or springs by name, :data:`mjhop.params.SETTABLE`, each
+    value checked by :func:`mjhop.params.check_setting`) -> {name: values}."""
     out: dict[str, list[float]] = {}
     for item in items:
         name, sep, values = item.partition("=")
         name = name.strip()
         if not sep or not name or not values.strip():
             raise BatchError(f"malformed --set {item!r}: use NAME=V1,V2,...")
-        if name not in GAIN_NAMES:
-            raise BatchError(
-                f"unknown gain {name!r} in --set; known gains: {', '.join(GAIN_NAMES)}"
-            )
         if name in out:
-            raise BatchError(f"gain {name!r} given twice in --set")
+            raise BatchError(f"parameter {name!r} given twice in --set")
         try:
             numbers = [float(v) for v in values.split(",")]
         except ValueError:
             raise BatchError(f"malformed --set {item!r}: values must be numbers") from None
-        if not all(math.isfinite(v) for v in numbers):
-            raise BatchError(f"malformed --set {item!r}: values must be finite")
-        out[name] = numbers
+        try:
+            out[name] = [check_setting(name, v) for v in numbers]
+        except SettingError as exc:
+            raise BatchError(f"--set {item!r}: {exc}") from None
     return out
 
 
@@ -125,7 +131,11 @@ class RunSpec:
 
     @property
     def gains(self) -> Gains:
-        return Gains().with_(**self.changes)
+        return apply_gains(Gains(), self.changes)
+
+    def mjcf(self, base: bytes) -> bytes:
+        """The run's MJCF: ``base`` with its spring settings patched in."""
+        return patch_mjcf(base, self.changes) if spring_settings(self.changes) else base
 
 
 def make_grid(
@@ -202,7 +212,7 @@ def run_one(
             v_d=spec.v_d,
             hops=spec.hops,
             gains=spec.gains,
-            mjcf=settings.mjcf,
+            mjcf=spec.mjcf(settings.mjcf),
             mjcf_name=settings.mjcf_name,
             state_rate=settings.state_rate,
             frame_rate=settings.frame_rate,
@@ -228,7 +238,7 @@ def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any
         "hops": spec.hops,
         "state_rate": settings.state_rate,
         "frame_rate": settings.frame_rate,
-        "mjcf_sha256": hashlib.sha256(settings.mjcf).hexdigest(),
+        "mjcf_sha256": hashlib.sha256(spec.mjcf(settings.mjcf)).hexdigest(),
     }
     differs = [k for k, v in want.items() if run.get(k) != v]
     differs += ["start"] if run.get("start", "drop") != spec.start else []
@@ -278,7 +288,7 @@ def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]
     for spec in specs:
         if spec.start == "gait":
             try:
-                states[spec.index] = gait_state(spec.v_d, spec.gains, mjcf).tolist()
+                states[spec.index] = gait_state(spec.v_d, spec.gains, spec.mjcf(mjcf)).tolist()
             except ValueError as exc:
                 raise BatchError(f"run {spec.index} (v_d = {spec.v_d:+.4f}): {exc}") from None
     return states

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -20,7 +21,7 @@ from mjhop import batch
 from mjhop import mcap_log as ml
 from mjhop.cli import main
 from mjhop.gait import gait_state
-from mjhop.params import Gains, standing_drop
+from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.sim import Simulator
 
 SPEEDS = "-0.6:0.6:13"
@@ -57,11 +58,26 @@ def test_parse_speeds_and_gain_sets() -> None:
         with pytest.raises(batch.BatchError, match="malformed --speeds"):
             batch.parse_speeds(bad)
     assert batch.parse_set(["P_sigma=0.1,0.2", "D=50"]) == {"P_sigma": [0.1, 0.2], "D": [50.0]}
-    with pytest.raises(batch.BatchError, match=r"unknown gain 'Q' in --set; known gains: D_B"):
+    with pytest.raises(batch.BatchError, match=r"unknown parameter 'Q'; known: D_B"):
         batch.parse_set(["Q=1"])
-    for bad in ("P_sigma", "P_sigma=", "=1", "P=1,x", "P=nan"):
+    for bad in ("P_sigma", "P_sigma=", "=1", "P=1,x"):
         with pytest.raises(batch.BatchError, match="malformed --set"):
             batch.parse_set([bad])
+    for bad, what in (("P=nan", "nonphysical P=nan"), ("k_B=600,-1", "nonphysical k_B=-1.0")):
+        with pytest.raises(batch.BatchError, match=what):
+            batch.parse_set([bad])
+
+
+def test_spring_settings_patch_each_runs_mjcf() -> None:
+    sets = batch.parse_set(["k_B=500,700", "P=900"])
+    specs = batch.make_grid([0.0], sets, 3)
+    base = MODEL_XML.read_bytes()
+    for spec, k_B in zip(specs, (500.0, 700.0), strict=True):
+        model = mujoco.MjModel.from_xml_string(spec.mjcf(base).decode())
+        assert HopperParams.from_model(model).k_B == k_B
+        assert spec.gains.P == 900.0 and "k_B" not in spec.gains.as_dict()
+    no_springs = batch.make_grid([0.0], {"P": [900.0]}, 3)[0]
+    assert no_springs.mjcf(base) is base
     with pytest.raises(batch.BatchError, match="given twice"):
         batch.parse_set(["P=1", "P=2"])
 
@@ -165,7 +181,7 @@ def test_bad_input_fails_in_one_line_and_writes_nothing(
     cases = [
         (["--speeds", "1:2", "--out", str(tmp_path / "a")], "malformed --speeds"),
         (["--speeds", "-0.6:0.6:x", "--out", str(tmp_path / "a")], "malformed --speeds"),
-        (["--speeds", "0", "--set", "Q=1", "--out", str(tmp_path / "a")], "unknown gain 'Q'"),
+        (["--speeds", "0", "--set", "Q=1", "--out", str(tmp_path / "a")], "unknown parameter 'Q'"),
         (["--speeds", "0", "--set", "P_sigma", "--out", str(tmp_path / "a")], "malformed --set"),
         (["--speeds", "0", "--out", str(tmp_path / "file.txt" / "b")], "Not a directory"),
         (["--speeds", "0", "--out", str(tmp_path / "file.txt")], "not a directory"),
