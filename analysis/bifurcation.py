@@ -15,10 +15,12 @@ because the multipliers come in conjugate pairs, and smooth along the branch):
 A sign change between two consecutive points is located by the Illinois (regula falsi)
 method on the arclength of the segment, each trial point corrected onto the branch, until the
 bracket is ``p_tol`` wide in p (1e-6 by default). The crossing multiplier is reported at the
-located point. The zeros of a family's events (:attr:`Evaluation.events`) are located the same
-way. At a flip :func:`period_two` starts the branch of P o P's fixed points that
-are not P's (the period-2 orbit): from the flip point along the multiplier's eigenvector,
-made orthogonal to the period-1 tangent (on which P o P has fixed points too).
+located point; if it is not at its crossing there (:data:`CROSSING_TOL`), the test function
+jumped (a nonsmooth point of a hybrid branch) and the point is reported as such. The zeros of
+a family's events (:attr:`Evaluation.events`) are located the same way. At a flip
+:func:`period_two` starts the branch of P o P's fixed points that are not P's (the period-2
+orbit): from the flip point along the multiplier's eigenvector, made orthogonal to the
+period-1 tangent (on which P o P has fixed points too).
 """
 
 from __future__ import annotations
@@ -43,6 +45,16 @@ from analysis.continuation import (
 )
 
 KINDS = ("fold", "flip", "neimark-sacker")
+#: How far the crossing multiplier may be from its crossing (+1, -1, |mu| = 1) at a located
+#: zero: located to p_tol = 1e-6 it is within |d mu / dp| p_tol (1e-5 for |d mu / dp| <= 10 on
+#: the hopper's branches); 100x that. Farther means the test function changed sign by a jump
+#: (a nonsmooth point of a hybrid branch), not by a multiplier crossing.
+CROSSING_TOL = 1e-3
+DISTANCE: dict[str, Callable[[complex], float]] = {
+    "fold": lambda mu: abs(mu - 1.0),
+    "flip": lambda mu: abs(mu + 1.0),
+    "neimark-sacker": lambda mu: abs(abs(mu) - 1.0),
+}
 
 
 def psi_fold(mu: np.ndarray) -> float:
@@ -157,6 +169,9 @@ def locate(family: Family, a: Point, b: Point, kind: str, settings: Settings) ->
     mu, genuine = crossing(kind, best.ev.multipliers)
     if not genuine:
         return None
+    if DISTANCE[kind](mu) > CROSSING_TOL:  # the test function jumps: no multiplier crosses
+        return Bifurcation(f"{kind} test function jumps (nonsmooth point)", best.p, bracket,
+                           None, best)  # fmt: skip
     name = kind
     if kind == "fold" and np.sign(a.tangent[-1]) == np.sign(b.tangent[-1]):
         name = "branch point"

@@ -27,11 +27,12 @@ output file (every file is written under a temporary name and renamed when compl
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -53,7 +54,7 @@ from analysis.floquet import Floquet, analyse, match
 from analysis.gait_continuation import Request, default_settings, orbit_at, run_requests
 from analysis.gait_family import MODEL_NAMES, PARAMETERS, Setting, build_map
 from analysis.gait_table import gait_table
-from analysis.monodromy import monodromy
+from analysis.monodromy import monodromy, strides_on
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
 from analysis.sweep import parse_speeds, stable_range, sweep
@@ -246,11 +247,24 @@ def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+@contextlib.contextmanager
+def _strides_on(scheduler: str | None) -> Iterator[None]:
+    """The finite-difference strides on the Dask scheduler, if one is given."""
+    if scheduler is None:
+        yield
+        return
+    from mjhop.batch import executor
+
+    with executor(None, scheduler) as pool, strides_on(pool):
+        yield
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
     if args.png:
         check_figure_path(args.png)
-    models = {name: _sweep_model(name, args) for name in _model_names(args.model)}
+    with _strides_on(args.scheduler):
+        models = {name: _sweep_model(name, args) for name in _model_names(args.model)}
     parameters = {k: v for k, v in Setting(0.0, args.set).as_dict().items() if k != "v_d"}
     doc = {"parameters": parameters, "models": models}
     if args.png:
@@ -465,7 +479,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--png", help="stability diagram image")
     sw.add_argument("--json", action="store_true", help="print one JSON object")
     sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
-    sw.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)

@@ -21,9 +21,11 @@ dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same s
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
@@ -60,14 +62,32 @@ def _stride(pmap: PoincareMap, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInf
     return pmap(x_hat)
 
 
+_EXECUTOR: list[Executor] = []
+
+
+@contextlib.contextmanager
+def strides_on(executor: Executor) -> Iterator[None]:
+    """Within the block, :func:`map_many` sends the strides to ``executor`` (e.g. a Dask
+    cluster's, :func:`mjhop.batch.executor`) whatever ``workers`` says; results come back in
+    order, so the numbers are the same."""
+    _EXECUTOR.append(executor)
+    try:
+        yield
+    finally:
+        _EXECUTOR.pop()
+
+
 def map_many(
     pmap: PoincareMap, states: list[np.ndarray], workers: int | None = None
 ) -> list[tuple[np.ndarray, StrideInfo]]:
-    """pmap on each state, in order: in-process for one worker, else in a process pool.
+    """pmap on each state, in order: on the executor of :func:`strides_on` if one is set, else
+    in-process for one worker, else in a process pool.
 
     Ctrl-C: the workers ignore SIGINT (killed mid-task they can leave the pool hanging); the
     caller's KeyboardInterrupt cancels the strides not started, lets the running ones finish
     (a stride takes milliseconds) and shuts the workers down before it propagates."""
+    if _EXECUTOR:
+        return list(_EXECUTOR[-1].map(partial(_stride, pmap), states))
     if workers == 1:
         return [pmap(x) for x in states]
     with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:

@@ -132,6 +132,20 @@ def test_neutral_saddle_is_not_a_bifurcation() -> None:
     assert scan(fam, br, SETTINGS) == []
 
 
+def jump(u: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    a = 0.5 if p < 0.3 else 1.5
+    return a * u, np.array([[a]]), np.zeros(1)
+
+
+def test_a_jump_of_the_test_function_is_not_a_bifurcation() -> None:
+    # x = 0 is a fixed point for every p; mu jumps from 0.5 to 1.5 at p = 0.3 without passing 1
+    fam = MapFamily(jump, 1)
+    br = branch(fam, np.zeros(1), 0.0, 0.5, SETTINGS)
+    (found,) = scan(fam, br, SETTINGS)
+    assert found.name == "fold test function jumps (nonsmooth point)"
+    assert found.multiplier is None and abs(found.p - 0.3) <= 2 * P_TOL
+
+
 def test_margin_and_failing_map_end_the_branch_where_they_should() -> None:
     # the lower branch x = (1 - sqrt(1 - 4c)) / 2 reaches x = -0.4 at c = x - x^2 = -0.56
     fam = MapFamily(quadratic, 1, margins=lambda u, c: {"x + 0.4": float(u[0] + 0.4)})

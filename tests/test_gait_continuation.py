@@ -29,9 +29,11 @@ from analysis.gait_continuation import (
     run_requests,
 )
 from analysis.gait_family import GaitFamily, Setting, build_map, parameter_path
-from analysis.monodromy import monodromy
+from analysis.monodromy import monodromy, strides_on
 from analysis.orbit import periodic_orbit
 from analysis.poincare import X_A
+from analysis.sweep import sweep
+from mjhop.batch import executor
 from mjhop.params import (
     MODEL_XML,
     HopperParams,
@@ -126,7 +128,14 @@ def _without_seconds(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k != "seconds"} for r in reports]
 
 
-def test_continuation_does_not_depend_on_workers_or_a_dask_cluster() -> None:
+def _sweep_rows() -> list[dict[str, Any]]:
+    def map_at(v: float) -> Any:
+        return build_map("reference", Setting(v))
+
+    return [r.as_dict() for r in sweep(map_at, [0.0, 0.1], workers=1)[0]]
+
+
+def test_continuation_and_sweep_do_not_depend_on_workers_or_a_dask_cluster() -> None:
     distributed = pytest.importorskip("distributed")
     reqs = [
         Request("reference", "P_sigma", 0.15, p_to, Setting(0.0), default_settings(0.15, p_to))
@@ -134,13 +143,17 @@ def test_continuation_does_not_depend_on_workers_or_a_dask_cluster() -> None:
     ]
     here = run_requests(reqs)
     two = run_requests(reqs, workers=2)
+    rows = _sweep_rows()
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         dask = run_requests(reqs, scheduler=cluster.scheduler_address)
+        with executor(None, cluster.scheduler_address) as pool, strides_on(pool):
+            rows_dask = _sweep_rows()
     want = json.dumps(_without_seconds(here))
     assert json.dumps(_without_seconds(two)) == want
     assert json.dumps(_without_seconds(dask)) == want
+    assert rows_dask == rows  # every stride of the finite differences ran on the cluster
 
 
 def _analyse(*args: str) -> subprocess.CompletedProcess[str]:
