@@ -186,3 +186,18 @@ def test_floquet_set_json_echoes_every_parameter() -> None:
     params = doc["parameters"]
     assert params["P_sigma"] == 0.1 and params["k_B"] == 600.0 and params["v_d"] == 0.0
     assert set(params) >= {"D_B", "P", "E0", "k_C", "alpha12", "alpha23"}
+
+
+def test_the_doubled_family_has_the_squared_multipliers_on_the_orbit() -> None:
+    """On a fixed point of P, P o P's DP is DP^2 (chain rule), so its multipliers are mu^2;
+    both come from saltation DPs accurate to about 1e-8 (fd_vs_saltation of the README), so
+    1e-6 is a 100x margin."""
+    x, fl = _floquet("reference", Setting(0.0), None)
+    fam = GaitFamily("reference", parameter_path(Setting(0.0), "v_d"), x)
+    once = fam.evaluate(x[fam.idx], 0.0)
+    twice = fam.doubled().evaluate(x[fam.idx], 0.0)
+    assert np.max(np.abs(twice.residual)) <= 1e-9
+    squared = np.sort_complex(once.multipliers**2)
+    assert np.max(np.abs(np.sort_complex(twice.multipliers) - squared)) <= 1e-6
+    labels = [m.label for m in twice.data.floquet.multipliers]
+    assert labels.count("controlled") == 2  # the speed loop's pair keeps its label
