@@ -116,4 +116,5 @@ def chart(
         "boundaries": curves,
         "ends": [rep["error"] or rep["branches"][0]["end"] for rep in reports],
         "seconds": sum(rep["seconds"] for rep in reports),
+        "cpu_seconds": sum(rep["cpu_seconds"] for rep in reports),
     }

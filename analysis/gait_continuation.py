@@ -188,15 +188,17 @@ def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
 
 
 def run_request(req: Request) -> dict[str, Any]:
-    """One continuation and its report (the task a worker runs); without an orbit at the
-    start, the report has ``error`` (why) and no branches."""
-    start = time.perf_counter()
+    """One continuation and its report (the task a worker runs), with its CPU time
+    (``cpu_seconds``: on a shared machine the wall time ``seconds`` stretches); without an
+    orbit at the start, the report has ``error`` (why) and no branches."""
+    start, cpu = time.perf_counter(), time.process_time()
     error: str | None = None
     try:
         d = continue_gait(req)
     except NoOrbitError as exc:
         d, error = Diagram([], [], []), str(exc)
-    return {**diagram_report(req, d, time.perf_counter() - start), "error": error}
+    report = diagram_report(req, d, time.perf_counter() - start)
+    return {**report, "cpu_seconds": time.process_time() - cpu, "error": error}
 
 
 def run_requests(

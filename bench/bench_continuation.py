@@ -65,7 +65,7 @@ def main() -> None:
         main_branch = rep["branches"][0]
         names = [f"{b['name']} at {b['p']:+.6f}" for b in main_branch["bifurcations"]]
         print(f"  to {rep['to']:+g}: {len(main_branch['points'])} points, {', '.join(names)}; "
-              f"ends: {main_branch['end']}")  # fmt: skip
+              f"ends: {main_branch['end']}; {rep['cpu_seconds']:.1f} s CPU")  # fmt: skip
     _, wall_1 = timed("the same in one process", lambda: run_requests(vd_requests()))
     print(f"  speed-up on 2 processes: {wall_1 / wall_2:.2f}")
 

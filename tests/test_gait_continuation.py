@@ -125,7 +125,7 @@ def test_orbit_at_a_setting_by_continuation_agrees_between_models(
 
 
 def _without_seconds(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    return [{k: v for k, v in r.items() if k != "seconds"} for r in reports]
+    return [{k: v for k, v in r.items() if k not in ("seconds", "cpu_seconds")} for r in reports]
 
 
 def _sweep_rows() -> list[dict[str, Any]]:
