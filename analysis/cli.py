@@ -376,12 +376,33 @@ def cmd_continue(args: argparse.Namespace) -> int:
     if args.png:
         branch_diagram(reports, args.png)
     doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}
+    if args.model == "both":
+        doc["model_differences"] = _first_bifurcations(reports)
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
         for rep in reports:
             _print_continuation(rep)
+        for row in doc.get("model_differences", []):
+            print(f"to {row['to']:+g}: first bifurcation {row['reference']} (reference) vs "
+                  f"{row['mujoco']} (MuJoCo): difference {row['difference']}")  # fmt: skip
     return 0
+
+
+def _first_bifurcations(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per target, the first bifurcation of each model's period-1 branch and their distance
+    in the parameter (None where a model has none)."""
+    rows = []
+    for p_to in sorted({r["to"] for r in reports}):
+        first: dict[str, Any] = {}
+        for rep in reports:
+            if rep["to"] == p_to:
+                bifs = [b for b in rep["branches"][0]["bifurcations"] if b["multiplier"]]
+                first[rep["model"]] = (bifs[0]["name"], bifs[0]["p"]) if bifs else None
+        ref, mj = first.get("reference"), first.get("mujoco")
+        diff = abs(ref[1] - mj[1]) if ref and mj and ref[0] == mj[0] else None
+        rows.append({"to": p_to, "reference": ref, "mujoco": mj, "difference": diff})
+    return rows
 
 
 def _print_continuation(rep: dict[str, Any]) -> None:

@@ -84,10 +84,15 @@ class Setting:
         return Setting(self.v_d, {**self.values, name: check_setting(name, value)})
 
     def lerp(self, other: Setting, theta: float) -> Setting:
-        """The setting a fraction theta of the way to ``other`` (every parameter linearly)."""
+        """The setting a fraction theta of the way to ``other`` (every parameter linearly, as
+        (1 - theta) a + theta b: exactly ``other``'s values at theta = 1)."""
         names = set(self.values) | set(other.values)
-        values = {n: self.get(n) + theta * (other.get(n) - self.get(n)) for n in sorted(names)}
-        return Setting(self.v_d + theta * (other.v_d - self.v_d), values)
+
+        def mix(a: float, b: float) -> float:
+            return (1.0 - theta) * a + theta * b
+
+        values = {n: mix(self.get(n), other.get(n)) for n in sorted(names)}
+        return Setting(mix(self.v_d, other.v_d), values)
 
     def as_dict(self) -> dict[str, float]:
         """v_d and every gain and spring parameter in effect."""
