@@ -82,6 +82,18 @@ def _mark(ax: Any, bif: dict[str, Any], colour: str) -> None:
                 color=colour)  # fmt: skip
 
 
+def _broken(xy: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """The curve's points with a NaN row wherever it skips a column (no crossing there), so
+    that the line is not drawn across the gap."""
+    index = [int(np.argmin(np.abs(columns - px))) for px in xy[:, 0]]
+    rows: list[np.ndarray] = []
+    for i, (j, row) in enumerate(zip(index, xy, strict=True)):
+        if i and j != index[i - 1] + 1:
+            rows.append(np.full(2, np.nan))
+        rows.append(row)
+    return np.array(rows)
+
+
 CURVE_STYLES = {"fold": "k-s", "branch point": "k-P", "flip": "m-v", "neimark-sacker": "k-D"}
 
 
@@ -109,7 +121,7 @@ def stability_chart(doc: dict[str, Any], out: str | Path) -> None:
         for name, lines in doc["boundaries"].items():
             style = CURVE_STYLES.get(name, "g-o")
             for k, pts in enumerate(lines):
-                xy = np.array([row[:2] for row in pts], dtype=float)
+                xy = _broken(np.array([row[:2] for row in pts], dtype=float), x)
                 ax.plot(xy[:, 0], xy[:, 1], style, ms=3.5, lw=1.6,
                         label=f"{name} (continued)" if k == 0 else None)  # fmt: skip
         ax.set_xlabel(doc["x"]["name"])
