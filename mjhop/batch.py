@@ -13,10 +13,11 @@ Outputs in the batch directory: ``runNNN_vd+0.5000[_NAME=V...].mcap`` per run, a
 run is done, ``summary.json`` (``{"grid": ..., "runs": [...]}``) and ``summary.csv`` (one row per
 run, nested keys dotted), both written under a temporary name and renamed. A run's row has the
 keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_stances``,
-``summary``) plus ``run``, ``file``, ``start``, ``gains``, ``n_strides``, ``toe_apex`` (mean
-tiptoe apex of the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and
-``error``: null, or the message of a run that raised ``SimulationError`` (a numerical blow-up;
-its ``file`` is null and its aborted log stays as ``FILE.part``). NaN is written as null.
+``summary``; not ``parameters``, which ``gains`` and ``springs`` replace) plus ``run``,
+``file``, ``start``, ``gains``, ``springs`` (the spring settings of ``--set``, patched into the
+run's MJCF), ``n_strides``, ``toe_apex`` (mean tiptoe apex of the settled strides, the same
+ones as ``summary.mean_speed``), ``wall_time`` and ``error``: null, or the message of a run that
+raised ``SimulationError`` (a numerical blow-up; its ``file`` is null and its aborted log stays as ``FILE.part``). NaN is written as null.
 ``resume`` skips every run whose complete file exists (its row is read back from the file).
 """
 
@@ -180,6 +181,7 @@ def _row(
         "hops": spec.hops,
         "start": spec.start,
         "gains": spec.gains.as_dict(),
+        "springs": spring_settings(spec.changes),
     }
     if result is None:
         row.update(fell=None, fall=None, split_stances=None, n_strides=None, summary=None)

@@ -17,10 +17,13 @@ from pathlib import Path
 from mjhop.gait import STARTS, start_state
 from mjhop.params import (
     MODEL_XML,
+    SPRING_NAMES,
     Gains,
+    HopperParams,
     ModelError,
     SettingError,
     apply_gains,
+    apply_params,
     get_case,
     load_model,
     parse_settings,
@@ -117,11 +120,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         sim.reset(start_state(args.start, v_d, sim.params, sim.gains, mjcf))
         result = sim.run(args.hops)
     if args.json:
-        json.dump(result.to_json(), sys.stdout, indent=1)
+        json.dump({**result.to_json(), "parameters": run_parameters(args)}, sys.stdout, indent=1)
         print()
     else:
         print_run(result)
     return 0
+
+
+def run_parameters(args: argparse.Namespace) -> dict[str, float]:
+    """Every gain and spring parameter of a run (its ``--set`` applied), for ``--json``."""
+    p = apply_params(HopperParams.from_model(load_model(args.xml)), args.set)
+    springs = {name: float(getattr(p, name)) for name in SPRING_NAMES}
+    return {**apply_gains(Gains(), args.set).as_dict(), **springs}
 
 
 def print_run(result: RunResult) -> None:

@@ -23,7 +23,8 @@ def test_run_json_has_the_documented_keys() -> None:
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     assert set(doc) == {"v_d", "hops", "fell", "fall", "split_stances", "strides", "impacts",
-                        "summary"}  # fmt: skip
+                        "summary", "parameters"}  # fmt: skip
+    assert doc["parameters"]["P_sigma"] == 0.2 and doc["parameters"]["k_B"] == 600.0
     assert doc["v_d"] == -0.3 and doc["hops"] == 3 and doc["fell"] is False
     assert [s["index"] for s in doc["strides"]] == [1, 2, 3]
     assert {"index", "t_liftoff", "period", "toe_apex", "com_apex", "speed", "sigma",
