@@ -17,8 +17,9 @@ keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_sta
 ``file``, ``start``, ``gains``, ``springs`` (the spring settings of ``--set``, patched into the
 run's MJCF), ``n_strides``, ``toe_apex`` (mean tiptoe apex of the settled strides, the same
 ones as ``summary.mean_speed``), ``wall_time`` and ``error``: null, or the message of a run that
-raised ``SimulationError`` (a numerical blow-up; its ``file`` is null and its aborted log stays as ``FILE.part``). NaN is written as null.
-``resume`` skips every run whose complete file exists (its row is read back from the file).
+raised ``SimulationError`` (a numerical blow-up; its ``file`` is null and its aborted log stays
+as ``FILE.part``). NaN is written as null. ``resume`` skips every run whose complete file
+exists (its row is read back from the file).
 """
 
 from __future__ import annotations
