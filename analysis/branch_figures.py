@@ -18,6 +18,8 @@ from analysis.figures import MODEL_COLOURS, FigureError, check_figure_path, save
 from mjhop.runplot import house_style, pyplot
 
 MARKERS = {"fold": "s", "branch point": "P", "flip": "v", "neimark-sacker": "D"}
+#: Top of the |mu| axis of the branch diagram (larger values are clipped and said so).
+Y_CLIP = 2.2
 
 
 def _runs(points: list[dict[str, Any]]) -> list[tuple[bool, list[dict[str, Any]]]]:
@@ -59,7 +61,13 @@ def branch_diagram(reports: Sequence[dict[str, Any]], out: str | Path) -> None:
                     ax2.plot(p, [q["period"] / n for q in pts], "-" if stable else "--",
                              color=colour, lw=lw)  # fmt: skip
                 for bif in br["bifurcations"]:
-                    _mark(ax, bif, colour)
+                    _mark(ax, bif, colour, models.index(rep["model"]))
+        top = max(q["max_abs"] for r in reports for b in r["branches"] for q in b["points"])
+        if top > Y_CLIP:  # a point at a nonsmooth end can have a meaningless huge |mu|
+            low = min(q["max_abs"] for r in reports for b in r["branches"] for q in b["points"])
+            ax.set_ylim(min(low, 1.0) - 0.05, Y_CLIP)
+            ax.set_title(f"(max |μ| clipped at {Y_CLIP:g}; largest {top:.3g})", loc="right",
+                         fontsize=7)  # fmt: skip
         ax.set_ylabel("max |μ| (nontrivial)")
         ax.legend(loc="best", fontsize=7)
         ax2.set_ylabel("period per stride [s]")
@@ -68,17 +76,28 @@ def branch_diagram(reports: Sequence[dict[str, Any]], out: str | Path) -> None:
         save_figure(fig, path)
 
 
-def _mark(ax: Any, bif: dict[str, Any], colour: str) -> None:
-    pt = bif["point"]
-    y = pt["max_abs"]
-    if bif["multiplier"] is None:  # an event of the family
+def _short(name: str) -> str:
+    """An event's or a nonsmooth point's name as a figure label."""
+    if "friction" in name:
+        return "friction = 1.5"
+    return "nonsmooth" if "jumps" in name else name
+
+
+def _mark(ax: Any, bif: dict[str, Any], colour: str, k: int) -> None:
+    """Mark and name a bifurcation or event; the k-th model's labels go above (k even) or
+    below (k odd) the curve, so that two models' labels do not overlap."""
+    y = min(bif["point"]["max_abs"], Y_CLIP)
+    if bif["multiplier"] is None:
         ax.plot([bif["p"]], [y], "o", mfc="white", color=colour, ms=6)
-        text = bif["name"]
+        text = _short(bif["name"])
     else:
         ax.plot([bif["p"]], [y], MARKERS.get(bif["name"], "o"), color=colour, ms=7)
         mu = bif["multiplier"]
         text = f"{bif['name']} {bif['p']:.4f}\nμ = {mu['re']:.3f}{mu['im']:+.3f}i"
-    ax.annotate(text, (bif["p"], y), xytext=(4, 6), textcoords="offset points", fontsize=7,
+    offset = (4, 8) if k % 2 == 0 else (4, -26)
+    if bif["multiplier"] is None:  # events below the bifurcation labels
+        offset = (offset[0], offset[1] - 16 if k % 2 else offset[1] + 22)
+    ax.annotate(text, (bif["p"], y), xytext=offset, textcoords="offset points", fontsize=7,
                 color=colour)  # fmt: skip
 
 
