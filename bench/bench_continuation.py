@@ -9,7 +9,7 @@
 Targets (2-core machine): the v_d continuation to both ends <= 60 s; a 20 x 20 reference
 chart <= 10 min. The machine is shared: the CPU time of this process and its children is
 printed beside the wall time (a loaded machine stretches the wall time only).
-Usage: ``python bench/bench_continuation.py [--chart-n 20] [--x v_d:-0.8:0.8:N]
+Usage: ``python bench/bench_continuation.py [--to 0.9] [--chart-n 20] [--x v_d:-0.8:0.8:N]
 [--y P_sigma:0.05:0.6:N] [--mujoco] [--png-dir docs]``.
 """
 
@@ -43,15 +43,16 @@ def timed(label: str, fn: Callable[[], Any]) -> tuple[Any, float]:
     return out, wall
 
 
-def vd_requests() -> list[Request]:
+def vd_requests(end: float) -> list[Request]:
     return [
-        Request("reference", "v_d", 0.0, end, Setting(0.0), default_settings(0.0, end))
-        for end in (0.9, -0.9)
+        Request("reference", "v_d", 0.0, e, Setting(0.0), default_settings(0.0, e))
+        for e in (end, -end)
     ]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--to", type=float, default=0.9, help="continue v_d from 0 to +-TO")
     ap.add_argument("--chart-n", type=int, default=0, help="N for the N x N chart (0: none)")
     ap.add_argument("--x", default="v_d:-0.8:0.8", help="NAME:LO:HI of the chart's x")
     ap.add_argument("--y", default="P_sigma:0.05:0.6", help="NAME:LO:HI of the chart's y")
@@ -60,13 +61,13 @@ def main() -> None:
     args = ap.parse_args()
 
     reports, wall_2 = timed("v_d continuation, reference, both ends, 2 processes",
-                            lambda: run_requests(vd_requests(), workers=2))  # fmt: skip
+                            lambda: run_requests(vd_requests(args.to), workers=2))  # fmt: skip
     for rep in reports:
         main_branch = rep["branches"][0]
         names = [f"{b['name']} at {b['p']:+.6f}" for b in main_branch["bifurcations"]]
         print(f"  to {rep['to']:+g}: {len(main_branch['points'])} points, {', '.join(names)}; "
               f"ends: {main_branch['end']}; {rep['cpu_seconds']:.1f} s CPU")  # fmt: skip
-    _, wall_1 = timed("the same in one process", lambda: run_requests(vd_requests()))
+    _, wall_1 = timed("the same in one process", lambda: run_requests(vd_requests(args.to)))
     print(f"  speed-up on 2 processes: {wall_1 / wall_2:.2f}")
 
     if args.chart_n >= 2:
