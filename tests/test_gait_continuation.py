@@ -109,9 +109,10 @@ def test_orbit_at_a_setting_by_continuation_agrees_between_models(
     override: dict[str, float],
 ) -> None:
     setting = Setting(0.0, override)
-    mus = {}
+    mus, states = {}, {}
     for model in ("reference", "mujoco"):
         x, last, fam = orbit_at(model, setting)
+        states[model] = x
         assert last.p == 1.0 and fam.path(1.0) == setting
         # the orbit found by the homotopy is one of the map built afresh at the setting
         x_fresh, fl = _floquet(model, setting, x)
@@ -120,7 +121,7 @@ def test_orbit_at_a_setting_by_continuation_agrees_between_models(
     cost = np.abs(mus["reference"][:, None] - mus["mujoco"][None, :])
     assert cost.min(axis=1).max() <= 0.02
     # the override does move the multipliers (else the agreement would say nothing new)
-    default = _nontrivial(_floquet("reference", Setting(0.0), x)[1])
+    default = _nontrivial(_floquet("reference", Setting(0.0), states["reference"])[1])
     assert np.abs(np.sort_complex(default) - np.sort_complex(mus["reference"])).max() > 1e-3
 
 

@@ -201,7 +201,8 @@ def test_saltation_needs_the_reference_model() -> None:
 def test_cli_floquet_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["floquet", "--case", "B", "--model", "reference", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc) == {"v_d", "models"} and doc["v_d"] == 0.0
+    assert set(doc) == {"v_d", "parameters", "models"} and doc["v_d"] == 0.0
+    assert doc["parameters"]["P_sigma"] == 0.2 and doc["parameters"]["k_B"] == 600.0
     r = doc["models"]["reference"]
     for key in ("period", "residual", "multipliers", "fd_multipliers", "fd_vs_saltation"):
         assert key in r
