@@ -1,6 +1,7 @@
 """Two-parameter stability charts: boundary curves by continuation, over a coarse map of max |mu|.
 
-For each of the N_x values of x the gait is continued in y from y_LO to y_HI
+For each of the N_x values of x the gait is continued in y from y0 (the base setting's y, clipped
+to [y_LO, y_HI], where the known orbit is nearest) down to y_LO and up to y_HI
 (:func:`analysis.gait_continuation.continue_gait`, no branch switching). Every bifurcation the
 test functions locate on that branch (to p_tol in y) is a point (x, y*) of a boundary curve
 (the curve of that codimension-one condition in the plane); the points of one kind, column by
@@ -58,13 +59,41 @@ def parse_axis(text: str) -> Axis:
 
 def column_requests(
     model: str, x: Axis, y: Axis, base: Setting, p_tol: float = 1e-6
-) -> list[Request]:
-    """One continuation in y per value of x."""
-    settings = default_settings(y.lo, y.hi, p_tol)
-    return [
-        Request(model, y.name, y.lo, y.hi, base.with_(x.name, float(v)), settings, switch=False)
-        for v in x.values
-    ]
+) -> list[list[Request]]:
+    """Per value of x, the continuations in y from y0 (the setting's y clipped to [LO, HI]:
+    the known orbit is nearest there) to LO and to HI (one of them if y0 is an end)."""
+    y0 = float(np.clip(base.get(y.name), y.lo, y.hi))
+    columns = []
+    for v in x.values:
+        at = base.with_(x.name, float(v))
+        ends = [e for e in (y.lo, y.hi) if e != y0]
+        columns.append(
+            [
+                Request(model, y.name, y0, e, at, default_settings(y0, e, p_tol), switch=False)
+                for e in ends
+            ]
+        )
+    return columns
+
+
+def _column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
+    """One column's branch from LO to HI (the part towards LO reversed, then the part towards
+    HI) and why it ended at each side; None if no part has an orbit."""
+    parts = [r["branches"][0] for r in reports if r["branches"]]
+    ends = "; ".join(r["error"] or r["branches"][0]["end"] for r in reports)
+    if not parts:
+        return None, ends
+    if len(parts) == 2:
+        down, up = (
+            parts if parts[0]["points"][-1]["p"] < parts[1]["points"][-1]["p"] else parts[::-1]
+        )
+        points = down["points"][::-1] + up["points"][1:]
+        bifs = down["bifurcations"][::-1] + up["bifurcations"]
+        return {"points": points, "bifurcations": bifs}, ends
+    one = parts[0]
+    if one["points"][-1]["p"] < one["points"][0]["p"]:
+        return {"points": one["points"][::-1], "bifurcations": one["bifurcations"][::-1]}, ends
+    return one, ends
 
 
 def _on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
@@ -94,8 +123,14 @@ def chart(
     """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
     (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
     [x, y, re mu, im mu] rows) and why each column's branch ended."""
-    reports = run_requests(column_requests(model, x, y, base, p_tol), workers, scheduler)
-    mains = [r["branches"][0] if r["branches"] else None for r in reports]
+    columns = column_requests(model, x, y, base, p_tol)
+    flat = run_requests([r for col in columns for r in col], workers, scheduler)
+    reports, k = [], 0
+    for col in columns:
+        reports.append(flat[k : k + len(col)])
+        k += len(col)
+    merged = [_column(reps) for reps in reports]
+    mains = [m for m, _ in merged]
     grid = np.array([_on_grid(b["points"] if b else [], y.values) for b in mains]).T
     curves: dict[str, list[list[list[float | None]]]] = {}
     for xv, main in zip(x.values, mains, strict=True):
@@ -114,7 +149,7 @@ def chart(
         "parameters": base.as_dict(),
         "max_abs": [[None if math.isnan(v) else float(v) for v in row] for row in grid],
         "boundaries": curves,
-        "ends": [rep["error"] or rep["branches"][0]["end"] for rep in reports],
-        "seconds": sum(rep["seconds"] for rep in reports),
-        "cpu_seconds": sum(rep["cpu_seconds"] for rep in reports),
+        "ends": [ends for _, ends in merged],
+        "seconds": sum(rep["seconds"] for rep in flat),
+        "cpu_seconds": sum(rep["cpu_seconds"] for rep in flat),
     }

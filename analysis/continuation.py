@@ -167,6 +167,8 @@ def correct(
     for step in range(1, settings.max_newton + 1):
         rhs = np.append(ev.residual, normal @ (z - z_pred))
         z = z - np.linalg.solve(A, rhs)
+        if not np.all(np.isfinite(z)):
+            raise NotConverged("corrector diverged (a non-finite iterate)")
         r_old = r
         ev = family.evaluate(z[:n], z[n] * s, derivatives=False)
         r = _max_abs(ev.residual)
