@@ -76,7 +76,7 @@ def column_requests(
     return columns
 
 
-def _column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
+def merge_column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
     """One column's branch from LO to HI (the part towards LO reversed, then the part towards
     HI) and why it ended at each side; None if no part has an orbit."""
     parts = [r["branches"][0] for r in reports if r["branches"]]
@@ -96,7 +96,7 @@ def _column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
     return one, ends
 
 
-def _on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
+def on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
     """max |mu| at the grid values, interpolated between the first two branch points that
     bracket each (NaN where none do)."""
     out = np.full(len(grid), np.nan)
@@ -129,9 +129,9 @@ def chart(
     for col in columns:
         reports.append(flat[k : k + len(col)])
         k += len(col)
-    merged = [_column(reps) for reps in reports]
+    merged = [merge_column(reps) for reps in reports]
     mains = [m for m, _ in merged]
-    grid = np.array([_on_grid(b["points"] if b else [], y.values) for b in mains]).T
+    grid = np.array([on_grid(b["points"] if b else [], y.values) for b in mains]).T
     curves: dict[str, list[list[list[float | None]]]] = {}
     for xv, main in zip(x.values, mains, strict=True):
         seen: dict[str, int] = {}

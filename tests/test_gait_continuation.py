@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from analysis.bifurcation import scan
+from analysis.chart import merge_column, on_grid, parse_axis
 from analysis.continuation import branch, point_at
 from analysis.floquet import analyse, match
 from analysis.gait_continuation import (
@@ -202,3 +203,26 @@ def test_the_doubled_family_has_the_squared_multipliers_on_the_orbit() -> None:
     assert np.max(np.abs(np.sort_complex(twice.multipliers) - squared)) <= 1e-6
     labels = [m.label for m in twice.data.floquet.multipliers]
     assert labels.count("controlled") == 2  # the speed loop's pair keeps its label
+
+
+@pytest.mark.parametrize("bad", ["v_d:0:1", "nope:0:1:3", "v_d:1:0:3", "v_d:0:1:1", "v_d:a:1:3"])
+def test_chart_axis_errors(bad: str) -> None:
+    with pytest.raises(ValueError):
+        parse_axis(bad)
+
+
+def test_a_chart_column_joins_its_two_halves_in_order_of_y() -> None:
+    def part(ps: list[float], bif_p: list[float], end: str) -> dict[str, Any]:
+        points = [{"p": p, "max_abs": 0.5 + p} for p in ps]
+        bifs = [{"name": "flip", "p": p, "multiplier": None} for p in bif_p]
+        return {"branches": [{"points": points, "bifurcations": bifs, "end": end}], "error": None}
+
+    up = part([0.4, 0.6, 0.9], [0.7], "reached p = 0.9")
+    down = part([0.4, 0.2, 0.1], [0.3], "reached p = 0.1")
+    column, ends = merge_column([down, up])
+    assert column is not None
+    assert [q["p"] for q in column["points"]] == [0.1, 0.2, 0.4, 0.6, 0.9]
+    assert [b["p"] for b in column["bifurcations"]] == [0.3, 0.7]
+    assert ends == "reached p = 0.1; reached p = 0.9"
+    assert np.allclose(on_grid(column["points"], np.array([0.15, 0.5, 1.0])), [0.65, 1.0, np.nan],
+                       equal_nan=True)  # fmt: skip
