@@ -141,6 +141,8 @@ def tangent(ev: Evaluation, p_scale: float, orient: np.ndarray) -> np.ndarray:
     rhs = np.zeros(len(orient))
     rhs[-1] = 1.0
     t = np.linalg.solve(A, rhs)
+    if not np.all(np.isfinite(t)):
+        raise NotConverged("the tangent is not finite (a singular augmented Jacobian)")
     return t / np.linalg.norm(t)
 
 

@@ -195,7 +195,7 @@ def run_request(req: Request) -> dict[str, Any]:
     error: str | None = None
     try:
         d = continue_gait(req)
-    except NoOrbitError as exc:
+    except (NoOrbitError, NotConverged, BranchEnd) as exc:
         d, error = Diagram([], [], []), str(exc)
     report = diagram_report(req, d, time.perf_counter() - start)
     return {**report, "cpu_seconds": time.process_time() - cpu, "error": error}
