@@ -12,6 +12,13 @@ stable range's edges by bisection; ``converge`` is the soft-to-rigid cross-check
 ``orbits --write`` writes the gait table ``assets/orbits.json``; ``figure ...`` is
 :mod:`analysis.figures`.
 
+``continue --param NAME --from A --to B`` follows the gait in one parameter by pseudo-arclength
+continuation (:mod:`analysis.gait_continuation`), locating and naming its bifurcations and
+branch ends; ``chart --x NAME:LO:HI:N --y NAME:LO:HI:N`` is the two-parameter stability chart
+(:mod:`analysis.chart`). Every command takes ``--set NAME=VALUE`` (a gain or a spring
+parameter, :data:`mjhop.params.SETTABLE`; repeatable); its ``--json`` echoes every parameter
+in effect, and with ``--set`` the orbit is found by continuation from the nearest known one.
+
 A user error (bad argument, a speed without a periodic orbit) prints one line on stderr and
 exits with status 2 (argument) or 1 (no orbit). Ctrl-C stops the worker processes and writes no
 output file (every file is written under a temporary name and renamed when complete).
@@ -20,17 +27,20 @@ output file (every file is written under a temporary name and renamed when compl
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 from tqdm import tqdm
 
+from analysis.branch_figures import branch_diagram, stability_chart
+from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
 from analysis.figures import (
@@ -41,22 +51,19 @@ from analysis.figures import (
     stability_diagram,
 )
 from analysis.floquet import Floquet, analyse, match
+from analysis.gait_continuation import Request, default_settings, orbit_at, run_requests
+from analysis.gait_family import MODEL_NAMES, PARAMETERS, Setting, build_map
 from analysis.gait_table import gait_table
-from analysis.monodromy import monodromy
-from analysis.mujoco_map import MuJoCoMap
+from analysis.monodromy import monodromy, strides_on
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
-from analysis.reference import ReferenceModel
 from analysis.sweep import parse_speeds, stable_range, sweep
-from mjhop.cli import finite_float, positive_int
+from mjhop.cli import add_set_arg, finite_float, positive_int
 from mjhop.gait import ORBITS_JSON
-from mjhop.params import Gains, ModelError, get_case
+from mjhop.params import Gains, ModelError, SettingError, apply_gains, get_case, spring_settings
 
-#: The models ``--model`` offers: name -> builder (v_d, gains) -> PoincareMap.
-MODELS: dict[str, Callable[[float, Gains], PoincareMap]] = {
-    "reference": lambda v_d, gains: ReferenceModel.load(v_d, gains),
-    "mujoco": lambda v_d, gains: MuJoCoMap(gains, v_d),
-}
+#: The models ``--model`` offers.
+MODELS = MODEL_NAMES
 #: ``--model both``: solved in this order (MuJoCo's Newton starts on the reference orbit).
 BOTH = ("reference", "mujoco")
 
@@ -154,19 +161,20 @@ def _model_names(choice: str) -> tuple[str, ...]:
 def cmd_floquet(args: argparse.Namespace) -> int:
     """Run ``floquet``: the report of every chosen model, or one error line."""
     v_d = args.speed if args.case is None else get_case(args.case).v_d
+    setting = Setting(v_d, args.set)
     models: dict[str, dict[str, Any]] = {}
     results: dict[str, ModelResult] = {}
     x0 = None
     try:
         for name in _model_names(args.model):
-            models[name], results[name] = analyse_model(
-                MODELS[name](v_d, Gains()), args.workers, x0
-            )
+            if args.set:  # by continuation from the nearest known orbit, not from the drop
+                x0 = orbit_at(name, setting, args.workers)[0]
+            models[name], results[name] = analyse_model(build_map(name, setting), args.workers, x0)
             x0 = results[name].orbit.x_hat
     except (NoOrbitError, ModelError) as exc:
         print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
         return 1
-    doc: dict[str, Any] = {"v_d": v_d}
+    doc: dict[str, Any] = {"v_d": v_d, "parameters": setting.as_dict()}
     if len(results) == 2:
         cmp = compare(results["mujoco"], results["reference"])
         doc["max_nontrivial_diff"] = cmp.max_nontrivial_diff
@@ -221,14 +229,17 @@ def _speeds(text: str) -> np.ndarray:
 
 def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """One model's sweep with a progress bar, and its stable range."""
-    build = MODELS[name]
 
     def map_at(v: float) -> PoincareMap:
-        return build(v, Gains())
+        return build_map(name, Setting(v, args.set))
 
+    x_start = None
+    if args.set:  # the first orbit by continuation from the nearest known one
+        v0 = min((float(v) for v in args.speeds), key=abs)
+        x_start = orbit_at(name, Setting(v0, args.set), args.workers)[0]
     desc = f"sweep {name}"
     with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
-        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update())
+        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update(), x_start)
     edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
     return {
         "rows": [r.as_dict() for r in rows],
@@ -236,17 +247,32 @@ def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+@contextlib.contextmanager
+def _strides_on(scheduler: str | None) -> Iterator[None]:
+    """The finite-difference strides on the Dask scheduler, if one is given."""
+    if scheduler is None:
+        yield
+        return
+    from mjhop.batch import executor
+
+    with executor(None, scheduler) as pool, strides_on(pool):
+        yield
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
     if args.png:
         check_figure_path(args.png)
-    doc = {"models": {name: _sweep_model(name, args) for name in _model_names(args.model)}}
+    with _strides_on(args.scheduler):
+        models = {name: _sweep_model(name, args) for name in _model_names(args.model)}
+    parameters = {k: v for k, v in Setting(0.0, args.set).as_dict().items() if k != "v_d"}
+    doc = {"parameters": parameters, "models": models}
     if args.png:
-        stability_diagram({k: v["rows"] for k, v in doc["models"].items()}, args.png)
+        stability_diagram({k: v["rows"] for k, v in models.items()}, args.png)
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
-        for name, model in doc["models"].items():
+        for name, model in models.items():
             _print_sweep(name, model)
     return 0
 
@@ -282,12 +308,15 @@ def cmd_converge(args: argparse.Namespace) -> int:
     if args.png:
         check_figure_path(args.png)
     v_d = args.speed if args.speed is not None else get_case(args.case).v_d
-    rungs = ladder(v_d, workers=args.workers)
+    _gains_only(args, "converge", "the ideal-contact rung does not patch springs")
+    setting = Setting(v_d, args.set)
+    x0 = orbit_at("reference", setting, args.workers)[0] if args.set else None
+    rungs = ladder(v_d, apply_gains(Gains(), args.set), workers=args.workers, x0=x0)
     rows = [r.as_dict() for r in rungs]
     if args.png:
         convergence_plot(rows, args.png)
     if args.json:
-        print(json.dumps({"v_d": v_d, "rungs": rows}, indent=2))
+        print(json.dumps({"v_d": v_d, "parameters": setting.as_dict(), "rungs": rows}, indent=2))
         return 0
     print(f"cross-check ladder at v_d = {v_d:+g} m/s (differences from the reference model)")
     head = ("k [1/s^2]", "b [1/s]", "dt [s]", "r [m]", "max|dmu|", "dT [s]", "dK_v [m]", "wall [s]")
@@ -306,7 +335,8 @@ def _num(x: float | None) -> str:
 
 def cmd_orbits(args: argparse.Namespace) -> int:
     """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
-    table = gait_table(workers=args.workers)
+    _gains_only(args, "orbits", "the gait table records gains, not springs")
+    table = gait_table(gains=apply_gains(Gains(), args.set), workers=args.workers)
     if args.write:
         table.write(args.out)
         span = f"{table.v_d[0]:+.2f} .. {table.v_d[-1]:+.2f} m/s"
@@ -314,6 +344,137 @@ def cmd_orbits(args: argparse.Namespace) -> int:
     else:
         print(json.dumps(table.to_json(), indent=1))
     return 0
+
+
+def cmd_continue(args: argparse.Namespace) -> int:
+    """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG."""
+    if args.png:
+        check_figure_path(args.png)
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    if args.param in args.set:
+        raise SettingError(f"--param {args.param} is also given in --set; give it once")
+    reqs = [
+        Request(
+            model,
+            args.param,
+            args.p_from,
+            p_to,
+            Setting(v_d, args.set),
+            default_settings(args.p_from, p_to, args.p_tol),
+            switch=not args.no_switch,
+            stop_at_friction=args.stop_at_friction,
+        )
+        for model in _model_names(args.model)
+        for p_to in args.p_to
+    ]
+    reports = run_requests(reqs, args.workers, args.scheduler)
+    for rep in reports:
+        if rep["error"]:
+            print(f"mjhop-analyse continue: error: {rep['model']} model: {rep['error']}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
+    if args.png:
+        branch_diagram(reports, args.png)
+    doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}
+    if args.model == "both":
+        doc["model_differences"] = _first_bifurcations(reports)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        for rep in reports:
+            _print_continuation(rep)
+        for row in doc.get("model_differences", []):
+            print(f"to {row['to']:+g}: first bifurcation {row['reference']} (reference) vs "
+                  f"{row['mujoco']} (MuJoCo): difference {row['difference']}")  # fmt: skip
+    return 0
+
+
+def _first_bifurcations(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per target, the first bifurcation of each model's period-1 branch and their distance
+    in the parameter (None where a model has none)."""
+    rows = []
+    for p_to in sorted({r["to"] for r in reports}):
+        first: dict[str, Any] = {}
+        for rep in reports:
+            if rep["to"] == p_to:
+                bifs = [b for b in rep["branches"][0]["bifurcations"] if b["multiplier"]]
+                first[rep["model"]] = (bifs[0]["name"], bifs[0]["p"]) if bifs else None
+        ref, mj = first.get("reference"), first.get("mujoco")
+        diff = abs(ref[1] - mj[1]) if ref and mj and ref[0] == mj[0] else None
+        rows.append({"to": p_to, "reference": ref, "mujoco": mj, "difference": diff})
+    return rows
+
+
+def _print_continuation(rep: dict[str, Any]) -> None:
+    yes = {True: "yes", False: "no"}
+    print(f"model {rep['model']}: {rep['param']} from {rep['from']:g} to {rep['to']:g} "
+          f"({rep['seconds']:.1f} s)")  # fmt: skip
+    for br in rep["branches"]:
+        print(f"  period-{br['period_strides']} branch ({len(br['points'])} points)")
+        head = ("p", "T [s]", "apex [mm]", "th1", "K_v [m]", "max|mu|", "max|mu| int", "stable")
+        print("    " + " ".join(f"{h:>11}" for h in head))
+        for pt in br["points"]:
+            x = pt["x_hat"]
+            cells = (
+                f"{pt['p']:+11.6g}",
+                f"{pt['period']:11.5f}",
+                f"{1e3 * pt['toe_apex']:11.3f}",
+                f"{x[2]:11.5f}",
+                f"{x[12]:+11.5f}",
+                f"{pt['max_abs']:11.5f}",
+                f"{pt['max_internal_abs']:11.5f}",
+                f"{yes[pt['orbit_stable']]:>11}",
+            )
+            print("    " + " ".join(cells))
+        for bif in br["bifurcations"]:
+            lo, hi = sorted(bif["bracket"])
+            where = f"p = {bif['p']:.7g} (bracket {lo:.9g} .. {hi:.9g})"
+            mu = bif["multiplier"]
+            if mu is None:
+                print(f"    event: {bif['name']} reaches 0 at {where}")
+            else:
+                print(f"    {bif['name']} at {where}: mu = {mu['re']:+.6f} {mu['im']:+.6f}i, "
+                      f"|mu| = {mu['abs']:.6f}")  # fmt: skip
+        print(f"    branch ends: {br['end']}")
+
+
+def cmd_chart(args: argparse.Namespace) -> int:
+    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map."""
+    if args.png:
+        check_figure_path(args.png)
+    if args.x.name == args.y.name:
+        raise SettingError(f"--x and --y must be different parameters, got {args.x.name} twice")
+    both = {args.x.name, args.y.name} & set(args.set)
+    if both:
+        raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    base = Setting(v_d, args.set)
+    doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
+    if args.png:
+        stability_chart(doc, args.png)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    print(f"stability chart, model {doc['model']}: {args.x.name} x {args.y.name} "
+          f"({args.x.n} x {args.y.n}, {doc['seconds']:.1f} s of continuation)")  # fmt: skip
+    for name, lines in doc["boundaries"].items():
+        for k, pts in enumerate(lines):
+            cells = ", ".join(f"({p[0]:.4g}, {p[1]:.6g})" for p in pts)
+            print(f"  {name} curve {k + 1}: {cells}")
+    return 0
+
+
+def _axis(text: str) -> Axis:
+    try:
+        return parse_axis(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _gains_only(args: argparse.Namespace, command: str, why: str) -> None:
+    springs = spring_settings(args.set)
+    if springs:
+        raise SettingError(f"{command} --set takes gains only ({why}); got {', '.join(springs)}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -328,6 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fl.add_argument("--json", action="store_true", help="print one JSON object")
     fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(fl)
     fl.set_defaults(func=cmd_floquet)
 
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
@@ -338,8 +500,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--png", help="stability diagram image")
     sw.add_argument("--json", action="store_true", help="print one JSON object")
     sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
-    sw.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)
 
     cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
@@ -349,16 +515,60 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("--png", help="convergence plot image")
     cv.add_argument("--json", action="store_true", help="print one JSON object")
     cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(cv)
     cv.set_defaults(func=cmd_converge)
 
     ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
     ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
     ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
     ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(ob)
     ob.set_defaults(func=cmd_orbits)
+
+    co = sub.add_parser("continue", help="pseudo-arclength continuation of the gait")
+    co.add_argument("--param", required=True, choices=PARAMETERS, help="parameter to vary")
+    co.add_argument("--from", dest="p_from", type=finite_float, required=True, help="start")
+    co.add_argument("--to", dest="p_to", type=finite_float, action="append", required=True,
+                    help="end (repeatable: each continued from --from)")  # fmt: skip
+    target = co.add_mutually_exclusive_group()
+    target.add_argument("--case", choices=("A", "B", "C"), default="B")
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    co.add_argument("--model", choices=[*MODELS, "both"], default="reference")
+    co.add_argument("--p-tol", type=finite_float, default=1e-6,
+                    help="location accuracy of bifurcations, ends (parameter units)")  # fmt: skip
+    co.add_argument("--no-switch", action="store_true", help="no period-2 branches at flips")
+    co.add_argument("--stop-at-friction", action="store_true",
+                    help="end a reference branch where the required friction reaches the "
+                         "MJCF's (default: report it and go on)")  # fmt: skip
+    co.add_argument("--png", help="branch diagram image")
+    co.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_scale_out(co)
+    add_set_arg(co)
+    co.set_defaults(func=cmd_continue)
+
+    ch = sub.add_parser("chart", help="two-parameter stability chart")
+    ch.add_argument("--x", type=_axis, required=True, help="NAME:LO:HI:N (the columns)")
+    ch.add_argument("--y", type=_axis, required=True, help="NAME:LO:HI:N (continued in)")
+    target = ch.add_mutually_exclusive_group()
+    target.add_argument("--case", choices=("A", "B", "C"), default="B")
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    ch.add_argument("--model", choices=MODELS, default="reference")
+    ch.add_argument("--p-tol", type=finite_float, default=1e-6, help="boundary accuracy in y")
+    ch.add_argument("--png", help="chart image")
+    ch.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_scale_out(ch)
+    add_set_arg(ch)
+    ch.set_defaults(func=cmd_chart)
 
     add_figure_parser(sub)
     return parser
+
+
+def _add_scale_out(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int,
+                       help="local processes, one task each (default: this process)")  # fmt: skip
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -366,6 +576,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except SettingError as exc:
+        print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (NoOrbitError, ModelError, FigureError, OSError) as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 1

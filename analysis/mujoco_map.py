@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from analysis.poincare import ALL_COORDS, StrideError, StrideInfo
-from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure
+from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure, load_model, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
 
 
@@ -76,10 +76,11 @@ class Contact:
 
 class MuJoCoMap:
     """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
-    as it is, or with another :class:`Contact` setting; ``torque_limits=False`` lifts the
-    motors' limits (they never bind on the gait or its perturbations: the maps are the same,
-    bit for bit). Finite differences perturb all 13 coordinates (see :mod:`analysis.poincare`).
-    """
+    as it is, or with another :class:`Contact` setting, and with the ``springs`` settings
+    (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`) patched into the compiled
+    model; ``torque_limits=False`` lifts the motors' limits (they never bind on the gait or its
+    perturbations: the maps are the same, bit for bit). Finite differences perturb all 13
+    coordinates (see :mod:`analysis.poincare`)."""
 
     fd_coords = ALL_COORDS
 
@@ -90,18 +91,22 @@ class MuJoCoMap:
         contact: Contact | None = None,
         xml_path: str | Path | None = None,
         torque_limits: bool = True,
+        springs: dict[str, float] | None = None,
     ) -> None:
         self._gains = gains
         self._v_d = float(v_d)
         self.contact = contact
         self.xml_path = xml_path
         self.torque_limits = torque_limits
+        self.springs = dict(springs or {})
         self._sim: Simulator | None = None
 
     @property
     def sim(self) -> Simulator:
         if self._sim is None:
             model = None if self.contact is None else self.contact.model(self.xml_path)
+            if self.springs:
+                model = patch_model(model or load_model(self.xml_path), self.springs)
             self._sim = Simulator(
                 self._gains,
                 self._v_d,
@@ -141,7 +146,9 @@ class MuJoCoMap:
         return x_next, info
 
     def with_gains(self, gains: Gains) -> MuJoCoMap:
-        return MuJoCoMap(gains, self._v_d, self.contact, self.xml_path, self.torque_limits)
+        return MuJoCoMap(
+            gains, self._v_d, self.contact, self.xml_path, self.torque_limits, self.springs
+        )
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -149,4 +156,4 @@ class MuJoCoMap:
         return state
 
     def __repr__(self) -> str:
-        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact})"
+        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs})"

@@ -249,7 +249,7 @@ static double applied(const mjModel* m, const mjData* d, int j) {
 /* A state sampler on the time grid k / rate (k = 0, 1, ...): the grid time t_k is sampled at
  * the end of the first step that ends at or after due = t_k - half (half = dt/2). A row is
  * [time, qpos, qvel, applied torques, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
- * on the separate data `probe` with the stages mj_forward uses for them (mjhop.mcap_log._Probe),
+ * on the separate data `probe` with the stages mj_forward uses for them (Sampler.STAGES),
  * so that sampling cannot perturb the simulation. Mirrored by mjhop._core.HopSampler. */
 typedef struct {
   const mjModel* m;

@@ -13,11 +13,13 @@ Outputs in the batch directory: ``runNNN_vd+0.5000[_NAME=V...].mcap`` per run, a
 run is done, ``summary.json`` (``{"grid": ..., "runs": [...]}``) and ``summary.csv`` (one row per
 run, nested keys dotted), both written under a temporary name and renamed. A run's row has the
 keys of ``mjhop run --json`` (``v_d``, ``hops``, ``fell``, ``fall``, ``split_stances``,
-``summary``) plus ``run``, ``file``, ``start``, ``gains``, ``n_strides``, ``toe_apex`` (mean
-tiptoe apex of the settled strides, the same ones as ``summary.mean_speed``), ``wall_time`` and
-``error``: null, or the message of a run that raised ``SimulationError`` (a numerical blow-up;
-its ``file`` is null and its aborted log stays as ``FILE.part``). NaN is written as null.
-``resume`` skips every run whose complete file exists (its row is read back from the file).
+``summary``; not ``parameters``, which ``gains`` and ``springs`` replace) plus ``run``,
+``file``, ``start``, ``gains``, ``springs`` (the spring settings of ``--set``, patched into the
+run's MJCF), ``n_strides``, ``toe_apex`` (mean tiptoe apex of the settled strides, the same
+ones as ``summary.mean_speed``), ``wall_time`` and ``error``: null, or the message of a run that
+raised ``SimulationError`` (a numerical blow-up; its ``file`` is null and its aborted log stays
+as ``FILE.part``). NaN is written as null. ``resume`` skips every run whose complete file
+exists (its row is read back from the file).
 """
 
 from __future__ import annotations
@@ -43,7 +45,16 @@ import numpy as np
 from tqdm import tqdm
 
 from mjhop.gait import STARTS, gait_state
-from mjhop.params import MODEL_XML, Gains, ModelError
+from mjhop.params import (
+    MODEL_XML,
+    Gains,
+    ModelError,
+    SettingError,
+    apply_gains,
+    check_setting,
+    patch_mjcf,
+    spring_settings,
+)
 from mjhop.runlog import read_summary, record_run
 from mjhop.runlog.reader import flatten
 from mjhop.runlog.schema import GAINS_META, RESULT_META, RUN_META, json_clean
@@ -51,7 +62,6 @@ from mjhop.sim import RunResult, SimulationError
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_CSV = "summary.csv"
-GAIN_NAMES = tuple(Gains().as_dict())
 
 
 class BatchError(ValueError):
@@ -82,26 +92,24 @@ def parse_speeds(text: str) -> list[float]:
 
 
 def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
-    """``NAME=V1,V2,...`` items (gains by name) -> {name: values}."""
+    """``NAME=V1,V2,...`` items (gains or springs by name, :data:`mjhop.params.SETTABLE`, each
+    value checked by :func:`mjhop.params.check_setting`) -> {name: values}."""
     out: dict[str, list[float]] = {}
     for item in items:
         name, sep, values = item.partition("=")
         name = name.strip()
         if not sep or not name or not values.strip():
             raise BatchError(f"malformed --set {item!r}: use NAME=V1,V2,...")
-        if name not in GAIN_NAMES:
-            raise BatchError(
-                f"unknown gain {name!r} in --set; known gains: {', '.join(GAIN_NAMES)}"
-            )
         if name in out:
-            raise BatchError(f"gain {name!r} given twice in --set")
+            raise BatchError(f"parameter {name!r} given twice in --set")
         try:
             numbers = [float(v) for v in values.split(",")]
         except ValueError:
             raise BatchError(f"malformed --set {item!r}: values must be numbers") from None
-        if not all(math.isfinite(v) for v in numbers):
-            raise BatchError(f"malformed --set {item!r}: values must be finite")
-        out[name] = numbers
+        try:
+            out[name] = [check_setting(name, v) for v in numbers]
+        except SettingError as exc:
+            raise BatchError(f"--set {item!r}: {exc}") from None
     return out
 
 
@@ -119,7 +127,11 @@ class RunSpec:
 
     @property
     def gains(self) -> Gains:
-        return Gains().with_(**self.changes)
+        return apply_gains(Gains(), self.changes)
+
+    def mjcf(self, base: bytes) -> bytes:
+        """The run's MJCF: ``base`` with its spring settings patched in."""
+        return patch_mjcf(base, self.changes) if spring_settings(self.changes) else base
 
 
 def make_grid(
@@ -167,6 +179,7 @@ def _row(
         "hops": spec.hops,
         "start": spec.start,
         "gains": spec.gains.as_dict(),
+        "springs": spring_settings(spec.changes),
     }
     if result is None:
         row.update(fell=None, fall=None, split_stances=None, n_strides=None, summary=None)
@@ -199,7 +212,7 @@ def run_one(
             v_d=spec.v_d,
             hops=spec.hops,
             gains=spec.gains,
-            mjcf=settings.mjcf,
+            mjcf=spec.mjcf(settings.mjcf),
             mjcf_name=settings.mjcf_name,
             state_rate=settings.state_rate,
             frame_rate=settings.frame_rate,
@@ -227,7 +240,7 @@ def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any
         "hops": spec.hops,
         "state_rate": settings.state_rate,
         "frame_rate": settings.frame_rate,
-        "mjcf_sha256": hashlib.sha256(settings.mjcf).hexdigest(),
+        "mjcf_sha256": hashlib.sha256(spec.mjcf(settings.mjcf)).hexdigest(),
         "ramp": settings.ramp and spec.start == "drop",
         "torque_limits": settings.torque_limits,
     }
@@ -279,7 +292,7 @@ def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]
     for spec in specs:
         if spec.start == "gait":
             try:
-                states[spec.index] = gait_state(spec.v_d, spec.gains, mjcf).tolist()
+                states[spec.index] = gait_state(spec.v_d, spec.gains, spec.mjcf(mjcf)).tolist()
             except ValueError as exc:
                 raise BatchError(f"run {spec.index} (v_d = {spec.v_d:+.4f}): {exc}") from None
     return states
