@@ -1,4 +1,4 @@
-"""The cross-check ladder from soft to rigid contact (the analyser issue, item 8).
+"""The cross-check ladder from soft to rigid contact.
 
 Rungs: MuJoCo's soft contact at increasing stiffness, each with the time step refined with it
 (dt ~ 1/sqrt(k), damping ~ sqrt(k): the damping ratio and b dt stay fixed, see

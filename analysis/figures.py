@@ -1,4 +1,4 @@
-"""Figures of the analyser (issue 7): the paper's Fig. 3, the stability diagram and the
+"""Figures of the analyser: the paper's Fig. 3, the stability diagram and the
 convergence plot, all in one style.
 
 * :func:`fig3`: forward hopping (A), hopping on the spot (B) and backward hopping (C), five hops

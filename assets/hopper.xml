@@ -11,12 +11,12 @@
   Each segment is a homogeneous rod: its mass sits at mid-segment with inertia m l^2 / 12 about
   the hinge axis (the explicit <inertial> elements; geoms carry no mass). The upper body is a
   point mass m_r at D plus the wheel inertia J_r about D. With these, MuJoCo's mass matrix is the
-  paper's H(q) exactly (tests/test_model.py and the reference model check it).
+  paper's H(q) exactly (tests/test_reference_dynamics.py checks it against the reference model).
 
   The torsional springs k_B (theta_12 - alpha_12) and k_C (theta_23 - alpha_23) are joint
   stiffness with springref. The only contact is the tiptoe sphere, centred on A, against a floor
   lowered by the sphere radius so that z_A = 0 at touchdown (eq. 4). Contact settings emulate the
-  perfectly inelastic, no-slip impact (see DESIGN.md and README: direct solref stiffness/damping,
+  perfectly inelastic, no-slip impact (see the README, "The model": direct solref stiffness/damping,
   elliptic cone, impratio, dt = 1e-4).
 -->
 <mujoco model="mjhop_hopper">

@@ -202,7 +202,7 @@ def get_case(name: str) -> Case:
         raise ValueError(f"unknown case {name!r}; choose one of {sorted(CASES)}") from None
 
 
-#: The standing drop (simulator issue): at rest, z_A = 0.05 m, th1 = 129 deg, springs unstretched.
+#: The standing drop: at rest, z_A = 0.05 m, th1 = 129 deg, springs unstretched.
 DROP_HEIGHT = 0.05
 DROP_TH1 = math.radians(129.0)
 

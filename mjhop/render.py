@@ -1,4 +1,4 @@
-"""Videos of the hopper: ``mjhop render`` (issue 7).
+"""Videos of the hopper: ``mjhop render``.
 
 Frames are rendered headless with :class:`mujoco.Renderer` (``MUJOCO_GL=egl``, set here unless
 the caller chose a backend) at a real-time frame rate: frame ``k`` shows the state at
@@ -48,7 +48,7 @@ DEFAULT_FPS = {".gif": 25.0, ".mp4": 30.0}
 CAMERAS = ("follow", "track")
 #: Shadow map size (px) of the render model: MuJoCo's 4096 doubles the software-GL frame time.
 SHADOW_SIZE = 2048
-#: Hops from the standing drop that settle the gait (simulator issue: A ~150, B and C ~60).
+#: Hops from the standing drop that settle the gait (measured: A ~150, B and C ~60).
 SETTLE_HOPS = {"A": 150, "B": 60, "C": 60}
 #: Hops after starting from an interpolated orbit state (not exactly on the grid).
 SETTLE_FROM_ORBIT = 5

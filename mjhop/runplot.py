@@ -1,4 +1,4 @@
-"""Time series of a logged run: ``mjhop plot FILE.mcap`` (issue 7).
+"""Time series of a logged run: ``mjhop plot FILE.mcap``.
 
 From a run log (:func:`mjhop.runlog.read_run`), one figure with a shared time axis:
 

@@ -4,7 +4,7 @@ MuJoCo advances with its fixed step, except that a touchdown (F2G, eq. 4: z_A cr
 downwards) and a lift-off (G2F, eq. 7: the vertical contact force reaches 0) are each landed on
 by a shortened step. The controller phase switches exactly there, and K_v jumps at lift-off by
 eq. (22). Without this the event times, and with them the torque switch, are quantized to the
-step, and a finite-difference Poincare map has jumps (see DESIGN.md, "Event location").
+step, and a finite-difference Poincare map has jumps (see the README, "The simulator").
 
 The controller runs between ``mj_step1`` and ``mj_step2`` (where MuJoCo's control callback runs),
 so several simulators in one process never share state. Event policy (all times in seconds):
@@ -1018,7 +1018,7 @@ class Sampler:
 
 @dataclass(frozen=True)
 class RunResult:
-    """The records of a run, with the summary of ``mjhop run --json`` (README: "Run output")."""
+    """The records of a run, with the summary of ``mjhop run --json`` (README: "`mjhop run`")."""
 
     v_d: float
     hops: int

@@ -197,7 +197,7 @@ def test_bad_input_fails_in_one_line_and_writes_nothing(
 
 @pytest.mark.slow
 def test_the_13_speed_40_hop_batch_local_dask_and_killed_then_resumed(tmp_path: Path) -> None:
-    """The issue's batch: 13 speeds x 40 hops on 2 workers; the same on a Dask LocalCluster;
+    """A batch of 13 speeds x 40 hops on 2 workers; the same on a Dask LocalCluster;
     killed (SIGKILL, the whole process group) half-way and resumed."""
     t0 = time.perf_counter()
     assert run_batch_cli(tmp_path / "local", "--workers", "2", hops="40") == 0

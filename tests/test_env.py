@@ -1,4 +1,4 @@
-"""The Gymnasium environment ``mjhop/Hopper-v0`` (issue 5): API, physics, determinism, errors."""
+"""The Gymnasium environment ``mjhop/Hopper-v0``: API, physics, determinism, errors."""
 
 from __future__ import annotations
 

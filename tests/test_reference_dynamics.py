@@ -1,4 +1,4 @@
-"""The reference model's mechanics against MuJoCo and against physics (issue 3, acceptance 1-4).
+"""The reference model's mechanics against MuJoCo and against physics.
 
 H, C - Q_gravity and the spring torques must equal MuJoCo's mj_fullM, qfrc_bias and qfrc_spring
 (which also checks that the MJCF is exactly the rod model); energy, momentum and the impact obey

@@ -1,4 +1,4 @@
-"""Orbit, monodromy and Floquet labels of the reference model (issue 3, acceptance 5-7).
+"""Orbit, monodromy and Floquet labels of the reference model.
 
 The paper's DP (variational equations + saltation matrices, eqs. 26-27) against central finite
 differences of the same Poincaré map for cases A, B, C; the orbit residual; the structure of
