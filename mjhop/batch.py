@@ -53,6 +53,7 @@ from mjhop.params import (
     apply_gains,
     check_setting,
     patch_mjcf,
+    split_setting,
     spring_settings,
 )
 from mjhop.runlog import read_summary, record_run
@@ -96,12 +97,10 @@ def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
     value checked by :func:`mjhop.params.check_setting`) -> {name: values}."""
     out: dict[str, list[float]] = {}
     for item in items:
-        name, sep, values = item.partition("=")
-        name = name.strip()
-        if not sep or not name or not values.strip():
-            raise BatchError(f"malformed --set {item!r}: use NAME=V1,V2,...")
-        if name in out:
-            raise BatchError(f"parameter {name!r} given twice in --set")
+        try:
+            name, values = split_setting(item, out, "NAME=V1,V2,...")
+        except SettingError as exc:
+            raise BatchError(str(exc)) from None
         try:
             numbers = [float(v) for v in values.split(",")]
         except ValueError:

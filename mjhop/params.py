@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Container, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from importlib.resources import files
 from pathlib import Path
@@ -310,16 +310,23 @@ def check_setting(name: str, value: float) -> float:
     return float(value)
 
 
+def split_setting(item: str, seen: Container[str], form: str = "NAME=VALUE") -> tuple[str, str]:
+    """A ``--set`` item ``NAME=TEXT`` -> (name, text); a SettingError naming the item if it is
+    malformed (``form`` says what is allowed) or its name is already in ``seen``."""
+    name, sep, text = item.partition("=")
+    name = name.strip()
+    if not sep or not name or not text.strip():
+        raise SettingError(f"malformed --set {item!r}: use {form}")
+    if name in seen:
+        raise SettingError(f"parameter {name!r} given twice in --set")
+    return name, text
+
+
 def parse_settings(items: Sequence[str]) -> dict[str, float]:
     """``NAME=VALUE`` items -> {name: value}, each checked by :func:`check_setting`."""
     out: dict[str, float] = {}
     for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name or not text.strip():
-            raise SettingError(f"malformed --set {item!r}: use NAME=VALUE")
-        if name in out:
-            raise SettingError(f"parameter {name!r} given twice in --set")
+        name, text = split_setting(item, out)
         try:
             value = float(text)
         except ValueError:
