@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from analysis.figures import MODEL_COLOURS, FigureError, check_figure_path, save_figure
-from mjhop.runplot import house_style, pyplot
+from analysis.figures import MODEL_COLOURS, FigureError, check_figure_path
+from mjhop.plotstyle import house_style, pyplot, save_figure
 
 MARKERS = {"fold": "s", "branch point": "P", "flip": "v", "neimark-sacker": "D"}
 #: Top of the |mu| axis of the branch diagram (larger values are clipped and said so).

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -33,9 +32,9 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from mjhop.gait import gait_start
 from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model
-from mjhop.render import gait_start
-from mjhop.runplot import check_plot_path, house_style, pyplot
+from mjhop.plotstyle import check_plot_path, house_style, pyplot, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -61,17 +60,6 @@ class FigureError(ValueError):
 def check_figure_path(out: str | Path) -> Path:
     """``out`` if its extension is a supported image format and its folder is writable."""
     return check_plot_path(out, FigureError)
-
-
-def save_figure(fig: Figure, path: Path) -> None:
-    """Write under a temporary name and rename: an interrupted save leaves no partial file."""
-    tmp = path.with_name(f".{path.name}.part")
-    try:
-        fig.savefig(tmp, bbox_inches="tight", format=path.suffix.lstrip(".").lower())
-        os.replace(tmp, path)
-    finally:
-        pyplot().close(fig)
-        tmp.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------------------ Fig. 3 data
@@ -352,7 +340,7 @@ def fig3(
 
     ``settle_hops`` overrides the start: that many hops from the standing drop instead of the
     periodic gait of ``assets/orbits.json`` (or the default settling, see
-    :func:`mjhop.render.gait_start`). ``phases``: stick-figure phase per period (default k/hops).
+    :func:`mjhop.gait.gait_start`). ``phases``: stick-figure phase per period (default k/hops).
     """
     path = check_figure_path(out) if out is not None else None
     names = list(cases)

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from mjhop.gait import STARTS, gait_state
+from mjhop.gait import STARTS, GaitTable
 from mjhop.params import (
     MODEL_XML,
     Gains,
@@ -291,7 +291,8 @@ def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]
     for spec in specs:
         if spec.start == "gait":
             try:
-                states[spec.index] = gait_state(spec.v_d, spec.gains, spec.mjcf(mjcf)).tolist()
+                table = GaitTable.load(spec.gains, spec.mjcf(mjcf))
+                states[spec.index] = table.state(spec.v_d).tolist()
             except ValueError as exc:
                 raise BatchError(f"run {spec.index} (v_d = {spec.v_d:+.4f}): {exc}") from None
     return states

@@ -128,12 +128,10 @@ name or id selects an MJCF camera (-1: MuJoCo's free camera).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
 import time
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -144,7 +142,7 @@ import mujoco
 import numpy as np
 from gymnasium import logger, spaces, utils
 
-from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
+from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
 from mjhop.params import (
     MODEL_XML,
     N_Q,
@@ -178,26 +176,6 @@ DEFAULT_CAMERA_CONFIG: dict[str, float] = {
     "elevation": -5.0,
 }
 DEFAULT_SIZE = 480
-
-
-def load_gait_table(path: str | Path, mjcf: str | Path, gains: Gains) -> GaitTable | None:
-    """The gait table of ``path`` (:mod:`mjhop.gait`) if it fits the MJCF (SHA-256 of its bytes)
-    and the gains; else ``None``, with a warning saying why. P_sigma is exempt: on the orbit
-    sigma = 0, so the orbit, K_v included, does not depend on it."""
-    path = Path(path)
-    try:
-        table = GaitTable.from_json(json.loads(path.read_text()))
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        warnings.warn(
-            f"ignoring {path} ({type(exc).__name__}: {exc}); resets use the standing drop",
-            stacklevel=3,
-        )
-        return None
-    why = table.mismatch(gains, mjcf_sha256(mjcf))
-    if why is not None:
-        warnings.warn(f"ignoring {path}: {why}; resets use the standing drop", stacklevel=3)
-        return None
-    return table
 
 
 def _speed_range(target: float | Sequence[float], what: str) -> tuple[float, float]:
@@ -354,7 +332,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._ctrl_cost_weight = float(ctrl_cost_weight)
         self.gait: GaitTable | None = None
         if orbits_file is not None and Path(orbits_file).is_file():
-            self.gait = load_gait_table(orbits_file, self.xml_file, self.gains)
+            self.gait = load_gait(self.gains, self.xml_file, orbits_file, warn=True)
 
         if (
             render_mode == "human"

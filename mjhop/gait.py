@@ -3,13 +3,17 @@
 ``mjhop-analyse orbits --write`` stores, for the default gains on a grid of v_d over the
 supported range, the lift-off state x_hat = [q, qdot, K_v] of the periodic orbit (shifted so
 that x_G = 0 there), with the SHA-256 of the MJCF and the gains it was computed for. The
-simulator's users (the Gymnasium environment, the figures) start on the gait with
-:meth:`GaitTable.state`, linearly interpolated in v_d. A table whose hash or gains do not
-match the current ones is stale: :func:`load_gait` then returns ``None`` (callers fall back to
-the standing drop) and a test fails until the file is rewritten. P_sigma is exempt: on the
-orbit sigma = 0 (eq. 18), so the orbit, K_v included, does not depend on it (eq. 22).
+simulator's users (the Gymnasium environment, the figures, ``--start gait``) start on the gait
+with :meth:`GaitTable.state`, linearly interpolated in v_d. :meth:`GaitTable.load` is the one
+reader: it raises :class:`GaitError` naming the reason when the file is missing, unreadable or
+stale (its hash or gains do not match the current ones; a test fails until the file is
+rewritten); :func:`load_gait` is the same with ``None`` for callers that fall back to the
+standing drop. P_sigma is exempt: on the orbit sigma = 0 (eq. 18), so the orbit, K_v
+included, does not depend on it (eq. 22).
+
 :func:`start_state` is the initial state of a run, from the standing drop or on the gait;
-:func:`begin_run` resets a simulator to it (with the speed ramp from the drop).
+:func:`begin_run` resets a simulator to it (with the speed ramp from the drop);
+:func:`gait_start` puts a simulator on the gait, settling it from the drop when no table fits.
 """
 
 from __future__ import annotations
@@ -17,12 +21,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mjhop.files import write_text
 from mjhop.params import MODEL_XML, N_HAT, Gains, HopperParams, asset, standing_drop
 
 if TYPE_CHECKING:
@@ -31,11 +37,20 @@ if TYPE_CHECKING:
 ORBITS_JSON = asset("orbits.json")
 #: How a run starts: the standing drop, or the lift-off state of the periodic gait at v_d.
 STARTS = ("drop", "gait")
+#: Hops from the standing drop that settle the gait (measured: A ~150, B and C ~60).
+SETTLE_HOPS = {"A": 150, "B": 60, "C": 60}
+#: Hops after starting from an interpolated orbit state (not exactly on the grid).
+SETTLE_FROM_ORBIT = 5
 
 
-def mjcf_sha256(xml_path: str | Path | None = None) -> str:
-    """SHA-256 of the MJCF file's bytes."""
-    return hashlib.sha256(Path(xml_path or MODEL_XML).read_bytes()).hexdigest()
+class GaitError(ValueError):
+    """The gait table cannot be used: missing, unreadable, stale, or v_d outside its range."""
+
+
+def mjcf_sha256(mjcf: bytes | str | Path | None = None) -> str:
+    """SHA-256 of an MJCF: its bytes, or the bytes of the file (default the package's)."""
+    data = mjcf if isinstance(mjcf, bytes) else Path(mjcf or MODEL_XML).read_bytes()
+    return hashlib.sha256(data).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -96,35 +111,66 @@ class GaitTable:
         return self.mismatch(gains or Gains(), mjcf_sha256(xml_path)) is None
 
     def write(self, path: str | Path = ORBITS_JSON) -> None:
-        """Write atomically (temporary file, then rename)."""
-        path = Path(path)
-        tmp = path.with_suffix(".json.part")
-        tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")
-        tmp.replace(path)
+        """Write atomically (:func:`mjhop.files.atomic_write`)."""
+        write_text(path, json.dumps(self.to_json(), indent=1) + "\n")
+
+    @classmethod
+    def load(
+        cls,
+        gains: Gains | None = None,
+        mjcf: bytes | str | Path | None = None,
+        path: str | Path | None = None,
+    ) -> GaitTable:
+        """The table at ``path`` (default :data:`ORBITS_JSON`) if it fits the gains (default
+        gains) and the MJCF (its bytes or file; default the package's); else
+        :class:`GaitError` naming the file and the reason."""
+        path = Path(path if path is not None else ORBITS_JSON)
+        try:
+            table = cls.from_json(json.loads(path.read_text()))
+        except FileNotFoundError:
+            raise GaitError(f"{path} is missing: run mjhop-analyse orbits --write") from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise GaitError(f"cannot read {path} ({type(exc).__name__}: {exc})") from None
+        why = table.mismatch(gains or Gains(), mjcf_sha256(mjcf))
+        if why is not None:
+            raise GaitError(f"{path.name} does not fit this run: {why}")
+        return table
 
 
 def load_gait(
     gains: Gains | None = None,
-    xml_path: str | Path | None = None,
-    path: str | Path = ORBITS_JSON,
+    mjcf: bytes | str | Path | None = None,
+    path: str | Path | None = None,
+    *,
+    warn: bool = False,
 ) -> GaitTable | None:
-    """The gait table if it exists and is fresh for these gains and MJCF, else ``None``."""
-    path = Path(path)
-    if not path.is_file():
+    """:meth:`GaitTable.load`, or ``None`` where it raises (with a warning giving the reason
+    if ``warn``), for callers that fall back to the standing drop."""
+    try:
+        return GaitTable.load(gains, mjcf, path)
+    except GaitError as exc:
+        if warn:
+            warnings.warn(
+                f"ignoring the gait table: {exc}; resets use the standing drop", stacklevel=3
+            )
         return None
-    table = GaitTable.from_json(json.loads(path.read_text()))
-    return table if table.is_fresh(gains, xml_path) else None
 
 
 def start_state(
     start: str, v_d: float, params: HopperParams, gains: Gains, mjcf: bytes | None = None
 ) -> np.ndarray:
-    """x_hat of a run's start: ``"drop"``, the standing drop; ``"gait"``, :func:`gait_state`."""
+    """x_hat of a run's start: ``"drop"``, the standing drop; ``"gait"``, the lift-off state
+    of the periodic gait at v_d (:meth:`GaitTable.load` for these gains and ``mjcf``, the MJCF's
+    bytes, default the package's; interpolated between its speeds); a :class:`GaitError`
+    unless the table fits and covers v_d."""
     if start == "drop":
         return standing_drop(params)
     if start != "gait":
         raise ValueError(f"start={start!r}: choose one of {', '.join(STARTS)}")
-    return gait_state(v_d, gains, mjcf)
+    try:
+        return GaitTable.load(gains, mjcf).state(v_d)
+    except ValueError as exc:
+        raise GaitError(f"start 'gait': {exc}") from None
 
 
 def begin_run(
@@ -140,25 +186,35 @@ def begin_run(
         sim.v_d = v_d
 
 
-def gait_state(v_d: float, gains: Gains, mjcf: bytes | None = None) -> np.ndarray:
-    """The lift-off state of the periodic gait at v_d from ``assets/orbits.json``
-    (interpolated between its speeds); an error unless the table fits the MJCF (``mjcf``: its
-    bytes; default the package's) and the gains, and covers v_d."""
-    sha = hashlib.sha256(mjcf if mjcf is not None else MODEL_XML.read_bytes()).hexdigest()
-    try:
-        table = GaitTable.from_json(json.loads(ORBITS_JSON.read_text()))
-    except FileNotFoundError:
-        raise ValueError(
-            f"start 'gait' needs {ORBITS_JSON}: run mjhop-analyse orbits --write"
-        ) from None
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ValueError(
-            f"start 'gait': cannot read {ORBITS_JSON} ({type(exc).__name__}: {exc})"
-        ) from None
-    why = table.mismatch(gains, sha)
-    if why is not None:
-        raise ValueError(f"start 'gait': {ORBITS_JSON.name} does not fit this run: {why}")
-    try:
-        return table.state(v_d)
-    except ValueError as exc:
-        raise ValueError(f"start 'gait': {exc}") from None
+def gait_start(
+    sim: Simulator, settle_hops: int | None = None, case: str | None = None
+) -> tuple[np.ndarray, str]:
+    """A lift-off state on the periodic gait at ``sim.v_d``, and how it was obtained.
+
+    From the gait table (:func:`load_gait`) when it fits (interpolated states are settled for
+    :data:`SETTLE_FROM_ORBIT` more hops), otherwise by ``settle_hops`` hops from the standing
+    drop (default :data:`SETTLE_HOPS` of the case, 150 for other speeds). The simulator is left
+    at that lift-off.
+    """
+    from mjhop.sim import SimulationError
+
+    table = load_gait(sim.gains) if settle_hops is None else None
+    if table is not None and table.v_d[0] <= sim.v_d <= table.v_d[-1]:
+        x_hat = table.state(sim.v_d)
+        if np.any(np.isclose(table.v_d, sim.v_d, rtol=0.0, atol=1e-12)):
+            sim.reset(x_hat)
+            return x_hat, "the periodic orbit of assets/orbits.json"
+        hops, how = SETTLE_FROM_ORBIT, "assets/orbits.json, interpolated and settled"
+        sim.reset(x_hat)
+    else:
+        hops = settle_hops if settle_hops is not None else SETTLE_HOPS.get(case or "", 150)
+        how = f"{hops} hops from the standing drop"
+        begin_run(sim, "drop", sim.v_d)  # with the speed ramp from rest
+    if hops > 0:
+        result = sim.run(hops)
+        if result.fall is not None:
+            raise SimulationError(f"the hopper fell while settling the gait: {result.fall.reason}")
+    x_hat = sim.x_hat()
+    sim.v_d = sim.v_target  # a ramp cut short by a small settle_hops ends here
+    sim.reset(x_hat)
+    return x_hat, how

@@ -11,8 +11,8 @@ imageio-ffmpeg. A tqdm bar shows the rendering progress.
 Sources of motion:
 
 * :func:`simulate` runs the simulator for a number of hops, from the standing drop or from the
-  periodic gait (:func:`gait_start`: ``assets/orbits.json`` when it matches the MJCF and the
-  gains, otherwise settled by simulation), and samples q on the frame times;
+  periodic gait (:func:`mjhop.gait.gait_start`: ``assets/orbits.json`` when it matches the MJCF
+  and the gains, otherwise settled by simulation), and samples q on the frame times;
 * :func:`trajectory_from_mcap` reads the ``/hopper/state`` q samples of a logged run.
 """
 
@@ -30,7 +30,7 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjhop.gait import begin_run, load_gait  # noqa: E402
+from mjhop.gait import begin_run, gait_start  # noqa: E402
 from mjhop.params import (  # noqa: E402
     BODIES,
     MODEL_XML,
@@ -39,7 +39,7 @@ from mjhop.params import (  # noqa: E402
     check_structure,
     load_model,
 )
-from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
+from mjhop.sim import Event, Simulator  # noqa: E402
 
 #: Output formats and their writers.
 FORMATS = (".gif", ".mp4")
@@ -48,10 +48,6 @@ DEFAULT_FPS = {".gif": 25.0, ".mp4": 30.0}
 CAMERAS = ("follow", "track")
 #: Shadow map size (px) of the render model: MuJoCo's 4096 doubles the software-GL frame time.
 SHADOW_SIZE = 2048
-#: Hops from the standing drop that settle the gait (measured: A ~150, B and C ~60).
-SETTLE_HOPS = {"A": 150, "B": 60, "C": 60}
-#: Hops after starting from an interpolated orbit state (not exactly on the grid).
-SETTLE_FROM_ORBIT = 5
 
 
 class RenderError(ValueError):
@@ -159,38 +155,6 @@ class Trajectory:
         return np.stack([np.interp(times, self.t, self.qpos[:, j]) for j in range(N_Q)], axis=1)
 
 
-def gait_start(
-    sim: Simulator, settle_hops: int | None = None, case: str | None = None
-) -> tuple[np.ndarray, str]:
-    """A lift-off state on the periodic gait at ``sim.v_d``, and how it was obtained.
-
-    From ``assets/orbits.json`` (:func:`mjhop.gait.load_gait`) when it is fresh (interpolated
-    states are settled for :data:`SETTLE_FROM_ORBIT` more hops), otherwise by ``settle_hops``
-    hops from the standing drop (default :data:`SETTLE_HOPS` of the case, 150 for other speeds).
-    The simulator is left at that lift-off.
-    """
-    table = load_gait(sim.gains) if settle_hops is None else None
-    if table is not None and table.v_d[0] <= sim.v_d <= table.v_d[-1]:
-        x_hat = table.state(sim.v_d)
-        if np.any(np.isclose(table.v_d, sim.v_d, rtol=0.0, atol=1e-12)):
-            sim.reset(x_hat)
-            return x_hat, "the periodic orbit of assets/orbits.json"
-        hops, how = SETTLE_FROM_ORBIT, "assets/orbits.json, interpolated and settled"
-        sim.reset(x_hat)
-    else:
-        hops = settle_hops if settle_hops is not None else SETTLE_HOPS.get(case or "", 150)
-        how = f"{hops} hops from the standing drop"
-        begin_run(sim, "drop", sim.v_d)  # with the speed ramp from rest
-    if hops > 0:
-        result = sim.run(hops)
-        if result.fall is not None:
-            raise SimulationError(f"the hopper fell while settling the gait: {result.fall.reason}")
-    x_hat = sim.x_hat()
-    sim.v_d = sim.v_target  # a ramp cut short by a small settle_hops ends here
-    sim.reset(x_hat)
-    return x_hat, how
-
-
 def simulate(
     v_d: float,
     hops: int,
@@ -204,8 +168,8 @@ def simulate(
 ) -> Trajectory:
     """Simulate ``hops`` strides at ``v_d`` and sample q at the frame times ``k / fps``.
 
-    ``start``: ``"gait"`` (the periodic gait, :func:`gait_start`) or ``"drop"`` (the standing
-    drop). Sampling stops at the last lift-off, or after ``max_frames`` frames.
+    ``start``: ``"gait"`` (the periodic gait, :func:`mjhop.gait.gait_start`) or ``"drop"``
+    (the standing drop). Sampling stops at the last lift-off, or after ``max_frames`` frames.
     """
     if start not in ("gait", "drop"):
         raise RenderError(f"unknown start {start!r}; choose 'gait' or 'drop'")

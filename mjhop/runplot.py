@@ -13,73 +13,27 @@ Stance phases (phase = 1 in ``/hopper/state``) are shaded in every panel.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from mjhop import plotstyle
 from mjhop.params import BODIES, check_structure
+from mjhop.plotstyle import house_style, pyplot, save_figure
 
-PLOT_FORMATS = (".png", ".pdf", ".svg")
 STANCE_COLOUR = "0.85"
-
-
-def pyplot() -> Any:
-    """matplotlib.pyplot on the non-interactive Agg backend (imported on first use: it is slow
-    to import, and the command lines that never draw should not pay for it)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-@contextmanager
-def house_style() -> Iterator[None]:
-    """The common look of the project's figures (also used by :mod:`analysis.figures`)."""
-    style: dict[str, Any] = {
-        "figure.dpi": 110,
-        "savefig.dpi": 110,
-        "font.size": 9,
-        "axes.titlesize": 10,
-        "axes.labelsize": 9,
-        "axes.grid": True,
-        "grid.alpha": 0.3,
-        "grid.linewidth": 0.6,
-        "legend.fontsize": 8,
-        "legend.framealpha": 0.85,
-        "axes.spines.top": False,
-        "axes.spines.right": False,
-        "lines.linewidth": 1.4,
-    }
-    with pyplot().rc_context(cast(Any, style)):
-        yield
 
 
 class PlotError(ValueError):
     """Bad input for ``mjhop plot``: reported in one line by the CLI."""
 
 
-def check_plot_path(out: str | Path, error: type[Exception] = PlotError) -> Path:
-    """``out`` if its extension is a supported image format and its folder is writable; else
-    ``error`` (one line naming the path and what is allowed)."""
-    path = Path(out)
-    if path.suffix.lower() not in PLOT_FORMATS:
-        raise error(
-            f"unsupported figure extension {path.suffix or '(none)'!r} for {path}; "
-            f"use one of {', '.join(PLOT_FORMATS)}"
-        )
-    folder = path.parent
-    if not folder.is_dir():
-        raise error(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise error(f"cannot write {path}: permission denied")
-    return path
+def check_plot_path(out: str | Path) -> Path:
+    """``out`` if it can be written as a figure (:func:`mjhop.plotstyle.check_plot_path`)."""
+    return plotstyle.check_plot_path(out, PlotError)
 
 
 def read_log(path: Path, allow_incomplete: bool = False) -> Any:
@@ -231,7 +185,4 @@ def _draw(s: dict[str, Any], out: Path, title: str) -> None:
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
         fig.suptitle(title, fontsize=10)
         fig.tight_layout()
-        try:
-            fig.savefig(out, bbox_inches="tight")
-        finally:
-            plt.close(fig)
+        save_figure(fig, out)

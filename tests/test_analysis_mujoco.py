@@ -24,7 +24,7 @@ from analysis.monodromy import map_many, monodromy
 from analysis.mujoco_map import MuJoCoMap
 from analysis.reference import ReferenceModel
 from analysis.sweep import evaluate, parse_speeds
-from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
+from mjhop.gait import ORBITS_JSON, GaitError, GaitTable, load_gait
 from mjhop.params import CASES, SUPPORTED_SPEEDS, Gains
 
 
@@ -138,6 +138,15 @@ def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:
     path.write_text(json.dumps(doc))
     assert load_gait(path=path) is None
     assert GaitTable.from_json(doc).is_fresh() is False
+    with pytest.raises(GaitError, match=r"orbits.json does not fit this run: .* gains \(P_E\)"):
+        GaitTable.load(path=path)
+    with pytest.raises(GaitError, match=r"other MJCF"):
+        GaitTable.load(mjcf=b"<mujoco/>")
+    with pytest.raises(GaitError, match=r"nope.json is missing: run mjhop-analyse orbits --write"):
+        GaitTable.load(path=tmp_path / "nope.json")
+    path.write_text("{")
+    with pytest.raises(GaitError, match=r"cannot read .*orbits.json \(JSONDecodeError"):
+        GaitTable.load(path=path)
 
 
 def _analyse(*args: str) -> subprocess.CompletedProcess[str]:

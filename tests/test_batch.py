@@ -19,7 +19,7 @@ import pytest
 
 from mjhop import batch, runlog
 from mjhop.cli import main
-from mjhop.gait import begin_run, gait_state
+from mjhop.gait import GaitTable, begin_run
 from mjhop.params import MODEL_XML, Gains, HopperParams
 from mjhop.runlog import schema as rs
 from mjhop.sim import Simulator
@@ -260,7 +260,7 @@ def test_a_batch_on_the_gait_hops_the_whole_grid(
         assert abs(r["summary"]["speed_error"]) <= 1e-6 and r["summary"]["speed_spread"] <= 1e-6
         log = runlog.read_run(out / r["file"])
         assert log.run["start"] == "gait"
-        assert log.initial_state.tolist() == gait_state(r["v_d"], Gains()).tolist()
+        assert log.initial_state.tolist() == GaitTable.load(Gains()).state(r["v_d"]).tolist()
     capsys.readouterr()
     # the same directory with the other start is another batch: resume refuses it
     assert run_batch_cli(out, "--resume", "--set", "P_sigma=0.1") == 2

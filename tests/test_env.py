@@ -24,9 +24,8 @@ from mjhop.env import (
     NOMINAL_STRIDE_PERIOD,
     RESIDUAL_TORQUE_SCALE,
     HopperEnv,
-    load_gait_table,
 )
-from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
+from mjhop.gait import ORBITS_JSON, GaitTable, load_gait, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
 from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
 
@@ -352,7 +351,7 @@ def test_actions_outside_the_box_raise_instead_of_being_clipped() -> None:
 
 # ---------------------------------------------------------------------------- resets
 def test_reset_on_the_gait_interpolates(orbits_file: Path) -> None:
-    table = load_gait_table(orbits_file, MODEL_XML, Gains())
+    table = load_gait(Gains(), MODEL_XML, orbits_file)
     assert table is not None
     mid = table.state(0.25)
     assert np.allclose(mid, 0.5 * (table.x_hat[1] + table.x_hat[2]))

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from mjhop import cli, render
+from mjhop import cli, gait, render
 from mjhop.gait import GaitTable
 from mjhop.params import BODIES, Gains, HopperParams, load_model, standing_drop
 from mjhop.runlog import read_run, record_run
@@ -151,19 +151,19 @@ def test_gait_start_uses_a_fresh_orbit_table(monkeypatch: pytest.MonkeyPatch) ->
     other[8] = 0.1  # a different foot rate
     table = GaitTable(np.array([-0.3, 0.5]), np.stack([other, drop]), np.array([0.3, 0.3]),
                       "sha", Gains().as_dict())  # fmt: skip
-    monkeypatch.setattr(render, "load_gait", lambda gains: table)
-    x_hat, how = render.gait_start(sim)
+    monkeypatch.setattr(gait, "load_gait", lambda gains: table)
+    x_hat, how = gait.gait_start(sim)
     assert how == "the periodic orbit of assets/orbits.json"
     np.testing.assert_array_equal(x_hat, drop)
     sim.v_d = 0.1  # between the grid points: interpolated, then settled for a few hops
-    x_hat, how = render.gait_start(sim)
+    x_hat, how = gait.gait_start(sim)
     assert "interpolated" in how and sim.time == 0.0
     check = Simulator(v_d=0.1)
     check.reset(table.state(0.1))
-    check.run(render.SETTLE_FROM_ORBIT)
+    check.run(gait.SETTLE_FROM_ORBIT)
     np.testing.assert_array_equal(x_hat, check.x_hat())
-    monkeypatch.setattr(render, "load_gait", lambda gains: None)
-    x_hat, how = render.gait_start(sim, case="B", settle_hops=2)
+    monkeypatch.setattr(gait, "load_gait", lambda gains: None)
+    x_hat, how = gait.gait_start(sim, case="B", settle_hops=2)
     assert how == "2 hops from the standing drop"
 
 
