@@ -29,11 +29,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
@@ -59,6 +57,7 @@ from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
 from analysis.sweep import parse_speeds, stable_range, sweep
 from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.files import write_text
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, ModelError, SettingError, apply_gains, get_case, spring_settings
 
@@ -210,14 +209,7 @@ def _print_matched(doc: dict[str, Any]) -> None:
 
 
 def _write_json(path: str, doc: Any) -> None:
-    """Write JSON under a temporary name and rename."""
-    out = Path(path)
-    tmp = out.with_name(f".{out.name}.part")
-    try:
-        tmp.write_text(json.dumps(doc, indent=2) + "\n")
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text(path, json.dumps(doc, indent=2) + "\n")
 
 
 def _speeds(text: str) -> np.ndarray:

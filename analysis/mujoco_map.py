@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from analysis.poincare import ALL_COORDS, StrideError, StrideInfo
-from mjhop.params import MODEL_XML, Gains, HopperParams, check_structure, load_model, patch_model
+from mjhop.params import Gains, HopperParams, check_structure, load_model, load_spec, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
 
 
@@ -41,7 +41,7 @@ class Contact:
     @classmethod
     def of(cls, xml_path: str | Path | None = None) -> Contact:
         """The setting of the MJCF (default: assets/hopper.xml)."""
-        model = mujoco.MjModel.from_xml_path(str(xml_path or MODEL_XML))
+        model = load_model(xml_path)
         k, b = -model.pair_solref[0]
         radius = model.geom_size[model.geom("tiptoe").id, 0]
         return cls(float(k), float(b), float(model.opt.timestep), float(radius))
@@ -64,7 +64,7 @@ class Contact:
 
     def model(self, xml_path: str | Path | None = None) -> mujoco.MjModel:
         """The hopper MJCF with this contact setting (floor lowered by the radius)."""
-        spec = mujoco.MjSpec.from_file(str(xml_path or MODEL_XML))
+        spec = load_spec(xml_path)
         spec.option.timestep = self.dt
         spec.pairs[0].solref = [-self.stiffness, -self.damping]
         spec.geom("tiptoe").size[0] = self.radius

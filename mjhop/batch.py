@@ -34,7 +34,6 @@ import json
 import math
 import multiprocessing
 import os
-import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -44,6 +43,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from mjhop.files import check_out_dir, write_text
 from mjhop.gait import STARTS, GaitTable
 from mjhop.params import (
     MODEL_XML,
@@ -298,25 +298,6 @@ def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]
     return states
 
 
-def check_out_dir(out_dir: Path) -> None:
-    """Create the output directory if needed and check that files can be written there."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out_dir):
-            pass
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        if isinstance(exc, FileExistsError):
-            reason = "it exists and is not a directory"
-        raise BatchError(f"cannot write to output directory {out_dir}: {reason}") from None
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    part = path.with_name(path.name + ".part")
-    part.write_text(text)
-    os.replace(part, path)
-
-
 def _csv(rows: list[dict[str, Any]]) -> str:
     """One line per run; the gains and the summary by their own names, other nested keys
     dotted (``fall.time``, ``settled_impacts.slip``); null as an empty field."""
@@ -362,7 +343,7 @@ def run_batch(
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
     settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits)
     starts = gait_starts(specs, mjcf)
-    check_out_dir(out)
+    check_out_dir(out, BatchError)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
     for spec in specs:
@@ -396,6 +377,6 @@ def run_batch(
         "mjcf": settings.mjcf_name,
         "runs": ordered,
     }
-    _write_atomic(out / SUMMARY_JSON, json.dumps(summary, indent=1, allow_nan=False) + "\n")
-    _write_atomic(out / SUMMARY_CSV, _csv(ordered))
+    write_text(out / SUMMARY_JSON, json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    write_text(out / SUMMARY_CSV, _csv(ordered))
     return ordered

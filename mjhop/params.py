@@ -236,18 +236,45 @@ def com_offset_x(p: HopperParams, q: np.ndarray) -> float:
     return moment / p.mass
 
 
-def load_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
-    """Compile the hopper MJCF (default: the package's ``assets/hopper.xml``) and check it."""
-    path = Path(xml_path) if xml_path is not None else MODEL_XML
+#: An MJCF source: a file (``str`` or ``Path``; ``None``, the package's) or the text of one.
+MjcfSource = str | Path | bytes | None
+
+
+def load_model(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjModel:
+    """Compile the hopper MJCF and check it (:func:`check_structure`): a file (default the
+    package's ``assets/hopper.xml``) or the bytes of one (e.g. a log's attachment, called
+    ``name`` in errors). Every failure is one :class:`ModelError` line."""
+    model = _parsed(xml, name, mujoco.MjModel.from_xml_path, mujoco.MjModel.from_xml_string)
+    check_structure(model)
+    return model
+
+
+def load_spec(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjSpec:
+    """The hopper MJCF as an editable :class:`mujoco.MjSpec`, after the checks of
+    :func:`load_model`."""
+    load_model(xml, name)
+    return _parsed(xml, name, mujoco.MjSpec.from_file, mujoco.MjSpec.from_string)
+
+
+def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
+    """``from_path(file)`` or ``from_text(text)`` with the errors of :func:`load_model`."""
+    if isinstance(xml, bytes):
+        try:
+            return from_text(xml.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ModelError(f"malformed MJCF {name}: {_first_line(exc)}") from None
+    path = Path(xml) if xml is not None else MODEL_XML
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path}")
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
+        return from_path(str(path))
     except ValueError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "parse error"
-        raise ModelError(f"malformed MJCF {path}: {first}") from None
-    check_structure(model)
-    return model
+        raise ModelError(f"malformed MJCF {path}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: Exception) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else "parse error"
 
 
 def check_structure(model: mujoco.MjModel) -> None:

@@ -30,15 +30,9 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from mjhop import files  # noqa: E402
 from mjhop.gait import begin_run, gait_start  # noqa: E402
-from mjhop.params import (  # noqa: E402
-    BODIES,
-    MODEL_XML,
-    N_Q,
-    ModelError,
-    check_structure,
-    load_model,
-)
+from mjhop.params import BODIES, N_Q, MjcfSource, load_spec  # noqa: E402
 from mjhop.sim import Event, Simulator  # noqa: E402
 
 #: Output formats and their writers.
@@ -95,22 +89,14 @@ def _one_line(exc: BaseException) -> str:
     return lines[0] if lines else type(exc).__name__
 
 
-def render_model(xml: str | Path | bytes | None = None) -> mujoco.MjModel:
-    """The hopper MJCF (a file, default the package's, or the text of one, e.g. a log's
-    attachment) with a light gradient sky added and a smaller shadow map, for pictures.
+def render_model(xml: MjcfSource = None) -> mujoco.MjModel:
+    """The hopper MJCF (:func:`mjhop.params.load_spec`: a file, default the package's, or the
+    text of one, e.g. a log's attachment) with a light gradient sky added and a smaller shadow
+    map, for pictures.
 
     Only looks change: bodies, joints and geoms are the simulator's, so any q of the simulator
     renders as it is."""
-    if isinstance(xml, bytes):
-        text = xml.decode("utf-8", errors="replace")
-        try:
-            check_structure(mujoco.MjModel.from_xml_string(text))
-            spec = mujoco.MjSpec.from_string(text)
-        except ValueError as exc:
-            raise ModelError(f"malformed MJCF: {_one_line(exc)}") from None
-    else:
-        load_model(xml)  # the structure checks and their one-line errors
-        spec = mujoco.MjSpec.from_file(str(xml if xml is not None else MODEL_XML))
+    spec = load_spec(xml)
     spec.add_texture(
         name="mjhop_render_sky",
         type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
@@ -315,19 +301,7 @@ def _overlay(image: np.ndarray, text: str) -> np.ndarray:
 # --------------------------------------------------------------------------------- files
 def check_output(out: str | Path, formats: Sequence[str] = FORMATS) -> Path:
     """The output path, if its extension is supported and its folder exists and is writable."""
-    path = Path(out)
-    ext = path.suffix.lower()
-    if ext not in formats:
-        raise RenderError(
-            f"unsupported output extension {path.suffix or '(none)'!r} for {path}; "
-            f"use one of {', '.join(formats)}"
-        )
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise RenderError(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise RenderError(f"cannot write {path}: permission denied")
-    return path
+    return files.check_output(out, formats, RenderError)
 
 
 def gif_fps(fps: float) -> float:

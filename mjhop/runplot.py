@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from mjhop import plotstyle
-from mjhop.params import BODIES, check_structure
+from mjhop.params import BODIES, load_model
 from mjhop.plotstyle import house_style, pyplot, save_figure
 
 STANCE_COLOUR = "0.85"
@@ -91,8 +91,7 @@ def run_series(log: Any) -> dict[str, Any]:
     missing = [k for k in needed if k not in state]
     if missing or len(state.get("time", ())) == 0:
         raise PlotError(f"{log.path} has no /hopper/state samples to plot (missing {missing})")
-    model = mujoco.MjModel.from_xml_string(log.mjcf.decode("utf-8"))
-    check_structure(model)
+    model = load_model(log.mjcf, log.path.name)
     t = np.asarray(state["time"], dtype=float)
     q = np.asarray(state["q"], dtype=float)
     strides = log.channels.get("/hopper/stride", {})

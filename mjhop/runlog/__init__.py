@@ -17,8 +17,9 @@ view), ``sdk`` (the Foxglove SDK calls), ``writer`` (the MCAP file), ``recorder`
 and writing), ``reader``, ``replay``.
 """
 
+from mjhop.files import part_path
 from mjhop.runlog.reader import RunLog, read_run, read_summary
-from mjhop.runlog.recorder import LoggedRun, part_path, record_run
+from mjhop.runlog.recorder import LoggedRun, record_run
 from mjhop.runlog.replay import ReplayReport, replay
 from mjhop.runlog.schema import LogError
 

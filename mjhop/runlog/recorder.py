@@ -13,7 +13,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import math
-import os
 import platform
 import time
 from collections.abc import Callable
@@ -25,8 +24,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjhop.files import atomic_write
 from mjhop.gait import begin_run
-from mjhop.params import MODEL_XML, Gains, ModelError, check_structure
+from mjhop.params import MODEL_XML, Gains, ModelError, load_model
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
     ERROR_META,
@@ -58,22 +58,10 @@ from mjhop.sim import (
     StrideRecord,
 )
 
-PART_SUFFIX = ".part"
 #: Seed of the run: the simulation is deterministic and has no noise source.
 SEED = 0
 
 ProgressCallback = Callable[[float, int], None]
-
-
-def compile_mjcf(xml: bytes, name: str = "hopper.xml") -> mujoco.MjModel:
-    """Compile an MJCF text (a log's attachment) and check that it is the hopper."""
-    try:
-        model = mujoco.MjModel.from_xml_string(xml.decode("utf-8"))
-    except (ValueError, UnicodeDecodeError) as exc:
-        lines = str(exc).strip().splitlines()
-        raise ModelError(f"malformed MJCF {name}: {lines[0] if lines else 'parse error'}") from None
-    check_structure(model)
-    return model
 
 
 def versions(sim: Simulator) -> dict[str, str]:
@@ -309,12 +297,6 @@ class LoggedRun:
     wall_time: float
 
 
-def part_path(path: str | Path) -> Path:
-    """The temporary name a log is written under until it is complete."""
-    p = Path(path)
-    return p.with_name(p.name + PART_SUFFIX)
-
-
 def record_run(
     path: str | Path,
     *,
@@ -361,7 +343,7 @@ def record_run(
             raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
         mjcf_name = mjcf_name or src.name
     mjcf_name = mjcf_name or "hopper.xml"
-    sim = Simulator(gains, v_d, model=compile_mjcf(mjcf, mjcf_name), torque_limits=torque_limits)
+    sim = Simulator(gains, v_d, model=load_model(mjcf, mjcf_name), torque_limits=torque_limits)
     if x_hat0 is None:
         start = start or "drop"
         begin_run(sim, start, v_d, ramp=ramp, mjcf=mjcf)
@@ -372,10 +354,8 @@ def record_run(
     ramped = x_hat0 is None and start == "drop" and ramp
 
     final = Path(path)
-    part = part_path(final)
     t0 = time.perf_counter()
-    log = LogWriter(part)
-    with log:
+    with atomic_write(final, keep_partial=True) as part, LogWriter(part) as log:
         try:
             log.metadata(
                 RUN_META,
@@ -413,5 +393,4 @@ def record_run(
                 error = {"error": f"{type(exc).__name__}: {exc}", "time": sim.time}
                 log.metadata(ERROR_META, error)
             raise
-    os.replace(part, final)
     return LoggedRun(result, final, wall)

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mjhop.params import load_model
 from mjhop.runlog.reader import read_run
-from mjhop.runlog.recorder import compile_mjcf
 from mjhop.runlog.schema import dumps
 from mjhop.sim import Simulator
 
@@ -42,7 +42,7 @@ def replay(path: str | Path) -> ReplayReport:
     mjcf = log.mjcf
     if hashlib.sha256(mjcf).hexdigest() != run["mjcf_sha256"]:
         mismatches.append("the MJCF attachment differs from the one recorded (sha256)")
-    model = compile_mjcf(mjcf, run["mjcf"])
+    model = load_model(mjcf, run["mjcf"])
     # logs from before the ramp and the torque limits carry neither key
     limits = run.get("torque_limits", True)
     sim = Simulator(log.gains, run["v_d"], model=model, torque_limits=limits)
