@@ -107,7 +107,7 @@ def analyse_model(
     fl, method = result.floquet, result.mono.method
     start = time.perf_counter()
     fl_fd = fl if method == "fd" else analyse(monodromy(pmap, result.orbit, "fd", workers))
-    order, difference = match(fl, fl_fd)
+    order, difference = match(fl.multipliers, fl_fd.multipliers)
     report = {
         **_orbit_summary(result.orbit),
         "method": method,

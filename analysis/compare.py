@@ -13,14 +13,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from analysis.floquet import Floquet, Multiplier, analyse
+from analysis.floquet import Floquet, Multiplier, analyse, match
 from analysis.monodromy import Monodromy, default_method, monodromy
 from analysis.orbit import Orbit, periodic_orbit
 from analysis.poincare import K_V, PoincareMap
-
-NONTRIVIAL = ("controlled", "internal")
 
 
 @dataclass(frozen=True)
@@ -67,14 +64,11 @@ def solve(
 
 def compare(a: ModelResult, b: ModelResult) -> Comparison:
     """Match a's nontrivial multipliers to b's one to one (see the module docstring)."""
-    ma = [m for m in a.floquet.multipliers if m.label in NONTRIVIAL]
-    mb = [m for m in b.floquet.multipliers if m.label in NONTRIVIAL]
-    cost = np.abs(np.array([m.mu for m in ma])[:, None] - np.array([m.mu for m in mb])[None, :])
-    rows, cols = linear_sum_assignment(cost)
-    pairs = [(ma[i], mb[j]) for i, j in zip(rows, cols)]
+    ma, mb = a.floquet.nontrivial, b.floquet.nontrivial
+    order, largest = match(ma, mb)
     qa, qb = a.orbit_quantities(), b.orbit_quantities()
     return Comparison(
-        pairs=pairs,
-        max_nontrivial_diff=float(cost[rows, cols].max()),
+        pairs=[(m, mb[j]) for m, j in zip(ma, order, strict=True)],
+        max_nontrivial_diff=largest,
         orbit_diff={k: qa[k] - qb[k] for k in qa},
     )

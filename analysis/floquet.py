@@ -26,6 +26,7 @@ question) and ``orbit_stable`` (every nontrivial multiplier, controlled included
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,8 @@ from scipy.optimize import linear_sum_assignment
 from analysis.monodromy import Monodromy
 from analysis.poincare import CONTACT_COORDS, SECTION_COORDS, X_A
 
+#: The labels of the nontrivial multipliers (neither translation nor structural).
+NONTRIVIAL = ("controlled", "internal")
 #: The nine coordinates that carry the nontrivial multipliers (and the section's zero).
 NONTRIVIAL_COORDS = tuple(j for j in SECTION_COORDS if j != X_A)
 #: Every coordinate but x_A: DP's block on these holds all multipliers but the translation.
@@ -70,6 +73,11 @@ class Floquet:
         return [m for m in self.multipliers if m.label == label]
 
     @property
+    def nontrivial(self) -> list[Multiplier]:
+        """The controlled and internal multipliers, in the order of :attr:`multipliers`."""
+        return [m for m in self.multipliers if m.label in NONTRIVIAL]
+
+    @property
     def max_internal_abs(self) -> float:
         return max((abs(m.mu) for m in self.of("internal")), default=0.0)
 
@@ -81,7 +89,7 @@ class Floquet:
     @property
     def orbit_stable(self) -> bool:
         """Every nontrivial (controlled or internal) multiplier inside the unit circle."""
-        return all(abs(m.mu) < 1.0 for m in self.of("controlled") + self.of("internal"))
+        return all(abs(m.mu) < 1.0 for m in self.nontrivial)
 
 
 def _sensitivities(A: np.ndarray, dA: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,12 +129,11 @@ def analyse(mono: Monodromy) -> Floquet:
     return Floquet(tuple(rows))
 
 
-def match(a: Floquet, b: Floquet) -> tuple[list[int], float]:
-    """For each multiplier of ``a`` the index of its nearest partner in ``b`` (one to one), and
-    the largest |mu_a - mu_b| over the pairs."""
-    mu_a = np.array([m.mu for m in a.multipliers])
-    mu_b = np.array([m.mu for m in b.multipliers])
-    cost = np.abs(mu_a[:, None] - mu_b[None, :])
+def match(a: Sequence[Multiplier], b: Sequence[Multiplier]) -> tuple[list[int], float]:
+    """Match multipliers one to one, the assignment that minimises the total distance: for
+    each of ``a`` the index of its partner in ``b``, and the largest |mu_a - mu_b| over the
+    pairs."""
+    cost = np.abs(np.array([m.mu for m in a])[:, None] - np.array([m.mu for m in b])[None, :])
     rows, cols = linear_sum_assignment(cost)
     order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
     return order, float(cost[np.arange(len(order)), order].max())

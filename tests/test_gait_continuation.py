@@ -100,7 +100,7 @@ def test_p_sigma_continuation_passes_through_the_floquet_orbit() -> None:
     at = point_at(fam, br.points[i - 1], br.points[i], 0.2, settings)
     x = fam.embed(at.u)
     assert np.max(np.abs(np.delete(x - x_known, X_A))) <= 1e-8
-    order, diff = match(at.ev.data.floquet, fl_known)
+    order, diff = match(at.ev.data.floquet.multipliers, fl_known.multipliers)
     assert diff <= 1e-8
     assert not scan(fam, br, settings)  # the gait stays stable from P_sigma 0.1 to 0.3
 

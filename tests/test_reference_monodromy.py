@@ -68,7 +68,7 @@ def test_saltation_equals_finite_differences(case: str) -> None:
     dDP_s = on_section(a.saltation.dDP_dPsigma)
     assert_within(np.abs(dDP_s - a.fd.dDP_dPsigma).max(), 1e-6 * np.abs(dDP_s).max(), "dDP")
     fl_s, fl_fd = analyse(a.saltation), analyse(a.fd)
-    order, difference = match(fl_s, fl_fd)
+    order, difference = match(fl_s.multipliers, fl_fd.multipliers)
     assert_within(difference, 1e-5, "mu")
     assert [m.label for m in fl_s.multipliers] == [fl_fd.multipliers[j].label for j in order]
 
