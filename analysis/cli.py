@@ -34,7 +34,6 @@ import time
 from collections.abc import Iterator, Sequence
 from typing import Any, NoReturn
 
-import numpy as np
 from tqdm import tqdm
 
 from analysis.branch_figures import branch_diagram, stability_chart
@@ -55,11 +54,12 @@ from analysis.gait_table import gait_table
 from analysis.monodromy import monodromy, strides_on
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
-from analysis.sweep import parse_speeds, stable_range, sweep
+from analysis.sweep import stable_range, sweep
 from mjhop.cli import add_set_arg, finite_float, positive_int
 from mjhop.files import write_text
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, ModelError, SettingError, apply_gains, get_case, spring_settings
+from mjhop.speeds import parse_speeds
 
 #: The models ``--model`` offers.
 MODELS = MODEL_NAMES
@@ -212,7 +212,7 @@ def _write_json(path: str, doc: Any) -> None:
     write_text(path, json.dumps(doc, indent=2) + "\n")
 
 
-def _speeds(text: str) -> np.ndarray:
+def _speeds(text: str) -> list[float]:
     try:
         return parse_speeds(text)
     except ValueError as exc:
@@ -486,7 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
     sw.add_argument(
-        "--speeds", type=_speeds, required=True, help="LOW:HIGH:N in m/s (--speeds=-0.6:0.6:13)"
+        "--speeds", type=_speeds, required=True, help="LOW:HIGH:N or V1,V2,... (m/s; mjhop.speeds)"
     )
     sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
     sw.add_argument("--png", help="stability diagram image")

@@ -159,19 +159,3 @@ def _bisect_edge(
         else:
             bad = mid
     return good
-
-
-def parse_speeds(text: str) -> np.ndarray:
-    """``LOW:HIGH:N`` -> N speeds from LOW to HIGH (m/s), or a ValueError saying what is wrong."""
-    parts = text.split(":")
-    if len(parts) != 3:
-        raise ValueError(f"--speeds must be LOW:HIGH:N, got {text!r}")
-    try:
-        low, high, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise ValueError(f"--speeds must be LOW:HIGH:N with numbers, got {text!r}") from None
-    if not (math.isfinite(low) and math.isfinite(high)) or low > high or n < 1:
-        raise ValueError(f"--speeds needs finite LOW <= HIGH and N >= 1, got {text!r}")
-    if n == 1 and low != high:
-        raise ValueError(f"--speeds with N = 1 needs LOW = HIGH, got {text!r}")
-    return np.linspace(low, high, n)

@@ -31,7 +31,6 @@ import hashlib
 import io
 import itertools
 import json
-import math
 import multiprocessing
 import os
 import time
@@ -70,28 +69,6 @@ class BatchError(ValueError):
 
 
 # ---------------------------------------------------------------------------- the grid
-def parse_speeds(text: str) -> list[float]:
-    """``LOW:HIGH:N`` (N evenly spaced speeds, rounded to 12 decimals) or ``V1,V2,...``."""
-    try:
-        if ":" in text:
-            low_s, high_s, n_s = text.split(":")
-            low, high, n = float(low_s), float(high_s), int(n_s)
-            if n < 1 or (n == 1 and low != high):
-                raise ValueError
-            values = [low] if n == 1 else [low + (high - low) * i / (n - 1) for i in range(n)]
-            speeds = [round(v, 12) + 0.0 for v in values]
-        else:
-            speeds = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise BatchError(
-            f"malformed --speeds {text!r}: use LOW:HIGH:N (N >= 1; N = 1 needs LOW = HIGH) "
-            "or a comma list V1,V2,..."
-        ) from None
-    if not all(math.isfinite(v) for v in speeds):
-        raise BatchError(f"malformed --speeds {text!r}: speeds must be finite")
-    return speeds
-
-
 def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
     """``NAME=V1,V2,...`` items (gains or springs by name, :data:`mjhop.params.SETTABLE`, each
     value checked by :func:`mjhop.params.check_setting`) -> {name: values}."""

@@ -364,8 +364,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
     ``SimulationError`` (a numerical blow-up) is an outcome of the grid, not an error of the
     batch: its row says so, and a warning names it."""
     from mjhop import batch
+    from mjhop.speeds import parse_speeds
 
-    speeds = batch.parse_speeds(args.speeds)
+    speeds = parse_speeds(args.speeds)
     sets = batch.parse_set(args.set)
     specs = batch.make_grid(speeds, sets, args.hops, args.start)
     rows = batch.run_batch(
@@ -423,7 +424,7 @@ def add_log_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     rep.add_argument("file", help="a complete run log FILE.mcap")
     rep.set_defaults(func=cmd_replay)
     b = sub.add_parser("batch", help="logged runs over a grid of speeds and gains")
-    b.add_argument("--speeds", required=True, help="LOW:HIGH:N or V1,V2,... (m/s)")
+    b.add_argument("--speeds", required=True, help="LOW:HIGH:N or V1,V2,... (m/s; mjhop.speeds)")
     b.add_argument("--hops", type=positive_int, default=40, help="strides per run (default 40)")
     b.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="gain values to combine (repeatable)")  # fmt: skip

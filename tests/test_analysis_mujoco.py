@@ -23,9 +23,10 @@ from analysis.floquet import analyse
 from analysis.monodromy import map_many, monodromy
 from analysis.mujoco_map import MuJoCoMap
 from analysis.reference import ReferenceModel
-from analysis.sweep import evaluate, parse_speeds
+from analysis.sweep import evaluate
 from mjhop.gait import ORBITS_JSON, GaitError, GaitTable, load_gait
 from mjhop.params import CASES, SUPPORTED_SPEEDS, Gains
+from mjhop.speeds import parse_speeds
 
 
 @cache
@@ -165,8 +166,14 @@ def test_unreachable_speed_names_v_d_and_reason() -> None:
 def test_malformed_speeds_get_a_usage_message(bad: str) -> None:
     out = _analyse("sweep", "--speeds", bad)
     assert out.returncode == 2 and "--speeds" in out.stderr
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="malformed --speeds"):
         parse_speeds(bad)
+
+
+def test_the_speed_grid_points_are_the_decimals_they_stand_for() -> None:
+    """Both CLIs read one grammar (mjhop.speeds): -0.8:0.8:17 holds -0.7 and 0, exactly."""
+    grid = parse_speeds("-0.8:0.8:17")
+    assert grid == [k / 10 for k in range(-8, 9)] and parse_speeds("0.3,-0.1") == [0.3, -0.1]
 
 
 def test_floquet_both_json_reports_the_matched_difference() -> None:

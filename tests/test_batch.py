@@ -23,6 +23,7 @@ from mjhop.gait import GaitTable, begin_run
 from mjhop.params import MODEL_XML, Gains, HopperParams
 from mjhop.runlog import schema as rs
 from mjhop.sim import Simulator
+from mjhop.speeds import parse_speeds
 
 SPEEDS = "-0.6:0.6:13"
 GRID_SPEEDS = [k / 10 for k in range(-6, 7)]
@@ -51,12 +52,23 @@ def two_workers(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_parse_speeds_and_gain_sets() -> None:
-    assert batch.parse_speeds(SPEEDS) == GRID_SPEEDS
-    assert batch.parse_speeds("0.5:0.5:1") == [0.5]
-    assert batch.parse_speeds("0.1,-0.2") == [0.1, -0.2]
-    for bad in ("1:2", "0:1:0", "0:1:1", "0:1:2.5", "a:b:3", "", "0.1,,0.2", "nan", "0:inf:3"):
-        with pytest.raises(batch.BatchError, match="malformed --speeds"):
-            batch.parse_speeds(bad)
+    assert parse_speeds(SPEEDS) == GRID_SPEEDS
+    assert parse_speeds("0.5:0.5:1") == [0.5]
+    assert parse_speeds("0.1,-0.2") == [0.1, -0.2]
+    for bad in (
+        "1:2",
+        "0:1:0",
+        "0:1:1",
+        "0:1:2.5",
+        "a:b:3",
+        "",
+        "0.1,,0.2",
+        "nan",
+        "0:inf:3",
+        "0.5:0.1:3",
+    ):
+        with pytest.raises(ValueError, match="malformed --speeds"):
+            parse_speeds(bad)
     assert batch.parse_set(["P_sigma=0.1,0.2", "D=50"]) == {"P_sigma": [0.1, 0.2], "D": [50.0]}
     with pytest.raises(batch.BatchError, match=r"unknown parameter 'Q'; known: D_B"):
         batch.parse_set(["Q=1"])
