@@ -48,6 +48,8 @@ class IdealContactMap:
     time step of both phases (default: the MJCF's)."""
 
     fd_coords = SECTION_COORDS
+    #: DP by finite differences only.
+    linearize = None
 
     def __init__(
         self,

@@ -11,8 +11,9 @@ lift-off state, and dDP/dP_sigma for eq. (28):
   those coordinates zero) they carry the multiplier 0 whatever their columns hold. Soft contact
   perturbs all 13 (see :mod:`analysis.poincare`). The perturbed stride maps run in a process
   pool; results come back in order, so DP is bit-identical for any number of workers.
-* ``"saltation"`` (the reference model only): variational equations (26) and saltation
-  matrices composed as (27), projected onto the section (:mod:`analysis.reference.variational`).
+* ``"saltation"`` (a map that linearises itself, ``pmap.linearize``: the reference model's
+  variational equations (26) and saltation matrices composed as (27), projected onto the
+  section, :mod:`analysis.reference.variational`).
 
 DP depends on P_sigma only through the K_v jump (22), K_v+ = K_v - P_sigma sigma(x), so
 dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same strides'
@@ -34,8 +35,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from analysis.poincare import CONTACT_COORDS, K_V, PoincareMap, StrideInfo
-from analysis.reference.hybrid import ReferenceModel
-from analysis.reference.variational import linearize as linearize_reference
 from mjhop.params import N_HAT
 
 if TYPE_CHECKING:
@@ -164,8 +163,9 @@ def _fd(
 
 
 def default_method(pmap: PoincareMap) -> str:
-    """The paper's saltation method where the map supports it, finite differences otherwise."""
-    return "saltation" if isinstance(pmap, ReferenceModel) else "fd"
+    """The paper's saltation method where the map can linearise itself, finite differences
+    otherwise."""
+    return "fd" if pmap.linearize is None else "saltation"
 
 
 def _derivatives(
@@ -177,9 +177,9 @@ def _derivatives(
     if method == "fd":
         stride, DP, grad_sigma = _fd(pmap, x_hat, eps, workers, center)
     elif method == "saltation":
-        if not isinstance(pmap, ReferenceModel):
-            raise ValueError("method 'saltation' needs the reference model; use method='fd'")
-        lin = linearize_reference(pmap, x_hat)
+        if pmap.linearize is None:
+            raise ValueError("method 'saltation' needs a map that linearises itself; use 'fd'")
+        lin = pmap.linearize(x_hat)
         stride, DP, grad_sigma = (lin.x_next, lin.info), lin.DP, lin.grad_sigma
     else:
         raise ValueError(f"unknown monodromy method {method!r}; choose one of {list(METHODS)}")

@@ -83,6 +83,8 @@ class MuJoCoMap:
     coordinates (see :mod:`analysis.poincare`)."""
 
     fd_coords = ALL_COORDS
+    #: DP by finite differences only.
+    linearize = None
 
     def __init__(
         self,

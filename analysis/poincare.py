@@ -20,7 +20,11 @@ Members of the protocol:
   tiptoe slightly pressed in and moving, so that those three coordinates are small but
   sensitive functions of the state and feed back into the next stride (leaving their columns
   out moved a multiplier of case B by 0.02-0.03 at stiff contact and made the soft-to-rigid
-  ladder diverge; with them it converges, see the README).
+  ladder diverge; with them it converges, see the README);
+* ``linearize``: ``None`` for a map whose DP is found by finite differences only; for a map
+  that can linearise itself (the reference model: variational equations (26) and saltation
+  matrices, eq. 27), a function x_hat -> :class:`Linearized`, the stride with its DP. The
+  monodromy's ``"saltation"`` method uses it, and is the default where it exists.
 
 Coordinates: :data:`SECTION_COORDS` are the ten coordinates that lie along the lift-off
 section (x_A, the four angles, their four rates, K_v); :data:`CONTACT_COORDS` are z_A,
@@ -29,6 +33,7 @@ xdot_A and zdot_A, which the impact fixes to zero at every touchdown.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -75,6 +80,23 @@ class StrideError(RuntimeError):
         self.detail = detail
 
 
+class Linearized(Protocol):
+    """One stride and its Jacobians: x_next, info, DP (13 x 13) and grad_sigma = d sigma /
+    d x_hat (13), so that dDP/dP_sigma = -e_Kv grad_sigma^T (eq. 22)."""
+
+    @property
+    def x_next(self) -> np.ndarray: ...
+
+    @property
+    def info(self) -> StrideInfo: ...
+
+    @property
+    def DP(self) -> np.ndarray: ...
+
+    @property
+    def grad_sigma(self) -> np.ndarray: ...
+
+
 class PoincareMap(Protocol):
     """Lift-off to lift-off map on x_hat = [q, qdot, K_v] (see the module docstring)."""
 
@@ -93,3 +115,6 @@ class PoincareMap(Protocol):
     def fd_coords(self) -> tuple[int, ...]: ...
 
     def with_gains(self, gains: Gains) -> PoincareMap: ...
+
+    @property
+    def linearize(self) -> Callable[[np.ndarray], Linearized] | None: ...

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import json
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pytest
@@ -18,7 +18,7 @@ from scipy.optimize import linear_sum_assignment
 
 from analysis.cli import main
 from analysis.floquet import NONTRIVIAL_COORDS, Floquet, analyse, match
-from analysis.monodromy import Monodromy, linearize, map_many, monodromy
+from analysis.monodromy import Monodromy, default_method, linearize, map_many, monodromy
 from analysis.orbit import NoOrbitError, Orbit, periodic_orbit
 from analysis.poincare import CONTACT_COORDS, K_V, SECTION_COORDS, StrideInfo
 from analysis.reference import ReferenceModel
@@ -185,25 +185,38 @@ def test_fd_monodromy_is_bit_identical_for_any_number_of_workers() -> None:
     assert np.array_equal(one.DP, a.fd.DP) and np.array_equal(one.dDP_dPsigma, a.fd.dDP_dPsigma)
 
 
-def test_saltation_needs_the_reference_model() -> None:
+def test_saltation_is_chosen_by_the_protocol_not_the_type() -> None:
+    """Any map whose ``linearize`` is not None gets the saltation DP (the same numbers as the
+    reference model's, bit for bit); one whose ``linearize`` is None is refused."""
+
     class Wrapped:
-        def __init__(self, inner: ReferenceModel) -> None:
+        def __init__(self, inner: ReferenceModel, linearizes: bool) -> None:
             self.inner, self.params, self.gains, self.v_d = (
                 inner,
                 inner.params,
                 inner.gains,
                 inner.v_d,
             )
+            self.fd_coords = inner.fd_coords
+            self.linearizes = linearizes
+
+        @property
+        def linearize(self) -> Any:
+            return self.inner.linearize if self.linearizes else None
 
         def __call__(self, x: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
             return self.inner(x)
 
         def with_gains(self, gains: Gains) -> Wrapped:
-            return Wrapped(self.inner.with_gains(gains))
+            return Wrapped(self.inner.with_gains(gains), self.linearizes)
 
     a = analysed("B")
-    with pytest.raises(ValueError, match="reference model"):
-        monodromy(Wrapped(a.model), a.orbit, "saltation")
+    assert default_method(Wrapped(a.model, True)) == "saltation"
+    wrapped = monodromy(Wrapped(a.model, True), a.orbit, "saltation")
+    assert np.array_equal(wrapped.DP, a.saltation.DP)
+    assert default_method(Wrapped(a.model, False)) == "fd"
+    with pytest.raises(ValueError, match="needs a map that linearises itself"):
+        monodromy(Wrapped(a.model, False), a.orbit, "saltation")
 
 
 def test_cli_floquet_json(capsys: pytest.CaptureFixture[str]) -> None:

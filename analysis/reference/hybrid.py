@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, ClassVar, NoReturn
+from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import numpy as np
 from scipy.integrate import OdeSolution, solve_ivp
@@ -39,6 +39,9 @@ from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from analysis.reference import dynamics as dy
 from mjhop import control
 from mjhop.params import N_HAT, Gains, HopperParams, load_model
+
+if TYPE_CHECKING:
+    from analysis.reference.variational import Linearization
 
 #: Size of the flow state X = [q, qdot, K_v, xi] and the index of xi.
 N_X = N_HAT + 1
@@ -363,3 +366,10 @@ class ReferenceModel:
 
     def with_gains(self, gains: Gains) -> ReferenceModel:
         return replace(self, gains=gains)
+
+    @property
+    def linearize(self) -> Callable[[np.ndarray], Linearization]:
+        """The stride with DP by variational equations and saltation matrices (eqs. 26-27)."""
+        from analysis.reference.variational import linearize
+
+        return partial(linearize, self)
