@@ -33,7 +33,8 @@ import mujoco
 import numpy as np
 
 from mjhop.gait import gait_start
-from mjhop.params import BODIES, CASES, N_Q, SITES, get_case, load_model
+from mjhop.kinematics import Kinematics
+from mjhop.params import CASES, N_Q, get_case, load_model
 from mjhop.plotstyle import check_plot_path, house_style, pyplot, save_figure
 
 if TYPE_CHECKING:
@@ -101,31 +102,6 @@ class Fig3Data:
     cases: dict[str, CasePaths] = field(default_factory=dict)
 
 
-class Kinematics:
-    """Positions of G and of the sites A-D for given q (a scratch MjData: the simulator's own
-    data are never touched)."""
-
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.model = model
-        self.data = mujoco.MjData(model)
-        self.root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
-        self.sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in SITES]
-
-    def __call__(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(com (N, 2), points (N, 4, 2)) for qpos (N, 6)."""
-        qpos = np.atleast_2d(qpos)
-        com = np.empty((len(qpos), 2))
-        points = np.empty((len(qpos), len(self.sites), 2))
-        m, d = self.model, self.data
-        for i, q in enumerate(qpos):
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            com[i] = d.subtree_com[self.root, [0, 2]]
-            points[i] = d.site_xpos[self.sites][:, [0, 2]]
-        return com, points
-
-
 def record_hops(
     sim: Simulator, hops: int, sample_dt: float = SAMPLE_DT
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -190,7 +166,7 @@ def case_paths(
     sim = Simulator(v_d=c.v_d)
     x_hat0, how = gait_start(sim, settle_hops, case)
     t, qpos, liftoffs, touchdowns = record_hops(sim, hops, sample_dt)
-    com, points = Kinematics(sim.model)(qpos)
+    com, points = Kinematics(sim.model).paths(qpos)
     if phases is None:
         phases = [k / hops for k in range(hops)]
     strobe = strobe_indices(t, liftoffs, phases)
@@ -244,7 +220,7 @@ def reference_paths(
         x = rec.x_next
     t = np.concatenate(t_all)
     qpos = np.concatenate(q_all)
-    com, points = Kinematics(sim.model)(qpos)
+    com, points = Kinematics(sim.model).paths(qpos)
     return {"t": t, "qpos": qpos, "com": com, "toe": points[:, 0, :].copy()}
 
 

@@ -143,6 +143,7 @@ import numpy as np
 from gymnasium import logger, spaces, utils
 
 from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
+from mjhop.kinematics import Kinematics
 from mjhop.params import (
     MODEL_XML,
     N_Q,
@@ -361,7 +362,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._i_z = 0 if self._exclude_x else 1
         self._law_enabled = control != "torque"
         self._scale_tuple = (float(self._scale[0]), float(self._scale[1]), float(self._scale[2]))
-        self._scratch = mujoco.MjData(self.sim.model)
+        self._scratch = Kinematics(self.sim.model)
         self._x_G = self._xdot_G = 0.0
         self._done: dict[str, str] | None = None
 
@@ -617,14 +618,8 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         """x_G, xdot_G at the current (qpos, qvel). The simulator's own kinematics are one step
         stale after a step; recomputing them in place would change the solver's warm start, so
         a scratch MjData is used."""
-        m, d, s = self.sim.model, self.sim.data, self._scratch
-        np.copyto(s.qpos, d.qpos)
-        np.copyto(s.qvel, d.qvel)
-        mujoco.mj_kinematics(m, s)
-        mujoco.mj_comPos(m, s)
-        mujoco.mj_comVel(m, s)
-        mujoco.mj_subtreeVel(m, s)
-        return float(s.subtree_com[ROOT_BODY, 0]), float(s.subtree_linvel[ROOT_BODY, 0])
+        motion = self._scratch.motion(self.sim.data.qpos, self.sim.data.qvel)
+        return motion.x_G, motion.xdot_G
 
     # ------------------------------------------------------------------ rendering
     def _make_camera(self, camera: str | int | None) -> int | mujoco.MjvCamera:

@@ -32,7 +32,8 @@ import numpy as np  # noqa: E402
 
 from mjhop import files  # noqa: E402
 from mjhop.gait import begin_run, gait_start  # noqa: E402
-from mjhop.params import BODIES, N_Q, MjcfSource, load_spec  # noqa: E402
+from mjhop.kinematics import Kinematics  # noqa: E402
+from mjhop.params import N_Q, MjcfSource, load_spec  # noqa: E402
 from mjhop.sim import Event, Simulator  # noqa: E402
 
 #: Output formats and their writers.
@@ -253,23 +254,20 @@ def frames(
     if view.camera not in CAMERAS:
         raise RenderError(f"unknown camera {view.camera!r}; choose one of {list(CAMERAS)}")
     model = model if model is not None else render_model()
-    data = mujoco.MjData(model)
+    kinematics = Kinematics(model)
     times = frame_times(traj, fps, max_frames)
     qs = traj.at(times)
     renderer = make_renderer(model, view.width, view.height)
     if segmentation:
         renderer.enable_segmentation_rendering()
     cam = _camera(model, view)
-    root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
     try:
         for t, q in tqdm(
             zip(times, qs), total=len(times), desc="rendering", unit="frame", disable=not progress
         ):
-            data.qpos[:] = q
-            data.qvel[:] = 0.0
-            mujoco.mj_forward(model, data)
+            data = kinematics.at_rest(q)
             if isinstance(cam, mujoco.MjvCamera):
-                cam.lookat[:] = (data.subtree_com[root, 0], 0.0, view.height_m)
+                cam.lookat[:] = (data.subtree_com[kinematics.root, 0], 0.0, view.height_m)
             renderer.update_scene(data, camera=cam)
             image = renderer.render()
             if view.overlay and not segmentation:

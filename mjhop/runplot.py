@@ -21,7 +21,8 @@ import mujoco
 import numpy as np
 
 from mjhop import plotstyle
-from mjhop.params import BODIES, load_model
+from mjhop.kinematics import Kinematics
+from mjhop.params import load_model
 from mjhop.plotstyle import house_style, pyplot, save_figure
 
 STANCE_COLOUR = "0.85"
@@ -73,15 +74,7 @@ def stance_intervals(t: np.ndarray, phase: np.ndarray) -> list[tuple[float, floa
 
 def com_height(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     """z_G for each row of qpos (the root body's ``subtree_com``)."""
-    data = mujoco.MjData(model)
-    root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BODIES[0])
-    z = np.empty(len(qpos))
-    for i, q in enumerate(qpos):
-        data.qpos[:] = q
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        z[i] = data.subtree_com[root, 2]
-    return z
+    return Kinematics(model).paths(qpos)[0][:, 1]
 
 
 def run_series(log: Any) -> dict[str, Any]:

@@ -8,6 +8,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjhop.kinematics import Kinematics
 from mjhop.params import BODIES
 from mjhop.runlog.schema import WORLD_FRAME, stamp
 
@@ -20,15 +21,14 @@ class FrameProbe:
     each attribute access builds a new one."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
-        self.model = model
-        self.data = p = mujoco.MjData(model)
+        self.kinematics = Kinematics(model)
+        p = self.kinematics.data
         self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
-        self._qpos, self._xpos, self._xquat = p.qpos, p.xpos, p.xquat
+        self._xpos, self._xquat = p.xpos, p.xquat
 
     def update(self, qpos: list[float]) -> None:
         """Set q and compute the body poses."""
-        self._qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, self.data)
+        self.kinematics.pose(qpos)
 
     def transforms(self, t: float) -> dict[str, Any]:
         """foxglove.FrameTransforms: world -> each body frame."""
