@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import foxglove
 import jsonschema
@@ -570,6 +570,17 @@ def test_the_sdk_adapter_gives_each_log_its_own_channels(tmp_path: Path) -> None
         want = (spec.schema_name, spec.schema_encoding, spec.schema_data, rs.STATE_TOPIC,
                 spec.message_encoding, b"message %d" % i, 1000 + i)  # fmt: skip
         assert got == [want]
+
+
+def test_an_sdk_without_the_private_call_is_named_in_one_line() -> None:
+    """What the adapter says when Context._create_channel is missing: the installed version,
+    the missing name, and the fix (a context object lacking it stands in for a changed SDK)."""
+    spec = rs.CHANNELS[rs.STATE_TOPIC]
+    with pytest.raises(sdk.SdkError) as err:
+        sdk.create_channel(cast(Any, object()), rs.STATE_TOPIC, spec)
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("foxglove-sdk ")
+    assert "Context._create_channel is gone" in message and "mjhop/runlog/sdk.py" in message
 
 
 def rss() -> int:
