@@ -19,9 +19,11 @@ branch ends; ``chart --x NAME:LO:HI:N --y NAME:LO:HI:N`` is the two-parameter st
 parameter, :data:`mjhop.params.SETTABLE`; repeatable); its ``--json`` echoes every parameter
 in effect, and with ``--set`` the orbit is found by continuation from the nearest known one.
 
-A user error (bad argument, a speed without a periodic orbit) prints one line on stderr and
-exits with status 2 (argument) or 1 (no orbit). Ctrl-C stops the worker processes and writes no
-output file (every file is written under a temporary name and renamed when complete).
+An error prints one line on stderr. Exit status 2: a bad argument (argparse) or a bad
+``--set`` name or value; 1: no periodic orbit at a speed, a missing or malformed MJCF, an
+output file of an unsupported type or that cannot be written; 130: Ctrl-C, which stops the
+worker processes and writes no output file (every file is written as ``FILE.part`` and renamed
+when complete, :mod:`mjhop.files`).
 """
 
 from __future__ import annotations

@@ -154,6 +154,10 @@ class Gains:
     P: float = 1000.0
     D: float = 60.0
     P_Pi: float = 0.003
+    #: The paper's E_0 is "arbitrarily chosen in the stable range" (Sec. 2.3): here the energy of
+    #: the standing drop (at rest, springs unstretched: its gravity potential, zero at the
+    #: ground level of A, 667.2775 J for the MJCF's masses) plus 20 J, rounded to 0.1 mJ.
+    #: tests/test_params.py recomputes it from the MJCF.
     E0: float = 687.2775
     P_E: float = 10.0
     P_r: float = 100.0

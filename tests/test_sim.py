@@ -299,8 +299,8 @@ def test_random_torques_end_in_physics_and_never_leave_the_stance_phase_in_the_a
     10 s) every run completes or falls (a physical criterion, FALL_KINDS), never in a MuJoCo
     instability; the light foot chatters (split stances), and the stance phase never runs with
     the tiptoe above AIRBORNE_HEIGHT: higher, the stance ends (measured: at most 0.46 mm).
-    Before the torque limits, the airborne-height rule and the fall criteria, 3 of 28 such runs
-    ended in a MuJoCo instability."""
+    Without the torque limits, the airborne-height rule and the fall criteria, 3 of 28 such
+    runs end in a MuJoCo instability."""
     counts = {e: 0 for e in Event}
     highest, falls = 0.0, []
     for seed in range(10):
@@ -426,7 +426,7 @@ def test_split_stances_past_a_lift_off_are_lift_offs(
 ) -> None:
     """From the standing drop at -0.5 m/s (with small constant extra torques) the soft contact
     lets go in mid-stance: split stances. One whose state lies past a lift-off was none (the
-    rigid force reached zero first; before the fix 5 of the 25 here), and the lift-off is
+    rigid force reached zero first; 5 of the 25 here would be such), and the lift-off is
     landed instead. So every split stance state keeps a rigid vertical force >= 0 (reference
     model), the count matches the events, and event times never go back."""
     states: list[np.ndarray] = []
@@ -568,7 +568,7 @@ def test_a_foot_thrown_off_the_ground_ends_the_stance_in_both_backends_alike() -
 def test_a_collapse_from_the_drop_without_the_ramp_is_a_fall() -> None:
     """+0.6 m/s from rest without the ramp: the speed overshoots and the hopper collapses (the
     stance law's energy error reaches hundreds of J); it ends as a fall (measured: collapsed at
-    t = 3.06 s), with the state sound, where MuJoCo used to go unstable at t = 3.11 s."""
+    t = 3.06 s), with the state sound, before MuJoCo would go unstable (t = 3.11 s)."""
     sim = Simulator()
     begin_run(sim, "drop", 0.6, ramp=False)
     result = sim.run(60)

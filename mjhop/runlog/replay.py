@@ -43,7 +43,7 @@ def replay(path: str | Path) -> ReplayReport:
     if hashlib.sha256(mjcf).hexdigest() != run["mjcf_sha256"]:
         mismatches.append("the MJCF attachment differs from the one recorded (sha256)")
     model = load_model(mjcf, run["mjcf"])
-    # logs from before the ramp and the torque limits carry neither key
+    # a log that records no torque_limits was run with the limits
     limits = run.get("torque_limits", True)
     sim = Simulator(log.gains, run["v_d"], model=model, torque_limits=limits)
     sim.reset(log.initial_state)
