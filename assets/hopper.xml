@@ -105,4 +105,12 @@
     <motor name="M_C" joint="th23" gear="1" ctrlrange="-500 500"/>
     <motor name="M_D" joint="th_r" gear="1" ctrlrange="-400 400"/>
   </actuator>
+
+  <!-- The standing drop, where every run from rest starts (mjhop.params.standing_drop): at rest,
+       z_A = 0.05 m, th1 = 129 deg, the springs unstretched (th12, th23 at their springref),
+       th_r = 0, and x_A such that x_G = 0 (tests/test_params.py checks these). -->
+  <keyframe>
+    <key name="standing_drop"
+         qpos="0.003353501136377652 0.05 2.251474735072685 -1.0471975511965976 0.4363323129985824 0"/>
+  </keyframe>
 </mujoco>

@@ -10,6 +10,7 @@ forward (A), on-the-spot (B) and backward (C) hopping of Sec. 4.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import re
 from collections.abc import Container, Mapping, Sequence
@@ -206,17 +207,26 @@ def get_case(name: str) -> Case:
         raise ValueError(f"unknown case {name!r}; choose one of {sorted(CASES)}") from None
 
 
-#: The standing drop: at rest, z_A = 0.05 m, th1 = 129 deg, springs unstretched.
-DROP_HEIGHT = 0.05
-DROP_TH1 = math.radians(129.0)
+#: The MJCF keyframe of the standing drop: at rest, z_A = 0.05 m, th1 = 129 deg, the springs
+#: unstretched, x_A such that x_G = 0.
+DROP_KEY = "standing_drop"
+
+
+@functools.cache
+def drop_pose() -> tuple[float, float]:
+    """z_A and th1 of the standing drop, from the package MJCF's keyframe :data:`DROP_KEY`."""
+    q = load_model().key(DROP_KEY).qpos
+    return float(q[1]), float(q[2])
 
 
 def standing_drop(p: HopperParams) -> np.ndarray:
     """The standing-drop state x_hat = [q, qdot, K_v] with x_A chosen so that x_G = 0.
 
-    At rest, z_A = 0.05 m, th1 = 129 deg, th12 = alpha12, th23 = alpha23, th_r = 0, K_v = 0.
+    At rest, z_A and th1 from the keyframe (:func:`drop_pose`), the springs unstretched
+    (th12 = alpha12, th23 = alpha23: ``p``'s, which ``--set`` may change), th_r = 0, K_v = 0.
     """
-    q = np.array([0.0, DROP_HEIGHT, DROP_TH1, p.alpha12, p.alpha23, 0.0])
+    z_A, th1 = drop_pose()
+    q = np.array([0.0, z_A, th1, p.alpha12, p.alpha23, 0.0])
     x_hat = np.zeros(N_HAT)
     x_hat[:N_Q] = q
     x_hat[0] = -com_offset_x(p, q)

@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from margins import EPS, assert_within
 
 from mjhop.params import (
     CASES,
+    DROP_KEY,
     MODEL_XML,
     Gains,
     HopperParams,
@@ -21,7 +23,7 @@ from mjhop.params import (
 )
 
 
-def test_params_are_the_issue_parameter_set() -> None:
+def test_params_are_the_papers_parameter_set() -> None:
     p = HopperParams.from_model(load_model())
     assert (p.m1, p.m2, p.m3, p.m_r) == (1.0, 3.3, 7.0, 58.7)
     assert (p.l1, p.l2, p.l3) == (0.2, 0.43, 0.43)
@@ -57,6 +59,17 @@ def test_standing_drop_puts_the_com_over_the_origin_and_E0_is_20_J_above_it() ->
     # standing_drop places x_A with com_offset_x itself: the same operations, equal
     assert_within(abs(com_offset_x(p, x[:6]) + x[0]), 1e-15 * abs(x[0]), "x_A")
     assert Gains().E0 == pytest.approx(d.energy[0] + d.energy[1] + 20.0, abs=1e-4)
+
+
+def test_the_standing_drop_is_the_mjcf_keyframe() -> None:
+    """The keyframe holds the whole pose: z_A = 0.05 m and th1 = 129 deg as decimal numbers,
+    the springs at their rest angles and x_A with x_G = 0, bit for bit what standing_drop
+    computes (the same strings, and x_A printed with repr)."""
+    model = load_model()
+    key = model.key(DROP_KEY).qpos
+    x = standing_drop(HopperParams.from_model(model))
+    assert key[1] == 0.05 and key[2] == math.radians(129.0)
+    assert key.tolist() == x[:6].tolist() and not np.any(x[6:])
 
 
 def _variant(tmp_path: Path, old: str, new: str) -> Path:
