@@ -21,8 +21,9 @@ import numpy as np
 from analysis.compare import solve
 from analysis.mujoco_map import MuJoCoMap
 from analysis.reference import ReferenceModel
-from analysis.sweep import parse_speeds, sweep
+from analysis.sweep import sweep
 from mjhop.params import CASES, Gains
+from mjhop.speeds import parse_speeds
 
 
 class CountingMap(MuJoCoMap):

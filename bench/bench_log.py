@@ -24,6 +24,7 @@ from mjhop.params import CASES, standing_drop
 from mjhop.runlog import read_run, record_run
 from mjhop.runlog.schema import STATE_TOPIC
 from mjhop.sim import Simulator
+from mjhop.speeds import parse_speeds
 
 Times = tuple[float, float]  # wall, CPU (s)
 
@@ -79,7 +80,7 @@ def bench_logging(hops: int, repeats: int) -> None:
 
 
 def bench_batch(n_speeds: int, hops: int) -> None:
-    specs = batch.make_grid(batch.parse_speeds(f"-0.3:0.5:{n_speeds}"), {}, hops)
+    specs = batch.make_grid(parse_speeds(f"-0.3:0.5:{n_speeds}"), {}, hops)
     walls = {}
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
