@@ -22,7 +22,7 @@ from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from mjhop import mjwarn
 from mjhop.control import K_v_update, sigma, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
-from mjhop.params import MODEL_XML, Gains, HopperParams
+from mjhop.params import Gains, HopperParams, load_spec
 from mjhop.sim import MAX_STRIDE_TIME, Event, Simulator
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -31,7 +31,7 @@ BISECTIONS = 40
 
 def contact_free_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
     """The full hopper without its tiptoe contact: the flight vector field f_F (eq. 3)."""
-    spec = mujoco.MjSpec.from_file(str(xml_path or MODEL_XML))
+    spec = load_spec(xml_path)
     for pair in list(spec.pairs):
         spec.delete(pair)
     return spec.compile()

@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjhop.params import MODEL_XML
+from mjhop.params import load_spec
 
 
 def tiptoe_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -46,10 +46,11 @@ def impact_velocity(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 
 def pinned_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
-    """The hopper with the tiptoe pinned at the origin: qpos = [th1, th12, th23, th_r]."""
-    spec = mujoco.MjSpec.from_file(str(xml_path or MODEL_XML))
+    """The hopper with the tiptoe pinned at the origin: qpos = [th1, th12, th23, th_r] (the
+    keyframes, of the full q, are dropped)."""
+    spec = load_spec(xml_path)
     for name in ("x_A", "z_A"):
         spec.delete(spec.joint(name))
-    for pair in list(spec.pairs):
-        spec.delete(pair)
+    for element in [*spec.pairs, *spec.keys]:
+        spec.delete(element)
     return spec.compile()
