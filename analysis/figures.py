@@ -40,7 +40,7 @@ from mjhop.runplot import check_plot_path, house_style, pyplot
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-from mjhop.sim import Event, SimulationError, Simulator
+from mjhop.sim import Event, Sampler, SimulationError, Simulator, stepping
 
 #: Image formats the figure functions write.
 #: Colours: the paper's blue CoM path and red tiptoe path; one colour per model elsewhere.
@@ -145,36 +145,29 @@ def record_hops(
     and at every touchdown and lift-off. Returns (t, qpos, lift-off times, touchdown times),
     times relative to the start.
 
-    The simulator detects a lift-off one step late and lands on it by redoing that step
-    shortened; a sample taken in between is dropped, so every sample lies on the trajectory.
+    The samples are a :class:`~mjhop.sim.Sampler`'s (none lies past a lift-off), with the
+    event states added.
     """
-    t0 = sim.time
-    times, qs = [0.0], [sim.data.qpos.copy()]
+    t0, nq = sim.time, sim.model.nq
+    sampler = Sampler(sim, 1.0 / sample_dt, t0=t0)  # the step nearest to each grid time
+    times, qs = [np.empty(0)], [np.empty((0, nq))]
     liftoffs: list[float] = []
     touchdowns: list[float] = []
-    k = 1
-    half = 0.5 * sim.dt  # sample at the step nearest to each grid time
-    while len(liftoffs) < hops:
-        event = sim.advance(t0 + k * sample_dt - half)
+    for stop in stepping(sim, math.inf, sampler):
+        times.append(stop.rows[:, 0] - t0)
+        qs.append(stop.rows[:, 1 : 1 + nq])
         t = sim.time - t0
-        if event is Event.FALL:
+        if stop.event is Event.FALL:
             fall = sim.fall
             raise SimulationError(f"the hopper fell: {fall.reason if fall else 'unknown'}")
-        if event is Event.LIFTOFF:
-            liftoffs.append(t)
-            # the lift-off is found one step late and landed on by rolling that step back:
-            # a sample taken after the rolled-back step is not on the trajectory
-            while times and times[-1] > t:
-                times.pop()
-                qs.pop()
-        elif event is Event.TOUCHDOWN:
-            touchdowns.append(t)
-        if t > times[-1]:
-            times.append(t)
-            qs.append(sim.data.qpos.copy())
-        if t >= k * sample_dt - half:
-            k = int(math.floor((t + half) / sample_dt)) + 1
-    return np.array(times), np.array(qs), np.array(liftoffs), np.array(touchdowns)
+        if stop.event in (Event.TOUCHDOWN, Event.LIFTOFF):
+            (liftoffs if stop.event is Event.LIFTOFF else touchdowns).append(t)
+            if not len(times[-1]) or times[-1][-1] < t:  # the event state, if not sampled
+                times.append(np.array([t]))
+                qs.append(sim.data.qpos[None, :].copy())
+        if len(liftoffs) == hops:
+            break
+    return np.concatenate(times), np.concatenate(qs), np.array(liftoffs), np.array(touchdowns)
 
 
 def strobe_indices(t: np.ndarray, liftoffs: np.ndarray, phases: Sequence[float]) -> np.ndarray:

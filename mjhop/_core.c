@@ -1,39 +1,30 @@
-/* mjhop stepping core: the per-step loop of mjhop/sim.py in C.
+/* mjhop stepping core: the per-step loop of the simulator in C.
  *
- * It runs the same steps as the Python backend of mjhop.sim.Simulator (the readable spec:
- * Simulator._py_flight_step, _py_stance_step, _py_track_stance, _unhealthy) with the same floating-point
- * operations in the same order, and returns to Python at every event, which Python then
- * locates (touchdown landing, lift-off bisection, split-stance look-ahead, stride records).
- * tests/test_sim.py checks that both backends give bit-identical trajectories.
+ * It runs the same steps as the Python backend, mjhop/sim/pycore.py (the readable spec:
+ * PyCore.flight_step, stance_step, track_stance, liftoff_ahead, unhealthy, sample_due), with
+ * the same floating-point operations in the same order, and returns to Python at every event,
+ * which mjhop/sim/simulator.py then locates (touchdown landing, lift-off bisection, stride
+ * records). The exported functions are the methods of mjhop.sim.core.Core, with the same
+ * names. tests/test_sim_parity.py checks that both backends give bit-identical trajectories.
  *
  * Compile with -ffp-contract=off: a fused multiply-add would change the last bit.
  */
 #include <math.h>
 #include <mujoco/mujoco.h>
 
-typedef struct {
-  /* gains, eqs. (11)-(17) */
-  double D_B, D_C, P, D, P_Pi, E0, P_E, P_r, D_r;
-  double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min, max_airborne;
-  double airborne_height, omega_max;
-  double ground; /* the ground height h (m) under the tiptoe: z_A = h at touchdown */
-  int root, site_B, site_C, site_D, check_every, ring_cap, spec, law_enabled;
-} hop_const;
+/* hop_const, hop_state, hop_sampler and the stepping codes (RUNNING, TOUCHDOWN, ...): written
+ * from their one declaration, the ctypes structures of mjhop/sim/layout.py, at build time. */
+#include "_core_layout.h"
 
-typedef struct {
-  int phase, armed, soft_lost, flip;
-  long n_steps, n_split;
-  double K_v, t_touchdown, x_A_td, th1_td, toe_apex, com_apex, rebound, penetration;
-  double slip_old_max, t_soft_lost, t_step;
-  int ring_head, ring_len;
-  double extra[3];
-  int controls_changed; /* the caller changed the torques since the last step */
-} hop_state;
-
-enum {
-  RUNNING = 0, TOUCHDOWN = 1, LIFTOFF = 2, HEALTH = 3, SPLIT = 4, AIRBORNE = 5,
-  LIFTOFF_HERE = 6 /* a lift-off at the start of the step just taken */
-};
+/* sizeof of the structs in the order of mjhop.sim.layout.STRUCTS (checked at load). */
+long hop_sizeof(int which) {
+  switch (which) {
+    case 0: return sizeof(hop_const);
+    case 1: return sizeof(hop_state);
+    case 2: return sizeof(hop_sampler);
+    default: return -1;
+  }
+}
 
 static double sgn(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
 
@@ -190,6 +181,16 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   return RUNNING;
 }
 
+/* The eq. (9) force at the current state with the stance torques there: the first half of a
+ * stance step (mj_step1, the law, the smooth acceleration). */
+double hop_force_here(const mjModel* m, mjData* d, const hop_const* c, const hop_state* s) {
+  mj_step1(m, d);
+  hop_torques(m, d, c, s);
+  mj_fwdActuation(m, d);
+  mj_fwdAcceleration(m, d);
+  return hop_rigid_normal_force(m, d);
+}
+
 /* The lift-off test of the next stance step, made now: is the current state already past a
  * lift-off? The test (mj_step1, the stance law, the eq. (9) force) is the first half of that
  * step, which repeats it bit for bit. It runs where the loop stops (the state returned to
@@ -197,17 +198,13 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
  * state that the lift-off landing then takes back (other rows: retract_row_at).
  * Past a lift-off the current state becomes the start of the step that was not taken, as that
  * step would have made it, and Python lands the lift-off in the previous step; otherwise the
- * state is restored (the controls too). Mirrored by Simulator._py_liftoff_ahead. */
+ * state is restored (the controls too). Mirrored by PyCore.liftoff_ahead. */
 static int liftoff_ahead(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
                          double* bufs, int n) {
   if (s->phase != 1 || d->time - s->t_touchdown < c->liftoff_guard) return RUNNING;
   double* next = bufs + n * (1 - s->flip);
   mj_getState(m, d, next, c->spec);
-  mj_step1(m, d);
-  hop_torques(m, d, c, s);
-  mj_fwdActuation(m, d);
-  mj_fwdAcceleration(m, d);
-  if (hop_rigid_normal_force(m, d) > 0.0) {
+  if (hop_force_here(m, d, c, s) > 0.0) {
     mj_setState(m, d, next, c->spec);
     return RUNNING;
   }
@@ -247,37 +244,28 @@ static double applied(const mjModel* m, const mjData* d, int j) {
   return mju_clip(u, m->actuator_ctrlrange[2 * j], m->actuator_ctrlrange[2 * j + 1]);
 }
 
-/* A state sampler on the time grid k / rate (k = 0, 1, ...): the grid time t_k is sampled at
+/* A state sampler on the time grid t0 + k / rate (k = 0, 1, ...): the grid time t_k is sampled at
  * the end of the first step that ends at or after due = t_k - half (half = dt/2). A row is
  * [time, qpos, qvel, applied torques, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
  * on the separate data `probe` with the stages mj_forward uses for them (Sampler.STAGES),
- * so that sampling cannot perturb the simulation. Mirrored by mjhop._core.HopSampler. */
-typedef struct {
-  const mjModel* m;
-  mjData* d;
-  const hop_const* c;
-  hop_state* s;
-  double *bufs, *ring_t, *ring_s, *rows;
-  mjData* probe;
-  double rate, half, due, due_prev;
-  long k, k_prev;
-  int row_len, cap, n_rows;
-} hop_sampler;
+ * so that sampling cannot perturb the simulation. The struct is mjhop.sim.layout.HopSampler. */
 
 /* Append a row if the current time is due (and there is room), and move to the next grid time
- * still ahead. Mirrored by Simulator._py_sample_due. */
+ * still ahead. Mirrored by PyCore.sample_due. */
 void hop_sample_due(hop_sampler* g) {
   const mjModel* m = g->m;
   const mjData* d = g->d;
+  const hop_state* s = g->s;
+  const hop_const* c = g->c;
   if (d->time < g->due || g->n_rows >= g->cap) return;
-  double* row = g->rows + (long)g->row_len * g->n_rows;
+  double* row = (double*)g->rows + (long)g->row_len * g->n_rows;
   int i = 0;
   row[i++] = d->time;
   for (int j = 0; j < m->nq; j++) row[i++] = d->qpos[j];
   for (int j = 0; j < m->nv; j++) row[i++] = d->qvel[j];
   for (int j = 0; j < m->nu; j++) row[i++] = applied(m, d, j);
-  row[i++] = g->s->K_v;
-  row[i++] = g->s->phase;
+  row[i++] = s->K_v;
+  row[i++] = s->phase;
   mjData* p = g->probe;
   mju_copy(p->qpos, d->qpos, m->nq);
   mju_copy(p->qvel, d->qvel, m->nv);
@@ -288,10 +276,10 @@ void hop_sample_due(hop_sampler* g) {
   mj_comVel(m, p);
   mj_energyVel(m, p);
   mj_subtreeVel(m, p);
-  int r = g->c->root;
+  int r = c->root;
   double x_G = p->subtree_com[3 * r], z_G = p->subtree_com[3 * r + 2];
   double xdot_G = p->subtree_linvel[3 * r], zdot_G = p->subtree_linvel[3 * r + 2];
-  double M = g->c->mass;
+  double M = c->mass;
   double dx = x_G - p->qpos[0], dz = z_G - p->qpos[1];
   row[i++] = x_G;
   row[i++] = xdot_G;
@@ -301,29 +289,30 @@ void hop_sample_due(hop_sampler* g) {
   g->k_prev = g->k;
   g->due_prev = g->due;
   long k = g->k + 1;
-  while ((double)k / g->rate - g->half <= d->time) k++;
+  while (g->t0 + (double)k / g->rate - g->half <= d->time) k++;
   g->k = k;
-  g->due = (double)k / g->rate - g->half;
+  g->due = g->t0 + (double)k / g->rate - g->half;
 }
 
 /* A lift-off seen by the stance step that started at time t lies in the step before: a row
  * taken at t lay past it, so it is taken back, and its grid time with it (one row at most:
  * every step tests its start state). */
 static void retract_row_at(hop_sampler* g, double t) {
-  if (g->n_rows == 0 || g->rows[(long)g->row_len * (g->n_rows - 1)] != t) return;
+  const double* rows = g->rows;
+  if (g->n_rows == 0 || rows[(long)g->row_len * (g->n_rows - 1)] != t) return;
   g->n_rows--;
   g->k = g->k_prev;
   g->due = g->due_prev;
 }
 
-/* The stepping loop of hop_advance; with a sampler, it samples after every step that ends on
- * the grid without an event, and stops before a step when the sampler is full. A row is final
+/* Step until time >= t_stop, max_steps steps, or an event; return the stepping code. With the
+ * sampler g (or NULL) it samples after every step that ends on the grid without an event, and
+ * stops (RUNNING, before t_stop) before a step when g is full. A row is final
  * once the next step has passed its lift-off test; the state the loop stops at is tested at
  * once (liftoff_ahead), so neither a returned state nor a row handed out lies past a lift-off
  * (this costs a half step per return, nothing per row). */
-static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
-                   double* ring_t, double* ring_s, double t_stop, long max_steps,
-                   hop_sampler* g) {
+int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                double* ring_t, double* ring_s, double t_stop, long max_steps, hop_sampler* g) {
   int n = mj_stateSize(m, c->spec);
   for (long k = 0; k < max_steps && d->time < t_stop; k++) {
     if (g && g->n_rows >= g->cap) break;
@@ -357,16 +346,4 @@ static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s
   /* the state handed back is checked for an instability whatever the step count (the fall
    * checks keep their grid, so that how a caller slices the run cannot move a fall) */
   return flagged(m, d) ? HEALTH : RUNNING;
-}
-
-/* Step until time >= t_stop, max_steps steps, or an event; return the event code. */
-int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
-                double* ring_t, double* ring_s, double t_stop, long max_steps) {
-  return advance(m, d, c, s, bufs, ring_t, ring_s, t_stop, max_steps, NULL);
-}
-
-/* hop_advance with the sampler g (which holds the other arguments: one pointer to pass); it
- * also returns RUNNING, before t_stop, when g is full. */
-int hop_advance_sampled(hop_sampler* g, double t_stop, long max_steps) {
-  return advance(g->m, g->d, g->c, g->s, g->bufs, g->ring_t, g->ring_s, t_stop, max_steps, g);
 }

@@ -39,7 +39,7 @@ from mjhop.params import (  # noqa: E402
     check_structure,
     load_model,
 )
-from mjhop.sim import Event, SimulationError, Simulator  # noqa: E402
+from mjhop.sim import Event, Sampler, SimulationError, Simulator, stepping  # noqa: E402
 
 #: Output formats and their writers.
 FORMATS = (".gif", ".mp4")
@@ -218,28 +218,18 @@ def simulate(
     else:
         begin_run(sim, "drop", v_d)
     t0 = sim.time
-    times, qs = [t0], [sim.data.qpos.copy()]
-    liftoffs = 0
-    k = 1
-    while liftoffs < hops and (max_frames is None or len(times) < max_frames):
-        t_frame = t0 + k / fps
-        event = sim.advance(t_frame)
-        if event is Event.LIFTOFF:
-            liftoffs += 1
-            # a lift-off is landed on by redoing the step before it shortened: a frame sampled
-            # after that step is not on the trajectory; sample it again
-            while times[-1] > sim.time:
-                times.pop()
-                qs.pop()
-                k -= 1
-        elif event is Event.FALL:
+    # frame k is the state at the end of the first step that ends at or after t0 + k / fps
+    sampler = Sampler(sim, fps, cap=max_frames or 256, t0=t0, lead=0.0)
+    rows, liftoffs = [], 0
+    for stop in stepping(sim, math.inf, sampler):
+        rows.append(stop.rows[:, 1 : 1 + sim.model.nq])
+        liftoffs += stop.event is Event.LIFTOFF
+        n = sum(len(r) for r in rows)
+        if liftoffs >= hops or (max_frames is not None and n >= max_frames):
             break
-        if sim.time >= t_frame:
-            times.append(t_frame)
-            qs.append(sim.data.qpos.copy())
-            k += 1
+    qs = np.concatenate(rows)[:max_frames]
     label = f"v_d = {v_d:+.2f} m/s" + (f" (case {case})" if case else "")
-    return Trajectory(np.array(times) - t0, np.array(qs), v_d, label)
+    return Trajectory((t0 + np.arange(len(qs)) / fps) - t0, qs, v_d, label)
 
 
 def trajectory_from_mcap(

@@ -26,6 +26,7 @@ from mjhop.sim import (
     Sampler,
     SimulationError,
     Simulator,
+    stepping,
 )
 
 SECTION = [0, 2, 3, 4, 5, 8, 9, 10, 11, 12]  # x_A, 4 angles, 4 rates, K_v (along lift-off)
@@ -143,28 +144,16 @@ def test_save_run_restore_run_is_bit_identical() -> None:
 
 # Bit for bit holds by construction: one process, one libmujoco, and the C core (built here
 # with -ffp-contract=off) does the Python backend's IEEE double operations in the same order.
-def test_c_core_and_python_backend_are_bit_identical() -> None:
-    c = _drop(0.5, backend="c").run(6)
-    py = _drop(0.5, backend="python").run(6)
-    assert c.to_json() == py.to_json()
-
-
 def _sampled(
     sim: Simulator, t_end: float, cap: int
 ) -> tuple[np.ndarray, list[tuple[Event, float]]]:
     """The sampler's rows (1 kHz) and the events up to t_end, stepping with the sampler."""
-    sp = Sampler(sim, 1000.0, cap=cap)
-    sim.sampler = sp
-    sim.sample_due()
-    rows: list[list[float]] = []
-    events = []
-    while sim.time < t_end:
-        event = sim.advance(t_end)
-        rows += sp.take()
-        if event is not None:
-            events.append((event, sim.time))
-    sim.sampler = None
-    return np.array(rows), events
+    rows, events = [], []
+    for stop in stepping(sim, t_end, Sampler(sim, 1000.0, cap=cap)):
+        rows.append(stop.rows)
+        if stop.event is not None:
+            events.append((stop.event, sim.time))
+    return np.concatenate(rows), events
 
 
 def test_sampled_stepping_matches_between_backends_and_leaves_the_run_unchanged() -> None:
@@ -185,18 +174,6 @@ def test_sampled_stepping_matches_between_backends_and_leaves_the_run_unchanged(
     assert len(rows_c) == int((c.time + half) * 1000) + 1
     grid = np.arange(len(rows_c)) / 1000.0
     assert np.all(np.abs(rows_c[:, 0] - grid) < half + 1e-12)
-
-
-def test_extra_torque_and_law_switch_match_between_backends() -> None:
-    runs = []
-    for backend in ("c", "python"):
-        sim = _drop(0.0, backend=backend)
-        sim.extra_torque = (1.0, -2.0, 3.0)
-        sim.advance(0.3)
-        sim.law_enabled = False
-        sim.advance(0.35)
-        runs.append(sim.x_hat())
-    np.testing.assert_array_equal(runs[0], runs[1])
 
 
 def test_fall_is_reported_with_time_and_reason() -> None:
@@ -264,7 +241,7 @@ def test_liftoff_is_where_the_eq9_contact_force_vanishes(backend: str) -> None:
     rhs = np.concatenate([d.qfrc_smooth, np.zeros(2)])
     lam = np.linalg.solve(kkt, rhs)[-2:]
     # measured 1.2e-14 relative (an 8500x margin)
-    assert_within(abs(sim._rigid_normal_force() + lam[1]), 1e-10 * abs(lam[1]), "lambda_z")
+    assert_within(abs(sim.core.rigid_normal_force() + lam[1]), 1e-10 * abs(lam[1]), "lambda_z")
     assert -lam[1] > 0  # the ground pushes in mid-stance
     while sim.step() is not Event.LIFTOFF:
         pass

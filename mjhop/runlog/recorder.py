@@ -56,6 +56,7 @@ from mjhop.sim import (
     SimulationError,
     Simulator,
     StrideRecord,
+    stepping,
 )
 
 PART_SUFFIX = ".part"
@@ -105,7 +106,7 @@ class _Recorder:
 
     The state is sampled by the simulator itself (``sampler``, a :class:`~mjhop.sim.Sampler`
     on the state grid: rows with the derived quantities, taken inside the stepping loop); its
-    rows are moved to ``rows`` and counted as one item (:meth:`drain`) before any other item,
+    rows are moved to ``rows`` and counted as one item (:meth:`add_rows`) before any other item,
     so the items stay in time order. Between flushes the simulating loop only turns each event
     into an item (a copy of the state it needs); at every flush the rows are encoded together
     and the items written in order (:meth:`_handle`), each frame after its state sample.
@@ -132,7 +133,7 @@ class _Recorder:
         self._q = slice(1, 1 + sim.model.nq)  # q in a sampler row
         self.n_strides = 0
         self.pending: list[_Item] = []
-        self.rows: list[list[float]] = []
+        self.rows: list[np.ndarray] = []
         self._emit = self.pending.append
         self.broken = False
         d = sim.data
@@ -147,19 +148,17 @@ class _Recorder:
         if not self.broken:  # a run that stopped on an error keeps its last samples
             self._write_pending()
 
-    def drain(self) -> None:
-        """Move the sampler's rows to ``rows``, as one item."""
-        rows = self.sampler.take()
+    def add_rows(self, rows: np.ndarray) -> None:
+        """The sampler's rows handed over by the stepping loop, as one item."""
         if len(rows):
-            self.rows.extend(rows)
+            self.rows.append(rows)
             self._emit((_STATES, len(rows)))
 
     def _write_pending(self) -> None:
-        self.drain()
         batch = self.pending[:]
         self.pending.clear()
         self.broken = True  # until the batch is written: an error there ends the writing
-        states = self.log.states(self.rows)
+        states = self.log.states(np.concatenate(self.rows) if self.rows else np.empty((0, 0)))
         self.rows = []
         for item in batch:
             self._handle(item, states)
@@ -169,14 +168,12 @@ class _Recorder:
     def flush(self, t: float, strides: int) -> None:
         """Write what is pending, close the open chunk and flush the file, then report
         progress(t, strides)."""
-        self.drain()
         self._emit((_FLUSH, t, strides))
         self._write_pending()
 
     def event(self, event: Event) -> None:
         """The event (and the stride, at a lift-off) with the state there."""
         sim, emit = self.sim, self._emit
-        self.drain()
         t = sim.time
         self._phase, self._K_v = int(sim.phase), sim.K_v
         if event is Event.LIFTOFF:
@@ -226,7 +223,7 @@ class _Recorder:
         """The next n state messages, and the frames at those samples that are due."""
         frames, rows, start = self.frames, states.rows, states.next
         for i in range(start, start + n):
-            t = rows[i][0]
+            t = float(rows[i, 0])
             if t >= frames.due:
                 states.publish(i + 1 - states.next)
                 self.probe.update(rows[i][self._q])
@@ -254,40 +251,21 @@ class _Grid:
 def _simulate(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:
     """Step ``hops`` strides (or to a fall), the state sampled on its grid by the simulator
     (``rec.sampler``: a grid time t_k is sampled at the end of the first step that ends at or
-    after t_k - dt/2). ``advance`` returns early at an event; the loop logs the event and goes
-    on towards the same flush time."""
-    sim.sampler = rec.sampler
-    try:
-        return _simulate_sampled(sim, rec, hops, flush_every)
-    finally:
-        sim.sampler = None
-
-
-def _simulate_sampled(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:
-    states = rec.sampler
-    data, advance = sim.data, sim.advance
-    sim.sample_due()  # the initial state
+    after t_k - dt/2), pausing at every multiple of ``flush_every`` to flush; the rows and the
+    events are logged in the order the stepping loop hands them over."""
     strides: list[StrideRecord] = []
     impacts: list[ImpactRecord] = []
-    t_limit = data.time + MAX_STRIDE_TIME * hops
-    t_flush = data.time + flush_every
+    t_limit = sim.time + MAX_STRIDE_TIME * hops
+    t_flush = sim.time + flush_every
     splits = 0
-    done = False
-    while True:
-        t = data.time
-        if t >= t_flush or done:
-            rec.flush(t, len(strides))
-            t_flush = (math.floor(t / flush_every) + 1) * flush_every
-            if done:
-                break
-        if states.full:
-            rec.drain()
-        event = advance(t_flush)
-        if event is None:
-            if data.time > t_limit:
-                raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
-            continue
-        rec.event(event)
+    for stop in stepping(sim, math.inf, rec.sampler, every=flush_every):
+        rec.add_rows(stop.rows)
+        event = stop.event
+        done = event is Event.FALL
+        if event is not None:
+            rec.event(event)
+        elif sim.time > t_limit:
+            raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
         if event is Event.LIFTOFF:
             assert sim.last_stride is not None and sim.last_impact is not None
             strides.append(sim.last_stride)
@@ -295,8 +273,12 @@ def _simulate_sampled(sim: Simulator, rec: _Recorder, hops: int, flush_every: fl
             done = len(strides) >= hops
         elif event is Event.SPLIT_STANCE:
             splits += 1
-        elif event is Event.FALL:
-            done = True
+        t = sim.time
+        if t >= t_flush or done:
+            rec.flush(t, len(strides))
+            t_flush = (math.floor(t / flush_every) + 1) * flush_every
+        if done:
+            break
     return RunResult(sim.v_target, hops, strides, impacts, sim.fall, splits)
 
 

@@ -151,13 +151,13 @@ STATE_DTYPE, _KEY_POS, _KEY_BYTES = _state_layout()
 STATE_SIZE = STATE_DTYPE.itemsize
 
 
-def encode_states(rows: list[list[float]]) -> tuple[bytes, list[int]]:
+def encode_states(rows: np.ndarray) -> tuple[bytes, list[int]]:
     """Sampler rows as ``mjhop.State`` messages laid end to end, each ``STATE_SIZE`` bytes
     (the doubles are the rows' own bits), and their log times (the rows' times in ns,
     rounded half to even as ``round`` does)."""
-    if not rows:
+    if len(rows) == 0:
         return b"", []
-    a = np.array(rows, dtype=np.float64)
+    a = np.asarray(rows, dtype=np.float64)
     raw = np.empty((len(a), STATE_SIZE), np.uint8)
     raw[:, _KEY_POS] = _KEY_BYTES
     rec = raw.view(STATE_DTYPE)[:, 0]

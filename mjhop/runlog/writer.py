@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from mjhop.runlog import sdk
@@ -34,7 +35,7 @@ class StateBatch:
     """``mjhop.State`` messages of sampler ``rows``, encoded together, published in order:
     :meth:`publish` writes the next n, from ``next`` on."""
 
-    def __init__(self, log: Callable[[bytes, int], None], rows: list[list[float]]) -> None:
+    def __init__(self, log: Callable[[bytes, int], None], rows: np.ndarray) -> None:
         self.rows, self.next, self._log = rows, 0, log
         self._data, self._times = encode_states(rows)
 
@@ -77,7 +78,7 @@ class LogWriter:
         """A JSON message at simulated time t."""
         self.publish[topic](dumps(payload), round(t * 1e9))
 
-    def states(self, rows: list[list[float]]) -> StateBatch:
+    def states(self, rows: np.ndarray) -> StateBatch:
         """``mjhop.State`` messages of sampler rows (time first), encoded together, to be
         published in order."""
         return StateBatch(self.publish[STATE_TOPIC], rows)

@@ -1,0 +1,211 @@
+"""Event landing for :class:`~mjhop.sim.Simulator`: the touchdown and lift-off steps shortened
+onto the events (F2G, eq. 4; G2F, eqs. 7-9), the stride records closed at lift-off with the
+K_v update (eqs. 18, 22), and the fall checks (see :mod:`mjhop.sim` for the policy)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from mjhop.control import K_v_update, Phase, sigma
+from mjhop.params import Gains
+from mjhop.quantities import ROOT_BODY
+from mjhop.sim.core import Core
+from mjhop.sim.layout import HopConst, HopState
+from mjhop.sim.policy import (
+    COLLAPSE_STRIDES,
+    HIP_MIN_HEIGHT,
+    LIFTOFF_BISECTIONS,
+    MIN_PERIOD,
+    OMEGA_MAX,
+    RAMP_GAIN,
+    RAMP_SNAP,
+    SLIP_END_MARGIN,
+    STATE_SPEC,
+    TOUCHDOWN_TARGET,
+)
+from mjhop.sim.pycore import flagged
+from mjhop.sim.records import Event, Fall, ImpactRecord, SimulationError, StrideRecord
+
+
+@dataclass
+class RunState:
+    """Stride-level state kept in Python: the previous lift-off (eq. 18), counters, the fall."""
+
+    t_prev_liftoff: float = 0.0
+    x_G_prev_liftoff: float = 0.0
+    n_strides: int = 0
+    fall: Fall | None = None
+    #: the fall has been returned as Event.FALL (stepping on is then an error)
+    fall_reported: bool = False
+    #: strides in a row shorter than MIN_PERIOD
+    n_short: int = 0
+
+
+class EventLanding:
+    """The event-landing part of :class:`~mjhop.sim.Simulator` (which sets up these
+    attributes)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    core: Core
+    ev: HopState
+    run_state: RunState
+    dt: float
+    gains: Gains
+    v_d: float
+    v_target: float
+    last_stride: StrideRecord | None
+    last_impact: ImpactRecord | None
+    mujoco_warnings: list[str]
+    _const: HopConst
+    _bufs: np.ndarray
+    _ring: np.ndarray
+    _v_d: float
+    _ramp_rate: float
+
+    def _controlled_step(self, h: float) -> None:
+        """mj_step1, the law, mj_step2, with step length h."""
+        self.model.opt.timestep = h
+        try:
+            self.core.controlled_step()
+        finally:
+            self.model.opt.timestep = self.dt
+
+    def _land_touchdown(self) -> None:
+        """F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at
+        z_A = h + TOUCHDOWN_TARGET."""
+        m, d, ev = self.model, self.data, self.ev
+        target = self._const.ground + TOUCHDOWN_TARGET
+        if d.qpos[1] < target:
+            a = float(d.qacc[1])
+            mujoco.mj_setState(m, d, self._bufs[ev.flip], STATE_SPEC)
+            z0, v0 = float(d.qpos[1]), float(d.qvel[1])
+            # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
+            c = z0 - target
+            disc = v0 * v0 - 4.0 * a * c
+            h = 2.0 * c / (-v0 + math.sqrt(max(disc, 0.0)))
+            self._controlled_step(min(max(h, 0.0), self.dt))
+        ev.phase = int(Phase.STANCE)
+        ev.armed = 0
+        ev.soft_lost = 0
+        ev.t_touchdown = float(d.time)
+        ev.x_A_td = float(d.qpos[0])
+        ev.th1_td = float(d.qpos[2])
+        ev.rebound = 0.0
+        ev.penetration = 0.0
+        ev.slip_old_max = 0.0
+        ev.ring_head = ev.ring_len = 0
+
+    def _force_after(self, start: np.ndarray, h: float) -> float:
+        """The rigid-contact normal force at the state reached from ``start`` by a stance step
+        of length h, evaluated with the stance torques there."""
+        mujoco.mj_setState(self.model, self.data, start, STATE_SPEC)
+        self._controlled_step(h)
+        return self.core.force_here()
+
+    def _land_liftoff(self) -> Event:
+        """G2F (eq. 7): bisect the previous step's length on "rigid normal force > 0" and land
+        on the lift-off."""
+        m, d = self.model, self.data
+        start = self._bufs[1 - self.ev.flip].copy()
+        lo, hi = 0.0, self.dt
+        for _ in range(LIFTOFF_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if self._force_after(start, mid) > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        mujoco.mj_setState(m, d, start, STATE_SPEC)
+        self._controlled_step(hi)
+        self._close_stride()
+        return Event.LIFTOFF
+
+    def _close_stride(self) -> None:
+        """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
+        m, d, ev, rs = self.model, self.data, self.ev, self.run_state
+        mujoco.mj_kinematics(m, d)  # the landing step left subtree_com at its start state
+        mujoco.mj_comPos(m, d)
+        t = float(d.time)
+        x_G = float(d.subtree_com[ROOT_BODY, 0])
+        T = t - rs.t_prev_liftoff
+        v_d = self.v_d
+        s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)
+        ev.K_v = float(K_v_update(ev.K_v, s, self.gains.P_sigma))
+        if self._ramp_rate > 0.0:
+            self._ramp_step()
+        rs.n_strides += 1
+        rs.n_short = rs.n_short + 1 if T < MIN_PERIOD else 0
+        if rs.n_short >= COLLAPSE_STRIDES and rs.fall is None:
+            rs.fall = Fall(
+                t, f"{rs.n_short} strides in a row shorter than {MIN_PERIOD} s", "collapsed"
+            )
+        self.last_stride = StrideRecord(
+            index=rs.n_strides,
+            t_liftoff=t,
+            period=T,
+            toe_apex=ev.toe_apex,
+            com_apex=ev.com_apex,
+            speed=(x_G - rs.x_G_prev_liftoff) / T,
+            sigma=float(s),
+            K_v=ev.K_v,
+            flight_time=ev.t_touchdown - rs.t_prev_liftoff,
+            stance_time=t - ev.t_touchdown,
+            v_d=v_d,
+        )
+        self.last_impact = self._impact_record(t)
+        ev.phase = int(Phase.FLIGHT)
+        rs.t_prev_liftoff = t
+        rs.x_G_prev_liftoff = x_G
+        ev.toe_apex = ev.com_apex = -math.inf
+
+    def _ramp_step(self) -> None:
+        gap = self.v_target - self._v_d
+        if abs(gap) < RAMP_SNAP:
+            self._v_d = self.v_target
+        else:
+            self._v_d += max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
+
+    def _impact_record(self, t_end: float) -> ImpactRecord:
+        ev = self.ev
+        cap = self._const.ring_cap
+        idx = [(ev.ring_head + k) % cap for k in range(ev.ring_len)]
+        recent = [self._ring[1, i] for i in idx if self._ring[0, i] <= t_end - SLIP_END_MARGIN]
+        slip = max([ev.slip_old_max, *recent])
+        return ImpactRecord(ev.t_touchdown, ev.rebound, float(slip), ev.penetration)
+
+    def _check_health(self) -> None:
+        """Raise on a MuJoCo instability or a non-finite state; record a fall."""
+        d = self.data
+        if flagged(d):
+            names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
+            text = f": {self.mujoco_warnings[-1].strip()}" if self.mujoco_warnings else ""
+            raise SimulationError(
+                f"MuJoCo instability at t={max(d.time, self.ev.t_step):.6f} s "
+                f"(warnings: {names or 'none'}; "
+                f"state finite: {bool(np.all(np.isfinite(d.qpos)))}){text}"
+            )
+        c = self._const
+        for name, i in zip("BCD", (c.site_B, c.site_C, c.site_D)):
+            if d.site_xpos[i, 2] < c.ground:
+                self.run_state.fall = Fall(
+                    float(d.time), f"point {name} below the ground", "below_ground"
+                )
+                return
+        if d.site_xpos[c.site_D, 2] < c.ground + HIP_MIN_HEIGHT:
+            reason = f"hip D less than {HIP_MIN_HEIGHT} m above the ground"
+            self.run_state.fall = Fall(float(d.time), reason, "hip_low")
+            return
+        for name, rate in zip(("th1", "th12", "th23", "th_r"), d.qvel[2:]):
+            if abs(rate) > OMEGA_MAX:
+                self.run_state.fall = Fall(
+                    float(d.time),
+                    f"joint {name} at {rate:.0f} rad/s (limit {OMEGA_MAX:.0f})",
+                    "runaway",
+                )
+                return
