@@ -39,12 +39,13 @@ from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from analysis.reference import dynamics as dy
 from mjhop import control
 from mjhop.params import N_HAT, Gains, HopperParams, load_model
+from mjhop.sim.policy import HIP_MIN_HEIGHT
 
 #: Size of the flow state X = [q, qdot, K_v, xi] and the index of xi.
 N_X = N_HAT + 1
 XI = N_HAT
-#: Hip height (m) below which the hopper has fallen.
-FALL_HIP_HEIGHT = 0.3
+#: Hip height (m) below which the hopper has fallen: the simulator's (see there why).
+FALL_HIP_HEIGHT = HIP_MIN_HEIGHT
 #: Longest flight or stance (s) before the stride is given up.
 MAX_PHASE_TIME = 5.0
 
