@@ -93,13 +93,113 @@ void hop_controlled_step(const mjModel* m, mjData* d, const hop_const* c, const 
   mj_step2(m, d);
 }
 
+/* The torque motor j applied in the step that ended here: its control within the torque
+ * limits (ctrlrange), as mj_fwdActuation clamps it. (d->actuator_force is not used: the
+ * lift-off look-ahead overwrites it with the next step's.) */
+static double applied(const mjModel* m, const mjData* d, int j) {
+  double u = d->ctrl[j];
+  if (!m->actuator_ctrllimited[j]) return u;
+  return mju_clip(u, m->actuator_ctrlrange[2 * j], m->actuator_ctrlrange[2 * j + 1]);
+}
+
+/* A state sampler on the time grid t0 + k / rate (k = 0, 1, ...): the grid time t_k is sampled
+ * at the end of the first step that ends at or after due = t_k - half (half = dt/2 unless set).
+ * A row is [time, qpos, qvel, applied torques, K_v, phase, x_G, xdot_G, Pi_A, E]. Inside the
+ * stepping loop the derived quantities of a row are taken from the next step's mj_step1, which
+ * computes the same stages at the same state (the row is `pending` until then); a row still
+ * pending when the loop returns, or one taken from Python, gets them from the separate data
+ * `probe`, so that sampling never perturbs the simulation. The struct is
+ * mjhop.sim.layout.HopSampler. */
+
+/* Append the direct part of a row (time, q, qdot, torques, K_v, phase) and move to the next
+ * grid time still ahead. */
+static void take_row(hop_sampler* g) {
+  const mjModel* m = g->m;
+  const mjData* d = g->d;
+  const hop_state* s = g->s;
+  double* row = (double*)g->rows + (long)g->row_len * g->n_rows;
+  int i = 0;
+  row[i++] = d->time;
+  for (int j = 0; j < m->nq; j++) row[i++] = d->qpos[j];
+  for (int j = 0; j < m->nv; j++) row[i++] = d->qvel[j];
+  for (int j = 0; j < m->nu; j++) row[i++] = applied(m, d, j);
+  row[i++] = s->K_v;
+  row[i++] = s->phase;
+  g->n_rows++;
+  g->k_prev = g->k;
+  g->due_prev = g->due;
+  long k = g->k + 1;
+  while (g->t0 + (double)k / g->rate - g->half <= d->time) k++;
+  g->k = k;
+  g->due = g->t0 + (double)k / g->rate - g->half;
+}
+
+/* The derived part of the last row (x_G, xdot_G, Pi_A, E) from the data p, whose position and
+ * velocity stages and subtree velocities were computed at the row's state. */
+static void derive_row(hop_sampler* g, const mjData* p) {
+  const mjModel* m = g->m;
+  const hop_const* c = g->c;
+  double* last = (double*)g->rows + (long)g->row_len * (g->n_rows - 1);
+  double* row = last + 1 + m->nq + m->nv + m->nu + 2; /* after time, q, qdot, torques, K_v, phase */
+  int r = c->root;
+  double x_G = p->subtree_com[3 * r], z_G = p->subtree_com[3 * r + 2];
+  double xdot_G = p->subtree_linvel[3 * r], zdot_G = p->subtree_linvel[3 * r + 2];
+  double M = c->mass;
+  double dx = x_G - p->qpos[0], dz = z_G - p->qpos[1];
+  row[0] = x_G;
+  row[1] = xdot_G;
+  row[2] = p->subtree_angmom[3 * r + 1] + dz * (M * xdot_G) - dx * (M * zdot_G);
+  row[3] = p->energy[0] + p->energy[1];
+  g->pending = 0;
+}
+
+/* The derived part of the last row computed on the probe (the stages of mj_forward they need,
+ * Sampler.STAGES), so that the simulation's own data is not touched. */
+static void derive_on_probe(hop_sampler* g) {
+  const mjModel* m = g->m;
+  const mjData* d = g->d;
+  mjData* p = g->probe;
+  mju_copy(p->qpos, d->qpos, m->nq);
+  mju_copy(p->qvel, d->qvel, m->nv);
+  mj_kinematics(m, p);
+  mj_comPos(m, p);
+  mj_energyPos(m, p);
+  mj_crb(m, p);
+  mj_comVel(m, p);
+  mj_energyVel(m, p);
+  mj_subtreeVel(m, p);
+  derive_row(g, p);
+}
+
+/* Append a row if the current time is due (and there is room), complete. Mirrored by
+ * PyCore.sample_due. */
+void hop_sample_due(hop_sampler* g) {
+  const mjData* d = g->d;
+  if (d->time < g->due || g->n_rows >= g->cap) return;
+  take_row(g);
+  derive_on_probe(g);
+}
+
+/* A lift-off seen by the stance step that started at time t lies in the step before: a row
+ * taken at t lay past it, so it is taken back, and its grid time with it (one row at most:
+ * every step tests its start state). */
+static void retract_row_at(hop_sampler* g, double t) {
+  const double* rows = g->rows;
+  if (g->n_rows == 0 || rows[(long)g->row_len * (g->n_rows - 1)] != t) return;
+  g->n_rows--;
+  g->pending = 0;
+  g->k = g->k_prev;
+  g->due = g->due_prev;
+}
+
 static int flight_step(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
-                       double* bufs, int n) {
+                       double* bufs, int n, hop_sampler* g) {
   double* cur = bufs + n * s->flip;
   double cm[5];
   if (s->armed) mj_getState(m, d, cur, c->spec);
   mj_step1(m, d);
   com(m, d, c, cm);
+  if (g && g->pending) derive_row(g, d);
   flight(d, c, s, cm);
   double z_A = d->qpos[1];
   if (z_A > s->toe_apex) s->toe_apex = z_A;
@@ -152,11 +252,17 @@ double hop_rigid_normal_force(const mjModel* m, mjData* d) {
 }
 
 static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
-                       double* bufs, int n, double* ring_t, double* ring_s) {
+                       double* bufs, int n, double* ring_t, double* ring_s, hop_sampler* g) {
   int guarded = d->time - s->t_touchdown < c->liftoff_guard;
   s->flip ^= 1;
   mj_getState(m, d, bufs + n * s->flip, c->spec);
-  hop_controlled_step(m, d, c, s);
+  mj_step1(m, d);
+  if (g && g->pending) {
+    mj_subtreeVel(m, d);
+    derive_row(g, d);
+  }
+  hop_torques(m, d, c, s);
+  mj_step2(m, d);
   /* the force is that at the step's start: the lift-off lies in the previous step, or, when
    * the caller has just changed the torques (which makes the force jump), at that start */
   if (!guarded && hop_rigid_normal_force(m, d) <= 0.0)
@@ -235,84 +341,15 @@ static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
   return d->site_xpos[3 * c->site_D + 2] < c->ground + c->hip_min;
 }
 
-/* The torque motor j applied in the step that ended here: its control within the torque
- * limits (ctrlrange), as mj_fwdActuation clamps it. (d->actuator_force is not used: the
- * lift-off look-ahead overwrites it with the next step's.) */
-static double applied(const mjModel* m, const mjData* d, int j) {
-  double u = d->ctrl[j];
-  if (!m->actuator_ctrllimited[j]) return u;
-  return mju_clip(u, m->actuator_ctrlrange[2 * j], m->actuator_ctrlrange[2 * j + 1]);
-}
-
-/* A state sampler on the time grid t0 + k / rate (k = 0, 1, ...): the grid time t_k is sampled at
- * the end of the first step that ends at or after due = t_k - half (half = dt/2). A row is
- * [time, qpos, qvel, applied torques, K_v, phase, x_G, xdot_G, Pi_A, E]; the derived quantities are computed
- * on the separate data `probe` with the stages mj_forward uses for them (Sampler.STAGES),
- * so that sampling cannot perturb the simulation. The struct is mjhop.sim.layout.HopSampler. */
-
-/* Append a row if the current time is due (and there is room), and move to the next grid time
- * still ahead. Mirrored by PyCore.sample_due. */
-void hop_sample_due(hop_sampler* g) {
-  const mjModel* m = g->m;
-  const mjData* d = g->d;
-  const hop_state* s = g->s;
-  const hop_const* c = g->c;
-  if (d->time < g->due || g->n_rows >= g->cap) return;
-  double* row = (double*)g->rows + (long)g->row_len * g->n_rows;
-  int i = 0;
-  row[i++] = d->time;
-  for (int j = 0; j < m->nq; j++) row[i++] = d->qpos[j];
-  for (int j = 0; j < m->nv; j++) row[i++] = d->qvel[j];
-  for (int j = 0; j < m->nu; j++) row[i++] = applied(m, d, j);
-  row[i++] = s->K_v;
-  row[i++] = s->phase;
-  mjData* p = g->probe;
-  mju_copy(p->qpos, d->qpos, m->nq);
-  mju_copy(p->qvel, d->qvel, m->nv);
-  mj_kinematics(m, p);
-  mj_comPos(m, p);
-  mj_energyPos(m, p);
-  mj_crb(m, p);
-  mj_comVel(m, p);
-  mj_energyVel(m, p);
-  mj_subtreeVel(m, p);
-  int r = c->root;
-  double x_G = p->subtree_com[3 * r], z_G = p->subtree_com[3 * r + 2];
-  double xdot_G = p->subtree_linvel[3 * r], zdot_G = p->subtree_linvel[3 * r + 2];
-  double M = c->mass;
-  double dx = x_G - p->qpos[0], dz = z_G - p->qpos[1];
-  row[i++] = x_G;
-  row[i++] = xdot_G;
-  row[i++] = p->subtree_angmom[3 * r + 1] + dz * (M * xdot_G) - dx * (M * zdot_G);
-  row[i++] = p->energy[0] + p->energy[1];
-  g->n_rows++;
-  g->k_prev = g->k;
-  g->due_prev = g->due;
-  long k = g->k + 1;
-  while (g->t0 + (double)k / g->rate - g->half <= d->time) k++;
-  g->k = k;
-  g->due = g->t0 + (double)k / g->rate - g->half;
-}
-
-/* A lift-off seen by the stance step that started at time t lies in the step before: a row
- * taken at t lay past it, so it is taken back, and its grid time with it (one row at most:
- * every step tests its start state). */
-static void retract_row_at(hop_sampler* g, double t) {
-  const double* rows = g->rows;
-  if (g->n_rows == 0 || rows[(long)g->row_len * (g->n_rows - 1)] != t) return;
-  g->n_rows--;
-  g->k = g->k_prev;
-  g->due = g->due_prev;
-}
-
 /* Step until time >= t_stop, max_steps steps, or an event; return the stepping code. With the
  * sampler g (or NULL) it samples after every step that ends on the grid without an event, and
  * stops (RUNNING, before t_stop) before a step when g is full. A row is final
  * once the next step has passed its lift-off test; the state the loop stops at is tested at
  * once (liftoff_ahead), so neither a returned state nor a row handed out lies past a lift-off
  * (this costs a half step per return, nothing per row). */
-int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
-                double* ring_t, double* ring_s, double t_stop, long max_steps, hop_sampler* g) {
+static int advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                   double* ring_t, double* ring_s, double t_stop, long max_steps,
+                   hop_sampler* g) {
   int n = mj_stateSize(m, c->spec);
   for (long k = 0; k < max_steps && d->time < t_stop; k++) {
     if (g && g->n_rows >= g->cap) break;
@@ -320,8 +357,8 @@ int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, d
      * time before the reset for the error message. */
     if (d->time < s->t_step) return HEALTH;
     s->t_step = d->time;
-    int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s)
-                              : flight_step(m, d, c, s, bufs, n);
+    int event = s->phase == 1 ? stance_step(m, d, c, s, bufs, n, ring_t, ring_s, g)
+                              : flight_step(m, d, c, s, bufs, n, g);
     s->n_steps++;
     s->controls_changed = 0;
     if (event == LIFTOFF) {
@@ -341,9 +378,21 @@ int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, d
     int fills = sampling && g->n_rows + 1 >= g->cap;
     int stopping = d->time >= t_stop || k + 1 >= max_steps || fills;
     if (stopping && liftoff_ahead(m, d, c, s, bufs, n) == LIFTOFF) return LIFTOFF;
-    if (sampling) hop_sample_due(g);
+    if (sampling) {
+      take_row(g);
+      g->pending = 1;
+    }
   }
   /* the state handed back is checked for an instability whatever the step count (the fall
    * checks keep their grid, so that how a caller slices the run cannot move a fall) */
   return flagged(m, d) ? HEALTH : RUNNING;
+}
+
+/* Step until time >= t_stop, max_steps steps, or an event (advance); the last row, if still
+ * pending, is completed on the probe. */
+int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                double* ring_t, double* ring_s, double t_stop, long max_steps, hop_sampler* g) {
+  int code = advance(m, d, c, s, bufs, ring_t, ring_s, t_stop, max_steps, g);
+  if (g && g->pending) derive_on_probe(g);
+  return code;
 }

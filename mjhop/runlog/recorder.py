@@ -56,8 +56,10 @@ from mjhop.sim import (
     SimulationError,
     Simulator,
     StrideRecord,
+    due_counts,
     stepping,
 )
+from mjhop.sim.records import record_dict
 
 PART_SUFFIX = ".part"
 #: Seed of the run: the simulation is deterministic and has no noise source.
@@ -129,7 +131,8 @@ class _Recorder:
         self.progress = progress
         self.probe = FrameProbe(sim.model)
         self.sampler = Sampler(sim, state_rate)
-        self.frames = _Grid(frame_rate, 0.5 * sim.dt)
+        #: the frames are on the grid k / frame_rate, each at the sample nearest to it
+        self.frame_rate, self._half, self._frames_due = frame_rate, 0.5 * sim.dt, 0
         self._q = slice(1, 1 + sim.model.nq)  # q in a sampler row
         self.n_strides = 0
         self.pending: list[_Item] = []
@@ -179,7 +182,7 @@ class _Recorder:
         if event is Event.LIFTOFF:
             assert sim.last_stride is not None and sim.last_impact is not None
             self.n_strides += 1
-            rec = {**asdict(sim.last_stride), "impact": asdict(sim.last_impact)}
+            rec = {**record_dict(sim.last_stride), "impact": record_dict(sim.last_impact)}
             emit((_MESSAGE, STRIDE_TOPIC, t, rec))
         detail = sim.fall.reason if event is Event.FALL and sim.fall is not None else ""
         msg = {
@@ -220,32 +223,19 @@ class _Recorder:
                 self.progress(t, strides)
 
     def _write_states(self, states: StateBatch, n: int) -> None:
-        """The next n state messages, and the frames at those samples that are due."""
-        frames, rows, start = self.frames, states.rows, states.next
-        for i in range(start, start + n):
+        """The next n state messages, and a frame at each of those samples that is the first
+        of a frame grid time."""
+        start, rows = states.next, states.rows
+        counts = due_counts(rows[start : start + n, 0], self.frame_rate, self._half)
+        firsts = np.flatnonzero(np.diff(counts, prepend=self._frames_due) > 0)
+        for i in (start + firsts).tolist():
             t = float(rows[i, 0])
-            if t >= frames.due:
-                states.publish(i + 1 - states.next)
-                self.probe.update(rows[i][self._q])
-                self.log.message(TF_TOPIC, t, self.probe.transforms(t))
-                frames.passed(t)
+            states.publish(i + 1 - states.next)
+            self.probe.update(rows[i, self._q])
+            self.log.message(TF_TOPIC, t, self.probe.transforms(t))
         states.publish(start + n - states.next)
-
-
-class _Grid:
-    """Sample times k / rate (k = 0, 1, ...); a grid time is due from ``due`` = k / rate - dt/2
-    on (the steps are dt long except at events)."""
-
-    def __init__(self, rate: float, half_step: float) -> None:
-        self.rate, self.half, self.k = rate, half_step, 0
-        self.due = -half_step
-
-    def passed(self, t: float) -> None:
-        """Move to the first grid time still ahead of t."""
-        k = self.k + 1
-        while k / self.rate - self.half <= t:
-            k += 1
-        self.k, self.due = k, k / self.rate - self.half
+        if n:
+            self._frames_due = int(counts[-1])
 
 
 def _simulate(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:

@@ -25,7 +25,7 @@ class FrameProbe:
         self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
         self._qpos, self._xpos, self._xquat = p.qpos, p.xpos, p.xquat
 
-    def update(self, qpos: list[float]) -> None:
+    def update(self, qpos: np.ndarray | list[float]) -> None:
         """Set q and compute the body poses."""
         self._qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)

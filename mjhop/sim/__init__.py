@@ -71,7 +71,7 @@ from mjhop.sim.records import (
     SimulationError,
     StrideRecord,
 )
-from mjhop.sim.sampler import Sampler, Stop, stepping
+from mjhop.sim.sampler import Sampler, Stop, due_counts, stepping
 from mjhop.sim.simulator import Simulator, Snapshot
 
 __all__ = [
@@ -104,5 +104,6 @@ __all__ = [
     "Stop",
     "StrideRecord",
     "TOUCHDOWN_TARGET",
+    "due_counts",
     "stepping",
 ]

@@ -54,13 +54,14 @@ class HopState(ctypes.Structure):
 class HopSampler(ctypes.Structure):
     """A state sampler on the time grid t0 + k / rate and its row buffer (:class:`Sampler`), with
     the pointers the C core steps on: model, data, hop_const, hop_state, the two saved pre-step
-    states, the slip ring (times, slips), the rows, and the probe data."""
+    states, the slip ring (times, slips), the rows, and the probe data. ``pending``: the last
+    row still lacks its derived quantities (see ``_core.c``)."""
 
     _fields_ = (
         _fields(_PTR, "m d c s bufs ring_t ring_s rows probe")
         + _fields(_DOUBLE, "rate half t0 due due_prev")
         + _fields(_LONG, "k k_prev")
-        + _fields(_INT, "row_len cap n_rows")
+        + _fields(_INT, "row_len cap n_rows pending")
     )
 
 

@@ -91,6 +91,12 @@ class PyCore:
 
     # ---- the stepping loop
     def advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:
+        code = self._advance(t_stop, max_steps, sampler)
+        if sampler is not None and sampler.grid.pending:
+            self._derive_on_probe(sampler)
+        return code
+
+    def _advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:
         ev, sp, d = self.ws.ev, sampler, self.ws.data
         for k in range(max_steps):
             if d.time >= t_stop or (sp is not None and sp.full):
@@ -98,7 +104,7 @@ class PyCore:
             if d.time < ev.t_step:  # MuJoCo reset the data after an instability
                 return Code.HEALTH
             ev.t_step = d.time
-            code = self.stance_step() if ev.phase else self.flight_step()
+            code = self.stance_step(sp) if ev.phase else self.flight_step(sp)
             ev.n_steps += 1
             ev.controls_changed = 0
             if code == Code.LIFTOFF:
@@ -123,10 +129,11 @@ class PyCore:
                 return Code.LIFTOFF
             if sampling:
                 assert sp is not None
-                self.sample_due(sp)
-        return Code.HEALTH if flagged(d) else Code.RUNNING  # see the end of hop_advance
+                self._take_row(sp)
+                sp.grid.pending = 1
+        return Code.HEALTH if flagged(d) else Code.RUNNING  # see the end of advance in _core.c
 
-    def flight_step(self) -> Code:
+    def flight_step(self, sp: Sampler | None) -> Code:
         ws = self.ws
         m, d, ev, h = ws.model, ws.data, ws.ev, ws.const.ground
         cur = ws.bufs[ev.flip]
@@ -135,6 +142,8 @@ class PyCore:
         mujoco.mj_step1(m, d)
         self.torques()
         cm = com_motion(m, d)
+        if sp is not None and sp.grid.pending:
+            self._derive_row(sp, d)
         z_A = d.qpos[1]
         if z_A > ev.toe_apex:
             ev.toe_apex = z_A
@@ -146,13 +155,18 @@ class PyCore:
         mujoco.mj_step2(m, d)
         return Code.TOUCHDOWN if ev.armed and d.qpos[1] < h else Code.RUNNING
 
-    def stance_step(self) -> Code:
+    def stance_step(self, sp: Sampler | None) -> Code:
         ws = self.ws
         m, d, ev = ws.model, ws.data, ws.ev
         guarded = d.time - ev.t_touchdown < LIFTOFF_GUARD
         ev.flip ^= 1
         mujoco.mj_getState(m, d, ws.bufs[ev.flip], STATE_SPEC)
-        self.controlled_step()
+        mujoco.mj_step1(m, d)
+        if sp is not None and sp.grid.pending:
+            mujoco.mj_subtreeVel(m, d)
+            self._derive_row(sp, d)
+        self.torques()
+        mujoco.mj_step2(m, d)
         # the force is that at the step's start: the lift-off lies in the previous step, or at
         # that start if the caller has just changed the torques (see _core.c)
         if not guarded and self.rigid_normal_force() <= 0.0:
@@ -222,28 +236,23 @@ class PyCore:
         z = d.site_xpos[[c.site_B, c.site_C, c.site_D], 2]
         return bool(z.min() < c.ground or z[2] < c.ground + HIP_MIN_HEIGHT)
 
-    # ---- the sampler
+    # ---- the sampler (see hop_sampler in _core.c: a row is pending until the next step)
     def sample_due(self, sp: Sampler) -> None:
-        """hop_sample_due of _core.c: the row and the grid step, with the same operations."""
+        """hop_sample_due of _core.c: a complete row, if due."""
+        if self.ws.data.time < sp.grid.due or sp.grid.n_rows >= sp.grid.cap:
+            return
+        self._take_row(sp)
+        self._derive_on_probe(sp)
+
+    def _take_row(self, sp: Sampler) -> None:
+        """take_row of _core.c: the direct part of a row and the grid step."""
         ws = self.ws
         g, d, m = sp.grid, ws.data, ws.model
         t = d.time
-        if t < g.due or g.n_rows >= g.cap:
-            return
-        p = sp.probe
-        p.qpos[:] = d.qpos
-        p.qvel[:] = d.qvel
-        for stage in sp.STAGES:
-            stage(m, p)
-        x_G, z_G = p.subtree_com[ROOT_BODY, 0], p.subtree_com[ROOT_BODY, 2]
-        xdot_G, zdot_G = p.subtree_linvel[ROOT_BODY, 0], p.subtree_linvel[ROOT_BODY, 2]
-        M = ws.const.mass
-        Pi_A = Pi_A_from(
-            p.subtree_angmom[ROOT_BODY, 1], x_G - p.qpos[0], z_G - p.qpos[1], M * xdot_G, M * zdot_G
+        head = [ws.ev.K_v, ws.ev.phase]
+        sp.rows[g.n_rows, : sp.row_len - 4] = np.concatenate(
+            [[t], d.qpos, d.qvel, applied_torques(m, d), head]
         )
-        E = p.energy[0] + p.energy[1]
-        tail = [ws.ev.K_v, ws.ev.phase, x_G, xdot_G, Pi_A, E]
-        sp.rows[g.n_rows] = np.concatenate([[t], d.qpos, d.qvel, applied_torques(m, d), tail])
         g.n_rows += 1
         g.k_prev, g.due_prev = g.k, g.due
         k = g.k + 1
@@ -252,6 +261,31 @@ class PyCore:
         g.k = k
         g.due = g.t0 + k / g.rate - g.half
 
+    def _derive_row(self, sp: Sampler, p: mujoco.MjData) -> None:
+        """derive_row of _core.c: x_G, xdot_G, Pi_A, E of the last row from the data p (its
+        stages and subtree velocities computed at the row's state)."""
+        x_G, z_G = p.subtree_com[ROOT_BODY, 0], p.subtree_com[ROOT_BODY, 2]
+        xdot_G, zdot_G = p.subtree_linvel[ROOT_BODY, 0], p.subtree_linvel[ROOT_BODY, 2]
+        M = self.ws.const.mass
+        Pi_A = Pi_A_from(
+            p.subtree_angmom[ROOT_BODY, 1], x_G - p.qpos[0], z_G - p.qpos[1], M * xdot_G, M * zdot_G
+        )
+        sp.rows[sp.grid.n_rows - 1, sp.row_len - 4 :] = (
+            x_G,
+            xdot_G,
+            Pi_A,
+            p.energy[0] + p.energy[1],
+        )
+        sp.grid.pending = 0
+
+    def _derive_on_probe(self, sp: Sampler) -> None:
+        p, d = sp.probe, self.ws.data
+        p.qpos[:] = d.qpos
+        p.qvel[:] = d.qvel
+        for stage in sp.STAGES:
+            stage(self.ws.model, p)
+        self._derive_row(sp, p)
+
     @staticmethod
     def retract_row_at(sp: Sampler, t: float) -> None:
         """retract_row_at of _core.c: take back a row taken at t, past the lift-off just seen."""
@@ -259,4 +293,5 @@ class PyCore:
         if g.n_rows == 0 or sp.rows[g.n_rows - 1, 0] != t:
             return
         g.n_rows -= 1
+        g.pending = 0
         g.k, g.due = g.k_prev, g.due_prev

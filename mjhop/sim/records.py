@@ -4,7 +4,7 @@ and the errors."""
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
@@ -108,10 +108,10 @@ class RunResult:
             "v_d": self.v_d,
             "hops": self.hops,
             "fell": self.fall is not None,
-            "fall": asdict(self.fall) if self.fall else None,
+            "fall": record_dict(self.fall) if self.fall else None,
             "split_stances": self.split_stances,
-            "strides": [asdict(s) for s in self.strides],
-            "impacts": [asdict(i) for i in self.impacts],
+            "strides": [record_dict(s) for s in self.strides],
+            "impacts": [record_dict(i) for i in self.impacts],
             "summary": self.summary(),
         }
 
@@ -119,3 +119,9 @@ class RunResult:
 def _worst(impacts: list[ImpactRecord]) -> dict[str, float]:
     keys = ("rebound_speed", "slip", "penetration")
     return {k: max((getattr(i, k) for i in impacts), default=math.nan) for k in keys}
+
+
+def record_dict(record: StrideRecord | ImpactRecord | Fall) -> dict[str, Any]:
+    """The fields of a record (all scalars) as a dict, in field order: ``dataclasses.asdict``
+    without its deep copy, which costs 20x more."""
+    return dict(vars(record))

@@ -132,3 +132,13 @@ def stepping(
                 return
     finally:
         sim.sampler = None
+
+
+def due_counts(t: np.ndarray, rate: float, half: float, t0: float = 0.0) -> np.ndarray:
+    """For each time in ``t``, how many times of the grid t0 + k / rate (k = 0, 1, ...) are due
+    by it (t_k is due from t_k - half on), with the comparisons of the sampler's grid step: a
+    sample at t is the first of a grid time where the count goes up."""
+    k = np.maximum(np.floor((t - t0 + half) * rate).astype(np.int64), -1)  # within one
+    k = np.where(t0 + (k + 1) / rate - half <= t, k + 1, k)
+    k = np.where((k >= 0) & (t0 + k / rate - half > t), k - 1, k)
+    return k + 1
