@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from mjhop.control import Phase, mujoco_torques
-from mjhop.quantities import ROOT_BODY, Pi_A_from, com_motion
+from mjhop.control import Phase, flight_torques, mujoco_torques
+from mjhop.quantities import ROOT_BODY, ComMotion, Pi_A_from, com_motion
 from mjhop.sim.core import Workspace
 from mjhop.sim.layout import Code
 from mjhop.sim.policy import (
@@ -51,16 +51,22 @@ class PyCore:
         self.ws = ws
 
     # ---- the law
-    def torques(self) -> None:
+    def torques(self, cm: ComMotion | None = None) -> None:
         """The law of the current phase at the current state (after ``mj_step1``), plus the
-        extra torques: eqs. (11)-(14) in flight, (15)-(17) in stance."""
+        extra torques: eqs. (11)-(14) in flight, (15)-(17) in stance. ``cm``: the CoM motion
+        at this state, if the caller has it (the flight step does)."""
         ws = self.ws
-        ev, ctrl = ws.ev, ws.data.ctrl
-        if ws.const.law_enabled:
-            law = mujoco_torques(ws.model, ws.data, ws.gains, Phase(ev.phase), ev.K_v)
-        else:
-            law = (0.0, 0.0, 0.0)
-        extra = ev.extra
+        ev, d = ws.ev, ws.data
+        if not ws.const.law_enabled:
+            law: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        elif cm is None:
+            law = mujoco_torques(ws.model, d, ws.gains, Phase(ev.phase), ev.K_v)
+        else:  # mujoco_torques in flight, without computing cm again
+            q, v = d.qpos, d.qvel
+            law = flight_torques(
+                ws.gains, v[3], v[4], q[0], v[0], cm.x_G, cm.xdot_G, cm.Pi_A, ev.K_v
+            )
+        extra, ctrl = ev.extra, d.ctrl
         ctrl[0], ctrl[1], ctrl[2] = law[0] + extra[0], law[1] + extra[1], law[2] + extra[2]
 
     def controlled_step(self) -> None:
@@ -140,8 +146,8 @@ class PyCore:
         if ev.armed:
             mujoco.mj_getState(m, d, cur, STATE_SPEC)
         mujoco.mj_step1(m, d)
-        self.torques()
         cm = com_motion(m, d)
+        self.torques(cm)
         if sp is not None and sp.grid.pending:
             self._derive_row(sp, d)
         z_A = d.qpos[1]
