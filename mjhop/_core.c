@@ -3,9 +3,10 @@
  * It runs the same steps as the Python backend, mjhop/sim/pycore.py (the readable spec:
  * PyCore.flight_step, stance_step, track_stance, liftoff_ahead, unhealthy, sample_due), with
  * the same floating-point operations in the same order, and returns to Python at every event,
- * which mjhop/sim/simulator.py then locates (touchdown landing, lift-off bisection, stride
- * records). The exported functions are the methods of mjhop.sim.core.Core, with the same
- * names. tests/test_sim_parity.py checks that both backends give bit-identical trajectories.
+ * which mjhop/sim/landing.py then locates (touchdown landing, lift-off bisection, stride
+ * records). The exported functions are the methods of mjhop.sim.core.Core with a hop_ prefix
+ * (and hop_sizeof, the layout check). tests/test_sim_parity.py checks that both backends give
+ * bit-identical trajectories.
  *
  * Compile with -ffp-contract=off: a fused multiply-add would change the last bit.
  */
