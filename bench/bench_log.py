@@ -6,24 +6,30 @@
    the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
    the repeats, target <= 1.15. The simulator backend is whatever ``Simulator`` picks
    (``MJHOP_BACKEND=python`` forces Python).
-2. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
+2. With ``--parts``, where the logging cost goes: the same run sampled at 1 kHz but not logged,
+   and logged without the frames, without the state and the frames, and uncompressed (CPU time
+   over the plain run's, best of the repeats, interleaved).
+3. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
    second and the speed-up.
 
-Usage: ``python bench/bench_log.py [--hops N] [--repeats R] [--batch-speeds S] [--batch-hops H]``.
+Usage: ``python bench/bench_log.py [--hops N] [--repeats R] [--parts] [--batch-speeds S]
+[--batch-hops H]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from mjhop import batch
 from mjhop.params import CASES, standing_drop
-from mjhop.runlog import read_run, record_run
+from mjhop.runlog import read_run, record_run, writer
 from mjhop.runlog.schema import STATE_TOPIC
-from mjhop.sim import Simulator
+from mjhop.sim import Sampler, Simulator, stepping
 
 Times = tuple[float, float]  # wall, CPU (s)
 
@@ -78,6 +84,48 @@ def bench_logging(hops: int, repeats: int) -> None:
     )
 
 
+def bench_parts(hops: int, repeats: int) -> None:
+    v_d = CASES["A"].v_d
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.mcap"
+
+        def plain() -> None:
+            time_plain(v_d, hops)
+
+        def sampled() -> None:
+            sim = Simulator(v_d=v_d)
+            sim.reset(standing_drop(sim.params))
+            for _ in stepping(sim, math.inf, Sampler(sim, 1000.0)):
+                if sim.run_state.n_strides >= hops:
+                    break
+
+        def logged(**kw: float) -> Callable[[], None]:
+            return lambda: record_run(path, v_d=v_d, hops=hops, **kw)
+
+        def uncompressed() -> None:
+            kept, writer.COMPRESSION = writer.COMPRESSION, None
+            try:
+                record_run(path, v_d=v_d, hops=hops)
+            finally:
+                writer.COMPRESSION = kept
+
+        runs = {
+            "sampled, not logged": sampled,
+            "logged": logged(),
+            "logged, no frames": logged(frame_rate=1e-9),
+            "logged, no state, no frames": logged(state_rate=1e-9, frame_rate=1e-9),
+            "logged uncompressed": uncompressed,
+        }
+        best = {"plain": math.inf} | {name: math.inf for name in runs}
+        for _ in range(repeats):
+            for name, run in {"plain": plain, **runs}.items():
+                t0 = time.process_time()
+                run()
+                best[name] = min(best[name], time.process_time() - t0)
+    for name in runs:
+        print(f"  {name}: CPU {best[name] / best['plain']:.3f} of the plain run's")
+
+
 def bench_batch(n_speeds: int, hops: int) -> None:
     specs = batch.make_grid(batch.parse_speeds(f"-0.3:0.5:{n_speeds}"), {}, hops)
     walls = {}
@@ -97,10 +145,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hops", type=int, default=20, help="strides of the logged run")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--parts", action="store_true", help="where the logging cost goes")
     ap.add_argument("--batch-speeds", type=int, default=8, help="runs in the batch")
     ap.add_argument("--batch-hops", type=int, default=20, help="strides per batch run")
     args = ap.parse_args()
     bench_logging(args.hops, args.repeats)
+    if args.parts:
+        bench_parts(args.hops, args.repeats)
     bench_batch(args.batch_speeds, args.batch_hops)
 
 
