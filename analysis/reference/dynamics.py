@@ -348,3 +348,12 @@ def impact_projector(rc: RodChain, q: np.ndarray) -> np.ndarray:
 def impact(rc: RodChain, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
     """Post-impact velocities (I - P_c(q)) qdot of the jump function g_F2G (eq. 5)."""
     return qdot - impact_projector(rc, q) @ qdot
+
+
+def hip_impulse(rc: RodChain, q: np.ndarray, p_x: float) -> np.ndarray:
+    """The jump of qdot by a horizontal impulse p_x (N s) on the upper body at the hip D:
+    H dqdot = J_D^T p_x, with J_D = d x_D / d q (eq. 1's free chain: flight)."""
+    P = pose(rc, list(q))
+    p = rc.params
+    dxD_dp = np.array([1.0, 0.0, -p.l1 * P.s[0], -p.l2 * P.s[1], -p.l3 * P.s[2], 0.0])
+    return np.linalg.solve(mass_matrix(rc, q), (dxD_dp @ L) * p_x)

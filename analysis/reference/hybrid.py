@@ -81,12 +81,16 @@ class Fields:
 
     Each takes X = [q, qdot, K_v, xi] of shape (14,) (real or complex) or (N, 14).
     ``torques_on=False`` switches the controller off (M_B = M_C = M_D = 0), for energy checks.
+    ``ground`` is the height h (m) of the ground the tiptoe lands on: the touchdown guard is
+    z_A = h and the fall margins are measured from it. E (eqs. 15-16) keeps its gravity zero at
+    z = 0, as MuJoCo's energy does: the controller does not know the ground moved.
     """
 
     rc: dy.RodChain
     gains: Gains
     v_d: float
     torques_on: bool = True
+    ground: float = 0.0
 
     def flight_torques(
         self, P: dy.Pose, x: list[Any], cm: tuple[Any, ...] | None = None
@@ -129,10 +133,21 @@ class Fields:
         return _stack(list(lam), X)
 
     def fall_margin(self, X: np.ndarray) -> float:
-        """min(z_B, z_C, z_D - FALL_HIP_HEIGHT) for one real state: negative once fallen."""
+        """min(z_B, z_C, z_D - FALL_HIP_HEIGHT) above the ground for one real state: negative
+        once fallen."""
         x = X.tolist()
         z_B, z_C, z_D = dy.joint_heights(self.rc, dy.pose(self.rc, x), x)
-        return min(z_B, z_C, z_D - FALL_HIP_HEIGHT)
+        h = self.ground
+        return min(z_B - h, z_C - h, z_D - h - FALL_HIP_HEIGHT)
+
+    def touchdown_gap(self, X: np.ndarray) -> float:
+        """z_A - h: the touchdown guard (eq. 4) on the ground at height h."""
+        return float(X[1]) - self.ground
+
+    def zdot_G(self, X: np.ndarray) -> float:
+        """zdot_G of one real state (zero at the apex of the CoM)."""
+        x = X.tolist()
+        return float(dy.com(self.rc, dy.pose(self.rc, x), x[:6], x[6:12])[3])
 
     def x_G(self, X: np.ndarray) -> float:
         """x_G of one real state."""
@@ -143,12 +158,14 @@ class Fields:
 def impact_reset(fields: Fields, X: np.ndarray) -> np.ndarray:
     """The jump g_F2G (eqs. 5, 21) at a located touchdown.
 
-    z_A is set to exactly 0 (the event is located to round-off) and the tiptoe rates to exactly
-    0 (what (I - P_c) qdot gives to round-off), so that the stance starts on the constraint.
+    z_A is set to exactly the ground height h (the event is located to round-off) and the tiptoe
+    rates to exactly 0 (what (I - P_c) qdot gives to round-off), so that the stance starts on
+    the constraint.
     """
     Xp = X.copy()
     Xp[6:12] = dy.impact(fields.rc, X[:6], X[6:12])
-    Xp[[1, 6, 7]] = 0.0
+    Xp[1] = fields.ground
+    Xp[[6, 7]] = 0.0
     return Xp
 
 
@@ -222,24 +239,59 @@ def _phase(sol: Any) -> Phase:
 
 
 def integrate_flight(
-    fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False
+    fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False, armed: bool = False
 ) -> tuple[Phase, float]:
-    """Flight (f_F) from a lift-off until the armed touchdown z_A = 0 downwards (eq. 4).
+    """Flight (f_F) from a lift-off until the armed touchdown z_A = h downwards (eq. 4).
 
     Returns the phase and the tiptoe apex (the largest z_A at the zdot_A = 0 crossings).
+    ``armed``: the tiptoe has passed its apex before X0 (a flight resumed after a push).
     """
     events = [
-        _event(lambda y: y[1], -1.0, True),
+        _event(fields.touchdown_gap, -1.0, True),
         _event(lambda y: y[7], -1.0, False),
         _event(fields.fall_margin, -1.0, True),
     ]
     sol = _integrate(fields.flight, X0, events, tol, dense, "flight")
     t_apex, X_apex = sol.t_events[1], sol.y_events[1]
-    if not t_apex.size or t_apex[0] >= sol.t_events[0][0]:
+    if not armed and (not t_apex.size or t_apex[0] >= sol.t_events[0][0]):
         raise StrideError(
-            "ill-posed lift-off", "the tiptoe went below z = 0 before touchdown was armed"
+            "ill-posed lift-off", "the tiptoe went below the ground before touchdown was armed"
         )
-    return _phase(sol), float(np.max(X_apex[:, 1]))
+    return _phase(sol), float(np.max(X_apex[:, 1], initial=-np.inf))
+
+
+def integrate_pushed_flight(
+    fields: Fields, X0: np.ndarray, tol: Tolerances, push: float
+) -> tuple[Phase, float]:
+    """Flight with a horizontal impulse ``push`` (N s) on the upper body at the CoM apex
+    (zdot_G = 0 downwards): qdot jumps by H^-1 J_D^T p (:func:`dy.hip_impulse`), then the flight
+    goes on to the touchdown as in :func:`integrate_flight`. No dense output."""
+    events = [
+        _event(fields.zdot_G, -1.0, True),
+        _event(lambda y: y[7], -1.0, False),
+        _event(fields.fall_margin, -1.0, True),
+        _event(fields.touchdown_gap, -1.0, True),
+    ]
+    sol = solve_ivp(
+        lambda t, y: fields.flight(y),
+        (0.0, MAX_PHASE_TIME),
+        X0,
+        method="DOP853",
+        rtol=tol.rtol,
+        atol=tol.atol,
+        events=events,
+    )
+    if sol.status < 0 or sol.t_events[2].size or sol.t_events[3].size or not sol.t_events[0].size:
+        raise StrideError("no apex", "the flight ended before the CoM apex, where the push acts")
+    X_push = sol.y_events[0][0].copy()
+    X_push[6:12] += dy.hip_impulse(fields.rc, X_push[:6], push)
+    before = sol.y_events[1][:, 1]
+    rest, toe_apex = integrate_flight(fields, X_push, tol, armed=before.size > 0)
+    t_apex = float(sol.t_events[0][0])
+    return (
+        Phase(t_apex + rest.duration, rest.X_end, np.append(sol.t, t_apex + rest.t), rest.X),
+        max(toe_apex, float(np.max(before, initial=-np.inf))),
+    )
 
 
 def integrate_stance(fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False) -> Phase:
@@ -279,14 +331,14 @@ def required_friction(fields: Fields, X_touchdown: np.ndarray, stance: Phase) ->
 
 
 def check_liftoff(fields: Fields, X: np.ndarray) -> None:
-    """Raise unless a flight starting at X leaves the ground at once.
+    """Raise unless a flight starting at X leaves the ground (at ``fields.ground``) at once.
 
     Applied at every lift-off (z_A = zdot_A = 0: the tiptoe must accelerate upwards under the
     flight law, or the foot would re-enter the ground at once and the hybrid model is
     ill-posed) and to the start of every stride, which may be a perturbed lift-off: on or
     below the ground the tiptoe must move, or else accelerate, upwards.
     """
-    z_A, zdot_A = float(X[1]), float(X[7])
+    z_A, zdot_A = fields.touchdown_gap(X), float(X[7])
     if z_A > 0:
         return
     zddot_A = float(fields.flight(X)[7])
@@ -308,13 +360,32 @@ class StrideRecord:
     stance: Phase
 
 
-def stride(fields: Fields, x_hat: np.ndarray, tol: Tolerances, dense: bool = False) -> StrideRecord:
-    """One lift-off-to-lift-off stride from x_hat, treated as a lift-off (xi = 0)."""
+def stride(
+    fields: Fields,
+    x_hat: np.ndarray,
+    tol: Tolerances,
+    dense: bool = False,
+    push: float = 0.0,
+    start_ground: float | None = None,
+) -> StrideRecord:
+    """One lift-off-to-lift-off stride from x_hat, treated as a lift-off (xi = 0).
+
+    ``push``: a horizontal impulse (N s) on the upper body at the CoM apex
+    (:func:`integrate_pushed_flight`; no dense output). ``start_ground``: the height of the
+    ground x_hat lifts off from, when it differs from the one it lands on (``fields.ground``:
+    a step in the ground under this stride).
+    """
+    if push and dense:
+        raise ValueError("a pushed stride has no dense output")
     X0 = np.append(np.asarray(x_hat, dtype=float), 0.0)
-    if fields.fall_margin(X0) < 0:
+    start = fields if start_ground is None else replace(fields, ground=start_ground)
+    if start.fall_margin(X0) < 0:
         _fell("at the start")
-    check_liftoff(fields, X0)
-    flight, toe_apex = integrate_flight(fields, X0, tol, dense)
+    check_liftoff(start, X0)
+    if push:
+        flight, toe_apex = integrate_pushed_flight(fields, X0, tol, push)
+    else:
+        flight, toe_apex = integrate_flight(fields, X0, tol, dense)
     stance = integrate_stance(fields, impact_reset(fields, flight.X_end), tol, dense)
     X_next = liftoff_reset(fields.gains, stance.X_end)
     check_liftoff(fields, X_next)
@@ -343,12 +414,14 @@ class ReferenceModel:
     gains: Gains
     v_d: float
     tol: Tolerances = Tolerances()
+    ground_height: float = 0.0
     fd_coords: ClassVar[tuple[int, ...]] = SECTION_COORDS
     fields: Fields = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         rc = dy.RodChain.from_params(self.params)
-        object.__setattr__(self, "fields", Fields(rc, self.gains, self.v_d))
+        fields = Fields(rc, self.gains, self.v_d, ground=self.ground_height)
+        object.__setattr__(self, "fields", fields)
 
     @classmethod
     def load(
