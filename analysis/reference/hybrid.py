@@ -285,7 +285,7 @@ def integrate_pushed_flight(
         raise StrideError("no apex", "the flight ended before the CoM apex, where the push acts")
     X_push = sol.y_events[0][0].copy()
     X_push[6:12] += dy.hip_impulse(fields.rc, X_push[:6], push)
-    before = sol.y_events[1][:, 1]
+    before = np.reshape(sol.y_events[1], (-1, N_X))[:, 1]
     rest, toe_apex = integrate_flight(fields, X_push, tol, armed=before.size > 0)
     t_apex = float(sol.t_events[0][0])
     return (
