@@ -1,0 +1,325 @@
+"""Robustness of the gait in MuJoCo: survivable ground steps and pushes, a basin estimate, and
+the gait sensitivity norm (:mod:`analysis.gsn`) checked against simulated disturbances.
+
+Every trial starts on the MuJoCo gait's lift-off state x* at v_d and disturbs stride 0 at its
+CoM apex (zdot_G = 0 in flight), where the tiptoe is highest:
+
+* a ground step h: :attr:`mjhop.sim.Simulator.ground_height` := h for good (touchdown located
+  at z_A = h). A step up to or above the tiptoe there trips the leg (a failure);
+* a push p: :meth:`mjhop.sim.Simulator.apply_impulse`, a horizontal impulse on the upper body;
+* a basin sample: no disturbance, the start x* + s * envelope * xi (xi ~ N(0, I), one per
+  sample, from ``numpy.random.default_rng(seed)``) on the nine section coordinates other than
+  x_A (:data:`analysis.gsn.REDUCED`). The envelope of a coordinate is its range along the
+  orbit's stride; for K_v, which is constant along a stride, the range of x_A - x_G it shifts
+  (eq. 14).
+
+**Returned within 1 % in 60 strides** (:func:`returned`): no fall, and each of the strides
+:data:`RETURN_STRIDE` to :data:`RETURN_STRIDE` + :data:`CHECK_STRIDES` - 1 after the
+disturbance has its mean speed within 1 % of :data:`SPEED_SCALE` of v_d and its period within
+1 % of the reference period: the gait's T* after a push or in the basin; after a step, whose
+gait is another orbit (E keeps its zero at z = 0, see :mod:`analysis.gsn`), the mean period of
+those strides (the new gait has settled).
+
+The largest step down, step up and push (each sign) are found by bisection, assuming one
+interval of success from 0; the bracket's upper end is reported when it still returns.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from analysis import gsn
+from analysis.mujoco_map import MuJoCoMap
+from analysis.orbit import periodic_orbit
+from analysis.reference import dynamics as dy
+from analysis.reference.hybrid import ReferenceModel
+from mjhop.batch import executor
+from mjhop.gait import load_gait
+from mjhop.params import SUPPORTED_SPEEDS, Gains
+from mjhop.sim import Event, Simulator, StrideRecord
+
+#: The stride (counted from the disturbed one, 0) from which the gait must be back, and how
+#: many strides from there are checked.
+RETURN_STRIDE = 60
+CHECK_STRIDES = 5
+#: "Within 1 %": of this speed (m/s, the supported range's half-width) for the mean speed.
+SPEED_SCALE = SUPPORTED_SPEEDS[1]
+RETURN_TOL = 0.01
+#: Bisection brackets (upper ends) and resolutions: steps in m, pushes in N s.
+STEP_BRACKET, STEP_RESOLUTION = 0.2, 5e-4
+PUSH_BRACKET, PUSH_RESOLUTION = 60.0, 0.05
+#: Basin: the default number of samples and their scale s (in envelopes).
+BASIN_SAMPLES, BASIN_SCALE = 100, 0.1
+#: The MuJoCo GSN check: disturbance sizes (m, N s), strides compared, strides run (the steady
+#: indicators after the step: the mean of the last 10).
+CHECK_SIZES = {"step": 5e-4, "push": 0.5}
+CHECK_COMPARED, CHECK_RUN = 40, 100
+
+
+@dataclass(frozen=True)
+class Gait:
+    """The MuJoCo gait at v_d: its lift-off state x* and its stride's period T*."""
+
+    gains: Gains
+    v_d: float
+    x_hat: np.ndarray
+    period: float
+
+
+def mujoco_gait(gains: Gains, v_d: float) -> Gait:
+    """x* from ``assets/orbits.json`` when it fits the gains, else by Newton on the MuJoCo map
+    from the reference model's orbit; T* from one stride of it."""
+    table = load_gait(gains)
+    lo, hi = SUPPORTED_SPEEDS
+    if table is not None and lo <= v_d <= hi:
+        x = table.state(v_d)
+    else:
+        x0 = periodic_orbit(ReferenceModel.load(v_d, gains)).x_hat
+        x = periodic_orbit(MuJoCoMap(gains, v_d), x0).x_hat
+    _, record = Simulator(gains, v_d).stride_map(x)
+    return Gait(gains, v_d, x, record.period)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One disturbed run: its strides (stride 0 disturbed) and whether and why it fell."""
+
+    strides: list[StrideRecord]
+    fall: str | None
+    ground: float
+
+
+def _zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
+    q, qdot = sim.data.qpos.tolist(), sim.data.qvel.tolist()
+    return float(dy.com(rc, dy.pose(rc, q), q, qdot)[3])
+
+
+def run_trial(
+    gait: Gait,
+    *,
+    step: float = 0.0,
+    push: float = 0.0,
+    start: np.ndarray | None = None,
+    strides: int = RETURN_STRIDE + CHECK_STRIDES,
+) -> Trial:
+    """``strides`` strides from x* (or ``start``), stride 0 disturbed at its CoM apex."""
+    sim = Simulator(gait.gains, gait.v_d)
+    sim.reset(gait.x_hat if start is None else start)
+    if step or push:
+        rc = dy.RodChain.from_params(sim.params)
+        while _zdot_G(sim, rc) > 0.0:
+            if sim.step() is not None:
+                return Trial([], "an event before the CoM apex", 0.0)
+        if step >= sim.data.qpos[1]:
+            return Trial([], f"tripped: the step {step:.4g} m is above the tiptoe", step)
+        sim.ground_height = step
+        if push:
+            sim.apply_impulse(push)
+    result = sim.run(strides)
+    fall = None if result.fall is None else f"{result.fall.kind}: {result.fall.reason}"
+    return Trial(result.strides, fall, sim.ground_height)
+
+
+def returned(trial: Trial, gait: Gait, settled_period: bool = False) -> bool:
+    """Back within 1 % by stride RETURN_STRIDE (module docstring). ``settled_period``: the
+    reference period is the checked strides' mean (after a step) instead of T*."""
+    rows = trial.strides[RETURN_STRIDE : RETURN_STRIDE + CHECK_STRIDES]
+    if trial.fall is not None or len(rows) < CHECK_STRIDES:
+        return False
+    T = np.array([r.period for r in rows])
+    v = np.array([r.speed for r in rows])
+    T_ref = float(T.mean()) if settled_period else gait.period
+    return bool(
+        np.all(np.abs(T - T_ref) <= RETURN_TOL * T_ref)
+        and np.all(np.abs(v - gait.v_d) <= RETURN_TOL * SPEED_SCALE)
+    )
+
+
+def survives_step(gait: Gait, h: float) -> bool:
+    return returned(run_trial(gait, step=h), gait, settled_period=True)
+
+
+def survives_push(gait: Gait, p: float) -> bool:
+    return returned(run_trial(gait, push=p), gait)
+
+
+def largest(ok: Callable[[float], bool], bracket: float, resolution: float) -> dict[str, Any]:
+    """The largest w in (0, bracket] with ok(w), by bisection (ok(0) assumed): ``value`` (the
+    last success), ``first_failure`` (None if the bracket end succeeds) and ``trials``."""
+    if ok(bracket):
+        return {"value": bracket, "first_failure": None, "trials": 1, "bracket_end": True}
+    lo, hi, n = 0.0, bracket, 1
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        n += 1
+    return {"value": lo, "first_failure": hi, "trials": n, "bracket_end": False}
+
+
+def survivable_disturbances(gait: Gait) -> dict[str, dict[str, Any]]:
+    """The largest step down and up (m) and push forwards and backwards (N s) it returns from."""
+    return {
+        "step_down": largest(lambda h: survives_step(gait, -h), STEP_BRACKET, STEP_RESOLUTION),
+        "step_up": largest(lambda h: survives_step(gait, h), STEP_BRACKET, STEP_RESOLUTION),
+        "push_forward": largest(lambda p: survives_push(gait, p), PUSH_BRACKET, PUSH_RESOLUTION),
+        "push_backward": largest(lambda p: survives_push(gait, -p), PUSH_BRACKET, PUSH_RESOLUTION),
+    }
+
+
+def envelope(gait: Gait) -> np.ndarray:
+    """Per coordinate of x_hat, its range along the orbit's stride (K_v: that of x_A - x_G)."""
+    sim = Simulator(gait.gains, gait.v_d)
+    sim.reset(gait.x_hat)
+    rc = dy.RodChain.from_params(sim.params)
+    rows, offsets = [], []
+    while True:
+        q, qdot = sim.data.qpos.tolist(), sim.data.qvel.tolist()
+        rows.append(q + qdot)
+        offsets.append(q[0] - float(dy.com(rc, dy.pose(rc, q), q, qdot)[0]))
+        if sim.step() is Event.LIFTOFF:
+            break
+    span = np.ptp(np.array(rows), axis=0)
+    return np.append(span, np.ptp(offsets))
+
+
+def basin_starts(gait: Gait, samples: int, scale: float, seed: int) -> np.ndarray:
+    """The perturbed starts x* + scale * envelope * xi on :data:`analysis.gsn.REDUCED`."""
+    if samples < 1 or not scale > 0:
+        raise ValueError(f"samples={samples}, scale={scale}: need samples >= 1 and scale > 0")
+    rng = np.random.default_rng(seed)
+    idx = list(gsn.REDUCED)
+    xi = rng.standard_normal((samples, len(idx)))
+    starts = np.tile(gait.x_hat, (samples, 1))
+    starts[:, idx] += scale * envelope(gait)[idx] * xi
+    return starts
+
+
+def _basin_sample(gait: Gait, start: np.ndarray) -> bool:
+    return returned(run_trial(gait, start=start), gait)
+
+
+def basin(
+    gait: Gait,
+    samples: int = BASIN_SAMPLES,
+    scale: float = BASIN_SCALE,
+    seed: int = 0,
+    workers: int | None = None,
+) -> dict[str, Any]:
+    """The fraction of perturbed starts (:func:`basin_starts`) that return; in a process pool
+    of ``workers`` (results in order: the same for any number of workers)."""
+    starts = basin_starts(gait, samples, scale, seed)
+    if workers == 1:
+        ok = [_basin_sample(gait, s) for s in starts]
+    else:
+        with executor(workers) as pool:
+            ok = list(pool.map(partial(_basin_sample, gait), starts))
+    return {
+        "samples": samples,
+        "scale": scale,
+        "seed": seed,
+        "returned": int(sum(ok)),
+        "fraction": float(np.mean(ok)),
+        "outcomes": [bool(o) for o in ok],
+    }
+
+
+def trial_indicators(trial: Trial) -> np.ndarray:
+    """The :data:`analysis.gsn.INDICATORS` of each stride (rows)."""
+    return np.array(
+        [[r.period, r.speed * r.period, r.speed, r.toe_apex - trial.ground] for r in trial.strides]
+    )
+
+
+def mujoco_response(gait: Gait, disturbance: str, size: float) -> np.ndarray:
+    """dg_k/dw measured in MuJoCo: central differences of runs disturbed by +-size, each
+    relative to its own settled gait (the mean of its last 10 of CHECK_RUN strides); rows
+    k = 0 .. CHECK_COMPARED - 1."""
+    runs = []
+    for w in (size, -size):
+        step, push = (w, 0.0) if disturbance == "step" else (0.0, w)
+        trial = run_trial(gait, step=step, push=push, strides=CHECK_RUN)
+        if trial.fall is not None or len(trial.strides) < CHECK_RUN:
+            raise RuntimeError(f"the {disturbance} {w:+g} fell: {trial.fall}")
+        g = trial_indicators(trial)
+        runs.append(g[:CHECK_COMPARED] - g[-10:].mean(axis=0))
+    return (runs[0] - runs[1]) / (2 * size)
+
+
+def gsn_report(gait: Gait) -> dict[str, Any]:
+    """The reference model's GSN per disturbance and indicator, and the MuJoCo check: the
+    measured responses' 2-norm over CHECK_COMPARED strides against the linear prediction's."""
+    model = ReferenceModel.load(gait.v_d, gait.gains)
+    lin = gsn.linear_stride_map(model, gsn.reference_orbit(gait.v_d, model))
+    doc: dict[str, Any] = {"indicators": list(gsn.INDICATORS), "units": gsn.UNITS}
+    for name, unit in gsn.DISTURBANCES.items():
+        predicted = lin.response(name, CHECK_COMPARED)
+        measured = mujoco_response(gait, name, CHECK_SIZES[name])
+        doc[name] = {
+            "per": unit,
+            "gsn": _by_indicator(lin.gsn(name)),
+            "strides_to_decay": len(lin.response(name)),
+            "check": {
+                "size": CHECK_SIZES[name],
+                "strides": CHECK_COMPARED,
+                "reference_linear": _by_indicator(np.linalg.norm(predicted, axis=0)),
+                "mujoco_measured": _by_indicator(np.linalg.norm(measured, axis=0)),
+                "relative_difference": _by_indicator(
+                    np.linalg.norm(measured - predicted, axis=0) / np.linalg.norm(predicted, axis=0)
+                ),
+                "reference_response": predicted.tolist(),
+                "mujoco_response": measured.tolist(),
+            },
+        }
+    return doc
+
+
+def _by_indicator(values: Sequence[float] | np.ndarray) -> dict[str, float]:
+    return {k: float(v) for k, v in zip(gsn.INDICATORS, values, strict=True)}
+
+
+#: The parts of a report (``mjhop-analyse robustness --only``).
+PARTS = ("gsn", "survival", "basin")
+
+
+def report(
+    gains: Gains,
+    v_d: float,
+    parts: Sequence[str] = PARTS,
+    samples: int = BASIN_SAMPLES,
+    scale: float = BASIN_SCALE,
+    seed: int = 0,
+    workers: int | None = None,
+) -> dict[str, Any]:
+    """The robustness report at v_d: ``parts`` of :data:`PARTS`, with the wall time of each."""
+    bad = [p for p in parts if p not in PARTS]
+    if bad:
+        raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
+    gait = mujoco_gait(gains, v_d)
+    doc: dict[str, Any] = {
+        "v_d": v_d,
+        "gains": gains.as_dict(),
+        "period": gait.period,
+        "return": {
+            "stride": RETURN_STRIDE,
+            "checked_strides": CHECK_STRIDES,
+            "tolerance": RETURN_TOL,
+            "speed_scale": SPEED_SCALE,
+        },
+        "seconds": {},
+    }
+    jobs: dict[str, Callable[[], Any]] = {
+        "gsn": lambda: gsn_report(gait),
+        "survival": lambda: survivable_disturbances(gait),
+        "basin": lambda: basin(gait, samples, scale, seed, workers),
+    }
+    for part in parts:
+        start = time.perf_counter()
+        doc[part] = jobs[part]()
+        doc["seconds"][part] = time.perf_counter() - start
+    return doc

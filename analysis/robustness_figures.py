@@ -1,0 +1,96 @@
+"""Text and pictures of :mod:`analysis.robustness` and :mod:`analysis.step_response` reports."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.figures import check_figure_path, save_figure
+from analysis.gsn import INDICATORS, UNITS
+from mjhop.runplot import house_style, pyplot
+
+#: The symbol of each disturbance: the step height h, the push p.
+SYMBOLS = {"step": "h", "push": "p"}
+SET_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
+
+
+def summary(doc: dict[str, Any]) -> str:
+    """The report as a few lines of text."""
+    lines = [f"robustness at v_d = {doc['v_d']:+g} m/s (T* = {doc['period']:.5f} s)"]
+    if "gsn" in doc:
+        for name in ("step", "push"):
+            part = doc["gsn"][name]
+            cells = ", ".join(
+                f"{k} {v:.4g} {UNITS[k]}/{part['per']}" for k, v in part["gsn"].items()
+            )
+            worst = max(part["check"]["relative_difference"].values())
+            lines.append(f"  GSN {name}: {cells} (MuJoCo check: worst relative difference "
+                         f"{worst:.3g} over {part['check']['strides']} strides)")  # fmt: skip
+    if "survival" in doc:
+        s = doc["survival"]
+        lines.append(f"  largest step down {1e3 * s['step_down']['value']:.1f} mm, step up "
+                     f"{1e3 * s['step_up']['value']:.1f} mm; push forwards "
+                     f"{s['push_forward']['value']:.2f} N s, backwards "
+                     f"{s['push_backward']['value']:.2f} N s")  # fmt: skip
+    if "basin" in doc:
+        b = doc["basin"]
+        lines.append(f"  basin: {b['returned']} of {b['samples']} returned ({b['fraction']:.2f};"
+                     f" scale {b['scale']:g} envelopes, seed {b['seed']})")  # fmt: skip
+    return "\n".join(lines)
+
+
+def robustness_figure(doc: dict[str, Any], out: str | Path) -> None:
+    """The GSN check: per disturbance and indicator, dg_k/dw in MuJoCo against the reference
+    model's linear response."""
+    path = check_figure_path(out)
+    plt = pyplot()
+    with house_style():
+        fig, axes = plt.subplots(len(INDICATORS), 2, figsize=(9.5, 8.5), sharex=True)
+        fig.subplots_adjust(wspace=0.45)
+        for col, name in enumerate(("step", "push")):
+            part = doc["gsn"][name]
+            ref = np.array(part["check"]["reference_response"])
+            mj = np.array(part["check"]["mujoco_response"])
+            k = np.arange(len(ref))
+            for row, ind in enumerate(INDICATORS):
+                ax = axes[row, col]
+                ax.plot(k, ref[:, row], "-", color="0.3", label="reference, linear")
+                ax.plot(k, mj[:, row], "o", ms=3, color="tab:red", label="MuJoCo, simulated")
+                ax.set_ylabel(f"d {ind} / d{SYMBOLS[name]}\n[{UNITS[ind]}/{part['per']}]")
+                if row == 0:
+                    ax.set_title(f"{name} (+-{part['check']['size']:g} {part['per']})")
+            axes[-1, col].set_xlabel("stride after the disturbance")
+        axes[0, 0].legend(loc="best")
+        fig.suptitle(f"Gait sensitivity at v_d = {doc['v_d']:+g} m/s")
+        save_figure(fig, path)
+
+
+def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> None:
+    """Mean speed per stride: the step 0 -> +0.5 -> 0 m/s from the gait, and the run from the
+    standing drop, one line per gain set."""
+    path = check_figure_path(out)
+    plt = pyplot()
+    with house_style():
+        fig, (ax_step, ax_drop) = plt.subplots(1, 2, figsize=(10.0, 3.6))
+        for colour, (label, doc) in zip(SET_COLOURS, sets.items(), strict=False):
+            speeds = [v for seg in doc["gait"]["segments"] for v in seg["speeds"]]
+            settle = [seg["settling_strides"] for seg in doc["gait"]["segments"]]
+            ax_step.plot(speeds, ".-", ms=3, color=colour, label=f"{label}: settles in {settle}")
+            drop = doc["drop"]
+            ax_drop.plot(drop["speeds"], ".-", ms=3, color=colour,
+                         label=f"{label}: settles in {drop['settling_strides']}")  # fmt: skip
+        first = next(iter(sets.values()))
+        segs = first["gait"]["segments"]
+        target = [seg["v_to"] for seg in segs for _ in seg["speeds"]]
+        ax_step.step(range(len(target)), target, where="post", color="0.5", lw=0.8, label="v_d")
+        ax_step.set_title(f"v_d step {segs[0]['v_from']:g} -> {segs[0]['v_to']:+g} -> "
+                          f"{segs[1]['v_to']:g} m/s from the gait")  # fmt: skip
+        ax_drop.axhline(first["drop"]["v_to"], color="0.5", lw=0.8)
+        ax_drop.set_title(f"from the standing drop to {first['drop']['v_to']:+g} m/s (ramped)")
+        for ax in (ax_step, ax_drop):
+            ax.set_xlabel("stride")
+            ax.set_ylabel("mean speed [m/s]")
+            ax.legend(loc="best", fontsize=7)
+        save_figure(fig, path)
