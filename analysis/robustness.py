@@ -7,11 +7,12 @@ CoM apex (zdot_G = 0 in flight), where the tiptoe is highest:
 * a ground step h: :attr:`mjhop.sim.Simulator.ground_height` := h for good (touchdown located
   at z_A = h). A step up to or above the tiptoe there trips the leg (a failure);
 * a push p: :meth:`mjhop.sim.Simulator.apply_impulse`, a horizontal impulse on the upper body;
-* a basin sample: no disturbance, the start x* + s * envelope * xi (xi ~ N(0, I), one per
-  sample, from ``numpy.random.default_rng(seed)``) on the nine section coordinates other than
-  x_A (:data:`analysis.gsn.REDUCED`). The envelope of a coordinate is its range along the
-  orbit's stride; for K_v, which is constant along a stride, the range of x_A - x_G it shifts
-  (eq. 14).
+* a basin sample: no disturbance, a perturbed lift-off start (:func:`basin_starts`): the four
+  angles and K_v by s x their envelope x xi (xi ~ N(0, I), from
+  ``numpy.random.default_rng(seed)``), the four joint rates mass-weighted so that the
+  perturbation's kinetic energy averages s^2 x the kinetic energy's range along the stride.
+  The envelope of a coordinate is its range along the orbit's stride; for K_v, which is
+  constant along a stride, the range of x_A - x_G it shifts (eq. 14).
 
 **Returned within 1 % in 60 strides** (:func:`returned`): no fall, and each of the strides
 :data:`RETURN_STRIDE` to :data:`RETURN_STRIDE` + :data:`CHECK_STRIDES` - 1 after the
@@ -55,7 +56,7 @@ RETURN_TOL = 0.01
 STEP_BRACKET, STEP_RESOLUTION = 0.2, 5e-4
 PUSH_BRACKET, PUSH_RESOLUTION = 60.0, 0.05
 #: Basin: the default number of samples and their scale s (in envelopes).
-BASIN_SAMPLES, BASIN_SCALE = 100, 0.1
+BASIN_SAMPLES, BASIN_SCALE = 100, 0.4
 #: The MuJoCo GSN check: disturbance sizes (m, N s), strides compared, strides run (the steady
 #: indicators after the step: the mean of the last 10).
 CHECK_SIZES = {"step": 5e-4, "push": 0.5}
@@ -100,6 +101,29 @@ def _zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
     return float(dy.com(rc, dy.pose(rc, q), q, qdot)[3])
 
 
+class Tripped(RuntimeError):
+    """The disturbance could not be applied at the apex (the message says why)."""
+
+
+def disturbed(
+    gait: Gait, *, step: float = 0.0, push: float = 0.0, start: np.ndarray | None = None
+) -> Simulator:
+    """A simulator at x* (or ``start``), disturbed at stride 0's CoM apex if step or push."""
+    sim = Simulator(gait.gains, gait.v_d)
+    sim.reset(gait.x_hat if start is None else start)
+    if step or push:
+        rc = dy.RodChain.from_params(sim.params)
+        while _zdot_G(sim, rc) > 0.0:
+            if sim.step() is not None:
+                raise Tripped("an event before the CoM apex")
+        if step >= sim.data.qpos[1]:
+            raise Tripped(f"tripped: the step {step:.4g} m is above the tiptoe")
+        sim.ground_height = step
+        if push:
+            sim.apply_impulse(push)
+    return sim
+
+
 def run_trial(
     gait: Gait,
     *,
@@ -109,18 +133,10 @@ def run_trial(
     strides: int = RETURN_STRIDE + CHECK_STRIDES,
 ) -> Trial:
     """``strides`` strides from x* (or ``start``), stride 0 disturbed at its CoM apex."""
-    sim = Simulator(gait.gains, gait.v_d)
-    sim.reset(gait.x_hat if start is None else start)
-    if step or push:
-        rc = dy.RodChain.from_params(sim.params)
-        while _zdot_G(sim, rc) > 0.0:
-            if sim.step() is not None:
-                return Trial([], "an event before the CoM apex", 0.0)
-        if step >= sim.data.qpos[1]:
-            return Trial([], f"tripped: the step {step:.4g} m is above the tiptoe", step)
-        sim.ground_height = step
-        if push:
-            sim.apply_impulse(push)
+    try:
+        sim = disturbed(gait, step=step, push=push, start=start)
+    except Tripped as exc:
+        return Trial([], str(exc), step)
     result = sim.run(strides)
     fall = None if result.fall is None else f"{result.fall.kind}: {result.fall.reason}"
     return Trial(result.strides, fall, sim.ground_height)
@@ -172,36 +188,56 @@ def survivable_disturbances(gait: Gait) -> dict[str, dict[str, Any]]:
     }
 
 
-def envelope(gait: Gait) -> np.ndarray:
-    """Per coordinate of x_hat, its range along the orbit's stride (K_v: that of x_A - x_G)."""
+#: The perturbed coordinates of a basin sample: the four angles with K_v, and the four rates.
+ANGLES_KV = (2, 3, 4, 5, 12)
+RATES = (8, 9, 10, 11)
+
+
+def envelope(gait: Gait) -> tuple[np.ndarray, float]:
+    """Per coordinate of x_hat, its range along the orbit's stride (K_v: that of x_A - x_G),
+    and the range of the kinetic energy (J) along it."""
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat)
     rc = dy.RodChain.from_params(sim.params)
-    rows, offsets = [], []
+    rows, offsets, kinetic = [], [], []
     while True:
-        q, qdot = sim.data.qpos.tolist(), sim.data.qvel.tolist()
-        rows.append(q + qdot)
-        offsets.append(q[0] - float(dy.com(rc, dy.pose(rc, q), q, qdot)[0]))
+        q, qdot = sim.data.qpos.copy(), sim.data.qvel.copy()
+        rows.append(np.concatenate([q, qdot]))
+        offsets.append(q[0] - float(dy.com(rc, dy.pose(rc, list(q)), q, qdot)[0]))
+        kinetic.append(0.5 * qdot @ dy.mass_matrix(rc, q) @ qdot)
         if sim.step() is Event.LIFTOFF:
             break
-    span = np.ptp(np.array(rows), axis=0)
-    return np.append(span, np.ptp(offsets))
+    span = np.append(np.ptp(np.array(rows), axis=0), np.ptp(offsets))
+    return span, float(np.ptp(kinetic))
 
 
 def basin_starts(gait: Gait, samples: int, scale: float, seed: int) -> np.ndarray:
-    """The perturbed starts x* + scale * envelope * xi on :data:`analysis.gsn.REDUCED`."""
+    """Perturbed lift-off starts, xi ~ N(0, I) from ``default_rng(seed)``: each angle and K_v
+    by scale x its envelope x xi; the four joint rates (the tiptoe's velocity kept) by
+    c R^-1 xi with H_rates = R^T R (the mass matrix's block at x*) and c^2 = scale^2 dK / 2, so
+    that the perturbation's kinetic energy 1/2 dqdot^T H dqdot averages scale^2 dK (dK: the
+    range of the kinetic energy along the stride). Relative joint rates scaled one by one would
+    swing the whole chain about the tiptoe (a rate of the foot, 1 kg, moves the 59 kg body)."""
     if samples < 1 or not scale > 0:
         raise ValueError(f"samples={samples}, scale={scale}: need samples >= 1 and scale > 0")
     rng = np.random.default_rng(seed)
-    idx = list(gsn.REDUCED)
-    xi = rng.standard_normal((samples, len(idx)))
+    xi = rng.standard_normal((samples, len(ANGLES_KV) + len(RATES)))
+    span, dK = envelope(gait)
+    rc = dy.RodChain.from_params(Simulator(gait.gains, gait.v_d).params)
+    H = dy.mass_matrix(rc, gait.x_hat[:6])[np.ix_(np.array(RATES) - 6, np.array(RATES) - 6)]
+    R = np.linalg.cholesky(H).T
     starts = np.tile(gait.x_hat, (samples, 1))
-    starts[:, idx] += scale * envelope(gait)[idx] * xi
+    starts[:, list(ANGLES_KV)] += scale * span[list(ANGLES_KV)] * xi[:, : len(ANGLES_KV)]
+    c = scale * np.sqrt(dK / 2)
+    starts[:, list(RATES)] += c * np.linalg.solve(R, xi[:, len(ANGLES_KV) :].T).T
     return starts
 
 
-def _basin_sample(gait: Gait, start: np.ndarray) -> bool:
-    return returned(run_trial(gait, start=start), gait)
+def _basin_sample(gait: Gait, start: np.ndarray) -> tuple[bool, float | None]:
+    """Whether the start returns, and its last stride's speed (None if it fell)."""
+    trial = run_trial(gait, start=start)
+    last = trial.strides[-1].speed if trial.fall is None and trial.strides else None
+    return returned(trial, gait), last
 
 
 def basin(
@@ -215,17 +251,19 @@ def basin(
     of ``workers`` (results in order: the same for any number of workers)."""
     starts = basin_starts(gait, samples, scale, seed)
     if workers == 1:
-        ok = [_basin_sample(gait, s) for s in starts]
+        rows = [_basin_sample(gait, s) for s in starts]
     else:
         with executor(workers) as pool:
-            ok = list(pool.map(partial(_basin_sample, gait), starts))
+            rows = list(pool.map(partial(_basin_sample, gait), starts))
+    ok = [r[0] for r in rows]
     return {
         "samples": samples,
         "scale": scale,
         "seed": seed,
         "returned": int(sum(ok)),
         "fraction": float(np.mean(ok)),
-        "outcomes": [bool(o) for o in ok],
+        "outcomes": ok,
+        "last_speeds": [r[1] for r in rows],
     }
 
 
