@@ -28,6 +28,7 @@ interval of success from 0; the bracket's upper end is reported when it still re
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -142,49 +143,66 @@ def run_trial(
     return Trial(result.strides, fall, sim.ground_height)
 
 
-def returned(trial: Trial, gait: Gait, settled_period: bool = False) -> bool:
-    """Back within 1 % by stride RETURN_STRIDE (module docstring). ``settled_period``: the
-    reference period is the checked strides' mean (after a step) instead of T*."""
+def failure(trial: Trial, gait: Gait, settled_period: bool = False) -> str | None:
+    """None if the trial is back within 1 % by stride RETURN_STRIDE (module docstring), else
+    why not. ``settled_period``: the reference period is the checked strides' mean (after a
+    step) instead of T*."""
     rows = trial.strides[RETURN_STRIDE : RETURN_STRIDE + CHECK_STRIDES]
-    if trial.fall is not None or len(rows) < CHECK_STRIDES:
-        return False
+    if trial.fall is not None:
+        return trial.fall
+    if len(rows) < CHECK_STRIDES:
+        return f"only {len(trial.strides)} strides"
     T = np.array([r.period for r in rows])
     v = np.array([r.speed for r in rows])
     T_ref = float(T.mean()) if settled_period else gait.period
-    return bool(
-        np.all(np.abs(T - T_ref) <= RETURN_TOL * T_ref)
-        and np.all(np.abs(v - gait.v_d) <= RETURN_TOL * SPEED_SCALE)
-    )
+    if np.any(np.abs(T - T_ref) > RETURN_TOL * T_ref):
+        return f"period not within {RETURN_TOL:.0%} of {T_ref:.5f} s by stride {RETURN_STRIDE}"
+    if np.any(np.abs(v - gait.v_d) > RETURN_TOL * SPEED_SCALE):
+        return f"speed not within {RETURN_TOL * SPEED_SCALE:.4g} m/s by stride {RETURN_STRIDE}"
+    return None
 
 
-def survives_step(gait: Gait, h: float) -> bool:
-    return returned(run_trial(gait, step=h), gait, settled_period=True)
+def returned(trial: Trial, gait: Gait, settled_period: bool = False) -> bool:
+    """Back within 1 % by stride RETURN_STRIDE (:func:`failure` is None)."""
+    return failure(trial, gait, settled_period) is None
 
 
-def survives_push(gait: Gait, p: float) -> bool:
-    return returned(run_trial(gait, push=p), gait)
+def step_failure(gait: Gait, h: float) -> str | None:
+    return failure(run_trial(gait, step=h), gait, settled_period=True)
 
 
-def largest(ok: Callable[[float], bool], bracket: float, resolution: float) -> dict[str, Any]:
-    """The largest w in (0, bracket] with ok(w), by bisection (ok(0) assumed): ``value`` (the
-    last success), ``first_failure`` (None if the bracket end succeeds) and ``trials``."""
-    if ok(bracket):
-        return {"value": bracket, "first_failure": None, "trials": 1, "bracket_end": True}
+def push_failure(gait: Gait, p: float) -> str | None:
+    return failure(run_trial(gait, push=p), gait)
+
+
+def largest(
+    fails: Callable[[float], str | None], bracket: float, resolution: float
+) -> dict[str, Any]:
+    """The largest w in (0, bracket] where fails(w) is None (w = 0 assumed to return), by
+    bisection: ``value`` (the last success), ``first_failure`` and its ``failure`` (None if the
+    bracket's end returns), ``trials``."""
+    why = fails(bracket)
+    if why is None:
+        return {"value": bracket, "first_failure": None, "failure": None, "trials": 1}
     lo, hi, n = 0.0, bracket, 1
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        reason = fails(mid)
         n += 1
-    return {"value": lo, "first_failure": hi, "trials": n, "bracket_end": False}
+        if reason is None:
+            lo = mid
+        else:
+            hi, why = mid, reason
+    return {"value": lo, "first_failure": hi, "failure": why, "trials": n}
 
 
 def survivable_disturbances(gait: Gait) -> dict[str, dict[str, Any]]:
     """The largest step down and up (m) and push forwards and backwards (N s) it returns from."""
     return {
-        "step_down": largest(lambda h: survives_step(gait, -h), STEP_BRACKET, STEP_RESOLUTION),
-        "step_up": largest(lambda h: survives_step(gait, h), STEP_BRACKET, STEP_RESOLUTION),
-        "push_forward": largest(lambda p: survives_push(gait, p), PUSH_BRACKET, PUSH_RESOLUTION),
-        "push_backward": largest(lambda p: survives_push(gait, -p), PUSH_BRACKET, PUSH_RESOLUTION),
+        "step_down": largest(lambda h: step_failure(gait, -h), STEP_BRACKET, STEP_RESOLUTION),
+        "step_up": largest(lambda h: step_failure(gait, h), STEP_BRACKET, STEP_RESOLUTION),
+        "push_forward": largest(lambda p: push_failure(gait, p), PUSH_BRACKET, PUSH_RESOLUTION),
+        "push_backward": largest(lambda p: push_failure(gait, -p), PUSH_BRACKET, PUSH_RESOLUTION),
     }
 
 
@@ -233,11 +251,12 @@ def basin_starts(gait: Gait, samples: int, scale: float, seed: int) -> np.ndarra
     return starts
 
 
-def _basin_sample(gait: Gait, start: np.ndarray) -> tuple[bool, float | None]:
-    """Whether the start returns, and its last stride's speed (None if it fell)."""
+def _basin_sample(gait: Gait, start: np.ndarray) -> tuple[str | None, float | None]:
+    """Why the start does not return (None: it does), and its last stride's speed (None if it
+    fell)."""
     trial = run_trial(gait, start=start)
     last = trial.strides[-1].speed if trial.fall is None and trial.strides else None
-    return returned(trial, gait), last
+    return failure(trial, gait), last
 
 
 def basin(
@@ -255,14 +274,16 @@ def basin(
     else:
         with executor(workers) as pool:
             rows = list(pool.map(partial(_basin_sample, gait), starts))
-    ok = [r[0] for r in rows]
+    ok = [r[0] is None for r in rows]
+    kinds = Counter(r[0].split(":")[0] for r in rows if r[0] is not None)
     return {
         "samples": samples,
         "scale": scale,
         "seed": seed,
         "returned": int(sum(ok)),
         "fraction": float(np.mean(ok)),
-        "outcomes": ok,
+        "failures": dict(sorted(kinds.items())),
+        "outcomes": [r[0] for r in rows],
         "last_speeds": [r[1] for r in rows],
     }
 

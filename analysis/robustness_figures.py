@@ -37,7 +37,8 @@ def summary(doc: dict[str, Any]) -> str:
     if "basin" in doc:
         b = doc["basin"]
         lines.append(f"  basin: {b['returned']} of {b['samples']} returned ({b['fraction']:.2f};"
-                     f" scale {b['scale']:g} envelopes, seed {b['seed']})")  # fmt: skip
+                     f" scale {b['scale']:g} envelopes, seed {b['seed']}); the others: "
+                     f"{b['failures']}")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -68,11 +68,10 @@ def test_gsn_check_in_mujoco_agrees_with_the_reference(gait_a: rb.Gait) -> None:
 
 def test_largest_bisects_to_the_edge() -> None:
     edge = 0.3137
-    res = rb.largest(lambda w: w <= edge, 1.0, 1e-3)
-    assert (
-        res["value"] <= edge < res["first_failure"] and res["first_failure"] - res["value"] <= 1e-3
-    )
-    assert rb.largest(lambda w: True, 1.0, 1e-3)["bracket_end"]
+    res = rb.largest(lambda w: None if w <= edge else "too big", 1.0, 1e-3)
+    assert res["value"] <= edge < res["first_failure"] <= res["value"] + 1e-3
+    assert res["failure"] == "too big"
+    assert rb.largest(lambda w: None, 1.0, 1e-3)["first_failure"] is None
 
 
 def test_settling_stride() -> None:
