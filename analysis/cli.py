@@ -499,7 +499,7 @@ def cmd_step_response(args: argparse.Namespace) -> int:
     _gains_only(args, "step-response", "the runs use the MJCF's springs")
     sets = {"default": Gains()}
     if args.set:
-        sets[Path(args.gains).stem if args.gains else "--set"] = apply_gains(Gains(), args.set)
+        sets[args.label] = apply_gains(Gains(), args.set)
     docs = {label: step_responses(gains) for label, gains in sets.items()}
     if args.png:
         step_response_figure(docs, args.png)
@@ -626,6 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
     rb.set_defaults(func=cmd_robustness)
 
     st = sub.add_parser("step-response", help="v_d step responses in MuJoCo (defaults vs --gains)")
+    st.add_argument("--label", default="designed", help="name of the --gains/--set set")
     st.add_argument("--png", help="image: speed per stride, one line per gain set")
     st.add_argument("--json", action="store_true", help="print one JSON object")
     add_set_arg(st)

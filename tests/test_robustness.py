@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from margins import assert_within
 
 from analysis import robustness as rb
 from analysis.cli import main
-from analysis.step_response import settling_stride
+from analysis.step_response import SETTLE_TOL, settling_stride
 from mjhop.params import Gains
 from mjhop.sim import TOUCHDOWN_TARGET, Event
 
@@ -118,3 +120,25 @@ def test_basin_rates_carry_the_stated_kinetic_energy(gait_a: rb.Gait) -> None:
     energy = 0.5 * np.einsum("ni,ij,nj->n", d, H, d)
     assert_within(abs(energy.mean() / (scale**2 * dK) - 1), 0.08, "mean energy / scale^2 dK - 1")
     assert math.isfinite(dK) and dK > 0
+
+
+@pytest.mark.slow
+def test_step_response_takes_a_gains_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``step-response --gains FILE``: the defaults and the file's set, side by side; each
+    segment's settling stride is where its speeds stay within 1 % of the step."""
+    path = tmp_path / "stiff_loop.json"
+    Gains().with_(P_sigma=0.15).write(path)
+    assert main(["step-response", "--gains", str(path), "--label", "stiff_loop", "--json"]) == 0
+    docs = json.loads(capsys.readouterr().out)
+    assert list(docs) == ["default", "stiff_loop"]
+    assert docs["stiff_loop"]["gains"]["P_sigma"] == 0.15
+    for doc in docs.values():
+        for seg in doc["gait"]["segments"]:
+            k = seg["settling_strides"]
+            assert k is not None
+            tol = SETTLE_TOL * abs(seg["v_to"] - seg["v_from"])
+            assert all(abs(v - seg["v_to"]) <= tol for v in seg["speeds"][k:])
+            assert abs(seg["speeds"][k - 1] - seg["v_to"]) > tol
+    assert docs["default"]["gait"] != docs["stiff_loop"]["gait"]
