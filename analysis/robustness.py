@@ -55,7 +55,7 @@ SPEED_SCALE = SUPPORTED_SPEEDS[1]
 RETURN_TOL = 0.01
 #: Bisection brackets (upper ends) and resolutions: steps in m, pushes in N s.
 STEP_BRACKET, STEP_RESOLUTION = 0.2, 5e-4
-PUSH_BRACKET, PUSH_RESOLUTION = 60.0, 0.05
+PUSH_BRACKET, PUSH_RESOLUTION = 120.0, 0.05
 #: Basin: the default number of samples and their scale s (in envelopes).
 BASIN_SAMPLES, BASIN_SCALE = 100, 0.4
 #: The MuJoCo GSN check: disturbance sizes (m, N s), strides compared, strides run (the steady

@@ -257,7 +257,7 @@ def integrate_flight(
         raise StrideError(
             "ill-posed lift-off", "the tiptoe went below the ground before touchdown was armed"
         )
-    return _phase(sol), float(np.max(X_apex[:, 1], initial=-np.inf))
+    return _phase(sol), float(np.max(np.reshape(X_apex, (-1, N_X))[:, 1], initial=-np.inf))
 
 
 def integrate_pushed_flight(
