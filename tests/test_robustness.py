@@ -12,9 +12,10 @@ from margins import assert_within
 
 from analysis import robustness as rb
 from analysis.cli import main
+from analysis.reference import dynamics as dy
 from analysis.step_response import SETTLE_TOL, settling_stride
 from mjhop.params import Gains
-from mjhop.sim import TOUCHDOWN_TARGET, Event
+from mjhop.sim import TOUCHDOWN_TARGET, Event, Simulator, StrideRecord
 
 
 @pytest.fixture(scope="module")
@@ -113,9 +114,9 @@ def test_basin_rates_carry_the_stated_kinetic_energy(gait_a: rb.Gait) -> None:
     scale, n = 0.05, 2000
     starts = rb.basin_starts(gait_a, n, scale, 1)
     _, dK = rb.envelope(gait_a)
-    rc = rb.dy.RodChain.from_params(rb.Simulator(gait_a.gains, gait_a.v_d).params)
+    rc = dy.RodChain.from_params(Simulator(gait_a.gains, gait_a.v_d).params)
     idx = np.array(rb.RATES)
-    H = rb.dy.mass_matrix(rc, gait_a.x_hat[:6])[np.ix_(idx - 6, idx - 6)]
+    H = dy.mass_matrix(rc, gait_a.x_hat[:6])[np.ix_(idx - 6, idx - 6)]
     d = starts[:, idx] - gait_a.x_hat[idx]
     energy = 0.5 * np.einsum("ni,ij,nj->n", d, H, d)
     assert_within(abs(energy.mean() / (scale**2 * dK) - 1), 0.08, "mean energy / scale^2 dK - 1")
@@ -142,3 +143,28 @@ def test_step_response_takes_a_gains_file(
             assert all(abs(v - seg["v_to"]) <= tol for v in seg["speeds"][k:])
             assert abs(seg["speeds"][k - 1] - seg["v_to"]) > tol
     assert docs["default"]["gait"] != docs["stiff_loop"]["gait"]
+
+
+def _records(periods: list[float], speeds: list[float]) -> list[StrideRecord]:
+    return [
+        StrideRecord(k, 0.0, T, 0.03, 1.0, v, 0.0, 0.0, 0.15, T - 0.15, 0.5)
+        for k, (T, v) in enumerate(zip(periods, speeds, strict=True))
+    ]
+
+
+def test_failure_names_what_did_not_return() -> None:
+    """The 1 % criterion on strides RETURN_STRIDE .. + CHECK_STRIDES - 1 (synthetic strides)."""
+    gait = rb.Gait(Gains(), 0.5, np.zeros(13), 0.26)
+    n = rb.RETURN_STRIDE + rb.CHECK_STRIDES
+    tol_v = rb.RETURN_TOL * rb.SPEED_SCALE
+    ok = rb.Trial(_records([0.26] * n, [0.5 + 0.9 * tol_v] * n), None, 0.0)
+    assert rb.failure(ok, gait) is None
+    slow = rb.Trial(_records([0.26] * n, [0.5 + 1.1 * tol_v] * n), None, 0.0)
+    assert "speed" in str(rb.failure(slow, gait))
+    other = rb.Trial(_records([0.24] * n, [0.5] * n), None, 0.0)
+    assert "period" in str(rb.failure(other, gait))
+    assert rb.failure(other, gait, settled_period=True) is None  # a step's new gait
+    short = rb.Trial(_records([0.26] * (n - 1), [0.5] * (n - 1)), None, 0.0)
+    assert "strides" in str(rb.failure(short, gait))
+    fell = rb.Trial(ok.strides, "collapsed: ...", 0.0)
+    assert rb.failure(fell, gait) == "collapsed: ..."
