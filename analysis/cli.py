@@ -58,7 +58,7 @@ from analysis.monodromy import monodromy, strides_on
 from analysis.orbit import NoOrbitError, Orbit
 from analysis.poincare import PoincareMap
 from analysis.sweep import parse_speeds, stable_range, sweep
-from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.cli import add_set_arg, finite_float, merge_gains_file, positive_int
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, ModelError, SettingError, apply_gains, get_case, spring_settings
 
@@ -571,9 +571,16 @@ def _add_scale_out(p: argparse.ArgumentParser) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
 
 
+def _axes(args: argparse.Namespace) -> tuple[str, ...]:
+    """The parameters a command varies itself (``continue --param``, ``chart --x/--y``)."""
+    axes = [getattr(args, "param", None), *(getattr(args, a, None) for a in ("x", "y"))]
+    return tuple(a if isinstance(a, str) else a.name for a in axes if a is not None)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mjhop-analyse``."""
     args = build_parser().parse_args(argv)
+    merge_gains_file(args, _axes(args))
     try:
         return int(args.func(args))
     except SettingError as exc:

@@ -123,10 +123,12 @@ class RunSpec:
     hops: int
     file: str
     start: str = "drop"
+    base: Gains = Gains()
 
     @property
     def gains(self) -> Gains:
-        return apply_gains(Gains(), self.changes)
+        """``base`` (the ``--gains`` file's, else the defaults) with the run's changes."""
+        return apply_gains(self.base, self.changes)
 
     def mjcf(self, base: bytes) -> bytes:
         """The run's MJCF: ``base`` with its spring settings patched in."""
@@ -134,9 +136,14 @@ class RunSpec:
 
 
 def make_grid(
-    speeds: Sequence[float], sets: dict[str, list[float]], hops: int, start: str = "drop"
+    speeds: Sequence[float],
+    sets: dict[str, list[float]],
+    hops: int,
+    start: str = "drop",
+    base: Gains | None = None,
 ) -> list[RunSpec]:
-    """Every combination of the gain values (outer, in the order given) and the speeds."""
+    """Every combination of the gain values (outer, in the order given) and the speeds, each
+    changing the gains ``base`` (default: the defaults)."""
     if hops < 1:
         raise BatchError(f"hops={hops} must be a positive number of strides")
     if start not in STARTS:
@@ -149,7 +156,7 @@ def make_grid(
             i = len(specs)
             tag = "".join(f"_{n}={v:g}" for n, v in changes.items())
             name = f"run{i:03d}_vd{v_d:+.4f}{tag}.mcap"
-            specs.append(RunSpec(i, v_d, changes, hops, name, start))
+            specs.append(RunSpec(i, v_d, changes, hops, name, start, base or Gains()))
     return specs
 
 

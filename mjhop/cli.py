@@ -20,12 +20,15 @@ from mjhop.params import (
     SPRING_NAMES,
     SUPPORTED_SPEEDS,
     Gains,
+    GainsFileError,
     HopperParams,
     ModelError,
     SettingError,
     apply_gains,
     apply_params,
+    file_settings,
     get_case,
+    load_gains,
     load_model,
     parse_settings,
     patch_mjcf,
@@ -79,9 +82,33 @@ class SetAction(argparse.Action):
         setattr(namespace, self.dest, {**done, **item})
 
 
+def gains_file(text: str) -> Gains:
+    """argparse type: the gains of a gains file (:func:`mjhop.params.load_gains`)."""
+    try:
+        return load_gains(text)
+    except GainsFileError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_gains_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gains", type=gains_file, metavar="FILE",
+                   help="a gains file (JSON, as `mjhop-analyse design` writes); "
+                        "--set wins over its values")  # fmt: skip
+
+
 def add_set_arg(p: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE`` and ``--gains FILE`` (merged by :func:`merge_gains_file`)."""
     p.add_argument("--set", action=SetAction, default={}, metavar="NAME=VALUE",
-                   help="a gain, or a spring: k_B, k_C, alpha12, alpha23 (repeatable)")  # fmt: skip
+                   help="a gain, or a spring: k_B, k_C, alpha12, alpha23 (repeatable; "
+                        "wins over --gains)")  # fmt: skip
+    add_gains_arg(p)
+
+
+def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> None:
+    """``args.set`` := the ``--gains`` file's gains under the ``--set`` overrides (a command
+    without ``--set NAME=VALUE`` is left alone); ``free``: names not taken from the file."""
+    if isinstance(getattr(args, "set", None), dict):
+        args.set = file_settings(args.gains, args.set, free)
 
 
 def run_mjcf(args: argparse.Namespace) -> bytes | None:
@@ -367,7 +394,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     speeds = batch.parse_speeds(args.speeds)
     sets = batch.parse_set(args.set)
-    specs = batch.make_grid(speeds, sets, args.hops, args.start)
+    specs = batch.make_grid(speeds, sets, args.hops, args.start, args.gains)
     rows = batch.run_batch(
         specs,
         args.out,
@@ -426,7 +453,8 @@ def add_log_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     b.add_argument("--speeds", required=True, help="LOW:HIGH:N or V1,V2,... (m/s)")
     b.add_argument("--hops", type=positive_int, default=40, help="strides per run (default 40)")
     b.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...",
-                   help="gain values to combine (repeatable)")  # fmt: skip
+                   help="gain values to combine (repeatable; wins over --gains)")  # fmt: skip
+    add_gains_arg(b)
     b.add_argument("--out", required=True, help="output directory")
     where = b.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local processes (default: all cores)")
@@ -471,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(glue_negative_values(sys.argv[1:] if argv is None else argv))
     func: Command = args.func
+    merge_gains_file(args)
     try:
         return func(args)
     except (UserError, ModelError, ValueError, SimulationError, OSError) as exc:

@@ -151,6 +151,7 @@ from mjhop.params import (
     SUPPORTED_SPEEDS,
     Gains,
     com_offset_x,
+    load_gains,
     standing_drop,
 )
 from mjhop.quantities import ROOT_BODY
@@ -241,7 +242,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         width: int = DEFAULT_SIZE,
         height: int = DEFAULT_SIZE,
         camera: str | int | None = None,
-        gains: Gains | Mapping[str, float] | None = None,
+        gains: Gains | Mapping[str, float] | str | Path | None = None,
         torque_scale: float | Sequence[float] | None = None,
         healthy_reward: float = 1.0,
         speed_cost_weight: float = 10.0,
@@ -284,7 +285,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         ):
             if not math.isfinite(value) or (name != "healthy_reward" and value < 0):
                 raise ValueError(f"{name}={value!r} must be a finite, non-negative number")
-        if isinstance(gains, Mapping):
+        if isinstance(gains, (str, Path)):
+            gains = load_gains(gains)
+        elif isinstance(gains, Mapping):
             gains = Gains().with_(**gains)
         self.gains: Gains = gains if gains is not None else Gains()
         self.xml_file = Path(xml_file) if xml_file is not None else MODEL_XML

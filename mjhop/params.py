@@ -10,7 +10,9 @@ forward (A), on-the-spot (B) and backward (C) hopping of Sec. 4.
 from __future__ import annotations
 
 import copy
+import json
 import math
+import os
 import re
 from collections.abc import Container, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
@@ -145,7 +147,7 @@ class Gains:
 
     D_B, D_C: flight joint dampers (11)-(12), N m s/rad. P, D: tiptoe placement PD (13), N m/m
     and N m s/m. P_Pi: angular-momentum gain of x_Delta (14), m per kg m^2/s. E0: target energy
-    (15)-(16), J. P_E: energy gain, 1/s. P_r, D_r: wheel spring/damper (17). P_sigma: speed-loop
+    (15)-(16), J. P_E: energy gain, N m/J. P_r, D_r: wheel spring/damper (17). P_sigma: speed-loop
     gain (22), dimensionless (K_v and sigma are both lengths).
     """
 
@@ -176,6 +178,16 @@ class Gains:
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+    def write(self, path: str | Path, note: Mapping[str, Any] | None = None) -> None:
+        """Write the gains file (schema: :func:`load_gains`) atomically: under a temporary
+        name in the same directory, renamed when complete. ``note``: free-form provenance
+        (JSON-serialisable), kept under ``"note"`` and ignored by the loader."""
+        doc: dict[str, Any] = {"kind": GAINS_KIND, "version": GAINS_VERSION,
+                               "units": dict(GAIN_UNITS), "gains": self.as_dict()}  # fmt: skip
+        if note is not None:
+            doc["note"] = dict(note)
+        write_json_atomic(Path(path), doc)
 
 
 @dataclass(frozen=True)
@@ -385,3 +397,89 @@ def patch_mjcf(xml: bytes, settings: Mapping[str, float]) -> bytes:
             new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{value!r}"', 1)
         text = text[: tag.start()] + new + text[tag.end() :]
     return text.encode()
+
+
+# ------------------------------------------------------------------ the gains file
+#: ``"kind"`` and ``"version"`` of a gains file (JSON, see :func:`load_gains`).
+GAINS_KIND = "mjhop.gains"
+GAINS_VERSION = 1
+#: SI unit of each gain in a gains file (the :class:`Gains` docstring, eqs. 11-17 and 22).
+GAIN_UNITS = {"D_B": "N m s/rad", "D_C": "N m s/rad", "P": "N m/m", "D": "N m s/m",
+              "P_Pi": "m/(kg m^2/s)", "E0": "J", "P_E": "1/s", "P_r": "N m/rad",
+              "D_r": "N m s/rad", "P_sigma": "1"}  # fmt: skip
+#: The keys a gains file may have (``note`` optional).
+GAINS_FILE_KEYS = ("kind", "version", "units", "gains", "note")
+
+
+class GainsFileError(SettingError):
+    """A gains file that cannot be read or is not a valid one (the message is one line)."""
+
+
+def load_gains(path: str | Path) -> Gains:
+    """The gains of a gains file: a JSON object ``{"kind": "mjhop.gains", "version": 1,
+    "units": {NAME: UNIT}, "gains": {NAME: VALUE}, "note": {...}}`` with every gain of
+    :class:`Gains` exactly once, its unit as :data:`GAIN_UNITS` says, and a physical value
+    (:func:`check_setting`); ``note`` is optional provenance. Anything else is a
+    :class:`GainsFileError` naming the file and the bad key or value."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GainsFileError(f"cannot read gains file {path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise GainsFileError(f"gains file {path} is not JSON: {exc}") from None
+    try:
+        return _gains_from_doc(doc)
+    except SettingError as exc:
+        raise GainsFileError(f"gains file {path}: {exc}") from None
+
+
+def _gains_from_doc(doc: Any) -> Gains:
+    if not isinstance(doc, dict):
+        raise SettingError("must be a JSON object")
+    extra = sorted(set(doc) - set(GAINS_FILE_KEYS))
+    if extra:
+        raise SettingError(f"unknown key(s) {extra}; allowed: {list(GAINS_FILE_KEYS)}")
+    if doc.get("kind") != GAINS_KIND or doc.get("version") != GAINS_VERSION:
+        raise SettingError(f"kind/version {doc.get('kind')!r}/{doc.get('version')!r}: "
+                           f"expected {GAINS_KIND!r}/{GAINS_VERSION}")  # fmt: skip
+    units, values = doc.get("units"), doc.get("gains")
+    for key, table in (("units", units), ("gains", values)):
+        if not isinstance(table, dict):
+            raise SettingError(f"{key!r} must be an object of every gain: {list(GAIN_NAMES)}")
+        unknown = sorted(set(table) - set(GAIN_NAMES))
+        missing = [n for n in GAIN_NAMES if n not in table]
+        if unknown or missing:
+            raise SettingError(f"{key!r}: unknown gain(s) {unknown}, missing gain(s) {missing}")
+    assert isinstance(units, dict) and isinstance(values, dict)
+    wrong = [f"{n} in {units[n]!r}" for n in GAIN_NAMES if units[n] != GAIN_UNITS[n]]
+    if wrong:
+        raise SettingError(f"wrong unit(s): {', '.join(wrong)}; expected {GAIN_UNITS}")
+    for name in GAIN_NAMES:  # bool is an int to Python, not a gain
+        if isinstance(values[name], bool):
+            raise SettingError(f"nonphysical {name}={values[name]!r}: must be a number")
+    return Gains(**{n: check_setting(n, values[n]) for n in GAIN_NAMES})
+
+
+def write_json_atomic(path: Path, doc: Any) -> None:
+    """Write ``doc`` as JSON to ``path`` under a temporary name in its directory and rename
+    (no half-written file on an error or interrupt)."""
+    tmp = path.with_name(f".{path.name}.part")
+    try:
+        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def file_settings(
+    gains: Gains | None, settings: Mapping[str, float], free: Container[str] = ()
+) -> dict[str, float]:
+    """The overrides of a run given ``--gains FILE`` (``gains``) and ``--set`` (``settings``):
+    the file's gains that differ from the defaults, then every ``--set`` on top (``--set``
+    wins). Names in ``free`` (a continuation's or chart's own axes) are not taken from the
+    file."""
+    base = {} if gains is None else gains.as_dict()
+    default = Gains().as_dict()
+    chosen = {k: v for k, v in base.items() if v != default[k] and k not in free}
+    return {**chosen, **settings}
