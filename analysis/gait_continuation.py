@@ -65,16 +65,30 @@ def orbit_at(
     the last point of the homotopy and its family (theta = 1 there). Raises NoOrbitError naming
     why the homotopy ended elsewhere."""
     known, x_known = known_orbit(model, target.v_d, workers)
-    fam = GaitFamily(model, lambda theta: known.lerp(target, theta), x_known, workers=workers)
+    return homotopy(model, known, x_known, target, workers, "default parameters")
+
+
+def homotopy(
+    model: str,
+    start: Setting,
+    x_start: np.ndarray,
+    target: Setting,
+    workers: int | None = 1,
+    start_name: str = "the start",
+) -> tuple[np.ndarray, Point, GaitFamily]:
+    """The orbit at ``target`` continued from the orbit ``x_start`` at ``start`` (every changed
+    parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it. Raises
+    NoOrbitError naming where the homotopy ended (``start_name`` says what the start was)."""
+    fam = GaitFamily(model, lambda theta: start.lerp(target, theta), x_start, workers=workers)
     try:
-        br = branch(fam, x_known[fam.idx], 0.0, 1.0, HOMOTOPY)
+        br = branch(fam, x_start[fam.idx], 0.0, 1.0, HOMOTOPY)
     except (BranchEnd, NotConverged) as exc:
         raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
     last = br.points[-1]
     if last.p != 1.0:
         raise NoOrbitError(
             target.v_d,
-            f"the homotopy from the known orbit (default parameters at v_d = {known.v_d:+g} "
+            f"the homotopy from the known orbit ({start_name} at v_d = {start.v_d:+g} "
             f"m/s) ended at theta = {last.p:.6g} of 1",
             br.end,
         )

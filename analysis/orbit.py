@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.monodromy import default_method, linearize
+from analysis.monodromy import Monodromy, default_method, linearize
 from analysis.poincare import (
     CONTACT_COORDS,
     X_A,
@@ -47,7 +47,8 @@ class NoOrbitError(RuntimeError):
 class Orbit:
     """A lift-off state x_hat of the relative periodic orbit: P(x_hat) = x_hat + shift e_xA.
 
-    residual: max |P(x_hat) - x_hat - shift e_xA| over all 13 coordinates; info: its stride.
+    residual: max |P(x_hat) - x_hat - shift e_xA| over all 13 coordinates; info: its stride;
+    mono: DP at x_hat where Newton computed it there (the saltation method), else None.
     """
 
     v_d: float
@@ -57,6 +58,7 @@ class Orbit:
     residual: float
     newton_steps: int
     settle_hops: int
+    mono: Monodromy | None = None
 
 
 def _residual(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
@@ -134,7 +136,10 @@ def _newton(
     rest = [j for j in CONTACT_COORDS if j not in idx]
     cheap = method == "saltation"
 
+    mono: Monodromy | None = None
+
     def newton_matrix(x: np.ndarray) -> tuple[np.ndarray, StrideInfo, np.ndarray]:
+        nonlocal mono
         x_next, info, mono = linearize(pmap, x, method, workers)
         return x_next, info, (mono.DP - np.eye(len(x)))[np.ix_(idx, idx)]
 
@@ -151,7 +156,8 @@ def _newton(
             x_next, info = pmap(x)
         r = float(np.abs(_residual(x, x_next)).max())
         if r <= tol:
-            return Orbit(pmap.v_d, x, float(x_next[X_A] - x[X_A]), info, r, step, hops)
+            at_x = mono if cheap else None
+            return Orbit(pmap.v_d, x, float(x_next[X_A] - x[X_A]), info, r, step, hops, at_x)
         if not np.isfinite(r) or r > 1e3 * first:
             raise NoOrbitError(pmap.v_d, "Newton diverged", f"residual {r:.3g} after {step} steps")
         if not cheap and r > 0.1 * r_old:
