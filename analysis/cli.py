@@ -480,10 +480,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     def log(n: int, cand: design.Candidate) -> None:
         if args.quiet:
             return
-        best = designer.best().objective
-        tail = f" {cand.gains.as_dict()}" if cand.objective <= best else ""
-        print(f"design: evaluation {n}: J = {cand.objective:.6f} (best {best:.6f}){tail}",
-              file=sys.stderr)  # fmt: skip
+        best = designer.score(designer.best())
+        score = designer.score(cand)
+        tail = f" {cand.gains.as_dict()}" if score <= best else ""
+        print(f"design: evaluation {n}: J = {cand.objective:.6f}, with the friction excess "
+              f"{score:.6f} (best {best:.6f}){tail}", file=sys.stderr)  # fmt: skip
 
     designer = design.Designer(space, start, log=log)
     t0 = time.perf_counter()
@@ -500,6 +501,12 @@ def cmd_design(args: argparse.Namespace) -> int:
         "bounds": {n: [design.BOUNDS[n].lo, design.BOUNDS[n].hi] for n in names},
         "J_before": start.objective,
         "J_after": best.objective,
+        "friction_excess_after": designer.excess_friction(best),
+        "required_friction": {
+            "before": [p.required_friction for p in start.points],
+            "after": [p.required_friction for p in best.points],
+            "cap": [designer.friction_cap(p) for p in start.points],
+        },
         "evaluations": designer.evaluations,
         "seconds": seconds,
         "gains_before": start.gains.as_dict(),

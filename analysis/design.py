@@ -11,6 +11,11 @@ shooting at the new gains (:func:`analysis.orbit.periodic_orbit`); if Newton fai
 homotopy of :func:`analysis.gait_continuation.homotopy` from that orbit. Nothing is re-settled
 from the standing drop. A candidate where some speed has no orbit scores +inf.
 
+Constraint: the reference model assumes a stance without slip; where the friction it needs
+(max |lambda_x / lambda_z|) exceeds the MJCF's coefficient (1.5), MuJoCo slips and its gait is
+another one. The optimiser minimises J plus that excess (an exact penalty), the cap raised at a
+speed where the start's own orbit already needs more (the paper's gains at -0.65 m/s).
+
 Optimiser: Nelder-Mead (scipy) in the scaled coordinates y of :class:`Space`, restarted from
 its best point with a fresh simplex until a restart no longer improves J. J is nonsmooth: a
 maximum over speeds and modes (kinks where the worst one changes) of eigenvalue moduli (not
@@ -34,7 +39,7 @@ from scipy.optimize import minimize
 
 from analysis.floquet import ANALYSED_COORDS, Floquet, analyse
 from analysis.gait_continuation import homotopy, orbit_at
-from analysis.gait_family import Setting, build_map
+from analysis.gait_family import Setting, build_map, mjcf_friction
 from analysis.monodromy import Monodromy, linearize
 from analysis.orbit import NoOrbitError, periodic_orbit
 from mjhop.params import GAIN_NAMES, Gains, SettingError
@@ -124,6 +129,7 @@ class SpeedPoint:
     x_hat: np.ndarray
     mono: Monodromy
     floquet: Floquet
+    required_friction: float | None = None
 
     def abs_of(self, label: str) -> float:
         return max(abs(m.mu) for m in self.floquet.of(label))
@@ -151,28 +157,28 @@ def _setting(v_d: float, gains: Gains) -> Setting:
     return Setting(float(v_d), gains.as_dict())
 
 
-def speed_point(
-    model: str, v_d: float, gains: Gains, x_hat: np.ndarray, mono: Monodromy | None = None
-) -> SpeedPoint:
-    """The point at an orbit ``x_hat`` (DP by the model's best method at that state, unless
-    given)."""
-    if mono is None:
-        pmap = build_map(model, _setting(v_d, gains))
-        mono = linearize(pmap, x_hat, "saltation" if model == "reference" else "fd", 1)[2]
-    return SpeedPoint(float(v_d), x_hat, mono, analyse(mono))
+def speed_point(model: str, v_d: float, gains: Gains, x_hat: np.ndarray) -> SpeedPoint:
+    """The point at an orbit ``x_hat`` (DP by the model's best method at that state)."""
+    pmap = build_map(model, _setting(v_d, gains))
+    _, info, mono = linearize(pmap, x_hat, "saltation" if model == "reference" else "fd", 1)
+    return SpeedPoint(float(v_d), x_hat, mono, analyse(mono), info.required_friction)
 
 
 def continue_point(model: str, start: SpeedPoint, gains_from: Gains, gains_to: Gains) -> SpeedPoint:
     """The orbit at ``gains_to`` continued from ``start`` (the orbit at ``gains_from``): one
-    stride and Newton; if Newton fails, the homotopy between the two gain sets."""
+    stride and Newton (its last DP is the orbit's, for the saltation method); if Newton fails,
+    the homotopy between the two gain sets."""
     pmap = build_map(model, _setting(start.v_d, gains_to))
     try:
         orbit = periodic_orbit(pmap, start.x_hat, settle_tols=(math.inf,), workers=1)
-        return speed_point(model, start.v_d, gains_to, orbit.x_hat, orbit.mono)
     except NoOrbitError:
         a, b = _setting(start.v_d, gains_from), _setting(start.v_d, gains_to)
         x = homotopy(model, a, start.x_hat, b, 1, "the nearest candidate")[0]
-    return speed_point(model, start.v_d, gains_to, x)
+        return speed_point(model, start.v_d, gains_to, x)
+    if orbit.mono is None:
+        return speed_point(model, start.v_d, gains_to, orbit.x_hat)
+    fl, friction = analyse(orbit.mono), orbit.info.required_friction
+    return SpeedPoint(start.v_d, orbit.x_hat, orbit.mono, fl, friction)
 
 
 def first_candidate(model: str, speeds: Sequence[float], gains: Gains) -> Candidate:
@@ -216,18 +222,38 @@ class Designer:
             self.log(self.evaluations, cand)
         return cand
 
+    def excess_friction(self, cand: Candidate) -> float:
+        """How far the candidate's required friction exceeds :meth:`friction_cap`, summed over
+        the speeds (0 where it stays within)."""
+        return sum(
+            max(0.0, (p.required_friction or 0.0) - self.friction_cap(q))
+            for p, q in zip(cand.points, self.start.points, strict=True)
+        )
+
+    @staticmethod
+    def friction_cap(start: SpeedPoint) -> float:
+        """The required friction allowed at a speed: the MJCF's coefficient, or the start's
+        where that needs more (a stance the start already verified on MuJoCo)."""
+        return max(mjcf_friction(), start.required_friction or 0.0)
+
+    def score(self, cand: Candidate) -> float:
+        """What the optimiser minimises: J plus the excess friction (an exact penalty: a
+        no-slip stance that MuJoCo's friction cannot hold slips there, and the reference
+        model's multipliers stop describing it)."""
+        return cand.objective + self.excess_friction(cand)
+
     def objective(self, y: np.ndarray) -> float:
-        return self.evaluate(y).objective
+        return self.score(self.evaluate(y))
 
     def best(self) -> Candidate:
-        return min((c for _, c in self.archive), key=lambda c: c.objective)
+        return min((c for _, c in self.archive), key=self.score)
 
 
 def optimise(designer: Designer, max_evals: int, step: float = 0.1, restarts: int = 3) -> Candidate:
     """Nelder-Mead from the start, restarted from the best point with a fresh simplex (edge
     ``step`` in y, pointing inwards at a bound) while a restart improves J by 1e-4 or more."""
     y = designer.space.y(designer.start.gains)
-    best = designer.start.objective
+    best = designer.score(designer.start)
     n = len(y)
     for _ in range(restarts + 1):
         left = max_evals - designer.evaluations
@@ -242,9 +268,9 @@ def optimise(designer: Designer, max_evals: int, step: float = 0.1, restarts: in
             options={"initial_simplex": simplex, "maxfev": left, "xatol": 1e-3, "fatol": 1e-4},
         )
         cand = designer.best()
-        if cand.objective > best - 1e-4:
+        if designer.score(cand) > best - 1e-4:
             break
-        best, y = cand.objective, designer.space.y(cand.gains)
+        best, y = designer.score(cand), designer.space.y(cand.gains)
     return designer.best()
 
 
