@@ -87,4 +87,3 @@ def test_optimiser_is_deterministic_and_improves(start: design.SpeedPoint) -> No
     # 12 evaluations in (P_Pi, D_r) lower J measurably (the controlled pair's sensitivity to
     # ln P_Pi is about -0.3)
     assert a.objective < start.worst - 0.01
-
