@@ -3,6 +3,8 @@ optimiser's determinism, and the committed designed gains against an independent
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -12,7 +14,7 @@ from analysis.floquet import ANALYSED_COORDS
 from analysis.gait_continuation import orbit_at
 from analysis.gait_family import Setting
 from analysis.poincare import X_A
-from mjhop.params import GAIN_NAMES, Gains, SettingError
+from mjhop.params import GAIN_NAMES, Gains, SettingError, asset, load_gains
 
 V_D = 0.3
 
@@ -87,3 +89,20 @@ def test_optimiser_is_deterministic_and_improves(start: design.SpeedPoint) -> No
     # 12 evaluations in (P_Pi, D_r) lower J measurably (the controlled pair's sensitivity to
     # ln P_Pi is about -0.3)
     assert a.objective < start.worst - 0.01
+
+
+def test_committed_design_against_an_independent_solve() -> None:
+    """The designed gains file's recorded J, recomputed by homotopy from the default orbit at
+    each speed (not the design's chain of candidates), beats the paper's gains."""
+    path = asset("gains_designed.json")
+    gains = load_gains(path)
+    note = json.loads(path.read_text())["note"]
+    changes = {k: v for k, v in gains.as_dict().items() if v != getattr(Gains(), k)}
+    worst = 0.0
+    for v in note["speeds"]:
+        x = orbit_at("reference", Setting(v, changes))[0]
+        worst = max(worst, design.speed_point("reference", v, gains, x).worst)
+    # the orbits agree to ~1e-7 (test above) and |mu| is well conditioned (no defective pair
+    # at the design): |mu| to ~1e-6
+    assert worst == pytest.approx(note["J_after"], abs=1e-5)
+    assert worst < note["J_before"] - 0.1
