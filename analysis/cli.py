@@ -43,6 +43,7 @@ from analysis.branch_figures import branch_diagram, stability_chart
 from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
 from analysis.converge import ladder
+from analysis.design import OBJECTIVES
 from analysis.figures import (
     FigureError,
     add_figure_parser,
@@ -526,10 +527,11 @@ def cmd_design(args: argparse.Namespace) -> int:
         best = designer.score(designer.best())
         score = designer.score(cand)
         tail = f" {cand.gains.as_dict()}" if score <= best else ""
-        print(f"design: evaluation {n}: J = {cand.objective:.6f}, with the friction excess "
+        print(f"design: evaluation {n}: J = {cand.objective:.6f}, objective "
+              f"{designer.value(cand):.6f}, with the friction excess "
               f"{score:.6f} (best {best:.6f}){tail}", file=sys.stderr)  # fmt: skip
 
-    designer = design.Designer(space, start, log=log)
+    designer = design.Designer(space, start, log=log, objective_name=args.objective)
     t0 = time.perf_counter()
     best = design.optimise(designer, args.max_evals, restarts=args.restarts)
     seconds = time.perf_counter() - t0
@@ -544,6 +546,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         "bounds": {n: [design.BOUNDS[n].lo, design.BOUNDS[n].hi] for n in names},
         "J_before": start.objective,
         "J_after": best.objective,
+        "objective_before": designer.value(designer.start),
+        "objective_after": designer.value(best),
+        "gsn_before": list(designer.start.gsn),
+        "gsn_after": list(best.gsn),
         "friction_excess_after": designer.excess_friction(best),
         "required_friction": {
             "before": [p.required_friction for p in start.points],
@@ -716,8 +722,10 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--speeds", type=_speeds, required=True, help="LOW:HIGH:N in m/s")
     de.add_argument("--gains", dest="names", metavar="NAME,...",
                     help="the gains to design (default: all ten)")  # fmt: skip
-    de.add_argument("--objective", choices=("spectral",), default="spectral",
-                    help="spectral: the worst nontrivial |mu| (eq. 28)")  # fmt: skip
+    de.add_argument("--objective", choices=OBJECTIVES, default="spectral",
+                    help="spectral: the worst nontrivial |mu| (eq. 28); gsn: the worst gait "
+                    "sensitivity norm of the speed (ground step, push) relative to the "
+                    "start's")  # fmt: skip
     de.add_argument("--start", type=gains_file, metavar="FILE",
                     help="a gains file to start from (default: the paper's gains)")  # fmt: skip
     de.add_argument("--max-evals", type=positive_int, default=400,

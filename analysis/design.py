@@ -31,12 +31,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
 from scipy.optimize import minimize
 
+from analysis import gsn
 from analysis.floquet import ANALYSED_COORDS, Floquet, analyse
 from analysis.gait_continuation import homotopy, orbit_at
 from analysis.gait_family import Setting, build_map, mjcf_friction
@@ -48,6 +49,8 @@ from mjhop.params import GAIN_NAMES, Gains, SettingError
 STATE_NAMES = ("x_A", "z_A", "th1", "th12", "th23", "th_r", "xdot_A", "zdot_A", "th1dot",
                "th12dot", "th23dot", "th_rdot", "K_v")  # fmt: skip
 NONTRIVIAL = ("controlled", "internal")
+#: The objectives ``design`` offers: ``spectral`` (J above) and ``gsn`` (:func:`speed_gsn`).
+OBJECTIVES = ("spectral", "gsn")
 
 
 @dataclass(frozen=True)
@@ -146,6 +149,8 @@ class Candidate:
     gains: Gains
     points: tuple[SpeedPoint, ...] = ()
     failure: str = ""
+    #: Per speed, :func:`speed_gsn` (filled for the ``gsn`` objective only).
+    gsn: tuple[dict[str, float], ...] = ()
 
     @property
     def objective(self) -> float:
@@ -181,6 +186,19 @@ def continue_point(model: str, start: SpeedPoint, gains_from: Gains, gains_to: G
     return SpeedPoint(start.v_d, orbit.x_hat, orbit.mono, fl, friction)
 
 
+def speed_gsn(point: SpeedPoint, gains: Gains) -> dict[str, float]:
+    """The gait sensitivity norm (Hobbelen and Wisse; :mod:`analysis.gsn`) of the stride's mean
+    speed, the quantity the speed loop (18)-(22) holds, for a unit ground step (m/s per m) and a
+    unit push on the upper body (m/s per N s), on the reference model's linearised stride map
+    at the point's orbit."""
+    model = build_map("reference", _setting(point.v_d, gains))
+    assert isinstance(model, gsn.ReferenceModel)
+    orbit = periodic_orbit(model, point.x_hat, settle_tols=(math.inf,), workers=1)
+    lin = gsn.linear_stride_map(model, orbit)
+    k = gsn.INDICATORS.index("speed")
+    return {d: float(lin.gsn(d)[k]) for d in gsn.DISTURBANCES}
+
+
 def first_candidate(model: str, speeds: Sequence[float], gains: Gains) -> Candidate:
     """The start: the orbits at ``gains`` by homotopy from the known default-gain orbits."""
     changes = {k: v for k, v in gains.as_dict().items() if v != getattr(Gains(), k)}
@@ -201,9 +219,29 @@ class Designer:
     log: Callable[[int, Candidate], None] | None = None
     archive: list[tuple[np.ndarray, Candidate]] = field(default_factory=list)
     evaluations: int = 0
+    objective_name: str = "spectral"
 
     def __post_init__(self) -> None:
+        if self.objective_name not in OBJECTIVES:
+            raise SettingError(
+                f"objective {self.objective_name!r}: choose one of {', '.join(OBJECTIVES)}"
+            )
+        self.start = self._with_gsn(self.start)
         self.archive.append((self.space.y(self.start.gains), self.start))
+
+    def _with_gsn(self, cand: Candidate) -> Candidate:
+        """The candidate with its GSN per speed, for the ``gsn`` objective (else as it is)."""
+        if self.objective_name != "gsn" or not cand.points or cand.gsn:
+            return cand
+        return replace(cand, gsn=tuple(speed_gsn(p, cand.gains) for p in cand.points))
+
+    def value(self, cand: Candidate) -> float:
+        """The objective of a candidate. ``spectral``: J. ``gsn``: the worst over the speeds and
+        both disturbances of the speed's GSN relative to the start's (1 at the start), +inf
+        where some gait is not stable (J >= 1: its GSN is unbounded)."""
+        if self.objective_name == "spectral" or cand.objective >= 1.0:
+            return cand.objective if self.objective_name == "spectral" else math.inf
+        return max(g[d] / g0[d] for g, g0 in zip(cand.gsn, self.start.gsn, strict=True) for d in g)
 
     def nearest(self, y: np.ndarray) -> Candidate:
         return min(self.archive, key=lambda item: float(np.sum((item[0] - y) ** 2)))[1]
@@ -213,7 +251,7 @@ class Designer:
         near = self.nearest(y)
         try:
             points = tuple(continue_point(self.model, p, near.gains, gains) for p in near.points)
-            cand = Candidate(gains, points)
+            cand = self._with_gsn(Candidate(gains, points))
             self.archive.append((self.space.y(gains), cand))
         except NoOrbitError as exc:
             cand = Candidate(gains, failure=str(exc))
@@ -240,7 +278,7 @@ class Designer:
         """What the optimiser minimises: J plus the excess friction (an exact penalty: a
         no-slip stance that MuJoCo's friction cannot hold slips there, and the reference
         model's multipliers stop describing it)."""
-        return cand.objective + self.excess_friction(cand)
+        return self.value(cand) + self.excess_friction(cand)
 
     def objective(self, y: np.ndarray) -> float:
         return self.score(self.evaluate(y))

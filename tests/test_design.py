@@ -106,3 +106,30 @@ def test_committed_design_against_an_independent_solve() -> None:
     # at the design): |mu| to ~1e-6
     assert worst == pytest.approx(note["J_after"], abs=1e-5)
     assert worst < note["J_before"] - 0.1
+
+
+def test_gsn_objective_is_the_robustness_gsn(start: design.SpeedPoint) -> None:
+    """The ``gsn`` objective's speed GSN at the design's continued orbit equals the GSN of
+    :mod:`analysis.gsn` at the orbit found from the drop (two orbit paths; both Newton-converged
+    to 1e-9, and the GSN is a smooth function of the orbit, so they agree to ~1e-7 of it)."""
+    from analysis import gsn
+    from analysis.reference.hybrid import ReferenceModel
+
+    got = design.speed_gsn(start, Gains())
+    model = ReferenceModel.load(V_D)
+    lin = gsn.linear_stride_map(model, gsn.reference_orbit(V_D, model))
+    k = gsn.INDICATORS.index("speed")
+    for d in gsn.DISTURBANCES:
+        want = float(lin.gsn(d)[k])
+        assert want > 0 and abs(got[d] - want) < 1e-6 * want, (d, got[d], want)
+
+
+def test_gsn_objective_is_relative_to_the_start(start: design.SpeedPoint) -> None:
+    cand = design.Candidate(Gains(), (start,))
+    designer = design.Designer(design.Space(("P_sigma",), Gains()), cand, objective_name="gsn")
+    assert designer.value(designer.start) == 1.0  # x / x for finite positive x
+    moved = designer.evaluate(designer.space.y(Gains().with_(P_sigma=0.15)))
+    ratio = [moved.gsn[0][d] / designer.start.gsn[0][d] for d in moved.gsn[0]]
+    assert designer.value(moved) == max(ratio) and max(ratio) != 1.0
+    with pytest.raises(SettingError, match="objective 'hinf'"):
+        design.Designer(design.Space(("P_sigma",), Gains()), cand, objective_name="hinf")
