@@ -1,0 +1,133 @@
+"""The environment's configuration, validated in one place: :class:`EnvConfig`.
+
+Every argument of :class:`mjhop.env.HopperEnv` lands here; a bad value raises ``ValueError``
+naming the value and what is allowed, before anything is built.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from mjhop.gait import ORBITS_JSON
+from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
+from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains
+
+ControlMode = Literal["residual", "torque", "speed"]
+CONTROL_MODES: tuple[str, ...] = ("residual", "torque", "speed")
+TASKS: tuple[str, ...] = tuple(TASK_TYPES)
+RENDER_MODES: tuple[str, ...] = ("human", "rgb_array", "depth_array")
+
+#: Default time per env step in the torque modes (s): 100 MuJoCo steps at dt = 1e-4.
+DEFAULT_CONTROL_DT = 0.01
+#: Time per env step assumed in "speed" mode (s); the gait's period is 0.216-0.28 s.
+NOMINAL_STRIDE_PERIOD = 0.27
+#: Torque per unit action (N m) on (th12, th23, th_r) in "residual" mode; in "torque" mode the
+#: default is the motors' torque limits (the MJCF's ``ctrlrange``), so the box maps onto them.
+RESIDUAL_TORQUE_SCALE = (40.0, 40.0, 25.0)
+DEFAULT_SIZE = 480
+
+
+def speed_range(target: Any, what: str) -> tuple[float, float]:
+    """(low, high) of a target speed or range, checked against SUPPORTED_SPEEDS."""
+    lo_ok, hi_ok = SUPPORTED_SPEEDS
+    if isinstance(target, (int, float, np.floating, np.integer)):
+        low = high = float(target)
+    else:
+        try:
+            low, high = (float(x) for x in target)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{what}={target!r} must be a speed in m/s or a (low, high) range"
+            ) from None
+    if not (math.isfinite(low) and math.isfinite(high)) or low > high:
+        raise ValueError(f"{what}={target!r} must be finite with low <= high")
+    if low < lo_ok or high > hi_ok:
+        raise ValueError(
+            f"{what}={target!r} m/s is outside the supported speed range "
+            f"[{lo_ok}, {hi_ok}] m/s (mjhop.params.SUPPORTED_SPEEDS)"
+        )
+    return low, high
+
+
+def _choice(name: str, value: Any, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r}: choose one of {', '.join(allowed)}")
+
+
+def _non_negative(name: str, value: float) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name}={value!r} must be a finite, non-negative number")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The validated arguments of :class:`mjhop.env.HopperEnv` (see its docstring)."""
+
+    target_speed: tuple[float, float] = SUPPORTED_SPEEDS
+    control: str = "residual"
+    task: str = "track"
+    control_dt: float = DEFAULT_CONTROL_DT
+    xml_file: Path = MODEL_XML
+    reset_noise_scale: float = 5e-3
+    render_mode: str | None = None
+    width: int = DEFAULT_SIZE
+    height: int = DEFAULT_SIZE
+    camera: str | int | None = None
+    gains: Gains = field(default_factory=Gains)
+    torque_scale: tuple[float, float, float] | None = None
+    normalize_action: bool = False
+    scale_observation: bool = False
+    healthy_reward: float = 0.1
+    track_weight: float = 1.0
+    ctrl_cost_weight: float = 0.05
+    exclude_current_positions_from_observation: bool = True
+    orbits_file: Path | None = ORBITS_JSON
+
+    @classmethod
+    def from_kwargs(cls, **kw: Any) -> EnvConfig:
+        """Check and normalise the constructor's arguments (one-line ``ValueError``s)."""
+        _choice("control", kw["control"], CONTROL_MODES)
+        _choice("task", kw["task"], TASKS)
+        if kw["render_mode"] is not None and kw["render_mode"] not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode={kw['render_mode']!r}: choose None or one of {', '.join(RENDER_MODES)}"
+            )
+        for name in ("reset_noise_scale", "healthy_reward", "track_weight", "ctrl_cost_weight"):
+            kw[name] = _non_negative(name, kw[name])
+        if kw["target_speed"] is None:
+            kw["target_speed"] = SCHEDULE_RANGE if kw["task"] == "schedule" else SUPPORTED_SPEEDS
+        kw["target_speed"] = speed_range(kw["target_speed"], "target_speed")
+        gains = kw["gains"]
+        kw["gains"] = Gains().with_(**gains) if isinstance(gains, Mapping) else gains or Gains()
+        kw["xml_file"] = Path(kw["xml_file"]) if kw["xml_file"] is not None else MODEL_XML
+        if kw["orbits_file"] is not None:
+            kw["orbits_file"] = Path(kw["orbits_file"])
+        kw["torque_scale"] = _torque_scale(kw["torque_scale"])
+        width, height = kw["width"], kw["height"]
+        if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+            raise ValueError(f"width={width!r}, height={height!r} must be positive integers")
+        if kw["normalize_action"] and kw["control"] != "speed":
+            raise ValueError(
+                "normalize_action=True applies to control='speed' (the torque modes' action "
+                "box is already Box(-1, 1))"
+            )
+        return cls(**kw)
+
+
+def _torque_scale(scale: float | Sequence[float] | None) -> tuple[float, float, float] | None:
+    if scale is None:
+        return None
+    try:
+        arr = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
+    except (TypeError, ValueError):
+        raise ValueError(f"torque_scale={scale!r} must be one or three numbers (N m)") from None
+    if not (np.all(np.isfinite(arr)) and np.all(arr > 0)):
+        raise ValueError(f"torque_scale={scale!r} must be positive and finite")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))

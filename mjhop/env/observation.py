@@ -1,0 +1,83 @@
+"""The observation of ``mjhop/Hopper-v0`` and its optional scaling (``scale_observation=True``).
+
+The raw observation is 14 numbers (15 with ``exclude_current_positions_from_observation=False``,
+which prepends x_A). With ``scale_observation=True`` every entry becomes
+``(o - centre) / scale``, where centre and scale are the mid-point and half-width of the entry's
+range over the periodic gaits of the supported speeds (every MuJoCo step of two strides on each
+orbit of ``assets/orbits.json``), rounded: on the gaits every scaled entry lies in about
+[-1, 1]. (Alternatively wrap the raw env in ``gymnasium.wrappers.NormalizeObservation``.)
+
+===  ==========  =================================================  =====  ======  =====
+idx  name        meaning                                            unit   centre  scale
+===  ==========  =================================================  =====  ======  =====
+0    z_A         tiptoe height                                      m      0.023   0.023
+1    th1         foot angle from the horizontal                     rad    2.26    0.17
+2    th12        ankle angle (relative)                             rad    -1.03   0.14
+3    th23        knee angle (relative)                              rad    0.33    0.14
+4    th_r        reaction-wheel angle (relative to the thigh)       rad    0.26    0.55
+5    xdot_A      tiptoe horizontal velocity                         m/s    0.21    2.2
+6    zdot_A      tiptoe vertical velocity                           m/s    1.0     2.0
+7    th1dot      angular velocity of th1                            rad/s  5.3     11.6
+8    th12dot     angular velocity of th12                           rad/s  -6.1    12.8
+9    th23dot     angular velocity of th23                           rad/s  -3.3    10.3
+10   th_rdot     angular velocity of th_r                           rad/s  1.5     6.4
+11   phase       0 flight, 1 stance (the simulator's located phase) -      0.5     0.5
+12   K_v         the speed loop's gain (eq. 14), updated at lift-off m      0.006   0.089
+13   v_target    the current target speed                           m/s    0       0.65
+===  ==========  =================================================  =====  ======  =====
+
+x_A (first, when included) is scaled by centre 0, scale 1 m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Bound of the raw observation box for the state entries (x_A excepted) and K_v: far outside
+#: the healthy ranges, so only a blown-up state reaches it.
+OBS_BOUND = 1e3
+#: Raw observation bound for x_A (m).
+X_A_BOUND = 1e6
+
+#: (centre, scale) of the entries z_A ... v_target (see the table above).
+GAIT_SCALES: tuple[tuple[float, float], ...] = (
+    (0.023, 0.023),
+    (2.26, 0.17),
+    (-1.03, 0.14),
+    (0.33, 0.14),
+    (0.26, 0.55),
+    (0.21, 2.2),
+    (1.0, 2.0),
+    (5.3, 11.6),
+    (-6.1, 12.8),
+    (-3.3, 10.3),
+    (1.5, 6.4),
+    (0.5, 0.5),
+    (0.006, 0.089),
+    (0.0, 0.65),
+)
+X_A_SCALE = (0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ObservationScale:
+    """The affine map from the raw observation to the one handed out (identity when off)."""
+
+    centre: np.ndarray
+    scale: np.ndarray
+    enabled: bool
+
+    @classmethod
+    def for_layout(cls, exclude_x: bool, enabled: bool) -> ObservationScale:
+        rows = GAIT_SCALES if exclude_x else (X_A_SCALE, *GAIT_SCALES)
+        table = np.array(rows)
+        return cls(table[:, 0], table[:, 1], enabled)
+
+    def apply(self, obs: np.ndarray) -> np.ndarray:
+        """The observation handed out (a new array)."""
+        if not self.enabled:
+            return np.array(obs, dtype=np.float64)
+        out: np.ndarray = (obs - self.centre) / self.scale
+        return out
