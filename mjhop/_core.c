@@ -16,6 +16,7 @@ typedef struct {
   double D_B, D_C, P, D, P_Pi, E0, P_E, P_r, D_r;
   double mass, tip_radius, liftoff_guard, rebound_window, slip_end_margin, hip_min, max_airborne;
   double airborne_height, omega_max;
+  double ground; /* the ground height h (m) under the tiptoe: z_A = h at touchdown */
   int root, site_B, site_C, site_D, check_every, ring_cap, spec, law_enabled;
 } hop_const;
 
@@ -112,19 +113,19 @@ static int flight_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   double z_A = d->qpos[1];
   if (z_A > s->toe_apex) s->toe_apex = z_A;
   if (cm[2] > s->com_apex) s->com_apex = cm[2];
-  if (!s->armed && z_A > 0.0 && cm[3] <= 0.0) {
+  if (!s->armed && z_A > c->ground && cm[3] <= 0.0) {
     s->armed = 1;
     mj_getState(m, d, cur, c->spec);
   }
   mj_step2(m, d);
-  return (s->armed && d->qpos[1] < 0.0) ? TOUCHDOWN : RUNNING;
+  return (s->armed && d->qpos[1] < c->ground) ? TOUCHDOWN : RUNNING;
 }
 
 static void track_stance(const mjData* d, const hop_const* c, hop_state* s, double* ring_t,
                          double* ring_s) {
   double t = d->time, z_A = d->qpos[1], zdot_A = d->qvel[1];
   if (t - s->t_touchdown <= c->rebound_window && zdot_A > s->rebound) s->rebound = zdot_A;
-  if (-z_A > s->penetration) s->penetration = -z_A;
+  if (c->ground - z_A > s->penetration) s->penetration = c->ground - z_A;
   double rolling = c->tip_radius * (d->qpos[2] - s->th1_td);
   double slip = fabs(d->qpos[0] - s->x_A_td + rolling);
   /* Samples older than the margin can no longer be within it of the lift-off. */
@@ -172,7 +173,7 @@ static int stance_step(const mjModel* m, mjData* d, const hop_const* c, hop_stat
   track_stance(d, c, s, ring_t, ring_s);
   /* The tiptoe clearly off the ground in the stance phase (thrown up off the nominal gait):
    * the stance ends here, as it does after an airborne time of max_airborne. */
-  if (d->qpos[1] > c->airborne_height) return AIRBORNE;
+  if (d->qpos[1] > c->ground + c->airborne_height) return AIRBORNE;
   /* A split stance: the soft contact lets go while the rigid contact would still push. */
   if (normal_force(d) > 0.0) {
     s->soft_lost = 0;
@@ -233,8 +234,8 @@ static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
     if (fabs(d->qvel[i]) > c->omega_max) return 1;
   int sites[3] = {c->site_B, c->site_C, c->site_D};
   for (int k = 0; k < 3; k++)
-    if (d->site_xpos[3 * sites[k] + 2] < 0.0) return 1;
-  return d->site_xpos[3 * c->site_D + 2] < c->hip_min;
+    if (d->site_xpos[3 * sites[k] + 2] < c->ground) return 1;
+  return d->site_xpos[3 * c->site_D + 2] < c->ground + c->hip_min;
 }
 
 /* The torque motor j applied in the step that ended here: its control within the torque

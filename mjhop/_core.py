@@ -34,7 +34,7 @@ class HopConst(ctypes.Structure):
         for name in (
             "D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r", "mass", "tip_radius",
             "liftoff_guard", "rebound_window", "slip_end_margin", "hip_min", "max_airborne",
-            "airborne_height", "omega_max",
+            "airborne_height", "omega_max", "ground",
         )
     ] + [
         (name, ctypes.c_int)

@@ -76,7 +76,7 @@ AIRBORNE_HEIGHT = 5e-4
 #: ankle at touchdown).
 OMEGA_MAX = 100.0
 SLIP_END_MARGIN = 0.005
-#: A fall: the hip D below this height (m), or the ankle, knee or hip below the ground.
+#: A fall: the hip D less than this (m) above the ground, or the ankle, knee or hip below it.
 HIP_MIN_HEIGHT = 0.4
 #: Fall and finiteness checks run every this many steps (1 ms at dt = 1e-4).
 CHECK_EVERY = 10
@@ -251,7 +251,12 @@ class Simulator:
             ring_cap=int(SLIP_END_MARGIN / self.dt) + 16,
             spec=int(STATE_SPEC),
             law_enabled=1,
+            ground=0.0,
         )
+        self._floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        if self._floor < 0:
+            raise ValueError("the model needs a geom 'floor' (see hopper.xml)")
+        self._floor_z0 = float(self.model.geom_pos[self._floor, 2])
         self.gains = gains if gains is not None else Gains()
         self.v_d = v_d
         n = mujoco.mj_stateSize(self.model, STATE_SPEC)
@@ -349,6 +354,23 @@ class Simulator:
         if values != list(self.ev.extra):
             self.ev.extra[:] = values
             self.ev.controls_changed = 1
+
+    @property
+    def ground_height(self) -> float:
+        """The height h (m) of the ground under the tiptoe (default 0): touchdown is at z_A = h
+        (eq. 4 with the guard moved), and the stance-end, below-ground and hip-height rules are
+        measured from it. MuJoCo's floor geom moves with it. The control law is not told: E in
+        eq. (17) keeps MuJoCo's potential energy from z = 0, so a step is a disturbance. A
+        setting like ``extra_torque``: kept by :meth:`reset`, not part of a :class:`Snapshot`."""
+        return float(self._const.ground)
+
+    @ground_height.setter
+    def ground_height(self, h: float) -> None:
+        h = float(h)
+        if not math.isfinite(h):
+            raise ValueError(f"ground_height={h!r} must be a finite height in m")
+        self._const.ground = h
+        self.model.geom_pos[self._floor, 2] = self._floor_z0 + h
 
     def applied_torques(self) -> np.ndarray:
         """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
@@ -657,11 +679,11 @@ class Simulator:
             ev.toe_apex = z_A
         if z_G > ev.com_apex:
             ev.com_apex = z_G
-        if not ev.armed and z_A > 0.0 and zdot_G <= 0.0:
+        if not ev.armed and z_A > self._const.ground and zdot_G <= 0.0:
             ev.armed = 1
             mujoco.mj_getState(m, d, cur, STATE_SPEC)
         mujoco.mj_step2(m, d)
-        return _TOUCHDOWN if ev.armed and d.qpos[1] < 0.0 else _RUNNING
+        return _TOUCHDOWN if ev.armed and d.qpos[1] < self._const.ground else _RUNNING
 
     def _py_stance_step(self) -> int:
         m, d, ev = self.model, self.data, self.ev
@@ -674,7 +696,7 @@ class Simulator:
         if not guarded and self._rigid_normal_force() <= 0.0:
             return _LIFTOFF_HERE if ev.controls_changed else _LIFTOFF
         self._py_track_stance()
-        if d.qpos[1] > AIRBORNE_HEIGHT:  # thrown off the ground: the stance ends here
+        if d.qpos[1] > self._const.ground + AIRBORNE_HEIGHT:  # thrown off: the stance ends here
             return _AIRBORNE
         if self._normal_force() > 0.0:
             ev.soft_lost = 0
@@ -695,8 +717,9 @@ class Simulator:
         t, z_A, zdot_A = d.time, d.qpos[1], d.qvel[1]
         if t - ev.t_touchdown <= REBOUND_WINDOW and zdot_A > ev.rebound:
             ev.rebound = zdot_A
-        if -z_A > ev.penetration:
-            ev.penetration = -z_A
+        h = self._const.ground
+        if h - z_A > ev.penetration:
+            ev.penetration = h - z_A
         rolling = self.params.tip_radius * (d.qpos[2] - ev.th1_td)
         slip = abs(d.qpos[0] - ev.x_A_td + rolling)
         ring_t, ring_s, cap = self._ring[0], self._ring[1], self._const.ring_cap
@@ -726,7 +749,8 @@ class Simulator:
         if np.abs(d.qvel[2:]).max() > OMEGA_MAX:
             return True
         z = d.site_xpos[[self._const.site_B, self._const.site_C, self._const.site_D], 2]
-        return bool(z.min() < 0.0 or z[2] < HIP_MIN_HEIGHT)
+        h = self._const.ground
+        return bool(z.min() < h or z[2] < h + HIP_MIN_HEIGHT)
 
     # ---- event location, shared by both backends
     def _controlled_step(self, h: float | None = None) -> None:
@@ -745,14 +769,16 @@ class Simulator:
             m.opt.timestep = self.dt
 
     def _land_touchdown(self) -> None:
-        """F2G (eq. 4): shorten the step that crossed z_A = 0 to end at z_A = TOUCHDOWN_TARGET."""
+        """F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at
+        z_A = h + TOUCHDOWN_TARGET."""
         m, d, ev = self.model, self.data, self.ev
-        if d.qpos[1] < TOUCHDOWN_TARGET:
+        target = self._const.ground + TOUCHDOWN_TARGET
+        if d.qpos[1] < target:
             a = float(d.qacc[1])
             mujoco.mj_setState(m, d, self._bufs[ev.flip], STATE_SPEC)
             z0, v0 = float(d.qpos[1]), float(d.qvel[1])
             # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
-            c = z0 - TOUCHDOWN_TARGET
+            c = z0 - target
             disc = v0 * v0 - 4.0 * a * c
             h = 2.0 * c / (-v0 + math.sqrt(max(disc, 0.0)))
             self._controlled_step(min(max(h, 0.0), self.dt))
@@ -891,13 +917,14 @@ class Simulator:
             )
         c = self._const
         for name, i in zip("BCD", (c.site_B, c.site_C, c.site_D)):
-            if d.site_xpos[i, 2] < 0.0:
+            if d.site_xpos[i, 2] < c.ground:
                 self.run_state.fall = Fall(
                     float(d.time), f"point {name} below the ground", "below_ground"
                 )
                 return
-        if d.site_xpos[c.site_D, 2] < HIP_MIN_HEIGHT:
-            self.run_state.fall = Fall(float(d.time), f"hip D below {HIP_MIN_HEIGHT} m", "hip_low")
+        if d.site_xpos[c.site_D, 2] < c.ground + HIP_MIN_HEIGHT:
+            reason = f"hip D less than {HIP_MIN_HEIGHT} m above the ground"
+            self.run_state.fall = Fall(float(d.time), reason, "hip_low")
             return
         for name, rate in zip(("th1", "th12", "th23", "th_r"), d.qvel[2:]):
             if abs(rate) > OMEGA_MAX:
