@@ -254,8 +254,9 @@ class Simulator:
             ground=0.0,
         )
         self._floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        if self._floor < 0:
-            raise ValueError("the model needs a geom 'floor' (see hopper.xml)")
+        self._wheel = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "wheel")
+        if self._floor < 0 or self._wheel < 0:
+            raise ValueError("the model needs a geom 'floor' and a body 'wheel' (see hopper.xml)")
         self._floor_z0 = float(self.model.geom_pos[self._floor, 2])
         self.gains = gains if gains is not None else Gains()
         self.v_d = v_d
@@ -371,6 +372,29 @@ class Simulator:
             raise ValueError(f"ground_height={h!r} must be a finite height in m")
         self._const.ground = h
         self.model.geom_pos[self._floor, 2] = self._floor_z0 + h
+
+    def apply_impulse(self, p_x: float) -> None:
+        """A horizontal impulse p_x (N s) on the upper body (the wheel, at its centre D), at once:
+        qdot += H^-1 J_D^T (p_x, 0, 0), with H and the Jacobian J_D of D at the current state.
+        In flight this changes the total horizontal momentum by exactly p_x. In stance the
+        tiptoe takes its share of the jump as a slip velocity, which MuJoCo's soft no-slip contact
+        then removes within its time constant (solref), as in any step; the stance goes on
+        unless the eq. (9) force at the new state is no longer positive, which is then a lift-off
+        at this instant (as after a torque change)."""
+        p_x = float(p_x)
+        if not math.isfinite(p_x):
+            raise ValueError(f"p_x={p_x!r} must be a finite impulse in N s")
+        m, d = self.model, self.data
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)  # H and the kinematics at the current state
+        jacp = np.zeros((3, m.nv))
+        mujoco.mj_jacBodyCom(m, d, jacp, None, self._wheel)
+        dq = np.empty((1, m.nv))
+        mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
+        d.qvel[:] += dq[0]
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)
+        self.ev.controls_changed = 1
 
     def applied_torques(self) -> np.ndarray:
         """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque

@@ -1,11 +1,16 @@
-"""Disturbances of the simulator: a ground height under the tiptoe."""
+"""The two disturbances of the simulator: a ground height under the tiptoe and a horizontal
+impulse on the upper body."""
 
 from __future__ import annotations
 
+import mujoco
+import numpy as np
 import pytest
-from margins import assert_within
+from margins import EPS, assert_within
 
+from mjhop.control import Phase
 from mjhop.params import standing_drop
+from mjhop.quantities import com_motion
 from mjhop.sim import TOUCHDOWN_TARGET, Event, Simulator
 
 BACKENDS = ["c", "python"]
@@ -56,7 +61,45 @@ def test_a_step_down_changes_both_backends_alike() -> None:
     assert sims["c"].x_hat().tobytes() == sims["python"].x_hat().tobytes()
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("p_x", [2.0, -0.5])
+def test_an_impulse_in_flight_changes_the_horizontal_momentum_by_p_x(
+    backend: str, p_x: float
+) -> None:
+    sim = _hopping(backend)
+    assert sim.phase is Phase.FLIGHT
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    P0 = sim.mass * com_motion(m, d).xdot_G
+    z_dot_before = com_motion(m, d).zdot_G
+    sim.apply_impulse(p_x)
+    P1 = sim.mass * com_motion(m, d).xdot_G
+    nv = m.nv
+    H_inv = np.empty((nv, nv))
+    mujoco.mj_solveM(m, d, H_inv, np.eye(nv))
+    # round-off of the solve H^-1 J^T p read back as a momentum: cond(H) eps (|P| + |p|)
+    tol = np.linalg.cond(H_inv) * EPS * (abs(P0) + abs(p_x))
+    assert_within(abs(P1 - P0 - p_x), tol, "momentum change - p_x")
+    # a horizontal impulse leaves the vertical momentum alone
+    assert_within(abs(com_motion(m, d).zdot_G - z_dot_before) * sim.mass, tol, "vertical")
+
+
+def test_an_impulse_in_stance_matches_between_backends() -> None:
+    x = []
+    for backend in BACKENDS:
+        sim = _hopping(backend)
+        _until(sim, Event.TOUCHDOWN)
+        sim.advance(sim.time + 0.05)
+        assert sim.phase is Phase.STANCE
+        sim.apply_impulse(1.0)
+        sim.run(2)
+        x.append(sim.x_hat().tobytes())
+    assert x[0] == x[1]
+
+
 def test_bad_disturbances_are_refused() -> None:
     sim = Simulator(backend="python")
     with pytest.raises(ValueError, match="ground_height=nan"):
         sim.ground_height = float("nan")
+    with pytest.raises(ValueError, match="p_x=inf"):
+        sim.apply_impulse(float("inf"))
