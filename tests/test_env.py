@@ -28,11 +28,12 @@ from mjhop.env import (
 )
 from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
+from mjhop.env.rewards import tolerance
+from mjhop.env.termination import TERMINATIONS
 from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
 
 ENV_ID = "mjhop/Hopper-v0"
 MODES = ("residual", "torque", "speed")
-TERMINATIONS = {"fall", "simulation_error", "state_out_of_range", "no_liftoff"}
 
 
 def make(**kwargs: Any) -> HopperEnv:
@@ -159,10 +160,9 @@ def test_observation_layout_and_info() -> None:
         assert not terminated and not truncated
         assert obs[11] == info["phase"] == int(env.sim.phase)
         assert obs[12] == env.sim.K_v
-        assert reward == pytest.approx(
-            info["reward_survive"] + info["reward_speed"] + info["reward_ctrl"]
-        )
-        assert info["reward_speed"] == pytest.approx(-10.0 * (info["x_velocity"] - 0.25) ** 2)
+        terms = info["reward_track"] + info["reward_survive"] + info["reward_ctrl"]
+        assert reward == terms  # the same three additions
+        assert info["reward_track"] == tolerance(info["x_velocity"] - 0.25)
         if "stride" in info:
             strides.append(info["stride"])
             assert info["stride"]["index"] == info["n_strides"]
@@ -469,8 +469,8 @@ def test_vector_env_matches_single_envs(mode: str) -> None:
 @pytest.mark.parametrize("mode", ["residual", "torque", "speed"])
 def test_random_actions(mode: str) -> None:
     """20 episodes of up to 1000 steps (40 strides in speed mode): no exception, finite
-    observations in the box, and every episode truncated or ended by a fall, never by a
-    simulator failure (bench/robustness.py runs 1000 seeds per mode and action distribution)."""
+    observations in the box, and every episode truncated or ended by a fall or an
+    unhealthy state, never by a simulator failure (bench/robustness.py runs 1000 seeds per mode and action distribution)."""
     steps = 40 if mode == "speed" else 1000
     env = gym.make(ENV_ID, control=mode, max_episode_steps=steps)
     env.action_space.seed(0)
@@ -482,8 +482,10 @@ def test_random_actions(mode: str) -> None:
             assert np.all(np.isfinite(obs)) and obs in env.observation_space
             assert math.isfinite(reward)
             if terminated:
-                assert info["termination"] == "fall", info
-                assert info["termination_detail"].split(":")[0] in FALL_KINDS
+                assert info["termination"] in ("fall", "unhealthy"), info
+                if info["termination"] == "fall":
+                    assert info["fall_kind"] in FALL_KINDS
+                    assert info["termination_detail"].split(":")[0] == info["fall_kind"]
                 ends[info["termination"]] += 1
                 break
             assert "termination" not in info
@@ -527,14 +529,14 @@ def test_non_finite_or_out_of_range_state_terminates(
     obs, _, terminated, _, info = env.step(np.zeros(3, np.float32))
     assert terminated and np.all(np.isfinite(obs)) and obs in env.observation_space
     finite = bool(np.all(np.isfinite(bad)))
-    assert info["termination"] == ("state_out_of_range" if finite else "simulation_error")
+    assert info["termination"] == ("unhealthy" if finite else "simulation_error")
     if not finite:
         assert np.array_equal(obs, obs0)  # the last finite observation
 
 
-def test_full_torques_end_in_a_fall() -> None:
-    """The torque limits at full scale throw the light foot round: a runaway-joint fall, with
-    a finite observation, not a solver failure."""
+def test_full_torques_end_unhealthy() -> None:
+    """The torque limits at full scale throw the light foot round: the hinge-rate range ends
+    the episode (long before the simulator's runaway fall), with a finite observation."""
     env = make(control="torque")
     env.reset(seed=0)
     for _ in range(200):
@@ -542,8 +544,8 @@ def test_full_torques_end_in_a_fall() -> None:
         assert np.all(np.isfinite(obs)) and obs in env.observation_space
         if terminated:
             break
-    assert terminated and info["termination"] == "fall"
-    assert info["termination_detail"].startswith("runaway: joint")
+    assert terminated and info["termination"] == "unhealthy"
+    assert info["termination_detail"].startswith("hinge rate")
 
 
 def test_torque_scale_beyond_the_limits_is_refused() -> None:
@@ -551,15 +553,19 @@ def test_torque_scale_beyond_the_limits_is_refused() -> None:
         make(control="torque", torque_scale=(501.0, 1.0, 1.0))
 
 
-def test_fall_terminates() -> None:
-    env = make(control="torque")  # no law: the hopper collapses
+def test_a_fall_of_the_simulator_terminates() -> None:
+    """v_d stepped from 0 to 0.65 m/s (the speed loop overshoots; see the schedule task's
+    range): the leg collapses inside a stride, which the simulator reports as a fall."""
+    env = make(control="speed", target_speed=0.0)
     env.reset(seed=0)
-    for _ in range(200):
-        _, reward, terminated, _, info = env.step(np.zeros(3, np.float32))
+    for _ in range(40):
+        _, reward, terminated, _, info = env.step(np.array([0.65], np.float32))
         if terminated:
             break
     assert terminated and info["termination"] == "fall"
-    assert info["reward_survive"] == 0.0
+    assert info["fall_kind"] in FALL_KINDS
+    assert info["termination_detail"].startswith(f"{info['fall_kind']}: ")
+    assert info["reward_survive"] == info["reward_track"] == 0.0
 
 
 # ---------------------------------------------------------------------------- errors
