@@ -75,6 +75,13 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=2, help="parallel training envs")
     ap.add_argument("--episodes", type=int, default=20, help="held-out evaluation episodes")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--log-std-init",
+        type=float,
+        default=-1.0,
+        help="initial log standard deviation of the Gaussian policy (SB3's default 0 is a "
+        "residual of +-100 %% of torque_scale, which mostly shakes the gait)",
+    )
     ap.add_argument("--save", help="write the trained policy here (.zip)")
     ap.add_argument("--verbose", action="store_true", help="SB3's training log")
     args = ap.parse_args()
@@ -89,13 +96,23 @@ def main() -> None:
 
     t0 = time.perf_counter()
     venv = make_vec_env(lambda: make_env(args.task), n_envs=args.envs, seed=args.seed)
-    model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=int(args.verbose))
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        seed=args.seed,
+        device="cpu",
+        verbose=int(args.verbose),
+        policy_kwargs={"log_std_init": args.log_std_init},
+    )
     model.learn(total_timesteps=args.steps, progress_bar=False)
     train_wall = time.perf_counter() - t0
     venv.close()
     if args.save:
         model.save(args.save)
-    print(f"task {args.task}: PPO, {args.steps} steps on {args.envs} envs, {train_wall:.0f} s")
+    print(
+        f"task {args.task}: PPO (log_std_init {args.log_std_init}), {args.steps} steps on "
+        f"{args.envs} envs, {train_wall:.0f} s"
+    )
 
     def trained(obs: np.ndarray) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=True)

@@ -26,10 +26,9 @@ from mjhop.env import (
     HopperEnv,
     load_gait_table,
 )
+from mjhop.env.rewards import tolerance
 from mjhop.gait import ORBITS_JSON, GaitTable, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
-from mjhop.env.rewards import tolerance
-from mjhop.env.termination import TERMINATIONS
 from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
 
 ENV_ID = "mjhop/Hopper-v0"
@@ -470,7 +469,8 @@ def test_vector_env_matches_single_envs(mode: str) -> None:
 def test_random_actions(mode: str) -> None:
     """20 episodes of up to 1000 steps (40 strides in speed mode): no exception, finite
     observations in the box, and every episode truncated or ended by a fall or an
-    unhealthy state, never by a simulator failure (bench/robustness.py runs 1000 seeds per mode and action distribution)."""
+    unhealthy state, never by a simulator failure (bench/robustness.py runs 1000 seeds per
+    mode and action distribution)."""
     steps = 40 if mode == "speed" else 1000
     env = gym.make(ENV_ID, control=mode, max_episode_steps=steps)
     env.action_space.seed(0)

@@ -14,8 +14,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mjhop.gait import ORBITS_JSON
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
+from mjhop.gait import ORBITS_JSON
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains
 
 ControlMode = Literal["residual", "torque", "speed"]
@@ -95,10 +95,10 @@ class EnvConfig:
         """Check and normalise the constructor's arguments (one-line ``ValueError``s)."""
         _choice("control", kw["control"], CONTROL_MODES)
         _choice("task", kw["task"], TASKS)
-        if kw["render_mode"] is not None and kw["render_mode"] not in RENDER_MODES:
-            raise ValueError(
-                f"render_mode={kw['render_mode']!r}: choose None or one of {', '.join(RENDER_MODES)}"
-            )
+        mode = kw["render_mode"]
+        if mode is not None and mode not in RENDER_MODES:
+            allowed = ", ".join(RENDER_MODES)
+            raise ValueError(f"render_mode={mode!r}: choose None or one of {allowed}")
         for name in ("reset_noise_scale", "healthy_reward", "track_weight", "ctrl_cost_weight"):
             kw[name] = _non_negative(name, kw[name])
         if kw["target_speed"] is None:
