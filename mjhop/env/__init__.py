@@ -6,7 +6,8 @@ fall detection) and follows Gymnasium's ``Hopper-v5`` in naming and behaviour wh
 
 The package: :mod:`~mjhop.env.config` (the arguments, validated in :class:`EnvConfig`),
 :mod:`~mjhop.env.observation` (layout and scales), :mod:`~mjhop.env.rewards`,
-:mod:`~mjhop.env.termination`, :mod:`~mjhop.env.tasks` and :mod:`~mjhop.env.hopper` (the class).
+:mod:`~mjhop.env.termination`, :mod:`~mjhop.env.tasks`, :mod:`~mjhop.env.rendering` and
+:mod:`~mjhop.env.hopper` (the class).
 
 Control modes (``control=``)
 ----------------------------
@@ -91,26 +92,35 @@ the first frame sets ``MUJOCO_GL=egl`` unless a backend was chosen). ``camera``:
 from mjhop.env.config import (
     CONTROL_MODES,
     DEFAULT_CONTROL_DT,
+    DEFAULT_SIZE,
     NOMINAL_STRIDE_PERIOD,
     RENDER_MODES,
     RESIDUAL_TORQUE_SCALE,
     TASKS,
+    ControlMode,
     EnvConfig,
 )
 from mjhop.env.hopper import SPEED_ACTION_BOUND, HopperEnv, load_gait_table
+from mjhop.env.observation import X_A_BOUND
+from mjhop.env.rendering import DEFAULT_CAMERA_CONFIG, display_available
 from mjhop.env.termination import TERMINATIONS, Termination
 
 __all__ = [
     "CONTROL_MODES",
+    "DEFAULT_CAMERA_CONFIG",
     "DEFAULT_CONTROL_DT",
+    "DEFAULT_SIZE",
     "NOMINAL_STRIDE_PERIOD",
     "RENDER_MODES",
     "RESIDUAL_TORQUE_SCALE",
     "SPEED_ACTION_BOUND",
     "TASKS",
     "TERMINATIONS",
+    "X_A_BOUND",
+    "ControlMode",
     "EnvConfig",
     "HopperEnv",
     "Termination",
+    "display_available",
     "load_gait_table",
 ]

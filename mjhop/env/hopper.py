@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import sys
-import time
 import warnings
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -25,10 +22,12 @@ from mjhop.env.config import (
     NOMINAL_STRIDE_PERIOD,
     RENDER_MODES,
     RESIDUAL_TORQUE_SCALE,
+    ControlMode,
     EnvConfig,
     speed_range,
 )
 from mjhop.env.observation import OBS_BOUND, X_A_BOUND, ObservationScale
+from mjhop.env.rendering import View, display_available
 from mjhop.env.rewards import RewardWeights
 from mjhop.env.tasks import TASK_TYPES
 from mjhop.env.termination import Posture, Termination, unhealthy
@@ -39,12 +38,6 @@ from mjhop.sim import MAX_STRIDE_TIME, Event, SimulationError, Simulator
 
 #: Half-width (m/s) of the symmetric "speed"-mode action box (in m/s, without normalize_action).
 SPEED_ACTION_BOUND = max(abs(SUPPORTED_SPEEDS[0]), abs(SUPPORTED_SPEEDS[1]))
-DEFAULT_CAMERA_CONFIG: dict[str, float] = {
-    "trackbodyid": ROOT_BODY,
-    "distance": 3.0,
-    "azimuth": 90.0,
-    "elevation": -5.0,
-}
 
 
 def load_gait_table(path: str | Path, mjcf: str | Path, gains: Gains) -> GaitTable | None:
@@ -67,14 +60,6 @@ def load_gait_table(path: str | Path, mjcf: str | Path, gains: Gains) -> GaitTab
     return table
 
 
-def display_available() -> bool:
-    """Whether MuJoCo's viewer can open a window (on Linux it needs DISPLAY or WAYLAND_DISPLAY;
-    without one it would end the process)."""
-    if not sys.platform.startswith("linux"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
 class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     """The hopper of the paper as a Gymnasium environment; see :mod:`mjhop.env` for the
     observation layout, the action scaling, the tasks, the reward terms and the episode end."""
@@ -86,7 +71,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     def __init__(
         self,
         target_speed: float | tuple[float, float] | None = None,
-        control: str = "residual",
+        control: ControlMode = "residual",
         task: str = "track",
         control_dt: float = DEFAULT_CONTROL_DT,
         xml_file: str | Path | None = None,
@@ -202,10 +187,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             )
         self.render_mode = cfg.render_mode
         self.width, self.height = cfg.width, cfg.height
-        self._camera: int | mujoco.MjvCamera = self._make_camera(cfg.camera)
-        self._renderer: mujoco.Renderer | None = None
-        self._viewer: Any = None
-        self._last_frame_wall = 0.0
+        self._view = View(self.sim, cfg.width, cfg.height, cfg.camera, self.dt)
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -226,9 +208,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self.target_speed = target
         sim = self.sim
         sim.extra_torque = (0.0, 0.0, 0.0)
+        self.task.reset(self.np_random, sim)
         sim.reset(x_hat)
         sim.v_d = target
-        self.task.reset(self.np_random, sim)
         self._k = 0
         self._done = None
         self._x_G, self._xdot_G = self._com()
@@ -506,75 +488,17 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         return float(s.subtree_com[ROOT_BODY, 0]), float(s.subtree_linvel[ROOT_BODY, 0])
 
     # ------------------------------------------------------------------ rendering
-    def _make_camera(self, camera: str | int | None) -> int | mujoco.MjvCamera:
-        m = self.sim.model
-        if camera is None:
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            cam.trackbodyid = int(DEFAULT_CAMERA_CONFIG["trackbodyid"])
-            cam.distance = DEFAULT_CAMERA_CONFIG["distance"]
-            cam.azimuth = DEFAULT_CAMERA_CONFIG["azimuth"]
-            cam.elevation = DEFAULT_CAMERA_CONFIG["elevation"]
-            return cam
-        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
-        if isinstance(camera, str):
-            cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-            if cid < 0:
-                raise ValueError(f"camera={camera!r} is not in the MJCF; cameras: {names}")
-            return int(cid)
-        if not -1 <= int(camera) < m.ncam:
-            raise ValueError(f"camera={camera!r}: ids run from -1 (free) to {m.ncam - 1}")
-        return int(camera)
-
-    def _offscreen(self) -> mujoco.Renderer:
-        if self._renderer is None:
-            from mjhop.render import make_renderer
-
-            self._renderer = make_renderer(self.sim.model, self.width, self.height)
-        self._renderer.update_scene(self.sim.data, camera=self._camera)
-        return self._renderer
-
     def render(self) -> np.ndarray | None:
         """A frame in ``render_mode`` (see :mod:`mjhop.env`); ``None`` in ``"human"``."""
         if self.render_mode is None:
             logger.warn("render() called without a render_mode; pass render_mode= to make()")
             return None
-        if self.render_mode == "human":
-            self._render_human()
-            return None
-        r = self._offscreen()
-        if self.render_mode == "depth_array":
-            r.enable_depth_rendering()
-        else:
-            r.disable_depth_rendering()
-            r.disable_segmentation_rendering()
-        frame: np.ndarray = r.render()
-        return frame
+        return self._view.render(self.render_mode)
 
     def render_segmentation(self) -> np.ndarray:
         """(height, width, 2) int32: per pixel the object id and type (mjtObj), -1 if none."""
-        r = self._offscreen()
-        r.enable_segmentation_rendering()
-        frame: np.ndarray = r.render()
-        r.disable_segmentation_rendering()
-        return frame
-
-    def _render_human(self) -> None:
-        if self._viewer is None:
-            import mujoco.viewer
-
-            self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
-        self._viewer.sync()
-        wait = self.dt - (time.perf_counter() - self._last_frame_wall)
-        if wait > 0:
-            time.sleep(wait)
-        self._last_frame_wall = time.perf_counter()
+        return self._view.segmentation()
 
     def close(self) -> None:
         """Release the renderer and the viewer; safe to call twice."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
+        self._view.close()

@@ -58,7 +58,7 @@ class Task:
         self.next_time = math.inf
 
     def reset(self, rng: np.random.Generator, sim: Simulator) -> None:
-        """Start an episode (the simulator is reset, on the ground at height 0)."""
+        """Start an episode; called before the simulator's reset (episodes start at t = 0)."""
 
     def on_liftoff(self, rng: np.random.Generator, sim: Simulator, target: float) -> float:
         """The target after a lift-off."""
@@ -81,7 +81,7 @@ class Push(Task):
     name = "push"
 
     def reset(self, rng: np.random.Generator, sim: Simulator) -> None:
-        self.next_time = sim.time + PUSH_DELAY + float(rng.exponential(PUSH_INTERVAL))
+        self.next_time = PUSH_DELAY + float(rng.exponential(PUSH_INTERVAL))
 
     def fire(self, rng: np.random.Generator, sim: Simulator) -> None:
         sim.apply_impulse(sim.mass * float(rng.uniform(-PUSH_SPEED, PUSH_SPEED)))
