@@ -278,11 +278,12 @@ def test_check_env_passes_without_a_display(monkeypatch: pytest.MonkeyPatch) -> 
         make(render_mode="human")
 
 
+@pytest.mark.parametrize("task", TASKS)
 @pytest.mark.parametrize("mode", MODES)
-def test_stable_baselines3_check_env(mode: str) -> None:
+def test_stable_baselines3_check_env(mode: str, task: str) -> None:
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     kw = {"normalize_action": True} if mode == "speed" else {}
-    env = make(control=mode, task="schedule", **kw)
+    env = make(control=mode, task=task, **kw)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_checker.check_env(env)
