@@ -331,7 +331,8 @@ def test_speed_mode_follows_a_schedule(orbits_file: Path) -> None:
             assert info["stride"]["index"] == info["n_strides"]
             assert 0.2 < info["stride"]["period"] < 0.35
             speeds.append(info["stride"]["speed"])
-            assert reward == pytest.approx(1.0 - 10.0 * (info["stride"]["speed"] - 0.0) ** 2)
+            # the env's target stays 0: the reward tracks it, whatever v_d the action asks
+            assert reward == 0.1 + tolerance(info["stride"]["speed"] - 0.0)
         errors = np.abs(np.array(speeds) - target)
         assert errors[30:].max() < 0.02, (target, errors.round(4))
 
