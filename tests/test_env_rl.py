@@ -118,7 +118,7 @@ def test_tracking_dominates_survival_on_the_gait() -> None:
         if "stride" in info:
             strides.append(info["stride"]["speed"])
     assert np.mean(track) > 0.99 and np.mean(survive) == pytest.approx(0.1)
-    # window over 0.27 s against the period 0.27-0.28 s: measured within 3e-3 m/s; 0.02 bound
+    # window 0.27 s, period 0.27-0.28 s: measured 3.4e-3 m/s (0.011 at 0.6 m/s, period 0.25 s)
     assert np.max(np.abs(np.array(window[30:]) - np.mean(strides))) < 0.02
 
 
