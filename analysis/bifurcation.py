@@ -40,7 +40,6 @@ from analysis.continuation import (
     Settings,
     correct,
     follow,
-    start,
     tangent,
 )
 
@@ -116,23 +115,35 @@ def crossing(kind: str, mu: np.ndarray) -> tuple[complex, bool]:
     return (a if a.imag > 0 else b), is_pair
 
 
-def _on_segment(family: Family, prev: Point, s: float, settings: Settings) -> Point:
+def _on_segment(
+    family: Family, prev: Point, s: float, settings: Settings, derivatives: bool = True
+) -> Point:
+    """The branch point at arclength s along prev's tangent (corrected onto the branch).
+    Without derivatives it carries prev's tangent (a trial point whose tangent is not used)."""
     scale = settings.p_scale
-    z, ev, k = correct(family, prev.z(scale) + s * prev.tangent, prev.tangent, settings, prev.ev)
+    z_pred = prev.z(scale) + s * prev.tangent
+    z, ev, k = correct(family, z_pred, prev.tangent, settings, prev.ev, derivatives)
     n = family.dim
-    return Point(z[:n], float(z[n] * scale), tangent(ev, scale, prev.tangent), ev, k, s)
+    t = tangent(ev, scale, prev.tangent) if derivatives else prev.tangent
+    return Point(z[:n], float(z[n] * scale), t, ev, k, s)
 
 
 Located = tuple[Point, tuple[float, float]]
 
 
 def zero_on_segment(
-    family: Family, a: Point, b: Point, value: Callable[[Point], float], settings: Settings
+    family: Family,
+    a: Point,
+    b: Point,
+    value: Callable[[Point], float],
+    settings: Settings,
+    derivatives: bool = True,
 ) -> Located | None:
     """The zero of ``value`` between consecutive points a and b (values of opposite signs) by
     the Illinois method on the arclength from a, each trial corrected onto the branch, until
-    the bracket is p_tol wide in p and in arclength; the point nearer the zero and the bracket
-    in p. None if a trial point cannot be corrected."""
+    the bracket is p_tol wide in p and in arclength; the point nearer the zero (evaluated with
+    its derivatives) and the bracket in p. ``derivatives``: whether ``value`` needs them at
+    the trial points. None if a trial point cannot be corrected."""
     lo, hi = (0.0, value(a), a), (b.ds, value(b), b)
     side = 0
     for _ in range(100):
@@ -142,7 +153,7 @@ def zero_on_segment(
         if not lo[0] < s < hi[0]:
             s = 0.5 * (lo[0] + hi[0])
         try:
-            point = _on_segment(family, a, s, settings)
+            point = _on_segment(family, a, s, settings, derivatives)
         except (BranchEnd, NotConverged):
             return None
         v = value(point)
@@ -155,6 +166,13 @@ def zero_on_segment(
             lo = (lo[0], lo[1] / 2, lo[2]) if side == 1 else lo
             side = 1
     best = min((lo, hi), key=lambda e: abs(e[1]))[2]
+    if best.ev.F_u is None:
+        try:
+            ev = family.evaluate(best.u, best.p)
+        except BranchEnd:
+            return None
+        t = tangent(ev, settings.p_scale, a.tangent)
+        best = Point(best.u, best.p, t, ev, best.newton_steps, best.ds)
     return best, (lo[2].p, hi[2].p)
 
 
@@ -194,7 +212,7 @@ def scan(family: Family, branch: Branch, settings: Settings) -> list[Bifurcation
                     found.append(bif)
         for name in a.ev.events:
             if a.ev.events[name] * b.ev.events[name] < 0:
-                hit = zero_on_segment(family, a, b, _event_value(name), settings)
+                hit = zero_on_segment(family, a, b, _event_value(name), settings, False)
                 if hit is not None:
                     found.append(Bifurcation(name, hit[0].p, hit[1], None, hit[0]))
     return found
@@ -237,20 +255,9 @@ class Diagram:
     parents: list[int | None]
 
 
-def diagram(
-    family: Family,
-    u0: np.ndarray,
-    p0: float,
-    p_end: float,
-    settings: Settings,
-    p_bounds: tuple[float, float] | None = None,
-    switch: bool = True,
-) -> Diagram:
-    """The branch through (u0, p0) towards p_end, its bifurcations and, at each flip (with
-    ``switch``), the period-2 branch followed within the same bounds."""
-    bounds = p_bounds or (p0, p_end)
-    first = start(family, u0, p0, p_end - p0, settings)
-    main = follow(family, first, bounds, settings)
+def diagram(family: Family, main: Branch, settings: Settings, switch: bool = True) -> Diagram:
+    """The bifurcations of the followed branch ``main`` and, at each flip (with ``switch``),
+    the period-2 branch followed within the same bounds."""
     bifs = scan(family, main, settings)
     d = Diagram([main], [bifs], [None])
     if not switch:
@@ -262,11 +269,11 @@ def diagram(
         try:
             p2 = period_two(family, bif, settings)
         except (NotConverged, BranchEnd) as exc:
-            d.branches.append(Branch([], f"no period-2 start: {exc}", 2))
+            d.branches.append(Branch([], f"no period-2 start: {exc}", 2, main.bounds))
             d.bifurcations.append([])
             d.parents.append(i)
             continue
-        br = follow(doubled, p2, bounds, settings, period=2)
+        br = follow(doubled, p2, main.bounds, settings, period=2)
         d.branches.append(br)
         d.bifurcations.append(scan(doubled, br, settings))
         d.parents.append(i)

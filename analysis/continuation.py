@@ -24,7 +24,10 @@ commensurate with the state). From a point z_k with unit tangent t_k (the null v
 The branch ends at the ends of the parameter interval (the crossing point is corrected at the
 end value), where a margin reaches 0 or the map stops being evaluable (both located by
 bisection along the arclength to ``p_tol`` in the parameter), or where the step control gives
-up.
+up. A failure of the map during a step (at the predictor or at a Newton iterate, which may be
+far off the branch) only starts the bisection: if half the step succeeds, the failure was the
+corrector's and the branch goes on with shorter steps; the reason a branch end is given is
+the failure at the located end, confirmed by one more trial from the last good point.
 """
 
 from __future__ import annotations
@@ -122,12 +125,13 @@ class Point:
 
 @dataclass(frozen=True)
 class Branch:
-    """The accepted points in order, why the branch ended, and the family's period
-    (1: P itself; 2: P o P)."""
+    """The accepted points in order, why the branch ended, the family's period (1: P itself;
+    2: P o P) and the parameter bounds it was followed within."""
 
     points: list[Point]
     end: str
     period: int = 1
+    bounds: tuple[float, float] = (-np.inf, np.inf)
 
 
 def _augmented(ev: Evaluation, p_scale: float) -> np.ndarray:
@@ -156,16 +160,20 @@ def correct(
     normal: np.ndarray,
     settings: Settings,
     near: Evaluation | None = None,
+    derivatives: bool = True,
 ) -> tuple[np.ndarray, Evaluation, int]:
     """Newton (chord) on F = 0 and normal . (z - z_pred) = 0 from z_pred; returns z, its
-    evaluation (with derivatives) and the number of corrector steps. The chord matrix is the
-    Jacobian of ``near`` (the previous point's, when given) or of the predictor. Raises
-    :class:`NotConverged` or the family's :class:`BranchEnd`."""
+    evaluation (with derivatives unless told not) and the number of corrector steps. The chord
+    matrix is the Jacobian of ``near`` (the previous point's, when given) or of the predictor.
+    Raises :class:`NotConverged` or the family's :class:`BranchEnd`."""
     n, s = family.dim, settings.p_scale
     z = z_pred.copy()
     ev = family.evaluate(z[:n], z[n] * s, derivatives=near is None)
-    A = np.vstack([_augmented(near or ev, s), normal])
     r = first = _max_abs(ev.residual)
+    if r <= settings.tol:
+        fresh = near is not None and derivatives
+        return z, family.evaluate(z[:n], z[n] * s) if fresh else ev, 0
+    A = np.vstack([_augmented(near or ev, s), normal])
     for step in range(1, settings.max_newton + 1):
         rhs = np.append(ev.residual, normal @ (z - z_pred))
         z = z - np.linalg.solve(A, rhs)
@@ -177,7 +185,7 @@ def correct(
         if not np.isfinite(r) or r > 1e3 * max(first, settings.tol):
             raise NotConverged(f"corrector diverged (residual {r:.3g})")
         if r <= settings.tol:
-            return z, family.evaluate(z[:n], z[n] * s), step
+            return z, family.evaluate(z[:n], z[n] * s) if derivatives else ev, step
         if r > 0.1 * r_old:
             ev = family.evaluate(z[:n], z[n] * s)
             A = np.vstack([_augmented(ev, s), normal])
@@ -207,45 +215,79 @@ def _point(prev: Point, z: np.ndarray, ev: Evaluation, steps: int, ds: float, s:
     return Point(z[:n], float(z[n] * s), tangent(ev, s, prev.tangent), ev, steps, ds)
 
 
-def _bad_margin(ev: Evaluation) -> str | None:
-    return next((name for name, m in ev.margins.items() if not m > 0), None)
+def _margin_end(point: Point) -> str | None:
+    """Why ``point`` ends the branch by a margin (None while every margin is positive)."""
+    name = next((n for n, m in point.ev.margins.items() if not m > 0), None)
+    return None if name is None else f"{name} reaches 0 at"
+
+
+def _no_margin_end(point: Point) -> str | None:
+    return None
+
+
+def _trial(
+    family: Family,
+    base: Point,
+    ds: float,
+    end_reason: Callable[[Point], str | None],
+    settings: Settings,
+) -> tuple[Point | None, str | None]:
+    """The point at arclength ds from ``base`` (None if it cannot be found) and why it ends the
+    branch (None: it does not)."""
+    try:
+        z, ev, k = _step(family, base, ds, settings)
+        point = _point(base, z, ev, k, ds, settings.p_scale)
+    except BranchEnd as exc:
+        return None, f"{exc.reason} beyond"
+    except NotConverged as exc:
+        return None, f"the corrector fails ({exc}) beyond"
+    return point, end_reason(point)
 
 
 def bisect_along(
     family: Family,
     prev: Point,
     ds: float,
-    is_bad: Callable[[Point], bool],
+    end_reason: Callable[[Point], str | None],
     settings: Settings,
-) -> tuple[list[Point], float]:
+    bad: tuple[float, str] | None = None,
+) -> tuple[list[Point], float, str]:
     """Points after ``prev`` up to the last good one before the first bad one within arclength
-        ds along the branch (the point at ds being bad; a failed evaluation counts as bad), by
-        bisection until the bracket is p_tol wide in p. Every good trial point becomes the new base
-        (the predictor then starts from a nearer tangent), so the location does not suffer from the
-        tangent line's departure from the branch. Returns the good points and p at the bad end (NaN
-    if no bad point was found: the failure at ds was the corrector's, not the branch's)."""
+    ds along the branch, by bisection until the bracket is p_tol wide in p. A point is bad if
+    ``end_reason`` names a reason or if it cannot be found (the map fails: its reason; the
+    corrector fails: that). ``bad``: (p, reason) of the point at ds if it was found and is
+    bad; else the failure at ds is only a suspicion, and if half the step succeeds it was the
+    corrector's (a Newton iterate far off the branch), not the branch's. Every good trial
+    point becomes the new base (the predictor then starts from a nearer tangent), so the
+    location does not suffer from the tangent line's departure from the branch; a failure at
+    the located end is confirmed by one more trial from the last good point. Returns the good
+    points, p at the bad end and the reason there (p NaN if the branch does not end)."""
     s = settings.p_scale
     base, hi = prev, ds
     good: list[Point] = []
-    p_bad = float("nan")
+    p_bad, reason = bad or (float("nan"), "")
+    failed = bad is None
     for _ in range(200):
         mid = 0.5 * hi
-        try:
-            z, ev, k = _step(family, base, mid, settings)
-            point: Point | None = _point(base, z, ev, k, mid, s)
-        except (BranchEnd, NotConverged):
-            point = None
-        if point is None or is_bad(point):
-            hi = mid
-            p_bad = float((base.z(s) + mid * base.tangent)[-1] * s) if point is None else point.p
-        else:
+        point, why = _trial(family, base, mid, end_reason, settings)
+        if why is None:
+            assert point is not None
             base, hi = point, hi - mid
             good.append(point)
-        if np.isfinite(p_bad) and abs(p_bad - base.p) <= settings.p_tol:
+            if np.isnan(p_bad):
+                return good, p_bad, reason
+        else:
+            hi, reason, failed = mid, why, point is None
+            p_bad = float((base.z(s) + mid * base.tangent)[-1] * s) if point is None else point.p
+        if abs(p_bad - base.p) <= settings.p_tol or hi < 1e-3 * settings.ds_min:
             break
-        if hi < 1e-3 * settings.ds_min:
-            break
-    return good, p_bad
+    if failed:
+        point, why = _trial(family, base, hi, end_reason, settings)
+        if why is None:
+            assert point is not None
+            return [*good, point], float("nan"), ""
+        reason = why
+    return good, p_bad, reason
 
 
 def follow(
@@ -258,8 +300,12 @@ def follow(
     """Continue from ``first`` (a point with its tangent) until the branch leaves p_bounds, a
     margin or the map ends it, or the step control gives up (see the module docstring)."""
     s = settings.p_scale
-    lo_p, hi_p = min(p_bounds), max(p_bounds)
+    lo_p, hi_p = bounds = min(p_bounds), max(p_bounds)
     points = [first]
+
+    def ended(why: str) -> Branch:
+        return Branch(points, why, period, bounds)
+
     ds = settings.ds
     failure = ""
     while len(points) < settings.max_points:
@@ -269,40 +315,56 @@ def follow(
         try:
             z, ev, steps = _step(family, prev, ds, settings)
             point = _point(prev, z, ev, steps, ds, s)
-        except BranchEnd as exc:
-            good, p_bad = bisect_along(family, prev, ds, lambda _: False, settings)
-            points += good
-            if np.isnan(p_bad):
+        except BranchEnd:
+            good, p_bad, reason = bisect_along(family, prev, ds, _no_margin_end, settings)
+            for q in good:
+                if not lo_p <= q.p <= hi_p:
+                    return _to_edge(family, points, q, bounds, settings, period)
+                points.append(q)
+            if np.isnan(p_bad):  # the corrector's failure: on with shorter steps
+                ds = max(0.5 * ds, settings.ds_min)
                 continue
-            return Branch(points, f"{exc.reason} beyond p = {p_bad:.7g}", period)
+            return ended(f"{reason} p = {p_bad:.7g}")
         except NotConverged as exc:
             failure = str(exc)
             ds *= 0.5
             if ds < settings.ds_min:
-                return Branch(points, f"step control gave up ({failure})", period)
+                return ended(f"step control gave up ({failure})")
             continue
         if point.tangent @ prev.tangent < settings.min_cos:
             ds *= 0.5
             if ds < settings.ds_min:
-                return Branch(points, "step control gave up (tangent turns too fast)", period)
+                return ended("step control gave up (tangent turns too fast)")
             continue
-        bad = _bad_margin(point.ev)
-        if bad is not None:
-            good, p_bad = bisect_along(
-                family, prev, ds, lambda q: _bad_margin(q.ev) is not None, settings
+        why = _margin_end(point)
+        if why is not None:
+            good, p_bad, reason = bisect_along(
+                family, prev, ds, _margin_end, settings, bad=(point.p, why)
             )
             points += good
-            return Branch(points, f"{bad} reaches 0 at p = {p_bad:.7g}", period)
+            return ended(f"{reason} p = {p_bad:.7g}")
         if not lo_p <= point.p <= hi_p:
-            edge = hi_p if point.p > hi_p else lo_p
-            points.append(point_at(family, prev, point, edge, settings))
-            return Branch(points, f"reached p = {edge:g}", period)
+            return _to_edge(family, points, point, bounds, settings, period)
         points.append(point)
         if steps <= settings.fast_newton:
             ds = min(ds * 1.5, settings.ds_max)
         elif steps > settings.fast_newton + 2:
             ds = max(ds * 0.7, settings.ds_min)
-    return Branch(points, f"max_points = {settings.max_points} reached", period)
+    return ended(f"max_points = {settings.max_points} reached")
+
+
+def _to_edge(
+    family: Family,
+    points: list[Point],
+    beyond: Point,
+    bounds: tuple[float, float],
+    settings: Settings,
+    period: int,
+) -> Branch:
+    """The branch up to the bound that ``beyond`` (the point after ``points``) has crossed."""
+    edge = bounds[1] if beyond.p > bounds[1] else bounds[0]
+    end = point_at(family, points[-1], beyond, edge, settings)
+    return Branch([*points, end], f"reached p = {edge:g}", period, bounds)
 
 
 def point_at(family: Family, prev: Point, nxt: Point, p_end: float, settings: Settings) -> Point:

@@ -23,7 +23,15 @@ from typing import Any
 import numpy as np
 
 from analysis.bifurcation import Bifurcation, Diagram, diagram
-from analysis.continuation import Branch, BranchEnd, NotConverged, Point, Settings, branch
+from analysis.continuation import (
+    Branch,
+    BranchEnd,
+    NotConverged,
+    Point,
+    Settings,
+    branch,
+    start,
+)
 from analysis.gait_family import (
     GaitFamily,
     GaitPoint,
@@ -66,6 +74,8 @@ def orbit_at(
     why the homotopy ended elsewhere."""
     known, x_known = known_orbit(model, target.v_d, workers)
     fam = GaitFamily(model, lambda theta: known.lerp(target, theta), x_known, workers=workers)
+    if target == known:  # nothing to move: the known orbit is the one at theta = 1
+        return x_known, start(fam, x_known[fam.idx], 1.0, 1.0, HOMOTOPY), fam
     try:
         br = branch(fam, x_known[fam.idx], 0.0, 1.0, HOMOTOPY)
     except (BranchEnd, NotConverged) as exc:
@@ -118,8 +128,7 @@ def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Setting
 
 def continue_gait(req: Request) -> Diagram:
     """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
-    start = req.base.with_(req.name, req.p_from)
-    x0, _, _ = orbit_at(req.model, start, req.workers)
+    x0, _, _ = orbit_at(req.model, req.base.with_(req.name, req.p_from), req.workers)
     fam = GaitFamily(
         req.model,
         parameter_path(req.base, req.name),
@@ -127,7 +136,8 @@ def continue_gait(req: Request) -> Diagram:
         workers=req.workers,
         stop_at_friction=req.stop_at_friction,
     )
-    return diagram(fam, x0[fam.idx], req.p_from, req.p_to, req.settings, switch=req.switch)
+    main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
+    return diagram(fam, main, req.settings, switch=req.switch)
 
 
 def _mu(m: complex) -> dict[str, float]:

@@ -11,7 +11,7 @@ the unknowns u are the coordinates Newton shooting solves for (:mod:`analysis.or
 map's ``fd_coords`` but x_A; x_A is held and the coordinates not solved for are kept from
 the template state, which is on the section), so that F(u, p) = P(x(u), p) - x(u) on them is
 the fixed-point condition modulo the x_A shift. F_u is (DP - I) on the unknowns (DP by the
-map's best method: saltation for the reference, finite differences for MuJoCo), F_p a central
+map's best method: saltation for the reference, finite differences for MuJoCo), F_p a forward
 difference in p. The nontrivial multipliers are the controlled and internal ones of
 :func:`analysis.floquet.analyse`. With ``iterations = 2`` the map is P o P (DP and dDP/dP_sigma
 composed by the chain rule), the period-2 gait.
@@ -233,11 +233,12 @@ class GaitFamily:
             strides.append(info)
         return x, strides, Monodromy(DP, dDP, method, 0.0)
 
-    def _dp(self, x: np.ndarray, p: float) -> np.ndarray:
+    def _dp(self, x0: np.ndarray, p: float, image: np.ndarray) -> np.ndarray:
+        """F_p by a forward difference from ``image`` = P(x0, p), step h = FD_EPS (1 + |p|):
+        error O(h) (about 1e-6 relative), which is enough, because F_p only orients the tangent
+        and enters the chord matrix; the points themselves are corrected to the tolerance."""
         h = FD_EPS * (1.0 + abs(p))
-        plus = self._iterate(x, p + h)[0]
-        minus = self._iterate(x, p - h)[0]
-        return (plus - minus)[self.idx] / (2 * h)
+        return (self._iterate(x0, p + h)[0] - image)[self.idx] / h
 
     def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
         x0 = self.embed(u)
@@ -246,7 +247,7 @@ class GaitFamily:
                 x, strides, mono = self._linearised(x0, p)
                 fl: Floquet | None = analyse(mono)
                 F_u = mono.DP[np.ix_(self.idx, self.idx)] - np.eye(self.dim)
-                F_p: np.ndarray | None = self._dp(x0, p)
+                F_p: np.ndarray | None = self._dp(x0, p, x)
             else:
                 x, strides = self._iterate(x0, p)
                 fl, F_u, F_p = None, None, None

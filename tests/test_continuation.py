@@ -79,7 +79,7 @@ def test_quadratic_fold_turns_and_follows_the_other_branch() -> None:
 
 def test_quadratic_flip_switches_to_the_period_two_branch() -> None:
     fam = MapFamily(quadratic, 1)
-    d = diagram(fam, np.zeros(1), 0.0, -1.3, SETTINGS)
+    d = diagram(fam, branch(fam, np.zeros(1), 0.0, -1.3, SETTINGS), SETTINGS)
     assert [b.name for b in d.bifurcations[0]] == ["flip"]
     flip = d.bifurcations[0][0]
     assert _near(flip.p, flip.bracket, -0.75)
@@ -99,7 +99,7 @@ def test_quadratic_flip_switches_to_the_period_two_branch() -> None:
 def test_henon_fold_flip_and_period_two_flip() -> None:
     fam = MapFamily(henon, 2)
     x0 = 1 / (1 - B)
-    up = diagram(fam, np.array([x0, B * x0]), 0.0, 2.0, SETTINGS)
+    up = diagram(fam, branch(fam, np.array([x0, B * x0]), 0.0, 2.0, SETTINGS), SETTINGS)
     assert [b.name for b in up.bifurcations[0]] == ["flip"]
     assert _near(up.bifurcations[0][0].p, up.bifurcations[0][0].bracket, 3 * (1 - B) ** 2 / 4)
     a2 = (1 - B) ** 2 + (1 + B) ** 2 / 4
@@ -163,6 +163,30 @@ def test_margin_and_failing_map_end_the_branch_where_they_should() -> None:
     # x = -0.45 at c = -0.6525. The corrector fails once a Newton iterate crosses x = -0.45, and
     # the iterates start on the tangent, a distance of order curvature * step^2 from the branch;
     # the steps shrink with the bracket, so the last good point is p_tol-close (x 10).
+    assert abs(br.points[-1].p - (-0.6525)) <= 10 * P_TOL
+
+
+def test_a_branch_end_is_named_by_the_failure_at_the_located_end() -> None:
+    # The map fails for x < -0.45 (the branch's true end, c = -0.6525) and, under another name,
+    # for c < -0.66, where only a predictor or corrector iterate overshooting the end can get.
+    # The end must be named by the failure where it is located, not by the overshoot that set
+    # off its location.
+    def two_failures(u: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if c < -0.66:
+            raise BranchEnd("overshoot")
+        if u[0] < -0.45:
+            raise BranchEnd("left the domain")
+        return quadratic(u, c)
+
+    overshot = []
+
+    def counted(u: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        overshot.append(c < -0.66)
+        return two_failures(u, c)
+
+    br = branch(MapFamily(counted, 1), np.zeros(1), 0.0, -1.0, SETTINGS)
+    assert any(overshot)  # the overshoot did happen on the way
+    assert br.end.startswith("left the domain beyond p = "), br.end
     assert abs(br.points[-1].p - (-0.6525)) <= 10 * P_TOL
 
 
