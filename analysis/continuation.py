@@ -13,11 +13,15 @@ commensurate with the state). From a point z_k with unit tangent t_k (the null v
 
 * predictor: z = z_k + ds t_k;
 * corrector: Newton on F(u, p) = 0, t_k . (z - z_k - ds t_k) = 0 (Keller's arclength
-  condition), a chord method (the previous point's Jacobian, refreshed when the residual
-  shrinks less than tenfold); the accepted point is evaluated with its own Jacobian;
+  condition), a chord method (the previous point's Jacobian, improved by Broyden's rank-one
+  update after each step and refreshed when the residual shrinks less than tenfold); the
+  accepted point is evaluated with its own Jacobian;
 * step control: ds grows by 1.5 after a corrector of at most :attr:`Settings.fast_newton`
-  steps, shrinks by 0.7 after more than fast_newton + 2, halves when the corrector fails or
-  the tangent turns by more than acos(min_cos); the branch ends when ds falls below ds_min;
+  steps, shrinks by 0.7 after more than fast_newton + 2, and is scaled (by 0.1 to 1.5) so
+  that the tangent would turn by 0.8 acos(min_cos) over the next step, taking the turn to
+  grow with the step; the step is retried shorter (at most half) when the corrector fails
+  or the tangent turns by more than acos(min_cos); the branch ends when ds falls below
+  ds_min;
 * folds need no special treatment: the tangent's p-component changes sign and the branch
   turns back.
 
@@ -162,9 +166,10 @@ def correct(
     near: Evaluation | None = None,
     derivatives: bool = True,
 ) -> tuple[np.ndarray, Evaluation, int]:
-    """Newton (chord) on F = 0 and normal . (z - z_pred) = 0 from z_pred; returns z, its
-    evaluation (with derivatives unless told not) and the number of corrector steps. The chord
-    matrix is the Jacobian of ``near`` (the previous point's, when given) or of the predictor.
+    """Newton (chord, Broyden-updated) on F = 0 and normal . (z - z_pred) = 0 from z_pred;
+    returns z, its evaluation (with derivatives unless told not) and the number of corrector
+    steps. The chord matrix starts as the Jacobian of ``near`` (the previous point's, when
+    given) or of the predictor.
     Raises :class:`NotConverged` or the family's :class:`BranchEnd`."""
     n, s = family.dim, settings.p_scale
     z = z_pred.copy()
@@ -176,7 +181,8 @@ def correct(
     A = np.vstack([_augmented(near or ev, s), normal])
     for step in range(1, settings.max_newton + 1):
         rhs = np.append(ev.residual, normal @ (z - z_pred))
-        z = z - np.linalg.solve(A, rhs)
+        dz = -np.linalg.solve(A, rhs)
+        z = z + dz
         if not np.all(np.isfinite(z)):
             raise NotConverged("corrector diverged (a non-finite iterate)")
         r_old = r
@@ -189,6 +195,9 @@ def correct(
         if r > 0.1 * r_old:
             ev = family.evaluate(z[:n], z[n] * s)
             A = np.vstack([_augmented(ev, s), normal])
+        else:  # Broyden's update: A dz = -rhs before, so the secant condition adds rhs_new
+            rhs_new = np.append(ev.residual, normal @ (z - z_pred))
+            A = A + np.outer(rhs_new, dz) / (dz @ dz)
     raise NotConverged(f"corrector: residual {r:.3g} after {settings.max_newton} steps")
 
 
@@ -331,8 +340,9 @@ def follow(
             if ds < settings.ds_min:
                 return ended(f"step control gave up ({failure})")
             continue
+        turn = _turn_factor(point.tangent @ prev.tangent, settings)
         if point.tangent @ prev.tangent < settings.min_cos:
-            ds *= 0.5
+            ds *= min(turn, 0.5)
             if ds < settings.ds_min:
                 return ended("step control gave up (tangent turns too fast)")
             continue
@@ -346,11 +356,19 @@ def follow(
         if not lo_p <= point.p <= hi_p:
             return _to_edge(family, points, point, bounds, settings, period)
         points.append(point)
-        if steps <= settings.fast_newton:
-            ds = min(ds * 1.5, settings.ds_max)
-        elif steps > settings.fast_newton + 2:
-            ds = max(ds * 0.7, settings.ds_min)
+        newton = 1.5 if steps <= settings.fast_newton else 1.0
+        if steps > settings.fast_newton + 2:
+            newton = 0.7
+        ds = float(np.clip(ds * min(newton, turn), settings.ds_min, settings.ds_max))
     return ended(f"max_points = {settings.max_points} reached")
+
+
+def _turn_factor(cos: float, settings: Settings) -> float:
+    """The factor that would make the tangent turn by 0.8 acos(min_cos) over the next step if
+    the turn grows in proportion to the step (a smooth branch), within [0.1, 1.5]."""
+    turn = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    allowed = 0.8 * float(np.arccos(settings.min_cos))
+    return float(np.clip(allowed / max(turn, 1e-12), 0.1, 1.5))
 
 
 def _to_edge(
