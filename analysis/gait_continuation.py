@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -82,10 +83,12 @@ def orbit_at(
         raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
     last = br.points[-1]
     if last.p != 1.0:
+        turned = any(a.tangent[-1] * b.tangent[-1] < 0 for a, b in itertools.pairwise(br.points))
+        fold = f", turned back at a fold at theta ~ {max(q.p for q in br.points):.6g}"
         raise NoOrbitError(
             target.v_d,
             f"the homotopy from the known orbit (default parameters at v_d = {known.v_d:+g} "
-            f"m/s) ended at theta = {last.p:.6g} of 1",
+            f"m/s){fold if turned else ''} ended at theta = {last.p:.6g} of 1",
             br.end,
         )
     return fam.embed(last.u), last, fam
