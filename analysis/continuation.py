@@ -169,8 +169,8 @@ def correct(
     """Newton (chord, Broyden-updated) on F = 0 and normal . (z - z_pred) = 0 from z_pred;
     returns z, its evaluation (with derivatives unless told not) and the number of corrector
     steps. The chord matrix starts as the Jacobian of ``near`` (the previous point's, when
-    given) or of the predictor.
-    Raises :class:`NotConverged` or the family's :class:`BranchEnd`."""
+    given) or of the predictor. Raises :class:`NotConverged` or the family's
+    :class:`BranchEnd`."""
     n, s = family.dim, settings.p_scale
     z = z_pred.copy()
     ev = family.evaluate(z[:n], z[n] * s, derivatives=near is None)
