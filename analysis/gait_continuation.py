@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,7 +24,15 @@ from typing import Any
 import numpy as np
 
 from analysis.bifurcation import Bifurcation, Diagram, diagram
-from analysis.continuation import Branch, BranchEnd, NotConverged, Point, Settings, branch
+from analysis.continuation import (
+    Branch,
+    BranchEnd,
+    NotConverged,
+    Point,
+    Settings,
+    branch,
+)
+from analysis.continuation import start as branch_start
 from analysis.gait_family import (
     GaitFamily,
     GaitPoint,
@@ -80,16 +89,20 @@ def homotopy(
     parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it. Raises
     NoOrbitError naming where the homotopy ended (``start_name`` says what the start was)."""
     fam = GaitFamily(model, lambda theta: start.lerp(target, theta), x_start, workers=workers)
+    if target == start:  # nothing to move: the start's orbit is the one at theta = 1
+        return x_start, branch_start(fam, x_start[fam.idx], 1.0, 1.0, HOMOTOPY), fam
     try:
         br = branch(fam, x_start[fam.idx], 0.0, 1.0, HOMOTOPY)
     except (BranchEnd, NotConverged) as exc:
         raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
     last = br.points[-1]
     if last.p != 1.0:
+        turned = any(a.tangent[-1] * b.tangent[-1] < 0 for a, b in itertools.pairwise(br.points))
+        fold = f", turned back at a fold at theta ~ {max(q.p for q in br.points):.6g}"
         raise NoOrbitError(
             target.v_d,
             f"the homotopy from the known orbit ({start_name} at v_d = {start.v_d:+g} "
-            f"m/s) ended at theta = {last.p:.6g} of 1",
+            f"m/s){fold if turned else ''} ended at theta = {last.p:.6g} of 1",
             br.end,
         )
     return fam.embed(last.u), last, fam
@@ -132,8 +145,7 @@ def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Setting
 
 def continue_gait(req: Request) -> Diagram:
     """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
-    start = req.base.with_(req.name, req.p_from)
-    x0, _, _ = orbit_at(req.model, start, req.workers)
+    x0, _, _ = orbit_at(req.model, req.base.with_(req.name, req.p_from), req.workers)
     fam = GaitFamily(
         req.model,
         parameter_path(req.base, req.name),
@@ -141,7 +153,8 @@ def continue_gait(req: Request) -> Diagram:
         workers=req.workers,
         stop_at_friction=req.stop_at_friction,
     )
-    return diagram(fam, x0[fam.idx], req.p_from, req.p_to, req.settings, switch=req.switch)
+    main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
+    return diagram(fam, main, req.settings, switch=req.switch)
 
 
 def _mu(m: complex) -> dict[str, float]:
