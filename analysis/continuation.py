@@ -66,6 +66,11 @@ class BranchEnd(RuntimeError):
         self.reason = reason
 
 
+class OutsideDomain(BranchEnd):
+    """The parameter (or state) is outside the map's domain (e.g. a nonphysical value). At a
+    predictor it ends the branch; at a corrector iterate it is the corrector's divergence."""
+
+
 class NotConverged(RuntimeError):
     """The corrector did not converge (the step is retried shorter)."""
 
@@ -186,7 +191,12 @@ def correct(
         if not np.all(np.isfinite(z)):
             raise NotConverged("corrector diverged (a non-finite iterate)")
         r_old = r
-        ev = family.evaluate(z[:n], z[n] * s, derivatives=False)
+        try:
+            ev = family.evaluate(z[:n], z[n] * s, derivatives=False)
+        except OutsideDomain as exc:  # the iterate, not the branch, left the domain
+            raise NotConverged(
+                f"corrector diverged (an iterate outside the domain: {exc})"
+            ) from None
         r = _max_abs(ev.residual)
         if not np.isfinite(r) or r > 1e3 * max(first, settings.tol):
             raise NotConverged(f"corrector diverged (residual {r:.3g})")

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from analysis.continuation import BranchEnd, Evaluation
+from analysis.continuation import BranchEnd, Evaluation, OutsideDomain
 from analysis.floquet import Floquet, analyse
 from analysis.monodromy import FD_EPS, Monodromy, default_method, linearize
 from analysis.mujoco_map import MuJoCoMap
@@ -194,7 +194,7 @@ class GaitFamily:
             try:
                 self._maps[p] = build_map(self.model, self.path(p))
             except ValueError as exc:
-                raise BranchEnd("nonphysical parameter", str(exc)) from None
+                raise OutsideDomain("nonphysical parameter", str(exc)) from None
         return self._maps[p]
 
     def embed(self, u: np.ndarray) -> np.ndarray:

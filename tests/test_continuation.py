@@ -23,7 +23,15 @@ import numpy as np
 import pytest
 
 from analysis.bifurcation import diagram, psi_ns, scan
-from analysis.continuation import BranchEnd, MapFamily, Settings, branch
+from analysis.continuation import (
+    BranchEnd,
+    MapFamily,
+    NotConverged,
+    OutsideDomain,
+    Settings,
+    branch,
+    correct,
+)
 
 P_TOL = 1e-6
 B = 0.3
@@ -188,6 +196,29 @@ def test_a_branch_end_is_named_by_the_failure_at_the_located_end() -> None:
     assert any(overshot)  # the overshoot did happen on the way
     assert br.end.startswith("left the domain beyond p = "), br.end
     assert abs(br.points[-1].p - (-0.6525)) <= 10 * P_TOL
+
+
+def test_an_iterate_outside_the_domain_is_the_correctors_divergence() -> None:
+    # A Newton iterate outside the map's domain (say a negative stiffness) says nothing about
+    # the branch: the corrector diverged (the step is retried shorter). A predictor outside
+    # the domain ends the branch.
+    calls: list[float] = []
+
+    def only_the_predictor(u: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        calls.append(c)
+        if len(calls) > 1:
+            raise OutsideDomain("nonphysical parameter")
+        return quadratic(u, c)
+
+    z_pred, normal = np.array([0.3, 0.0]), np.array([0.0, 1.0])  # F = 0.09 - 0.3 there
+    with pytest.raises(NotConverged, match="outside the domain: nonphysical parameter"):
+        correct(MapFamily(only_the_predictor, 1), z_pred, normal, SETTINGS)
+
+    def nowhere(u: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise OutsideDomain("nonphysical parameter")
+
+    with pytest.raises(OutsideDomain):
+        correct(MapFamily(nowhere, 1), z_pred, normal, SETTINGS)
 
 
 def test_events_are_located_and_the_branch_goes_on() -> None:
