@@ -210,10 +210,9 @@ def _event(fn: Callable[[np.ndarray], float], direction: float, terminal: bool) 
     return event
 
 
-def _integrate(
-    f: Field, X0: np.ndarray, events: list[Any], tol: Tolerances, dense: bool, phase: str
-) -> Any:
-    sol = solve_ivp(
+def _solve(f: Field, X0: np.ndarray, events: list[Any], tol: Tolerances, dense: bool) -> Any:
+    """The phase's ODE from X0 until a terminal event, DOP853 (at most MAX_PHASE_TIME)."""
+    return solve_ivp(
         lambda t, y: f(y),
         (0.0, MAX_PHASE_TIME),
         X0,
@@ -223,6 +222,12 @@ def _integrate(
         events=events,
         dense_output=dense,
     )
+
+
+def _integrate(
+    f: Field, X0: np.ndarray, events: list[Any], tol: Tolerances, dense: bool, phase: str
+) -> Any:
+    sol = _solve(f, X0, events, tol, dense)
     if sol.status < 0 or not np.all(np.isfinite(sol.y[:, -1])):
         raise StrideError("integration failed", f"{phase}: {sol.message}")
     if sol.t_events[-1].size:
@@ -276,15 +281,7 @@ def integrate_pushed_flight(
         _event(fields.fall_margin, -1.0, True),
         _event(fields.touchdown_gap, -1.0, True),
     ]
-    sol = solve_ivp(
-        lambda t, y: fields.flight(y),
-        (0.0, MAX_PHASE_TIME),
-        X0,
-        method="DOP853",
-        rtol=tol.rtol,
-        atol=tol.atol,
-        events=events,
-    )
+    sol = _solve(fields.flight, X0, events, tol, dense=False)
     if sol.status < 0 or sol.t_events[2].size or sol.t_events[3].size or not sol.t_events[0].size:
         raise StrideError("no apex", "the flight ended before the CoM apex, where the push acts")
     X_push = sol.y_events[0][0].copy()
