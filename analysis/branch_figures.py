@@ -114,6 +114,8 @@ def _broken(xy: np.ndarray, columns: np.ndarray) -> np.ndarray:
 
 
 CURVE_STYLES = {"fold": "k-s", "branch point": "k-P", "flip": "m-v", "neimark-sacker": "k-D"}
+#: Curves of events (the required friction) and of nonsmooth points: not bifurcations.
+EVENT_STYLE, NONSMOOTH_STYLE = "g-o", "c:x"
 
 
 def stability_chart(doc: dict[str, Any], out: str | Path) -> None:
@@ -138,7 +140,7 @@ def stability_chart(doc: dict[str, Any], out: str | Path) -> None:
         if np.isfinite(grid).sum() >= 4 and lo < 1.0 < hi:
             ax.contour(x, y, grid, levels=[1.0], colors="0.3", linestyles=":", linewidths=1.0)
         for name, lines in doc["boundaries"].items():
-            style = CURVE_STYLES.get(name, "g-o")
+            style = CURVE_STYLES.get(name, NONSMOOTH_STYLE if "nonsmooth" in name else EVENT_STYLE)
             for k, pts in enumerate(lines):
                 xy = _broken(np.array([row[:2] for row in pts], dtype=float), x)
                 ax.plot(xy[:, 0], xy[:, 1], style, ms=3.5, lw=1.6,
