@@ -16,9 +16,9 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from envs import ENV_ID, MODES, make
 from gymnasium.utils.env_checker import check_env
 
-import mjhop  # noqa: F401  (registers the environment)
 from mjhop.env import (
     DEFAULT_CONTROL_DT,
     NOMINAL_STRIDE_PERIOD,
@@ -29,16 +29,6 @@ from mjhop.env.rewards import tolerance
 from mjhop.gait import ORBITS_JSON, GaitTable, load_gait, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
 from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
-
-ENV_ID = "mjhop/Hopper-v0"
-MODES = ("residual", "torque", "speed")
-
-
-def make(**kwargs: Any) -> HopperEnv:
-    """An unwrapped environment made through the registry (so that it has a spec)."""
-    env = gym.make(ENV_ID, **kwargs).unwrapped
-    assert isinstance(env, HopperEnv)
-    return env
 
 
 @pytest.fixture(scope="module")

@@ -5,15 +5,14 @@ from __future__ import annotations
 
 import json
 import warnings
-from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from envs import ENV_ID, MODES, make
 from gymnasium.utils.env_checker import check_env
 
-import mjhop  # noqa: F401  (registers the environment)
 from mjhop.env import SPEED_ACTION_BOUND, TASKS, HopperEnv, Termination
 from mjhop.env import hopper as hopper_module
 from mjhop.env.observation import GAIT_SCALES
@@ -27,15 +26,6 @@ from mjhop.env.termination import (
 )
 from mjhop.gait import ORBITS_JSON, GaitTable
 from mjhop.sim import Event, Simulator
-
-ENV_ID = "mjhop/Hopper-v0"
-MODES = ("residual", "torque", "speed")
-
-
-def make(**kwargs: Any) -> HopperEnv:
-    env = gym.make(ENV_ID, **kwargs).unwrapped
-    assert isinstance(env, HopperEnv)
-    return env
 
 
 def zero(env: HopperEnv) -> np.ndarray:
