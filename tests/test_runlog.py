@@ -29,10 +29,10 @@ from mcap.writer import Writer
 from mjhop import gait, runlog
 from mjhop.cli import main
 from mjhop.gait import begin_run
-from mjhop.params import MODEL_XML, Gains, HopperParams, standing_drop
+from mjhop.params import BODIES, MODEL_XML, Gains, HopperParams, standing_drop
 from mjhop.quantities import com_motion, energy
+from mjhop.runlog import scene, sdk
 from mjhop.runlog import schema as rs
-from mjhop.runlog import sdk
 from mjhop.runlog.writer import LogWriter
 from mjhop.sim import Event, SimulationError, Simulator
 
@@ -126,6 +126,43 @@ def test_state_messages_are_the_simulator_state_on_the_grid(
         assert bits([st["x_G"][i], st["xdot_G"][i], st["Pi_A"][i], st["E"][i]]) == bits(
             [cm.x_G, cm.xdot_G, cm.Pi_A, energy(d)]
         )
+
+
+def test_frames_are_the_body_poses_at_the_state_samples(
+    log: runlog.RunLog, reference: dict[str, Any]
+) -> None:
+    """Each frame is at the first state sample on or after its grid time k / frame_rate - dt/2,
+    and its poses are the bodies' xpos and xquat (reordered x, y, z, w) after mj_forward at that
+    sample's q, bit for bit."""
+    tf, st = log.channels[rs.TF_TOPIC], log.state
+    half = 0.5e-4
+    firsts = [
+        int(np.searchsorted(st["time"], k / FRAME_RATE - half)) for k in range(len(tf["time"]))
+    ]
+    assert list(tf["log_time"]) == list(st["log_time"][firsts])
+    model = reference["sim"].model
+    d = mujoco.MjData(model)
+    bodies = [model.body(b).id for b in log.frame_ids]
+    for j in range(0, len(firsts), 7):
+        d.qpos[:] = st["q"][firsts[j]]
+        mujoco.mj_forward(model, d)
+        assert bits(tf["translation"][j]) == bits(d.xpos[bodies])
+        assert bits(tf["rotation"][j]) == bits(d.xquat[bodies][:, [1, 2, 3, 0]])
+
+
+def test_frame_messages_are_the_json_of_their_transforms() -> None:
+    """The frames written from a template are byte for byte what dumps writes of the
+    FrameTransforms object, also for numbers of every form (NaN and infinities as null)."""
+    edge = [0.1, -0.0, 5e-324, 1e-300, 1e16, 2.0**53 + 2, 1 / 3, math.nan, math.inf, -math.inf]
+    rng = np.random.default_rng(7)
+    times = [0.0, 1e-9, 0.0105, 1.5, 12345.678901234]
+    poses = rng.normal(size=(len(times), len(BODIES), 7))
+    poses.flat[: len(edge)] = edge
+    got = scene.frame_messages(times, poses)
+    for t, p, message in zip(times, poses, got, strict=True):
+        want = rs.dumps(scene.frame_transforms(*rs.stamp(t).values(), p.tolist()))
+        assert message == want
+    assert b"null" in got[0] and b"-0.0" in got[0] and b"5e-324" in got[0]
 
 
 def test_events_carry_the_state_where_they_were_located(

@@ -15,6 +15,7 @@ import hashlib
 import math
 import platform
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from importlib import metadata as importlib_metadata
@@ -117,8 +118,8 @@ class _Recorder:
         self.log = log
         self.sim = sim
         self.progress = progress
-        self.probe = FrameProbe(sim.model)
         self.sampler = Sampler(sim, state_rate)
+        self.probe = FrameProbe(sim.model, self.sampler.probe)
         #: the frames are on the grid k / frame_rate, each at the sample nearest to it
         self.frame_rate, self._half, self._frames_due = frame_rate, 0.5 * sim.dt, 0
         self._q = slice(1, 1 + sim.model.nq)  # q in a sampler row
@@ -149,10 +150,11 @@ class _Recorder:
         batch = self.pending[:]
         self.pending.clear()
         self.broken = True  # until the batch is written: an error there ends the writing
-        states = self.log.states(np.concatenate(self.rows) if self.rows else np.empty((0, 0)))
+        rows = np.concatenate(self.rows) if self.rows else np.empty((0, self.sampler.row_len))
         self.rows = []
+        states, frames = self.log.states(rows), self._frames(rows)
         for item in batch:
-            self._handle(item, states)
+            self._handle(item, states, frames)
         self.broken = False
 
     # ---- the simulating loop
@@ -197,33 +199,41 @@ class _Recorder:
         emit((_MESSAGE, LOG_TOPIC, t, line))
 
     # ---- the writing
-    def _handle(self, item: _Item, states: StateBatch) -> None:
-        kind, message = item[0], self.log.message
+    def _frames(self, rows: np.ndarray) -> deque[tuple[int, float, bytes]]:
+        """The frames of sampler rows, (row, time, message), at each row that is the first on
+        or after a time of the frame grid."""
+        counts = due_counts(rows[:, 0], self.frame_rate, self._half)
+        at = np.flatnonzero(np.diff(counts, prepend=self._frames_due) > 0)
+        if len(rows):
+            self._frames_due = int(counts[-1])
+        times = rows[at, 0].tolist()
+        return deque(zip(at.tolist(), times, self.probe.messages(times, rows[at, self._q])))
+
+    def _handle(
+        self, item: _Item, states: StateBatch, frames: deque[tuple[int, float, bytes]]
+    ) -> None:
+        kind = item[0]
         if kind == _STATES:
-            self._write_states(states, item[1])
+            self._write_states(states, item[1], frames)
         elif kind == _MESSAGE:
             _, topic, t, payload = item
-            message(topic, t, payload)
+            self.log.message(topic, t, payload)
         else:
             _, t, strides = item
             self.log.flush()
             if self.progress is not None:
                 self.progress(t, strides)
 
-    def _write_states(self, states: StateBatch, n: int) -> None:
-        """The next n state messages, and a frame at each of those samples that is the first
-        of a frame grid time."""
-        start, rows = states.next, states.rows
-        counts = due_counts(rows[start : start + n, 0], self.frame_rate, self._half)
-        firsts = np.flatnonzero(np.diff(counts, prepend=self._frames_due) > 0)
-        for i in (start + firsts).tolist():
-            t = float(rows[i, 0])
+    def _write_states(
+        self, states: StateBatch, n: int, frames: deque[tuple[int, float, bytes]]
+    ) -> None:
+        """The next n state messages, each frame after the state message of its row."""
+        end = states.next + n
+        while frames and frames[0][0] < end:
+            i, t, message = frames.popleft()
             states.publish(i + 1 - states.next)
-            self.probe.update(rows[i, self._q])
-            self.log.message(TF_TOPIC, t, self.probe.transforms(t))
-        states.publish(start + n - states.next)
-        if n:
-            self._frames_due = int(counts[-1])
+            self.log.write(TF_TOPIC, t, message)
+        states.publish(end - states.next)
 
 
 def _simulate(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> RunResult:

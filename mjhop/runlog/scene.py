@@ -3,51 +3,95 @@ and the segment shapes in them (``foxglove.SceneUpdate``), from the MuJoCo model
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from mjhop.kinematics import Kinematics
 from mjhop.params import BODIES
-from mjhop.runlog.schema import WORLD_FRAME, stamp
+from mjhop.runlog.schema import WORLD_FRAME, dumps, stamp
+
+#: Body-frame columns of a frame: translation x, y, z, then the rotation x, y, z, w (``xquat``
+#: is w, x, y, z), in the order of ``foxglove.FrameTransform``.
+_POSE_COLUMNS = (0, 1, 2, 4, 5, 6, 3)
+
+
+def frame_transforms(sec: Any, nsec: Any, poses: Sequence[Sequence[Any]]) -> dict[str, Any]:
+    """foxglove.FrameTransforms: world -> each body of :data:`~mjhop.params.BODIES`, stamped
+    {sec, nsec}, a body's pose being [x, y, z, qx, qy, qz, qw]."""
+    ts = {"sec": sec, "nsec": nsec}
+    return {
+        "transforms": [
+            {
+                "timestamp": ts,
+                "parent_frame_id": WORLD_FRAME,
+                "child_frame_id": name,
+                "translation": {"x": x, "y": y, "z": z},
+                "rotation": {"x": qx, "y": qy, "z": qz, "w": w},
+            }
+            for name, (x, y, z, qx, qy, qz, w) in zip(BODIES, poses, strict=True)
+        ]
+    }
+
+
+def _frames_template() -> bytes:
+    """:func:`frame_transforms` as :func:`~mjhop.runlog.schema.dumps` writes it, to be filled in
+    two steps: ``%d`` for each body's stamp (sec, nsec), then ``%s`` for each number. Every
+    message has the same keys in the same order, so only the numbers change."""
+    numbers = [["\0s"] * len(_POSE_COLUMNS)] * len(BODIES)
+    text = dumps(frame_transforms("\0d", "\0d", numbers)).replace(b"%", b"%%%%")
+    text = text.replace(b'"\\u0000d"', b"%d").replace(b'"\\u0000s"', b"%%s")
+    assert text.count(b"%d") == 2 * len(BODIES)
+    assert text.count(b"%%s") == len(BODIES) * len(_POSE_COLUMNS)
+    return text
+
+
+_TEMPLATE = _frames_template()
+
+
+def frame_messages(times: Sequence[float], poses: np.ndarray) -> list[bytes]:
+    """The ``foxglove.FrameTransforms`` JSON message of each time and body poses (N, bodies, 7),
+    the bytes of ``dumps(frame_transforms(*stamp(t).values(), poses[i]))``: the numbers are
+    formatted by one :func:`~mjhop.runlog.schema.dumps` call and put into the template."""
+    per_frame = len(BODIES) * len(_POSE_COLUMNS)
+    numbers = dumps(np.asarray(poses, dtype=float).ravel().tolist())[1:-1].split(b",")
+    return [
+        _TEMPLATE
+        % (tuple(stamp(t).values()) * len(BODIES))
+        % tuple(numbers[i * per_frame : (i + 1) * per_frame])
+        for i, t in enumerate(times)
+    ]
 
 
 class FrameProbe:
-    """Body poses at a configuration q, computed by ``mj_kinematics`` on a separate ``MjData``,
-    so that logging cannot perturb the simulation (the simulator's own derived fields are one
-    step stale after ``mj_step2``; the state's derived quantities come from the simulator's
-    :class:`~mjhop.sim.Sampler`, on a separate ``MjData`` too). The numpy views are made once:
-    each attribute access builds a new one."""
+    """The body frames at configurations q (:meth:`messages`), computed by ``mj_kinematics`` on
+    ``data``, a scratch ``MjData`` of ``model`` (default a new one; when logging, the sampler's
+    probe, :attr:`mjhop.sim.Sampler.probe`), so that logging cannot perturb the simulation (the
+    simulator's own derived fields are one step stale after ``mj_step2``). The numpy views are
+    made once: each attribute access builds a new one."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.kinematics = Kinematics(model)
-        p = self.kinematics.data
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model) if data is None else data
         self.bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES]
-        self._xpos, self._xquat = p.xpos, p.xquat
+        self._qpos, self._xpos, self._xquat = self.data.qpos, self.data.xpos, self.data.xquat
 
-    def update(self, qpos: np.ndarray | list[float]) -> None:
-        """Set q and compute the body poses."""
-        self.kinematics.pose(qpos)
+    def poses(self, qpos: np.ndarray) -> np.ndarray:
+        """The body poses (N, bodies, 7: x, y, z, qx, qy, qz, qw) at each row of qpos (N, nq)."""
+        m, d = self.model, self.data
+        xpos = np.empty((len(qpos), *self._xpos.shape))
+        xquat = np.empty((len(qpos), *self._xquat.shape))
+        for i, q in enumerate(qpos):
+            self._qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            xpos[i] = self._xpos
+            xquat[i] = self._xquat
+        return np.concatenate((xpos, xquat), axis=2)[:, self.bodies][:, :, _POSE_COLUMNS]
 
-    def transforms(self, t: float) -> dict[str, Any]:
-        """foxglove.FrameTransforms: world -> each body frame."""
-        ts = stamp(t)
-        xpos, xquat = self._xpos.tolist(), self._xquat.tolist()
-        out = []
-        for name, i in zip(BODIES, self.bodies):
-            x, y, z = xpos[i]
-            w, qx, qy, qz = xquat[i]
-            out.append(
-                {
-                    "timestamp": ts,
-                    "parent_frame_id": WORLD_FRAME,
-                    "child_frame_id": name,
-                    "translation": {"x": x, "y": y, "z": z},
-                    "rotation": {"x": qx, "y": qy, "z": qz, "w": w},
-                }
-            )
-        return {"transforms": out}
+    def messages(self, times: Sequence[float], qpos: np.ndarray) -> list[bytes]:
+        """The ``foxglove.FrameTransforms`` JSON message at each (t, q)."""
+        return frame_messages(times, self.poses(qpos))
 
 
 def _xyz(x: float, y: float, z: float) -> dict[str, float]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -40,11 +41,10 @@ class StateBatch:
         self._data, self._times = encode_states(rows)
 
     def publish(self, n: int) -> None:
-        data, times, log, size = self._data, self._times, self._log, STATE_SIZE
-        start = self.next
-        for i in range(start, start + n):
-            log(data[i * size : (i + 1) * size], times[i])
-        self.next = start + n
+        start, end, size = self.next, self.next + n, STATE_SIZE
+        messages = [self._data[i : i + size] for i in range(start * size, end * size, size)]
+        deque(map(self._log, messages, self._times[start:end]), maxlen=0)  # no loop in Python
+        self.next = end
 
 
 class LogWriter:
@@ -76,7 +76,11 @@ class LogWriter:
 
     def message(self, topic: str, t: float, payload: dict[str, Any]) -> None:
         """A JSON message at simulated time t."""
-        self.publish[topic](dumps(payload), round(t * 1e9))
+        self.write(topic, t, dumps(payload))
+
+    def write(self, topic: str, t: float, data: bytes) -> None:
+        """An encoded message at simulated time t."""
+        self.publish[topic](data, round(t * 1e9))
 
     def states(self, rows: np.ndarray) -> StateBatch:
         """``mjhop.State`` messages of sampler rows (time first), encoded together, to be
