@@ -34,7 +34,7 @@ from mjhop.quantities import com_motion, energy
 from mjhop.runlog import scene, sdk
 from mjhop.runlog import schema as rs
 from mjhop.runlog.writer import LogWriter
-from mjhop.sim import Event, SimulationError, Simulator
+from mjhop.sim import Event, GridFirsts, Sampler, SimulationError, Simulator, stepping
 
 FIXTURES = Path(__file__).parent / "fixtures" / "foxglove"
 HOPS = 5
@@ -148,6 +148,35 @@ def test_frames_are_the_body_poses_at_the_state_samples(
         mujoco.mj_forward(model, d)
         assert bits(tf["translation"][j]) == bits(d.xpos[bodies])
         assert bits(tf["rotation"][j]) == bits(d.xquat[bodies][:, [1, 2, 3, 0]])
+
+
+def test_frames_fall_on_the_steps_a_sampler_at_the_frame_rate_takes() -> None:
+    """With a frame rate that divides the state rate, the state samples that GridFirsts picks
+    are the steps a Sampler at the frame rate takes in the same run; handed over in pieces,
+    the picks are those of the whole (the first time at or after each k / rate - half)."""
+
+    def sample_times(rate: float) -> list[float]:
+        sim = Simulator(Gains())
+        begin_run(sim, "drop", V_D)
+        times: list[float] = []
+        for stop in stepping(sim, 0.6, Sampler(sim, rate)):
+            times.extend(stop.rows[:, 0].tolist())
+        return times
+
+    states, frames = sample_times(STATE_RATE), sample_times(FRAME_RATE)
+    half = 0.5e-4
+    grid = GridFirsts(FRAME_RATE, half)
+    picked = [
+        i + start
+        for start in range(0, len(states), 37)
+        for i in grid.firsts(states[start : start + 37])
+    ]
+    assert [states[i] for i in picked] == frames
+    # several grid times due at one sample: one pick; a time exactly at t_k - half is picked
+    times = [0.0, 0.25, 0.5 - 0.1, 0.9, 3.0, 3.05]
+    got = GridFirsts(2.0, 0.1).firsts(times)
+    want = sorted({int(np.searchsorted(times, k / 2.0 - 0.1)) for k in range(7)} - {len(times)})
+    assert got == want == [0, 2, 3, 4]
 
 
 def test_frame_messages_are_the_json_of_their_transforms() -> None:

@@ -51,13 +51,13 @@ from mjhop.runlog.writer import LogWriter, StateBatch
 from mjhop.sim import (
     MAX_STRIDE_TIME,
     Event,
+    GridFirsts,
     ImpactRecord,
     RunResult,
     Sampler,
     SimulationError,
     Simulator,
     StrideRecord,
-    due_counts,
     stepping,
 )
 from mjhop.sim.records import record_dict
@@ -121,7 +121,7 @@ class _Recorder:
         self.sampler = Sampler(sim, state_rate)
         self.probe = FrameProbe(sim.model, self.sampler.probe)
         #: the frames are on the grid k / frame_rate, each at the sample nearest to it
-        self.frame_rate, self._half, self._frames_due = frame_rate, 0.5 * sim.dt, 0
+        self.frame_grid = GridFirsts(frame_rate, 0.5 * sim.dt)
         self._q = slice(1, 1 + sim.model.nq)  # q in a sampler row
         self.n_strides = 0
         self.pending: list[_Item] = []
@@ -202,12 +202,11 @@ class _Recorder:
     def _frames(self, rows: np.ndarray) -> deque[tuple[int, float, bytes]]:
         """The frames of sampler rows, (row, time, message), at each row that is the first on
         or after a time of the frame grid."""
-        counts = due_counts(rows[:, 0], self.frame_rate, self._half)
-        at = np.flatnonzero(np.diff(counts, prepend=self._frames_due) > 0)
-        if len(rows):
-            self._frames_due = int(counts[-1])
+        at = self.frame_grid.firsts(rows[:, 0].tolist())
+        if not at:
+            return deque()
         times = rows[at, 0].tolist()
-        return deque(zip(at.tolist(), times, self.probe.messages(times, rows[at, self._q])))
+        return deque(zip(at, times, self.probe.messages(times, rows[at, self._q])))
 
     def _handle(
         self, item: _Item, states: StateBatch, frames: deque[tuple[int, float, bytes]]

@@ -71,7 +71,7 @@ from mjhop.sim.records import (
     SimulationError,
     StrideRecord,
 )
-from mjhop.sim.sampler import Sampler, Stop, due_counts, stepping
+from mjhop.sim.sampler import GridFirsts, Sampler, Stop, stepping
 from mjhop.sim.simulator import Simulator, Snapshot
 
 __all__ = [
@@ -82,6 +82,7 @@ __all__ = [
     "FALL_KINDS",
     "Fall",
     "FallError",
+    "GridFirsts",
     "HIP_MIN_HEIGHT",
     "ImpactRecord",
     "LIFTOFF_BISECTIONS",
@@ -104,6 +105,5 @@ __all__ = [
     "Stop",
     "StrideRecord",
     "TOUCHDOWN_TARGET",
-    "due_counts",
     "stepping",
 ]

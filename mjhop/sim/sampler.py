@@ -4,6 +4,7 @@ are made of."""
 
 from __future__ import annotations
 
+import bisect
 import ctypes
 import math
 from collections.abc import Iterator
@@ -134,11 +135,27 @@ def stepping(
         sim.sampler = None
 
 
-def due_counts(t: np.ndarray, rate: float, half: float, t0: float = 0.0) -> np.ndarray:
-    """For each time in ``t``, how many times of the grid t0 + k / rate (k = 0, 1, ...) are due
-    by it (t_k is due from t_k - half on), with the comparisons of the sampler's grid step: a
-    sample at t is the first of a grid time where the count goes up."""
-    k = np.maximum(np.floor((t - t0 + half) * rate).astype(np.int64), -1)  # within one
-    k = np.where(t0 + (k + 1) / rate - half <= t, k + 1, k)
-    k = np.where((k >= 0) & (t0 + k / rate - half > t), k - 1, k)
-    return k + 1
+class GridFirsts:
+    """Picks, from increasing sample times handed over in order, those that are the first at or
+    after a time of the grid t0 + k / rate (k = 0, 1, ...), t_k being due from t_k - ``half`` on,
+    with the comparisons of the sampler's grid step (``take_row`` in ``_core.c``): so a run log
+    takes its frames at the state samples nearest to the frame times."""
+
+    def __init__(self, rate: float, half: float, t0: float = 0.0) -> None:
+        self.rate, self.half, self.t0 = rate, half, t0
+        self.k = 0  # the next grid time
+
+    def firsts(self, times: list[float]) -> list[int]:
+        """The indices of the times (after those of the earlier calls) that are the first at or
+        after a grid time."""
+        t0, rate, half = self.t0, self.rate, self.half
+        out: list[int] = []
+        i = bisect.bisect_left(times, t0 + self.k / rate - half)
+        while i < len(times):
+            out.append(i)
+            k, t = self.k + 1, times[i]
+            while t0 + k / rate - half <= t:
+                k += 1
+            self.k = k
+            i = bisect.bisect_left(times, t0 + k / rate - half, i + 1)
+        return out
