@@ -4,8 +4,11 @@
    by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
    scene, events, strides), interleaved and repeated in one process (these machines are noisy);
    the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
-   the repeats, target <= 1.15. The simulator backend is whatever ``Simulator`` picks
-   (``MJHOP_BACKEND=python`` forces Python).
+   the repeats, target <= 1.15. ``record_run`` ramps v_d up from rest (``mjhop.gait.begin_run``)
+   and the plain run does not, so the logged run simulates more steps (about 7 % at case A);
+   the ratios are also printed against the plain run with the same ramp, which is the logging
+   cost alone. The simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python``
+   forces Python).
 2. With ``--parts``, where the logging cost goes: the same run sampled at 1 kHz but not logged,
    and logged without the frames, without the state and the frames, and uncompressed (CPU time
    over the plain run's, best of the repeats, interleaved).
@@ -26,6 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mjhop import batch
+from mjhop.gait import begin_run
 from mjhop.params import CASES, standing_drop
 from mjhop.runlog import read_run, record_run, writer
 from mjhop.runlog.schema import STATE_TOPIC
@@ -44,12 +48,17 @@ def _since(t0: Times) -> Times:
     return t1[0] - t0[0], t1[1] - t0[1]
 
 
-def time_plain(v_d: float, hops: int) -> tuple[Times, str]:
+def time_plain(v_d: float, hops: int, ramp: bool = False) -> tuple[Times, Simulator]:
+    """The plain run from the standing drop (with the speed ramp of ``record_run`` if
+    ``ramp``)."""
     t0 = _clock()
     sim = Simulator(v_d=v_d)
-    sim.reset(standing_drop(sim.params))
+    if ramp:
+        begin_run(sim, "drop", v_d)
+    else:
+        sim.reset(standing_drop(sim.params))
     sim.run(hops)
-    return _since(t0), sim.backend
+    return _since(t0), sim
 
 
 def time_logged(v_d: float, hops: int, path: Path) -> Times:
@@ -61,20 +70,22 @@ def time_logged(v_d: float, hops: int, path: Path) -> Times:
 def bench_logging(hops: int, repeats: int) -> None:
     v_d = CASES["A"].v_d
     inf = (float("inf"),) * 2
-    best: dict[str, Times] = {"plain": inf, "logged": inf}
+    best: dict[str, Times] = {"plain": inf, "logged": inf, "ramped": inf}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.mcap"
         for _ in range(repeats):
-            plain, backend = time_plain(v_d, hops)
+            plain, sim = time_plain(v_d, hops)
             best["plain"] = min(best["plain"], plain)
             best["logged"] = min(best["logged"], time_logged(v_d, hops, path))
+            ramped, ramped_sim = time_plain(v_d, hops, ramp=True)
+            best["ramped"] = min(best["ramped"], ramped)
         log = read_run(path)
         n_state = log.counts[STATE_TOPIC]
         size = path.stat().st_size
     sim_s = log.end_time
-    p, g = best["plain"], best["logged"]
+    p, g, r = best["plain"], best["logged"], best["ramped"]
     print(
-        f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={backend}, {n_state} state "
+        f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={sim.backend}, {n_state} state "
         f"messages, {sum(log.counts.values())} in all; file {size / 1e6:.2f} MB, "
         f"{size / 1e6 / sim_s:.2f} MB per simulated s)"
     )
@@ -82,6 +93,11 @@ def bench_logging(hops: int, repeats: int) -> None:
         f"  plain {p[0]:.3f} s wall / {p[1]:.3f} s CPU, logged {g[0]:.3f} s / {g[1]:.3f} s: "
         f"ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} (target <= 1.15); "
         f"{1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
+    )
+    print(
+        f"  plain with the ramp {r[0]:.3f} s / {r[1]:.3f} s ({ramped_sim.ev.n_steps} steps, "
+        f"against {sim.ev.n_steps} without): ratio (logged/ramped) wall {g[0] / r[0]:.2f}, CPU "
+        f"{g[1] / r[1]:.2f}; {1e6 * (g[1] - r[1]) / n_state:.1f} us CPU per state sample"
     )
 
 
