@@ -64,6 +64,8 @@ class Sampler:
         ws, m = sim.workspace, sim.model
         self.row_len = 1 + m.nq + m.nv + m.nu + 6
         self.rows = np.zeros((cap, self.row_len))
+        #: scratch data: each use sets the state it reads (a run log's frames are computed on
+        #: it between stepping calls)
         self.probe = mujoco.MjData(m)
         self.grid = HopSampler(
             m=m._address,
