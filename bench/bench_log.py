@@ -6,9 +6,10 @@
    the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
    the repeats, target <= 1.15. ``record_run`` ramps v_d up from rest (``mjhop.gait.begin_run``)
    and the plain run does not, so the logged run simulates more steps (about 7 % at case A);
-   the ratios are also printed against the plain run with the same ramp, which is the logging
-   cost alone. The simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python``
-   forces Python).
+   and each logged run replaces the file of the one before (about 1.5 ms wall on this machine's
+   ext4 disk, against 0.015 ms for a new name). So the ratios of the logging cost alone are
+   printed too: a run logged to a new file against the plain run with the same ramp. The
+   simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces Python).
 2. With ``--parts``, where the logging cost goes: the same run sampled at 1 kHz but not logged,
    and logged without the frames, without the state and the frames, and uncompressed (CPU time
    over the plain run's, best of the repeats, interleaved).
@@ -70,20 +71,22 @@ def time_logged(v_d: float, hops: int, path: Path) -> Times:
 def bench_logging(hops: int, repeats: int) -> None:
     v_d = CASES["A"].v_d
     inf = (float("inf"),) * 2
-    best: dict[str, Times] = {"plain": inf, "logged": inf, "ramped": inf}
+    best: dict[str, Times] = {"plain": inf, "logged": inf, "ramped": inf, "new file": inf}
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "run.mcap"
+        path, new = Path(tmp) / "run.mcap", Path(tmp) / "new.mcap"
         for _ in range(repeats):
             plain, sim = time_plain(v_d, hops)
             best["plain"] = min(best["plain"], plain)
             best["logged"] = min(best["logged"], time_logged(v_d, hops, path))
             ramped, ramped_sim = time_plain(v_d, hops, ramp=True)
             best["ramped"] = min(best["ramped"], ramped)
+            best["new file"] = min(best["new file"], time_logged(v_d, hops, new))
+            new.unlink()
         log = read_run(path)
         n_state = log.counts[STATE_TOPIC]
         size = path.stat().st_size
     sim_s = log.end_time
-    p, g, r = best["plain"], best["logged"], best["ramped"]
+    p, g, r, f = best["plain"], best["logged"], best["ramped"], best["new file"]
     print(
         f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={sim.backend}, {n_state} state "
         f"messages, {sum(log.counts.values())} in all; file {size / 1e6:.2f} MB, "
@@ -95,9 +98,10 @@ def bench_logging(hops: int, repeats: int) -> None:
         f"{1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
     )
     print(
-        f"  plain with the ramp {r[0]:.3f} s / {r[1]:.3f} s ({ramped_sim.ev.n_steps} steps, "
-        f"against {sim.ev.n_steps} without): ratio (logged/ramped) wall {g[0] / r[0]:.2f}, CPU "
-        f"{g[1] / r[1]:.2f}; {1e6 * (g[1] - r[1]) / n_state:.1f} us CPU per state sample"
+        f"  the logging cost alone: plain with the ramp {r[0]:.3f} s / {r[1]:.3f} s "
+        f"({ramped_sim.ev.n_steps} steps, against {sim.ev.n_steps} without), logged to a new "
+        f"file {f[0]:.3f} s / {f[1]:.3f} s: ratio wall {f[0] / r[0]:.2f}, CPU {f[1] / r[1]:.2f}; "
+        f"{1e6 * (f[1] - r[1]) / n_state:.1f} us CPU per state sample"
     )
 
 
