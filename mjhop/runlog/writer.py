@@ -37,7 +37,7 @@ class StateBatch:
     :meth:`publish` writes the next n, from ``next`` on."""
 
     def __init__(self, log: Callable[[bytes, int], None], rows: np.ndarray) -> None:
-        self.rows, self.next, self._log = rows, 0, log
+        self.next, self._log = 0, log
         self._data, self._times = encode_states(rows)
 
     def publish(self, n: int) -> None:
