@@ -70,6 +70,11 @@ class GaitTable:
             raise ValueError(f"v_d={v_d} is outside the gait table's range [{lo}, {hi}] m/s")
         return np.array([np.interp(v_d, self.v_d, self.x_hat[:, i]) for i in range(N_HAT)])
 
+    def K_v(self, v_d: float) -> float:
+        """K_v* (m) of the orbit at v_d, interpolated as :meth:`state`: the table of the K_v
+        feed-forward (:attr:`mjhop.sim.Simulator.K_v_feedforward`)."""
+        return float(self.state(v_d)[-1])
+
     def to_json(self) -> dict[str, Any]:
         return {
             "mjcf_sha256": self.mjcf_sha256,
@@ -178,12 +183,14 @@ def begin_run(
 ) -> None:
     """Reset ``sim`` for a run at v_d from ``start`` (:func:`start_state`). From the standing
     drop, at rest, v_d is ramped up from 0 (:meth:`mjhop.sim.Simulator.ramp`) unless ``ramp``
-    is false; on the gait the run tracks v_d from the first stride."""
-    sim.reset(start_state(start, v_d, sim.params, sim.gains, mjcf))
+    is false; on the gait the run tracks v_d from the first stride. (v_d is set before the
+    reset, so that a K_v feed-forward takes the start state as it is.)"""
+    x_hat = start_state(start, v_d, sim.params, sim.gains, mjcf)
     if start == "drop" and ramp:
         sim.ramp(v_d, start=0.0)
     else:
         sim.v_d = v_d
+    sim.reset(x_hat)
 
 
 def gait_start(

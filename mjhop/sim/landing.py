@@ -5,6 +5,7 @@ K_v update (eqs. 18, 22), and the fall checks (see :mod:`mjhop.sim` for the poli
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -66,6 +67,7 @@ class EventLanding:
     _ring: np.ndarray
     _v_d: float
     _ramp_rate: float
+    _feed_forward: Callable[[float], None]
 
     def _controlled_step(self, h: float) -> None:
         """mj_step1, the law, mj_step2, with step length h."""
@@ -167,9 +169,11 @@ class EventLanding:
     def _ramp_step(self) -> None:
         gap = self.v_target - self._v_d
         if abs(gap) < RAMP_SNAP:
-            self._v_d = self.v_target
+            v_new = self.v_target
         else:
-            self._v_d += max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
+            v_new = self._v_d + max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
+        self._feed_forward(v_new)
+        self._v_d = v_new
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev

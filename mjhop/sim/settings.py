@@ -1,10 +1,11 @@
 """The settings of a :class:`~mjhop.sim.Simulator` that may change between advances: the gains,
-the target speed and its ramp, the law switch, the extra torques, the torque limits, the
-ground height, and the impulse on the upper body."""
+the target speed and its ramp (with the optional K_v feed-forward), the law switch, the extra
+torques, the torque limits, the ground height, and the impulse on the upper body."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -34,6 +35,10 @@ class Settings:
     _floor: int
     _floor_z0: float
     _wheel: int
+    #: The K_v feed-forward, an extension of the paper's controller (None, the default: the
+    #: paper's): the orbits' K_v*(v_d) in m, e.g. :meth:`mjhop.gait.GaitTable.K_v` of the gains
+    #: in use. See :meth:`_feed_forward`.
+    K_v_feedforward: Callable[[float], float] | None = None
 
     @property
     def torque_limits(self) -> tuple[float, float, float]:
@@ -65,8 +70,21 @@ class Settings:
         """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
             raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+        self._feed_forward(float(v_d))
         self._v_d = self.v_target = float(v_d)
         self._ramp_rate = 0.0
+
+    def _feed_forward(self, v_new: float) -> None:
+        """The K_v feed-forward at a change of v_d to ``v_new`` (only with
+        :attr:`K_v_feedforward`): K_v += K_v*(v_new) - K_v*(v_d). The loop's state becomes the
+        deviation K_v - K_v*(v_d), which a change of v_d leaves as it is: a hopper on the orbit
+        at the old v_d places its tiptoe for the new orbit at once (eq. 14), and eqs. (18)-(22)
+        remove only the residual. At constant v_d it does nothing: the stride map and its
+        multipliers are the paper's. The state of a :meth:`reset` is taken as it is (set v_d
+        before a reset that starts a run at it)."""
+        K_v_star = self.K_v_feedforward
+        if K_v_star is not None and v_new != self._v_d:
+            self.ev.K_v += K_v_star(v_new) - K_v_star(self._v_d)
 
     def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
         """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride

@@ -1,0 +1,83 @@
+"""The K_v feed-forward (:attr:`mjhop.sim.Simulator.K_v_feedforward`): at constant v_d it leaves
+the stride map (and so its multipliers) bit for bit the paper's; at a change of v_d it moves K_v
+by the orbits' K_v*(new) - K_v*(old), so that the loop's state K_v - K_v*(v_d) evolves by
+eq. (22) alone, through a step and through every stride of the ramp from the drop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from margins import EPS, assert_within
+
+from mjhop.gait import GaitTable, begin_run
+from mjhop.params import Gains
+from mjhop.sim import Simulator
+
+
+@pytest.fixture(scope="module")
+def table() -> GaitTable:
+    return GaitTable.load(Gains())
+
+
+def _sim(table: GaitTable | None, v_d: float, backend: str = "auto") -> Simulator:
+    sim = Simulator(Gains(), v_d, backend=backend)
+    if table is not None:
+        sim.K_v_feedforward = table.K_v
+    return sim
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_at_constant_v_d_the_map_is_the_papers_bit_for_bit(table: GaitTable, backend: str) -> None:
+    """A perturbed start on the case-A gait, the stride map and 8 strides of a run: the same
+    bytes with and without the feed-forward (v_d set, unchanged, between the strides)."""
+    x0 = table.state(0.5)
+    x0[8:12] += np.array([0.05, -0.08, 0.1, -0.2])  # joint rates off the orbit
+    x0[-1] += 0.004  # K_v off the orbit: the loop is at work in every stride
+    runs = []
+    for tab in (None, table):
+        sim = _sim(tab, 0.5, backend)
+        x1, rec = sim.stride_map(x0)
+        sim.reset(x0)
+        strides = []
+        for _ in range(8):
+            strides += sim.run(1).strides
+            sim.v_d = 0.5
+        runs.append((x1.tobytes(), rec, sim.x_hat().tobytes(), strides))
+    assert runs[0] == runs[1]
+
+
+def test_a_step_moves_K_v_onto_the_new_orbits(table: GaitTable) -> None:
+    """On the orbit at 0, a step to +0.5 m/s gives K_v = K_v*(0.5) up to the rounding of
+    K_v*(0) + (K_v*(0.5) - K_v*(0)) (three roundings of numbers below 0.1 m: 3 eps x 0.1 m,
+    bounded by 4 eps x 0.1 m); without the feed-forward K_v stays."""
+    for tab, expected in ((None, table.K_v(0.0)), (table, table.K_v(0.5))):
+        sim = _sim(tab, 0.0)
+        sim.reset(table.state(0.0))
+        sim.v_d = 0.5
+        assert_within(abs(sim.K_v - expected), 4 * EPS * 0.1, "K_v after the step")
+    assert abs(table.K_v(0.5) - table.K_v(0.0)) > 0.07  # the step does move K_v*
+
+
+def _loop_state_residuals(tab: GaitTable | None, table: GaitTable) -> np.ndarray:
+    """Over the ramp from the drop to +0.5 m/s: per stride k, (K_v_k - K_v*(v_d of k + 1)) -
+    (K_v_(k-1) - K_v*(v_d of k) - P_sigma sigma_k), from the stride records (K_v after the
+    update, v_d the stride tracked)."""
+    sim = _sim(tab, 0.5)
+    begin_run(sim, "drop", 0.5)
+    strides = sim.run(40).strides
+    K_v = np.array([s.K_v for s in strides])
+    v_d = np.array([s.v_d for s in strides])
+    sigma = np.array([s.sigma for s in strides])
+    star = np.array([table.K_v(v) for v in v_d])
+    dev = K_v[:-1] - star[1:]
+    return dev[1:] - (dev[:-1] - Gains().P_sigma * sigma[1:-1])
+
+
+def test_through_the_ramp_the_loop_state_follows_eq_22_alone(table: GaitTable) -> None:
+    """With the feed-forward, K_v - K_v*(v_d) changes only by -P_sigma sigma (eq. 22) while the
+    ramp moves v_d every stride. Bound: about 8 roundings of numbers below 0.2 m, 8 eps x
+    0.2 m. Without it the same quantity is off by the ramp's K_v* steps (about 3 mm per
+    0.02 m/s stride), which the check sees."""
+    with_ff = _loop_state_residuals(table, table)
+    assert_within(np.abs(with_ff).max(), 8 * EPS * 0.2, "loop state residual")
+    assert np.abs(_loop_state_residuals(None, table)).max() > 1e-3
