@@ -38,7 +38,7 @@ from typing import Any, NoReturn
 
 from tqdm import tqdm
 
-from analysis import robustness, robustness_figures
+from analysis import robustness, robustness_figures, step_response
 from analysis.branch_figures import branch_diagram, stability_chart
 from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
@@ -495,16 +495,11 @@ def cmd_step_response(args: argparse.Namespace) -> int:
     sets = {"default": Gains()}
     if args.set:
         sets[args.label] = apply_gains(Gains(), args.set)
-    docs = {label: step_responses(gains) for label, gains in sets.items()}
+    sets = step_response.with_compared(sets, args.compare)
+    docs = {label: step_responses(gains, args.feedforward) for label, gains in sets.items()}
     if args.png:
         step_response_figure(docs, args.png)
-    if args.json:
-        print(json.dumps(docs, indent=2))
-        return 0
-    for label, doc in docs.items():
-        settle = [seg["settling_strides"] for seg in doc["gait"]["segments"]]
-        print(f"{label}: v_d step 0 -> +0.5 -> 0 settles in {settle} strides; from the drop "
-              f"in {doc['drop']['settling_strides']}")  # fmt: skip
+    print(json.dumps(docs, indent=2) if args.json else step_response.summary(docs))
     return 0
 
 
@@ -715,6 +710,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--label", default="designed", help="name of the --gains/--set set")
     st.add_argument("--png", help="image: speed per stride, one line per gain set")
     st.add_argument("--json", action="store_true", help="print one JSON object")
+    st.add_argument("--compare", type=step_response.compared_set, action="append", default=[],
+                    metavar="LABEL=FILE", help="one more gains file (repeatable)")  # fmt: skip
+    st.add_argument("--feedforward", action="store_true",
+                    help="each set also with the K_v feed-forward at v_d changes")  # fmt: skip
     add_set_arg(st)
     st.set_defaults(func=cmd_step_response)
 

@@ -70,18 +70,23 @@ def robustness_figure(doc: dict[str, Any], out: str | Path) -> None:
 
 def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> None:
     """Mean speed per stride: the step 0 -> +0.5 -> 0 m/s from the gait, and the run from the
-    standing drop, one line per gain set."""
+    standing drop, one line per gain set (dashed: with the K_v feed-forward)."""
     path = check_figure_path(out)
     plt = pyplot()
     with house_style():
         fig, (ax_step, ax_drop) = plt.subplots(1, 2, figsize=(10.0, 3.6))
         for colour, (label, doc) in zip(SET_COLOURS, sets.items(), strict=False):
-            speeds = [v for seg in doc["gait"]["segments"] for v in seg["speeds"]]
-            settle = [seg["settling_strides"] for seg in doc["gait"]["segments"]]
-            ax_step.plot(speeds, ".-", ms=3, color=colour, label=f"{label}: settles in {settle}")
-            drop = doc["drop"]
-            ax_drop.plot(drop["speeds"], ".-", ms=3, color=colour,
-                         label=f"{label}: settles in {drop['settling_strides']}")  # fmt: skip
+            runs = [(label, doc, ".-")]
+            if "feedforward" in doc:
+                runs.append((f"{label} + K_v f.f.", doc["feedforward"], "x--"))
+            for name, run, style in runs:
+                speeds = [v for seg in run["gait"]["segments"] for v in seg["speeds"]]
+                settle = [seg["settling_strides"] for seg in run["gait"]["segments"]]
+                ax_step.plot(speeds, style, ms=3, lw=1.0, color=colour,
+                             label=f"{name}: settles in {settle}")  # fmt: skip
+                drop = run["drop"]
+                ax_drop.plot(drop["speeds"], style, ms=3, lw=1.0, color=colour,
+                             label=f"{name}: settles in {drop['settling_strides']}")  # fmt: skip
         first = next(iter(sets.values()))
         segs = first["gait"]["segments"]
         target = [seg["v_to"] for seg in segs for _ in seg["speeds"]]

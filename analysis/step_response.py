@@ -8,17 +8,24 @@
 A segment has settled at the first stride from which every stride's mean speed (x_G advance
 over T) stays within 1 % of the step's size (:data:`SETTLE_TOL` x |0.5 m/s|) of the target,
 to the end of the segment; ``None`` if it never does.
+
+With ``feedforward`` each response is also run with the K_v feed-forward
+(:attr:`mjhop.sim.Simulator.K_v_feedforward`): at every change of v_d (the step, each stride of
+the ramp) K_v moves by K_v*(new v_d) - K_v*(old v_d), the orbits' K_v from :func:`orbit_table`.
 """
 
 from __future__ import annotations
 
+import argparse
 from typing import Any
 
 import numpy as np
 
+from analysis.gait_table import STEP, gait_table
 from analysis.robustness import mujoco_gait
-from mjhop.gait import begin_run
-from mjhop.params import Gains
+from mjhop.cli import gains_file
+from mjhop.gait import GaitTable, begin_run, load_gait
+from mjhop.params import Gains, SettingError
 from mjhop.sim import Simulator
 
 #: The step and its return: v_d from V_FROM to V_TO and back (m/s).
@@ -38,6 +45,26 @@ def settling_stride(speeds: list[float], target: float, size: float) -> int | No
     return int(outside[-1]) + 1 if outside.size else 0
 
 
+def orbit_table(gains: Gains) -> tuple[GaitTable, str]:
+    """The orbits whose K_v*(v_d) the feed-forward uses, and where they come from:
+    ``assets/orbits.json`` when it fits the gains (P_sigma exempt), else the MuJoCo orbits
+    (:func:`analysis.gait_table.gait_table`) from V_FROM to V_TO every STEP m/s. K_v* is linear
+    between the table's speeds (:meth:`mjhop.gait.GaitTable.K_v`)."""
+    table = load_gait(gains)
+    if table is not None:
+        return table, "assets/orbits.json"
+    n = int(round(abs(V_TO - V_FROM) / STEP)) + 1
+    speeds = np.linspace(min(V_FROM, V_TO), max(V_FROM, V_TO), n)
+    return gait_table(speeds, gains), f"MuJoCo orbits at {n} speeds, {STEP:g} m/s apart"
+
+
+def _simulator(gains: Gains, v_d: float, table: GaitTable | None) -> Simulator:
+    sim = Simulator(gains, v_d)
+    if table is not None:
+        sim.K_v_feedforward = table.K_v
+    return sim
+
+
 def _speeds(sim: Simulator, strides: int) -> list[float]:
     result = sim.run(strides)
     if result.fall is not None:
@@ -45,9 +72,10 @@ def _speeds(sim: Simulator, strides: int) -> list[float]:
     return [r.speed for r in result.strides]
 
 
-def from_gait(gains: Gains) -> dict[str, Any]:
-    """The step V_FROM -> V_TO and back, from the gait at V_FROM."""
-    sim = Simulator(gains, V_FROM)
+def from_gait(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
+    """The step V_FROM -> V_TO and back, from the gait at V_FROM (with the K_v feed-forward
+    of ``table``'s orbits if given)."""
+    sim = _simulator(gains, V_FROM, table)
     sim.reset(mujoco_gait(gains, V_FROM).x_hat)
     segments = []
     for v_from, v_to in ((V_FROM, V_TO), (V_TO, V_FROM)):
@@ -65,15 +93,60 @@ def from_gait(gains: Gains) -> dict[str, Any]:
     return {"segments": segments}
 
 
-def from_drop(gains: Gains) -> dict[str, Any]:
-    """The run from the standing drop to V_TO (with the ramp of ``mjhop run``)."""
-    sim = Simulator(gains, V_TO)
+def from_drop(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
+    """The run from the standing drop to V_TO (with the ramp of ``mjhop run``; with the K_v
+    feed-forward of ``table``'s orbits at each of the ramp's strides if given)."""
+    sim = _simulator(gains, V_TO, table)
     begin_run(sim, "drop", V_TO)
     speeds = _speeds(sim, DROP_STRIDES)
     return {"v_to": V_TO, "speeds": speeds,
             "settling_strides": settling_stride(speeds, V_TO, V_TO - V_FROM)}  # fmt: skip
 
 
-def step_responses(gains: Gains) -> dict[str, Any]:
-    """Both responses for one gain set, with the gains."""
-    return {"gains": gains.as_dict(), "gait": from_gait(gains), "drop": from_drop(gains)}
+def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
+    """Both responses for one gain set, with the gains; with ``feedforward`` also both with the
+    K_v feed-forward (under ``"feedforward"``, with its table's K_v* at V_FROM and V_TO)."""
+    doc: dict[str, Any] = {"gains": gains.as_dict(), "gait": from_gait(gains),
+                           "drop": from_drop(gains)}  # fmt: skip
+    if feedforward:
+        table, source = orbit_table(gains)
+        doc["feedforward"] = {
+            "table": source,
+            "K_v_star": {f"{v:g}": table.K_v(v) for v in (V_FROM, V_TO)},
+            "gait": from_gait(gains, table),
+            "drop": from_drop(gains, table),
+        }
+    return doc
+
+
+def compared_set(text: str) -> tuple[str, Gains]:
+    """argparse type of ``--compare LABEL=FILE``: a label and the gains of a gains file."""
+    label, sep, path = text.partition("=")
+    if not sep or not label or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LABEL=FILE (a gains file)")
+    return label, gains_file(path)
+
+
+def with_compared(sets: dict[str, Gains], compared: list[tuple[str, Gains]]) -> dict[str, Gains]:
+    """``sets`` and the ``--compare`` sets after them; a label given twice is an error."""
+    out = dict(sets)
+    for label, gains in compared:
+        if label in out:
+            raise SettingError(f"--compare {label}=...: the label {label!r} is already taken "
+                               f"(taken: {', '.join(out)})")  # fmt: skip
+        out[label] = gains
+    return out
+
+
+def summary(docs: dict[str, dict[str, Any]]) -> str:
+    """One line per gain set (and per set with the feed-forward): the strides to settle."""
+    lines = []
+    for label, doc in docs.items():
+        runs = [(label, doc)]
+        if "feedforward" in doc:
+            runs.append((f"{label} + K_v feed-forward", doc["feedforward"]))
+        for name, run in runs:
+            settle = [seg["settling_strides"] for seg in run["gait"]["segments"]]
+            lines.append(f"{name}: v_d step 0 -> +0.5 -> 0 settles in {settle} strides; from "
+                         f"the drop in {run['drop']['settling_strides']}")  # fmt: skip
+    return "\n".join(lines)
