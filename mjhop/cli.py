@@ -212,6 +212,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.log is not None:
         if args.case is not None or args.speed is not None:
             raise UserError("give either a log FILE.mcap or --case/--speed, not both")
+        if args.gains is not None:
+            raise UserError("--gains is for a simulated run (--case/--speed), not for a log")
         traj, model = render.trajectory_from_mcap(args.log, args.allow_incomplete)
     else:
         v_d = target_speed(args)
@@ -228,6 +230,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             settle_hops=args.settle,
             xml_path=args.xml,
             max_frames=args.frames,
+            gains=args.gains,
         )
         model = render.render_model(args.xml)
     path, n, fps = render.render_video(
@@ -253,7 +256,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def add_render_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """``mjhop render [FILE.mcap] [--case A | --speed V] --out FILE.mp4|FILE.gif``."""
+    """``mjhop render [FILE.mcap] [--case A | --speed V] [--gains FILE] --out FILE.mp4|.gif``."""
     p = sub.add_parser("render", help="render a video (.mp4 or .gif) of hops or of a log")
     p.add_argument("log", nargs="?", help="a run log FILE.mcap (else simulate --case/--speed)")
     add_target_args(p)
@@ -290,6 +293,7 @@ def add_render_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--allow-incomplete", action="store_true", help="render what is readable of a truncated log"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_gains_arg(p)
     p.set_defaults(func=cmd_render)
 
 

@@ -10,9 +10,10 @@ imageio-ffmpeg. A tqdm bar shows the rendering progress.
 
 Sources of motion:
 
-* :func:`simulate` runs the simulator for a number of hops, from the standing drop or from the
-  periodic gait (:func:`mjhop.gait.gait_start`: ``assets/orbits.json`` when it matches the MJCF
-  and the gains, otherwise settled by simulation), and samples q on the frame times;
+* :func:`simulate` runs the simulator (the paper's gains, or a gains file's: ``--gains``) for a
+  number of hops, from the standing drop or from the periodic gait
+  (:func:`mjhop.gait.gait_start`: ``assets/orbits.json`` when it matches the MJCF and the
+  gains, otherwise settled by simulation), and samples q on the frame times;
 * :func:`trajectory_from_mcap` reads the ``/hopper/state`` q samples of a logged run.
 """
 
@@ -33,7 +34,7 @@ import numpy as np  # noqa: E402
 from mjhop import files  # noqa: E402
 from mjhop.gait import begin_run, gait_start  # noqa: E402
 from mjhop.kinematics import Kinematics  # noqa: E402
-from mjhop.params import N_Q, MjcfSource, load_spec  # noqa: E402
+from mjhop.params import N_Q, Gains, MjcfSource, load_spec  # noqa: E402
 from mjhop.sim import Event, Sampler, Simulator, stepping  # noqa: E402
 
 #: Output formats and their writers.
@@ -152,8 +153,10 @@ def simulate(
     settle_hops: int | None = None,
     xml_path: str | Path | None = None,
     max_frames: int | None = None,
+    gains: Gains | None = None,
 ) -> Trajectory:
-    """Simulate ``hops`` strides at ``v_d`` and sample q at the frame times ``k / fps``.
+    """Simulate ``hops`` strides at ``v_d`` with ``gains`` (default the paper's) and sample q at
+    the frame times ``k / fps``.
 
     ``start``: ``"gait"`` (the periodic gait, :func:`mjhop.gait.gait_start`) or ``"drop"``
     (the standing drop). Sampling stops at the last lift-off, or after ``max_frames`` frames.
@@ -163,7 +166,7 @@ def simulate(
     if hops < 1:
         raise RenderError(f"hops={hops} must be at least 1")
     _check_fps(fps)
-    sim = Simulator(v_d=v_d, xml_path=xml_path)
+    sim = Simulator(gains, v_d=v_d, xml_path=xml_path)
     if start == "gait":
         gait_start(sim, settle_hops, case)
     else:

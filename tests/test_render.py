@@ -17,7 +17,7 @@ from margins import assert_within
 
 from mjhop import cli, gait, render
 from mjhop.gait import GaitTable
-from mjhop.params import BODIES, Gains, HopperParams, load_model, standing_drop
+from mjhop.params import BODIES, Gains, HopperParams, load_gains, load_model, standing_drop
 from mjhop.runlog import read_run, record_run
 from mjhop.runplot import plot_run, stance_intervals
 from mjhop.sim import Simulator
@@ -217,6 +217,42 @@ def test_cli_render_and_plot_write_their_files(
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+DESIGNED = Path(__file__).resolve().parents[1] / "assets" / "gains_designed.json"
+
+
+def test_simulate_runs_the_strides_of_the_given_gains() -> None:
+    """From the drop at +0.5 m/s, 10 frames (0.36 s: fall, stance, flight): the samples are
+    a simulator's with the gains file's gains, state for state, and not the paper's gains'."""
+    gains = load_gains(DESIGNED)
+    traj = render.simulate(0.5, 2, 25.0, start="drop", max_frames=10, gains=gains)
+    sim = Simulator(gains, 0.5)
+    gait.begin_run(sim, "drop", 0.5)
+    for t, q in zip(traj.t[1:], traj.qpos[1:]):
+        while sim.time < t:
+            sim.advance(t)
+        np.testing.assert_array_equal(sim.data.qpos, q)
+    paper = render.simulate(0.5, 2, 25.0, start="drop", max_frames=10)
+    assert np.abs(paper.qpos - traj.qpos).max() > 1e-3  # the stance law differs
+
+
+def test_cli_render_takes_a_gains_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``mjhop render --gains FILE``: the frames are those of the file's gains' run, not the
+    paper's gains'."""
+    argv = ["render", "--speed", "0.5", "--start", "drop", "--hops", "2", "--frames", "10",
+            "--width", "96", "--height", "64", "--quiet"]  # fmt: skip
+    gifs = {}
+    for name, extra in (("paper", []), ("designed", ["--gains", str(DESIGNED)])):
+        gifs[name] = tmp_path / f"{name}.gif"
+        rc, _, err = _main([*argv, *extra, "--out", str(gifs[name])], capsys)
+        assert rc == 0, err
+    traj = render.simulate(0.5, 2, 25.0, start="drop", max_frames=10, gains=load_gains(DESIGNED))
+    expected = tmp_path / "expected.gif"
+    render.render_video(traj, expected, view=render.View(96, 64), max_frames=10, progress=False)
+    frames = {name: iio.imread(path, index=None) for name, path in gifs.items()}
+    np.testing.assert_array_equal(frames["designed"], iio.imread(expected, index=None))
+    assert np.abs(frames["designed"].astype(int) - frames["paper"].astype(int)).max() > 50
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [
@@ -226,6 +262,7 @@ def test_cli_render_and_plot_write_their_files(
         (["render", "{tmp}/corrupt.mcap", "--out", "{tmp}/x.gif"], "not an MCAP file"),
         (["render", "{tmp}/truncated.mcap", "--out", "{tmp}/x.gif"], "incomplete"),
         (["render", "{log}", "--case", "A", "--out", "{tmp}/x.gif"], "not both"),
+        (["render", "{log}", "--gains", str(DESIGNED), "--out", "{tmp}/x.gif"], "not for a log"),
         (["plot", "{tmp}/corrupt.mcap"], "not an MCAP file"),
         (["plot", "{tmp}/truncated.mcap", "--out", "{tmp}/t.png"], "incomplete"),
         (["plot", "{tmp}/nothere.mcap"], "not found"),
