@@ -12,6 +12,14 @@ to the end of the segment; ``None`` if it never does.
 With ``feedforward`` each response is also run with the K_v feed-forward
 (:attr:`mjhop.sim.Simulator.K_v_feedforward`): at every change of v_d (the step, each stride of
 the ramp) K_v moves by K_v*(new v_d) - K_v*(old v_d), the orbits' K_v from :func:`orbit_table`.
+
+What bounds the settling (:func:`linear_step`): on the reference model's stride map linearised at
+the orbit x*(v_to) (A = DP by saltation, eqs. 26-27; c = d speed / dx,
+:func:`analysis.gsn.linear_stride_map`), a step starts from e_0 = x*(v_from) - x*(v_to) (its
+K_v part 0 with the feed-forward) and the speed error is c A^k e_0. Split by the eigenvalues
+mu_i of A (:func:`modal_speeds`), mode i contributes m_i |mu_i|^k at most, and keeps the speed
+outside the 1 % band until n_i = ln(band / m_i) / ln |mu_i| strides: the mode with the largest
+n_i sets the floor. (The modes need not be orthogonal, so the m_i can exceed the error itself.)
 """
 
 from __future__ import annotations
@@ -21,7 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from analysis.floquet import analyse
 from analysis.gait_table import STEP, gait_table
+from analysis.gsn import INDICATORS, REDUCED, linear_stride_map
+from analysis.monodromy import monodromy
+from analysis.orbit import Orbit, periodic_orbit
+from analysis.poincare import K_V
+from analysis.reference.hybrid import ReferenceModel
 from analysis.robustness import mujoco_gait
 from mjhop.cli import gains_file
 from mjhop.gait import GaitTable, begin_run, load_gait
@@ -103,9 +117,55 @@ def from_drop(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
             "settling_strides": settling_stride(speeds, V_TO, V_TO - V_FROM)}  # fmt: skip
 
 
+def modal_speeds(A: np.ndarray, c: np.ndarray, e0: np.ndarray, band: float) -> list[dict[str, Any]]:
+    """The speed error c A^k e_0 by the eigenvalues of A (a conjugate pair once, Im mu >= 0):
+    mu, |mu|, the amplitude m of its term (|c v_i a_i| with e_0 = V a; twice that for a pair)
+    and n = ln(band / m) / ln |mu| (0 where m <= band), largest n first."""
+    mu, V = np.linalg.eig(A)
+    amp = np.abs((c @ V) * np.linalg.solve(V, e0))
+    modes = []
+    for i in np.flatnonzero(mu.imag >= 0):
+        m = float(amp[i] * (2.0 if mu[i].imag > 0 else 1.0))
+        n = float(np.log(band / m) / np.log(abs(mu[i]))) if m > band and mu[i] != 0 else 0.0
+        modes.append({"re": float(mu[i].real), "im": float(mu[i].imag),
+                      "abs": float(abs(mu[i])), "amplitude": m, "floor_strides": n})  # fmt: skip
+    return sorted(modes, key=lambda mode: -mode["floor_strides"])
+
+
+def _label(mode: dict[str, Any], model: ReferenceModel, orbit: Orbit) -> str:
+    """The Floquet label (controlled, internal, structural) of the nearest multiplier."""
+    mu = complex(mode["re"], abs(mode["im"]))
+    rows = analyse(monodromy(model, orbit, method="saltation")).multipliers
+    return min(rows, key=lambda m: abs(complex(m.mu.real, abs(m.mu.imag)) - mu)).label
+
+
+def linear_step(gains: Gains, v_from: float, v_to: float) -> dict[str, Any]:
+    """The step v_from -> v_to on the reference model's linearised map (module docstring),
+    plain and with the feed-forward: the predicted speeds for HOLD strides, their settling
+    stride, and the modes by their floor (the first labelled)."""
+    orbits = {v: periodic_orbit(ReferenceModel.load(v, gains)) for v in (v_from, v_to)}
+    model = ReferenceModel.load(v_to, gains)
+    lin = linear_stride_map(model, orbits[v_to])
+    c = lin.C[INDICATORS.index("speed")]
+    band = SETTLE_TOL * abs(v_to - v_from)
+    idx = list(REDUCED)
+    doc: dict[str, Any] = {"v_from": v_from, "v_to": v_to}
+    for name in ("plain", "feedforward"):
+        e = (orbits[v_from].x_hat - orbits[v_to].x_hat)[idx]
+        if name == "feedforward":
+            e[idx.index(K_V)] = 0.0
+        speeds = [v_to + float(c @ np.linalg.matrix_power(lin.A, k) @ e) for k in range(HOLD)]
+        modes = modal_speeds(lin.A, c, e, band)
+        modes[0]["label"] = _label(modes[0], model, orbits[v_to])
+        doc[name] = {"speeds": speeds, "modes": modes,
+                     "settling_strides": settling_stride(speeds, v_to, v_to - v_from)}  # fmt: skip
+    return doc
+
+
 def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
     """Both responses for one gain set, with the gains; with ``feedforward`` also both with the
-    K_v feed-forward (under ``"feedforward"``, with its table's K_v* at V_FROM and V_TO)."""
+    K_v feed-forward (under ``"feedforward"``, with its table's K_v* at V_FROM and V_TO), and
+    the step and its return on the linearised map, plain and with it (``"linear"``)."""
     doc: dict[str, Any] = {"gains": gains.as_dict(), "gait": from_gait(gains),
                            "drop": from_drop(gains)}  # fmt: skip
     if feedforward:
@@ -116,6 +176,7 @@ def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
             "gait": from_gait(gains, table),
             "drop": from_drop(gains, table),
         }
+        doc["linear"] = [linear_step(gains, a, b) for a, b in ((V_FROM, V_TO), (V_TO, V_FROM))]
     return doc
 
 
@@ -149,4 +210,12 @@ def summary(docs: dict[str, dict[str, Any]]) -> str:
             settle = [seg["settling_strides"] for seg in run["gait"]["segments"]]
             lines.append(f"{name}: v_d step 0 -> +0.5 -> 0 settles in {settle} strides; from "
                          f"the drop in {run['drop']['settling_strides']}")  # fmt: skip
+        for seg in doc.get("linear", []):
+            for kind in ("plain", "feedforward"):
+                pred, slow = seg[kind], seg[kind]["modes"][0]
+                lines.append(f"  linearised, {seg['v_from']:g} -> {seg['v_to']:g}, {kind}: "
+                             f"{pred['settling_strides']} strides; floor "
+                             f"{slow['floor_strides']:.1f} from the {slow['label']} |mu| = "
+                             f"{slow['abs']:.3f} (amplitude "
+                             f"{slow['amplitude']:.3f} m/s)")  # fmt: skip
     return "\n".join(lines)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from margins import EPS, assert_within
 
+from analysis.step_response import modal_speeds
 from mjhop.gait import GaitTable, begin_run
 from mjhop.params import Gains
 from mjhop.sim import Simulator
@@ -81,3 +82,28 @@ def test_through_the_ramp_the_loop_state_follows_eq_22_alone(table: GaitTable) -
     with_ff = _loop_state_residuals(table, table)
     assert_within(np.abs(with_ff).max(), 8 * EPS * 0.2, "loop state residual")
     assert np.abs(_loop_state_residuals(None, table)).max() > 1e-3
+
+
+def test_modal_speeds_bound_the_speed_error_and_name_each_floor() -> None:
+    """A pair mu = 0.9 exp(+-0.4i) and a real 0.5 in a non-orthogonal basis: the modal terms
+    bound the error, |c A^k e_0| <= sum_i m_i |mu_i|^k (the triangle inequality, with a rounding
+    allowance of 1e-12, 1e4 x eps over the matrix powers' sizes of order 1), and each floor n
+    solves m |mu|^n = band."""
+    rot = 0.9 * np.array([[np.cos(0.4), -np.sin(0.4)], [np.sin(0.4), np.cos(0.4)]])
+    T = np.array([[1.0, 0.3, -0.2], [0.1, 1.0, 0.4], [0.5, -0.3, 1.0]])
+    A = T @ np.block([[rot, np.zeros((2, 1))], [np.zeros((1, 2)), 0.5]]) @ np.linalg.inv(T)
+    c, e0, band = np.array([0.7, -0.2, 0.4]), np.array([0.3, 0.5, -0.6]), 0.005
+    modes = modal_speeds(A, c, e0, band)
+    assert [round(m["abs"], 12) for m in modes] == [0.9, 0.5]
+    for k in range(60):
+        error = abs(c @ np.linalg.matrix_power(A, k) @ e0)
+        bound = sum(m["amplitude"] * m["abs"] ** k for m in modes)
+        assert_within(error - bound, 1e-12, "error beyond the modal bound")
+    for m in modes:
+        assert m["amplitude"] > band
+        assert m["amplitude"] * m["abs"] ** m["floor_strides"] == pytest.approx(band, rel=1e-12)
+    # the pair's amplitude is its envelope: once the 0.5 mode has died out (0.5^40 ~ 1e-12), the
+    # error over one turn (16 strides of 0.4 rad) reaches between cos(0.2) and 1 of it
+    k = np.arange(40, 56)
+    envelope = max(abs(c @ np.linalg.matrix_power(A, j) @ e0) / 0.9**j for j in k)
+    assert np.cos(0.2) * modes[0]["amplitude"] <= envelope <= modes[0]["amplitude"] * (1 + 1e-9)
