@@ -95,8 +95,10 @@ def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> No
                           f"{segs[1]['v_to']:g} m/s from the gait")  # fmt: skip
         ax_drop.axhline(first["drop"]["v_to"], color="0.5", lw=0.8)
         ax_drop.set_title(f"from the standing drop to {first['drop']['v_to']:+g} m/s (ramped)")
-        for ax in (ax_step, ax_drop):
+        low, high = ax_step.get_ylim()
+        ax_step.set_ylim(low, high + 0.6 * (high - low))  # room for the legend above the lines
+        for ax, where in ((ax_step, "upper right"), (ax_drop, "lower right")):
             ax.set_xlabel("stride")
             ax.set_ylabel("mean speed [m/s]")
-            ax.legend(loc="best", fontsize=7)
+            ax.legend(loc=where, fontsize=7)
         save_figure(fig, path)
