@@ -5,10 +5,13 @@ eq. (22) alone, through a step and through every stride of the ramp from the dro
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from margins import EPS, assert_within
 
+from analysis.cli import main as analyse_main
 from analysis.step_response import modal_speeds
 from mjhop.gait import GaitTable, begin_run
 from mjhop.params import Gains
@@ -107,3 +110,26 @@ def test_modal_speeds_bound_the_speed_error_and_name_each_floor() -> None:
     k = np.arange(40, 56)
     envelope = max(abs(c @ np.linalg.matrix_power(A, j) @ e0) / 0.9**j for j in k)
     assert np.cos(0.2) * modes[0]["amplitude"] <= envelope <= modes[0]["amplitude"] * (1 + 1e-9)
+
+
+GSN_FILE = str(Path(__file__).resolve().parents[1] / "assets" / "gains_gsn.json")
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--compare", "noequals"], "expected LABEL=FILE"),
+        (["--compare", f"default={GSN_FILE}"], "already taken"),
+        (["--compare", f"x={GSN_FILE}", "--compare", f"x={GSN_FILE}"], "already taken"),
+    ],
+)
+def test_step_response_compare_bad_input_is_an_error_naming_it(
+    argv: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A malformed or repeated ``--compare`` label ends the command before any run (status 2)."""
+    try:
+        code = analyse_main(["step-response", *argv])
+    except SystemExit as exc:  # argparse's errors
+        code = int(exc.code or 0)
+    assert code == 2
+    assert needle in capsys.readouterr().err.strip().splitlines()[-1]
