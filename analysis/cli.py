@@ -468,16 +468,19 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if args.png:
         check_figure_path(args.png)
     _gains_only(args, "robustness", "the robustness trials use the MJCF's springs")
-    parts = [p for p in args.only.split(",") if p] if args.only else list(robustness.PARTS)
+    parts = [p for p in args.only.split(",") if p] if args.only else list(robustness.DEFAULT_PARTS)
     bad = [p for p in parts if p not in robustness.PARTS]
     if bad:
         raise SettingError(f"--only {args.only}: unknown part(s) {bad}; "
                            f"choose from {','.join(robustness.PARTS)}")  # fmt: skip
     if args.samples < 1 or not args.scale > 0:
         raise SettingError(f"--samples {args.samples} --scale {args.scale}: need >= 1 and > 0")
+    if args.spread is not None and not args.spread > 0:
+        raise SettingError(f"--spread {args.spread}: the terrain spread must be > 0 m")
     v_d = args.speed if args.speed is not None else get_case(args.case or "A").v_d
     gains = apply_gains(Gains(), args.set)
-    doc = robustness.report(gains, v_d, parts, args.samples, args.scale, args.seed, args.workers)
+    doc = robustness.report(gains, v_d, parts, args.samples, args.scale, args.seed, args.workers,
+                            args.spread)  # fmt: skip
     if args.png and "gsn" in doc:
         robustness_figure(doc, args.png)
     if args.json:
@@ -699,7 +702,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="basin samples (default %(default)s)")  # fmt: skip
     rb.add_argument("--scale", type=finite_float, default=robustness.BASIN_SCALE,
                     help="basin perturbation, in gait envelopes (default %(default)s)")  # fmt: skip
-    rb.add_argument("--seed", type=int, default=0, help="basin seed (default 0)")
+    rb.add_argument("--seed", type=int, default=0, help="basin (and terrain) seed (default 0)")
+    rb.add_argument("--spread", type=finite_float, help="mfpt: terrain height spread in m")
     rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")
     rb.add_argument("--json", action="store_true", help="print one JSON object")

@@ -97,7 +97,8 @@ class Trial:
     ground: float
 
 
-def _zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
+def zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
+    """The CoM's vertical velocity at the simulator's state (zero at the apex)."""
     q, qdot = sim.data.qpos.tolist(), sim.data.qvel.tolist()
     return float(dy.com(rc, dy.pose(rc, q), q, qdot)[3])
 
@@ -114,7 +115,7 @@ def disturbed(
     sim.reset(gait.x_hat if start is None else start)
     if step or push:
         rc = dy.RodChain.from_params(sim.params)
-        while _zdot_G(sim, rc) > 0.0:
+        while zdot_G(sim, rc) > 0.0:
             if sim.step() is not None:
                 raise Tripped("an event before the CoM apex")
         if step >= sim.data.qpos[1]:
@@ -342,20 +343,26 @@ def _by_indicator(values: Sequence[float] | np.ndarray) -> dict[str, float]:
     return {k: float(v) for k, v in zip(gsn.INDICATORS, values, strict=True)}
 
 
-#: The parts of a report (``mjhop-analyse robustness --only``).
-PARTS = ("gsn", "survival", "basin")
+#: The parts of a report (``mjhop-analyse robustness --only``), and those run by default.
+PARTS = ("gsn", "survival", "basin", "mfpt")
+DEFAULT_PARTS = PARTS[:3]
 
 
 def report(
     gains: Gains,
     v_d: float,
-    parts: Sequence[str] = PARTS,
+    parts: Sequence[str] = DEFAULT_PARTS,
     samples: int = BASIN_SAMPLES,
     scale: float = BASIN_SCALE,
     seed: int = 0,
     workers: int | None = None,
+    spread: float | None = None,
 ) -> dict[str, Any]:
-    """The robustness report at v_d: ``parts`` of :data:`PARTS`, with the wall time of each."""
+    """The robustness report at v_d: ``parts`` of :data:`PARTS`, with the wall time of each
+    (``mfpt``: :mod:`analysis.robustness_mfpt` on terrain of this spread, m, default its
+    SPREAD, with the basin's seed)."""
+    from analysis.robustness_mfpt import SPREAD, mfpt
+
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
@@ -376,6 +383,7 @@ def report(
         "gsn": lambda: gsn_report(gait),
         "survival": lambda: survivable_disturbances(gait),
         "basin": lambda: basin(gait, samples, scale, seed, workers),
+        "mfpt": lambda: mfpt(gait, SPREAD if spread is None else spread, seed=seed),
     }
     for part in parts:
         start = time.perf_counter()

@@ -39,6 +39,13 @@ def summary(doc: dict[str, Any]) -> str:
         lines.append(f"  basin: {b['returned']} of {b['samples']} returned ({b['fraction']:.2f};"
                      f" scale {b['scale']:g} envelopes, seed {b['seed']}); the others: "
                      f"{b['failures']}")  # fmt: skip
+    if "mfpt" in doc:
+        m = doc["mfpt"]
+        lo, hi = m["interval"]
+        value = "none failed" if m["mfpt"] is None else f"{m['mfpt']:.1f} strides"
+        lines.append(f"  MFPT on terrain of spread {1e3 * m['spread']:g} mm: {value} (95 %: "
+                     f"{lo:.1f} .. {'inf' if hi is None else f'{hi:.1f}'}; {m['failures']} "
+                     f"failures in {m['strides']} strides, {m['episodes']} episodes)")  # fmt: skip
     return "\n".join(lines)
 
 

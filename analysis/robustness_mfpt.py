@@ -1,0 +1,98 @@
+"""Mean first passage time on random terrain (Byl and Tedrake, IJRR 28(8), 2009).
+
+The MuJoCo stride map with a random ground height per stride is a Markov chain with an
+absorbing failure state; its mean first passage time (MFPT) is the expected number of strides
+before absorption.
+
+**Terrain**: at each stride's CoM apex the ground under the tiptoe is set to a new height
+h_k ~ N(0, spread^2), independent per stride (``numpy.random.default_rng(seed)``, one stream
+for all episodes in order), for good: the step met at stride k is h_k - h_(k-1), of standard
+deviation sqrt(2) x spread. Touchdown is located at z_A = h_k
+(:attr:`mjhop.sim.Simulator.ground_height`); the controller is not told (E keeps its zero at
+z = 0). **Failure**: a fall of the simulator, or a tiptoe at or below the new ground at the apex
+(a trip).
+
+**Estimate**: episodes start on the gait x* and run until a failure or ``max_strides``. For
+strides that fail independently with a constant probability p (the chain's quasi-stationary
+regime, Byl and Tedrake's metastability) the lifetimes are geometric, and with censored
+episodes the maximum-likelihood p is failures / strides taken (every stride of every episode);
+MFPT = 1 / p. Its 95 % interval is the exact Poisson one for the failure count over that
+exposure (Garwood: chi-square quantiles). Byl and Tedrake obtain the same quantity from a meshed
+chain's second eigenvalue, 1 / (1 - lambda_2); a 9-dimensional section is sampled here instead of
+meshed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.stats
+
+from analysis.reference import dynamics as dy
+from analysis.robustness import Gait, zdot_G
+from mjhop.sim import Simulator
+
+#: Default terrain spread (m), episodes and their length (strides).
+SPREAD, EPISODES, MAX_STRIDES = 0.0075, 20, 100
+
+
+def episode(gait: Gait, spread: float, rng: np.random.Generator, max_strides: int) -> int | None:
+    """One episode on random terrain from x*: the stride (1-based) that fails, or None if
+    ``max_strides`` strides survive."""
+    sim = Simulator(gait.gains, gait.v_d)
+    sim.reset(gait.x_hat)
+    rc = dy.RodChain.from_params(sim.params)
+    for k in range(1, max_strides + 1):
+        h = spread * float(rng.standard_normal())
+        while zdot_G(sim, rc) > 0.0:
+            if sim.step() is not None:  # a fall on the way up
+                return k
+        if h >= sim.data.qpos[1]:
+            return k  # tripped: the new ground is above the tiptoe
+        sim.ground_height = h
+        if sim.run(1).fall is not None:
+            return k
+    return None
+
+
+def rate_interval(failures: int, strides: int, level: float = 0.95) -> tuple[float, float]:
+    """The exact (Garwood) interval of a Poisson rate per stride: ``failures`` over
+    ``strides``."""
+    a = (1.0 - level) / 2.0
+    lo = 0.0 if failures == 0 else scipy.stats.chi2.ppf(a, 2 * failures) / (2 * strides)
+    hi = scipy.stats.chi2.ppf(1.0 - a, 2 * failures + 2) / (2 * strides)
+    return float(lo), float(hi)
+
+
+def estimate(lifetimes: list[int | None], max_strides: int) -> dict[str, Any]:
+    """MFPT from episode lifetimes (None: survived ``max_strides``), with its 95 % interval
+    (``mfpt`` None when nothing failed: the interval's lower end is then a bound)."""
+    failures = sum(t is not None for t in lifetimes)
+    strides = sum(max_strides if t is None else t for t in lifetimes)
+    lo, hi = rate_interval(failures, strides)
+    return {
+        "episodes": len(lifetimes),
+        "failures": failures,
+        "strides": strides,
+        "mfpt": strides / failures if failures else None,
+        "interval": [1.0 / hi, 1.0 / lo if lo > 0 else None],
+        "lifetimes": lifetimes,
+    }
+
+
+def mfpt(
+    gait: Gait,
+    spread: float = SPREAD,
+    episodes: int = EPISODES,
+    max_strides: int = MAX_STRIDES,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The MFPT of the gait on terrain of this spread (m), from ``episodes`` episodes."""
+    if not (np.isfinite(spread) and spread > 0) or episodes < 1 or max_strides < 1:
+        raise ValueError(f"spread={spread!r} m, episodes={episodes}, max_strides={max_strides}: "
+                         "need a spread > 0 and at least one episode of one stride")  # fmt: skip
+    rng = np.random.default_rng(seed)
+    lifetimes = [episode(gait, spread, rng, max_strides) for _ in range(episodes)]
+    return {"spread": spread, "seed": seed, "max_strides": max_strides,
+            **estimate(lifetimes, max_strides)}  # fmt: skip
