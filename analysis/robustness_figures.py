@@ -45,7 +45,8 @@ def summary(doc: dict[str, Any]) -> str:
         value = "none failed" if m["mfpt"] is None else f"{m['mfpt']:.1f} strides"
         lines.append(f"  MFPT on terrain of spread {1e3 * m['spread']:g} mm: {value} (95 %: "
                      f"{lo:.1f} .. {'inf' if hi is None else f'{hi:.1f}'}; {m['failures']} "
-                     f"failures in {m['strides']} strides, {m['episodes']} episodes)")  # fmt: skip
+                     f"failures in {m['strides']} strides, {m['episodes']} episodes: "
+                     f"{m['by_kind']})")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -24,6 +24,7 @@ meshed.
 
 from __future__ import annotations
 
+from collections import Counter
 from typing import Any
 
 import numpy as np
@@ -34,12 +35,17 @@ from analysis.robustness import Gait, zdot_G
 from mjhop.sim import Simulator
 
 #: Default terrain spread (m), episodes and their length (strides).
-SPREAD, EPISODES, MAX_STRIDES = 0.0075, 20, 100
+SPREAD, EPISODES, MAX_STRIDES = 0.015, 40, 100
 
 
-def episode(gait: Gait, spread: float, rng: np.random.Generator, max_strides: int) -> int | None:
-    """One episode on random terrain from x*: the stride (1-based) that fails, or None if
-    ``max_strides`` strides survive."""
+Failure = tuple[int, str]
+
+
+def episode(
+    gait: Gait, spread: float, rng: np.random.Generator, max_strides: int
+) -> Failure | None:
+    """One episode on random terrain from x*: the stride (1-based) that fails and how (a fall's
+    kind, or ``tripped``), or None if ``max_strides`` strides survive."""
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat)
     rc = dy.RodChain.from_params(sim.params)
@@ -47,12 +53,13 @@ def episode(gait: Gait, spread: float, rng: np.random.Generator, max_strides: in
         h = spread * float(rng.standard_normal())
         while zdot_G(sim, rc) > 0.0:
             if sim.step() is not None:  # a fall on the way up
-                return k
+                return k, sim.fall.kind if sim.fall is not None else "an event before the apex"
         if h >= sim.data.qpos[1]:
-            return k  # tripped: the new ground is above the tiptoe
+            return k, "tripped"  # the new ground is above the tiptoe
         sim.ground_height = h
-        if sim.run(1).fall is not None:
-            return k
+        fall = sim.run(1).fall
+        if fall is not None:
+            return k, fall.kind
     return None
 
 
@@ -93,6 +100,7 @@ def mfpt(
         raise ValueError(f"spread={spread!r} m, episodes={episodes}, max_strides={max_strides}: "
                          "need a spread > 0 and at least one episode of one stride")  # fmt: skip
     rng = np.random.default_rng(seed)
-    lifetimes = [episode(gait, spread, rng, max_strides) for _ in range(episodes)]
-    return {"spread": spread, "seed": seed, "max_strides": max_strides,
-            **estimate(lifetimes, max_strides)}  # fmt: skip
+    ends = [episode(gait, spread, rng, max_strides) for _ in range(episodes)]
+    kinds = Counter(end[1] for end in ends if end is not None)
+    return {"spread": spread, "seed": seed, "max_strides": max_strides, "by_kind": dict(kinds),
+            **estimate([None if end is None else end[0] for end in ends], max_strides)}  # fmt: skip
