@@ -38,7 +38,7 @@ from typing import Any, NoReturn
 
 from tqdm import tqdm
 
-from analysis import robustness, robustness_figures
+from analysis import robustness, robustness_figures, step_response
 from analysis.branch_figures import branch_diagram, stability_chart
 from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
@@ -468,16 +468,19 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if args.png:
         check_figure_path(args.png)
     _gains_only(args, "robustness", "the robustness trials use the MJCF's springs")
-    parts = [p for p in args.only.split(",") if p] if args.only else list(robustness.PARTS)
+    parts = [p for p in args.only.split(",") if p] if args.only else list(robustness.DEFAULT_PARTS)
     bad = [p for p in parts if p not in robustness.PARTS]
     if bad:
         raise SettingError(f"--only {args.only}: unknown part(s) {bad}; "
                            f"choose from {','.join(robustness.PARTS)}")  # fmt: skip
     if args.samples < 1 or not args.scale > 0:
         raise SettingError(f"--samples {args.samples} --scale {args.scale}: need >= 1 and > 0")
+    if args.spread is not None and not args.spread > 0:
+        raise SettingError(f"--spread {args.spread}: the terrain spread must be > 0 m")
     v_d = args.speed if args.speed is not None else get_case(args.case or "A").v_d
     gains = apply_gains(Gains(), args.set)
-    doc = robustness.report(gains, v_d, parts, args.samples, args.scale, args.seed, args.workers)
+    doc = robustness.report(gains, v_d, parts, args.samples, args.scale, args.seed, args.workers,
+                            args.spread)  # fmt: skip
     if args.png and "gsn" in doc:
         robustness_figure(doc, args.png)
     if args.json:
@@ -495,16 +498,11 @@ def cmd_step_response(args: argparse.Namespace) -> int:
     sets = {"default": Gains()}
     if args.set:
         sets[args.label] = apply_gains(Gains(), args.set)
-    docs = {label: step_responses(gains) for label, gains in sets.items()}
+    sets = step_response.with_compared(sets, args.compare)
+    docs = {label: step_responses(gains, args.feedforward) for label, gains in sets.items()}
     if args.png:
         step_response_figure(docs, args.png)
-    if args.json:
-        print(json.dumps(docs, indent=2))
-        return 0
-    for label, doc in docs.items():
-        settle = [seg["settling_strides"] for seg in doc["gait"]["segments"]]
-        print(f"{label}: v_d step 0 -> +0.5 -> 0 settles in {settle} strides; from the drop "
-              f"in {doc['drop']['settling_strides']}")  # fmt: skip
+    print(json.dumps(docs, indent=2) if args.json else step_response.summary(docs))
     return 0
 
 
@@ -704,7 +702,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="basin samples (default %(default)s)")  # fmt: skip
     rb.add_argument("--scale", type=finite_float, default=robustness.BASIN_SCALE,
                     help="basin perturbation, in gait envelopes (default %(default)s)")  # fmt: skip
-    rb.add_argument("--seed", type=int, default=0, help="basin seed (default 0)")
+    rb.add_argument("--seed", type=int, default=0, help="basin (and terrain) seed (default 0)")
+    rb.add_argument("--spread", type=finite_float, help="mfpt: terrain height spread in m")
     rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")
     rb.add_argument("--json", action="store_true", help="print one JSON object")
@@ -715,6 +714,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--label", default="designed", help="name of the --gains/--set set")
     st.add_argument("--png", help="image: speed per stride, one line per gain set")
     st.add_argument("--json", action="store_true", help="print one JSON object")
+    st.add_argument("--compare", type=step_response.compared_set, action="append", default=[],
+                    metavar="LABEL=FILE", help="one more gains file (repeatable)")  # fmt: skip
+    st.add_argument("--feedforward", action="store_true",
+                    help="each set also with the K_v feed-forward at v_d changes")  # fmt: skip
     add_set_arg(st)
     st.set_defaults(func=cmd_step_response)
 

@@ -39,6 +39,14 @@ def summary(doc: dict[str, Any]) -> str:
         lines.append(f"  basin: {b['returned']} of {b['samples']} returned ({b['fraction']:.2f};"
                      f" scale {b['scale']:g} envelopes, seed {b['seed']}); the others: "
                      f"{b['failures']}")  # fmt: skip
+    if "mfpt" in doc:
+        m = doc["mfpt"]
+        lo, hi = m["interval"]
+        value = "none failed" if m["mfpt"] is None else f"{m['mfpt']:.1f} strides"
+        lines.append(f"  MFPT on terrain of spread {1e3 * m['spread']:g} mm: {value} (95 %: "
+                     f"{lo:.1f} .. {'inf' if hi is None else f'{hi:.1f}'}; {m['failures']} "
+                     f"failures in {m['strides']} strides, {m['episodes']} episodes: "
+                     f"{m['by_kind']})")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -70,18 +78,23 @@ def robustness_figure(doc: dict[str, Any], out: str | Path) -> None:
 
 def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> None:
     """Mean speed per stride: the step 0 -> +0.5 -> 0 m/s from the gait, and the run from the
-    standing drop, one line per gain set."""
+    standing drop, one line per gain set (dashed: with the K_v feed-forward)."""
     path = check_figure_path(out)
     plt = pyplot()
     with house_style():
         fig, (ax_step, ax_drop) = plt.subplots(1, 2, figsize=(10.0, 3.6))
         for colour, (label, doc) in zip(SET_COLOURS, sets.items(), strict=False):
-            speeds = [v for seg in doc["gait"]["segments"] for v in seg["speeds"]]
-            settle = [seg["settling_strides"] for seg in doc["gait"]["segments"]]
-            ax_step.plot(speeds, ".-", ms=3, color=colour, label=f"{label}: settles in {settle}")
-            drop = doc["drop"]
-            ax_drop.plot(drop["speeds"], ".-", ms=3, color=colour,
-                         label=f"{label}: settles in {drop['settling_strides']}")  # fmt: skip
+            runs = [(label, doc, ".-")]
+            if "feedforward" in doc:
+                runs.append((f"{label} + K_v f.f.", doc["feedforward"], "x--"))
+            for name, run, style in runs:
+                speeds = [v for seg in run["gait"]["segments"] for v in seg["speeds"]]
+                settle = [seg["settling_strides"] for seg in run["gait"]["segments"]]
+                ax_step.plot(speeds, style, ms=3, lw=1.0, color=colour,
+                             label=f"{name}: settles in {settle}")  # fmt: skip
+                drop = run["drop"]
+                ax_drop.plot(drop["speeds"], style, ms=3, lw=1.0, color=colour,
+                             label=f"{name}: settles in {drop['settling_strides']}")  # fmt: skip
         first = next(iter(sets.values()))
         segs = first["gait"]["segments"]
         target = [seg["v_to"] for seg in segs for _ in seg["speeds"]]
@@ -90,8 +103,10 @@ def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> No
                           f"{segs[1]['v_to']:g} m/s from the gait")  # fmt: skip
         ax_drop.axhline(first["drop"]["v_to"], color="0.5", lw=0.8)
         ax_drop.set_title(f"from the standing drop to {first['drop']['v_to']:+g} m/s (ramped)")
-        for ax in (ax_step, ax_drop):
+        low, high = ax_step.get_ylim()
+        ax_step.set_ylim(low, high + 0.6 * (high - low))  # room for the legend above the lines
+        for ax, where in ((ax_step, "upper right"), (ax_drop, "lower right")):
             ax.set_xlabel("stride")
             ax.set_ylabel("mean speed [m/s]")
-            ax.legend(loc="best", fontsize=7)
+            ax.legend(loc=where, fontsize=7)
         save_figure(fig, path)
