@@ -361,6 +361,7 @@ def cmd_continue(args: argparse.Namespace) -> int:
             default_settings(args.p_from, p_to, args.p_tol),
             switch=not args.no_switch,
             stop_at_friction=args.stop_at_friction,
+            schedule=getattr(args, "schedule", None) if args.param == "v_d" else None,
         )
         for model in _model_names(args.model)
         for p_to in args.p_to

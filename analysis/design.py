@@ -262,7 +262,10 @@ class Designer:
 
     def excess_friction(self, cand: Candidate) -> float:
         """How far the candidate's required friction exceeds :meth:`friction_cap`, summed over
-        the speeds (0 where it stays within)."""
+        the speeds (0 where it stays within, and for a candidate without orbits, which
+        scores +inf)."""
+        if not cand.points:
+            return 0.0
         return sum(
             max(0.0, (p.required_friction or 0.0) - self.friction_cap(q))
             for p, q in zip(cand.points, self.start.points, strict=True)

@@ -36,6 +36,7 @@ from analysis.continuation import start as branch_start
 from analysis.gait_family import (
     GaitFamily,
     GaitPoint,
+    Path,
     Setting,
     build_map,
     parameter_path,
@@ -44,6 +45,8 @@ from analysis.orbit import NoOrbitError, periodic_orbit
 from analysis.poincare import CONTACT_COORDS
 from analysis.reference import ReferenceModel
 from mjhop.gait import load_gait
+from mjhop.params import SettingError, spring_settings
+from mjhop.schedule import GainSchedule
 
 #: Settings of the homotopy from the known orbit (theta from 0 to 1).
 HOMOTOPY = Settings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_scale=1.0, dp_max=0.5)
@@ -122,6 +125,25 @@ class Request:
     switch: bool = True
     stop_at_friction: bool = False
     workers: int | None = 1
+    #: a gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`)
+    schedule: GainSchedule | None = None
+
+    def path(self) -> Path:
+        """p -> the setting at parameter value p."""
+        if self.schedule is None:
+            return parameter_path(self.base, self.name)
+        if self.name != "v_d":
+            raise SettingError(f"a gain schedule follows v_d only; --param is {self.name}")
+        return scheduled_path(self.base, self.schedule)
+
+
+def scheduled_path(base: Setting, schedule: GainSchedule) -> Path:
+    """p -> ``base`` at v_d = p with the schedule's gains G(p) (its spring settings kept, its
+    gain overrides replaced): the schedule is part of the map, so the family's F_p is the total
+    derivative dP/dv_d = P_v + P_G dG/dv_d. Outside the schedule's nodes the path is not
+    defined (the family's map raises OutsideDomain there, which ends a branch)."""
+    springs = spring_settings(base.values)
+    return lambda p: Setting(float(p), {**schedule.at(p).as_dict(), **springs})
 
 
 def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Settings:
@@ -145,10 +167,11 @@ def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Setting
 
 def continue_gait(req: Request) -> Diagram:
     """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
-    x0, _, _ = orbit_at(req.model, req.base.with_(req.name, req.p_from), req.workers)
+    path = req.path()
+    x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers)
     fam = GaitFamily(
         req.model,
-        parameter_path(req.base, req.name),
+        path,
         x0,
         workers=req.workers,
         stop_at_friction=req.stop_at_friction,
@@ -200,12 +223,14 @@ def branch_report(br: Branch, bifs: list[Bifurcation], parent: int | None) -> di
 def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
     """The JSON of one continuation: what was asked, every parameter in effect at the start,
     the branches with their points, bifurcations and ends, and the wall time."""
+    scheduled = {} if req.schedule is None else {"schedule": req.schedule.as_doc()["schedule"]}
     return {
         "model": req.model,
         "param": req.name,
         "from": req.p_from,
         "to": req.p_to,
-        "parameters": req.base.with_(req.name, req.p_from).as_dict(),
+        "parameters": req.path()(req.p_from).as_dict(),
+        **scheduled,
         "branches": [
             branch_report(br, bifs, parent)
             for br, bifs, parent in zip(d.branches, d.bifurcations, d.parents, strict=True)

@@ -28,13 +28,13 @@ from mjhop.params import (
     apply_params,
     file_settings,
     get_case,
-    load_gains,
     load_model,
     parse_settings,
     patch_mjcf,
     patch_model,
     spring_settings,
 )
+from mjhop.schedule import GainSchedule, command_gains, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
 
 Command = Callable[[argparse.Namespace], int]
@@ -82,10 +82,11 @@ class SetAction(argparse.Action):
         setattr(namespace, self.dest, {**done, **item})
 
 
-def gains_file(text: str) -> Gains:
-    """argparse type: the gains of a gains file (:func:`mjhop.params.load_gains`)."""
+def gains_file(text: str) -> Gains | GainSchedule:
+    """argparse type: the gains or gain schedule of a gains file
+    (:func:`mjhop.schedule.load_gains_file`)."""
     try:
-        return load_gains(text)
+        return load_gains_file(text)
     except GainsFileError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -107,6 +108,8 @@ def add_set_arg(p: argparse.ArgumentParser) -> None:
 def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> None:
     """``args.set`` := the ``--gains`` file's gains under the ``--set`` overrides (a command
     without ``--set NAME=VALUE`` is left alone); ``free``: names not taken from the file."""
+    if isinstance(getattr(args, "gains", None), GainSchedule):  # at the command's speed
+        args.schedule, args.gains = args.gains, command_gains(args, free)
     if isinstance(getattr(args, "set", None), dict):
         args.set = file_settings(args.gains, args.set, free)
 

@@ -14,11 +14,11 @@ import functools
 import json
 import math
 import re
-from collections.abc import Container, Mapping, Sequence
+from collections.abc import Callable, Container, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from importlib.resources import files
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import mujoco
 import numpy as np
@@ -457,12 +457,21 @@ class GainsFileError(SettingError):
     """A gains file that cannot be read or is not a valid one (the message is one line)."""
 
 
+T = TypeVar("T")
+
+
 def load_gains(path: str | Path) -> Gains:
     """The gains of a gains file: a JSON object ``{"kind": "mjhop.gains", "version": 1,
     "units": {NAME: UNIT}, "gains": {NAME: VALUE}, "note": {...}}`` with every gain of
     :class:`Gains` exactly once, its unit as :data:`GAIN_UNITS` says, and a physical value
     (:func:`check_setting`); ``note`` is optional provenance. Anything else is a
     :class:`GainsFileError` naming the file and the bad key or value."""
+    return read_gains_file(path, _gains_from_doc)
+
+
+def read_gains_file(path: str | Path, parse: Callable[[Any], T]) -> T:
+    """``parse`` of the JSON document in ``path``; a :class:`GainsFileError` naming the file
+    if it cannot be read, is not JSON or ``parse`` raises a SettingError."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
@@ -471,7 +480,7 @@ def load_gains(path: str | Path) -> Gains:
     except json.JSONDecodeError as exc:
         raise GainsFileError(f"gains file {path} is not JSON: {exc}") from None
     try:
-        return _gains_from_doc(doc)
+        return parse(doc)
     except SettingError as exc:
         raise GainsFileError(f"gains file {path}: {exc}") from None
 

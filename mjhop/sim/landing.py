@@ -67,6 +67,8 @@ class EventLanding:
     _v_d: float
     _ramp_rate: float
 
+    def _on_speed_change(self) -> None: ...
+
     def _controlled_step(self, h: float) -> None:
         """mj_step1, the law, mj_step2, with step length h."""
         self.model.opt.timestep = h
@@ -170,6 +172,7 @@ class EventLanding:
             self._v_d = self.v_target
         else:
             self._v_d += max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
+        self._on_speed_change()
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev

@@ -1,6 +1,6 @@
-"""The settings of a :class:`~mjhop.sim.Simulator` that may change between advances: the gains,
-the target speed and its ramp, the law switch, the extra torques, the torque limits, the
-ground height, and the impulse on the upper body."""
+"""The settings of a :class:`~mjhop.sim.Simulator` that may change between advances: the gains
+or their schedule in v_d, the target speed and its ramp, the law switch, the extra torques, the
+torque limits, the ground height, and the impulse on the upper body."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 
 from mjhop import mjwarn
 from mjhop.params import Gains
+from mjhop.schedule import GainSchedule
 from mjhop.sim.core import Workspace
 from mjhop.sim.layout import HopConst, HopState
 from mjhop.sim.policy import RAMP_RATE
@@ -34,6 +35,7 @@ class Settings:
     _floor: int
     _floor_z0: float
     _wheel: int
+    _schedule: GainSchedule | None = None
 
     @property
     def torque_limits(self) -> tuple[float, float, float]:
@@ -57,6 +59,25 @@ class Settings:
             setattr(self._const, name, getattr(gains, name))
 
     @property
+    def schedule(self) -> GainSchedule | None:
+        """A gain schedule in v_d (:mod:`mjhop.schedule`), or None (default: the gains stay as
+        set). With a schedule the gains are G(v_d) from now on and follow v_d wherever it
+        changes: set, at each stride boundary of a :meth:`ramp`, at a restore."""
+        return self._schedule
+
+    @schedule.setter
+    def schedule(self, schedule: GainSchedule | None) -> None:
+        if schedule is not None:
+            schedule.at(self._v_d)  # defined at the current v_d, before anything changes
+        self._schedule = schedule
+        self._on_speed_change()
+
+    def _on_speed_change(self) -> None:
+        """Where v_d changes: a scheduled controller takes the gains G(v_d)."""
+        if self._schedule is not None:
+            self.gains = self._schedule.at(self._v_d)
+
+    @property
     def v_d(self) -> float:
         return self._v_d
 
@@ -65,8 +86,11 @@ class Settings:
         """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
             raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+        if self._schedule is not None:
+            self._schedule.at(v_d)  # inside the schedule's nodes, or an error naming v_d
         self._v_d = self.v_target = float(v_d)
         self._ramp_rate = 0.0
+        self._on_speed_change()
 
     def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
         """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride
@@ -79,6 +103,8 @@ class Settings:
             raise ValueError(f"v_target={v_target!r} must be a finite speed in m/s")
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate={rate!r} must be a positive speed step in m/s per stride")
+        if self._schedule is not None:
+            self._schedule.at(v_target)  # the ramp ends inside the schedule's nodes
         self.v_target = float(v_target)
         self._ramp_rate = float(rate)
 

@@ -216,6 +216,7 @@ class Simulator(Settings, EventLanding):
         self._bufs[:] = snap.bufs
         self._ring[:] = snap.ring
         self._v_d = snap.v_d  # the ramp's progress
+        self._on_speed_change()
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> Event | None:

@@ -1,0 +1,193 @@
+"""Gain scheduling in v_d: the controller's gains as piecewise-linear functions of the target
+speed.
+
+A :class:`GainSchedule` holds a gain set G_k (all ten gains of eqs. 11-17 and 22) at each of
+its nodes v_0 < v_1 < ... < v_n (m/s). At a target speed v_d in [v_k, v_{k+1}] each gain is
+interpolated linearly in v_d, G(v_d) = G_k + (v_d - v_k) / (v_{k+1} - v_k) (G_{k+1} - G_k).
+Linear, not in log space: a gain may be 0 (every gain but E0 allows it), and the torques of
+eqs. (11)-(17) are linear in each gain, so at a given state the commanded torque is
+interpolated linearly too. Outside [v_0, v_n] the schedule is not defined (an error, not an
+extrapolation).
+
+At a fixed v_d the scheduled controller is the paper's controller with the gains G(v_d)
+(:meth:`GainSchedule.at`). Where v_d moves during a run (a ramp, a step) the gains follow it at
+every stride boundary, where v_d changes (:class:`mjhop.sim.Simulator`'s ``schedule``).
+
+The file form is the ``mjhop.gains`` schema's version 2 (:func:`load_gains_file`); version 1
+files, one gain set, load unchanged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mjhop.files import write_text
+from mjhop.params import (
+    GAIN_NAMES,
+    GAIN_UNITS,
+    GAINS_KIND,
+    GAINS_VERSION,
+    Gains,
+    SettingError,
+    _gains_from_doc,
+    get_case,
+    read_gains_file,
+)
+
+#: The ``"version"`` of a gains file holding a schedule.
+SCHEDULE_VERSION = 2
+#: The keys a schedule file may have (``note`` optional).
+SCHEDULE_FILE_KEYS = ("kind", "version", "units", "schedule", "note")
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """Gain sets ``gains`` at the speeds ``nodes`` (m/s, strictly increasing, at least two),
+    interpolated linearly in v_d between them (see the module docstring)."""
+
+    nodes: tuple[float, ...]
+    gains: tuple[Gains, ...]
+
+    def __post_init__(self) -> None:
+        nodes = self.nodes
+        if len(nodes) < 2:
+            raise SettingError(f"a gain schedule needs at least two nodes, got {list(nodes)}")
+        if len(self.gains) != len(nodes):
+            raise SettingError(
+                f"a gain schedule needs one gain set per node: {len(nodes)} nodes, "
+                f"{len(self.gains)} gain sets"
+            )
+        for v in nodes:
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise SettingError(f"schedule node v_d={v!r} must be a finite speed in m/s")
+        for a, b in zip(nodes, nodes[1:]):
+            if not a < b:
+                raise SettingError(
+                    f"schedule nodes must be strictly increasing: {a!r} then {b!r} in {list(nodes)}"
+                )
+        for g in self.gains:
+            if not isinstance(g, Gains):
+                raise SettingError(f"schedule gain set {g!r} is not a Gains")
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The speeds (v_0, v_n) the schedule is defined on."""
+        return self.nodes[0], self.nodes[-1]
+
+    def at(self, v_d: float) -> Gains:
+        """The gain set G(v_d); a SettingError naming v_d outside the nodes' span."""
+        lo, hi = self.span
+        if not (math.isfinite(v_d) and lo <= v_d <= hi):
+            raise SettingError(
+                f"v_d={v_d!r} lies outside the gain schedule's nodes {lo:+g} .. {hi:+g} m/s"
+            )
+        k = min(bisect.bisect_right(self.nodes, v_d), len(self.nodes) - 1) - 1
+        v0, v1 = self.nodes[k], self.nodes[k + 1]
+        if v_d == v0:
+            return self.gains[k]
+        if v_d == v1:
+            return self.gains[k + 1]
+        t = (v_d - v0) / (v1 - v0)
+        a, b = self.gains[k].as_dict(), self.gains[k + 1].as_dict()
+        return Gains(**{n: a[n] + t * (b[n] - a[n]) for n in GAIN_NAMES})
+
+    def as_doc(self, note: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The file form (see :func:`load_gains_file`)."""
+        doc: dict[str, Any] = {
+            "kind": GAINS_KIND,
+            "version": SCHEDULE_VERSION,
+            "units": dict(GAIN_UNITS),
+            "schedule": {
+                "v_d": [float(v) for v in self.nodes],
+                "gains": [g.as_dict() for g in self.gains],
+            },
+        }
+        if note is not None:
+            doc["note"] = dict(note)
+        return doc
+
+    def write(self, path: str | Path, note: Mapping[str, Any] | None = None) -> None:
+        """Write the schedule file atomically (as :meth:`mjhop.params.Gains.write`)."""
+        write_text(path, json.dumps(self.as_doc(note), indent=2) + "\n")
+
+
+def load_gains_file(path: str | Path) -> Gains | GainSchedule:
+    """A gains file of either form: version 1, one gain set (:func:`mjhop.params.load_gains`),
+    or version 2, a schedule: ``{"kind": "mjhop.gains", "version": 2, "units": {NAME: UNIT},
+    "schedule": {"v_d": [v_0, ...], "gains": [{NAME: VALUE}, ...]}, "note": {...}}``, one gain
+    set per node, each checked as a version-1 file's. Anything else is a
+    :class:`~mjhop.params.GainsFileError` naming the file and the bad key or value."""
+    return read_gains_file(path, gains_from_doc)
+
+
+def gains_from_doc(doc: Any) -> Gains | GainSchedule:
+    """The gain set or schedule of a parsed gains file (see :func:`load_gains_file`)."""
+    if isinstance(doc, dict) and doc.get("version") == SCHEDULE_VERSION:
+        return _schedule_from_doc(doc)
+    return _gains_from_doc(doc)
+
+
+def _schedule_from_doc(doc: dict[str, Any]) -> GainSchedule:
+    extra = sorted(set(doc) - set(SCHEDULE_FILE_KEYS))
+    if extra:
+        raise SettingError(f"unknown key(s) {extra}; allowed: {list(SCHEDULE_FILE_KEYS)}")
+    if doc.get("kind") != GAINS_KIND:
+        raise SettingError(f"kind {doc.get('kind')!r}: expected {GAINS_KIND!r}")
+    table = doc.get("schedule")
+    if not isinstance(table, dict) or sorted(table) != ["gains", "v_d"]:
+        raise SettingError("'schedule' must be an object {'v_d': [...], 'gains': [{...}, ...]}")
+    nodes, sets = table["v_d"], table["gains"]
+    if not isinstance(nodes, list) or not isinstance(sets, list):
+        raise SettingError("'schedule': 'v_d' and 'gains' must be lists, one entry per node")
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in nodes):
+        raise SettingError(f"'schedule': 'v_d' must be numbers (m/s), got {nodes!r}")
+    gains = tuple(_node_gains(doc.get("units"), i, g) for i, g in enumerate(sets))
+    return GainSchedule(tuple(float(v) for v in nodes), gains)
+
+
+def _node_gains(units: Any, index: int, values: Any) -> Gains:
+    """Node ``index``'s gain set, checked as a version-1 file with these units and gains."""
+    one = {"kind": GAINS_KIND, "version": GAINS_VERSION, "units": units, "gains": values}
+    try:
+        return _gains_from_doc(one)
+    except SettingError as exc:
+        raise SettingError(f"schedule node {index}: {exc}") from None
+
+
+def scheduled(gains: Gains | GainSchedule, v_d: float) -> Gains:
+    """The gain set in effect at v_d: ``gains`` itself, or the schedule's G(v_d)."""
+    return gains.at(v_d) if isinstance(gains, GainSchedule) else gains
+
+
+#: The commands that follow a schedule along a varying v_d (``continue --param v_d``); every
+#: other command evaluates it at its one fixed speed.
+FOLLOWS_V_D = ("continue",)
+
+
+def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
+    """The gain set of a command given a schedule as ``--gains FILE``: G(v_d) at its
+    ``--speed``, else at its ``--case``'s v_d (``free``: the parameters the command varies;
+    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). Exits with a one-line
+    error (status 2) for a command without a fixed speed or a speed outside the nodes."""
+    schedule = args.gains
+    assert isinstance(schedule, GainSchedule)
+    speed, case = getattr(args, "speed", None), getattr(args, "case", None)
+    try:
+        if "v_d" in free and args.command not in FOLLOWS_V_D:
+            raise SettingError(f"a gain schedule cannot be held fixed along {args.command}'s v_d")
+        if speed is None and case is None:
+            raise SettingError(
+                f"a gain schedule needs one speed: {args.command} takes --gains FILE with a "
+                f"schedule only at a fixed --speed or --case"
+            )
+        return schedule.at(float(speed) if speed is not None else get_case(str(case)).v_d)
+    except (SettingError, ValueError) as exc:
+        sys.exit(f"{args.command}: error: --gains: {exc}")
