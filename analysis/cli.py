@@ -38,7 +38,7 @@ from typing import Any, NoReturn
 
 from tqdm import tqdm
 
-from analysis import robustness, robustness_figures
+from analysis import robustness, robustness_figures, schedule_design
 from analysis.branch_figures import branch_diagram, stability_chart
 from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
@@ -739,6 +739,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.set_defaults(func=cmd_design)
 
     add_figure_parser(sub)
+    schedule_design.add_parser(sub)
     return parser
 
 

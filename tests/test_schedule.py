@@ -14,7 +14,9 @@ from margins import EPS, assert_within
 from analysis.cli import main as analyse_main
 from analysis.gait_continuation import known_orbit, scheduled_path
 from analysis.gait_family import GaitFamily, Setting, build_map
+from analysis.gait_limits import stride_limits
 from analysis.monodromy import FD_EPS
+from analysis.schedule_design import energy_schedule, mass
 from mjhop.gait import begin_run
 from mjhop.params import GAIN_NAMES, Gains, GainsFileError, SettingError, asset, load_gains
 from mjhop.schedule import GainSchedule, load_gains_file
@@ -222,3 +224,45 @@ def test_scheduled_F_p_is_the_total_derivative_with_dG_dv_d() -> None:
 
 def image_scheduled(fam: GaitFamily, x0: np.ndarray, v_d: float) -> np.ndarray:
     return build_map("reference", fam.path(v_d))(x0)[0][fam.idx]
+
+
+# ------------------------------------------------------------------ the range schedule
+def test_the_energy_schedule_holds_the_hop_energy_above_the_forward_kinetic_energy() -> None:
+    """Inside |v_d| <= v_in the base set; at the outer nodes E0 - m v^2 / 2 is the base's
+    E0 - m v_in^2 / 2 + dE (to rounding), the other nine gains the base's; between two nodes
+    h apart the linear E0 lies above m v^2 / 2 + const by at most m h^2 / 8 (the chord of a
+    parabola), so the hop's energy never drops below the nodes'."""
+    base = load_gains(asset("gains_designed.json"))
+    sched = energy_schedule(base, 0.65, [-1.0, -0.8, 0.8, 0.9, 1.0], 10.0)
+    m = mass()
+    assert sched.nodes == (-1.0, -0.8, -0.65, 0.65, 0.8, 0.9, 1.0)
+    assert sched.at(-0.65) == sched.at(0.0) == sched.at(0.65) == base
+    hop = base.E0 - 0.5 * m * 0.65**2 + 10.0
+    for v in (-1.0, -0.8, 0.8, 0.9, 1.0):
+        g = sched.at(v)
+        assert g.with_(E0=base.E0) == base
+        assert_within(abs(g.E0 - 0.5 * m * v * v - hop), 8 * EPS * g.E0, f"hop energy at {v}")
+    chord = sched.at(0.85).E0 - (hop + 0.5 * m * 0.85**2)
+    assert 0 < chord <= m * 0.1**2 / 8 * (1 + 1e-9)
+
+
+def test_reference_peak_torques_agree_with_mujoco_on_the_gait() -> None:
+    """The peak |M_B|, |M_C|, |M_D| of the law on the reference orbit (sampled dense output)
+    against the motors' applied torques in MuJoCo over three strides on the gait at +0.5 m/s:
+    measured within 0.5 % (1.3 % at -0.3 m/s); 3 % allowed for the soft contact (the same
+    share by which the two models' multipliers differ), and all below the MJCF's limits."""
+    sim = Simulator()
+    begin_run(sim, "gait", 0.5)
+    peak, lifts = np.zeros(3), 0
+    while lifts < 6:
+        event = sim.step()
+        if lifts >= 3:
+            peak = np.maximum(peak, np.abs(sim.applied_torques()))
+        lifts += event is Event.LIFTOFF
+    setting, x_hat = known_orbit("reference", 0.5)
+    lim = stride_limits(setting, x_hat)
+    for k, name in enumerate(("M_B", "M_C", "M_D")):
+        ref = lim["peak_torques"][k]
+        assert_within(abs(peak[k] - ref) / ref, 0.03, f"peak {name}")
+        assert ref < lim["torque_limits"][k] == sim.torque_limits[k]
+    assert lim["lambda_z_after_impact"] < 0  # a well-posed touchdown: the ground pushes
