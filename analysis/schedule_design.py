@@ -29,20 +29,24 @@ import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from analysis import design
+from analysis.figures import check_figure_path, save_figure
 from analysis.floquet import analyse
 from analysis.gait_continuation import homotopy, orbit_at
 from analysis.gait_family import Setting, build_map
 from analysis.gait_limits import stride_limits
 from analysis.monodromy import linearize
 from analysis.orbit import NoOrbitError, periodic_orbit
+from analysis.robustness_figures import SET_COLOURS
 from mjhop.cli import finite_float, gains_file, positive_int
 from mjhop.files import check_output
 from mjhop.params import Gains, HopperParams, SettingError, load_model
+from mjhop.runplot import house_style, pyplot
 from mjhop.schedule import GainSchedule
 from mjhop.speeds import parse_speeds
 
@@ -105,22 +109,28 @@ def _point(schedule: GainSchedule, v: float, x_hat: np.ndarray) -> ScheduledPoin
 def schedule_orbits(
     schedule: GainSchedule, speeds: Sequence[float]
 ) -> tuple[list[ScheduledPoint], list[str]]:
-    """The orbits at ``speeds`` (sorted), continued along the schedule outwards from v_d = 0 on
-    the reference model, and for each direction where it stopped, why (the speed it could not
-    reach and the homotopy's end)."""
+    """The orbits at ``speeds`` (and v_d = 0), continued along the schedule outwards from
+    v_d = 0 on the reference model through every node on the way (so that each homotopy, linear
+    in v_d and the gains, is the schedule's own path), and for each direction where it
+    stopped, why (the speed it could not reach and the homotopy's end)."""
     x0 = orbit_at("reference", Setting(0.0, schedule.at(0.0).as_dict()))[0]
     out = {0.0: _point(schedule, 0.0, x0)}
     ends = []
-    for side in (sorted(v for v in speeds if v > 0), sorted((v for v in speeds if v < 0), key=abs)):
+    for sign in (1.0, -1.0):
+        wanted = {float(v) for v in speeds if sign * v > 0}
+        far = max((sign * v for v in wanted), default=0.0)
+        path = sorted(wanted | {v for v in schedule.nodes if 0 < sign * v < far}, key=abs)
         v0, x = 0.0, x0
-        for v in side:
+        for v in path:
             a, b = Setting(v0, schedule.at(v0).as_dict()), Setting(v, schedule.at(v).as_dict())
             try:
                 x = homotopy("reference", a, x, b, 1, f"the scheduled orbit at {v0:+g} m/s")[0]
             except NoOrbitError as exc:
                 ends.append(str(exc))
                 break
-            out[v], v0 = _point(schedule, v, x), v
+            if v in wanted:
+                out[v] = _point(schedule, v, x)
+            v0 = v
     return [out[v] for v in sorted(out)], ends
 
 
@@ -156,9 +166,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--base",
         type=gains_file,
-        required=True,
+        default=Gains(),
         metavar="FILE",
-        help="the gains file of the inner set (e.g. assets/gains_designed.json)",
+        help="the gains file of the inner set (default: the paper's gains)",
     )
     p.add_argument(
         "--inner",
@@ -184,7 +194,21 @@ def add_parser(sub: Any) -> None:
         required=True,
         help="speeds of the orbits to compute, limit and verify on MuJoCo",
     )
+    p.add_argument(
+        "--plain",
+        action="store_true",
+        help="no E0 rule: the base set at every speed (its own range, for comparison)",
+    )
+    p.add_argument("--label", default="schedule", help="this run's name in --png")
     p.add_argument("--no-mujoco", action="store_true", help="reference model only")
+    p.add_argument(
+        "--compare",
+        nargs="*",
+        default=[],
+        metavar="JSON",
+        help="earlier runs' --json output drawn beside this one in --png",
+    )
+    p.add_argument("--png", help="image: worst nontrivial |mu| against v_d, both models")
     p.add_argument("--workers", type=positive_int, help="processes for finite differences")
     p.add_argument("--out", help="write the schedule file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -195,14 +219,23 @@ def cmd_schedule(args: argparse.Namespace) -> int:
     """Run ``schedule``: the schedule, its orbits (reference), MuJoCo; write and print."""
     if args.out:
         check_output(args.out, (".json",), SettingError, "gains file")
+    if args.png:
+        check_figure_path(args.png)
     if not isinstance(args.base, Gains):
         raise SettingError("--base must be a gains file of one gain set (version 1)")
+    compare = [json.loads(Path(f).read_text()) for f in args.compare]
     t0 = time.perf_counter()
-    schedule = energy_schedule(args.base, args.inner, args.nodes, args.extra_energy)
+    if args.plain:
+        lo, hi = min(-args.inner, *args.nodes), max(args.inner, *args.nodes)
+        schedule = GainSchedule((lo, hi), (args.base, args.base))
+    else:
+        schedule = energy_schedule(args.base, args.inner, args.nodes, args.extra_energy)
     points, ends = schedule_orbits(schedule, args.check)
     if not args.no_mujoco:
         points = verify(points, args.workers)
     doc = {
+        "label": args.label,
+        "plain": args.plain,
         "base": args.base.as_dict(),
         "inner": args.inner,
         "extra_energy": args.extra_energy,
@@ -214,6 +247,8 @@ def cmd_schedule(args: argparse.Namespace) -> int:
     }
     if args.out:
         schedule.write(args.out, note={k: v for k, v in doc.items() if k != "points"})
+    if args.png:
+        schedule_figure([*compare, doc], args.png)
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
@@ -235,3 +270,27 @@ def _print(doc: dict[str, Any]) -> None:
               f"{lim['flight_time']:9.4f} {lim['lambda_z_after_impact']:11.0f}")  # fmt: skip
     for end in doc["ends"]:
         print(f"  end: {end}")
+
+
+def schedule_figure(docs: Sequence[dict[str, Any]], out: str | Path) -> None:
+    """Worst nontrivial |mu| against v_d, one colour per run (``--json`` of this command):
+    the reference model as a line, MuJoCo as dots; |mu| = 1 marked."""
+    path = check_figure_path(out)
+    plt = pyplot()
+    with house_style():
+        fig, ax = plt.subplots(figsize=(8.0, 4.2))
+        for colour, doc in zip(SET_COLOURS, docs, strict=False):
+            pts = doc["points"]
+            v = [p["v_d"] for p in pts]
+            ax.plot(v, [p["reference_worst"] for p in pts], "-", color=colour,
+                    label=f"{doc['label']}: reference")  # fmt: skip
+            mj = [(p["v_d"], p["mujoco_worst"]) for p in pts if p["mujoco_worst"] is not None]
+            if mj:
+                ax.plot(*zip(*mj, strict=True), "o", ms=4, mfc="none", color=colour,
+                        label=f"{doc['label']}: MuJoCo")  # fmt: skip
+        ax.axhline(1.0, color="0.3", lw=0.8)
+        ax.set_xlabel("v_d [m/s]")
+        ax.set_ylabel("worst nontrivial |mu|")
+        ax.set_title("Stability along v_d: orbits continued until they end or leave the nodes")
+        ax.legend(loc="best", fontsize=7)
+        save_figure(fig, path)

@@ -12,11 +12,11 @@ import pytest
 from margins import EPS, assert_within
 
 from analysis.cli import main as analyse_main
-from analysis.gait_continuation import known_orbit, scheduled_path
+from analysis.gait_continuation import known_orbit, orbit_at, scheduled_path
 from analysis.gait_family import GaitFamily, Setting, build_map
 from analysis.gait_limits import stride_limits
 from analysis.monodromy import FD_EPS
-from analysis.schedule_design import energy_schedule, mass
+from analysis.schedule_design import energy_schedule, mass, schedule_orbits
 from mjhop.gait import begin_run
 from mjhop.params import GAIN_NAMES, Gains, GainsFileError, SettingError, asset, load_gains
 from mjhop.schedule import GainSchedule, load_gains_file
@@ -266,3 +266,24 @@ def test_reference_peak_torques_agree_with_mujoco_on_the_gait() -> None:
         assert_within(abs(peak[k] - ref) / ref, 0.03, f"peak {name}")
         assert ref < lim["torque_limits"][k] == sim.torque_limits[k]
     assert lim["lambda_z_after_impact"] < 0  # a well-posed touchdown: the ground pushes
+
+
+@pytest.mark.slow
+def test_orbits_continued_along_the_schedule_are_the_fixed_points_at_its_gains() -> None:
+    """The orbit at +0.85 m/s continued along the schedule (through its nodes at 0.65, 0.7 and
+    0.8) is the orbit at the fixed setting (0.85, G(0.85)) found by the default homotopy from
+    the default-gain orbit, another path to the same fixed point. Both are Newton-corrected to
+    max |F| <= 1e-9 (:data:`analysis.gait_continuation.HOMOTOPY`), so they differ by at most
+    ||(DP - I)^-1|| 2 sqrt(n) 1e-9 on the n solved coordinates (derived; DP at the orbit)."""
+    base = load_gains(asset("gains_designed.json"))
+    sched = energy_schedule(base, 0.65, [0.7, 0.8, 0.9], 10.0)
+    points, ends = schedule_orbits(sched, [0.85])
+    assert ends == [] and [p.point.v_d for p in points] == [0.0, 0.85]
+    along = points[1].point
+    direct = orbit_at("reference", Setting(0.85, sched.at(0.85).as_dict()))[0]
+    fam = GaitFamily("reference", scheduled_path(Setting(0.85), sched), direct)
+    A = along.mono.DP[np.ix_(fam.idx, fam.idx)] - np.eye(fam.dim)
+    bound = float(np.linalg.norm(np.linalg.inv(A), 2)) * 2 * np.sqrt(fam.dim) * 1e-9
+    diff = float(np.linalg.norm((along.x_hat - direct)[fam.idx]))
+    assert_within(diff, bound, "orbit along the schedule against the direct homotopy")
+    assert along.worst < 1.0 and points[1].limits["required_friction"] < 1.5
