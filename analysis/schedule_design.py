@@ -179,7 +179,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--nodes",
         type=_speeds,
-        required=True,
+        default=[],
         help="the outer nodes (m/s): LOW:HIGH:N or V1,V2,... (use --nodes=...)",
     )
     p.add_argument(
@@ -191,8 +191,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--check",
         type=_speeds,
-        required=True,
-        help="speeds of the orbits to compute, limit and verify on MuJoCo",
+        help="speeds of the orbits to compute, limit and verify on MuJoCo (without it: no "
+        "run, only --png of the --compare runs)",
     )
     p.add_argument(
         "--plain",
@@ -224,6 +224,11 @@ def cmd_schedule(args: argparse.Namespace) -> int:
     if not isinstance(args.base, Gains):
         raise SettingError("--base must be a gains file of one gain set (version 1)")
     compare = [json.loads(Path(f).read_text()) for f in args.compare]
+    if args.check is None:
+        if not (args.png and compare):
+            raise SettingError("without --check, give --png and the --compare runs to draw")
+        schedule_figure(compare, args.png)
+        return 0
     t0 = time.perf_counter()
     if args.plain:
         lo, hi = min(-args.inner, *args.nodes), max(args.inner, *args.nodes)
@@ -272,6 +277,10 @@ def _print(doc: dict[str, Any]) -> None:
         print(f"  end: {end}")
 
 
+#: The top of the figure's |mu| axis (larger values are marked at it with their value).
+TOP = 1.3
+
+
 def schedule_figure(docs: Sequence[dict[str, Any]], out: str | Path) -> None:
     """Worst nontrivial |mu| against v_d, one colour per run (``--json`` of this command):
     the reference model as a line, MuJoCo as dots; |mu| = 1 marked."""
@@ -288,6 +297,12 @@ def schedule_figure(docs: Sequence[dict[str, Any]], out: str | Path) -> None:
             if mj:
                 ax.plot(*zip(*mj, strict=True), "o", ms=4, mfc="none", color=colour,
                         label=f"{doc['label']}: MuJoCo")  # fmt: skip
+            high = [(x, y) for x, y in zip(v, (p["reference_worst"] for p in pts)) if y > TOP]
+            for x, y in high:  # off the axis: a triangle at the top, its value beside it
+                ax.plot(x, TOP, "^", color=colour, ms=6)
+                ax.annotate(f"{y:.2f}", (x, TOP), textcoords="offset points", xytext=(4, -10),
+                            color=colour, fontsize=7)  # fmt: skip
+        ax.set_ylim(top=TOP)
         ax.axhline(1.0, color="0.3", lw=0.8)
         ax.set_xlabel("v_d [m/s]")
         ax.set_ylabel("worst nontrivial |mu|")

@@ -190,4 +190,5 @@ def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
             )
         return schedule.at(float(speed) if speed is not None else get_case(str(case)).v_d)
     except (SettingError, ValueError) as exc:
-        sys.exit(f"{args.command}: error: --gains: {exc}")
+        print(f"{args.command}: error: --gains: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
