@@ -162,11 +162,6 @@ def _node_gains(units: Any, index: int, values: Any) -> Gains:
         raise SettingError(f"schedule node {index}: {exc}") from None
 
 
-def scheduled(gains: Gains | GainSchedule, v_d: float) -> Gains:
-    """The gain set in effect at v_d: ``gains`` itself, or the schedule's G(v_d)."""
-    return gains.at(v_d) if isinstance(gains, GainSchedule) else gains
-
-
 #: The commands that follow a schedule along a varying v_d (``continue --param v_d``); every
 #: other command evaluates it at its one fixed speed.
 FOLLOWS_V_D = ("continue",)
