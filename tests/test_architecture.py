@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS: dict[str, tuple[str, ...]] = {
     "foundations": (
         "mjhop.params",
+        "mjhop.schedule",
         "mjhop.quantities",
         "mjhop.files",
         "mjhop.speeds",
