@@ -38,7 +38,7 @@ from typing import Any, NoReturn
 
 from tqdm import tqdm
 
-from analysis import robustness, robustness_figures, step_response
+from analysis import robustness, robustness_figures, schedule_design, step_response
 from analysis.branch_figures import branch_diagram, stability_chart
 from analysis.chart import Axis, chart, parse_axis
 from analysis.compare import ModelResult, compare, solve
@@ -361,6 +361,7 @@ def cmd_continue(args: argparse.Namespace) -> int:
             default_settings(args.p_from, p_to, args.p_tol),
             switch=not args.no_switch,
             stop_at_friction=args.stop_at_friction,
+            schedule=getattr(args, "schedule", None) if args.param == "v_d" else None,
         )
         for model in _model_names(args.model)
         for p_to in args.p_to
@@ -741,6 +742,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.set_defaults(func=cmd_design)
 
     add_figure_parser(sub)
+    schedule_design.add_parser(sub)
     return parser
 
 

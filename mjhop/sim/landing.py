@@ -69,6 +69,8 @@ class EventLanding:
     _ramp_rate: float
     _feed_forward: Callable[[float], None]
 
+    def _on_speed_change(self) -> None: ...
+
     def _controlled_step(self, h: float) -> None:
         """mj_step1, the law, mj_step2, with step length h."""
         self.model.opt.timestep = h
@@ -174,6 +176,7 @@ class EventLanding:
             v_new = self._v_d + max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
         self._feed_forward(v_new)
         self._v_d = v_new
+        self._on_speed_change()
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev
