@@ -29,6 +29,16 @@ def data_files(directory: str) -> list[str]:
     return sorted(p.name for p in (ROOT / directory).iterdir() if p.is_file() and p.suffix != ".py")
 
 
+def test_every_python_package_of_the_source_tree_is_declared() -> None:
+    """A package missing from ``[tool.setuptools] packages`` is left out of the wheel."""
+    found = {
+        ".".join(p.parent.relative_to(ROOT).parts)
+        for top in ("mjhop", "analysis")
+        for p in (ROOT / top).rglob("__init__.py")
+    }
+    assert found <= set(SETUPTOOLS["packages"]), sorted(found - set(SETUPTOOLS["packages"]))
+
+
 @pytest.mark.parametrize("package", sorted(DATA_PACKAGES))
 def test_every_data_file_of_a_package_is_declared_package_data(package: str) -> None:
     directory = DATA_PACKAGES[package]

@@ -1,0 +1,85 @@
+"""What the ``mjhop-analyse`` subcommands share: the parser class, the option types and the
+option groups that several subcommands take."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import NoReturn
+
+from analysis.chart import Axis, parse_axis
+from analysis.gait_family import MODEL_NAMES
+from mjhop.cli import finite_float, positive_int
+from mjhop.params import SettingError, get_case, spring_settings
+from mjhop.speeds import parse_speeds
+
+#: The models ``--model`` offers.
+MODELS = MODEL_NAMES
+#: ``--model both``: solved in this order (MuJoCo's Newton starts on the reference orbit).
+BOTH = ("reference", "mujoco")
+#: What ``add_parser`` returns for ``mjhop-analyse``'s subcommands.
+Subparsers = argparse._SubParsersAction
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def model_names(choice: str) -> tuple[str, ...]:
+    """The models of ``--model``, in solving order (``both``: :data:`BOTH`)."""
+    return BOTH if choice == "both" else (choice,)
+
+
+def speeds_arg(text: str) -> list[float]:
+    """argparse type of ``--speeds`` (the :mod:`mjhop.speeds` grammar)."""
+    try:
+        return parse_speeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def axis_arg(text: str) -> Axis:
+    """argparse type of ``chart --x/--y`` (``NAME:LO:HI:N``)."""
+    try:
+        return parse_axis(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def gains_only(args: argparse.Namespace, command: str, why: str) -> None:
+    """Refuse spring parameters in ``--set`` for a command that varies gains only."""
+    springs = spring_settings(args.set)
+    if springs:
+        raise SettingError(f"{command} --set takes gains only ({why}); got {', '.join(springs)}")
+
+
+def add_scale_out(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` or ``--scheduler ADDRESS``: where the command's tasks run."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int,
+                       help="local processes, one task each (default: this process)")  # fmt: skip
+    where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
+
+
+def add_case_or_speed(
+    p: argparse.ArgumentParser,
+    *,
+    required: bool = False,
+    default: str | None = None,
+    case_help: str | None = None,
+) -> None:
+    """``--case A|B|C`` (the paper's cases, Sec. 4) or ``--speed V``, one of them."""
+    target = p.add_mutually_exclusive_group(required=required)
+    target.add_argument("--case", choices=("A", "B", "C"), default=default, help=case_help)
+    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+
+
+def target_v_d(args: argparse.Namespace, default_case: str = "B") -> float:
+    """v_d from ``--speed``, else from ``--case`` (``default_case`` if neither is given)."""
+    if args.speed is not None:
+        return float(args.speed)
+    return get_case(args.case or default_case).v_d

@@ -1,0 +1,181 @@
+"""``continue`` (the gait followed in one parameter, its bifurcations and branch ends,
+:mod:`analysis.gait_continuation`) and ``chart`` (the two-parameter stability chart,
+:mod:`analysis.chart`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from analysis.branch_figures import branch_diagram, stability_chart
+from analysis.chart import chart
+from analysis.cli._shared import (
+    MODELS,
+    Subparsers,
+    add_case_or_speed,
+    add_scale_out,
+    axis_arg,
+    model_names,
+)
+from analysis.figures import check_figure_path
+from analysis.gait_continuation import Request, default_settings, run_requests
+from analysis.gait_family import PARAMETERS, Setting
+from mjhop.cli import add_set_arg, finite_float
+from mjhop.params import SettingError, get_case
+
+
+def cmd_continue(args: argparse.Namespace) -> int:
+    """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG."""
+    if args.png:
+        check_figure_path(args.png)
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    if args.param in args.set:
+        raise SettingError(f"--param {args.param} is also given in --set; give it once")
+    reqs = [
+        Request(
+            model,
+            args.param,
+            args.p_from,
+            p_to,
+            Setting(v_d, args.set),
+            default_settings(args.p_from, p_to, args.p_tol),
+            switch=not args.no_switch,
+            stop_at_friction=args.stop_at_friction,
+        )
+        for model in model_names(args.model)
+        for p_to in args.p_to
+    ]
+    reports = run_requests(reqs, args.workers, args.scheduler)
+    for rep in reports:
+        if rep["error"]:
+            print(f"mjhop-analyse continue: error: {rep['model']} model: {rep['error']}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
+    if args.png:
+        branch_diagram(reports, args.png)
+    doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}
+    if args.model == "both":
+        doc["model_differences"] = _first_bifurcations(reports)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        for rep in reports:
+            _print_continuation(rep)
+        for row in doc.get("model_differences", []):
+            print(f"to {row['to']:+g}: first bifurcation {row['reference']} (reference) vs "
+                  f"{row['mujoco']} (MuJoCo): difference {row['difference']}")  # fmt: skip
+    return 0
+
+
+def _first_bifurcations(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per target, the first bifurcation of each model's period-1 branch and their distance
+    in the parameter (None where a model has none)."""
+    rows = []
+    for p_to in sorted({r["to"] for r in reports}):
+        first: dict[str, Any] = {}
+        for rep in reports:
+            if rep["to"] == p_to:
+                bifs = [b for b in rep["branches"][0]["bifurcations"] if b["multiplier"]]
+                first[rep["model"]] = (bifs[0]["name"], bifs[0]["p"]) if bifs else None
+        ref, mj = first.get("reference"), first.get("mujoco")
+        diff = abs(ref[1] - mj[1]) if ref and mj and ref[0] == mj[0] else None
+        rows.append({"to": p_to, "reference": ref, "mujoco": mj, "difference": diff})
+    return rows
+
+
+def _print_continuation(rep: dict[str, Any]) -> None:
+    yes = {True: "yes", False: "no"}
+    print(f"model {rep['model']}: {rep['param']} from {rep['from']:g} to {rep['to']:g} "
+          f"({rep['seconds']:.1f} s)")  # fmt: skip
+    for br in rep["branches"]:
+        print(f"  period-{br['period_strides']} branch ({len(br['points'])} points)")
+        head = ("p", "T [s]", "apex [mm]", "th1", "K_v [m]", "max|mu|", "max|mu| int", "stable")
+        print("    " + " ".join(f"{h:>11}" for h in head))
+        for pt in br["points"]:
+            x = pt["x_hat"]
+            cells = (
+                f"{pt['p']:+11.6g}",
+                f"{pt['period']:11.5f}",
+                f"{1e3 * pt['toe_apex']:11.3f}",
+                f"{x[2]:11.5f}",
+                f"{x[12]:+11.5f}",
+                f"{pt['max_abs']:11.5f}",
+                f"{pt['max_internal_abs']:11.5f}",
+                f"{yes[pt['orbit_stable']]:>11}",
+            )
+            print("    " + " ".join(cells))
+        for bif in br["bifurcations"]:
+            lo, hi = sorted(bif["bracket"])
+            where = f"p = {bif['p']:.7g} (bracket {lo:.9g} .. {hi:.9g})"
+            mu = bif["multiplier"]
+            if mu is None:
+                print(f"    event: {bif['name']} reaches 0 at {where}")
+            else:
+                print(f"    {bif['name']} at {where}: mu = {mu['re']:+.6f} {mu['im']:+.6f}i, "
+                      f"|mu| = {mu['abs']:.6f}")  # fmt: skip
+        print(f"    branch ends: {br['end']}")
+
+
+def cmd_chart(args: argparse.Namespace) -> int:
+    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map."""
+    if args.png:
+        check_figure_path(args.png)
+    if args.x.name == args.y.name:
+        raise SettingError(f"--x and --y must be different parameters, got {args.x.name} twice")
+    both = {args.x.name, args.y.name} & set(args.set)
+    if both:
+        raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
+    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    base = Setting(v_d, args.set)
+    doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
+    if args.png:
+        stability_chart(doc, args.png)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    print(f"stability chart, model {doc['model']}: {args.x.name} x {args.y.name} "
+          f"({args.x.n} x {args.y.n}, {doc['seconds']:.1f} s of continuation)")  # fmt: skip
+    for name, lines in doc["boundaries"].items():
+        for k, pts in enumerate(lines):
+            cells = ", ".join(f"({p[0]:.4g}, {p[1]:.6g})" for p in pts)
+            print(f"  {name} curve {k + 1}: {cells}")
+    return 0
+
+
+def add_continue(sub: Subparsers) -> None:
+    """Register ``continue``."""
+    co = sub.add_parser("continue", help="pseudo-arclength continuation of the gait")
+    co.add_argument("--param", required=True, choices=PARAMETERS, help="parameter to vary")
+    co.add_argument("--from", dest="p_from", type=finite_float, required=True, help="start")
+    co.add_argument("--to", dest="p_to", type=finite_float, action="append", required=True,
+                    help="end (repeatable: each continued from --from)")  # fmt: skip
+    add_case_or_speed(co, default="B")
+    co.add_argument("--model", choices=[*MODELS, "both"], default="reference")
+    co.add_argument("--p-tol", type=finite_float, default=1e-6,
+                    help="location accuracy of bifurcations, ends (parameter units)")  # fmt: skip
+    co.add_argument("--no-switch", action="store_true", help="no period-2 branches at flips")
+    co.add_argument("--stop-at-friction", action="store_true",
+                    help="end a reference branch where the required friction reaches the "
+                         "MJCF's (default: report it and go on)")  # fmt: skip
+    co.add_argument("--png", help="branch diagram image")
+    co.add_argument("--json", action="store_true", help="print one JSON object")
+    add_scale_out(co)
+    add_set_arg(co)
+    co.set_defaults(func=cmd_continue)
+
+
+def add_chart(sub: Subparsers) -> None:
+    """Register ``chart``."""
+    ch = sub.add_parser("chart", help="two-parameter stability chart")
+    ch.add_argument("--x", type=axis_arg, required=True, help="NAME:LO:HI:N (the columns)")
+    ch.add_argument("--y", type=axis_arg, required=True, help="NAME:LO:HI:N (continued in)")
+    add_case_or_speed(ch, default="B")
+    ch.add_argument("--model", choices=MODELS, default="reference")
+    ch.add_argument("--p-tol", type=finite_float, default=1e-6, help="boundary accuracy in y")
+    ch.add_argument("--png", help="chart image")
+    ch.add_argument("--json", action="store_true", help="print one JSON object")
+    add_scale_out(ch)
+    add_set_arg(ch)
+    ch.set_defaults(func=cmd_chart)

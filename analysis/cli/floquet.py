@@ -1,0 +1,213 @@
+"""``floquet`` (the orbit, DP and labelled multipliers of one or both models, eq. 28) and
+``converge`` (the soft-to-rigid cross-check ladder at one speed)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+from analysis.cli._shared import (
+    MODELS,
+    Subparsers,
+    add_case_or_speed,
+    gains_only,
+    model_names,
+    target_v_d,
+)
+from analysis.compare import ModelResult, compare, solve
+from analysis.converge import ladder
+from analysis.figures import check_figure_path, convergence_plot
+from analysis.floquet import Floquet, analyse, match
+from analysis.gait_continuation import orbit_at
+from analysis.gait_family import Setting, build_map
+from analysis.monodromy import monodromy
+from analysis.orbit import NoOrbitError, Orbit
+from analysis.poincare import PoincareMap
+from mjhop.cli import add_set_arg, positive_int
+from mjhop.params import Gains, ModelError, apply_gains
+
+
+def _orbit_summary(orbit: Orbit) -> dict[str, Any]:
+    info = orbit.info
+    return {
+        "period": info.period,
+        "flight_time": info.flight_time,
+        "stance_time": info.stance_time,
+        "toe_apex": info.toe_apex,
+        "mean_speed": info.speed,
+        "residual": orbit.residual,
+        "newton_steps": orbit.newton_steps,
+        "settle_hops": orbit.settle_hops,
+        "required_friction": info.required_friction,
+    }
+
+
+def _verdicts(fl: Floquet) -> dict[str, Any]:
+    return {
+        "max_internal_abs": fl.max_internal_abs,
+        "internal_stable": fl.internal_stable,
+        "orbit_stable": fl.orbit_stable,
+    }
+
+
+def analyse_model(
+    pmap: PoincareMap, workers: int | None = None, x0: Any = None
+) -> tuple[dict[str, Any], ModelResult]:
+    """Orbit, multipliers by the map's best method (and by finite differences beside them where
+    that is another method), verdicts; the report and the result it came from."""
+    result = solve(pmap, x0, workers=workers)
+    fl, method = result.floquet, result.mono.method
+    start = time.perf_counter()
+    fl_fd = fl if method == "fd" else analyse(monodromy(pmap, result.orbit, "fd", workers))
+    order, difference = match(fl.multipliers, fl_fd.multipliers)
+    report = {
+        **_orbit_summary(result.orbit),
+        "method": method,
+        "multipliers": [m.as_dict() for m in fl.multipliers],
+        "fd_multipliers": [fl_fd.multipliers[j].as_dict() for j in order],
+        "fd_vs_saltation": None if method == "fd" else difference,
+        **_verdicts(fl),
+        "seconds": result.seconds + time.perf_counter() - start,
+    }
+    return report, result
+
+
+def _print_model(name: str, r: dict[str, Any]) -> None:
+    print(f"model {name}")
+    print(
+        f"  orbit: period {r['period']:.6f} s (flight {r['flight_time']:.6f} s, stance "
+        f"{r['stance_time']:.6f} s), tiptoe apex {1e3 * r['toe_apex']:.3f} mm, mean speed "
+        f"{r['mean_speed']:+.6f} m/s"
+    )
+    friction = r["required_friction"]
+    print(
+        f"  Newton residual {r['residual']:.2e} ({r['newton_steps']} steps after "
+        f"{r['settle_hops']} settling hops)"
+        + ("" if friction is None else f", required friction {friction:.3f}")
+    )
+    print(
+        f"  {'mu (' + r['method'] + ')':>26} {'|mu|':>9} {'|dmu/dP_s|':>10}  {'label':<12}"
+        f"{'mu (finite differences)':>26} {'|diff|':>9}"
+    )
+    for m, f in zip(r["multipliers"], r["fd_multipliers"], strict=True):
+        diff = abs(complex(m["re"], m["im"]) - complex(f["re"], f["im"]))
+        print(
+            f"  {m['re']:+12.8f} {m['im']:+12.8f}j {m['abs']:9.6f} {m['dmu_dPsigma']:10.5f}  "
+            f"{m['label']:<12}{f['re']:+12.8f} {f['im']:+12.8f}j {diff:9.2e}"
+        )
+    if r["fd_vs_saltation"] is not None:
+        print(f"  largest |mu_saltation - mu_fd|: {r['fd_vs_saltation']:.2e}")
+    yes = {True: "yes", False: "NO"}
+    print(
+        f"  internal_stable: {yes[r['internal_stable']]} (max internal |mu| "
+        f"{r['max_internal_abs']:.6f}); orbit_stable: {yes[r['orbit_stable']]}"
+    )
+    print(f"  {r['seconds']:.2f} s")
+
+
+def cmd_floquet(args: argparse.Namespace) -> int:
+    """Run ``floquet``: the report of every chosen model, or one error line."""
+    v_d = target_v_d(args)
+    setting = Setting(v_d, args.set)
+    models: dict[str, dict[str, Any]] = {}
+    results: dict[str, ModelResult] = {}
+    x0 = None
+    try:
+        for name in model_names(args.model):
+            if args.set:  # by continuation from the nearest known orbit, not from the drop
+                x0 = orbit_at(name, setting, args.workers)[0]
+            models[name], results[name] = analyse_model(build_map(name, setting), args.workers, x0)
+            x0 = results[name].orbit.x_hat
+    except (NoOrbitError, ModelError) as exc:
+        print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
+        return 1
+    doc: dict[str, Any] = {"v_d": v_d, "parameters": setting.as_dict()}
+    if len(results) == 2:
+        cmp = compare(results["mujoco"], results["reference"])
+        doc["max_nontrivial_diff"] = cmp.max_nontrivial_diff
+        doc["orbit_diff"] = cmp.orbit_diff
+        doc["matched"] = [
+            {"mujoco": a.as_dict(), "reference": b.as_dict(), "diff": abs(a.mu - b.mu)}
+            for a, b in cmp.pairs
+        ]
+    doc["models"] = models
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    case = "" if args.case is None else f" (case {args.case})"
+    print(f"Floquet analysis at v_d = {v_d:+g} m/s{case}")
+    for name, report in models.items():
+        _print_model(name, report)
+    if "matched" in doc:
+        _print_matched(doc)
+    return 0
+
+
+def _print_matched(doc: dict[str, Any]) -> None:
+    print("MuJoCo vs reference, nontrivial multipliers matched one to one:")
+    for row in doc["matched"]:
+        a, b = row["mujoco"], row["reference"]
+        print(
+            f"  {a['re']:+.6f} {a['im']:+.6f}j  {b['re']:+.6f} {b['im']:+.6f}j  "
+            f"|diff| {row['diff']:.2e}  ({b['label']})"
+        )
+    print(f"  max_nontrivial_diff: {doc['max_nontrivial_diff']:.2e}")
+    diffs = ", ".join(f"{k} {v:+.2e}" for k, v in doc["orbit_diff"].items())
+    print(f"  orbit differences (MuJoCo - reference): {diffs}")
+
+
+def cmd_converge(args: argparse.Namespace) -> int:
+    """Run ``converge``: the soft-to-rigid ladder at one speed."""
+    if args.png:
+        check_figure_path(args.png)
+    v_d = target_v_d(args)
+    gains_only(args, "converge", "the ideal-contact rung does not patch springs")
+    setting = Setting(v_d, args.set)
+    x0 = orbit_at("reference", setting, args.workers)[0] if args.set else None
+    rungs = ladder(v_d, apply_gains(Gains(), args.set), workers=args.workers, x0=x0)
+    rows = [r.as_dict() for r in rungs]
+    if args.png:
+        convergence_plot(rows, args.png)
+    if args.json:
+        print(json.dumps({"v_d": v_d, "parameters": setting.as_dict(), "rungs": rows}, indent=2))
+        return 0
+    print(f"cross-check ladder at v_d = {v_d:+g} m/s (differences from the reference model)")
+    head = ("k [1/s^2]", "b [1/s]", "dt [s]", "r [m]", "max|dmu|", "dT [s]", "dK_v [m]", "wall [s]")
+    print(f"  {'rung':<14} " + " ".join(f"{h:>10}" for h in head))
+    for r in rungs:
+        cells = [_num(r.stiffness), _num(r.damping), _num(r.dt), _num(r.radius)]
+        cells += [_num(r.max_nontrivial_diff), _num(r.orbit_diff["period"])]
+        cells += [_num(r.orbit_diff["K_v"]), f"{r.wall:10.1f}"]
+        print(f"  {r.rung:<14} " + " ".join(f"{c:>10}" for c in cells))
+    return 0
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2e}"
+
+
+def add_floquet(sub: Subparsers) -> None:
+    """Register ``floquet``."""
+    fl = sub.add_parser("floquet", help="periodic orbit and labelled Floquet multipliers")
+    add_case_or_speed(fl, required=True, case_help="the paper's case (Sec. 4)")
+    fl.add_argument(
+        "--model", choices=[*sorted(MODELS), "both"], default="both", help="model (default both)"
+    )
+    fl.add_argument("--json", action="store_true", help="print one JSON object")
+    fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(fl)
+    fl.set_defaults(func=cmd_floquet)
+
+
+def add_converge(sub: Subparsers) -> None:
+    """Register ``converge``."""
+    cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
+    add_case_or_speed(cv, default="B")
+    cv.add_argument("--png", help="convergence plot image")
+    cv.add_argument("--json", action="store_true", help="print one JSON object")
+    cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(cv)
+    cv.set_defaults(func=cmd_converge)

@@ -1,0 +1,146 @@
+"""``sweep`` (orbits and verdicts over a range of speeds, the stable range's edges) and
+``orbits`` (the gait table ``assets/orbits.json``)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+from collections.abc import Iterator
+from typing import Any
+
+from tqdm import tqdm
+
+from analysis.cli._shared import MODELS, Subparsers, gains_only, model_names, speeds_arg
+from analysis.figures import check_figure_path, stability_diagram
+from analysis.gait_continuation import orbit_at
+from analysis.gait_family import Setting, build_map
+from analysis.gait_table import gait_table
+from analysis.monodromy import strides_on
+from analysis.poincare import PoincareMap
+from analysis.sweep import stable_range, sweep
+from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.gait import ORBITS_JSON
+from mjhop.params import Gains, apply_gains
+
+
+def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """One model's sweep with a progress bar, and its stable range."""
+
+    def map_at(v: float) -> PoincareMap:
+        return build_map(name, Setting(v, args.set))
+
+    x_start = None
+    if args.set:  # the first orbit by continuation from the nearest known one
+        v0 = min((float(v) for v in args.speeds), key=abs)
+        x_start = orbit_at(name, Setting(v0, args.set), args.workers)[0]
+    desc = f"sweep {name}"
+    with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
+        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update(), x_start)
+    edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
+    return {
+        "rows": [r.as_dict() for r in rows],
+        "stable_range": None if edges is None else list(edges),
+    }
+
+
+@contextlib.contextmanager
+def _strides_on(scheduler: str | None) -> Iterator[None]:
+    """The finite-difference strides on the Dask scheduler, if one is given."""
+    if scheduler is None:
+        yield
+        return
+    from mjhop.batch import executor
+
+    with executor(None, scheduler) as pool, strides_on(pool):
+        yield
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
+    if args.png:
+        check_figure_path(args.png)
+    with _strides_on(args.scheduler):
+        models = {name: _sweep_model(name, args) for name in model_names(args.model)}
+    parameters = {k: v for k, v in Setting(0.0, args.set).as_dict().items() if k != "v_d"}
+    doc = {"parameters": parameters, "models": models}
+    if args.png:
+        stability_diagram({k: v["rows"] for k, v in models.items()}, args.png)
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        for name, model in models.items():
+            _print_sweep(name, model)
+    return 0
+
+
+def _print_sweep(name: str, model: dict[str, Any]) -> None:
+    yes = {True: "yes", False: "no"}
+    print(f"model {name}")
+    head = ("v_d", "T [s]", "apex [mm]", "max|mu| int", "|mu| ctrl", "internal", "orbit")
+    print("  " + " ".join(f"{h:>11}" for h in head))
+    for r in model["rows"]:
+        if r["error"]:
+            print(f"  {r['v_d']:+11.3f}  no orbit: {r['error']}")
+            continue
+        cells = (
+            f"{r['v_d']:+11.3f}",
+            f"{r['period']:11.5f}",
+            f"{1e3 * r['toe_apex']:11.3f}",
+            f"{r['max_internal_abs']:11.5f}",
+            f"{r['controlled_abs']:11.5f}",
+            f"{yes[r['internal_stable']]:>11}",
+            f"{yes[r['orbit_stable']]:>11}",
+        )
+        print("  " + " ".join(cells))
+    edges = model["stable_range"]
+    if edges is None:
+        print("  stable range: none")
+    else:
+        print(f"  stable range: {edges[0]:+.3f} .. {edges[1]:+.3f} m/s")
+
+
+def cmd_orbits(args: argparse.Namespace) -> int:
+    """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
+    gains_only(args, "orbits", "the gait table records gains, not springs")
+    table = gait_table(gains=apply_gains(Gains(), args.set), workers=args.workers)
+    if args.write:
+        table.write(args.out)
+        span = f"{table.v_d[0]:+.2f} .. {table.v_d[-1]:+.2f} m/s"
+        print(f"wrote {len(table.v_d)} orbits ({span}) to {args.out}")
+    else:
+        print(json.dumps(table.to_json(), indent=1))
+    return 0
+
+
+def add_sweep(sub: Subparsers) -> None:
+    """Register ``sweep``."""
+    sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
+    sw.add_argument(
+        "--speeds",
+        type=speeds_arg,
+        required=True,
+        help="LOW:HIGH:N or V1,V2,... (m/s; mjhop.speeds)",
+    )
+    sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
+    sw.add_argument("--png", help="stability diagram image")
+    sw.add_argument("--json", action="store_true", help="print one JSON object")
+    sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_arg(sw)
+    sw.set_defaults(func=cmd_sweep)
+
+
+def add_orbits(sub: Subparsers) -> None:
+    """Register ``orbits``."""
+    ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
+    ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
+    ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
+    ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    add_set_arg(ob)
+    ob.set_defaults(func=cmd_orbits)
