@@ -226,3 +226,29 @@ def test_a_chart_column_joins_its_two_halves_in_order_of_y() -> None:
     assert ends == "reached p = 0.1; reached p = 0.9"
     assert np.allclose(on_grid(column["points"], np.array([0.15, 0.5, 1.0])), [0.65, 1.0, np.nan],
                        equal_nan=True)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("command", "runner"),
+    [
+        (["continue", "--param", "P_sigma", "--from", "0", "--to", "0.01"], "run_requests"),
+        (["chart", "--x", "k_B:500:700:3", "--y", "P_sigma:0:0.01:3"], "chart"),
+    ],
+)
+@pytest.mark.parametrize(("target", "v_d"), [(["--speed", "0.25"], 0.25), (["--case", "A"], 0.5)])
+def test_continue_and_chart_run_at_the_speed_or_case_given(
+    monkeypatch: pytest.MonkeyPatch, command: list[str], runner: str, target: list[str], v_d: float
+) -> None:
+    """``--case`` has a default (B); ``--speed`` must win over it, not be ignored."""
+    from analysis.cli import continuation, main
+
+    seen: list[float] = []
+
+    def stop(*args: Any) -> Any:
+        setting = args[0][0].base if runner == "run_requests" else args[3]
+        seen.append(setting.v_d)
+        raise KeyboardInterrupt  # the command stops here: exit status 130
+
+    monkeypatch.setattr(continuation, runner, stop)
+    assert main([*command, *target]) == 130
+    assert seen == [v_d]

@@ -18,19 +18,20 @@ from analysis.cli._shared import (
     add_scale_out,
     axis_arg,
     model_names,
+    target_v_d,
 )
 from analysis.figures import check_figure_path
 from analysis.gait_continuation import Request, default_settings, run_requests
 from analysis.gait_family import PARAMETERS, Setting
 from mjhop.cli import add_set_arg, finite_float
-from mjhop.params import SettingError, get_case
+from mjhop.params import SettingError
 
 
 def cmd_continue(args: argparse.Namespace) -> int:
     """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG."""
     if args.png:
         check_figure_path(args.png)
-    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    v_d = target_v_d(args)
     if args.param in args.set:
         raise SettingError(f"--param {args.param} is also given in --set; give it once")
     reqs = [
@@ -127,7 +128,7 @@ def cmd_chart(args: argparse.Namespace) -> int:
     both = {args.x.name, args.y.name} & set(args.set)
     if both:
         raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
-    v_d = args.speed if args.case is None else get_case(args.case).v_d
+    v_d = target_v_d(args)
     base = Setting(v_d, args.set)
     doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
     if args.png:
