@@ -5,7 +5,8 @@ fall detection) and follows Gymnasium's ``Hopper-v5`` in naming and behaviour wh
 ``gymnasium.make("mjhop:mjhop/Hopper-v0", control="residual", task="schedule")``.
 
 The package: :mod:`~mjhop.env.config` (the arguments, validated in :class:`EnvConfig`),
-:mod:`~mjhop.env.observation` (layout and scales), :mod:`~mjhop.env.rewards`,
+:mod:`~mjhop.env.modes` (the control modes: action, env step, speed measure),
+:mod:`~mjhop.env.observation` (layout, box and scales), :mod:`~mjhop.env.rewards`,
 :mod:`~mjhop.env.termination`, :mod:`~mjhop.env.tasks`, :mod:`~mjhop.env.rendering` and
 :mod:`~mjhop.env.hopper` (the class).
 

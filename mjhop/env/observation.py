@@ -31,9 +31,18 @@ x_A (first, when included) is scaled by centre 0, scale 1 m.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from gymnasium import spaces
+
+from mjhop.env.termination import Termination
+from mjhop.params import N_Q, SUPPORTED_SPEEDS
+
+if TYPE_CHECKING:
+    from mjhop.sim import Simulator
 
 #: Bound of the raw observation box for the state entries (x_A excepted) and K_v: far outside
 #: the healthy ranges, so only a blown-up state reaches it.
@@ -81,3 +90,65 @@ class ObservationScale:
             return np.array(obs, dtype=np.float64)
         out: np.ndarray = (obs - self.centre) / self.scale
         return out
+
+
+class Observer:
+    """The raw observation of a simulator's state (:meth:`observe`), its box, and the space and
+    layout handed out (``exclude_x``: without x_A; ``scaled``: :class:`ObservationScale` on)."""
+
+    def __init__(self, exclude_x: bool, scaled: bool) -> None:
+        self.exclude_x = exclude_x
+        n_state = 2 * N_Q - int(exclude_x)
+        lo, hi = SUPPORTED_SPEEDS
+        low = np.concatenate([np.full(n_state, -OBS_BOUND), [0.0, -OBS_BOUND, lo]])
+        high = np.concatenate([np.full(n_state, OBS_BOUND), [1.0, OBS_BOUND, hi]])
+        if not exclude_x:
+            low[0], high[0] = -X_A_BOUND, X_A_BOUND
+        self.low, self.high = low, high
+        self.i_phase = n_state
+        self.scale = ObservationScale.for_layout(exclude_x, scaled)
+        self.space = spaces.Box(self.scale.apply(low), self.scale.apply(high), dtype=np.float64)
+        self.structure = {
+            "skipped_qpos": int(exclude_x),
+            "qpos": N_Q - int(exclude_x),
+            "qvel": N_Q,
+            "phase": 1,
+            "K_v": 1,
+            "target_speed": 1,
+        }
+
+    def observe(self, sim: Simulator, target: float) -> tuple[np.ndarray, bool]:
+        """The raw observation, and whether it is finite and inside the box (checked on Python
+        floats: cheaper than numpy reductions on 14 numbers)."""
+        d, ev = sim.data, sim.ev
+        q: list[float] = d.qpos.tolist()
+        state = q[1:] if self.exclude_x else q
+        state += d.qvel.tolist()
+        K_v = float(ev.K_v)
+        checked = state if self.exclude_x else state[1:]
+        total = sum(checked) + K_v  # NaN or inf if any entry is
+        ok = (
+            total - total == 0.0
+            and -OBS_BOUND <= min(checked)
+            and max(checked) <= OBS_BOUND
+            and -OBS_BOUND <= K_v <= OBS_BOUND
+        )
+        if not self.exclude_x:
+            ok = ok and -X_A_BOUND <= q[0] <= X_A_BOUND
+        state += (float(ev.phase), K_v, target)
+        return np.array(state), ok
+
+    def fault(self, obs: np.ndarray, x: float) -> Termination:
+        """Why an observation that :meth:`observe` found not ok ends the episode: a non-finite
+        state (``x``: a further finiteness probe) or entries outside the box."""
+        if not (np.all(np.isfinite(obs)) and math.isfinite(x)):
+            return Termination("simulation_error", "non-finite state")
+        bad = np.flatnonzero((obs < self.low) | (obs > self.high))
+        return Termination(
+            "unhealthy",
+            f"observation entries {bad.tolist()} = {obs[bad].tolist()} outside the observation box",
+        )
+
+    def clip(self, obs: np.ndarray) -> np.ndarray:
+        """A terminal observation, clipped into the box."""
+        return np.clip(obs, self.low, self.high)

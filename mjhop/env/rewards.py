@@ -6,8 +6,8 @@
   ``long_tail`` shape of dm_control's ``rewards.tolerance`` with bounds (0, 0):
   ``1 / ((e / TRACK_MARGIN)^2 + 1)``; it is 0.5 at ``|e| = TRACK_MARGIN`` (0.2 m/s), 0.8 at
   0.1 m/s, 0.2 at 0.4 m/s, so a speed error anywhere in the supported range still has a slope
-  (a Gaussian would be flat after a target change across the range). ``v``: see
-  :mod:`mjhop.env.hopper` ("speed measure").
+  (a Gaussian would be flat after a target change across the range). ``v``: the mode's speed
+  (:mod:`mjhop.env.modes`).
 * ``reward_survive = healthy_reward`` (default 0.1) on a step that does not terminate: small
   beside tracking (about a tenth of it on the gait), and positive, so that ending early never
   pays.
