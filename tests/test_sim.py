@@ -3,6 +3,7 @@ determinism, and the two backends."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -174,6 +175,27 @@ def test_sampled_stepping_matches_between_backends_and_leaves_the_run_unchanged(
     assert len(rows_c) == int((c.time + half) * 1000) + 1
     grid = np.arange(len(rows_c)) / 1000.0
     assert np.all(np.abs(rows_c[:, 0] - grid) < half + 1e-12)
+
+
+def test_stepping_pauses_where_pause_at_says_and_the_pauses_change_nothing() -> None:
+    """``pause_at`` (asked anew before each stretch) hands over at the first step ending at or
+    after the time it returns; pausing there leaves the rows, the events and the state as an
+    unpaused run has them, bit for bit (same process, same binary)."""
+    t_end, pauses = 0.9, [0.0123, 0.3, 0.30004, 0.61, math.inf]
+    paused, plain = _drop(0.5), _drop(0.5)
+    rows, events, at = [], [], []
+    for stop in stepping(paused, t_end, Sampler(paused, 1000.0), pause_at=lambda: pauses[0]):
+        rows.append(stop.rows)
+        if stop.event is not None:
+            events.append((stop.event, paused.time))
+        elif paused.time < t_end:
+            at.append(paused.time)
+            assert pauses[0] <= paused.time < pauses[0] + paused.dt
+            pauses.pop(0)
+    assert len(at) == 4
+    rows_plain, events_plain = _sampled(plain, t_end, cap=256)
+    assert np.concatenate(rows).tobytes() == rows_plain.tobytes() and events == events_plain
+    assert paused.x_hat().tobytes() == plain.x_hat().tobytes()
 
 
 def test_fall_is_reported_with_time_and_reason() -> None:

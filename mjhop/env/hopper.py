@@ -31,7 +31,7 @@ from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
 from mjhop.kinematics import Kinematics
 from mjhop.params import N_Q, Gains, com_offset_x, standing_drop
 from mjhop.quantities import ROOT_BODY
-from mjhop.sim import Event, SimulationError, Simulator
+from mjhop.sim import Event, SimulationError, Simulator, stepping
 
 __all__ = ["SPEED_ACTION_BOUND", "HopperEnv"]
 
@@ -271,47 +271,31 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             )
 
     def _simulate(self) -> Termination | None:
-        """One env step: to the grid time of the torque modes, or to the next lift-off."""
-        return self._to_liftoff() if self.mode.to_liftoff else self._to_time()
-
-    def _advance(self, t_stop: float) -> Event | None:
-        """:meth:`Simulator.advance` to ``t_stop`` with the task's hooks: its timed
-        disturbances fire on time, and it sees every lift-off (a new target, a ground step)."""
-        sim, task = self.sim, self.task
-        while True:
-            t_fire = task.next_time
-            event = sim.advance(min(t_stop, t_fire))
-            if event is None and t_fire < t_stop:
-                task.fire(self.np_random, sim)
+        """Step the simulator through one env step (:func:`stepping`) with the task's hooks:
+        its timed disturbances fire on time, and it sees every lift-off (a new target, a
+        ground step). The step ends at the mode's ``t_stop``, or at the first lift-off in
+        ``"speed"`` mode (none by ``t_stop``: :meth:`Termination.no_liftoff`)."""
+        sim, task, mode = self.sim, self.task, self.mode
+        t_stop = mode.t_stop(sim)
+        events = 0
+        for stop in stepping(sim, t_stop, pause_at=lambda: task.next_time):
+            if stop.event is None:
+                if task.next_time < t_stop:
+                    task.fire(self.np_random, sim)
                 continue
-            if event is Event.LIFTOFF:
+            if stop.event is Event.FALL:
+                return self._fall()
+            if stop.event is Event.LIFTOFF:
                 self.target_speed = task.on_liftoff(self.np_random, sim, self.target_speed)
-                if not self.mode.to_liftoff:
-                    sim.v_d = self.target_speed
-            return event
-
-    def _to_time(self) -> Termination | None:
-        """Step the simulator to the end of env step k (the grid k * dt)."""
-        t_stop = self.mode.t_stop(self.sim)
-        for _ in range(int(self.mode.max_events)):
-            event = self._advance(t_stop)
-            if event is None:
-                return None
-            if event is Event.FALL:
-                return self._fall()
-        return Termination("simulation_error", "no progress: too many events in one env step")
-
-    def _to_liftoff(self) -> Termination | None:
-        """Step the simulator to the next lift-off ("speed" mode)."""
-        t_limit = self.mode.t_stop(self.sim)
-        while True:
-            event = self._advance(t_limit)
-            if event is Event.LIFTOFF:
-                return None
-            if event is Event.FALL:
-                return self._fall()
-            if event is None:
-                return Termination.no_liftoff()
+                if mode.to_liftoff:
+                    return None
+                sim.v_d = self.target_speed
+            events += 1
+            if events >= mode.max_events:
+                return Termination(
+                    "simulation_error", "no progress: too many events in one env step"
+                )
+        return Termination.no_liftoff() if mode.to_liftoff else None
 
     def _fall(self) -> Termination:
         fall = self.sim.fall

@@ -1,12 +1,12 @@
 """Sampling a simulator's state on a time grid from inside its stepping loop (:class:`Sampler`),
-and the one stepping-and-sampling loop (:func:`stepping`) that runs, renders, figures and logs
-are made of."""
+and the one stepping-and-sampling loop (:func:`stepping`) that runs, renders, figures, logs and
+the environment's steps are made of."""
 
 from __future__ import annotations
 
 import ctypes
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
@@ -114,18 +114,26 @@ class Stop(NamedTuple):
 
 
 def stepping(
-    sim: Simulator, t_stop: float, sampler: Sampler | None = None, every: float = math.inf
+    sim: Simulator,
+    t_stop: float,
+    sampler: Sampler | None = None,
+    every: float = math.inf,
+    pause_at: Callable[[], float] | None = None,
 ) -> Iterator[Stop]:
     """Step ``sim`` until ``t_stop``, ``sampler`` attached (its first row is the start state, if
     due), and hand over at every event, whenever the sampler is full, at every multiple of
-    ``every`` (s) and at t_stop. It ends after a fall (the last stop carries Event.FALL) or at
-    t_stop; a caller that has what it wants stops iterating (the sampler is then detached)."""
+    ``every`` (s), at the time ``pause_at()`` returns (asked anew before each stretch of
+    stepping: the caller may move it at a stop) and at t_stop. It ends after a fall (the last
+    stop carries Event.FALL) or at t_stop; a caller that has what it wants stops iterating (the
+    sampler is then detached)."""
     empty = np.empty((0, sampler.row_len if sampler else 0))
     sim.sampler = sampler
     try:
         sim.sample_due()
         while True:
             pause = min(t_stop, (math.floor(sim.time / every) + 1) * every)
+            if pause_at is not None:
+                pause = min(pause, pause_at())
             event = sim.advance(pause)
             yield Stop(sampler.take() if sampler else empty, event)
             if event is Event.FALL or (event is None and sim.time >= t_stop):
