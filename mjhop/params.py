@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from mjhop.files import write_text
+from mjhop.messages import first_line
 
 #: Joint names in qpos order: q = [x_A, z_A, th1, th12, th23, th_r] (Sec. 2.1).
 JOINTS = ("x_A", "z_A", "th1", "th12", "th23", "th_r")
@@ -289,19 +290,14 @@ def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
         try:
             return from_text(xml.decode("utf-8"))
         except (ValueError, UnicodeDecodeError) as exc:
-            raise ModelError(f"malformed MJCF {name}: {_first_line(exc)}") from None
+            raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
     path = Path(xml) if xml is not None else MODEL_XML
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path}")
     try:
         return from_path(str(path))
     except ValueError as exc:
-        raise ModelError(f"malformed MJCF {path}: {_first_line(exc)}") from None
-
-
-def _first_line(exc: Exception) -> str:
-    lines = str(exc).strip().splitlines()
-    return lines[0] if lines else "parse error"
+        raise ModelError(f"malformed MJCF {path}: {first_line(exc)}") from None
 
 
 def check_structure(model: mujoco.MjModel) -> None:

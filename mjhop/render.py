@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 from mjhop import files  # noqa: E402
 from mjhop.gait import begin_run, gait_start  # noqa: E402
 from mjhop.kinematics import Kinematics  # noqa: E402
+from mjhop.messages import first_line  # noqa: E402
 from mjhop.params import N_Q, MjcfSource, load_spec  # noqa: E402
 from mjhop.sim import Event, Sampler, Simulator, stepping  # noqa: E402
 
@@ -81,13 +82,8 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
     except Exception as exc:  # noqa: BLE001 - GL setup fails in backend-specific ways
         backend = os.environ.get("MUJOCO_GL", "(unset)")
         raise RenderError(
-            f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend}): {_one_line(exc)}"
+            f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend}): {first_line(exc)}"
         ) from None
-
-
-def _one_line(exc: BaseException) -> str:
-    lines = str(exc).strip().splitlines()
-    return lines[0] if lines else type(exc).__name__
 
 
 def render_model(xml: MjcfSource = None) -> mujoco.MjModel:

@@ -22,6 +22,7 @@ import numpy as np
 
 from mjhop import plotstyle
 from mjhop.kinematics import Kinematics
+from mjhop.messages import first_line
 from mjhop.params import load_model
 from mjhop.plotstyle import house_style, pyplot, save_figure
 
@@ -49,8 +50,7 @@ def read_log(path: Path, allow_incomplete: bool = False) -> Any:
     except LogError:
         raise
     except Exception as exc:  # noqa: BLE001 - a damaged file can fail the reader anywhere
-        lines = str(exc).strip().splitlines()
-        detail = f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__
+        detail = first_line(exc, typed=True)
         raise PlotError(f"cannot read {path} as an mjhop run log ({detail})") from None
 
 

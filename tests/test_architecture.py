@@ -22,6 +22,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.speeds",
         "mjhop.mjwarn",
         "mjhop.plotstyle",
+        "mjhop.messages",
     ),
     "laws": ("mjhop.control", "mjhop.kinematics", "mjhop.ideal"),
     "sim": ("mjhop.sim", "mjhop._core"),
