@@ -42,6 +42,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from mjhop.messages import plain
+
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -110,7 +112,7 @@ class Settings:
         for name in ("ds", "ds_min", "ds_max", "p_scale", "tol", "p_tol"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"continuation setting {name}={value!r} must be positive")
+                raise ValueError(f"continuation setting {name}={plain(value)} must be positive")
         if not self.ds_min <= self.ds <= self.ds_max:
             raise ValueError(f"need ds_min <= ds <= ds_max, got {self.ds_min}, {self.ds}, "
                              f"{self.ds_max}")  # fmt: skip

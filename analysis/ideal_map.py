@@ -22,6 +22,7 @@ from analysis.poincare import SECTION_COORDS, StrideError, StrideInfo
 from mjhop import mjwarn
 from mjhop.control import K_v_update, sigma, stance_torques
 from mjhop.ideal import impact_velocity, pinned_model
+from mjhop.messages import plain
 from mjhop.params import Gains, HopperParams, load_spec
 from mjhop.sim import MAX_STRIDE_TIME, Event, Simulator
 
@@ -59,7 +60,7 @@ class IdealContactMap:
         dt: float | None = None,
     ) -> None:
         if dt is not None and not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt={dt!r} must be a positive time step in s")
+            raise ValueError(f"dt={plain(dt)} must be a positive time step in s")
         self._gains = gains
         self._v_d = float(v_d)
         self.xml_path = xml_path

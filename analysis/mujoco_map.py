@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from analysis.poincare import ALL_COORDS, StrideError, StrideInfo
+from mjhop.messages import plain
 from mjhop.params import Gains, HopperParams, check_structure, load_model, load_spec, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
 
@@ -50,7 +51,7 @@ class Contact:
         for name in ("stiffness", "damping", "dt", "radius"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"contact {name}={value!r} must be finite and positive")
+                raise ValueError(f"contact {name}={plain(value)} must be finite and positive")
 
     def stiffer(self, factor: float) -> Contact:
         """k * factor, b * sqrt(factor), dt / sqrt(factor), radius / sqrt(factor)."""

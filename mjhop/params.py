@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from mjhop.files import write_text
-from mjhop.messages import first_line
+from mjhop.messages import first_line, plain
 
 #: Joint names in qpos order: q = [x_A, z_A, th1, th12, th23, th_r] (Sec. 2.1).
 JOINTS = ("x_A", "z_A", "th1", "th12", "th23", "th_r")
@@ -100,7 +100,7 @@ class HopperParams:
             ok = math.isfinite(value) and (value > 0 or f.name in ("alpha12", "alpha23"))
             if not ok:
                 raise ModelError(
-                    f"nonphysical parameter {f.name}={value!r}: must be finite"
+                    f"nonphysical parameter {f.name}={plain(value)}: must be finite"
                     + ("" if f.name.startswith("alpha") else " and positive")
                 )
 
@@ -173,7 +173,7 @@ class Gains:
         for f in fields(self):
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"gain {f.name}={value!r} must be a finite number")
+                raise ValueError(f"gain {f.name}={plain(value)} must be a finite number")
 
     def with_(self, **changes: float) -> Gains:
         """A copy with some gains changed; unknown names are an error naming them."""
@@ -356,7 +356,7 @@ def check_setting(name: str, value: float) -> float:
         raise SettingError(f"unknown parameter {name!r}; known: {', '.join(SETTABLE)}")
     words, ok = _allowed(name)
     if not (isinstance(value, (int, float)) and math.isfinite(value) and ok(value)):
-        raise SettingError(f"nonphysical {name}={value!r}: must be finite and {words}")
+        raise SettingError(f"nonphysical {name}={plain(value)}: must be finite and {words}")
     return float(value)
 
 
@@ -430,9 +430,9 @@ def patch_mjcf(xml: bytes, settings: Mapping[str, float]) -> bytes:
         if tag is None:
             raise ModelError(f"MJCF lacks a <joint name={joint!r}> tag to set {name} in")
         old = tag.group(0)
-        new, n = re.subn(rf'\b{attr}="[^"]*"', f'{attr}="{value!r}"', old)
+        new, n = re.subn(rf'\b{attr}="[^"]*"', f'{attr}="{float(value)!r}"', old)
         if n == 0:
-            new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{value!r}"', 1)
+            new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{float(value)!r}"', 1)
         text = text[: tag.start()] + new + text[tag.end() :]
     return text.encode()
 
@@ -495,7 +495,7 @@ def _gains_from_doc(doc: Any) -> Gains:
         raise SettingError(f"wrong unit(s): {', '.join(wrong)}; expected {GAIN_UNITS}")
     for name in GAIN_NAMES:  # bool is an int to Python, not a gain
         if isinstance(values[name], bool):
-            raise SettingError(f"nonphysical {name}={values[name]!r}: must be a number")
+            raise SettingError(f"nonphysical {name}={plain(values[name])}: must be a number")
     return Gains(**{n: check_setting(n, values[n]) for n in GAIN_NAMES})
 
 

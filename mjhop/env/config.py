@@ -16,6 +16,7 @@ import numpy as np
 
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
 from mjhop.gait import ORBITS_JSON
+from mjhop.messages import plain
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, load_gains
 
 ControlMode = Literal["residual", "torque", "speed"]
@@ -43,13 +44,13 @@ def speed_range(target: Any, what: str) -> tuple[float, float]:
             low, high = (float(x) for x in target)
         except (TypeError, ValueError):
             raise ValueError(
-                f"{what}={target!r} must be a speed in m/s or a (low, high) range"
+                f"{what}={plain(target)} must be a speed in m/s or a (low, high) range"
             ) from None
     if not (math.isfinite(low) and math.isfinite(high)) or low > high:
-        raise ValueError(f"{what}={target!r} must be finite with low <= high")
+        raise ValueError(f"{what}={plain(target)} must be finite with low <= high")
     if low < lo_ok or high > hi_ok:
         raise ValueError(
-            f"{what}={target!r} m/s is outside the supported speed range "
+            f"{what}={plain(target)} m/s is outside the supported speed range "
             f"[{lo_ok}, {hi_ok}] m/s (mjhop.params.SUPPORTED_SPEEDS)"
         )
     return low, high
@@ -62,7 +63,7 @@ def _choice(name: str, value: Any, allowed: Sequence[str]) -> None:
 
 def _non_negative(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name}={value!r} must be a finite, non-negative number")
+        raise ValueError(f"{name}={plain(value)} must be a finite, non-negative number")
     return float(value)
 
 
@@ -114,7 +115,9 @@ class EnvConfig:
         kw["torque_scale"] = _torque_scale(kw["torque_scale"])
         width, height = kw["width"], kw["height"]
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-            raise ValueError(f"width={width!r}, height={height!r} must be positive integers")
+            raise ValueError(
+                f"width={plain(width)}, height={plain(height)} must be positive integers"
+            )
         if kw["normalize_action"] and kw["control"] != "speed":
             raise ValueError(
                 "normalize_action=True applies to control='speed' (the torque modes' action "
@@ -129,7 +132,9 @@ def _torque_scale(scale: float | Sequence[float] | None) -> tuple[float, float, 
     try:
         arr = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
     except (TypeError, ValueError):
-        raise ValueError(f"torque_scale={scale!r} must be one or three numbers (N m)") from None
+        raise ValueError(
+            f"torque_scale={plain(scale)} must be one or three numbers (N m)"
+        ) from None
     if not (np.all(np.isfinite(arr)) and np.all(arr > 0)):
-        raise ValueError(f"torque_scale={scale!r} must be positive and finite")
+        raise ValueError(f"torque_scale={plain(scale)} must be positive and finite")
     return (float(arr[0]), float(arr[1]), float(arr[2]))

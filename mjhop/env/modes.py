@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mjhop.env.config import NOMINAL_STRIDE_PERIOD, RESIDUAL_TORQUE_SCALE, EnvConfig
+from mjhop.messages import plain
 from mjhop.params import SUPPORTED_SPEEDS
 from mjhop.sim import MAX_STRIDE_TIME, Simulator, StrideRecord
 
@@ -163,7 +164,7 @@ def _steps_per_env_step(control_dt: float, sim_dt: float) -> int:
     n_sub = round(control_dt / sim_dt) if math.isfinite(control_dt) else 0
     if n_sub < 1 or abs(n_sub * sim_dt - control_dt) > 1e-9 * max(control_dt, 1.0):
         raise ValueError(
-            f"control_dt={control_dt!r} s must be a positive multiple of the model's "
+            f"control_dt={plain(control_dt)} s must be a positive multiple of the model's "
             f"time step {sim_dt} s"
         )
     return n_sub

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from mjhop import mjwarn
+from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.sim.core import Workspace
 from mjhop.sim.layout import HopConst, HopState
@@ -64,7 +65,7 @@ class Settings:
     def v_d(self, v_d: float) -> None:
         """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
-            raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+            raise ValueError(f"v_d={plain(v_d)} must be a finite speed in m/s")
         self._v_d = self.v_target = float(v_d)
         self._ramp_rate = 0.0
 
@@ -76,9 +77,9 @@ class Settings:
         if start is not None:
             self.v_d = start
         if not math.isfinite(v_target):
-            raise ValueError(f"v_target={v_target!r} must be a finite speed in m/s")
+            raise ValueError(f"v_target={plain(v_target)} must be a finite speed in m/s")
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate={rate!r} must be a positive speed step in m/s per stride")
+            raise ValueError(f"rate={plain(rate)} must be a positive speed step in m/s per stride")
         self.v_target = float(v_target)
         self._ramp_rate = float(rate)
 
@@ -101,7 +102,7 @@ class Settings:
     def extra_torque(self, tau: Any) -> None:
         values = [float(x) for x in tau]
         if len(values) != 3 or not all(math.isfinite(x) for x in values):
-            raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {tau!r}")
+            raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {plain(tau)}")
         if values != list(self.ev.extra):
             self.ev.extra[:] = values
             self.ev.controls_changed = 1
@@ -119,7 +120,7 @@ class Settings:
     def ground_height(self, h: float) -> None:
         h = float(h)
         if not math.isfinite(h):
-            raise ValueError(f"ground_height={h!r} must be a finite height in m")
+            raise ValueError(f"ground_height={plain(h)} must be a finite height in m")
         self._const.ground = h
         self.model.geom_pos[self._floor, 2] = self._floor_z0 + h
 
@@ -133,7 +134,7 @@ class Settings:
         at this instant (as after a torque change)."""
         p_x = float(p_x)
         if not math.isfinite(p_x):
-            raise ValueError(f"p_x={p_x!r} must be a finite impulse in N s")
+            raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
         m, d = self.model, self.data
         with mjwarn.captured(self.mujoco_warnings):
             mujoco.mj_forward(m, d)  # H and the kinematics at the current state

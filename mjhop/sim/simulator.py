@@ -15,6 +15,7 @@ import numpy as np
 
 from mjhop import _core, mjwarn
 from mjhop.control import Phase
+from mjhop.messages import plain
 from mjhop.params import N_HAT, N_Q, Gains, HopperParams, load_model
 from mjhop.quantities import ROOT_BODY
 from mjhop.sim.core import CCore, Core, Workspace
@@ -154,7 +155,7 @@ class Simulator(Settings, EventLanding):
         the previous lift-off for sigma, eq. 18). ``extra_torque`` is kept."""
         x_hat = np.asarray(x_hat, dtype=float)
         if x_hat.shape != (N_HAT,) or not np.all(np.isfinite(x_hat)):
-            raise ValueError(f"x_hat must be {N_HAT} finite numbers, got {x_hat!r}")
+            raise ValueError(f"x_hat must be {N_HAT} finite numbers, got {plain(x_hat)}")
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = x_hat[:N_Q]
