@@ -13,6 +13,7 @@ import pytest
 from margins import assert_within
 
 from analysis import figures
+from analysis.cli import main as analyse
 from mjhop.gait import begin_run
 from mjhop.params import BODIES, SITES
 from mjhop.sim import Event, Simulator
@@ -191,8 +192,8 @@ def test_bad_figure_input(call: object, needle: str, tmp_path: Path) -> None:
 
 def test_figure_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "b.png"
-    rc = figures.main_figure(["fig3", "--cases", "B", "--hops", "1", "--settle", "2", "--out",
-                              str(out)])  # fmt: skip
+    rc = analyse(["figure", "fig3", "--cases", "B", "--hops", "1", "--settle", "2",
+                  "--out", str(out)])  # fmt: skip
     assert rc == 0 and out.read_bytes()[:4] == b"\x89PNG"
     assert "case B: 2 hops from the standing drop" in capsys.readouterr().out
     rows = tmp_path / "rows.json"
@@ -201,13 +202,13 @@ def test_figure_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     # the analyser's `sweep --json` layout
     doc = {"models": {k: {"rows": v, "stable_range": None} for k, v in _sweep_rows().items()}}
     rows.write_text(json.dumps(doc))
-    rc = figures.main_figure(["stability", "--rows", str(rows), "--out", str(tmp_path / "s.png")])
+    rc = analyse(["figure", "stability", "--rows", str(rows), "--out", str(tmp_path / "s.png")])
     assert rc == 0 and (tmp_path / "s.png").exists()
     for argv, needle in (
         (["fig3", "--cases", "X", "--out", str(out)], "unknown case 'X'"),
         (["stability", "--out", str(out)], "needs --rows"),
         (["stability", "--rows", str(tmp_path / "none.json")], "cannot read"),
     ):
-        assert figures.main_figure(argv) == 2
+        assert analyse(["figure", *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0]

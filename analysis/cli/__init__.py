@@ -9,7 +9,7 @@ two models are matched multiplier by multiplier (``max_nontrivial_diff``, orbit 
 
 ``sweep --speeds LOW:HIGH:N`` scans v_d (orbits continued from speed to speed) and locates the
 stable range's edges by bisection; ``converge`` is the soft-to-rigid cross-check ladder;
-``orbits --write`` writes the gait table ``assets/orbits.json``; ``figure ...`` is
+``orbits --write`` writes the gait table ``assets/orbits.json``; ``figure ...`` draws
 :mod:`analysis.figures`.
 
 ``continue --param NAME --from A --to B`` follows the gait in one parameter by pseudo-arclength
@@ -32,9 +32,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from analysis.cli import continuation, design, floquet, robustness, sweep
+from analysis.cli import continuation, design, figure, floquet, robustness, sweep
 from analysis.cli._shared import Parser
-from analysis.figures import FigureError, add_figure_parser
+from analysis.figures import FigureError
 from analysis.orbit import NoOrbitError
 from mjhop.cli import merge_gains_file
 from mjhop.params import ModelError, SettingError
@@ -50,7 +50,7 @@ COMMANDS = (
     robustness.add_robustness,
     robustness.add_step_response,
     design.add_design,
-    add_figure_parser,
+    figure.add_figure,
 )
 
 
