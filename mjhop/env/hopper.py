@@ -279,9 +279,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         t_stop = mode.t_stop(sim)
         events = 0
         for stop in stepping(sim, t_stop, pause_at=lambda: task.next_time):
-            if stop.event is None:
-                if task.next_time < t_stop:
-                    task.fire(self.np_random, sim)
+            if stop.event is None:  # a disturbance's pause, or t_stop
+                if task.next_time >= t_stop:
+                    break
+                task.fire(self.np_random, sim)
                 continue
             if stop.event is Event.FALL:
                 return self._fall()
