@@ -185,7 +185,10 @@ def compared_set(text: str) -> tuple[str, Gains]:
     label, sep, path = text.partition("=")
     if not sep or not label or not path:
         raise argparse.ArgumentTypeError(f"{text!r}: expected LABEL=FILE (a gains file)")
-    return label, gains_file(path)
+    gains = gains_file(path)
+    if not isinstance(gains, Gains):
+        raise argparse.ArgumentTypeError(f"{path}: a gain schedule; --compare takes one gain set")
+    return label, gains
 
 
 def with_compared(sets: dict[str, Gains], compared: list[tuple[str, Gains]]) -> dict[str, Gains]:

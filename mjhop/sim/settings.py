@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from mjhop import mjwarn
+from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.schedule import GainSchedule
 from mjhop.sim.core import Workspace
@@ -91,7 +92,7 @@ class Settings:
     def v_d(self, v_d: float) -> None:
         """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
-            raise ValueError(f"v_d={v_d!r} must be a finite speed in m/s")
+            raise ValueError(f"v_d={plain(v_d)} must be a finite speed in m/s")
         if self._schedule is not None:
             self._schedule.at(v_d)  # inside the schedule's nodes, or an error naming v_d
         self._feed_forward(float(v_d))
@@ -119,9 +120,9 @@ class Settings:
         if start is not None:
             self.v_d = start
         if not math.isfinite(v_target):
-            raise ValueError(f"v_target={v_target!r} must be a finite speed in m/s")
+            raise ValueError(f"v_target={plain(v_target)} must be a finite speed in m/s")
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate={rate!r} must be a positive speed step in m/s per stride")
+            raise ValueError(f"rate={plain(rate)} must be a positive speed step in m/s per stride")
         if self._schedule is not None:
             self._schedule.at(v_target)  # the ramp ends inside the schedule's nodes
         self.v_target = float(v_target)
@@ -146,7 +147,7 @@ class Settings:
     def extra_torque(self, tau: Any) -> None:
         values = [float(x) for x in tau]
         if len(values) != 3 or not all(math.isfinite(x) for x in values):
-            raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {tau!r}")
+            raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {plain(tau)}")
         if values != list(self.ev.extra):
             self.ev.extra[:] = values
             self.ev.controls_changed = 1
@@ -164,7 +165,7 @@ class Settings:
     def ground_height(self, h: float) -> None:
         h = float(h)
         if not math.isfinite(h):
-            raise ValueError(f"ground_height={h!r} must be a finite height in m")
+            raise ValueError(f"ground_height={plain(h)} must be a finite height in m")
         self._const.ground = h
         self.model.geom_pos[self._floor, 2] = self._floor_z0 + h
 
@@ -178,7 +179,7 @@ class Settings:
         at this instant (as after a torque change)."""
         p_x = float(p_x)
         if not math.isfinite(p_x):
-            raise ValueError(f"p_x={p_x!r} must be a finite impulse in N s")
+            raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
         m, d = self.model, self.data
         with mjwarn.captured(self.mujoco_warnings):
             mujoco.mj_forward(m, d)  # H and the kinematics at the current state
