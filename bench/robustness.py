@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import mjhop  # noqa: F401  (registers the environment)
+from mjhop.files import check_output, write_text
 
 MODES = ("residual", "torque", "speed")
 DISTRIBUTIONS = ("uniform", "bang")
@@ -82,9 +83,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--speed-steps", type=int, default=40, help="strides per speed-mode episode")
     p.add_argument("--modes", default=",".join(MODES))
-    p.add_argument("--json", help="write the table as JSON here")
+    p.add_argument("--json", help="write the table as JSON here (checked before the run)")
     args = p.parse_args(argv)
     modes = args.modes.split(",")
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        p.error(f"--modes {args.modes}: unknown {unknown}; choose from {', '.join(MODES)}")
+    if min(args.episodes, args.workers, args.speed_steps) < 1:
+        p.error("--episodes, --workers and --speed-steps must be >= 1")
+    try:
+        out = check_output(args.json, (".json",), kind="table") if args.json else None
+    except ValueError as exc:
+        p.error(str(exc))
     chunk = max(1, args.episodes // (4 * args.workers))
     t0 = time.perf_counter()
     table: dict[str, dict[str, Any]] = {}
@@ -113,10 +123,10 @@ def main(argv: list[str] | None = None) -> int:
         if o.startswith("simulation_error")
     )  # fmt: skip
     print(f"wall time {wall:.0f} s; simulation_error episodes: {errors}")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"episodes": args.episodes, "speed_steps": args.speed_steps,
-                       "wall_time": wall, "table": table}, fh, indent=1)  # fmt: skip
+    if out is not None:
+        record = {"episodes": args.episodes, "speed_steps": args.speed_steps, "wall_time": wall,
+                  "date": time.strftime("%Y-%m-%d", time.gmtime()), "table": table}  # fmt: skip
+        write_text(out, json.dumps(record, indent=1))
     return 1 if errors else 0
 
 
