@@ -1,11 +1,13 @@
 """The reward bound of ``mjhop/Hopper-v0`` under random actions, per task and mode.
 
-For every task and control mode: ``--steps`` random-action env steps (``action_space.sample()``,
-seeded; reset when an episode ends), and the smallest and largest single-step reward against
-the documented bound ``[-ctrl_cost_weight, track_weight + healthy_reward]``
-(:mod:`mjhop.env.rewards`), with how the episodes ended. Exits 1 if any reward is outside.
+For every task and control mode (or those of ``--tasks``, ``--modes``): ``--steps``
+random-action env steps (``action_space.sample()``, seeded; reset when an episode ends), and
+the smallest and largest single-step reward against the documented bound
+``[-ctrl_cost_weight, track_weight + healthy_reward]`` (:mod:`mjhop.env.rewards`), with how
+the episodes ended. Exits 1 if any reward is outside.
 
     python bench/bench_rl_reward.py [--steps 100000] [--speed-steps 100000] [--workers 2]
+        [--tasks track,schedule,push,terrain] [--modes residual,torque,speed]
 """
 
 from __future__ import annotations
@@ -58,13 +60,20 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=100_000, help="steps per task, torque modes")
     ap.add_argument("--speed-steps", type=int, default=100_000, help="strides, speed mode")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--tasks", default=",".join(TASKS), help="comma-separated")
+    ap.add_argument("--modes", default=",".join(CONTROL_MODES), help="comma-separated")
     args = ap.parse_args()
     if min(args.steps, args.speed_steps, args.workers) < 1:
         ap.error("--steps, --speed-steps and --workers must be >= 1")
+    tasks, modes = args.tasks.split(","), args.modes.split(",")
+    for flag, given, known in (("--tasks", tasks, TASKS), ("--modes", modes, CONTROL_MODES)):
+        unknown = [x for x in given if x not in known]
+        if unknown:
+            ap.error(f"{flag}: unknown {unknown}; choose from {', '.join(known)}")
     jobs = [
         (task, mode, args.speed_steps if mode == "speed" else args.steps)
-        for task in TASKS
-        for mode in CONTROL_MODES
+        for task in tasks
+        for mode in modes
     ]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(run, *zip(*jobs)))
