@@ -43,6 +43,7 @@ from analysis.gait_continuation import homotopy, orbit_at
 from analysis.gait_family import Setting, build_map, mjcf_friction
 from analysis.monodromy import Monodromy, linearize
 from analysis.orbit import NoOrbitError, periodic_orbit
+from mjhop.messages import plain
 from mjhop.params import GAIN_NAMES, Gains, SettingError
 
 #: The names of x_hat's coordinates (eq. 23), for eigenvectors.
@@ -106,7 +107,7 @@ class Space:
         for n in self.names:
             b, g = BOUNDS[n], getattr(self.base, n)
             if not b.lo <= g <= b.hi:
-                raise SettingError(f"start {n}={g!r} lies outside its bounds [{b.lo}, {b.hi}]")
+                raise SettingError(f"start {n}={plain(g)} lies outside its bounds [{b.lo}, {b.hi}]")
 
     def y(self, gains: Gains) -> np.ndarray:
         return np.array([_scale(n, getattr(gains, n)) for n in self.names])

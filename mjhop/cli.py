@@ -13,6 +13,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from mjhop.gait import STARTS, begin_run
 from mjhop.params import (
@@ -258,7 +259,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_render_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     """``mjhop render [FILE.mcap] [--case A | --speed V] [--gains FILE] --out FILE.mp4|.gif``."""
     p = sub.add_parser("render", help="render a video (.mp4 or .gif) of hops or of a log")
     p.add_argument("log", nargs="?", help="a run log FILE.mcap (else simulate --case/--speed)")
@@ -300,7 +301,7 @@ def add_render_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) 
     p.set_defaults(func=cmd_render)
 
 
-def add_plot_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_plot_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     """``mjhop plot FILE.mcap [--out FILE.png]``."""
     p = sub.add_parser("plot", help="plot the time series of a run log")
     p.add_argument("log", help="a run log FILE.mcap")
@@ -449,7 +450,7 @@ def add_rate_args(p: argparse.ArgumentParser) -> None:
                    help="/hopper/tf messages per simulated second (default 100)")  # fmt: skip
 
 
-def add_log_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     """``mjhop info``, ``mjhop replay``, ``mjhop batch``."""
     info = sub.add_parser("info", help="summarize a run log FILE.mcap")
     info.add_argument("file", help="a run log FILE.mcap (or a FILE.mcap.part)")
@@ -486,9 +487,17 @@ def glue_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump), for ``mjhop`` and ``mjhop-analyse``."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjhop", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = Parser(prog="mjhop", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     run = sub.add_parser("run", help="simulate hops (from the standing drop or on the gait)")
     add_target_args(run)
     add_start_arg(run)

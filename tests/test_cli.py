@@ -70,6 +70,7 @@ def test_bad_input_exits_nonzero_with_one_line(args: list[str], needle: str) -> 
     out = mjhop("run", *args)
     assert out.returncode != 0
     assert needle in out.stderr and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr  # argparse's usage dump too
 
 
 def test_bad_models_exit_nonzero_with_one_line(tmp_path: Path) -> None:

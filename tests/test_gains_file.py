@@ -119,7 +119,7 @@ def test_cli_bad_gains_file_is_a_one_line_error(
         mjhop_main(["run", "--gains", str(path), "--hops", "1"])
     assert stop.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert "D_C=-1.0" in err[-1]
+    assert len(err) == 1 and "D_C=-1.0" in err[0], err  # no usage dump
 
 
 def test_run_json_reports_the_file_gains_with_set_on_top(

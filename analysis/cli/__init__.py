@@ -33,10 +33,9 @@ import sys
 from collections.abc import Sequence
 
 from analysis.cli import continuation, design, figure, floquet, robustness, schedule, sweep
-from analysis.cli._shared import Parser
 from analysis.figures import FigureError
 from analysis.orbit import NoOrbitError
-from mjhop.cli import merge_gains_file
+from mjhop.cli import Parser, merge_gains_file
 from mjhop.params import ModelError, SettingError
 
 #: Each registers one subcommand; in the order of ``mjhop-analyse --help``.

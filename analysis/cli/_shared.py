@@ -1,11 +1,9 @@
-"""What the ``mjhop-analyse`` subcommands share: the parser class, the option types and the
-option groups that several subcommands take."""
+"""What the ``mjhop-analyse`` subcommands share: the option types and the option groups that
+several subcommands take (the parser class is :class:`mjhop.cli.Parser`)."""
 
 from __future__ import annotations
 
 import argparse
-import sys
-from typing import NoReturn
 
 from analysis.chart import Axis, parse_axis
 from analysis.gait_family import MODEL_NAMES
@@ -19,14 +17,6 @@ MODELS = MODEL_NAMES
 BOTH = ("reference", "mujoco")
 #: What ``add_parser`` returns for ``mjhop-analyse``'s subcommands.
 Subparsers = argparse._SubParsersAction
-
-
-class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage dump)."""
-
-    def error(self, message: str) -> NoReturn:
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
 
 
 def model_names(choice: str) -> tuple[str, ...]:

@@ -27,6 +27,7 @@ import numpy as np
 
 from mjhop.files import atomic_write
 from mjhop.gait import begin_run
+from mjhop.messages import plain
 from mjhop.params import MODEL_XML, Gains, ModelError, load_model
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
@@ -313,9 +314,9 @@ def record_run(
         raise ValueError(f"hops={hops} must be a positive number of strides")
     for name, rate in (("state_rate", state_rate), ("frame_rate", frame_rate)):
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"{name}={rate!r} must be a positive rate in Hz")
+            raise ValueError(f"{name}={plain(rate)} must be a positive rate in Hz")
     if not (math.isfinite(flush_every) and flush_every > 0):
-        raise ValueError(f"flush_every={flush_every!r} must be a positive time in s")
+        raise ValueError(f"flush_every={plain(flush_every)} must be a positive time in s")
     if mjcf is None:
         src = Path(xml_path) if xml_path is not None else MODEL_XML
         try:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 import numpy as np
 
+from mjhop.messages import plain
 from mjhop.sim.layout import HopSampler
 from mjhop.sim.records import Event
 
@@ -53,14 +54,14 @@ class Sampler:
         lead: float | None = None,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate={rate!r} must be a positive rate in Hz")
+            raise ValueError(f"rate={plain(rate)} must be a positive rate in Hz")
         if cap < 1:
             raise ValueError(f"cap={cap} must be a positive number of rows")
         if not math.isfinite(t0):
-            raise ValueError(f"t0={t0!r} must be a finite time in s")
+            raise ValueError(f"t0={plain(t0)} must be a finite time in s")
         half = 0.5 * sim.dt if lead is None else float(lead)
         if not 0.0 <= half <= 0.5 * sim.dt:
-            raise ValueError(f"lead={lead!r} must be a time in s from 0 to half a step")
+            raise ValueError(f"lead={plain(lead)} must be a time in s from 0 to half a step")
         ws, m = sim.workspace, sim.model
         self.row_len = 1 + m.nq + m.nv + m.nu + 6
         self.rows = np.zeros((cap, self.row_len))
