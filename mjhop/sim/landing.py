@@ -67,9 +67,7 @@ class EventLanding:
     _ring: np.ndarray
     _v_d: float
     _ramp_rate: float
-    _feed_forward: Callable[[float], None]
-
-    def _on_speed_change(self) -> None: ...
+    _move_v_d: Callable[[float], None]
 
     def _controlled_step(self, h: float) -> None:
         """mj_step1, the law, mj_step2, with step length h."""
@@ -174,9 +172,7 @@ class EventLanding:
             v_new = self.v_target
         else:
             v_new = self._v_d + max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
-        self._feed_forward(v_new)
-        self._v_d = v_new
-        self._on_speed_change()
+        self._move_v_d(v_new)
 
     def _impact_record(self, t_end: float) -> ImpactRecord:
         ev = self.ev

@@ -95,9 +95,15 @@ class Settings:
             raise ValueError(f"v_d={plain(v_d)} must be a finite speed in m/s")
         if self._schedule is not None:
             self._schedule.at(v_d)  # inside the schedule's nodes, or an error naming v_d
-        self._feed_forward(float(v_d))
-        self._v_d = self.v_target = float(v_d)
+        self.v_target = float(v_d)
         self._ramp_rate = 0.0
+        self._move_v_d(float(v_d))
+
+    def _move_v_d(self, v_new: float) -> None:
+        """The one place v_d changes during a run (the setter, a ramp's step at a lift-off):
+        the optional K_v feed-forward, then v_d, then the scheduled gains G(v_d)."""
+        self._feed_forward(v_new)
+        self._v_d = v_new
         self._on_speed_change()
 
     def _feed_forward(self, v_new: float) -> None:
