@@ -1,18 +1,18 @@
 """Cost of MCAP logging, and batch throughput with 1 and 2 worker processes.
 
-1. The same run (case A from the standing drop) without logging (``Simulator.run``) and logged
-   by ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
-   scene, events, strides), interleaved and repeated in one process (these machines are noisy);
-   the printed ratios are (logged time) / (plain time) of the wall and of the CPU time, best of
-   the repeats, target <= 1.15. ``record_run`` ramps v_d up from rest (``mjhop.gait.begin_run``)
-   and the plain run does not, so the logged run simulates more steps (about 7 % at case A);
-   and each logged run replaces the file of the one before (about 1.5 ms wall on this machine's
-   ext4 disk, against 0.015 ms for a new name). So the ratios of the logging cost alone are
-   printed too: a run logged to a new file against the plain run with the same ramp. The
-   simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces Python).
+1. The same run (case A from the standing drop, v_d ramped up from rest as ``record_run`` does
+   by default, ``mjhop.gait.begin_run``) without logging (``Simulator.run``) and logged by
+   ``record_run`` with the defaults (``/hopper/state`` at 1 kHz, ``/hopper/tf`` at 100 Hz, the
+   scene, events, strides, a flush every 0.5 s simulated) to a new file, interleaved and
+   repeated in one process (these machines are noisy): the printed ratios are (logged time) /
+   (plain time) of the wall and of the CPU time, best of the repeats, target <= 1.15. Also the
+   ratios against the plain run without the ramp (the logged run then simulates about 7 % more
+   steps) with each logged run replacing the file of the one before (about 1.5 ms wall on ext4).
+   The simulator backend is whatever ``Simulator`` picks (``MJHOP_BACKEND=python`` forces
+   Python).
 2. With ``--parts``, where the logging cost goes: the same run sampled at 1 kHz but not logged,
-   and logged without the frames, without the state and the frames, and uncompressed (CPU time
-   over the plain run's, best of the repeats, interleaved).
+   and logged without the frames, without the state and the frames, uncompressed, and flushed
+   every 0.1 s (CPU time over the plain run's, best of the repeats, interleaved).
 3. A small batch (``--batch-speeds`` x ``--batch-hops``) with ``--workers`` 1 and 2: runs per
    second and the speed-up.
 
@@ -49,9 +49,9 @@ def _since(t0: Times) -> Times:
     return t1[0] - t0[0], t1[1] - t0[1]
 
 
-def time_plain(v_d: float, hops: int, ramp: bool = False) -> tuple[Times, Simulator]:
-    """The plain run from the standing drop (with the speed ramp of ``record_run`` if
-    ``ramp``)."""
+def time_plain(v_d: float, hops: int, ramp: bool = True) -> tuple[Times, Simulator]:
+    """The plain run from the standing drop (with the speed ramp of ``record_run`` unless
+    ``ramp`` is false)."""
     t0 = _clock()
     sim = Simulator(v_d=v_d)
     if ramp:
@@ -71,37 +71,36 @@ def time_logged(v_d: float, hops: int, path: Path) -> Times:
 def bench_logging(hops: int, repeats: int) -> None:
     v_d = CASES["A"].v_d
     inf = (float("inf"),) * 2
-    best: dict[str, Times] = {"plain": inf, "logged": inf, "ramped": inf, "new file": inf}
+    best: dict[str, Times] = {"plain": inf, "logged": inf, "unramped": inf, "replaced": inf}
     with tempfile.TemporaryDirectory() as tmp:
         path, new = Path(tmp) / "run.mcap", Path(tmp) / "new.mcap"
         for _ in range(repeats):
             plain, sim = time_plain(v_d, hops)
             best["plain"] = min(best["plain"], plain)
-            best["logged"] = min(best["logged"], time_logged(v_d, hops, path))
-            ramped, ramped_sim = time_plain(v_d, hops, ramp=True)
-            best["ramped"] = min(best["ramped"], ramped)
-            best["new file"] = min(best["new file"], time_logged(v_d, hops, new))
+            best["logged"] = min(best["logged"], time_logged(v_d, hops, new))
             new.unlink()
+            unramped, unramped_sim = time_plain(v_d, hops, ramp=False)
+            best["unramped"] = min(best["unramped"], unramped)
+            best["replaced"] = min(best["replaced"], time_logged(v_d, hops, path))
         log = read_run(path)
         n_state = log.counts[STATE_TOPIC]
         size = path.stat().st_size
     sim_s = log.end_time
-    p, g, r, f = best["plain"], best["logged"], best["ramped"], best["new file"]
+    p, g, u, r = best["plain"], best["logged"], best["unramped"], best["replaced"]
     print(
         f"logging ({hops} hops, {sim_s:.2f} s simulated, backend={sim.backend}, {n_state} state "
         f"messages, {sum(log.counts.values())} in all; file {size / 1e6:.2f} MB, "
         f"{size / 1e6 / sim_s:.2f} MB per simulated s)"
     )
     print(
-        f"  plain {p[0]:.3f} s wall / {p[1]:.3f} s CPU, logged {g[0]:.3f} s / {g[1]:.3f} s: "
-        f"ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} (target <= 1.15); "
-        f"{1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
+        f"  plain {p[0]:.3f} s wall / {p[1]:.3f} s CPU, logged to a new file {g[0]:.3f} s / "
+        f"{g[1]:.3f} s: ratio (logged/plain) wall {g[0] / p[0]:.2f}, CPU {g[1] / p[1]:.2f} "
+        f"(target <= 1.15); {1e6 * (g[1] - p[1]) / n_state:.1f} us CPU per state sample"
     )
     print(
-        f"  the logging cost alone: plain with the ramp {r[0]:.3f} s / {r[1]:.3f} s "
-        f"({ramped_sim.ev.n_steps} steps, against {sim.ev.n_steps} without), logged to a new "
-        f"file {f[0]:.3f} s / {f[1]:.3f} s: ratio wall {f[0] / r[0]:.2f}, CPU {f[1] / r[1]:.2f}; "
-        f"{1e6 * (f[1] - r[1]) / n_state:.1f} us CPU per state sample"
+        f"  against the plain run without the ramp ({unramped_sim.ev.n_steps} steps, against "
+        f"{sim.ev.n_steps}) {u[0]:.3f} s / {u[1]:.3f} s, logged replacing the file "
+        f"{r[0]:.3f} s / {r[1]:.3f} s: ratio wall {r[0] / u[0]:.2f}, CPU {r[1] / u[1]:.2f}"
     )
 
 
@@ -115,7 +114,7 @@ def bench_parts(hops: int, repeats: int) -> None:
 
         def sampled() -> None:
             sim = Simulator(v_d=v_d)
-            sim.reset(standing_drop(sim.params))
+            begin_run(sim, "drop", v_d)
             for _ in stepping(sim, math.inf, Sampler(sim, 1000.0)):
                 if sim.run_state.n_strides >= hops:
                     break
@@ -136,6 +135,7 @@ def bench_parts(hops: int, repeats: int) -> None:
             "logged, no frames": logged(frame_rate=1e-9),
             "logged, no state, no frames": logged(state_rate=1e-9, frame_rate=1e-9),
             "logged uncompressed": uncompressed,
+            "logged, flushed every 0.1 s": logged(flush_every=0.1),
         }
         best = {"plain": math.inf} | {name: math.inf for name in runs}
         for _ in range(repeats):

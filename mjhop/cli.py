@@ -358,6 +358,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         start=args.start,
         state_rate=args.state_rate,
         frame_rate=args.frame_rate,
+        **({} if args.flush_every is None else {"flush_every": args.flush_every}),
         progress=progress,
         ramp=not args.no_ramp,
         torque_limits=not args.no_torque_limits,
@@ -506,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
     add_set_arg(run)
     add_rate_args(run)
+    run.add_argument("--flush-every", type=positive_float, metavar="S",
+                     help="with --out: close the open chunk and flush the file every S s "
+                          "simulated, then report progress (default 0.5, the recorder's "
+                          "FLUSH_EVERY)")  # fmt: skip
     run.set_defaults(func=cmd_run)
     add_render_parser(sub)
     add_plot_parser(sub)

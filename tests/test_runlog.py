@@ -409,6 +409,30 @@ def test_an_error_mid_run_leaves_a_finished_part_file(tmp_path: Path) -> None:
     assert got.end_time >= 0.3 and got.metadata[rs.ERROR_META]["time"] >= 0.3
 
 
+def test_each_flush_closes_a_chunk_at_its_interval_then_reports_progress(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """With flush_every = 0.25 s: one chunk per flush, each flush at the first stop at or after
+    a multiple of 0.25 s (within one step) or at the last stride, every chunk's messages at or
+    before its flush; ``mjhop run --flush-every`` says the recorder's default."""
+    flushes: list[float] = []
+    logged = runlog.record_run(tmp_path / "f.mcap", v_d=0.0, hops=3, flush_every=0.25,
+                               progress=lambda t, strides: flushes.append(t))  # fmt: skip
+    with logged.path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) == len(flushes) >= 3
+    dt = Simulator(v_d=0.0).dt
+    for t in flushes[:-1]:
+        assert 0.0 <= t - 0.25 * round(t / 0.25) < dt + 1e-12
+    for chunk, t in zip(chunks, flushes, strict=True):
+        assert chunk.message_end_time <= round(t * 1e9)
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    assert f"default {runlog.FLUSH_EVERY}," in " ".join(capsys.readouterr().out.split())
+
+
 def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -427,7 +451,7 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
         runlog.record_run(final, v_d=0.0, hops=3)
     log = runlog.read_run(runlog.part_path(final), allow_incomplete=True)
     assert log.stop == "the run was aborted: SimulationError: injected by the test"
-    # everything sampled up to the error is kept, also what came after the last flush (0.3 s):
+    # everything sampled up to the error is kept, also what came after the last flush:
     # one sample per grid time k / rate - dt/2 <= the time of the error
     assert log.end_time <= raised_at[0]
     assert len(log.state["time"]) == math.floor((raised_at[0] + 0.5e-4) * STATE_RATE) + 1
@@ -690,8 +714,8 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -
 
     out = tmp_path / "full.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "mjhop.cli", "run", "--hops", "3", "--out", str(out)],
-        capture_output=True, text=True, preexec_fn=limit, timeout=120,
+        [sys.executable, "-m", "mjhop.cli", "run", "--hops", "3", "--out", str(out),
+         "--flush-every", "0.1"], capture_output=True, text=True, preexec_fn=limit, timeout=120,
     )  # fmt: skip
     last = proc.stderr.strip().splitlines()[-1]
     assert proc.returncode == 2, proc.stderr

@@ -19,11 +19,12 @@ and writing), ``reader``, ``replay``.
 
 from mjhop.files import part_path
 from mjhop.runlog.reader import RunLog, read_run, read_summary
-from mjhop.runlog.recorder import LoggedRun, record_run
+from mjhop.runlog.recorder import FLUSH_EVERY, LoggedRun, record_run
 from mjhop.runlog.replay import ReplayReport, replay
 from mjhop.runlog.schema import LogError
 
 __all__ = [
+    "FLUSH_EVERY",
     "LogError",
     "LoggedRun",
     "ReplayReport",

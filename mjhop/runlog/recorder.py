@@ -3,9 +3,9 @@
 Crash safety: a log is written to ``FILE.part`` and renamed to ``FILE`` only when the run has
 finished, so a file under its final name is whole. The writer is finished in ``finally`` on any
 error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
-simulated time (0.1 s) the open chunk is closed and the file flushed before progress is
-reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to at least the
-last progress it reported.
+simulated time (:data:`FLUSH_EVERY`) the open chunk is closed and the file flushed before
+progress is reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to
+at least the last progress it reported.
 """
 
 from __future__ import annotations
@@ -65,6 +65,10 @@ from mjhop.sim.records import record_dict
 
 #: Seed of the run: the simulation is deterministic and has no noise source.
 SEED = 0
+#: Simulated time between flushes, s: about 25 ms of wall time at case A, and what a killed
+#: run can lose. A flush costs about 0.2 ms of wall time whatever it writes (bench/bench_log.py:
+#: every 0.1 s, the logged run's CPU time is 1.15 times the plain run's; every 0.5 s, 1.11).
+FLUSH_EVERY = 0.5
 
 ProgressCallback = Callable[[float, int], None]
 
@@ -293,7 +297,7 @@ def record_run(
     start: str | None = None,
     state_rate: float = 1000.0,
     frame_rate: float = 100.0,
-    flush_every: float = 0.1,
+    flush_every: float = FLUSH_EVERY,
     progress: ProgressCallback | None = None,
     ramp: bool = True,
     torque_limits: bool = True,

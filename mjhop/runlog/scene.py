@@ -47,21 +47,21 @@ def _frames_template() -> bytes:
     return text
 
 
-_TEMPLATE = _frames_template()
+#: one frame's template and a NUL after it, which no message holds
+_TEMPLATE = _frames_template() + b"\0"
 
 
 def frame_messages(times: Sequence[float], poses: np.ndarray) -> list[bytes]:
     """The ``foxglove.FrameTransforms`` JSON message of each time and body poses (N, bodies, 7),
     the bytes of ``dumps(frame_transforms(*stamp(t).values(), poses[i]))``: the numbers are
-    formatted by one :func:`~mjhop.runlog.schema.dumps` call and put into the template."""
-    per_frame = len(BODIES) * len(_POSE_COLUMNS)
+    formatted by one :func:`~mjhop.runlog.schema.dumps` call, and all the frames are filled in
+    at once, a NUL after each."""
+    if not len(times):
+        return []
     numbers = dumps(np.asarray(poses, dtype=float).ravel().tolist())[1:-1].split(b",")
-    return [
-        _TEMPLATE
-        % (tuple(stamp(t).values()) * len(BODIES))
-        % tuple(numbers[i * per_frame : (i + 1) * per_frame])
-        for i, t in enumerate(times)
-    ]
+    stamps = tuple(v for t in times for v in tuple(stamp(t).values()) * len(BODIES))
+    text = (_TEMPLATE * len(times)) % stamps % tuple(numbers)
+    return text.split(b"\0")[:-1]
 
 
 class FrameProbe:
