@@ -448,10 +448,10 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     monkeypatch.setattr(Simulator, "advance", failing)
     final = tmp_path / "blowup.mcap"
     with pytest.raises(SimulationError, match="injected"):
-        runlog.record_run(final, v_d=0.0, hops=3)
+        runlog.record_run(final, v_d=0.0, hops=3, flush_every=0.1)
     log = runlog.read_run(runlog.part_path(final), allow_incomplete=True)
     assert log.stop == "the run was aborted: SimulationError: injected by the test"
-    # everything sampled up to the error is kept, also what came after the last flush:
+    # everything sampled up to the error is kept, also what came after the last flush (0.3 s):
     # one sample per grid time k / rate - dt/2 <= the time of the error
     assert log.end_time <= raised_at[0]
     assert len(log.state["time"]) == math.floor((raised_at[0] + 0.5e-4) * STATE_RATE) + 1

@@ -65,9 +65,10 @@ from mjhop.sim.records import record_dict
 
 #: Seed of the run: the simulation is deterministic and has no noise source.
 SEED = 0
-#: Simulated time between flushes, s: about 25 ms of wall time at case A, and what a killed
-#: run can lose. A flush costs about 0.2 ms of wall time whatever it writes (bench/bench_log.py:
-#: every 0.1 s, the logged run's CPU time is 1.15 times the plain run's; every 0.5 s, 1.11).
+#: Simulated time between flushes, s: about 20 ms of wall time at case A, and what a killed
+#: run can lose. A flush costs about 0.2 ms of wall time whatever it writes (``bench/bench_log.py
+#: --parts``: flushed every 0.1 s, the logged run's CPU time is 1.16-1.18 times the plain run's;
+#: every 0.5 s, 1.11-1.14).
 FLUSH_EVERY = 0.5
 
 ProgressCallback = Callable[[float, int], None]
