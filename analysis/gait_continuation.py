@@ -45,7 +45,7 @@ from analysis.orbit import NoOrbitError, periodic_orbit
 from analysis.poincare import CONTACT_COORDS
 from analysis.reference import ReferenceModel
 from mjhop.gait import load_gait
-from mjhop.params import SettingError, spring_settings
+from mjhop.params import SettingError
 from mjhop.schedule import GainSchedule
 
 #: Settings of the homotopy from the known orbit (theta from 0 to 1).
@@ -138,12 +138,12 @@ class Request:
 
 
 def scheduled_path(base: Setting, schedule: GainSchedule) -> Path:
-    """p -> ``base`` at v_d = p with the schedule's gains G(p) (its spring settings kept, its
-    gain overrides replaced): the schedule is part of the map, so the family's F_p is the total
-    derivative dP/dv_d = P_v + P_G dG/dv_d. Outside the schedule's nodes the path is not
-    defined (the family's map raises OutsideDomain there, which ends a branch)."""
-    springs = spring_settings(base.values)
-    return lambda p: Setting(float(p), {**schedule.at(p).as_dict(), **springs})
+    """p -> ``base`` at v_d = p with the schedule's gains G(p) under ``base``'s own settings
+    (``--set`` wins, as everywhere: a gain set there stays fixed along the path): the schedule
+    is part of the map, so the family's F_p is the total derivative dP/dv_d = P_v + P_G dG/dv_d.
+    Outside the schedule's nodes the path is not defined (the family's map raises
+    OutsideDomain there, which ends a branch)."""
+    return lambda p: Setting(float(p), {**schedule.at(p).as_dict(), **base.values})
 
 
 def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Settings:

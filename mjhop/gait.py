@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mjhop.files import write_text
+from mjhop.messages import plain
 from mjhop.params import MODEL_XML, N_HAT, Gains, HopperParams, asset, standing_drop
 
 if TYPE_CHECKING:
@@ -67,7 +68,7 @@ class GaitTable:
         """x_hat on the gait at v_d, interpolated; an error outside the table's range."""
         lo, hi = float(self.v_d[0]), float(self.v_d[-1])
         if not lo <= v_d <= hi:
-            raise ValueError(f"v_d={v_d} is outside the gait table's range [{lo}, {hi}] m/s")
+            raise ValueError(f"v_d={plain(v_d)} is outside the gait table's range [{lo}, {hi}] m/s")
         return np.array([np.interp(v_d, self.v_d, self.x_hat[:, i]) for i in range(N_HAT)])
 
     def K_v(self, v_d: float) -> float:

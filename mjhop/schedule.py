@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from mjhop.files import write_text
+from mjhop.messages import plain
 from mjhop.params import (
     GAIN_NAMES,
     GAIN_UNITS,
@@ -59,7 +60,9 @@ class GainSchedule:
     def __post_init__(self) -> None:
         nodes = self.nodes
         if len(nodes) < 2:
-            raise SettingError(f"a gain schedule needs at least two nodes, got {list(nodes)}")
+            raise SettingError(
+                f"a gain schedule needs at least two nodes, got {plain(list(nodes))}"
+            )
         if len(self.gains) != len(nodes):
             raise SettingError(
                 f"a gain schedule needs one gain set per node: {len(nodes)} nodes, "
@@ -67,11 +70,12 @@ class GainSchedule:
             )
         for v in nodes:
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise SettingError(f"schedule node v_d={v!r} must be a finite speed in m/s")
+                raise SettingError(f"schedule node v_d={plain(v)} must be a finite speed in m/s")
         for a, b in zip(nodes, nodes[1:]):
             if not a < b:
                 raise SettingError(
-                    f"schedule nodes must be strictly increasing: {a!r} then {b!r} in {list(nodes)}"
+                    f"schedule nodes must be strictly increasing: {plain(a)} then {plain(b)} "
+                    f"in {plain(list(nodes))}"
                 )
         for g in self.gains:
             if not isinstance(g, Gains):
@@ -87,7 +91,7 @@ class GainSchedule:
         lo, hi = self.span
         if not (math.isfinite(v_d) and lo <= v_d <= hi):
             raise SettingError(
-                f"v_d={v_d!r} lies outside the gain schedule's nodes {lo:+g} .. {hi:+g} m/s"
+                f"v_d={plain(v_d)} lies outside the gain schedule's nodes {lo:+g} .. {hi:+g} m/s"
             )
         k = min(bisect.bisect_right(self.nodes, v_d), len(self.nodes) - 1) - 1
         v0, v1 = self.nodes[k], self.nodes[k + 1]

@@ -5,6 +5,7 @@ eq. (22) alone, through a step and through every stride of the ramp from the dro
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +34,17 @@ def _sim(table: GaitTable | None, v_d: float, backend: str = "auto") -> Simulato
 @pytest.mark.parametrize("backend", ["c", "python"])
 def test_at_constant_v_d_the_map_is_the_papers_bit_for_bit(table: GaitTable, backend: str) -> None:
     """A perturbed start on the case-A gait, the stride map and 8 strides of a run: the same
-    bytes with and without the feed-forward (v_d set, unchanged, between the strides)."""
+    bytes with and without the feed-forward (v_d set, unchanged, between the strides). The
+    feed-forward's table drifts by 1 mm at every call, so a K_v*(v) - K_v*(v) taken at an
+    unchanged v_d would show."""
     x0 = table.state(0.5)
     x0[8:12] += np.array([0.05, -0.08, 0.1, -0.2])  # joint rates off the orbit
     x0[-1] += 0.004  # K_v off the orbit: the loop is at work in every stride
+    calls = itertools.count()
     runs = []
-    for tab in (None, table):
-        sim = _sim(tab, 0.5, backend)
+    for drifting in (None, lambda v: table.K_v(v) + 1e-3 * next(calls)):
+        sim = Simulator(Gains(), 0.5, backend=backend)
+        sim.K_v_feedforward = drifting
         x1, rec = sim.stride_map(x0)
         sim.reset(x0)
         strides = []
@@ -48,6 +53,26 @@ def test_at_constant_v_d_the_map_is_the_papers_bit_for_bit(table: GaitTable, bac
             sim.v_d = 0.5
         runs.append((x1.tobytes(), rec, sim.x_hat().tobytes(), strides))
     assert runs[0] == runs[1]
+
+
+def test_a_speed_the_table_lacks_is_refused_before_anything_moves(table: GaitTable) -> None:
+    """v_d set, a ramp's target, or the feed-forward set under a ramp, beyond the gait table:
+    one ValueError naming the speed and the range, before anything changes (a ramp's step
+    inside a stride would otherwise stop it halfway); the run then goes on as if not asked."""
+    beyond = float(table.v_d[-1]) + 0.1
+    sim, plain = _sim(table, 0.6), _sim(table, 0.6)
+    for s in (sim, plain):
+        s.reset(table.state(0.6))
+    for ask in (lambda: sim.ramp(beyond), lambda: setattr(sim, "v_d", np.float64(beyond))):
+        with pytest.raises(ValueError, match=rf"^v_d={beyond} is outside the gait table's range"):
+            ask()
+    assert (sim.v_d, sim.v_target, sim.x_hat().tobytes()) == (0.6, 0.6, plain.x_hat().tobytes())
+    assert sim.run(3).strides == plain.run(3).strides
+    ramped = _sim(None, 0.6)
+    ramped.ramp(beyond)
+    with pytest.raises(ValueError, match=r"outside the gait table's range"):
+        ramped.K_v_feedforward = table.K_v
+    assert ramped.K_v_feedforward is None
 
 
 def test_a_step_moves_K_v_onto_the_new_orbits(table: GaitTable) -> None:

@@ -195,6 +195,18 @@ def test_commands_at_a_fixed_speed_evaluate_the_schedule_there(
 
 
 # ------------------------------------------------------------------ the scheduled map
+def test_a_scheduled_path_keeps_the_set_settings_over_G() -> None:
+    """Along v_d with a schedule, ``--set`` wins as everywhere: a gain set there stays at its
+    value, the other gains are G(p), a spring setting is kept."""
+    base = Setting(0.35, {"P_sigma": 0.2, "k_B": 150.0})
+    for p in (-0.3, 0.35, 0.6):
+        values = scheduled_path(base, SCHEDULE)(p).values
+        want = {**SCHEDULE.at(p).as_dict(), "P_sigma": 0.2, "k_B": 150.0}
+        assert values == want and SCHEDULE.at(p).P_sigma != 0.2
+    with pytest.raises(SettingError, match=r"^v_d=0.9 lies outside"):  # a numpy p, plainly
+        scheduled_path(base, SCHEDULE)(np.float64(0.9))
+
+
 def test_scheduled_F_p_is_the_total_derivative_with_dG_dv_d() -> None:
     """At v_d = 0.35 (inside the node interval 0 .. 0.7) the scheduled family's F_p (a forward
     difference of the scheduled map in v_d) equals the chain rule P_v + P_G dG/dv_d, each term a

@@ -38,10 +38,7 @@ class Settings:
     _floor: int
     _floor_z0: float
     _wheel: int
-    #: The K_v feed-forward, an extension of the paper's controller (None, the default: the
-    #: paper's): the orbits' K_v*(v_d) in m, e.g. :meth:`mjhop.gait.GaitTable.K_v` of the gains
-    #: in use. See :meth:`_feed_forward`.
-    K_v_feedforward: Callable[[float], float] | None = None
+    _K_v_feedforward: Callable[[float], float] | None = None
     _schedule: GainSchedule | None = None
 
     @property
@@ -74,10 +71,35 @@ class Settings:
 
     @schedule.setter
     def schedule(self, schedule: GainSchedule | None) -> None:
-        if schedule is not None:
-            schedule.at(self._v_d)  # defined at the current v_d, before anything changes
+        if schedule is not None:  # defined where v_d is and goes, before anything changes
+            schedule.at(self._v_d)
+            schedule.at(self.v_target)
         self._schedule = schedule
         self._on_speed_change()
+
+    @property
+    def K_v_feedforward(self) -> Callable[[float], float] | None:
+        """The K_v feed-forward, an extension of the paper's controller (None, the default: the
+        paper's): the orbits' K_v*(v_d) in m, e.g. :meth:`mjhop.gait.GaitTable.K_v` of the
+        gains in use, which raises ValueError naming a speed it does not cover. It must cover
+        v_d and the ramp's target when set. See :meth:`_feed_forward`."""
+        return self._K_v_feedforward
+
+    @K_v_feedforward.setter
+    def K_v_feedforward(self, K_v_star: Callable[[float], float] | None) -> None:
+        if K_v_star is not None:
+            K_v_star(self._v_d)
+            K_v_star(self.v_target)
+        self._K_v_feedforward = K_v_star
+
+    def _check_speed(self, v: float) -> None:
+        """Before v_d moves to or towards v: raise ValueError naming v if the schedule or the
+        feed-forward's table does not cover it, so that no stride stops halfway on it (their
+        ranges are intervals: the speeds between v_d and v are covered too)."""
+        if self._schedule is not None:
+            self._schedule.at(v)
+        if self._K_v_feedforward is not None:
+            self._K_v_feedforward(v)
 
     def _on_speed_change(self) -> None:
         """Where v_d changes: a scheduled controller takes the gains G(v_d)."""
@@ -93,8 +115,7 @@ class Settings:
         """The speed the loop (18)-(22) tracks from now on (this ends a :meth:`ramp`)."""
         if not math.isfinite(v_d):
             raise ValueError(f"v_d={plain(v_d)} must be a finite speed in m/s")
-        if self._schedule is not None:
-            self._schedule.at(v_d)  # inside the schedule's nodes, or an error naming v_d
+        self._check_speed(v_d)
         self.v_target = float(v_d)
         self._ramp_rate = 0.0
         self._move_v_d(float(v_d))
@@ -114,7 +135,7 @@ class Settings:
         remove only the residual. At constant v_d it does nothing: the stride map and its
         multipliers are the paper's. The state of a :meth:`reset` is taken as it is (set v_d
         before a reset that starts a run at it)."""
-        K_v_star = self.K_v_feedforward
+        K_v_star = self._K_v_feedforward
         if K_v_star is not None and v_new != self._v_d:
             self.ev.K_v += K_v_star(v_new) - K_v_star(self._v_d)
 
@@ -129,8 +150,7 @@ class Settings:
             raise ValueError(f"v_target={plain(v_target)} must be a finite speed in m/s")
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate={plain(rate)} must be a positive speed step in m/s per stride")
-        if self._schedule is not None:
-            self._schedule.at(v_target)  # the ramp ends inside the schedule's nodes
+        self._check_speed(v_target)  # the ramp ends where the schedule and the table reach
         self.v_target = float(v_target)
         self._ramp_rate = float(rate)
 
