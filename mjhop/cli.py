@@ -521,8 +521,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(glue_negative_values(sys.argv[1:] if argv is None else argv))
     func: Command = args.func
-    merge_gains_file(args)
     try:
+        merge_gains_file(args)
         return func(args)
     except (UserError, ModelError, ValueError, SimulationError, OSError) as exc:
         print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)

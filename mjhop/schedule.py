@@ -23,7 +23,6 @@ import argparse
 import bisect
 import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -174,8 +173,8 @@ FOLLOWS_V_D = ("continue",)
 def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
     """The gain set of a command given a schedule as ``--gains FILE``: G(v_d) at its
     ``--speed``, else at its ``--case``'s v_d (``free``: the parameters the command varies;
-    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). Exits with a one-line
-    error (status 2) for a command without a fixed speed or a speed outside the nodes."""
+    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). A SettingError, prefixed
+    ``--gains:``, for a command without a fixed speed or a speed outside the nodes."""
     schedule = args.gains
     assert isinstance(schedule, GainSchedule)
     speed, case = getattr(args, "speed", None), getattr(args, "case", None)
@@ -189,5 +188,4 @@ def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
             )
         return schedule.at(float(speed) if speed is not None else get_case(str(case)).v_d)
     except (SettingError, ValueError) as exc:
-        print(f"{args.command}: error: --gains: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
+        raise SettingError(f"--gains: {exc}") from None

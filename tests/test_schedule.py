@@ -185,13 +185,12 @@ def test_commands_at_a_fixed_speed_evaluate_the_schedule_there(
         del doc["models"]["reference"]["seconds"]  # wall time
         docs.append(doc)
     assert docs[0] == docs[1]
-    with pytest.raises(SystemExit) as exit_:
-        analyse_main(["sweep", "--speeds", "0:0.2:2", "--gains", str(sched)])
-    assert exit_.value.code == 2
-    assert "sweep: error: --gains: a gain schedule needs one speed" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        analyse_main(["floquet", "--speed", "0.8", "--gains", str(sched)])
-    assert "v_d=0.8 lies outside the gain schedule's nodes" in capsys.readouterr().err
+    assert analyse_main(["sweep", "--speeds", "0:0.2:2", "--gains", str(sched)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mjhop-analyse sweep: error: --gains: a gain schedule needs one speed")
+    assert analyse_main(["floquet", "--speed", "0.8", "--gains", str(sched)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mjhop-analyse floquet: error: --gains: v_d=0.8 lies outside the gain")
 
 
 # ------------------------------------------------------------------ the scheduled map

@@ -72,8 +72,8 @@ def _axes(args: argparse.Namespace) -> tuple[str, ...]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mjhop-analyse``."""
     args = build_parser().parse_args(argv)
-    merge_gains_file(args, _axes(args))
     try:
+        merge_gains_file(args, _axes(args))
         return int(args.func(args))
     except SettingError as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
