@@ -25,11 +25,12 @@ n_i sets the floor. (The modes need not be orthogonal, so the m_i can exceed the
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from analysis.floquet import analyse
+from analysis.floquet import Multiplier, analyse
 from analysis.gait_table import STEP, gait_table
 from analysis.gsn import INDICATORS, REDUCED, linear_stride_map
 from analysis.monodromy import monodromy
@@ -132,31 +133,34 @@ def modal_speeds(A: np.ndarray, c: np.ndarray, e0: np.ndarray, band: float) -> l
     return sorted(modes, key=lambda mode: -mode["floor_strides"])
 
 
-def _label(mode: dict[str, Any], model: ReferenceModel, orbit: Orbit) -> str:
-    """The Floquet label (controlled, internal, structural) of the nearest multiplier."""
+def _label(mode: dict[str, Any], multipliers: Sequence[Multiplier]) -> str:
+    """The Floquet label (controlled, internal, structural) of the multiplier nearest the
+    mode's."""
     mu = complex(mode["re"], abs(mode["im"]))
-    rows = analyse(monodromy(model, orbit, method="saltation")).multipliers
-    return min(rows, key=lambda m: abs(complex(m.mu.real, abs(m.mu.imag)) - mu)).label
+    return min(multipliers, key=lambda m: abs(complex(m.mu.real, abs(m.mu.imag)) - mu)).label
 
 
-def linear_step(gains: Gains, v_from: float, v_to: float) -> dict[str, Any]:
+def linear_step(
+    models: dict[float, ReferenceModel], orbits: dict[float, Orbit], v_from: float, v_to: float
+) -> dict[str, Any]:
     """The step v_from -> v_to on the reference model's linearised map (module docstring),
     plain and with the feed-forward: the predicted speeds for HOLD strides, their settling
-    stride, and the modes by their floor (the first labelled)."""
-    orbits = {v: periodic_orbit(ReferenceModel.load(v, gains)) for v in (v_from, v_to)}
-    model = ReferenceModel.load(v_to, gains)
-    lin = linear_stride_map(model, orbits[v_to])
+    stride, and the modes by their floor (the first labelled). ``models`` and ``orbits``: the
+    reference model and its orbit at each of the two speeds."""
+    model, orbit = models[v_to], orbits[v_to]
+    lin = linear_stride_map(model, orbit)
+    multipliers = analyse(monodromy(model, orbit, method="saltation")).multipliers
     c = lin.C[INDICATORS.index("speed")]
     band = SETTLE_TOL * abs(v_to - v_from)
     idx = list(REDUCED)
     doc: dict[str, Any] = {"v_from": v_from, "v_to": v_to}
     for name in ("plain", "feedforward"):
-        e = (orbits[v_from].x_hat - orbits[v_to].x_hat)[idx]
+        e = (orbits[v_from].x_hat - orbit.x_hat)[idx]
         if name == "feedforward":
             e[idx.index(K_V)] = 0.0
         speeds = [v_to + float(c @ np.linalg.matrix_power(lin.A, k) @ e) for k in range(HOLD)]
         modes = modal_speeds(lin.A, c, e, band)
-        modes[0]["label"] = _label(modes[0], model, orbits[v_to])
+        modes[0]["label"] = _label(modes[0], multipliers)
         doc[name] = {"speeds": speeds, "modes": modes,
                      "settling_strides": settling_stride(speeds, v_to, v_to - v_from)}  # fmt: skip
     return doc
@@ -176,7 +180,10 @@ def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
             "gait": from_gait(gains, table),
             "drop": from_drop(gains, table),
         }
-        doc["linear"] = [linear_step(gains, a, b) for a, b in ((V_FROM, V_TO), (V_TO, V_FROM))]
+        models = {v: ReferenceModel.load(v, gains) for v in (V_FROM, V_TO)}
+        orbits = {v: periodic_orbit(model) for v, model in models.items()}
+        steps = ((V_FROM, V_TO), (V_TO, V_FROM))
+        doc["linear"] = [linear_step(models, orbits, a, b) for a, b in steps]
     return doc
 
 
