@@ -107,6 +107,23 @@ class Tripped(RuntimeError):
     """The disturbance could not be applied at the apex (the message says why)."""
 
 
+def to_apex(sim: Simulator, rc: dy.RodChain) -> Event | None:
+    """Step to the flight's CoM apex (zdot_G <= 0); the event if one comes first."""
+    while zdot_G(sim, rc) > 0.0:
+        event = sim.step()
+        if event is not None:
+            return event
+    return None
+
+
+def move_ground(sim: Simulator, h: float) -> None:
+    """The ground to height h (m) under a hopper in flight: Tripped if h is at or above the
+    tiptoe."""
+    if h >= sim.data.qpos[1]:
+        raise Tripped(f"tripped: the step {h:.4g} m is above the tiptoe")
+    sim.ground_height = h
+
+
 def disturbed(
     gait: Gait, *, step: float = 0.0, push: float = 0.0, start: np.ndarray | None = None
 ) -> Simulator:
@@ -114,13 +131,9 @@ def disturbed(
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat if start is None else start)
     if step or push:
-        rc = dy.RodChain.from_params(sim.params)
-        while zdot_G(sim, rc) > 0.0:
-            if sim.step() is not None:
-                raise Tripped("an event before the CoM apex")
-        if step >= sim.data.qpos[1]:
-            raise Tripped(f"tripped: the step {step:.4g} m is above the tiptoe")
-        sim.ground_height = step
+        if to_apex(sim, dy.RodChain.from_params(sim.params)) is not None:
+            raise Tripped("an event before the CoM apex")
+        move_ground(sim, step)
         if push:
             sim.apply_impulse(push)
     return sim

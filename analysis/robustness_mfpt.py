@@ -31,7 +31,7 @@ import numpy as np
 import scipy.stats
 
 from analysis.reference import dynamics as dy
-from analysis.robustness import Gait, zdot_G
+from analysis.robustness import Gait, Tripped, move_ground, to_apex
 from mjhop.sim import Simulator
 
 #: Default terrain spread (m), episodes and their length (strides).
@@ -51,12 +51,12 @@ def episode(
     rc = dy.RodChain.from_params(sim.params)
     for k in range(1, max_strides + 1):
         h = spread * float(rng.standard_normal())
-        while zdot_G(sim, rc) > 0.0:
-            if sim.step() is not None:  # a fall on the way up
-                return k, sim.fall.kind if sim.fall is not None else "an event before the apex"
-        if h >= sim.data.qpos[1]:
+        if to_apex(sim, rc) is not None:  # a fall on the way up
+            return k, sim.fall.kind if sim.fall is not None else "an event before the apex"
+        try:
+            move_ground(sim, h)
+        except Tripped:
             return k, "tripped"  # the new ground is above the tiptoe
-        sim.ground_height = h
         fall = sim.run(1).fall
         if fall is not None:
             return k, fall.kind
