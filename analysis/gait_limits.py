@@ -17,6 +17,7 @@ The MJCF's joints have no range limits (``limited="false"``), so no joint range 
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -26,17 +27,16 @@ from analysis.reference import ReferenceModel
 from analysis.reference import dynamics as dy
 from analysis.reference.hybrid import Fields, Phase, impact_reset, stride
 from mjhop.control import x_Delta
-from mjhop.params import load_model
+from mjhop.params import load_model, torque_limits
 
 #: Samples per phase of the dense output at which the torques are evaluated.
 SAMPLES = 400
 
 
-def torque_limits() -> tuple[float, float, float]:
+@functools.cache
+def mjcf_torque_limits() -> tuple[float, float, float]:
     """The MJCF's motor limits (M_B, M_C, M_D), N m."""
-    m = load_model()
-    lim = m.actuator_ctrlrange[:, 1]
-    return float(lim[0]), float(lim[1]), float(lim[2])
+    return torque_limits(load_model())
 
 
 def _sampled(phase: Phase) -> np.ndarray:
@@ -68,7 +68,7 @@ def stride_limits(setting: Setting, x_hat: np.ndarray) -> dict[str, Any]:
     P = dy.pose(fields.rc, x)
     x_G = float(dy.com(fields.rc, P, x[:6], x[6:12])[0])
     placement = x[0] - (x_G + x_Delta(fields.gains, float(dy.Pi_A(fields.rc, P, x[6:12])), x[12]))
-    limits = torque_limits()
+    limits = mjcf_torque_limits()
     return {
         "v_d": setting.v_d,
         "required_friction": rec.info.required_friction,

@@ -300,6 +300,16 @@ def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
         raise ModelError(f"malformed MJCF {path}: {first_line(exc)}") from None
 
 
+def torque_limits(model: mujoco.MjModel) -> tuple[float, float, float]:
+    """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) of ``model`` applies; inf
+    where its limit is lifted (``ctrllimited`` off)."""
+    lim = [
+        float(model.actuator_ctrlrange[i, 1]) if model.actuator_ctrllimited[i] else math.inf
+        for i in range(3)
+    ]
+    return (lim[0], lim[1], lim[2])
+
+
 def check_structure(model: mujoco.MjModel) -> None:
     """Raise :class:`ModelError` naming the first joint/body/site/actuator the hopper lacks."""
     wanted: list[tuple[Any, tuple[str, ...], str]] = [

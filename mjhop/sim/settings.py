@@ -12,7 +12,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mjhop import mjwarn
+from mjhop import mjwarn, params
 from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.schedule import GainSchedule
@@ -44,13 +44,8 @@ class Settings:
     @property
     def torque_limits(self) -> tuple[float, float, float]:
         """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) applies; inf where
-        the limit is lifted."""
-        m = self.model
-        lim = [
-            float(m.actuator_ctrlrange[i, 1]) if m.actuator_ctrllimited[i] else math.inf
-            for i in range(3)
-        ]
-        return (lim[0], lim[1], lim[2])
+        the limit is lifted (:func:`mjhop.params.torque_limits`)."""
+        return params.torque_limits(self.model)
 
     @property
     def gains(self) -> Gains:
