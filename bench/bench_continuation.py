@@ -22,10 +22,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from analysis.branch_figures import stability_chart
-from analysis.chart import chart, parse_axis
-from analysis.gait_continuation import Request, default_settings, run_requests
-from analysis.gait_family import Setting
+from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
+from mjhop.analysis.continuation.chart import chart, parse_axis
+from mjhop.analysis.continuation.family import Setting
+from mjhop.analysis.figures.branches import stability_chart
 
 
 def cpu_seconds() -> float:

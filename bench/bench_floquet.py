@@ -18,10 +18,10 @@ import time
 import mujoco
 import numpy as np
 
-from analysis.compare import solve
-from analysis.mujoco_map import MuJoCoMap
-from analysis.reference import ReferenceModel
-from analysis.sweep import sweep
+from mjhop.analysis.floquet.compare import solve
+from mjhop.analysis.floquet.sweep import sweep
+from mjhop.analysis.maps.mujoco import MuJoCoMap
+from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.params import CASES, Gains
 from mjhop.speeds import parse_speeds
 
@@ -59,7 +59,7 @@ def main() -> None:
     v_d = CASES[args.case].v_d
 
     start = time.perf_counter()
-    ref = solve(ReferenceModel.load(v_d))
+    ref = solve(ReferenceMap.load(v_d))
     t_ref = time.perf_counter() - start
     start = time.perf_counter()
     solve(MuJoCoMap(Gains(), v_d), ref.orbit.x_hat)

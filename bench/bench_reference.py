@@ -17,9 +17,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from analysis.monodromy import monodromy
-from analysis.orbit import periodic_orbit
-from analysis.reference import ReferenceModel
+from mjhop.analysis.floquet.monodromy import monodromy
+from mjhop.analysis.floquet.orbit import periodic_orbit
+from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.params import CASES
 
 
@@ -39,7 +39,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     args = ap.parse_args()
-    model = ReferenceModel.load(CASES[args.case].v_d)
+    model = ReferenceMap.load(CASES[args.case].v_d)
     t_orbit, orbit = best(lambda: periodic_orbit(model), args.repeats)
     t_hop, _ = best(lambda: model(orbit.x_hat), 3 * args.repeats)
     t_salt, _ = best(lambda: monodromy(model, orbit, "saltation"), args.repeats)

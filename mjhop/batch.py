@@ -139,7 +139,7 @@ def make_grid(
 
 # ---------------------------------------------------------------------------- one run
 @dataclass(frozen=True)
-class Settings:
+class BatchSettings:
     """What every run of a batch shares: the MJCF (bytes), its name, the log rates, the speed
     ramp from the drop and the torque limits (on or off)."""
 
@@ -184,7 +184,7 @@ def _row(
 
 
 def run_one(
-    spec: RunSpec, out_dir: str, settings: Settings, x_hat0: list[float] | None = None
+    spec: RunSpec, out_dir: str, settings: BatchSettings, x_hat0: list[float] | None = None
 ) -> dict[str, Any]:
     """Worker task: record one run into ``out_dir`` (from ``x_hat0`` if given: the state of
     its ``start``) and return its summary row."""
@@ -211,7 +211,7 @@ def run_one(
     return _row(spec, result, logged.wall_time, None)
 
 
-def _resumed_row(spec: RunSpec, path: Path, settings: Settings) -> dict[str, Any] | None:
+def _resumed_row(spec: RunSpec, path: Path, settings: BatchSettings) -> dict[str, Any] | None:
     """The row of a complete existing file for this spec; None if there is none; an error if
     the file is a complete log of a different run."""
     meta = read_summary(path)
@@ -325,7 +325,9 @@ def run_batch(
         mjcf = src.read_bytes()
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
-    settings = Settings(mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits)
+    settings = BatchSettings(
+        mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits
+    )
     starts = gait_starts(specs, mjcf)
     check_out_dir(out, BatchError)
     rows: dict[int, dict[str, Any]] = {}

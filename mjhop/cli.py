@@ -35,7 +35,7 @@ from mjhop.params import (
     patch_model,
     spring_settings,
 )
-from mjhop.schedule import GainSchedule, command_gains, load_gains_file
+from mjhop.schedule import GainSchedule, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
 
 Command = Callable[[argparse.Namespace], int]
@@ -43,6 +43,32 @@ Command = Callable[[argparse.Namespace], int]
 
 class UserError(Exception):
     """A problem with the user's input: reported in one line, no traceback."""
+
+
+#: The commands that follow a schedule along a varying v_d (``continue --param v_d``); every
+#: other command evaluates it at its one fixed speed.
+FOLLOWS_V_D = ("continue",)
+
+
+def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
+    """The gain set of a command given a schedule as ``--gains FILE``: G(v_d) at its
+    ``--speed``, else at its ``--case``'s v_d (``free``: the parameters the command varies;
+    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). A SettingError, prefixed
+    ``--gains:``, for a command without a fixed speed or a speed outside the nodes."""
+    schedule = args.gains
+    assert isinstance(schedule, GainSchedule)
+    speed, case = getattr(args, "speed", None), getattr(args, "case", None)
+    try:
+        if "v_d" in free and args.command not in FOLLOWS_V_D:
+            raise SettingError(f"a gain schedule cannot be held fixed along {args.command}'s v_d")
+        if speed is None and case is None:
+            raise SettingError(
+                f"a gain schedule needs one speed: {args.command} takes --gains FILE with a "
+                f"schedule only at a fixed --speed or --case"
+            )
+        return schedule.at(float(speed) if speed is not None else get_case(str(case)).v_d)
+    except (SettingError, ValueError) as exc:
+        raise SettingError(f"--gains: {exc}") from None
 
 
 def finite_float(text: str) -> float:
@@ -209,7 +235,7 @@ def print_run(result: RunResult) -> None:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """``mjhop render``: a real-time video of a simulated run (--case/--speed) or a log."""
-    from mjhop import render
+    from mjhop.pictures import video as render
 
     out = render.check_output(args.out)
     view = render.View(width=args.width, height=args.height, camera=args.camera)
@@ -252,7 +278,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """``mjhop plot``: time series of a logged run."""
-    from mjhop.runplot import plot_run
+    from mjhop.pictures.logplot import plot_run
 
     path, series = plot_run(args.log, args.out, args.allow_incomplete)
     print(f"wrote {path}: {len(series['t'])} samples, {len(series['stride_t'])} strides")

@@ -19,11 +19,10 @@ files, one gain set, load unchanged.
 
 from __future__ import annotations
 
-import argparse
 import bisect
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +37,6 @@ from mjhop.params import (
     Gains,
     SettingError,
     _gains_from_doc,
-    get_case,
     read_gains_file,
 )
 
@@ -163,29 +161,3 @@ def _node_gains(units: Any, index: int, values: Any) -> Gains:
         return _gains_from_doc(one)
     except SettingError as exc:
         raise SettingError(f"schedule node {index}: {exc}") from None
-
-
-#: The commands that follow a schedule along a varying v_d (``continue --param v_d``); every
-#: other command evaluates it at its one fixed speed.
-FOLLOWS_V_D = ("continue",)
-
-
-def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
-    """The gain set of a command given a schedule as ``--gains FILE``: G(v_d) at its
-    ``--speed``, else at its ``--case``'s v_d (``free``: the parameters the command varies;
-    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). A SettingError, prefixed
-    ``--gains:``, for a command without a fixed speed or a speed outside the nodes."""
-    schedule = args.gains
-    assert isinstance(schedule, GainSchedule)
-    speed, case = getattr(args, "speed", None), getattr(args, "case", None)
-    try:
-        if "v_d" in free and args.command not in FOLLOWS_V_D:
-            raise SettingError(f"a gain schedule cannot be held fixed along {args.command}'s v_d")
-        if speed is None and case is None:
-            raise SettingError(
-                f"a gain schedule needs one speed: {args.command} takes --gains FILE with a "
-                f"schedule only at a fixed --speed or --case"
-            )
-        return schedule.at(float(speed) if speed is not None else get_case(str(case)).v_d)
-    except (SettingError, ValueError) as exc:
-        raise SettingError(f"--gains: {exc}") from None

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from analysis.compare import ModelResult, compare, solve
-from analysis.converge import ladder
-from analysis.floquet import analyse
-from analysis.monodromy import map_many, monodromy
-from analysis.mujoco_map import MuJoCoMap
-from analysis.reference import ReferenceModel
-from analysis.sweep import evaluate
+from mjhop.analysis.floquet.compare import ModelResult, compare, solve
+from mjhop.analysis.floquet.ladder import ladder
+from mjhop.analysis.floquet.monodromy import map_many, monodromy
+from mjhop.analysis.floquet.multipliers import analyse
+from mjhop.analysis.floquet.sweep import evaluate
+from mjhop.analysis.maps.mujoco import MuJoCoMap
+from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.gait import ORBITS_JSON, GaitError, GaitTable, load_gait
 from mjhop.params import CASES, SUPPORTED_SPEEDS, Gains
 from mjhop.speeds import parse_speeds
@@ -31,7 +31,7 @@ from mjhop.speeds import parse_speeds
 
 @cache
 def reference(case: str) -> ModelResult:
-    return solve(ReferenceModel.load(CASES[case].v_d))
+    return solve(ReferenceMap.load(CASES[case].v_d))
 
 
 @cache
@@ -152,7 +152,10 @@ def test_stale_gait_table_is_not_used(tmp_path: Path) -> None:
 
 def _analyse(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "analysis.cli", *args], capture_output=True, text=True, timeout=600
+        [sys.executable, "-m", "mjhop.analysis.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
 
 
@@ -196,7 +199,7 @@ def _children(pid: int) -> set[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to see the worker processes")
 def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Path) -> None:
-    from mjhop import _core
+    from mjhop.sim.backends import build as _core
 
     _core.load()  # build the C core first: its compiler must not be the child we catch
     png = tmp_path / "stability.png"
@@ -204,7 +207,7 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
         [
             sys.executable,
             "-m",
-            "analysis.cli",
+            "mjhop.analysis.cli",
             "sweep",
             "--speeds=-0.3:0.3:7",
             "--png",

@@ -22,13 +22,13 @@ import math
 import numpy as np
 import pytest
 
-from analysis.bifurcation import diagram, psi_ns, scan
-from analysis.continuation import (
+from mjhop.analysis.continuation.bifurcation import diagram, psi_ns, scan
+from mjhop.analysis.continuation.engine import (
     BranchEnd,
+    ContinuationSettings,
     MapFamily,
     NotConverged,
     OutsideDomain,
-    Settings,
     branch,
     correct,
 )
@@ -58,7 +58,7 @@ def neutral(u: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return A @ u, A, np.array([0.0, u[1]])
 
 
-SETTINGS = Settings(ds=0.02, ds_max=0.05, p_tol=P_TOL)
+SETTINGS = ContinuationSettings(ds=0.02, ds_max=0.05, p_tol=P_TOL)
 
 
 def _near(bif_p: float, bracket: tuple[float, float], exact: float) -> bool:
@@ -234,4 +234,4 @@ def test_events_are_located_and_the_branch_goes_on() -> None:
 @pytest.mark.parametrize("bad", [{"ds": 0.0}, {"ds": 1.0, "ds_max": 0.1}])
 def test_settings_validate(bad: dict[str, float]) -> None:
     with pytest.raises(ValueError):
-        Settings(**bad)
+        ContinuationSettings(**bad)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from analysis import design
-from analysis.floquet import ANALYSED_COORDS
-from analysis.gait_continuation import orbit_at
-from analysis.gait_family import Setting
-from analysis.poincare import X_A
+from mjhop.analysis.continuation.branches import orbit_at
+from mjhop.analysis.continuation.family import Setting
+from mjhop.analysis.design import gains as design
+from mjhop.analysis.floquet.multipliers import ANALYSED_COORDS
+from mjhop.analysis.maps.poincare import X_A
 from mjhop.params import GAIN_NAMES, Gains, SettingError, asset, load_gains
 
 V_D = 0.3
@@ -110,13 +110,14 @@ def test_committed_design_against_an_independent_solve() -> None:
 
 def test_gsn_objective_is_the_robustness_gsn(start: design.SpeedPoint) -> None:
     """The ``gsn`` objective's speed GSN at the design's continued orbit equals the GSN of
-    :mod:`analysis.gsn` at the orbit found from the drop (two orbit paths; both Newton-converged
+    :mod:`mjhop.analysis.robustness.gsn` at the orbit found from the drop (two orbit paths; both
+    Newton-converged
     to 1e-9, and the GSN is a smooth function of the orbit, so they agree to ~1e-7 of it)."""
-    from analysis import gsn
-    from analysis.reference.hybrid import ReferenceModel
+    from mjhop.analysis.maps.reference.model import ReferenceMap
+    from mjhop.analysis.robustness import gsn
 
     got = design.speed_gsn(start, Gains())
-    model = ReferenceModel.load(V_D)
+    model = ReferenceMap.load(V_D)
     lin = gsn.linear_stride_map(model, gsn.reference_orbit(V_D, model))
     k = gsn.INDICATORS.index("speed")
     for d in gsn.DISTURBANCES:

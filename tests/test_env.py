@@ -459,7 +459,7 @@ def test_vector_env_matches_single_envs(mode: str) -> None:
 def test_random_actions(mode: str) -> None:
     """20 episodes of up to 1000 steps (40 strides in speed mode): no exception, finite
     observations in the box, and every episode truncated or ended by a fall or an
-    unhealthy state, never by a simulator failure (bench/robustness.py runs 1000 seeds per
+    unhealthy state, never by a simulator failure (bench/bench_random_actions.py runs 1000 seeds per
     mode and action distribution)."""
     steps = 40 if mode == "speed" else 1000
     env = gym.make(ENV_ID, control=mode, max_episode_steps=steps)

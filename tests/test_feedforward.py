@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from margins import EPS, assert_within
 
-from analysis.cli import main as analyse_main
-from analysis.step_response import modal_speeds
+from mjhop.analysis.cli import main as analyse_main
+from mjhop.analysis.robustness.step_response import modal_speeds
 from mjhop.gait import GaitTable, begin_run
 from mjhop.params import Gains
 from mjhop.sim import Simulator

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from analysis import figures
-from analysis.cli import main as analyse
+from mjhop.analysis.cli import main as analyse
+from mjhop.analysis.figures import paper as figures
 from mjhop.gait import begin_run
 from mjhop.params import BODIES, SITES
 from mjhop.sim import Event, Simulator

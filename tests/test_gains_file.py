@@ -10,8 +10,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from analysis.cli import main as analyse_main
 from mjhop import runlog
+from mjhop.analysis.cli import main as analyse_main
 from mjhop.cli import main as mjhop_main
 from mjhop.params import (
     GAIN_NAMES,

@@ -19,21 +19,21 @@ import mujoco
 import numpy as np
 import pytest
 
-from analysis.bifurcation import scan
-from analysis.chart import merge_column, on_grid, parse_axis
-from analysis.continuation import branch, point_at
-from analysis.floquet import analyse, match
-from analysis.gait_continuation import (
+from mjhop.analysis.continuation.bifurcation import scan
+from mjhop.analysis.continuation.branches import (
     Request,
     default_settings,
     orbit_at,
     run_requests,
 )
-from analysis.gait_family import GaitFamily, Setting, build_map, parameter_path
-from analysis.monodromy import monodromy, strides_on
-from analysis.orbit import periodic_orbit
-from analysis.poincare import X_A
-from analysis.sweep import sweep
+from mjhop.analysis.continuation.chart import merge_column, on_grid, parse_axis
+from mjhop.analysis.continuation.engine import branch, point_at
+from mjhop.analysis.continuation.family import GaitFamily, Setting, build_map, parameter_path
+from mjhop.analysis.floquet.monodromy import monodromy, strides_on
+from mjhop.analysis.floquet.multipliers import analyse, match
+from mjhop.analysis.floquet.orbit import periodic_orbit
+from mjhop.analysis.floquet.sweep import sweep
+from mjhop.analysis.maps.poincare import X_A
 from mjhop.batch import executor
 from mjhop.params import (
     MODEL_XML,
@@ -160,7 +160,10 @@ def test_continuation_and_sweep_do_not_depend_on_workers_or_a_dask_cluster() -> 
 
 def _analyse(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "analysis.cli", *args], capture_output=True, text=True, timeout=600
+        [sys.executable, "-m", "mjhop.analysis.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
 
 
@@ -240,7 +243,7 @@ def test_continue_and_chart_run_at_the_speed_or_case_given(
     monkeypatch: pytest.MonkeyPatch, command: list[str], runner: str, target: list[str], v_d: float
 ) -> None:
     """``--case`` has a default (B); ``--speed`` must win over it, not be ignored."""
-    from analysis.cli import continuation, main
+    from mjhop.analysis.cli import continuation, main
 
     seen: list[float] = []
 

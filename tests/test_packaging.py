@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 import mjhop
-from analysis.cli import build_parser
-from mjhop import _core
+from mjhop.analysis.cli import build_parser
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import MODEL_XML, asset
+from mjhop.sim.backends import build as _core
 
 tomllib = pytest.importorskip("tomllib")  # the standard library from Python 3.11 on
 

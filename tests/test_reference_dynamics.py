@@ -15,11 +15,11 @@ import pytest
 from margins import EPS, assert_within
 from scipy.integrate import solve_ivp
 
-from analysis.poincare import StrideError
-from analysis.reference import ReferenceModel
-from analysis.reference import dynamics as dy
-from analysis.reference.hybrid import Fields, check_liftoff, stride
-from analysis.reference.variational import H_CS, jacobians
+from mjhop.analysis.maps.poincare import StrideError
+from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.analysis.maps.reference import dynamics as dy
+from mjhop.analysis.maps.reference.hybrid import Fields, check_liftoff, stride
+from mjhop.analysis.maps.reference.variational import H_CS, jacobians
 from mjhop.params import Gains, HopperParams, load_model, standing_drop
 from mjhop.quantities import com_motion, energy
 
@@ -30,8 +30,8 @@ def mujoco_model() -> mujoco.MjModel:
 
 
 @functools.cache
-def model() -> ReferenceModel:
-    return ReferenceModel(HopperParams.from_model(mujoco_model()), Gains(), 0.0)
+def model() -> ReferenceMap:
+    return ReferenceMap(HopperParams.from_model(mujoco_model()), Gains(), 0.0)
 
 
 @functools.cache

@@ -16,20 +16,26 @@ import pytest
 from margins import assert_within
 from scipy.optimize import linear_sum_assignment
 
-from analysis.cli import main
-from analysis.floquet import NONTRIVIAL_COORDS, Floquet, analyse, match
-from analysis.monodromy import Monodromy, default_method, linearize, map_many, monodromy
-from analysis.orbit import NoOrbitError, Orbit, periodic_orbit
-from analysis.poincare import CONTACT_COORDS, K_V, SECTION_COORDS, StrideInfo
-from analysis.reference import ReferenceModel
-from analysis.reference.variational import linearize as linearize_reference
+from mjhop.analysis.cli import main
+from mjhop.analysis.floquet.monodromy import (
+    Monodromy,
+    default_method,
+    linearize,
+    map_many,
+    monodromy,
+)
+from mjhop.analysis.floquet.multipliers import NONTRIVIAL_COORDS, Floquet, analyse, match
+from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit, periodic_orbit
+from mjhop.analysis.maps.poincare import CONTACT_COORDS, K_V, SECTION_COORDS, StrideInfo
+from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.analysis.maps.reference.variational import linearize as linearize_reference
 from mjhop.params import CASES, Gains
 
 pytestmark = pytest.mark.slow
 
 
 class Analysed(NamedTuple):
-    model: ReferenceModel
+    model: ReferenceMap
     orbit: Orbit
     saltation: Monodromy
     fd: Monodromy
@@ -37,7 +43,7 @@ class Analysed(NamedTuple):
 
 @functools.cache
 def analysed(case: str) -> Analysed:
-    model = ReferenceModel.load(CASES[case].v_d)
+    model = ReferenceMap.load(CASES[case].v_d)
     orbit = periodic_orbit(model)
     return Analysed(model, orbit, monodromy(model, orbit), monodromy(model, orbit, "fd"))
 
@@ -175,7 +181,7 @@ def test_no_orbit_errors_name_v_d_and_the_reason() -> None:
     with pytest.raises(NoOrbitError, match=r"v_d = \+0 m/s: no convergence after 1 Newton steps"):
         periodic_orbit(model, settle_tols=(10.0,), max_newton=1)
     with pytest.raises(NoOrbitError, match=r"v_d = \+5 m/s: ill-posed") as exc:
-        periodic_orbit(ReferenceModel.load(5.0))
+        periodic_orbit(ReferenceMap.load(5.0))
     assert exc.value.v_d == 5.0
 
 
@@ -190,7 +196,7 @@ def test_saltation_is_chosen_by_the_protocol_not_the_type() -> None:
     reference model's, bit for bit); one whose ``linearize`` is None is refused."""
 
     class Wrapped:
-        def __init__(self, inner: ReferenceModel, linearizes: bool) -> None:
+        def __init__(self, inner: ReferenceMap, linearizes: bool) -> None:
             self.inner, self.params, self.gains, self.v_d = (
                 inner,
                 inner.params,

@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from mjhop import cli, gait, render
+from mjhop import cli, gait
 from mjhop.gait import GaitTable
 from mjhop.params import BODIES, Gains, HopperParams, load_gains, load_model, standing_drop
+from mjhop.pictures import video as render
+from mjhop.pictures.logplot import plot_run, stance_intervals
 from mjhop.runlog import read_run, record_run
-from mjhop.runplot import plot_run, stance_intervals
 from mjhop.sim import Simulator
 
 HOPPER_GEOMS = ("foot", "shank", "thigh", "wheel")

@@ -1,4 +1,5 @@
-"""analysis.robustness and analysis.step_response: the disturbed MuJoCo runs and their metrics."""
+"""mjhop.analysis.robustness.disturbances and mjhop.analysis.robustness.step_response: the
+disturbed MuJoCo runs and their metrics."""
 
 from __future__ import annotations
 
@@ -10,10 +11,10 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from analysis import robustness as rb
-from analysis.cli import main
-from analysis.reference import dynamics as dy
-from analysis.step_response import SETTLE_TOL, settling_stride
+from mjhop.analysis.cli import main
+from mjhop.analysis.maps.reference import dynamics as dy
+from mjhop.analysis.robustness import disturbances as rb
+from mjhop.analysis.robustness.step_response import SETTLE_TOL, settling_stride
 from mjhop.params import Gains
 from mjhop.sim import TOUCHDOWN_TARGET, Event, Simulator, StrideRecord
 

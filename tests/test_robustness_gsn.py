@@ -1,4 +1,5 @@
-"""The gait sensitivity norm (analysis.gsn) on the reference model, case A (v_d = +0.5 m/s).
+"""The gait sensitivity norm (mjhop.analysis.robustness.gsn) on the reference model, case A (v_d =
++0.5 m/s).
 
 The linear response (saltation DP, central-difference inputs) against a brute-force estimate:
 the nonlinear stride map iterated after disturbances of +-size, differenced. The two share only
@@ -13,9 +14,9 @@ import numpy as np
 import pytest
 from margins import assert_within
 
-from analysis import gsn
-from analysis.reference import ReferenceModel
-from analysis.reference.hybrid import stride
+from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.analysis.maps.reference.hybrid import stride
+from mjhop.analysis.robustness import gsn
 
 pytestmark = pytest.mark.slow
 
@@ -24,8 +25,8 @@ STRIDES = 25
 
 
 @pytest.fixture(scope="module")
-def case_a() -> tuple[ReferenceModel, gsn.LinearStrideMap]:
-    model = ReferenceModel.load(0.5)
+def case_a() -> tuple[ReferenceMap, gsn.LinearStrideMap]:
+    model = ReferenceMap.load(0.5)
     return model, gsn.linear_stride_map(model, gsn.reference_orbit(0.5, model))
 
 

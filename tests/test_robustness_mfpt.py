@@ -1,4 +1,4 @@
-"""analysis.robustness_mfpt: the MFPT estimator on lifetimes of known law, its exact Poisson
+"""mjhop.analysis.robustness.mfpt: the MFPT estimator on lifetimes of known law, its exact Poisson
 interval against scipy's Poisson tails, and the MuJoCo episodes' determinism under a seed."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from analysis import robustness_mfpt as mf
-from analysis.robustness import Gait, mujoco_gait
+from mjhop.analysis.robustness import mfpt as mf
+from mjhop.analysis.robustness.disturbances import Gait, mujoco_gait
 from mjhop.params import Gains
 
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from margins import EPS, assert_within
 
-from analysis.cli import main as analyse_main
-from analysis.gait_continuation import known_orbit, orbit_at, scheduled_path
-from analysis.gait_family import GaitFamily, Setting, build_map
-from analysis.gait_limits import stride_limits
-from analysis.monodromy import FD_EPS
-from analysis.schedule_design import energy_schedule, mass, schedule_orbits
+from mjhop.analysis.cli import main as analyse_main
+from mjhop.analysis.continuation.branches import known_orbit, orbit_at, scheduled_path
+from mjhop.analysis.continuation.family import GaitFamily, Setting, build_map
+from mjhop.analysis.continuation.limits import stride_limits
+from mjhop.analysis.design.schedule import energy_schedule, mass, schedule_orbits
+from mjhop.analysis.floquet.monodromy import FD_EPS
 from mjhop.gait import begin_run
 from mjhop.params import GAIN_NAMES, Gains, GainsFileError, SettingError, asset, load_gains
 from mjhop.schedule import GainSchedule, load_gains_file
@@ -289,7 +289,8 @@ def test_orbits_continued_along_the_schedule_are_the_fixed_points_at_its_gains()
     """The orbit at +0.85 m/s continued along the schedule (through its nodes at 0.65, 0.7 and
     0.8) is the orbit at the fixed setting (0.85, G(0.85)) found by the default homotopy from
     the default-gain orbit, another path to the same fixed point. Both are Newton-corrected to
-    max |F| <= 1e-9 (:data:`analysis.gait_continuation.HOMOTOPY`), so they differ by at most
+    max |F| <= 1e-9 (:data:`mjhop.analysis.continuation.branches.HOMOTOPY`), so they differ by at
+    most
     ||(DP - I)^-1|| 2 sqrt(n) 1e-9 on the n solved coordinates (derived; DP at the orbit)."""
     base = load_gains(asset("gains_designed.json"))
     sched = energy_schedule(base, 0.65, [0.7, 0.8, 0.9], 10.0)

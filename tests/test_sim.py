@@ -369,7 +369,7 @@ def _stance_forces(sim: Simulator, states: list[np.ndarray], t_td: list[float]) 
     """The vertical ground force -lambda_z of eq. (9) by the reference model (independent of
     the simulator's), under the stance law plus the simulator's extra torque, at stance states
     [t, q, qdot] at least LIFTOFF_GUARD after their touchdown."""
-    from analysis.reference import dynamics as dy
+    from mjhop.analysis.maps.reference import dynamics as dy
 
     rc = dy.RodChain.from_params(sim.params)
     forces = []

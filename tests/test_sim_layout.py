@@ -8,8 +8,8 @@ import re
 
 import pytest
 
-from mjhop import _core
-from mjhop.sim import layout
+from mjhop.sim.backends import build as _core
+from mjhop.sim.backends import layout
 
 
 def test_the_header_declares_every_field_and_code_in_order() -> None:

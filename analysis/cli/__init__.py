@@ -10,12 +10,13 @@ two models are matched multiplier by multiplier (``max_nontrivial_diff``, orbit 
 ``sweep --speeds LOW:HIGH:N`` scans v_d (orbits continued from speed to speed) and locates the
 stable range's edges by bisection; ``converge`` is the soft-to-rigid cross-check ladder;
 ``orbits --write`` writes the gait table ``assets/orbits.json``; ``figure ...`` draws
-:mod:`analysis.figures`.
+:mod:`mjhop.analysis.figures.paper`.
 
 ``continue --param NAME --from A --to B`` follows the gait in one parameter by pseudo-arclength
-continuation (:mod:`analysis.gait_continuation`), locating and naming its bifurcations and
+continuation (:mod:`mjhop.analysis.continuation.branches`), locating and naming its bifurcations and
 branch ends; ``chart --x NAME:LO:HI:N --y NAME:LO:HI:N`` is the two-parameter stability chart
-(:mod:`analysis.chart`). Every command takes ``--set NAME=VALUE`` (a gain or a spring
+(:mod:`mjhop.analysis.continuation.chart`). Every command takes ``--set NAME=VALUE`` (a gain or a
+spring
 parameter, :data:`mjhop.params.SETTABLE`; repeatable); its ``--json`` echoes every parameter
 in effect, and with ``--set`` the orbit is found by continuation from the nearest known one.
 
@@ -32,9 +33,21 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from analysis.cli import continuation, design, figure, floquet, robustness, schedule, sweep
-from analysis.figures import FigureError
-from analysis.orbit import NoOrbitError
+from mjhop.analysis.cli import (
+    chart,
+    continuation,
+    converge,
+    design,
+    figure,
+    floquet,
+    orbits,
+    robustness,
+    schedule,
+    step_response,
+    sweep,
+)
+from mjhop.analysis.figures.paper import FigureError
+from mjhop.analysis.floquet.orbit import NoOrbitError
 from mjhop.cli import Parser, merge_gains_file
 from mjhop.params import ModelError, SettingError
 
@@ -42,12 +55,12 @@ from mjhop.params import ModelError, SettingError
 COMMANDS = (
     floquet.add_floquet,
     sweep.add_sweep,
-    floquet.add_converge,
-    sweep.add_orbits,
+    converge.add_converge,
+    orbits.add_orbits,
     continuation.add_continue,
-    continuation.add_chart,
+    chart.add_chart,
     robustness.add_robustness,
-    robustness.add_step_response,
+    step_response.add_step_response,
     design.add_design,
     figure.add_figure,
     schedule.add_schedule,

@@ -1,7 +1,7 @@
-"""``python -m analysis.cli``: the same as ``mjhop-analyse``."""
+"""``python -m mjhop.analysis.cli``: the same as ``mjhop-analyse``."""
 
 import sys
 
-from analysis.cli import main
+from mjhop.analysis.cli import main
 
 sys.exit(main())

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from analysis.chart import Axis, parse_axis
-from analysis.gait_family import MODEL_NAMES
+from mjhop.analysis.continuation.chart import Axis, parse_axis
+from mjhop.analysis.continuation.family import MODEL_NAMES
 from mjhop.cli import finite_float, positive_int
 from mjhop.params import SettingError, get_case, spring_settings
 from mjhop.speeds import parse_speeds

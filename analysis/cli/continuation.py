@@ -1,6 +1,5 @@
-"""``continue`` (the gait followed in one parameter, its bifurcations and branch ends,
-:mod:`analysis.gait_continuation`) and ``chart`` (the two-parameter stability chart,
-:mod:`analysis.chart`)."""
+"""``mjhop-analyse continue``: the gait followed in one parameter, its bifurcations and branch
+ends (:mod:`mjhop.analysis.continuation.branches`)."""
 
 from __future__ import annotations
 
@@ -9,20 +8,18 @@ import json
 import sys
 from typing import Any
 
-from analysis.branch_figures import branch_diagram, stability_chart
-from analysis.chart import chart
-from analysis.cli._shared import (
+from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
     add_scale_out,
-    axis_arg,
     model_names,
     target_v_d,
 )
-from analysis.figures import check_figure_path
-from analysis.gait_continuation import Request, default_settings, run_requests
-from analysis.gait_family import PARAMETERS, Setting
+from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
+from mjhop.analysis.continuation.family import PARAMETERS, Setting
+from mjhop.analysis.figures.branches import branch_diagram
+from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.cli import add_set_arg, finite_float
 from mjhop.params import SettingError
 
@@ -120,32 +117,6 @@ def _print_continuation(rep: dict[str, Any]) -> None:
         print(f"    branch ends: {br['end']}")
 
 
-def cmd_chart(args: argparse.Namespace) -> int:
-    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map."""
-    if args.png:
-        check_figure_path(args.png)
-    if args.x.name == args.y.name:
-        raise SettingError(f"--x and --y must be different parameters, got {args.x.name} twice")
-    both = {args.x.name, args.y.name} & set(args.set)
-    if both:
-        raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
-    v_d = target_v_d(args)
-    base = Setting(v_d, args.set)
-    doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
-    if args.png:
-        stability_chart(doc, args.png)
-    if args.json:
-        print(json.dumps(doc, indent=2))
-        return 0
-    print(f"stability chart, model {doc['model']}: {args.x.name} x {args.y.name} "
-          f"({args.x.n} x {args.y.n}, {doc['seconds']:.1f} s of continuation)")  # fmt: skip
-    for name, lines in doc["boundaries"].items():
-        for k, pts in enumerate(lines):
-            cells = ", ".join(f"({p[0]:.4g}, {p[1]:.6g})" for p in pts)
-            print(f"  {name} curve {k + 1}: {cells}")
-    return 0
-
-
 def add_continue(sub: Subparsers) -> None:
     """Register ``continue``."""
     co = sub.add_parser("continue", help="pseudo-arclength continuation of the gait")
@@ -166,18 +137,3 @@ def add_continue(sub: Subparsers) -> None:
     add_scale_out(co)
     add_set_arg(co)
     co.set_defaults(func=cmd_continue)
-
-
-def add_chart(sub: Subparsers) -> None:
-    """Register ``chart``."""
-    ch = sub.add_parser("chart", help="two-parameter stability chart")
-    ch.add_argument("--x", type=axis_arg, required=True, help="NAME:LO:HI:N (the columns)")
-    ch.add_argument("--y", type=axis_arg, required=True, help="NAME:LO:HI:N (continued in)")
-    add_case_or_speed(ch, default="B")
-    ch.add_argument("--model", choices=MODELS, default="reference")
-    ch.add_argument("--p-tol", type=finite_float, default=1e-6, help="boundary accuracy in y")
-    ch.add_argument("--png", help="chart image")
-    ch.add_argument("--json", action="store_true", help="print one JSON object")
-    add_scale_out(ch)
-    add_set_arg(ch)
-    ch.set_defaults(func=cmd_chart)

@@ -1,5 +1,5 @@
 """``design``: gains minimising the worst nontrivial |mu| (eq. 28) or the gait sensitivity norm
-over a speed range, verified on MuJoCo (:mod:`analysis.design`)."""
+over a speed range, verified on MuJoCo (:mod:`mjhop.analysis.design.gains`)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import sys
 import time
 from typing import Any
 
-from analysis.cli._shared import Subparsers, speeds_arg
-from analysis.design import OBJECTIVES
+from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.design.gains import OBJECTIVES
 from mjhop.cli import gains_file, positive_int
 from mjhop.files import check_output
 from mjhop.params import Gains, SettingError
@@ -19,7 +19,7 @@ from mjhop.params import Gains, SettingError
 def cmd_design(args: argparse.Namespace) -> int:
     """Run ``design``: optimise, verify on MuJoCo, print the before/after table, write the
     gains file."""
-    from analysis import design
+    from mjhop.analysis.design import gains as design
 
     names = design.parse_names(args.names)
     if args.out:  # before the run, not after it
@@ -44,8 +44,8 @@ def cmd_design(args: argparse.Namespace) -> int:
     best = design.optimise(designer, args.max_evals, restarts=args.restarts)
     seconds = time.perf_counter() - t0
     rows = {
-        "before": [r.as_dict() for r in design.verify(start, args.workers)],
-        "after": [r.as_dict() for r in design.verify(best, args.workers)],
+        "before": [r.as_dict() for r in design.verify_candidate(start, args.workers)],
+        "after": [r.as_dict() for r in design.verify_candidate(best, args.workers)],
     }
     doc: dict[str, Any] = {
         "objective": args.objective,

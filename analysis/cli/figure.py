@@ -1,5 +1,5 @@
 """``figure NAME``: the paper's Fig. 3, or the stability diagram / convergence plot of the
-analyser's ``sweep`` / ``converge --json`` rows (:mod:`analysis.figures`)."""
+analyser's ``sweep`` / ``converge --json`` rows (:mod:`mjhop.analysis.figures.paper`)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from analysis.cli._shared import Subparsers
-from analysis.figures import FigureError, convergence_plot, fig3, stability_diagram
+from mjhop.analysis.cli._shared import Subparsers
+from mjhop.analysis.figures.paper import FigureError, convergence_plot, fig3, stability_diagram
 from mjhop.sim import SimulationError
 
 

@@ -1,5 +1,5 @@
-"""``floquet`` (the orbit, DP and labelled multipliers of one or both models, eq. 28) and
-``converge`` (the soft-to-rigid cross-check ladder at one speed)."""
+"""``mjhop-analyse floquet``: the orbit, DP and labelled multipliers of one or both models
+(eq. 28)."""
 
 from __future__ import annotations
 
@@ -9,25 +9,22 @@ import sys
 import time
 from typing import Any
 
-from analysis.cli._shared import (
+from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
-    gains_only,
     model_names,
     target_v_d,
 )
-from analysis.compare import ModelResult, compare, solve
-from analysis.converge import ladder
-from analysis.figures import check_figure_path, convergence_plot
-from analysis.floquet import Floquet, analyse, match
-from analysis.gait_continuation import orbit_at
-from analysis.gait_family import Setting, build_map
-from analysis.monodromy import monodromy
-from analysis.orbit import NoOrbitError, Orbit
-from analysis.poincare import PoincareMap
+from mjhop.analysis.continuation.branches import orbit_at
+from mjhop.analysis.continuation.family import Setting, build_map
+from mjhop.analysis.floquet.compare import ModelResult, compare, solve
+from mjhop.analysis.floquet.monodromy import monodromy
+from mjhop.analysis.floquet.multipliers import Floquet, analyse, match
+from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit
+from mjhop.analysis.maps.poincare import PoincareMap
 from mjhop.cli import add_set_arg, positive_int
-from mjhop.params import Gains, ModelError, apply_gains
+from mjhop.params import ModelError
 
 
 def _orbit_summary(orbit: Orbit) -> dict[str, Any]:
@@ -159,36 +156,6 @@ def _print_matched(doc: dict[str, Any]) -> None:
     print(f"  orbit differences (MuJoCo - reference): {diffs}")
 
 
-def cmd_converge(args: argparse.Namespace) -> int:
-    """Run ``converge``: the soft-to-rigid ladder at one speed."""
-    if args.png:
-        check_figure_path(args.png)
-    v_d = target_v_d(args)
-    gains_only(args, "converge", "the ideal-contact rung does not patch springs")
-    setting = Setting(v_d, args.set)
-    x0 = orbit_at("reference", setting, args.workers)[0] if args.set else None
-    rungs = ladder(v_d, apply_gains(Gains(), args.set), workers=args.workers, x0=x0)
-    rows = [r.as_dict() for r in rungs]
-    if args.png:
-        convergence_plot(rows, args.png)
-    if args.json:
-        print(json.dumps({"v_d": v_d, "parameters": setting.as_dict(), "rungs": rows}, indent=2))
-        return 0
-    print(f"cross-check ladder at v_d = {v_d:+g} m/s (differences from the reference model)")
-    head = ("k [1/s^2]", "b [1/s]", "dt [s]", "r [m]", "max|dmu|", "dT [s]", "dK_v [m]", "wall [s]")
-    print(f"  {'rung':<14} " + " ".join(f"{h:>10}" for h in head))
-    for r in rungs:
-        cells = [_num(r.stiffness), _num(r.damping), _num(r.dt), _num(r.radius)]
-        cells += [_num(r.max_nontrivial_diff), _num(r.orbit_diff["period"])]
-        cells += [_num(r.orbit_diff["K_v"]), f"{r.wall:10.1f}"]
-        print(f"  {r.rung:<14} " + " ".join(f"{c:>10}" for c in cells))
-    return 0
-
-
-def _num(x: float | None) -> str:
-    return "-" if x is None else f"{x:.2e}"
-
-
 def add_floquet(sub: Subparsers) -> None:
     """Register ``floquet``."""
     fl = sub.add_parser("floquet", help="periodic orbit and labelled Floquet multipliers")
@@ -200,14 +167,3 @@ def add_floquet(sub: Subparsers) -> None:
     fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
     add_set_arg(fl)
     fl.set_defaults(func=cmd_floquet)
-
-
-def add_converge(sub: Subparsers) -> None:
-    """Register ``converge``."""
-    cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
-    add_case_or_speed(cv, default="B")
-    cv.add_argument("--png", help="convergence plot image")
-    cv.add_argument("--json", action="store_true", help="print one JSON object")
-    cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
-    add_set_arg(cv)
-    cv.set_defaults(func=cmd_converge)

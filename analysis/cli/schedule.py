@@ -1,5 +1,5 @@
 """``schedule``: a gain schedule in v_d with E0 following the forward kinetic energy, its orbits
-continued along it, their physical limits and MuJoCo (:mod:`analysis.schedule_design`)."""
+continued along it, their physical limits and MuJoCo (:mod:`mjhop.analysis.design.schedule`)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from analysis.cli._shared import Subparsers, speeds_arg
-from analysis.figures import check_figure_path
-from analysis.schedule_design import energy_schedule, mass, schedule_figure, schedule_orbits, verify
+from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.design.schedule import (
+    energy_schedule,
+    mass,
+    schedule_orbits,
+    verify_schedule,
+)
+from mjhop.analysis.figures.paper import check_figure_path
+from mjhop.analysis.figures.schedule import schedule_figure
 from mjhop.cli import finite_float, gains_file, positive_int
 from mjhop.files import check_output
 from mjhop.params import Gains, SettingError
@@ -95,7 +101,7 @@ def cmd_schedule(args: argparse.Namespace) -> int:
         schedule = energy_schedule(args.base, args.inner, args.nodes, args.extra_energy)
     points, ends = schedule_orbits(schedule, args.check)
     if not args.no_mujoco:
-        points = verify(points, args.workers)
+        points = verify_schedule(points, args.workers)
     doc = {
         "label": args.label,
         "plain": args.plain,

@@ -1,5 +1,5 @@
-"""``sweep`` (orbits and verdicts over a range of speeds, the stable range's edges) and
-``orbits`` (the gait table ``assets/orbits.json``)."""
+"""``mjhop-analyse sweep``: orbits and verdicts over a range of speeds, and the stable
+range's edges (:mod:`mjhop.analysis.floquet.sweep`)."""
 
 from __future__ import annotations
 
@@ -12,17 +12,14 @@ from typing import Any
 
 from tqdm import tqdm
 
-from analysis.cli._shared import MODELS, Subparsers, gains_only, model_names, speeds_arg
-from analysis.figures import check_figure_path, stability_diagram
-from analysis.gait_continuation import orbit_at
-from analysis.gait_family import Setting, build_map
-from analysis.gait_table import gait_table
-from analysis.monodromy import strides_on
-from analysis.poincare import PoincareMap
-from analysis.sweep import stable_range, sweep
+from mjhop.analysis.cli._shared import MODELS, Subparsers, model_names, speeds_arg
+from mjhop.analysis.continuation.branches import orbit_at
+from mjhop.analysis.continuation.family import Setting, build_map
+from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
+from mjhop.analysis.floquet.monodromy import strides_on
+from mjhop.analysis.floquet.sweep import stable_range, sweep
+from mjhop.analysis.maps.poincare import PoincareMap
 from mjhop.cli import add_set_arg, finite_float, positive_int
-from mjhop.gait import ORBITS_JSON
-from mjhop.params import Gains, apply_gains
 
 
 def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -101,19 +98,6 @@ def _print_sweep(name: str, model: dict[str, Any]) -> None:
         print(f"  stable range: {edges[0]:+.3f} .. {edges[1]:+.3f} m/s")
 
 
-def cmd_orbits(args: argparse.Namespace) -> int:
-    """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
-    gains_only(args, "orbits", "the gait table records gains, not springs")
-    table = gait_table(gains=apply_gains(Gains(), args.set), workers=args.workers)
-    if args.write:
-        table.write(args.out)
-        span = f"{table.v_d[0]:+.2f} .. {table.v_d[-1]:+.2f} m/s"
-        print(f"wrote {len(table.v_d)} orbits ({span}) to {args.out}")
-    else:
-        print(json.dumps(table.to_json(), indent=1))
-    return 0
-
-
 def add_sweep(sub: Subparsers) -> None:
     """Register ``sweep``."""
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
@@ -134,13 +118,3 @@ def add_sweep(sub: Subparsers) -> None:
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)
-
-
-def add_orbits(sub: Subparsers) -> None:
-    """Register ``orbits``."""
-    ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
-    ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
-    ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
-    ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
-    add_set_arg(ob)
-    ob.set_defaults(func=cmd_orbits)

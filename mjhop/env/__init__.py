@@ -85,7 +85,8 @@ float32, metres) or ``"human"`` (MuJoCo's passive viewer, paced to real time). `
 a display: on Linux without DISPLAY/WAYLAND_DISPLAY construction fails with a clear error and
 ``metadata["render_modes"]`` leaves it out (so ``check_env`` with render checks passes).
 :meth:`HopperEnv.render_segmentation` gives (height, width, 2) int32 (object id, object type).
-Off-screen frames come from :func:`mjhop.render.make_renderer` (importing :mod:`mjhop.render` at
+Off-screen frames come from :func:`mjhop.pictures.video.make_renderer` (importing
+:mod:`mjhop.pictures.video` at
 the first frame sets ``MUJOCO_GL=egl`` unless a backend was chosen). ``camera``: ``None``
 (default) tracks the hopper's CoM from the side; a name or id selects an MJCF camera (-1: free).
 """

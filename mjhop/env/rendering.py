@@ -1,4 +1,4 @@
-"""Frames of ``mjhop/Hopper-v0``: off-screen through :func:`mjhop.render.make_renderer`, or
+"""Frames of ``mjhop/Hopper-v0``: off-screen through :func:`mjhop.pictures.video.make_renderer`, or
 MuJoCo's passive viewer (``"human"``, paced to real time)."""
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class View:
 
     def _offscreen(self) -> mujoco.Renderer:
         if self._renderer is None:
-            from mjhop.render import make_renderer
+            from mjhop.pictures.video import make_renderer
 
             self._renderer = make_renderer(self.sim.model, self.width, self.height)
         self._renderer.update_scene(self.sim.data, camera=self.camera)

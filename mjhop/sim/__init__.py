@@ -36,9 +36,10 @@ so several simulators in one process never share state. Event policy (all times 
 
 The package: :mod:`~mjhop.sim.policy` (the thresholds above), :mod:`~mjhop.sim.records` (what a
 run reports), :mod:`~mjhop.sim.simulator` (:class:`Simulator`), :mod:`~mjhop.sim.sampler`
-(:class:`Sampler` and the stepping loop :func:`stepping`), :mod:`~mjhop.sim.core` (the
-:class:`~mjhop.sim.core.Core` interface and the C backend, ``mjhop/_core.c``),
-:mod:`~mjhop.sim.pycore` (the Python backend) and :mod:`~mjhop.sim.layout` (the structs and
+(:class:`Sampler` and the stepping loop :func:`stepping`), :mod:`~mjhop.sim.backends.core` (the
+:class:`~mjhop.sim.backends.core.Core` interface and the C backend, ``mjhop/sim/backends/_core.c``),
+:mod:`~mjhop.sim.backends.pycore` (the Python backend) and :mod:`~mjhop.sim.backends.layout` (the
+structs and
 codes both share).
 """
 

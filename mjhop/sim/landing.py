@@ -14,8 +14,9 @@ import numpy as np
 from mjhop.control import K_v_update, Phase, sigma
 from mjhop.params import Gains
 from mjhop.quantities import ROOT_BODY
-from mjhop.sim.core import Core
-from mjhop.sim.layout import HopConst, HopState
+from mjhop.sim.backends.core import Core
+from mjhop.sim.backends.layout import HopConst, HopState
+from mjhop.sim.backends.pycore import flagged
 from mjhop.sim.policy import (
     COLLAPSE_STRIDES,
     HIP_MIN_HEIGHT,
@@ -28,7 +29,6 @@ from mjhop.sim.policy import (
     STATE_SPEC,
     TOUCHDOWN_TARGET,
 )
-from mjhop.sim.pycore import flagged
 from mjhop.sim.records import Event, Fall, ImpactRecord, SimulationError, StrideRecord
 
 

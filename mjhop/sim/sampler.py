@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from mjhop.messages import plain
-from mjhop.sim.layout import HopSampler
+from mjhop.sim.backends.layout import HopSampler
 from mjhop.sim.records import Event
 
 if TYPE_CHECKING:

@@ -16,10 +16,10 @@ from mjhop import mjwarn, params
 from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.schedule import GainSchedule
-from mjhop.sim.core import Workspace
-from mjhop.sim.layout import HopConst, HopState
+from mjhop.sim.backends.core import Workspace
+from mjhop.sim.backends.layout import HopConst, HopState
+from mjhop.sim.backends.pycore import applied_torques
 from mjhop.sim.policy import RAMP_RATE
-from mjhop.sim.pycore import applied_torques
 
 
 class Settings:

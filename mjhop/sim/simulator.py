@@ -1,6 +1,6 @@
 """The simulator: settings, reset/save/restore, event landing, runs and the stride map (see
 :mod:`mjhop.sim` for the event policy). The per-step loop is its core's
-(:mod:`mjhop.sim.core`)."""
+(:mod:`mjhop.sim.backends.core`)."""
 
 from __future__ import annotations
 
@@ -13,14 +13,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjhop import _core, mjwarn
+from mjhop import mjwarn
 from mjhop.control import Phase
 from mjhop.messages import plain
 from mjhop.params import N_HAT, N_Q, Gains, HopperParams, load_model
 from mjhop.quantities import ROOT_BODY
-from mjhop.sim.core import CCore, Core, Workspace
+from mjhop.sim.backends import build as _core
+from mjhop.sim.backends.core import CCore, Core, Workspace
+from mjhop.sim.backends.layout import Code, HopConst, HopState
+from mjhop.sim.backends.pycore import PyCore, flagged
 from mjhop.sim.landing import EventLanding, RunState
-from mjhop.sim.layout import Code, HopConst, HopState
 from mjhop.sim.policy import (
     AIRBORNE_HEIGHT,
     CHECK_EVERY,
@@ -33,7 +35,6 @@ from mjhop.sim.policy import (
     SLIP_END_MARGIN,
     STATE_SPEC,
 )
-from mjhop.sim.pycore import PyCore, flagged
 from mjhop.sim.records import (
     Event,
     Fall,
@@ -66,7 +67,8 @@ class Simulator(Settings, EventLanding):
     ``Simulator(gains, v_d)`` loads ``assets/hopper.xml`` (or ``xml_path``; or a compiled
     ``model``, which is copied: the simulator changes its time step at events).
 
-    ``backend``: ``"c"`` runs the per-step loop in the compiled core (``mjhop/_core.c``),
+    ``backend``: ``"c"`` runs the per-step loop in the compiled core
+    (``mjhop/sim/backends/_core.c``),
     ``"python"`` runs it in Python with the control law of :mod:`mjhop.control` called between
     ``mj_step1`` and ``mj_step2``; both give bit-identical trajectories. ``"auto"`` (default)
     takes the C core where a C compiler is available.

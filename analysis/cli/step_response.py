@@ -1,0 +1,56 @@
+"""``mjhop-analyse step-response``: v_d step responses in MuJoCo
+(:mod:`mjhop.analysis.robustness.step_response`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from mjhop.analysis.cli._shared import Subparsers, gains_only
+from mjhop.analysis.figures.paper import check_figure_path
+from mjhop.analysis.figures.robustness import step_response_figure
+from mjhop.analysis.robustness import step_response
+from mjhop.analysis.robustness.step_response import step_responses
+from mjhop.cli import add_set_arg, gains_file
+from mjhop.params import Gains, apply_gains
+
+
+def compared_set(text: str) -> tuple[str, Gains]:
+    """argparse type of ``--compare LABEL=FILE``: a label and the gains of a gains file."""
+    label, sep, path = text.partition("=")
+    if not sep or not label or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LABEL=FILE (a gains file)")
+    gains = gains_file(path)
+    if not isinstance(gains, Gains):
+        raise argparse.ArgumentTypeError(f"{path}: a gain schedule; --compare takes one gain set")
+    return label, gains
+
+
+def cmd_step_response(args: argparse.Namespace) -> int:
+    """Run ``step-response``: the default gains, and the ``--gains``/``--set`` ones beside them."""
+    if args.png:
+        check_figure_path(args.png)
+    gains_only(args, "step-response", "the runs use the MJCF's springs")
+    sets = {"default": Gains()}
+    if args.set:
+        sets[args.label] = apply_gains(Gains(), args.set)
+    sets = step_response.with_compared(sets, args.compare)
+    docs = {label: step_responses(gains, args.feedforward) for label, gains in sets.items()}
+    if args.png:
+        step_response_figure(docs, args.png)
+    print(json.dumps(docs, indent=2) if args.json else step_response.step_table(docs))
+    return 0
+
+
+def add_step_response(sub: Subparsers) -> None:
+    """Register ``step-response``."""
+    st = sub.add_parser("step-response", help="v_d step responses in MuJoCo (defaults vs --gains)")
+    st.add_argument("--label", default="designed", help="name of the --gains/--set set")
+    st.add_argument("--png", help="image: speed per stride, one line per gain set")
+    st.add_argument("--json", action="store_true", help="print one JSON object")
+    st.add_argument("--compare", type=compared_set, action="append", default=[],
+                    metavar="LABEL=FILE", help="one more gains file (repeatable)")  # fmt: skip
+    st.add_argument("--feedforward", action="store_true",
+                    help="each set also with the K_v feed-forward at v_d changes")  # fmt: skip
+    add_set_arg(st)
+    st.set_defaults(func=cmd_step_response)

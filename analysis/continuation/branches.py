@@ -1,0 +1,268 @@
+"""Continuation of the gait: from a known orbit to any setting, and along any parameter.
+
+* :func:`known_orbit`: the nearest orbit that is known without search, the default-gain orbit at
+  v_d (clipped to the gait table's range) from ``assets/orbits.json`` if it fits the MJCF, else
+  the reference model's from the standing drop, Newton-corrected on the chosen model;
+* :func:`orbit_at`: the orbit at any setting by homotopy continuation from that known one
+  (every changed parameter moved linearly with theta from 0 to 1, the branch followed with
+  arclength steps and fold turning, the end corrected at theta = 1), not by settling from
+  the drop;
+* :func:`continue_gait`: the branch in one parameter from a start value, its bifurcations and,
+  at a flip, the period-2 branch (:func:`mjhop.analysis.continuation.bifurcation.diagram`).
+
+:func:`diagram_report` turns a diagram into the JSON the command line prints.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mjhop.analysis.continuation.bifurcation import Bifurcation, Diagram, diagram
+from mjhop.analysis.continuation.engine import (
+    Branch,
+    BranchEnd,
+    ContinuationSettings,
+    NotConverged,
+    Point,
+    branch,
+)
+from mjhop.analysis.continuation.engine import start as branch_start
+from mjhop.analysis.continuation.family import (
+    GaitFamily,
+    GaitPoint,
+    Path,
+    Setting,
+    build_map,
+    parameter_path,
+)
+from mjhop.analysis.floquet.orbit import NoOrbitError, periodic_orbit
+from mjhop.analysis.maps.poincare import CONTACT_COORDS
+from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.gait import load_gait
+from mjhop.params import SettingError
+from mjhop.schedule import GainSchedule
+
+#: ContinuationSettings of the homotopy from the known orbit (theta from 0 to 1).
+HOMOTOPY = ContinuationSettings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_scale=1.0, dp_max=0.5)
+
+
+def known_orbit(model: str, v_d: float, workers: int | None = 1) -> tuple[Setting, np.ndarray]:
+    """The default-gain setting nearest v_d with a known orbit, and that orbit's lift-off state
+    on ``model`` (see the module docstring)."""
+    table = load_gait()
+    if table is not None:
+        v_known = float(np.clip(v_d, table.v_d[0], table.v_d[-1]))
+        x0 = table.state(v_known)
+    else:
+        v_known = float(np.clip(v_d, -0.6, 0.6))
+        x0 = periodic_orbit(ReferenceMap.load(v_known)).x_hat
+    if model == "reference":
+        x0 = x0.copy()
+        x0[list(CONTACT_COORDS)] = 0.0
+    setting = Setting(v_known)
+    orbit = periodic_orbit(build_map(model, setting), x0, workers=workers)
+    return setting, orbit.x_hat
+
+
+def orbit_at(
+    model: str, target: Setting, workers: int | None = 1
+) -> tuple[np.ndarray, Point, GaitFamily]:
+    """The lift-off state of the orbit at ``target`` by homotopy from :func:`known_orbit`, with
+    the last point of the homotopy and its family (theta = 1 there). Raises NoOrbitError naming
+    why the homotopy ended elsewhere."""
+    known, x_known = known_orbit(model, target.v_d, workers)
+    return homotopy(model, known, x_known, target, workers, "default parameters")
+
+
+def homotopy(
+    model: str,
+    start: Setting,
+    x_start: np.ndarray,
+    target: Setting,
+    workers: int | None = 1,
+    start_name: str = "the start",
+) -> tuple[np.ndarray, Point, GaitFamily]:
+    """The orbit at ``target`` continued from the orbit ``x_start`` at ``start`` (every changed
+    parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it. Raises
+    NoOrbitError naming where the homotopy ended (``start_name`` says what the start was)."""
+    fam = GaitFamily(model, lambda theta: start.lerp(target, theta), x_start, workers=workers)
+    if target == start:  # nothing to move: the start's orbit is the one at theta = 1
+        return x_start, branch_start(fam, x_start[fam.idx], 1.0, 1.0, HOMOTOPY), fam
+    try:
+        br = branch(fam, x_start[fam.idx], 0.0, 1.0, HOMOTOPY)
+    except (BranchEnd, NotConverged) as exc:
+        raise NoOrbitError(target.v_d, "no orbit at the setting", str(exc)) from None
+    last = br.points[-1]
+    if last.p != 1.0:
+        turned = any(a.tangent[-1] * b.tangent[-1] < 0 for a, b in itertools.pairwise(br.points))
+        fold = f", turned back at a fold at theta ~ {max(q.p for q in br.points):.6g}"
+        raise NoOrbitError(
+            target.v_d,
+            f"the homotopy from the known orbit ({start_name} at v_d = {start.v_d:+g} "
+            f"m/s){fold if turned else ''} ended at theta = {last.p:.6g} of 1",
+            br.end,
+        )
+    return fam.embed(last.u), last, fam
+
+
+@dataclass(frozen=True)
+class Request:
+    """One continuation: ``model``, parameter ``name`` from ``p_from`` to ``p_to`` at ``base``
+    (the other parameters), with these settings; ``switch``: follow period-2 branches."""
+
+    model: str
+    name: str
+    p_from: float
+    p_to: float
+    base: Setting = field(default_factory=lambda: Setting(0.0))
+    settings: ContinuationSettings = field(default_factory=ContinuationSettings)
+    switch: bool = True
+    stop_at_friction: bool = False
+    workers: int | None = 1
+    #: a gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`)
+    schedule: GainSchedule | None = None
+
+    def path(self) -> Path:
+        """p -> the setting at parameter value p."""
+        if self.schedule is None:
+            return parameter_path(self.base, self.name)
+        if self.name != "v_d":
+            raise SettingError(f"a gain schedule follows v_d only; --param is {self.name}")
+        return scheduled_path(self.base, self.schedule)
+
+
+def scheduled_path(base: Setting, schedule: GainSchedule) -> Path:
+    """p -> ``base`` at v_d = p with the schedule's gains G(p) under ``base``'s own settings
+    (``--set`` wins, as everywhere: a gain set there stays fixed along the path): the schedule
+    is part of the map, so the family's F_p is the total derivative dP/dv_d = P_v + P_G dG/dv_d.
+    Outside the schedule's nodes the path is not defined (the family's map raises
+    OutsideDomain there, which ends a branch)."""
+    return lambda p: Setting(float(p), {**schedule.at(p).as_dict(), **base.values})
+
+
+def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> ContinuationSettings:
+    """Arclength steps for a parameter range: p scaled by the range, at most a tenth of it per
+    step; Newton to 1e-9 (the reference map is accurate to about 1e-12); bifurcations and ends
+    located to ``p_tol``."""
+    span = abs(p_to - p_from)
+    if not span > 0:
+        raise ValueError(f"--from and --to must differ, got {p_from:g} twice")
+    return ContinuationSettings(
+        ds=0.05,
+        ds_max=0.6,
+        ds_min=1e-5,
+        p_scale=span,
+        dp_max=span / 10,
+        tol=1e-9,
+        p_tol=p_tol,
+        fast_newton=6,
+    )
+
+
+def continue_gait(req: Request) -> Diagram:
+    """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
+    path = req.path()
+    x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers)
+    fam = GaitFamily(
+        req.model,
+        path,
+        x0,
+        workers=req.workers,
+        stop_at_friction=req.stop_at_friction,
+    )
+    main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
+    return diagram(fam, main, req.settings, switch=req.switch)
+
+
+def _mu(m: complex) -> dict[str, float]:
+    return {"re": m.real, "im": m.imag, "abs": abs(m)}
+
+
+def point_report(point: Point, period: int) -> dict[str, Any]:
+    """A branch point: p, the state, period, toe apex, friction, all multipliers, verdicts."""
+    data: GaitPoint = point.ev.data
+    fl = data.floquet
+    assert fl is not None
+    nontrivial = [m for m in fl.multipliers if m.label in ("controlled", "internal")]
+    return {
+        "p": point.p,
+        "period_strides": period,
+        "x_hat": [float(v) for v in data.x_hat],
+        "period": data.period,
+        "toe_apex": data.toe_apex,
+        "required_friction": data.required_friction,
+        "multipliers": [m.as_dict() for m in fl.multipliers],
+        "max_abs": max(abs(m.mu) for m in nontrivial),
+        "max_internal_abs": fl.max_internal_abs,
+        "internal_stable": fl.internal_stable,
+        "orbit_stable": fl.orbit_stable,
+        "newton_steps": point.newton_steps,
+    }
+
+
+def _bifurcation_report(bif: Bifurcation, period: int) -> dict[str, Any]:
+    return {**bif.as_dict(), "point": point_report(bif.point, period)}
+
+
+def branch_report(br: Branch, bifs: list[Bifurcation], parent: int | None) -> dict[str, Any]:
+    return {
+        "period_strides": br.period,
+        "parent_flip": parent,
+        "end": br.end,
+        "points": [point_report(pt, br.period) for pt in br.points],
+        "bifurcations": [_bifurcation_report(b, br.period) for b in bifs],
+    }
+
+
+def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
+    """The JSON of one continuation: what was asked, every parameter in effect at the start,
+    the branches with their points, bifurcations and ends, and the wall time."""
+    scheduled = {} if req.schedule is None else {"schedule": req.schedule.as_doc()["schedule"]}
+    return {
+        "model": req.model,
+        "param": req.name,
+        "from": req.p_from,
+        "to": req.p_to,
+        "parameters": req.path()(req.p_from).as_dict(),
+        **scheduled,
+        "branches": [
+            branch_report(br, bifs, parent)
+            for br, bifs, parent in zip(d.branches, d.bifurcations, d.parents, strict=True)
+        ],
+        "seconds": seconds,
+    }
+
+
+def run_request(req: Request) -> dict[str, Any]:
+    """One continuation and its report (the task a worker runs), with its CPU time
+    (``cpu_seconds``: on a shared machine the wall time ``seconds`` stretches); without an
+    orbit at the start, the report has ``error`` (why) and no branches."""
+    start, cpu = time.perf_counter(), time.process_time()
+    error: str | None = None
+    try:
+        d = continue_gait(req)
+    except (NoOrbitError, NotConverged, BranchEnd) as exc:
+        d, error = Diagram([], [], []), str(exc)
+    report = diagram_report(req, d, time.perf_counter() - start)
+    return {**report, "cpu_seconds": time.process_time() - cpu, "error": error}
+
+
+def run_requests(
+    reqs: Sequence[Request], workers: int | None = None, scheduler: str | None = None
+) -> list[dict[str, Any]]:
+    """The reports of ``reqs`` in order: in this process, or on ``workers`` local processes
+    or a Dask scheduler (:func:`mjhop.batch.executor`). Each task is a whole deterministic
+    continuation whose own finite differences run in its process, so the reports do not
+    depend on where they ran (but for ``seconds``)."""
+    if scheduler is None and workers in (None, 1):
+        return [run_request(r) for r in reqs]
+    from mjhop.batch import executor
+
+    with executor(workers, scheduler) as pool:
+        return list(pool.map(run_request, reqs))

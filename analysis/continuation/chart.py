@@ -1,0 +1,157 @@
+"""Two-parameter stability charts: boundary curves by continuation, over a coarse map of max |mu|.
+
+For each of the N_x values of x the gait is continued in y from y0 (the base setting's y, clipped
+to [y_LO, y_HI], where the known orbit is nearest) down to y_LO and up to y_HI
+(:func:`mjhop.analysis.continuation.branches.continue_gait`, no branch switching). Every
+bifurcation the
+test functions locate on that branch (to p_tol in y) is a point (x, y*) of a boundary curve
+(the curve of that codimension-one condition in the plane); the points of one kind, column by
+column in order along y, are joined into curves. The same branches give the shaded map: max
+|mu| of the nontrivial multipliers at the N_y grid values of y, interpolated along the branch
+between its two points that bracket y (NaN where the branch ended before y: no orbit found
+there, and in a column whose start has no orbit). The columns are independent tasks
+(:func:`mjhop.analysis.continuation.branches.run_requests`: local processes or a Dask cluster, the
+same
+numbers either way).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
+from mjhop.analysis.continuation.family import PARAMETERS, Setting
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A chart axis: parameter ``name`` at ``n`` values from ``lo`` to ``hi``."""
+
+    name: str
+    lo: float
+    hi: float
+    n: int
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.linspace(self.lo, self.hi, self.n)
+
+
+def parse_axis(text: str) -> Axis:
+    """``NAME:LO:HI:N`` -> Axis, or a ValueError saying what is wrong."""
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise ValueError(f"axis must be NAME:LO:HI:N, got {text!r}")
+    name = parts[0]
+    if name not in PARAMETERS:
+        raise ValueError(f"unknown parameter {name!r} in {text!r}; known: {', '.join(PARAMETERS)}")
+    try:
+        lo, hi, n = float(parts[1]), float(parts[2]), int(parts[3])
+    except ValueError:
+        raise ValueError(f"axis must be NAME:LO:HI:N with numbers, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi or n < 2:
+        raise ValueError(f"axis needs finite LO < HI and N >= 2, got {text!r}")
+    return Axis(name, lo, hi, n)
+
+
+def column_requests(
+    model: str, x: Axis, y: Axis, base: Setting, p_tol: float = 1e-6
+) -> list[list[Request]]:
+    """Per value of x, the continuations in y from y0 (the setting's y clipped to [LO, HI]:
+    the known orbit is nearest there) to LO and to HI (one of them if y0 is an end)."""
+    y0 = float(np.clip(base.get(y.name), y.lo, y.hi))
+    columns = []
+    for v in x.values:
+        at = base.with_(x.name, float(v))
+        ends = [e for e in (y.lo, y.hi) if e != y0]
+        columns.append(
+            [
+                Request(model, y.name, y0, e, at, default_settings(y0, e, p_tol), switch=False)
+                for e in ends
+            ]
+        )
+    return columns
+
+
+def merge_column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
+    """One column's branch from LO to HI (the part towards LO reversed, then the part towards
+    HI) and why it ended at each side; None if no part has an orbit."""
+    parts = [r["branches"][0] for r in reports if r["branches"]]
+    ends = "; ".join(r["error"] or r["branches"][0]["end"] for r in reports)
+    if not parts:
+        return None, ends
+    if len(parts) == 2:
+        down, up = (
+            parts if parts[0]["points"][-1]["p"] < parts[1]["points"][-1]["p"] else parts[::-1]
+        )
+        points = down["points"][::-1] + up["points"][1:]
+        bifs = down["bifurcations"][::-1] + up["bifurcations"]
+        return {"points": points, "bifurcations": bifs}, ends
+    one = parts[0]
+    if one["points"][-1]["p"] < one["points"][0]["p"]:
+        return {"points": one["points"][::-1], "bifurcations": one["bifurcations"][::-1]}, ends
+    return one, ends
+
+
+def on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
+    """max |mu| at the grid values, interpolated between the first two branch points that
+    bracket each (NaN where none do)."""
+    out = np.full(len(grid), np.nan)
+    for j, g in enumerate(grid):
+        for a, b in zip(points, points[1:]):
+            if min(a["p"], b["p"]) <= g <= max(a["p"], b["p"]):
+                w = 0.0 if b["p"] == a["p"] else (g - a["p"]) / (b["p"] - a["p"])
+                out[j] = a["max_abs"] + w * (b["max_abs"] - a["max_abs"])
+                break
+    if len(points) == 1 and points[0]["p"] == grid[0]:
+        out[0] = points[0]["max_abs"]
+    return out
+
+
+def chart(
+    model: str,
+    x: Axis,
+    y: Axis,
+    base: Setting,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    p_tol: float = 1e-6,
+) -> dict[str, Any]:
+    """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
+    (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
+    [x, y, re mu, im mu] rows) and why each column's branch ended."""
+    columns = column_requests(model, x, y, base, p_tol)
+    flat = run_requests([r for col in columns for r in col], workers, scheduler)
+    reports, k = [], 0
+    for col in columns:
+        reports.append(flat[k : k + len(col)])
+        k += len(col)
+    merged = [merge_column(reps) for reps in reports]
+    mains = [m for m, _ in merged]
+    grid = np.array([on_grid(b["points"] if b else [], y.values) for b in mains]).T
+    curves: dict[str, list[list[list[float | None]]]] = {}
+    for xv, main in zip(x.values, mains, strict=True):
+        seen: dict[str, int] = {}
+        for bif in main["bifurcations"] if main else []:
+            name, mu = bif["name"], bif["multiplier"]
+            k = seen[name] = seen.get(name, -1) + 1
+            row = [float(xv), bif["p"]] + ([mu["re"], mu["im"]] if mu else [None, None])
+            lines = curves.setdefault(name, [])
+            lines += [[] for _ in range(k + 1 - len(lines))]
+            lines[k].append(row)
+    return {
+        "model": model,
+        "x": {"name": x.name, "values": x.values.tolist()},
+        "y": {"name": y.name, "values": y.values.tolist()},
+        "parameters": base.as_dict(),
+        "max_abs": [[None if math.isnan(v) else float(v) for v in row] for row in grid],
+        "boundaries": curves,
+        "ends": [ends for _, ends in merged],
+        "seconds": sum(rep["seconds"] for rep in flat),
+        "cpu_seconds": sum(rep["cpu_seconds"] for rep in flat),
+    }

@@ -1,0 +1,9 @@
+"""Controller design on the analysis: gain sets and gain schedules in v_d.
+
+* :mod:`~mjhop.analysis.design.gains`: the gains that minimise the worst nontrivial multiplier
+  or the gait sensitivity norm over a speed range (:class:`Designer`, :func:`optimise`,
+  :func:`verify_candidate`);
+* :mod:`~mjhop.analysis.design.schedule`: a schedule with E0 following the forward kinetic
+  energy, its orbits continued along it (:func:`energy_schedule`, :func:`schedule_orbits`,
+  :func:`verify_schedule`).
+"""

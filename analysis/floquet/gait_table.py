@@ -1,0 +1,58 @@
+"""Compute the gait table ``assets/orbits.json`` (read by :mod:`mjhop.gait`).
+
+The MuJoCo simulator's periodic orbits for the default gains on a speed grid over
+:data:`mjhop.params.SUPPORTED_SPEEDS`, each continued from its neighbour, each lift-off state
+shifted along x_A so that x_G = 0 there (x_A is cyclic, so this is the same orbit). The orbits
+are continued outwards from 0 m/s (:func:`mjhop.analysis.floquet.sweep.outwards`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mjhop.analysis.floquet.orbit import Orbit, periodic_orbit
+from mjhop.analysis.floquet.sweep import outwards
+from mjhop.analysis.maps.mujoco import MuJoCoMap
+from mjhop.gait import GaitTable, mjcf_sha256
+from mjhop.params import SUPPORTED_SPEEDS, Gains, com_offset_x
+
+#: Grid spacing of the table (m/s).
+STEP = 0.05
+
+
+def default_speeds() -> np.ndarray:
+    """The grid over the supported range, both ends included."""
+    lo, hi = SUPPORTED_SPEEDS
+    n = int(round((hi - lo) / STEP)) + 1
+    return np.linspace(lo, hi, n)
+
+
+def gait_table(
+    speeds: np.ndarray | None = None,
+    gains: Gains | None = None,
+    workers: int | None = None,
+    progress: Callable[[Orbit], None] | None = None,
+) -> GaitTable:
+    """The table for ``speeds`` (default :func:`default_speeds`); orbits continued in order."""
+    gains = gains or Gains()
+    speeds = default_speeds() if speeds is None else np.asarray(speeds, dtype=float)
+
+    def step(v_d: float, x0: np.ndarray | None) -> tuple[Orbit, Orbit]:
+        orbit = periodic_orbit(MuJoCoMap(gains, v_d), x0, workers=workers)
+        if progress is not None:
+            progress(orbit)
+        return orbit, orbit
+
+    orbits = [orbit for _, orbit in outwards(speeds, step)]
+    params = MuJoCoMap(gains, 0.0).params
+    states = np.array([o.x_hat for o in orbits])
+    states[:, 0] = [-com_offset_x(params, x[:6]) for x in states]
+    return GaitTable(
+        v_d=np.array([o.v_d for o in orbits]),
+        x_hat=states,
+        period=np.array([o.info.period for o in orbits]),
+        mjcf_sha256=mjcf_sha256(),
+        gains=gains.as_dict(),
+    )

@@ -1,0 +1,167 @@
+"""The relative periodic orbit of a lift-off Poincaré map, by Newton shooting (Sec. 3.2).
+
+x_A is cyclic (the dynamics and the controller see only x_A - x_G and Pi_A about A), so the gait
+is periodic modulo a shift of x_A: P(x*) = x* + s e_xA. x_A is held fixed (the translation
+phase); its equation only defines the shift s = P(x)_xA - x_A. The unknowns are the map's
+``fd_coords`` other than x_A: for the rigid models the nine other section coordinates (the four
+angles, their rates, K_v), whose z_A, xdot_A, zdot_A are zero on the section; for soft contact,
+which lifts off with the tiptoe slightly pressed in and moving, those three as well. The
+equations are their entries of P(x) - x; the lift-off condition (the phase along the orbit)
+holds automatically, since P maps onto the section. The Jacobian, (DP - I) on the unknowns, is
+regular as long as no nontrivial multiplier is 1 (P_sigma = 0 makes the K_v direction neutral:
+singular).
+
+The start is a settled state: the map iterated from ``x0`` (default: the standing drop) until
+the stride-to-stride change is small (0.1 suffices for the paper's cases; if Newton fails from
+there, settling continues).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjhop.analysis.floquet.monodromy import Monodromy, default_method, linearize
+from mjhop.analysis.maps.poincare import (
+    CONTACT_COORDS,
+    X_A,
+    PoincareMap,
+    StrideError,
+    StrideInfo,
+)
+from mjhop.params import standing_drop
+
+
+class NoOrbitError(RuntimeError):
+    """No periodic orbit was found; the message names v_d and the reason."""
+
+    def __init__(self, v_d: float, reason: str, detail: str = "") -> None:
+        message = f"no periodic orbit at v_d = {v_d:+g} m/s: {reason}"
+        super().__init__(message + (f": {detail}" if detail else ""))
+        self.v_d = v_d
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A lift-off state x_hat of the relative periodic orbit: P(x_hat) = x_hat + shift e_xA.
+
+    residual: max |P(x_hat) - x_hat - shift e_xA| over all 13 coordinates; info: its stride;
+    mono: DP at x_hat where Newton computed it there (the saltation method), else None.
+    """
+
+    v_d: float
+    x_hat: np.ndarray
+    shift: float
+    info: StrideInfo
+    residual: float
+    newton_steps: int
+    settle_hops: int
+    mono: Monodromy | None = None
+
+
+def _residual(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
+    """P(x) - x - shift e_xA with the shift that zeroes its x_A entry."""
+    r = x_next - x
+    r[X_A] = 0.0
+    return r
+
+
+def settle(
+    pmap: PoincareMap, x0: np.ndarray, settle_tol: float, max_hops: int
+) -> tuple[np.ndarray, int]:
+    """Iterate the map from x0 until max |P(x) - x| (x_A excluded) <= settle_tol."""
+    x = np.asarray(x0, dtype=float)
+    for hop in range(1, max_hops + 1):
+        x_next, _ = pmap(x)
+        change = np.abs(_residual(x, x_next)).max()
+        x = x_next
+        if change <= settle_tol:
+            return x, hop
+    return x, max_hops
+
+
+def periodic_orbit(
+    pmap: PoincareMap,
+    x0: np.ndarray | None = None,
+    *,
+    method: str | None = None,
+    tol: float = 1e-9,
+    max_newton: int = 8,
+    settle_tols: tuple[float, ...] = (0.1, 1e-3),
+    max_hops: int = 300,
+    workers: int | None = None,
+) -> Orbit:
+    """Newton shooting for the relative periodic orbit of ``pmap`` (see the module docstring).
+
+    The map is iterated from ``x0`` (default: the standing drop) until its stride-to-stride
+    change is below ``settle_tols[0]``; if Newton fails from there, settling continues to the
+    next tolerance and Newton is tried again. ``method`` is the DP Newton uses ("saltation" or
+    "fd"; default: the best ``pmap`` supports). Raises :class:`NoOrbitError` if the hopper falls,
+    a stride is ill-posed, or Newton diverges or has not reached ``tol`` in ``max_newton`` steps.
+    """
+    method = method or default_method(pmap)
+    x = standing_drop(pmap.params) if x0 is None else np.asarray(x0, dtype=float)
+    hops = 0
+    try:
+        for k, settle_tol in enumerate(settle_tols):
+            x, n = settle(pmap, x, settle_tol, max_hops - hops)
+            hops += n
+            try:
+                return _newton(pmap, x, hops, method, tol, max_newton, workers)
+            except NoOrbitError:
+                if k == len(settle_tols) - 1:
+                    raise
+    except StrideError as exc:
+        raise NoOrbitError(pmap.v_d, exc.reason, exc.detail) from None
+    raise ValueError("settle_tols must not be empty")
+
+
+def _newton(
+    pmap: PoincareMap,
+    x: np.ndarray,
+    hops: int,
+    method: str,
+    tol: float,
+    max_newton: int,
+    workers: int | None,
+) -> Orbit:
+    """Newton on the map's ``fd_coords`` but x_A (the nine section coordinates for rigid
+    contact; twelve for soft contact, whose lift-off leaves z_A, xdot_A, zdot_A free); the
+    others are taken from the image. DP is refreshed at every step where it is cheap (the
+    saltation method costs about two strides), else only when the residual shrinks less than
+    tenfold (a chord step otherwise: finite differences cost 21 or more strides)."""
+    idx = [j for j in pmap.fd_coords if j != X_A]
+    rest = [j for j in CONTACT_COORDS if j not in idx]
+    cheap = method == "saltation"
+
+    mono: Monodromy | None = None
+
+    def newton_matrix(x: np.ndarray) -> tuple[np.ndarray, StrideInfo, np.ndarray]:
+        nonlocal mono
+        x_next, info, mono = linearize(pmap, x, method, workers)
+        return x_next, info, (mono.DP - np.eye(len(x)))[np.ix_(idx, idx)]
+
+    x_next, info, J = newton_matrix(x)
+    r = first = float(np.abs(_residual(x, x_next)).max())
+    for step in range(1, max_newton + 1):
+        x = x.copy()
+        x[idx] -= np.linalg.solve(J, _residual(x, x_next)[idx])
+        x[rest] = x_next[rest]
+        r_old = r
+        if cheap:
+            x_next, info, J = newton_matrix(x)
+        else:
+            x_next, info = pmap(x)
+        r = float(np.abs(_residual(x, x_next)).max())
+        if r <= tol:
+            at_x = mono if cheap else None
+            return Orbit(pmap.v_d, x, float(x_next[X_A] - x[X_A]), info, r, step, hops, at_x)
+        if not np.isfinite(r) or r > 1e3 * first:
+            raise NoOrbitError(pmap.v_d, "Newton diverged", f"residual {r:.3g} after {step} steps")
+        if not cheap and r > 0.1 * r_old:
+            J = newton_matrix(x)[2]
+    raise NoOrbitError(
+        pmap.v_d, f"no convergence after {max_newton} Newton steps", f"residual {r:.3g}"
+    )

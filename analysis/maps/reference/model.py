@@ -1,0 +1,64 @@
+"""The rigid-contact reference model as a Poincaré map: :class:`ReferenceMap`.
+
+The lift-off-to-lift-off stride of :mod:`~mjhop.analysis.maps.reference.hybrid` (eqs. 2-9,
+18-25) behind the :class:`~mjhop.analysis.maps.poincare.PoincareMap` protocol, with its DP by
+the variational equations and saltation matrices of
+:mod:`~mjhop.analysis.maps.reference.variational` (eqs. 26-27).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from functools import partial
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from mjhop.analysis.maps.poincare import SECTION_COORDS, StrideInfo
+from mjhop.analysis.maps.reference import dynamics as dy
+from mjhop.analysis.maps.reference.hybrid import Fields, Tolerances, stride
+from mjhop.analysis.maps.reference.variational import Linearization, linearize
+from mjhop.params import Gains, HopperParams, load_model
+
+
+@dataclass(frozen=True)
+class ReferenceMap:
+    """The rigid-contact reference model as a :class:`mjhop.analysis.maps.poincare.PoincareMap`.
+
+    Calling it on a lift-off state x_hat gives the next lift-off state and the stride's
+    :class:`StrideInfo`; ``fields`` are its vector fields (23)-(24).
+    """
+
+    params: HopperParams
+    gains: Gains
+    v_d: float
+    tol: Tolerances = Tolerances()
+    ground_height: float = 0.0
+    fd_coords: ClassVar[tuple[int, ...]] = SECTION_COORDS
+    fields: Fields = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        rc = dy.RodChain.from_params(self.params)
+        fields = Fields(rc, self.gains, self.v_d, ground=self.ground_height)
+        object.__setattr__(self, "fields", fields)
+
+    @classmethod
+    def load(
+        cls, v_d: float, gains: Gains | None = None, xml_path: str | Path | None = None
+    ) -> ReferenceMap:
+        """The model with the parameters of the MJCF (default: the package's hopper.xml)."""
+        return cls(HopperParams.from_model(load_model(xml_path)), gains or Gains(), v_d)
+
+    def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
+        rec = stride(self.fields, x_hat, self.tol)
+        return rec.x_next, rec.info
+
+    def with_gains(self, gains: Gains) -> ReferenceMap:
+        return replace(self, gains=gains)
+
+    @property
+    def linearize(self) -> Callable[[np.ndarray], Linearization]:
+        """The stride with DP by variational equations and saltation matrices (eqs. 26-27)."""
+        return partial(linearize, self)

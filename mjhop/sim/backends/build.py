@@ -1,0 +1,103 @@
+"""Build and load the C stepping core (``_core.c``) with ctypes.
+
+The core is compiled with the header of :mod:`mjhop.sim.backends.layout` (its structs and stepping
+codes), once per (source, header, MuJoCo version) against the headers and the
+``libmujoco`` that ship in the ``mujoco`` wheel, into a cache directory (``$MJHOP_CACHE``, else
+``$XDG_CACHE_HOME/mjhop``, else ``~/.cache/mjhop``), written under a temporary name and renamed,
+so concurrent worker processes never load a half-written library. Without a C compiler
+:func:`load` returns ``None`` and the simulator uses its Python backend (same numbers, slower).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from functools import cache
+from importlib.resources import as_file, files
+from pathlib import Path
+
+import mujoco
+
+from mjhop.sim.backends import layout
+
+#: The C source, package data of ``mjhop`` (compiled from where it is installed).
+SOURCE = files("mjhop.sim.backends").joinpath("_core.c")
+
+
+def _include_and_lib() -> tuple[Path, Path]:
+    root = Path(mujoco.__file__).resolve().parent
+    libs = sorted(root.glob("libmujoco.so*")) + sorted(root.glob("libmujoco*.dylib"))
+    if not libs:
+        raise FileNotFoundError(f"no libmujoco in {root}")
+    return root / "include", libs[0]
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get("MJHOP_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "mjhop"
+
+
+def _build(target: Path) -> None:
+    include, lib = _include_and_lib()
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise FileNotFoundError("no C compiler (cc/gcc) on PATH")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.part")
+    os.close(fd)
+    try:
+        with as_file(SOURCE) as source, tempfile.TemporaryDirectory() as gen:
+            Path(gen, "_core_layout.h").write_text(layout.header())
+            cmd = [
+                cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", f"-I{include}", f"-I{gen}",
+                str(source), "-o", tmp, str(lib), f"-Wl,-rpath,{lib.parent}",
+            ]  # fmt: skip
+            subprocess.run(cmd, check=True, capture_output=True, text=True)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+@cache
+def load() -> ctypes.CDLL | None:
+    """The compiled core, building it if needed; ``None`` if it cannot be built here."""
+    if os.environ.get("MJHOP_BACKEND") == "python":
+        return None
+    text = SOURCE.read_bytes() + layout.header().encode() + mujoco.__version__.encode()
+    key = hashlib.sha256(text).hexdigest()[:16]
+    target = _cache_dir() / f"core-{key}.so"
+    try:
+        if not target.exists():
+            _build(target)
+        lib = ctypes.CDLL(str(target))
+    except subprocess.CalledProcessError as exc:
+        warnings.warn(
+            f"mjhop: building the C core failed, using Python:\n{exc.stderr}", stacklevel=2
+        )
+        return None
+    except OSError:
+        return None
+    layout.check(lib)
+    p, dp, st = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(layout.HopState)
+    const = ctypes.POINTER(layout.HopConst)
+    lib.hop_advance.argtypes = [p, p, const, st, dp, dp, dp, ctypes.c_double, ctypes.c_long, p]
+    lib.hop_advance.restype = ctypes.c_int
+    lib.hop_sample_due.argtypes = [p]
+    lib.hop_sample_due.restype = None
+    lib.hop_rigid_normal_force.argtypes = [p, p]
+    lib.hop_rigid_normal_force.restype = ctypes.c_double
+    lib.hop_force_here.argtypes = [p, p, const, st]
+    lib.hop_force_here.restype = ctypes.c_double
+    for name in ("hop_controlled_step", "hop_torques"):
+        getattr(lib, name).argtypes = [p, p, const, st]
+        getattr(lib, name).restype = None
+    return lib
