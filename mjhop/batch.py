@@ -3,7 +3,7 @@
 Every run is ``hops`` strides at its v_d with its gains, from the standing drop or on the
 periodic gait (``start``), logged by :func:`mjhop.runlog.record_run`. The runs go to a
 ``concurrent.futures``-style executor: local worker processes
-(:class:`~concurrent.futures.ProcessPoolExecutor`, spawn) by default, or a Dask cluster
+(:mod:`mjhop.pool`) by default, or a Dask cluster
 (``dask.distributed``, the optional extra ``dask``) through its ``Client.get_executor``; both
 through the same code path. The MJCF is read once and shipped with every task, so remote
 workers need no file. Runs are deterministic and independent, so the results do not depend on
@@ -25,16 +25,13 @@ exists (its row is read back from the file).
 from __future__ import annotations
 
 import concurrent.futures as cf
-import contextlib
 import csv
 import hashlib
 import io
 import itertools
 import json
-import multiprocessing
-import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +52,7 @@ from mjhop.params import (
     split_setting,
     spring_settings,
 )
+from mjhop.pool import executor
 from mjhop.runlog import read_summary, record_run
 from mjhop.runlog.reader import flatten
 from mjhop.runlog.schema import GAINS_META, RESULT_META, RUN_META, json_clean
@@ -237,34 +235,6 @@ def _resumed_row(spec: RunSpec, path: Path, settings: BatchSettings) -> dict[str
         )
     result = meta[RESULT_META]
     return _row(spec, result["result"], result["wall_time"], None)
-
-
-# ---------------------------------------------------------------------------- executors
-@contextlib.contextmanager
-def executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[cf.Executor]:
-    """Local worker processes (default: one per core), or the Dask cluster at ``scheduler``."""
-    if scheduler is None:
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if n < 1:
-            raise BatchError(f"--workers {n} must be at least 1")
-        pool = cf.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))
-        with pool:
-            yield pool
-        return
-    try:
-        from distributed import Client
-    except ImportError:
-        raise BatchError("--scheduler needs dask.distributed: pip install 'mjhop[dask]'") from None
-    try:
-        client = Client(scheduler, timeout="10s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise BatchError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
-    try:
-        pool = client.get_executor()
-        with pool:
-            yield pool
-    finally:
-        client.close()
 
 
 # ---------------------------------------------------------------------------- the batch

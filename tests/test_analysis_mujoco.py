@@ -4,6 +4,7 @@ the finite-difference step study, worker independence, the speed range and the g
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -19,13 +20,14 @@ from margins import assert_within
 
 from mjhop.analysis.floquet.compare import ModelResult, compare, solve
 from mjhop.analysis.floquet.ladder import ladder
-from mjhop.analysis.floquet.monodromy import map_many, monodromy
+from mjhop.analysis.floquet.monodromy import monodromy
 from mjhop.analysis.floquet.multipliers import analyse
 from mjhop.analysis.floquet.sweep import evaluate
 from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.gait import ORBITS_JSON, GaitError, GaitTable, load_gait
 from mjhop.params import CASES, SUPPORTED_SPEEDS, Gains
+from mjhop.pool import map_ordered
 from mjhop.speeds import parse_speeds
 
 
@@ -190,11 +192,13 @@ def test_floquet_both_json_reports_the_matched_difference() -> None:
 
 
 def _children(pid: int) -> set[int]:
+    """Every descendant of ``pid`` (the pool's workers are the forkserver's children)."""
     try:
         text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
     except OSError:
         return set()
-    return {int(c) for c in text.split()}
+    children = {int(c) for c in text.split()}
+    return children.union(*(_children(c) for c in children))
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to see the worker processes")
@@ -225,8 +229,8 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
     )
     workers: set[int] = set()
     deadline = time.monotonic() + 120
-    while not workers and time.monotonic() < deadline and proc.poll() is None:
-        workers = _children(proc.pid)
+    while len(workers) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        workers = _children(proc.pid)  # the forkserver, and the pool's workers under it
         time.sleep(0.05)
     assert workers, "the sweep never started its worker processes"
     time.sleep(1.0)
@@ -235,32 +239,32 @@ def test_ctrl_c_during_a_sweep_stops_the_workers_and_writes_nothing(tmp_path: Pa
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []  # no PNG, no partial file
-    time.sleep(0.5)
-    assert all(not Path(f"/proc/{w}").exists() for w in workers)
+    deadline = time.monotonic() + 10  # they exit once they see the caller gone
+    while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers), workers
 
 
-_interrupt_next_fork = [False]
+def _sleep_then(x: float) -> float:
+    time.sleep(x)
+    return x
 
 
-def _sigint_before_fork() -> None:
-    if _interrupt_next_fork[0]:
-        _interrupt_next_fork[0] = False
-        os.kill(os.getpid(), signal.SIGINT)
-
-
-def test_a_ctrl_c_while_the_pool_forks_its_workers_still_interrupts() -> None:
-    """A SIGINT that lands while map_many's pool forks (here sent from an at-fork hook, as a
-    Ctrl-C on a loaded machine can) must not be lost in Python's at-fork hooks: the map stops.
+def test_a_ctrl_c_during_a_pool_map_stops_it_and_its_workers() -> None:
+    """A SIGINT while map_many's pool works (the workers ignore it; the caller cancels what
+    has not started and shuts the pool down) ends in KeyboardInterrupt with no worker left.
     Another thread is alive, as after a Dask run, and may be the one the kernel signals."""
-    os.register_at_fork(before=_sigint_before_fork)  # stays registered, disarmed once it fired
     done = threading.Event()
     other = threading.Thread(target=done.wait)
     other.start()
-    _interrupt_next_fork[0] = True
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    before = set(multiprocessing.active_children())
     try:
         with pytest.raises(KeyboardInterrupt):
-            map_many(np.abs, [np.ones(3)] * 4, workers=2)
+            map_ordered(_sleep_then, [0.5] * 40, workers=2)
     finally:
+        timer.cancel()
         done.set()
         other.join()
-    assert not _interrupt_next_fork[0]  # the hook did fire: a fork happened
+    assert set(multiprocessing.active_children()) <= before

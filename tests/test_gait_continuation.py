@@ -29,12 +29,11 @@ from mjhop.analysis.continuation.branches import (
 from mjhop.analysis.continuation.chart import merge_column, on_grid, parse_axis
 from mjhop.analysis.continuation.engine import branch, point_at
 from mjhop.analysis.continuation.family import GaitFamily, Setting, build_map, parameter_path
-from mjhop.analysis.floquet.monodromy import monodromy, strides_on
+from mjhop.analysis.floquet.monodromy import monodromy
 from mjhop.analysis.floquet.multipliers import analyse, match
 from mjhop.analysis.floquet.orbit import periodic_orbit
 from mjhop.analysis.floquet.sweep import sweep
 from mjhop.analysis.maps.poincare import X_A
-from mjhop.batch import executor
 from mjhop.params import (
     MODEL_XML,
     HopperParams,
@@ -44,6 +43,7 @@ from mjhop.params import (
     patch_mjcf,
     patch_model,
 )
+from mjhop.pool import Workers, executor
 
 TIGHT = 1e-11
 
@@ -130,11 +130,11 @@ def _without_seconds(reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k not in ("seconds", "cpu_seconds")} for r in reports]
 
 
-def _sweep_rows() -> list[dict[str, Any]]:
+def _sweep_rows(workers: Workers = 1) -> list[dict[str, Any]]:
     def map_at(v: float) -> Any:
         return build_map("reference", Setting(v))
 
-    return [r.as_dict() for r in sweep(map_at, [0.0, 0.1], workers=1)[0]]
+    return [r.as_dict() for r in sweep(map_at, [0.0, 0.1], workers=workers)[0]]
 
 
 def test_continuation_and_sweep_do_not_depend_on_workers_or_a_dask_cluster() -> None:
@@ -150,8 +150,8 @@ def test_continuation_and_sweep_do_not_depend_on_workers_or_a_dask_cluster() -> 
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         dask = run_requests(reqs, scheduler=cluster.scheduler_address)
-        with executor(None, cluster.scheduler_address) as pool, strides_on(pool):
-            rows_dask = _sweep_rows()
+        with executor(None, cluster.scheduler_address) as pool:
+            rows_dask = _sweep_rows(pool)
     want = json.dumps(_without_seconds(here))
     assert json.dumps(_without_seconds(two)) == want
     assert json.dumps(_without_seconds(dask)) == want
@@ -243,7 +243,7 @@ def test_continue_and_chart_run_at_the_speed_or_case_given(
     monkeypatch: pytest.MonkeyPatch, command: list[str], runner: str, target: list[str], v_d: float
 ) -> None:
     """``--case`` has a default (B); ``--speed`` must win over it, not be ignored."""
-    from mjhop.analysis.cli import continuation, main
+    from mjhop.analysis.cli import chart, continuation, main
 
     seen: list[float] = []
 
@@ -252,6 +252,6 @@ def test_continue_and_chart_run_at_the_speed_or_case_given(
         seen.append(setting.v_d)
         raise KeyboardInterrupt  # the command stops here: exit status 130
 
-    monkeypatch.setattr(continuation, runner, stop)
+    monkeypatch.setattr(continuation if runner == "run_requests" else chart, runner, stop)
     assert main([*command, *target]) == 130
     assert seen == [v_d]

@@ -21,7 +21,11 @@ ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 SETUPTOOLS = PYPROJECT["tool"]["setuptools"]
 #: The packages that carry data, and their directories in the source tree.
-DATA_PACKAGES = {"mjhop": "mjhop", "mjhop.assets": "assets"}
+DATA_PACKAGES = {
+    "mjhop": "mjhop",
+    "mjhop.sim.backends": "mjhop/sim/backends",
+    "mjhop.assets": "assets",
+}
 
 
 def data_files(directory: str) -> list[str]:
@@ -30,11 +34,17 @@ def data_files(directory: str) -> list[str]:
 
 
 def test_every_python_package_of_the_source_tree_is_declared() -> None:
-    """A package missing from ``[tool.setuptools] packages`` is left out of the wheel."""
+    """A package missing from ``[tool.setuptools] packages`` is left out of the wheel; the
+    top-level analysis/ is the package mjhop.analysis (``package-dir``), nothing else."""
+    assert SETUPTOOLS["package-dir"]["mjhop.analysis"] == "analysis"
+    assert (ROOT / "mjhop" / "analysis").resolve() == ROOT / "analysis"  # the source tree's link
     found = {
         ".".join(p.parent.relative_to(ROOT).parts)
-        for top in ("mjhop", "analysis")
-        for p in (ROOT / top).rglob("__init__.py")
+        for p in (ROOT / "mjhop").rglob("__init__.py")
+        if p.parent.relative_to(ROOT).parts[:2] != ("mjhop", "analysis")
+    } | {
+        ".".join(("mjhop", *p.parent.relative_to(ROOT).parts))
+        for p in (ROOT / "analysis").rglob("__init__.py")
     }
     assert found <= set(SETUPTOOLS["packages"]), sorted(found - set(SETUPTOOLS["packages"]))
 
@@ -64,7 +74,7 @@ def test_importlib_resources_finds_each_data_file_with_the_source_bytes(
 def test_the_model_the_gait_table_and_the_c_source_resolve_through_importlib() -> None:
     assert MODEL_XML == asset("hopper.xml") and MODEL_XML.is_file()
     assert ORBITS_JSON == asset("orbits.json") and ORBITS_JSON.is_file()
-    assert _core.SOURCE == files("mjhop").joinpath("_core.c")
+    assert _core.SOURCE == files("mjhop.sim.backends").joinpath("_core.c")
 
 
 def test_a_dev_checkout_writes_the_gait_table_into_the_source_tree() -> None:

@@ -4,10 +4,8 @@ range's edges (:mod:`mjhop.analysis.floquet.sweep`)."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
-from collections.abc import Iterator
 from typing import Any
 
 from tqdm import tqdm
@@ -16,13 +14,13 @@ from mjhop.analysis.cli._shared import MODELS, Subparsers, model_names, speeds_a
 from mjhop.analysis.continuation.branches import orbit_at
 from mjhop.analysis.continuation.family import Setting, build_map
 from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
-from mjhop.analysis.floquet.monodromy import strides_on
 from mjhop.analysis.floquet.sweep import stable_range, sweep
 from mjhop.analysis.maps.poincare import PoincareMap
 from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.pool import Workers, executor
 
 
-def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
+def _sweep_model(name: str, args: argparse.Namespace, workers: Workers) -> dict[str, Any]:
     """One model's sweep with a progress bar, and its stable range."""
 
     def map_at(v: float) -> PoincareMap:
@@ -31,35 +29,26 @@ def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
     x_start = None
     if args.set:  # the first orbit by continuation from the nearest known one
         v0 = min((float(v) for v in args.speeds), key=abs)
-        x_start = orbit_at(name, Setting(v0, args.set), args.workers)[0]
+        x_start = orbit_at(name, Setting(v0, args.set), workers)[0]
     desc = f"sweep {name}"
     with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
-        rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update(), x_start)
-    edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
+        rows, orbits = sweep(map_at, args.speeds, workers, lambda _: bar.update(), x_start)
+    edges = stable_range(map_at, rows, orbits, args.edge_tol, workers)
     return {
         "rows": [r.as_dict() for r in rows],
         "stable_range": None if edges is None else list(edges),
     }
 
 
-@contextlib.contextmanager
-def _strides_on(scheduler: str | None) -> Iterator[None]:
-    """The finite-difference strides on the Dask scheduler, if one is given."""
-    if scheduler is None:
-        yield
-        return
-    from mjhop.batch import executor
-
-    with executor(None, scheduler) as pool, strides_on(pool):
-        yield
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
     if args.png:
         check_figure_path(args.png)
-    with _strides_on(args.scheduler):
-        models = {name: _sweep_model(name, args) for name in model_names(args.model)}
+    if args.scheduler is None:
+        models = {name: _sweep_model(name, args, args.workers) for name in model_names(args.model)}
+    else:  # every finite-difference stride on the cluster
+        with executor(None, args.scheduler) as pool:
+            models = {name: _sweep_model(name, args, pool) for name in model_names(args.model)}
     parameters = {k: v for k, v in Setting(0.0, args.set).as_dict().items() if k != "v_d"}
     doc = {"parameters": parameters, "models": models}
     if args.png:

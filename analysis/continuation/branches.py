@@ -46,13 +46,14 @@ from mjhop.analysis.maps.poincare import CONTACT_COORDS
 from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.gait import load_gait
 from mjhop.params import SettingError
+from mjhop.pool import Workers, executor, map_ordered
 from mjhop.schedule import GainSchedule
 
 #: ContinuationSettings of the homotopy from the known orbit (theta from 0 to 1).
 HOMOTOPY = ContinuationSettings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_scale=1.0, dp_max=0.5)
 
 
-def known_orbit(model: str, v_d: float, workers: int | None = 1) -> tuple[Setting, np.ndarray]:
+def known_orbit(model: str, v_d: float, workers: Workers = 1) -> tuple[Setting, np.ndarray]:
     """The default-gain setting nearest v_d with a known orbit, and that orbit's lift-off state
     on ``model`` (see the module docstring)."""
     table = load_gait()
@@ -71,7 +72,7 @@ def known_orbit(model: str, v_d: float, workers: int | None = 1) -> tuple[Settin
 
 
 def orbit_at(
-    model: str, target: Setting, workers: int | None = 1
+    model: str, target: Setting, workers: Workers = 1
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The lift-off state of the orbit at ``target`` by homotopy from :func:`known_orbit`, with
     the last point of the homotopy and its family (theta = 1 there). Raises NoOrbitError naming
@@ -85,7 +86,7 @@ def homotopy(
     start: Setting,
     x_start: np.ndarray,
     target: Setting,
-    workers: int | None = 1,
+    workers: Workers = 1,
     start_name: str = "the start",
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The orbit at ``target`` continued from the orbit ``x_start`` at ``start`` (every changed
@@ -124,7 +125,7 @@ class Request:
     settings: ContinuationSettings = field(default_factory=ContinuationSettings)
     switch: bool = True
     stop_at_friction: bool = False
-    workers: int | None = 1
+    workers: Workers = 1
     #: a gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`)
     schedule: GainSchedule | None = None
 
@@ -254,15 +255,15 @@ def run_request(req: Request) -> dict[str, Any]:
 
 
 def run_requests(
-    reqs: Sequence[Request], workers: int | None = None, scheduler: str | None = None
+    reqs: Sequence[Request], workers: Workers = None, scheduler: str | None = None
 ) -> list[dict[str, Any]]:
     """The reports of ``reqs`` in order: in this process, or on ``workers`` local processes
-    or a Dask scheduler (:func:`mjhop.batch.executor`). Each task is a whole deterministic
+    or a Dask scheduler (:func:`mjhop.pool.executor`). Each task is a whole deterministic
     continuation whose own finite differences run in its process, so the reports do not
     depend on where they ran (but for ``seconds``)."""
     if scheduler is None and workers in (None, 1):
         return [run_request(r) for r in reqs]
-    from mjhop.batch import executor
-
-    with executor(workers, scheduler) as pool:
-        return list(pool.map(run_request, reqs))
+    if scheduler is None:
+        return map_ordered(run_request, reqs, workers)
+    with executor(None, scheduler) as pool:
+        return map_ordered(run_request, reqs, pool)

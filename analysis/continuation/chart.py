@@ -26,6 +26,7 @@ import numpy as np
 
 from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
 from mjhop.analysis.continuation.family import PARAMETERS, Setting
+from mjhop.pool import Workers
 
 
 @dataclass(frozen=True)
@@ -118,7 +119,7 @@ def chart(
     x: Axis,
     y: Axis,
     base: Setting,
-    workers: int | None = None,
+    workers: Workers = None,
     scheduler: str | None = None,
     p_tol: float = 1e-6,
 ) -> dict[str, Any]:

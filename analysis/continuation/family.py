@@ -54,6 +54,7 @@ from mjhop.params import (
     load_model,
     spring_settings,
 )
+from mjhop.pool import Workers
 
 MODEL_NAMES = ("reference", "mujoco")
 #: What a continuation may vary: the target speed or any settable gain or spring parameter.
@@ -174,7 +175,7 @@ class GaitFamily:
         path: Path,
         template: np.ndarray,
         iterations: int = 1,
-        workers: int | None = 1,
+        workers: Workers = 1,
         stop_at_friction: bool = False,
     ) -> None:
         self.model = model

@@ -48,6 +48,7 @@ from mjhop.analysis.floquet.orbit import NoOrbitError, periodic_orbit
 from mjhop.analysis.robustness import gsn
 from mjhop.messages import plain
 from mjhop.params import GAIN_NAMES, Gains, SettingError
+from mjhop.pool import Workers
 
 #: The names of x_hat's coordinates (eq. 23), for eigenvectors.
 STATE_NAMES = ("x_A", "z_A", "th1", "th12", "th23", "th_r", "xdot_A", "zdot_A", "th1dot",
@@ -378,7 +379,7 @@ class Verified:
                 "failure": self.failure or None}  # fmt: skip
 
 
-def verify_candidate(candidate: Candidate, workers: int | None = None) -> list[Verified]:
+def verify_candidate(candidate: Candidate, workers: Workers = None) -> list[Verified]:
     """The candidate on MuJoCo at every speed: Newton shooting on the FD map from the reference
     orbit (MuJoCo's soft contact lands it within ~1e-4), its FD monodromy and multipliers."""
     rows = []

@@ -40,6 +40,7 @@ from mjhop.analysis.floquet.monodromy import linearize
 from mjhop.analysis.floquet.multipliers import analyse
 from mjhop.analysis.floquet.orbit import NoOrbitError, periodic_orbit
 from mjhop.params import Gains, HopperParams, SettingError, load_model
+from mjhop.pool import Workers
 from mjhop.schedule import GainSchedule
 
 
@@ -127,7 +128,7 @@ def schedule_orbits(
 
 
 def verify_schedule(
-    points: Sequence[ScheduledPoint], workers: int | None = None
+    points: Sequence[ScheduledPoint], workers: Workers = None
 ) -> list[ScheduledPoint]:
     """Each point on MuJoCo (as :func:`mjhop.analysis.design.gains.verify_candidate`): Newton
     shooting on the FD map

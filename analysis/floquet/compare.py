@@ -18,6 +18,7 @@ from mjhop.analysis.floquet.monodromy import Monodromy, default_method, monodrom
 from mjhop.analysis.floquet.multipliers import Floquet, Multiplier, analyse, match
 from mjhop.analysis.floquet.orbit import Orbit, periodic_orbit
 from mjhop.analysis.maps.poincare import K_V, PoincareMap
+from mjhop.pool import Workers
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class Comparison:
 def solve(
     pmap: PoincareMap,
     x0: np.ndarray | None = None,
-    workers: int | None = None,
+    workers: Workers = None,
     method: str | None = None,
 ) -> ModelResult:
     """Orbit (from x0, default the standing drop) and Floquet analysis of ``pmap``."""

@@ -17,6 +17,7 @@ from mjhop.analysis.floquet.sweep import outwards
 from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.gait import GaitTable, mjcf_sha256
 from mjhop.params import SUPPORTED_SPEEDS, Gains, com_offset_x
+from mjhop.pool import Workers
 
 #: Grid spacing of the table (m/s).
 STEP = 0.05
@@ -32,7 +33,7 @@ def default_speeds() -> np.ndarray:
 def gait_table(
     speeds: np.ndarray | None = None,
     gains: Gains | None = None,
-    workers: int | None = None,
+    workers: Workers = None,
     progress: Callable[[Orbit], None] | None = None,
 ) -> GaitTable:
     """The table for ``speeds`` (default :func:`default_speeds`); orbits continued in order."""

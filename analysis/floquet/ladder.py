@@ -22,6 +22,7 @@ from mjhop.analysis.maps.ideal import IdealMap
 from mjhop.analysis.maps.mujoco import Contact, MuJoCoMap
 from mjhop.analysis.maps.reference.model import ReferenceMap
 from mjhop.params import Gains
+from mjhop.pool import Workers
 
 #: Stiffness factors of the soft rungs over the default contact.
 FACTORS = (1.0, 4.0, 16.0)
@@ -51,7 +52,7 @@ def ladder(
     v_d: float,
     gains: Gains | None = None,
     factors: tuple[float, ...] = FACTORS,
-    workers: int | None = None,
+    workers: Workers = None,
     x0: np.ndarray | None = None,
 ) -> list[Rung]:
     """Solve every rung at v_d and compare it with the reference model (its orbit found from

@@ -24,12 +24,7 @@ dDP/dP_sigma = -e_Kv grad sigma^T exactly; "fd" takes grad sigma from the same s
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
 import time
-from collections.abc import Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
@@ -38,6 +33,7 @@ import numpy as np
 
 from mjhop.analysis.maps.poincare import CONTACT_COORDS, K_V, PoincareMap, StrideInfo
 from mjhop.params import N_HAT
+from mjhop.pool import Workers, map_ordered
 
 if TYPE_CHECKING:
     from mjhop.analysis.floquet.orbit import Orbit
@@ -64,66 +60,12 @@ def _stride(pmap: PoincareMap, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInf
     return pmap(x_hat)
 
 
-_EXECUTOR: list[Executor] = []
-
-
-@contextlib.contextmanager
-def strides_on(executor: Executor) -> Iterator[None]:
-    """Within the block, :func:`map_many` sends the strides to ``executor`` (e.g. a Dask
-    cluster's, :func:`mjhop.batch.executor`) whatever ``workers`` says; results come back in
-    order, so the numbers are the same."""
-    _EXECUTOR.append(executor)
-    try:
-        yield
-    finally:
-        _EXECUTOR.pop()
-
-
 def map_many(
-    pmap: PoincareMap, states: list[np.ndarray], workers: int | None = None
+    pmap: PoincareMap, states: list[np.ndarray], workers: Workers = None
 ) -> list[tuple[np.ndarray, StrideInfo]]:
-    """pmap on each state, in order: on the executor of :func:`strides_on` if one is set, else
-    in-process for one worker, else in a process pool.
-
-    Ctrl-C: the workers ignore SIGINT (killed mid-task they can leave the pool hanging); the
-    caller's KeyboardInterrupt cancels the strides not started, lets the running ones finish
-    (a stride takes milliseconds) and shuts the workers down before it propagates."""
-    if _EXECUTOR:
-        return list(_EXECUTOR[-1].map(partial(_stride, pmap), states))
-    if workers == 1:
-        return [pmap(x) for x in states]
-    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
-        try:
-            with _sigint_deferred():  # map submits every stride at once: the workers fork here
-                results = pool.map(partial(_stride, pmap), states)
-            return list(results)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-
-
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-@contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Defer a Ctrl-C while the pool forks: one whose handler runs inside an at-fork hook
-    (logging's) is printed and dropped by Python. Noted here instead, it is re-raised after.
-    Only the main thread runs Python's signal handlers, so only there can one be dropped."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught and callable(previous):
-        previous(signal.SIGINT, None)  # the default handler raises KeyboardInterrupt
-    elif caught and previous == signal.SIG_DFL:
-        signal.raise_signal(signal.SIGINT)
+    """pmap on each state, in order, on ``workers`` (:func:`mjhop.pool.map_ordered`: an
+    executor passed in, a number of local processes, or 1 for this process)."""
+    return map_ordered(partial(_stride, pmap), states, workers)
 
 
 #: Step scale of z_A, xdot_A, zdot_A (perturbed for soft contact only): at a soft lift-off they
@@ -143,7 +85,7 @@ Stride = tuple[np.ndarray, StrideInfo]
 
 
 def _fd(
-    pmap: PoincareMap, x_hat: np.ndarray, eps: float, workers: int | None, center: bool
+    pmap: PoincareMap, x_hat: np.ndarray, eps: float, workers: Workers, center: bool
 ) -> tuple[Stride | None, np.ndarray, np.ndarray]:
     """(P(x_hat) if ``center``, DP, grad sigma) by central differences."""
     h = fd_steps(x_hat, eps)
@@ -171,7 +113,7 @@ def default_method(pmap: PoincareMap) -> str:
 
 
 def _derivatives(
-    pmap: PoincareMap, x_hat: np.ndarray, method: str, workers: int | None, eps: float, center: bool
+    pmap: PoincareMap, x_hat: np.ndarray, method: str, workers: Workers, eps: float, center: bool
 ) -> tuple[Stride | None, Monodromy]:
     start = time.perf_counter()
     x_hat = np.asarray(x_hat, dtype=float)
@@ -193,7 +135,7 @@ def linearize(
     pmap: PoincareMap,
     x_hat: np.ndarray,
     method: str = "fd",
-    workers: int | None = None,
+    workers: Workers = None,
     eps: float = FD_EPS,
 ) -> tuple[np.ndarray, StrideInfo, Monodromy]:
     """P(x_hat), its stride and DP at x_hat by ``method`` ("saltation" or "fd")."""
@@ -206,7 +148,7 @@ def monodromy(
     pmap: PoincareMap,
     orbit: Orbit,
     method: str = "saltation",
-    workers: int | None = None,
+    workers: Workers = None,
     eps: float = FD_EPS,
 ) -> Monodromy:
     """DP at the orbit's lift-off state by ``method``: "saltation", or "fd" (2 x 10 strides)."""

@@ -31,6 +31,7 @@ from mjhop.analysis.maps.poincare import (
     StrideInfo,
 )
 from mjhop.params import standing_drop
+from mjhop.pool import Workers
 
 
 class NoOrbitError(RuntimeError):
@@ -91,7 +92,7 @@ def periodic_orbit(
     max_newton: int = 8,
     settle_tols: tuple[float, ...] = (0.1, 1e-3),
     max_hops: int = 300,
-    workers: int | None = None,
+    workers: Workers = None,
 ) -> Orbit:
     """Newton shooting for the relative periodic orbit of ``pmap`` (see the module docstring).
 
@@ -125,7 +126,7 @@ def _newton(
     method: str,
     tol: float,
     max_newton: int,
-    workers: int | None,
+    workers: Workers,
 ) -> Orbit:
     """Newton on the map's ``fd_coords`` but x_A (the nine section coordinates for rigid
     contact; twelve for soft contact, whose lift-off leaves z_A, xdot_A, zdot_A free); the

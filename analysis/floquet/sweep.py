@@ -22,6 +22,7 @@ from mjhop.analysis.floquet.monodromy import monodromy
 from mjhop.analysis.floquet.multipliers import analyse
 from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit, periodic_orbit
 from mjhop.analysis.maps.poincare import PoincareMap
+from mjhop.pool import Workers
 
 MapAt = Callable[[float], PoincareMap]
 
@@ -44,7 +45,7 @@ class SweepRow:
 
 
 def evaluate(
-    map_at: MapAt, v_d: float, x0: np.ndarray | None, workers: int | None
+    map_at: MapAt, v_d: float, x0: np.ndarray | None, workers: Workers
 ) -> tuple[SweepRow, Orbit | None]:
     """The sweep row at v_d (orbit from x0, monodromy by the map's default method)."""
     pmap = map_at(v_d)
@@ -96,7 +97,7 @@ def outwards(
 def sweep(
     map_at: MapAt,
     speeds: Iterable[float],
-    workers: int | None = None,
+    workers: Workers = None,
     progress: Callable[[SweepRow], None] | None = None,
     x_start: np.ndarray | None = None,
 ) -> tuple[list[SweepRow], dict[float, Orbit]]:
@@ -120,7 +121,7 @@ def stable_range(
     rows: list[SweepRow],
     orbits: dict[float, Orbit],
     edge_tol: float = 0.02,
-    workers: int | None = None,
+    workers: Workers = None,
 ) -> tuple[float, float] | None:
     """The stable interval around the sweep's stable speeds, edges bisected to ``edge_tol``.
 
@@ -147,7 +148,7 @@ def _bisect_edge(
     bad: float,
     orbits: dict[float, Orbit],
     edge_tol: float,
-    workers: int | None,
+    workers: Workers,
 ) -> float:
     """The last stable speed from ``good`` towards ``bad``, within edge_tol."""
     x_good = orbits[good].x_hat

@@ -42,9 +42,9 @@ from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.reference import dynamics as dy
 from mjhop.analysis.maps.reference.model import ReferenceMap
 from mjhop.analysis.robustness import gsn
-from mjhop.batch import executor
 from mjhop.gait import load_gait
 from mjhop.params import SUPPORTED_SPEEDS, Gains
+from mjhop.pool import Workers, map_ordered
 from mjhop.sim import Event, Simulator, StrideRecord
 
 #: The stride (counted from the disturbed one, 0) from which the gait must be back, and how
@@ -279,16 +279,12 @@ def basin(
     samples: int = BASIN_SAMPLES,
     scale: float = BASIN_SCALE,
     seed: int = 0,
-    workers: int | None = None,
+    workers: Workers = None,
 ) -> dict[str, Any]:
     """The fraction of perturbed starts (:func:`basin_starts`) that return; in a process pool
     of ``workers`` (results in order: the same for any number of workers)."""
     starts = basin_starts(gait, samples, scale, seed)
-    if workers == 1:
-        rows = [_basin_sample(gait, s) for s in starts]
-    else:
-        with executor(workers) as pool:
-            rows = list(pool.map(partial(_basin_sample, gait), starts))
+    rows = map_ordered(partial(_basin_sample, gait), starts, workers)
     ok = [r[0] is None for r in rows]
     kinds = Counter(r[0].split(":")[0] for r in rows if r[0] is not None)
     return {
