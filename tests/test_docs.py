@@ -1,0 +1,137 @@
+"""The README and the documentation pages: length, links, and the numbers typed in the README
+against the JSON results under docs/ that produced them."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import re
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+README = ROOT / "README.md"
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _module(path: Path) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _json(name: str) -> Any:
+    return json.loads((DOCS / name).read_text(encoding="utf-8"))
+
+
+def _pages() -> list[Path]:
+    return [README, ROOT / "CHANGELOG.md", *sorted(DOCS.rglob("*.md"))]
+
+
+def test_readme_is_short() -> None:
+    assert len(README.read_text(encoding="utf-8").splitlines()) <= 200
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page: Path) -> None:
+    text = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.S)
+    broken = []
+    for target in LINK.findall(text):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue
+        path = target.split("#")[0]
+        if not (page.parent / path).exists():
+            broken.append(target)
+    assert not broken, f"{page.name}: {broken}"
+
+
+def _fmt(value: float, spec: str) -> str:
+    return format(value, spec)
+
+
+def test_readme_numbers_match_their_json() -> None:
+    """Every result typed in the README, formatted from the JSON that holds it."""
+    readme = README.read_text(encoding="utf-8")
+    floquet = _json("floquet.json")["cases"]
+    pair = floquet["A"]["matched"][0]
+    assert pair["reference"]["label"] == "controlled"
+    ref, mj = pair["reference"], pair["mujoco"]
+    nsb = [
+        b for b in _json("continuation_vd.json")["bifurcations"] if b["name"] == "neimark-sacker"
+    ]
+    design = _json("design.json")
+    expected = [
+        f"{ref['re']:.4f} ± {ref['im']:.4f}i",
+        f"{mj['re']:.4f} ± {mj['im']:.4f}i",
+        *(f"{b['p']:+.6f}".lstrip("+") for b in nsb),
+        f"from {design['J_before']:.4f} to\n  {design['J_after']:.4f}",
+        f"{_json('robustness_A.json')['survival']['step_down']['value'] * 1000:.1f} mm step down",
+        f"{_json('robustness_A_mfpt.json')['mfpt']['mfpt']:.1f} strides",
+    ]
+    missing = [text for text in expected if text not in readme]
+    assert not missing, missing
+    assert len(nsb) == 2
+    assert all(c["max_nontrivial_diff"] < 0.007 for c in floquet.values())
+    assert all(c["models"][m]["internal_stable"] for c in floquet.values() for m in c["models"])
+    # "stable from -0.66 to +0.67 m/s": the Neimark-Sacker points, rounded
+    assert sorted(round(b["p"], 2) for b in nsb) == [-0.66, 0.67]
+
+
+def test_schedule_headline_range() -> None:
+    """The README's -2.0 .. +1.2 m/s: stable on both models at every checked speed there."""
+    points = [p for p in _json("design_schedule.json")["points"] if -2.0 <= p["v_d"] <= 1.2]
+    assert min(p["v_d"] for p in points) == -2.0 and max(p["v_d"] for p in points) == 1.2
+    assert all(p["reference_worst"] < 1 and p["mujoco_worst"] < 1 for p in points)
+
+
+def test_event_policy_table_matches_the_module() -> None:
+    from mjhop.sim import policy
+
+    text = (DOCS / "simulator.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `([A-Z_]+)` \| ([-0-9.e]+)", text, flags=re.M)
+    assert len(rows) >= 12
+    for name, value in rows:
+        assert math.isclose(getattr(policy, name), float(value)), name
+
+
+def test_json_table_renders_from_a_mapping(tmp_path: Path) -> None:
+    jsontable = _module(DOCS / "_ext" / "jsontable.py")
+    (tmp_path / "r.json").write_text(
+        json.dumps({"table": {"a/b": {"outcomes": {"fall: x": 3}, "n": 0.12345}, "c": {"n": None}}})
+    )
+    (tmp_path / "s.json").write_text(json.dumps({"table": {"a/b": {"n": 2}, "c": {"n": 5}}}))
+    rows = jsontable.build_rows(tmp_path, ["r.json", "s=s.json"], rows="table", join="@index")
+    columns = jsontable.parse_columns(
+        ["key | {@key}", "x | {outcomes.'fall: x'}", "n | {n*100:.1f} %", "s | {$s.n}"]
+    )
+    cells = jsontable.table_cells(rows, columns, "-")
+    assert cells == [["a/b", "3", "12.3 %", "2"], ["c", "-", "-", "5"]]
+    with pytest.raises(jsontable.JsonTableError):
+        jsontable.table_cells(rows, jsontable.parse_columns(["typo | {nn}"]), "-")
+
+
+@pytest.mark.slow
+def test_regenerated_results_match_the_committed_json() -> None:
+    """docs/floquet.json and docs/continuation_vd.json against fresh runs (about 1 min)."""
+    regenerate = _module(DOCS / "regenerate.py")
+
+    def close(a: Any, b: Any) -> bool:
+        if isinstance(a, dict):
+            return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
+        if isinstance(a, list):
+            return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b))
+        if isinstance(a, float) and isinstance(b, float):
+            return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
+        return a == b
+
+    assert close(regenerate.floquet(), _json("floquet.json"))
+    assert close(regenerate.continuation(), _json("continuation_vd.json"))
