@@ -135,3 +135,23 @@ def test_regenerated_results_match_the_committed_json() -> None:
 
     assert close(regenerate.floquet(), _json("floquet.json"))
     assert close(regenerate.continuation(), _json("continuation_vd.json"))
+
+
+def test_random_action_outcomes_add_up() -> None:
+    """docs/env.md says the table's outcomes are all of a row's episodes."""
+    for row in _json("robustness.json")["table"].values():
+        assert sum(row["outcomes"].values()) == row["episodes"]
+
+
+def test_api_reference_covers_every_module() -> None:
+    documented: set[str] = set()
+    for page in (DOCS / "api").glob("*.md"):
+        documented |= set(re.findall(r"```\{automodule\} (\S+)", page.read_text(encoding="utf-8")))
+    modules = set()
+    for folder, package in (("mjhop", "mjhop"), ("analysis", "mjhop.analysis")):
+        for path in (ROOT / folder).rglob("*.py"):
+            parts = [p for p in path.relative_to(ROOT / folder).with_suffix("").parts]
+            if folder == "mjhop" and parts[0] == "analysis" or parts[-1] in ("__main__", "_shared"):
+                continue
+            modules.add(".".join([package, *(p for p in parts if p != "__init__")]))
+    assert modules - documented == set()
