@@ -45,7 +45,7 @@ N_HAT = 2 * N_Q + 1
 #: to +0.6625 on both models, edges bisected to 0.02 m/s) rounded inwards to
 #: 0.05 m/s. Beyond it the controlled multiplier leaves the unit circle (|mu| 1.02 at +-0.7);
 #: towards its ends it nears 1 (0.96 at -0.6), so the speed loop converges slowly there.
-#: tests/test_analysis_mujoco.py keeps this and the sweep consistent.
+#: tests/analysis/floquet/test_floquet_mujoco.py keeps this and the sweep consistent.
 SUPPORTED_SPEEDS = (-0.65, 0.65)
 
 

@@ -7,7 +7,7 @@ context=...)`` calls it inside. The public ``foxglove.Channel`` puts each channe
 process-wide registry that closing does not empty (15 kB per log, schemas included, in a batch
 worker that writes thousands), and its ``log`` dispatches on the message type (1 us per
 message); the typed ``foxglove.channels.*Channel`` take a ``context=`` but carry only the
-SDK's own schemas. ``tests/test_runlog.py`` checks this module against the installed SDK.
+SDK's own schemas. ``tests/runlog/test_runlog.py`` checks this module against the installed SDK.
 """
 
 from __future__ import annotations

@@ -137,7 +137,7 @@ def test_modal_speeds_bound_the_speed_error_and_name_each_floor() -> None:
     assert np.cos(0.2) * modes[0]["amplitude"] <= envelope <= modes[0]["amplitude"] * (1 + 1e-9)
 
 
-GSN_FILE = str(Path(__file__).resolve().parents[1] / "assets" / "gains_gsn.json")
+GSN_FILE = str(Path(__file__).resolve().parents[2] / "assets" / "gains_gsn.json")
 
 
 @pytest.mark.parametrize(

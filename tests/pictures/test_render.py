@@ -218,7 +218,7 @@ def test_cli_render_and_plot_write_their_files(
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-DESIGNED = Path(__file__).resolve().parents[1] / "assets" / "gains_designed.json"
+DESIGNED = Path(__file__).resolve().parents[2] / "assets" / "gains_designed.json"
 
 
 def test_simulate_runs_the_strides_of_the_given_gains() -> None:
