@@ -270,7 +270,7 @@ def test_liftoff_is_where_the_eq9_contact_force_vanishes(backend: str) -> None:
     assert sim.phase is Phase.FLIGHT
     state = sim.save().mj_state
     sim.ev.phase = int(Phase.STANCE)  # evaluate with the stance torques, as the detector does
-    assert sim._force_after(state, 0.0) <= 0.0 < sim._force_after(state, -1e-9)
+    assert sim.landing.force_after(state, 0.0) <= 0.0 < sim.landing.force_after(state, -1e-9)
 
 
 def test_stride_map_is_continuous_where_liftoff_crosses_a_step_boundary() -> None:

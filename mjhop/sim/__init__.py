@@ -35,7 +35,10 @@ so several simulators in one process never share state. Event policy (all times 
   fallback that the paper's controller on its own never takes).
 
 The package: :mod:`~mjhop.sim.policy` (the thresholds above), :mod:`~mjhop.sim.records` (what a
-run reports), :mod:`~mjhop.sim.simulator` (:class:`Simulator`), :mod:`~mjhop.sim.sampler`
+run reports), :mod:`~mjhop.sim.simulator` (:class:`Simulator`, which owns a core, a
+:class:`~mjhop.sim.settings.SimSettings` and a :class:`~mjhop.sim.landing.Landing`),
+:mod:`~mjhop.sim.settings` (what may change between advances), :mod:`~mjhop.sim.landing` (the
+event landing), :mod:`~mjhop.sim.sampler`
 (:class:`Sampler` and the stepping loop :func:`stepping`), :mod:`~mjhop.sim.backends.core` (the
 :class:`~mjhop.sim.backends.core.Core` interface and the C backend, ``mjhop/sim/backends/_core.c``),
 :mod:`~mjhop.sim.backends.pycore` (the Python backend) and :mod:`~mjhop.sim.backends.layout` (the

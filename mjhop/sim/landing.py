@@ -1,21 +1,20 @@
-"""Event landing for :class:`~mjhop.sim.Simulator`: the touchdown and lift-off steps shortened
-onto the events (F2G, eq. 4; G2F, eqs. 7-9), the stride records closed at lift-off with the
-K_v update (eqs. 18, 22), and the fall checks (see :mod:`mjhop.sim` for the policy)."""
+"""Event landing for :class:`~mjhop.sim.Simulator` (:class:`Landing`, a part the simulator
+owns): the touchdown and lift-off steps shortened onto the events (F2G, eq. 4; G2F, eqs. 7-9),
+the stride records closed at lift-off with the K_v update (eqs. 18, 22), and the fall checks
+(see :mod:`mjhop.sim` for the policy)."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from mjhop.control import K_v_update, Phase, sigma
-from mjhop.params import Gains
 from mjhop.quantities import ROOT_BODY
-from mjhop.sim.backends.core import Core
-from mjhop.sim.backends.layout import HopConst, HopState
+from mjhop.sim.backends.core import Core, Workspace
+from mjhop.sim.backends.layout import Code
 from mjhop.sim.backends.pycore import flagged
 from mjhop.sim.policy import (
     COLLAPSE_STRIDES,
@@ -23,13 +22,12 @@ from mjhop.sim.policy import (
     LIFTOFF_BISECTIONS,
     MIN_PERIOD,
     OMEGA_MAX,
-    RAMP_GAIN,
-    RAMP_SNAP,
     SLIP_END_MARGIN,
     STATE_SPEC,
     TOUCHDOWN_TARGET,
 )
 from mjhop.sim.records import Event, Fall, ImpactRecord, SimulationError, StrideRecord
+from mjhop.sim.settings import SimSettings
 
 
 @dataclass
@@ -46,51 +44,85 @@ class RunState:
     n_short: int = 0
 
 
-class EventLanding:
-    """The event-landing part of :class:`~mjhop.sim.Simulator` (which sets up these
-    attributes)."""
+class Landing:
+    """The event landing of one simulator, on its ``workspace`` with its ``core`` (steps of
+    length up to ``dt``): lands the events the core stops at, closes the strides with the K_v
+    update at the v_d and gains of ``settings`` (whose ramp then takes its step), and records a
+    fall in :attr:`run_state` (the text of a MuJoCo instability from ``warnings``, the list
+    the simulator's steps collect MuJoCo's warnings in)."""
 
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    core: Core
-    ev: HopState
-    run_state: RunState
-    dt: float
-    gains: Gains
-    v_d: float
-    v_target: float
-    last_stride: StrideRecord | None
-    last_impact: ImpactRecord | None
-    mujoco_warnings: list[str]
-    _const: HopConst
-    _bufs: np.ndarray
-    _ring: np.ndarray
-    _v_d: float
-    _ramp_rate: float
-    _move_v_d: Callable[[float], None]
+    def __init__(
+        self,
+        workspace: Workspace,
+        core: Core,
+        dt: float,
+        settings: SimSettings,
+        warnings: list[str],
+    ) -> None:
+        self._ws = workspace
+        self._core = core
+        self._dt = dt
+        self._settings = settings
+        self._warnings = warnings
+        self.run_state = RunState()
+        self.last_stride: StrideRecord | None = None
+        self.last_impact: ImpactRecord | None = None
+
+    def start(self, x_G: float) -> None:
+        """A run starts at a lift-off with the CoM at x_G (the reference of sigma, eq. 18)."""
+        self.run_state = RunState(x_G_prev_liftoff=x_G)
+        self.last_stride = None
+        self.last_impact = None
+
+    def land(self, code: Code) -> Event | None:
+        """Land the event a stepping loop stopped at (see the module docstring of
+        :mod:`mjhop.sim`)."""
+        if code == Code.TOUCHDOWN:
+            self._land_touchdown()
+            return Event.TOUCHDOWN
+        if code == Code.LIFTOFF:
+            return self._land_liftoff()
+        if code == Code.SPLIT:
+            return Event.SPLIT_STANCE
+        if code == Code.AIRBORNE:
+            self._close_stride()
+            return Event.LIFTOFF
+        if code == Code.LIFTOFF_HERE:  # at the start of the step just taken
+            ws = self._ws
+            mujoco.mj_setState(ws.model, ws.data, ws.bufs[ws.ev.flip], STATE_SPEC)
+            self._close_stride()
+            return Event.LIFTOFF
+        if code == Code.HEALTH:
+            self.check_health()
+            if self.run_state.fall is None:
+                return None
+            self.run_state.fall_reported = True
+            return Event.FALL
+        return None
 
     def _controlled_step(self, h: float) -> None:
         """mj_step1, the law, mj_step2, with step length h."""
-        self.model.opt.timestep = h
+        self._ws.model.opt.timestep = h
         try:
-            self.core.controlled_step()
+            self._core.controlled_step()
         finally:
-            self.model.opt.timestep = self.dt
+            self._ws.model.opt.timestep = self._dt
 
     def _land_touchdown(self) -> None:
         """F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at
         z_A = h + TOUCHDOWN_TARGET."""
-        m, d, ev = self.model, self.data, self.ev
-        target = self._const.ground + TOUCHDOWN_TARGET
+        ws = self._ws
+        m, d, ev = ws.model, ws.data, ws.ev
+        target = ws.const.ground + TOUCHDOWN_TARGET
         if d.qpos[1] < target:
             a = float(d.qacc[1])
-            mujoco.mj_setState(m, d, self._bufs[ev.flip], STATE_SPEC)
+            mujoco.mj_setState(m, d, ws.bufs[ev.flip], STATE_SPEC)
             z0, v0 = float(d.qpos[1]), float(d.qvel[1])
             # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
             c = z0 - target
             disc = v0 * v0 - 4.0 * a * c
             h = 2.0 * c / (-v0 + math.sqrt(max(disc, 0.0)))
-            self._controlled_step(min(max(h, 0.0), self.dt))
+            self._controlled_step(min(max(h, 0.0), self._dt))
         ev.phase = int(Phase.STANCE)
         ev.armed = 0
         ev.soft_lost = 0
@@ -102,24 +134,25 @@ class EventLanding:
         ev.slip_old_max = 0.0
         ev.ring_head = ev.ring_len = 0
 
-    def _force_after(self, start: np.ndarray, h: float) -> float:
+    def force_after(self, start: np.ndarray, h: float) -> float:
         """The rigid-contact normal force at the state reached from ``start`` by a stance step
         of length h, evaluated with the stance torques there."""
-        mujoco.mj_setState(self.model, self.data, start, STATE_SPEC)
+        mujoco.mj_setState(self._ws.model, self._ws.data, start, STATE_SPEC)
         self._controlled_step(h)
-        return self.core.force_here()
+        return self._core.force_here()
 
     def _land_liftoff(self) -> Event:
         """G2F (eq. 7): bisect the previous step's length on "rigid normal force > 0" and land
         on the lift-off."""
-        m, d = self.model, self.data
-        start = self._bufs[1 - self.ev.flip].copy()
-        lo, hi = 0.0, self.dt
+        ws = self._ws
+        m, d = ws.model, ws.data
+        start = ws.bufs[1 - ws.ev.flip].copy()
+        lo, hi = 0.0, self._dt
         for _ in range(LIFTOFF_BISECTIONS):
             mid = 0.5 * (lo + hi)
             if mid <= lo or mid >= hi:
                 break
-            if self._force_after(start, mid) > 0.0:
+            if self.force_after(start, mid) > 0.0:
                 lo = mid
             else:
                 hi = mid
@@ -130,17 +163,17 @@ class EventLanding:
 
     def _close_stride(self) -> None:
         """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
-        m, d, ev, rs = self.model, self.data, self.ev, self.run_state
+        ws, rs = self._ws, self.run_state
+        m, d, ev = ws.model, ws.data, ws.ev
         mujoco.mj_kinematics(m, d)  # the landing step left subtree_com at its start state
         mujoco.mj_comPos(m, d)
         t = float(d.time)
         x_G = float(d.subtree_com[ROOT_BODY, 0])
         T = t - rs.t_prev_liftoff
-        v_d = self.v_d
+        v_d = self._settings.v_d
         s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)
-        ev.K_v = float(K_v_update(ev.K_v, s, self.gains.P_sigma))
-        if self._ramp_rate > 0.0:
-            self._ramp_step()
+        ev.K_v = float(K_v_update(ev.K_v, s, self._settings.gains.P_sigma))
+        self._settings.ramp_step()
         rs.n_strides += 1
         rs.n_short = rs.n_short + 1 if T < MIN_PERIOD else 0
         if rs.n_short >= COLLAPSE_STRIDES and rs.fall is None:
@@ -166,34 +199,25 @@ class EventLanding:
         rs.x_G_prev_liftoff = x_G
         ev.toe_apex = ev.com_apex = -math.inf
 
-    def _ramp_step(self) -> None:
-        gap = self.v_target - self._v_d
-        if abs(gap) < RAMP_SNAP:
-            v_new = self.v_target
-        else:
-            v_new = self._v_d + max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
-        self._move_v_d(v_new)
-
     def _impact_record(self, t_end: float) -> ImpactRecord:
-        ev = self.ev
-        cap = self._const.ring_cap
+        ev, ring = self._ws.ev, self._ws.ring
+        cap = self._ws.const.ring_cap
         idx = [(ev.ring_head + k) % cap for k in range(ev.ring_len)]
-        recent = [self._ring[1, i] for i in idx if self._ring[0, i] <= t_end - SLIP_END_MARGIN]
+        recent = [ring[1, i] for i in idx if ring[0, i] <= t_end - SLIP_END_MARGIN]
         slip = max([ev.slip_old_max, *recent])
         return ImpactRecord(ev.t_touchdown, ev.rebound, float(slip), ev.penetration)
 
-    def _check_health(self) -> None:
+    def check_health(self) -> None:
         """Raise on a MuJoCo instability or a non-finite state; record a fall."""
-        d = self.data
+        d, c = self._ws.data, self._ws.const
         if flagged(d):
             names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
-            text = f": {self.mujoco_warnings[-1].strip()}" if self.mujoco_warnings else ""
+            text = f": {self._warnings[-1].strip()}" if self._warnings else ""
             raise SimulationError(
-                f"MuJoCo instability at t={max(d.time, self.ev.t_step):.6f} s "
+                f"MuJoCo instability at t={max(d.time, self._ws.ev.t_step):.6f} s "
                 f"(warnings: {names or 'none'}; "
                 f"state finite: {bool(np.all(np.isfinite(d.qpos)))}){text}"
             )
-        c = self._const
         for name, i in zip("BCD", (c.site_B, c.site_C, c.site_D)):
             if d.site_xpos[i, 2] < c.ground:
                 self.run_state.fall = Fall(

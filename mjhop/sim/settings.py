@@ -1,7 +1,8 @@
-"""The settings of a :class:`~mjhop.sim.Simulator` that may change between advances: the gains
-or their schedule in v_d, the target speed and its ramp (with the optional K_v feed-forward),
-the law switch, the extra torques, the torque limits, the ground height, and the impulse on
-the upper body."""
+"""The settings of a :class:`~mjhop.sim.Simulator` that may change between advances
+(:class:`SimSettings`, a part the simulator owns): the gains or their schedule in v_d, the target
+speed and its ramp (with the optional K_v feed-forward), the law switch, the extra torques and
+the ground height. Each is written where the core reads it: the workspace's gains and constants,
+the event state, the floor geom."""
 
 from __future__ import annotations
 
@@ -9,53 +10,37 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-import mujoco
-import numpy as np
-
-from mjhop import mjwarn, params
 from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.schedule import GainSchedule
 from mjhop.sim.backends.core import Workspace
-from mjhop.sim.backends.layout import HopConst, HopState
-from mjhop.sim.backends.pycore import applied_torques
-from mjhop.sim.policy import RAMP_RATE
+from mjhop.sim.policy import RAMP_GAIN, RAMP_RATE, RAMP_SNAP
 
 
-class Settings:
-    """The settings part of :class:`~mjhop.sim.Simulator` (which sets up these attributes)."""
+class SimSettings:
+    """The settable controller state of one simulator, on its ``workspace`` (``floor``: the id of
+    the floor geom that :attr:`ground_height` moves). Starts at ``v_d`` with the workspace's
+    gains, no schedule, no feed-forward and no ramp."""
 
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    workspace: Workspace
-    ev: HopState
-    mujoco_warnings: list[str]
-    v_target: float
-    _const: HopConst
-    _gains: Gains
-    _v_d: float
-    _ramp_rate: float
-    _floor: int
-    _floor_z0: float
-    _wheel: int
-    _K_v_feedforward: Callable[[float], float] | None = None
-    _schedule: GainSchedule | None = None
-
-    @property
-    def torque_limits(self) -> tuple[float, float, float]:
-        """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) applies; inf where
-        the limit is lifted (:func:`mjhop.params.torque_limits`)."""
-        return params.torque_limits(self.model)
+    def __init__(self, workspace: Workspace, v_d: float, floor: int) -> None:
+        self._ws = workspace
+        self._floor = floor
+        self._floor_z0 = float(workspace.model.geom_pos[floor, 2])
+        self._schedule: GainSchedule | None = None
+        self._K_v_feedforward: Callable[[float], float] | None = None
+        self._v_d = self.v_target = self._ramp_rate = 0.0
+        self.gains = workspace.gains
+        self.v_d = v_d
 
     @property
     def gains(self) -> Gains:
-        return self._gains
+        return self._ws.gains
 
     @gains.setter
     def gains(self, gains: Gains) -> None:
-        self._gains = self.workspace.gains = gains
+        self._ws.gains = gains
         for name in ("D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r"):
-            setattr(self._const, name, getattr(gains, name))
+            setattr(self._ws.const, name, getattr(gains, name))
 
     @property
     def schedule(self) -> GainSchedule | None:
@@ -128,11 +113,11 @@ class Settings:
         deviation K_v - K_v*(v_d), which a change of v_d leaves as it is: a hopper on the orbit
         at the old v_d places its tiptoe for the new orbit at once (eq. 14), and eqs. (18)-(22)
         remove only the residual. At constant v_d it does nothing: the stride map and its
-        multipliers are the paper's. The state of a :meth:`reset` is taken as it is (set v_d
-        before a reset that starts a run at it)."""
+        multipliers are the paper's. The state of a :meth:`~mjhop.sim.Simulator.reset` is taken
+        as it is (set v_d before a reset that starts a run at it)."""
         K_v_star = self._K_v_feedforward
         if K_v_star is not None and v_new != self._v_d:
-            self.ev.K_v += K_v_star(v_new) - K_v_star(self._v_d)
+            self._ws.ev.K_v += K_v_star(v_new) - K_v_star(self._v_d)
 
     def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
         """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride
@@ -149,19 +134,37 @@ class Settings:
         self.v_target = float(v_target)
         self._ramp_rate = float(rate)
 
+    def ramp_step(self) -> None:
+        """At a lift-off, after the K_v update of the stride just closed: v_d's step of the
+        :meth:`ramp` (none without one)."""
+        if self._ramp_rate <= 0.0:
+            return
+        gap = self.v_target - self._v_d
+        if abs(gap) < RAMP_SNAP:
+            v_new = self.v_target
+        else:
+            v_new = self._v_d + max(-self._ramp_rate, min(self._ramp_rate, RAMP_GAIN * gap))
+        self._move_v_d(v_new)
+
+    def restore_v_d(self, v_d: float) -> None:
+        """v_d where a snapshot took it (a ramp's progress; K_v comes back with the state, so
+        no feed-forward), and the scheduled gains there."""
+        self._v_d = v_d
+        self._on_speed_change()
+
     @property
     def law_enabled(self) -> bool:
-        return bool(self._const.law_enabled)
+        return bool(self._ws.const.law_enabled)
 
     @law_enabled.setter
     def law_enabled(self, on: bool) -> None:
-        if int(bool(on)) != self._const.law_enabled:
-            self._const.law_enabled = int(bool(on))
-            self.ev.controls_changed = 1
+        if int(bool(on)) != self._ws.const.law_enabled:
+            self._ws.const.law_enabled = int(bool(on))
+            self._ws.ev.controls_changed = 1
 
     @property
     def extra_torque(self) -> tuple[float, float, float]:
-        e = self.ev.extra
+        e = self._ws.ev.extra
         return (e[0], e[1], e[2])
 
     @extra_torque.setter
@@ -169,9 +172,9 @@ class Settings:
         values = [float(x) for x in tau]
         if len(values) != 3 or not all(math.isfinite(x) for x in values):
             raise ValueError(f"extra_torque must be 3 finite numbers (N m), got {plain(tau)}")
-        if values != list(self.ev.extra):
-            self.ev.extra[:] = values
-            self.ev.controls_changed = 1
+        if values != list(self._ws.ev.extra):
+            self._ws.ev.extra[:] = values
+            self._ws.ev.controls_changed = 1
 
     @property
     def ground_height(self) -> float:
@@ -179,41 +182,14 @@ class Settings:
         (eq. 4 with the guard moved), and the stance-end, below-ground and hip-height rules are
         measured from it. MuJoCo's floor geom moves with it. The control law is not told: E in
         eq. (17) keeps MuJoCo's potential energy from z = 0, so a step is a disturbance. A
-        setting like ``extra_torque``: kept by :meth:`reset`, not part of a :class:`Snapshot`."""
-        return float(self._const.ground)
+        setting like ``extra_torque``: kept by :meth:`~mjhop.sim.Simulator.reset`, not part of a
+        :class:`~mjhop.sim.Snapshot`."""
+        return float(self._ws.const.ground)
 
     @ground_height.setter
     def ground_height(self, h: float) -> None:
         h = float(h)
         if not math.isfinite(h):
             raise ValueError(f"ground_height={plain(h)} must be a finite height in m")
-        self._const.ground = h
-        self.model.geom_pos[self._floor, 2] = self._floor_z0 + h
-
-    def apply_impulse(self, p_x: float) -> None:
-        """A horizontal impulse p_x (N s) on the upper body (the wheel, at its centre D), at once:
-        qdot += H^-1 J_D^T (p_x, 0, 0), with H and the Jacobian J_D of D at the current state.
-        In flight this changes the total horizontal momentum by exactly p_x. In stance the
-        tiptoe takes its share of the jump as a slip velocity, which MuJoCo's soft no-slip contact
-        then removes within its time constant (solref), as in any step; the stance goes on
-        unless the eq. (9) force at the new state is no longer positive, which is then a lift-off
-        at this instant (as after a torque change)."""
-        p_x = float(p_x)
-        if not math.isfinite(p_x):
-            raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
-        m, d = self.model, self.data
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)  # H and the kinematics at the current state
-        jacp = np.zeros((3, m.nv))
-        mujoco.mj_jacBodyCom(m, d, jacp, None, self._wheel)
-        dq = np.empty((1, m.nv))
-        mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
-        d.qvel[:] += dq[0]
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)
-        self.ev.controls_changed = 1
-
-    def applied_torques(self) -> np.ndarray:
-        """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
-        limits, as MuJoCo clamps them."""
-        return applied_torques(self.model, self.data)
+        self._ws.const.ground = h
+        self._ws.model.geom_pos[self._floor, 2] = self._floor_z0 + h

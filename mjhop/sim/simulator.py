@@ -1,28 +1,33 @@
-"""The simulator: settings, reset/save/restore, event landing, runs and the stride map (see
-:mod:`mjhop.sim` for the event policy). The per-step loop is its core's
-(:mod:`mjhop.sim.backends.core`)."""
+"""The simulator: its parts (the core, the settings, the event landing), reset/save/restore,
+the impulse, runs and the stride map (see :mod:`mjhop.sim` for the event policy). The per-step
+loop is its core's (:mod:`mjhop.sim.backends.core`), the settings are a
+:class:`~mjhop.sim.settings.SimSettings`, the event landing is a
+:class:`~mjhop.sim.landing.Landing`."""
 
 from __future__ import annotations
 
 import copy
 import ctypes
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from mjhop import mjwarn
+from mjhop import mjwarn, params
 from mjhop.control import Phase
 from mjhop.messages import plain
 from mjhop.params import N_HAT, N_Q, Gains, HopperParams, load_model
 from mjhop.quantities import ROOT_BODY
+from mjhop.schedule import GainSchedule
 from mjhop.sim.backends import build as _core
 from mjhop.sim.backends.core import CCore, Core, Workspace
 from mjhop.sim.backends.layout import Code, HopConst, HopState
-from mjhop.sim.backends.pycore import PyCore, flagged
-from mjhop.sim.landing import EventLanding, RunState
+from mjhop.sim.backends.pycore import PyCore, applied_torques, flagged
+from mjhop.sim.landing import Landing, RunState
 from mjhop.sim.policy import (
     AIRBORNE_HEIGHT,
     CHECK_EVERY,
@@ -31,6 +36,7 @@ from mjhop.sim.policy import (
     MAX_AIRBORNE,
     MAX_STRIDE_TIME,
     OMEGA_MAX,
+    RAMP_RATE,
     REBOUND_WINDOW,
     SLIP_END_MARGIN,
     STATE_SPEC,
@@ -45,7 +51,7 @@ from mjhop.sim.records import (
     StrideRecord,
 )
 from mjhop.sim.sampler import Sampler, stepping
-from mjhop.sim.settings import Settings
+from mjhop.sim.settings import SimSettings
 
 
 @dataclass(frozen=True)
@@ -61,7 +67,7 @@ class Snapshot:
     v_d: float
 
 
-class Simulator(Settings, EventLanding):
+class Simulator:
     """The hopper in MuJoCo with the paper's controller and event-located phase switches.
 
     ``Simulator(gains, v_d)`` loads ``assets/hopper.xml`` (or ``xml_path``; or a compiled
@@ -77,6 +83,11 @@ class Simulator(Settings, EventLanding):
     ``law_enabled = False`` switches the paper's law off (the Gymnasium environment's residual
     and torque modes). The motors apply at most the MJCF's ``ctrlrange`` (the torque limits);
     ``torque_limits=False`` lifts them (the paper's unbounded motors).
+
+    The parts, each on the one :class:`~mjhop.sim.backends.core.Workspace`: ``core`` steps,
+    ``settings`` (:class:`~mjhop.sim.settings.SimSettings`) holds what may change between
+    advances, ``landing`` (:class:`~mjhop.sim.landing.Landing`) lands the events the core stops
+    at. The settings and the landing's records are the simulator's properties too.
     """
 
     def __init__(
@@ -99,7 +110,7 @@ class Simulator(Settings, EventLanding):
         self.dt = float(self.model.opt.timestep)
         self.mass = float(self.model.body_subtreemass[ROOT_BODY])
         site = {s: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in "BCD"}
-        self._const = HopConst(
+        const = HopConst(
             mass=self.mass,
             tip_radius=self.params.tip_radius,
             liftoff_guard=LIFTOFF_GUARD,
@@ -119,35 +130,32 @@ class Simulator(Settings, EventLanding):
             law_enabled=1,
             ground=0.0,
         )
-        self._floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._wheel = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "wheel")
-        if self._floor < 0 or self._wheel < 0:
+        if floor < 0 or self._wheel < 0:
             raise ValueError("the model needs a geom 'floor' and a body 'wheel' (see hopper.xml)")
-        self._floor_z0 = float(self.model.geom_pos[self._floor, 2])
         n = mujoco.mj_stateSize(self.model, STATE_SPEC)
         self.ev = HopState()
         self.workspace = Workspace(
             self.model,
             self.data,
-            self._const,
+            const,
             self.ev,
             bufs=np.zeros((2, n)),
-            ring=np.zeros((2, self._const.ring_cap)),
+            ring=np.zeros((2, const.ring_cap)),
             gains=gains if gains is not None else Gains(),
         )
-        self._bufs, self._ring = self.workspace.bufs, self.workspace.ring
         lib = None if backend == "python" else _core.load()
         if backend == "c" and lib is None:
             raise RuntimeError("the C core could not be built (no C compiler?); use 'python'")
         self.backend = "c" if lib is not None else "python"
         self.core: Core = CCore(lib, self.workspace) if lib is not None else PyCore(self.workspace)
-        self.gains = self.workspace.gains
-        self.v_d = v_d
-        self.run_state = RunState()
-        self.last_stride: StrideRecord | None = None
-        self.last_impact: ImpactRecord | None = None
         #: MuJoCo's warning text since the last reset (see :mod:`mjhop.mjwarn`)
         self.mujoco_warnings: list[str] = []
+        self.settings = SimSettings(self.workspace, v_d, floor)
+        self.landing = Landing(
+            self.workspace, self.core, self.dt, self.settings, self.mujoco_warnings
+        )
         #: a :class:`Sampler` made for this simulator: stepping then samples on its grid
         self.sampler: Sampler | None = None
 
@@ -162,7 +170,7 @@ class Simulator(Settings, EventLanding):
         mujoco.mj_resetData(m, d)
         d.qpos[:] = x_hat[:N_Q]
         d.qvel[:] = x_hat[N_Q : 2 * N_Q]
-        self.mujoco_warnings = []
+        self.mujoco_warnings.clear()
         with mjwarn.captured(self.mujoco_warnings):
             mujoco.mj_forward(m, d)
         extra = list(self.ev.extra)
@@ -171,11 +179,9 @@ class Simulator(Settings, EventLanding):
         self.ev.phase = int(phase)
         self.ev.K_v = float(x_hat[-1])
         self.ev.toe_apex = self.ev.com_apex = -math.inf
-        self._bufs[:] = 0.0
-        self._ring[:] = 0.0
-        self.run_state = RunState(x_G_prev_liftoff=float(d.subtree_com[ROOT_BODY, 0]))
-        self.last_stride = None
-        self.last_impact = None
+        self.workspace.bufs[:] = 0.0
+        self.workspace.ring[:] = 0.0
+        self.landing.start(float(d.subtree_com[ROOT_BODY, 0]))
 
     def x_hat(self) -> np.ndarray:
         """The augmented state [q, qdot, K_v] (eq. 23)."""
@@ -195,18 +201,19 @@ class Simulator(Settings, EventLanding):
 
     @property
     def fall(self) -> Fall | None:
-        return self.run_state.fall
+        return self.landing.run_state.fall
 
     def save(self) -> Snapshot:
-        state = np.empty(self._bufs.shape[1])
+        ws = self.workspace
+        state = np.empty(ws.bufs.shape[1])
         mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
         return Snapshot(
             state,
             self.ev.copy(),
-            copy.copy(self.run_state),
-            self._bufs.copy(),
-            self._ring.copy(),
-            self._v_d,
+            copy.copy(self.landing.run_state),
+            ws.bufs.copy(),
+            ws.ring.copy(),
+            self.settings.v_d,
         )
 
     def restore(self, snap: Snapshot) -> None:
@@ -215,11 +222,121 @@ class Simulator(Settings, EventLanding):
         ctypes.memmove(
             ctypes.addressof(self.ev), ctypes.addressof(snap.events), ctypes.sizeof(self.ev)
         )
-        self.run_state = copy.copy(snap.run)
-        self._bufs[:] = snap.bufs
-        self._ring[:] = snap.ring
-        self._v_d = snap.v_d  # the ramp's progress
-        self._on_speed_change()
+        self.landing.run_state = copy.copy(snap.run)
+        self.workspace.bufs[:] = snap.bufs
+        self.workspace.ring[:] = snap.ring
+        self.settings.restore_v_d(snap.v_d)
+
+    def apply_impulse(self, p_x: float) -> None:
+        """A horizontal impulse p_x (N s) on the upper body (the wheel, at its centre D), at once:
+        qdot += H^-1 J_D^T (p_x, 0, 0), with H and the Jacobian J_D of D at the current state.
+        In flight this changes the total horizontal momentum by exactly p_x. In stance the
+        tiptoe takes its share of the jump as a slip velocity, which MuJoCo's soft no-slip contact
+        then removes within its time constant (solref), as in any step; the stance goes on
+        unless the eq. (9) force at the new state is no longer positive, which is then a lift-off
+        at this instant (as after a torque change)."""
+        p_x = float(p_x)
+        if not math.isfinite(p_x):
+            raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
+        m, d = self.model, self.data
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)  # H and the kinematics at the current state
+        jacp = np.zeros((3, m.nv))
+        mujoco.mj_jacBodyCom(m, d, jacp, None, self._wheel)
+        dq = np.empty((1, m.nv))
+        mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
+        d.qvel[:] += dq[0]
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)
+        self.ev.controls_changed = 1
+
+    def applied_torques(self) -> np.ndarray:
+        """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
+        limits, as MuJoCo clamps them."""
+        return applied_torques(self.model, self.data)
+
+    @property
+    def torque_limits(self) -> tuple[float, float, float]:
+        """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) applies; inf where
+        the limit is lifted (:func:`mjhop.params.torque_limits`)."""
+        return params.torque_limits(self.model)
+
+    # ------------------------------------------------------------------ settings (SimSettings)
+    @property
+    def gains(self) -> Gains:
+        return self.settings.gains
+
+    @gains.setter
+    def gains(self, gains: Gains) -> None:
+        self.settings.gains = gains
+
+    @property
+    def schedule(self) -> GainSchedule | None:
+        return self.settings.schedule
+
+    @schedule.setter
+    def schedule(self, schedule: GainSchedule | None) -> None:
+        self.settings.schedule = schedule
+
+    @property
+    def K_v_feedforward(self) -> Callable[[float], float] | None:
+        return self.settings.K_v_feedforward
+
+    @K_v_feedforward.setter
+    def K_v_feedforward(self, K_v_star: Callable[[float], float] | None) -> None:
+        self.settings.K_v_feedforward = K_v_star
+
+    @property
+    def v_d(self) -> float:
+        return self.settings.v_d
+
+    @v_d.setter
+    def v_d(self, v_d: float) -> None:
+        self.settings.v_d = v_d
+
+    @property
+    def v_target(self) -> float:
+        return self.settings.v_target
+
+    def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
+        self.settings.ramp(v_target, rate, start)
+
+    @property
+    def law_enabled(self) -> bool:
+        return self.settings.law_enabled
+
+    @law_enabled.setter
+    def law_enabled(self, on: bool) -> None:
+        self.settings.law_enabled = on
+
+    @property
+    def extra_torque(self) -> tuple[float, float, float]:
+        return self.settings.extra_torque
+
+    @extra_torque.setter
+    def extra_torque(self, tau: Any) -> None:
+        self.settings.extra_torque = tau
+
+    @property
+    def ground_height(self) -> float:
+        return self.settings.ground_height
+
+    @ground_height.setter
+    def ground_height(self, h: float) -> None:
+        self.settings.ground_height = h
+
+    # ------------------------------------------------------------------ records (Landing)
+    @property
+    def run_state(self) -> RunState:
+        return self.landing.run_state
+
+    @property
+    def last_stride(self) -> StrideRecord | None:
+        return self.landing.last_stride
+
+    @property
+    def last_impact(self) -> ImpactRecord | None:
+        return self.landing.last_impact
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> Event | None:
@@ -247,7 +364,7 @@ class Simulator(Settings, EventLanding):
             return self._advance_captured(t_stop, max_steps)
 
     def _advance_captured(self, t_stop: float, max_steps: int) -> Event | None:
-        rs = self.run_state
+        rs = self.landing.run_state
         if rs.fall is not None:
             if not rs.fall_reported:  # recorded at an event landed by the last call
                 rs.fall_reported = True
@@ -255,38 +372,14 @@ class Simulator(Settings, EventLanding):
             raise SimulationError(f"the hopper fell at t={rs.fall.time:.4f} s; reset first")
         sp = self.sampler
         code = self.core.advance(t_stop, max_steps, sp)
-        event = self._handle(code)
+        event = self.landing.land(code)
         if code not in (Code.RUNNING, Code.HEALTH) and flagged(self.data):
-            self._check_health()  # the event landing's steps went unstable: raises
+            self.landing.check_health()  # the event landing's steps went unstable: raises
         if code != Code.RUNNING:  # event landing may have stepped back in time
             self.ev.t_step = self.data.time
         if sp is not None and code != Code.RUNNING:
             self.sample_due()  # the state the event was landed on (a step that was redone)
         return event
-
-    def _handle(self, code: Code) -> Event | None:
-        """Land the event a stepping loop stopped at (see the module docstring)."""
-        if code == Code.TOUCHDOWN:
-            self._land_touchdown()
-            return Event.TOUCHDOWN
-        if code == Code.LIFTOFF:
-            return self._land_liftoff()
-        if code == Code.SPLIT:
-            return Event.SPLIT_STANCE
-        if code == Code.AIRBORNE:
-            self._close_stride()
-            return Event.LIFTOFF
-        if code == Code.LIFTOFF_HERE:  # at the start of the step just taken
-            mujoco.mj_setState(self.model, self.data, self._bufs[self.ev.flip], STATE_SPEC)
-            self._close_stride()
-            return Event.LIFTOFF
-        if code == Code.HEALTH:
-            self._check_health()
-            if self.run_state.fall is None:
-                return None
-            self.run_state.fall_reported = True
-            return Event.FALL
-        return None
 
     # ------------------------------------------------------------------ runs
     def stride_map(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideRecord]:
