@@ -109,27 +109,7 @@ class Simulator:
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self.mass = float(self.model.body_subtreemass[ROOT_BODY])
-        site = {s: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in "BCD"}
-        const = HopConst(
-            mass=self.mass,
-            tip_radius=self.params.tip_radius,
-            liftoff_guard=LIFTOFF_GUARD,
-            rebound_window=REBOUND_WINDOW,
-            slip_end_margin=SLIP_END_MARGIN,
-            hip_min=HIP_MIN_HEIGHT,
-            max_airborne=MAX_AIRBORNE,
-            airborne_height=AIRBORNE_HEIGHT,
-            omega_max=OMEGA_MAX,
-            root=ROOT_BODY,
-            site_B=site["B"],
-            site_C=site["C"],
-            site_D=site["D"],
-            check_every=CHECK_EVERY,
-            ring_cap=int(SLIP_END_MARGIN / self.dt) + 16,
-            spec=int(STATE_SPEC),
-            law_enabled=1,
-            ground=0.0,
-        )
+        const = _constants(self.model, self.mass, self.params.tip_radius, self.dt)
         floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._wheel = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "wheel")
         if floor < 0 or self._wheel < 0:
@@ -414,3 +394,30 @@ class Simulator:
         if len(strides) < hops and self.fall is None:
             raise SimulationError(f"no progress: {len(strides)} strides by t={t_limit} s")
         return RunResult(self.v_target, hops, strides, impacts, self.fall, int(self.ev.n_split))
+
+
+def _constants(model: mujoco.MjModel, mass: float, tip_radius: float, dt: float) -> HopConst:
+    """The core's constants: the event policy (:mod:`mjhop.sim.policy`), the model's numbers and
+    the site ids it reads. The gains, the law switch (here on) and the ground height (here 0)
+    are set by the :class:`~mjhop.sim.settings.SimSettings`."""
+    site = {s: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in "BCD"}
+    return HopConst(
+        mass=mass,
+        tip_radius=tip_radius,
+        liftoff_guard=LIFTOFF_GUARD,
+        rebound_window=REBOUND_WINDOW,
+        slip_end_margin=SLIP_END_MARGIN,
+        hip_min=HIP_MIN_HEIGHT,
+        max_airborne=MAX_AIRBORNE,
+        airborne_height=AIRBORNE_HEIGHT,
+        omega_max=OMEGA_MAX,
+        root=ROOT_BODY,
+        site_B=site["B"],
+        site_C=site["C"],
+        site_D=site["D"],
+        check_every=CHECK_EVERY,
+        ring_cap=int(SLIP_END_MARGIN / dt) + 16,
+        spec=int(STATE_SPEC),
+        law_enabled=1,
+        ground=0.0,
+    )
