@@ -4,6 +4,10 @@ several subcommands take (the parser class is :class:`mjhop.cli.Parser`)."""
 from __future__ import annotations
 
 import argparse
+import sys
+from typing import Any
+
+from tqdm import tqdm
 
 from mjhop.analysis.continuation.chart import Axis, parse_axis
 from mjhop.analysis.continuation.family import MODEL_NAMES
@@ -17,6 +21,55 @@ MODELS = MODEL_NAMES
 BOTH = ("reference", "mujoco")
 #: What ``add_parser`` returns for ``mjhop-analyse``'s subcommands.
 Subparsers = argparse._SubParsersAction
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether a command shows a progress bar: only on a terminal (stderr a TTY), and neither
+    with ``--quiet`` nor with ``--json`` (whose output is for a program, not a person).
+
+    Parameters
+    ----------
+    args
+        The parsed command line; ``quiet`` and ``json`` are read if present.
+
+    Returns
+    -------
+    bool
+        True if a bar is to be drawn on stderr.
+    """
+    if getattr(args, "quiet", False) or getattr(args, "json", False):
+        return False
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
+
+
+def progress_bar(args: argparse.Namespace, total: int | None, desc: str) -> tqdm[Any]:
+    """A tqdm bar on stderr that draws only where :func:`show_progress` says so (a disabled
+    bar otherwise: its ``update`` costs nothing and it prints nothing).
+
+    Parameters
+    ----------
+    args
+        The parsed command line (``quiet``, ``json``).
+    total
+        The number of steps, or None if unknown.
+    desc
+        The bar's label.
+
+    Returns
+    -------
+    tqdm
+        The bar; use it as a context manager.
+    """
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=not show_progress(args),
+                leave=False, dynamic_ncols=True)  # fmt: skip
+
+
+def add_quiet(p: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress bar (there is none off a terminal or with ``--json`` either)."""
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def model_names(choice: str) -> tuple[str, ...]:

@@ -10,8 +10,10 @@ from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
+    add_quiet,
     add_scale_out,
     axis_arg,
+    progress_bar,
     target_v_d,
 )
 from mjhop.analysis.continuation.chart import chart
@@ -33,7 +35,14 @@ def cmd_chart(args: argparse.Namespace) -> int:
         raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
     v_d = target_v_d(args)
     base = Setting(v_d, args.set)
-    doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol)
+    with progress_bar(args, None, f"chart {args.model}") as bar:
+
+        def tick(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol,
+                    tick)  # fmt: skip
     if args.png:
         stability_chart(doc, args.png)
     if args.json:
@@ -59,5 +68,6 @@ def add_chart(sub: Subparsers) -> None:
     ch.add_argument("--png", help="chart image")
     ch.add_argument("--json", action="store_true", help="print one JSON object")
     add_scale_out(ch)
+    add_quiet(ch)
     add_set_arg(ch)
     ch.set_defaults(func=cmd_chart)

@@ -12,8 +12,10 @@ from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
+    add_quiet,
     add_scale_out,
     model_names,
+    progress_bar,
     target_v_d,
 )
 from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
@@ -46,7 +48,8 @@ def cmd_continue(args: argparse.Namespace) -> int:
         for model in model_names(args.model)
         for p_to in args.p_to
     ]
-    reports = run_requests(reqs, args.workers, args.scheduler)
+    with progress_bar(args, len(reqs), f"continue {args.param}") as bar:
+        reports = run_requests(reqs, args.workers, args.scheduler, bar.update)
     for rep in reports:
         if rep["error"]:
             print(f"mjhop-analyse continue: error: {rep['model']} model: {rep['error']}",
@@ -135,5 +138,6 @@ def add_continue(sub: Subparsers) -> None:
     co.add_argument("--png", help="branch diagram image")
     co.add_argument("--json", action="store_true", help="print one JSON object")
     add_scale_out(co)
+    add_quiet(co)
     add_set_arg(co)
     co.set_defaults(func=cmd_continue)

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from typing import Any
 
-from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, speeds_arg
 from mjhop.analysis.design.gains import OBJECTIVES
 from mjhop.cli import gains_file, positive_int
 from mjhop.files import check_output
@@ -29,24 +28,22 @@ def cmd_design(args: argparse.Namespace) -> int:
     space = design.Space(names, start_gains)
     start = design.first_candidate("reference", speeds, start_gains)
 
+    bar = progress_bar(args, args.max_evals, f"design {args.objective}")
+
     def log(n: int, cand: design.Candidate) -> None:
-        if args.quiet:
-            return
-        best = designer.score(designer.best())
-        score = designer.score(cand)
-        tail = f" {cand.gains.as_dict()}" if score <= best else ""
-        print(f"design: evaluation {n}: J = {cand.objective:.6f}, objective "
-              f"{designer.value(cand):.6f}, with the friction excess "
-              f"{score:.6f} (best {best:.6f}){tail}", file=sys.stderr)  # fmt: skip
+        bar.update(n - bar.n)
+        bar.set_postfix_str(f"J {cand.objective:.4f}, best {designer.score(designer.best()):.4f}")
 
     designer = design.Designer(space, start, log=log, objective_name=args.objective)
     t0 = time.perf_counter()
-    best = design.optimise(designer, args.max_evals, restarts=args.restarts)
+    with bar:
+        best = design.optimise(designer, args.max_evals, restarts=args.restarts)
     seconds = time.perf_counter() - t0
-    rows = {
-        "before": [r.as_dict() for r in design.verify_candidate(start, args.workers)],
-        "after": [r.as_dict() for r in design.verify_candidate(best, args.workers)],
-    }
+    with progress_bar(args, 2, "design: verify on MuJoCo") as check:
+        rows = {}
+        for when, cand in (("before", start), ("after", best)):
+            rows[when] = [r.as_dict() for r in design.verify_candidate(cand, args.workers)]
+            check.update()
     doc: dict[str, Any] = {
         "objective": args.objective,
         "speeds": speeds,
@@ -125,5 +122,5 @@ def add_design(sub: Subparsers) -> None:
     de.add_argument("--out", help="write the designed gains file (JSON) here")
     de.add_argument("--json", action="store_true", help="print one JSON object")
     de.add_argument("--workers", type=positive_int, help="processes for MuJoCo's FD monodromy")
-    de.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet(de)
     de.set_defaults(func=cmd_design)

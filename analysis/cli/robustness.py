@@ -6,7 +6,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from mjhop.analysis.cli._shared import Subparsers, add_case_or_speed, gains_only, target_v_d
+from mjhop.analysis.cli._shared import (
+    Subparsers,
+    add_case_or_speed,
+    add_quiet,
+    gains_only,
+    progress_bar,
+    target_v_d,
+)
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.robustness import robustness_figure
 from mjhop.analysis.robustness import disturbances, report
@@ -31,8 +38,9 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         raise SettingError(f"--spread {args.spread}: the terrain spread must be > 0 m")
     v_d = target_v_d(args, "A")
     gains = apply_gains(Gains(), args.set)
-    doc = report.report(gains, v_d, parts, args.samples, args.scale, args.seed, args.workers,
-                            args.spread)  # fmt: skip
+    with progress_bar(args, len(parts), "robustness") as bar:
+        doc = report.report(gains, v_d, parts, args.samples, args.scale, args.seed,
+                            args.workers, args.spread, lambda part: bar.update())  # fmt: skip
     if args.png and "gsn" in doc:
         robustness_figure(doc, args.png)
     if args.json:
@@ -56,5 +64,6 @@ def add_robustness(sub: Subparsers) -> None:
     rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")
     rb.add_argument("--json", action="store_true", help="print one JSON object")
+    add_quiet(rb)
     add_set_arg(rb)
     rb.set_defaults(func=cmd_robustness)

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, speeds_arg
 from mjhop.analysis.design.schedule import (
     energy_schedule,
     mass,
@@ -76,6 +76,7 @@ def add_schedule(sub: Subparsers) -> None:
     p.add_argument("--workers", type=positive_int, help="processes for finite differences")
     p.add_argument("--out", help="write the schedule file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_quiet(p)
     p.set_defaults(func=cmd_schedule)  # fmt: skip
 
 
@@ -99,9 +100,12 @@ def cmd_schedule(args: argparse.Namespace) -> int:
         schedule = GainSchedule((lo, hi), (args.base, args.base))
     else:
         schedule = energy_schedule(args.base, args.inner, args.nodes, args.extra_energy)
-    points, ends = schedule_orbits(schedule, args.check)
+    wanted = len({float(v) for v in args.check} | {0.0})
+    with progress_bar(args, wanted, "schedule: orbits") as bar:
+        points, ends = schedule_orbits(schedule, args.check, lambda v: bar.update())
     if not args.no_mujoco:
-        points = verify_schedule(points, args.workers)
+        with progress_bar(args, len(points), "schedule: MuJoCo") as bar:
+            points = verify_schedule(points, args.workers, lambda v: bar.update())
     doc = {
         "label": args.label,
         "plain": args.plain,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from mjhop.analysis.cli._shared import Subparsers, gains_only
+from mjhop.analysis.cli._shared import Subparsers, add_quiet, gains_only, progress_bar
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.robustness import step_response_figure
 from mjhop.analysis.robustness import step_response
@@ -35,7 +35,11 @@ def cmd_step_response(args: argparse.Namespace) -> int:
     if args.set:
         sets[args.label] = apply_gains(Gains(), args.set)
     sets = step_response.with_compared(sets, args.compare)
-    docs = {label: step_responses(gains, args.feedforward) for label, gains in sets.items()}
+    docs = {}
+    with progress_bar(args, len(sets), "step-response") as bar:
+        for label, gains in sets.items():
+            docs[label] = step_responses(gains, args.feedforward)
+            bar.update()
     if args.png:
         step_response_figure(docs, args.png)
     print(json.dumps(docs, indent=2) if args.json else step_response.step_table(docs))
@@ -52,5 +56,6 @@ def add_step_response(sub: Subparsers) -> None:
                     metavar="LABEL=FILE", help="one more gains file (repeatable)")  # fmt: skip
     st.add_argument("--feedforward", action="store_true",
                     help="each set also with the K_v feed-forward at v_d changes")  # fmt: skip
+    add_quiet(st)
     add_set_arg(st)
     st.set_defaults(func=cmd_step_response)

@@ -6,13 +6,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import sys
 from collections.abc import Iterator
 from typing import Any
 
-from tqdm import tqdm
-
-from mjhop.analysis.cli._shared import MODELS, Subparsers, model_names, speeds_arg
+from mjhop.analysis.cli._shared import (
+    MODELS,
+    Subparsers,
+    add_quiet,
+    model_names,
+    progress_bar,
+    speeds_arg,
+)
 from mjhop.analysis.continuation.branches import orbit_at
 from mjhop.analysis.continuation.family import Setting, build_map
 from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
@@ -33,7 +37,7 @@ def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
         v0 = min((float(v) for v in args.speeds), key=abs)
         x_start = orbit_at(name, Setting(v0, args.set), args.workers)[0]
     desc = f"sweep {name}"
-    with tqdm(total=len(args.speeds), desc=desc, file=sys.stderr, disable=args.quiet) as bar:
+    with progress_bar(args, len(args.speeds), desc) as bar:
         rows, orbits = sweep(map_at, args.speeds, args.workers, lambda _: bar.update(), x_start)
     edges = stable_range(map_at, rows, orbits, args.edge_tol, args.workers)
     return {
@@ -115,6 +119,6 @@ def add_sweep(sub: Subparsers) -> None:
     where.add_argument("--workers", type=positive_int, help="processes for finite differences")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
-    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet(sw)
     add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)

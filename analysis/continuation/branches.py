@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -254,15 +254,28 @@ def run_request(req: Request) -> dict[str, Any]:
 
 
 def run_requests(
-    reqs: Sequence[Request], workers: int | None = None, scheduler: str | None = None
+    reqs: Sequence[Request],
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[], None] | None = None,
 ) -> list[dict[str, Any]]:
     """The reports of ``reqs`` in order: in this process, or on ``workers`` local processes
     or a Dask scheduler (:func:`mjhop.batch.executor`). Each task is a whole deterministic
     continuation whose own finite differences run in its process, so the reports do not
-    depend on where they ran (but for ``seconds``)."""
+    depend on where they ran (but for ``seconds``). ``progress`` is called once per finished
+    request, in order."""
+    done = progress or (lambda: None)
+
+    def each(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+        out = []
+        for rep in results:
+            out.append(rep)
+            done()
+        return out
+
     if scheduler is None and workers in (None, 1):
-        return [run_request(r) for r in reqs]
+        return each(run_request(r) for r in reqs)
     from mjhop.batch import executor
 
     with executor(workers, scheduler) as pool:
-        return list(pool.map(run_request, reqs))
+        return each(pool.map(run_request, reqs))

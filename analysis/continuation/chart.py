@@ -18,7 +18,7 @@ numbers either way).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,12 +121,23 @@ def chart(
     workers: int | None = None,
     scheduler: str | None = None,
     p_tol: float = 1e-6,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
     (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
-    [x, y, re mu, im mu] rows) and why each column's branch ended."""
+    [x, y, re mu, im mu] rows) and why each column's branch ended. ``progress(done, total)``
+    is called before the first continuation and after each."""
     columns = column_requests(model, x, y, base, p_tol)
-    flat = run_requests([r for col in columns for r in col], workers, scheduler)
+    flat_reqs = [r for col in columns for r in col]
+    tick = progress or (lambda done, total: None)
+    count = [0]
+
+    def one_done() -> None:
+        count[0] += 1
+        tick(count[0], len(flat_reqs))
+
+    tick(0, len(flat_reqs))
+    flat = run_requests(flat_reqs, workers, scheduler, one_done)
     reports, k = [], 0
     for col in columns:
         reports.append(flat[k : k + len(col)])

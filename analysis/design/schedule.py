@@ -26,7 +26,7 @@ and verified on MuJoCo (:func:`verify_schedule`).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -99,14 +99,19 @@ def _point(schedule: GainSchedule, v: float, x_hat: np.ndarray) -> ScheduledPoin
 
 
 def schedule_orbits(
-    schedule: GainSchedule, speeds: Sequence[float]
+    schedule: GainSchedule,
+    speeds: Sequence[float],
+    progress: Callable[[float], None] | None = None,
 ) -> tuple[list[ScheduledPoint], list[str]]:
     """The orbits at ``speeds`` (and v_d = 0), continued along the schedule outwards from
     v_d = 0 on the reference model through every node on the way (so that each homotopy, linear
     in v_d and the gains, is the schedule's own path), and for each direction where it
-    stopped, why (the speed it could not reach and the homotopy's end)."""
+    stopped, why (the speed it could not reach and the homotopy's end). ``progress`` is called
+    with each speed whose orbit is found."""
+    done = progress or (lambda v: None)
     x0 = orbit_at("reference", Setting(0.0, schedule.at(0.0).as_dict()))[0]
     out = {0.0: _point(schedule, 0.0, x0)}
+    done(0.0)
     ends = []
     for sign in (1.0, -1.0):
         wanted = {float(v) for v in speeds if sign * v > 0}
@@ -122,26 +127,35 @@ def schedule_orbits(
                 break
             if v in wanted:
                 out[v] = _point(schedule, v, x)
+                done(v)
             v0 = v
     return [out[v] for v in sorted(out)], ends
 
 
+def _verify_point(p: ScheduledPoint, workers: int | None) -> ScheduledPoint:
+    v = p.point.v_d
+    pmap = build_map("mujoco", Setting(v, p.gains.as_dict()))
+    try:
+        orbit = periodic_orbit(pmap, p.point.x_hat, workers=workers)
+    except NoOrbitError as exc:
+        return ScheduledPoint(p.point, p.gains, p.limits, None, str(exc))
+    mono = linearize(pmap, orbit.x_hat, "fd", workers)[2]
+    mj = design.SpeedPoint(v, orbit.x_hat, mono, analyse(mono))
+    return ScheduledPoint(p.point, p.gains, p.limits, mj)
+
+
 def verify_schedule(
-    points: Sequence[ScheduledPoint], workers: int | None = None
+    points: Sequence[ScheduledPoint],
+    workers: int | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> list[ScheduledPoint]:
     """Each point on MuJoCo (as :func:`mjhop.analysis.design.gains.verify_candidate`): Newton
     shooting on the FD map
-    from the reference orbit at the schedule's gains there, its FD monodromy and multipliers."""
+    from the reference orbit at the schedule's gains there, its FD monodromy and multipliers.
+    ``progress`` is called with each point's v_d when it is done."""
     out = []
     for p in points:
-        v = p.point.v_d
-        pmap = build_map("mujoco", Setting(v, p.gains.as_dict()))
-        try:
-            orbit = periodic_orbit(pmap, p.point.x_hat, workers=workers)
-        except NoOrbitError as exc:
-            out.append(ScheduledPoint(p.point, p.gains, p.limits, None, str(exc)))
-            continue
-        mono = linearize(pmap, orbit.x_hat, "fd", workers)[2]
-        mj = design.SpeedPoint(v, orbit.x_hat, mono, analyse(mono))
-        out.append(ScheduledPoint(p.point, p.gains, p.limits, mj))
+        out.append(_verify_point(p, workers))
+        if progress is not None:
+            progress(p.point.v_d)
     return out

@@ -38,10 +38,12 @@ def report(
     seed: int = 0,
     workers: int | None = None,
     spread: float | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The robustness report at v_d: ``parts`` of :data:`PARTS`, with the wall time of each
     (``mfpt``: :mod:`mjhop.analysis.robustness.mfpt` on terrain of this spread, m, default its
-    SPREAD, with the basin's seed)."""
+    SPREAD, with the basin's seed). ``progress`` is called with each part's name when it is
+    done."""
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
@@ -68,6 +70,8 @@ def report(
         start = time.perf_counter()
         doc[part] = jobs[part]()
         doc["seconds"][part] = time.perf_counter() - start
+        if progress is not None:
+            progress(part)
     return doc
 
 
