@@ -395,13 +395,35 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete."""
+    """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete.
+    ``mjhop info --layout [--out FILE.json]``: the Foxglove layout's path, or a copy of it."""
     from mjhop.info import describe
     from mjhop.runlog import read_run
 
+    if args.layout:
+        return _info_layout(args)
+    if args.out:
+        raise UserError(f"--out {args.out}: only with --layout (a copy of the Foxglove layout)")
+    if args.file is None:
+        raise UserError("give a run log FILE.mcap, or --layout for the Foxglove layout")
     log = read_run(args.file, allow_incomplete=True)
     print("\n".join(describe(log)))
     return 0 if log.complete else 1
+
+
+def _info_layout(args: argparse.Namespace) -> int:
+    from mjhop.files import check_output, write_text
+    from mjhop.runlog.layout import layout_path
+
+    if args.file is not None:
+        raise UserError(f"--layout takes no log file (got {args.file}); it prints the layout path")
+    if not args.out:
+        print(layout_path())
+        return 0
+    out = check_output(args.out, (".json",), UserError, "layout")
+    write_text(out, layout_path().read_text())
+    print(f"mjhop info: wrote the Foxglove layout to {out}", file=sys.stderr)
+    return 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -480,7 +502,11 @@ def add_rate_args(p: argparse.ArgumentParser) -> None:
 def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     """``mjhop info``, ``mjhop replay``, ``mjhop batch``."""
     info = sub.add_parser("info", help="summarize a run log FILE.mcap")
-    info.add_argument("file", help="a run log FILE.mcap (or a FILE.mcap.part)")
+    info.add_argument("file", nargs="?", help="a run log FILE.mcap (or a FILE.mcap.part)")
+    info.add_argument("--layout", action="store_true",
+                      help="print the path of the Foxglove layout shipped with mjhop "
+                      "(import it in Foxglove: Layouts, Import from file)")  # fmt: skip
+    info.add_argument("--out", metavar="FILE.json", help="with --layout: write a copy here")
     info.set_defaults(func=cmd_info)
     rep = sub.add_parser("replay", help="re-run a log and compare its strides bit for bit")
     rep.add_argument("file", help="a complete run log FILE.mcap")

@@ -21,7 +21,11 @@ ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 SETUPTOOLS = PYPROJECT["tool"]["setuptools"]
 #: The packages that carry data, and their directories in the source tree.
-DATA_PACKAGES = {"mjhop": "mjhop", "mjhop.assets": "assets"}
+DATA_PACKAGES = {
+    "mjhop": "mjhop",
+    "mjhop.assets": "assets",
+    "mjhop.runlog": "mjhop/runlog",
+}
 
 
 def data_files(directory: str) -> list[str]:
