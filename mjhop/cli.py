@@ -13,7 +13,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from mjhop.gait import STARTS, begin_run
 from mjhop.params import (
@@ -80,6 +80,31 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a TCP port, 0 (any free one) to 65535."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (0-65535)") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port number (0-65535; 0: a free one)")
+    return value
+
+
+#: ``--live``: simulated seconds between flushes, i.e. between the bursts of messages the
+#: server sends (and the pacing waits), unless ``--flush-every`` is given.
+LIVE_FLUSH = 0.05
+
+
+def add_live_args(p: argparse.ArgumentParser) -> None:
+    """``--live [--live-port N]``: serve the run to Foxglove over WebSocket, at real time."""
+    p.add_argument("--live", action="store_true",
+                   help="serve the run's channels live on ws://127.0.0.1:PORT (Foxglove: Open "
+                   "connection, Foxglove WebSocket), paced to real time")  # fmt: skip
+    p.add_argument("--live-port", type=port_number, metavar="N",
+                   help="the WebSocket port (default 8765; 0: a free one)")  # fmt: skip
 
 
 def positive_int(text: str) -> int:
@@ -180,7 +205,9 @@ def warn_unsupported(v_d: float) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
     warn_unsupported(v_d)
-    if args.out is not None:
+    if args.live_port is not None and not args.live:
+        raise UserError(f"--live-port {args.live_port}: only with --live")
+    if args.out is not None or args.live:
         result = record_run_to(args, v_d)
     else:
         gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
@@ -366,12 +393,24 @@ class ProgressLine:
 
 
 def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
-    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`)."""
+    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`); with
+    ``--live`` also (or only) served over WebSocket, paced to real time."""
     from mjhop.runlog import record_run
+    from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
+
+    def announce(port: int) -> None:
+        print(f"mjhop run: serving live on ws://{LIVE_HOST}:{port} (Foxglove: Open connection, "
+              "Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
 
     case = args.case or ("B" if args.speed is None else None)
     progress = ProgressLine(args.hops)
     patched = run_mjcf(args)
+    live: dict[str, Any] = {}
+    if args.live:
+        port = LIVE_PORT if args.live_port is None else args.live_port
+        live = {"live_port": port, "on_live": announce, "pace": 1.0}
+        if args.flush_every is None:
+            live["flush_every"] = LIVE_FLUSH
     logged = record_run(
         args.out,
         v_d=v_d,
@@ -388,9 +427,13 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         progress=progress,
         ramp=not args.no_ramp,
         torque_limits=not args.no_torque_limits,
+        **live,
     )
     end = "\n" if progress.tty else ""
-    print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
+    if logged.path is not None:
+        print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
+    elif end:
+        print(file=sys.stderr)
     return logged.result
 
 
@@ -557,6 +600,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
+    add_live_args(run)
     add_set_arg(run)
     add_rate_args(run)
     run.add_argument("--flush-every", type=positive_float, metavar="S",

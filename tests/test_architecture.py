@@ -25,6 +25,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.speeds",
         "mjhop.mjwarn",
         "mjhop.messages",
+        "mjhop.pacing",
     ),
     "laws": ("mjhop.control", "mjhop.kinematics", "mjhop.ideal"),
     "sim": ("mjhop.sim",),

@@ -10,6 +10,7 @@ at least the last progress it reported.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import math
@@ -28,6 +29,7 @@ import numpy as np
 from mjhop.files import atomic_write
 from mjhop.gait import begin_run
 from mjhop.messages import plain
+from mjhop.pacing import Pacer
 from mjhop.params import MODEL_XML, Gains, ModelError, load_model
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
@@ -280,12 +282,12 @@ class LoggedRun:
     """What :func:`record_run` returns: the run's records, the file, the wall time (s)."""
 
     result: RunResult
-    path: Path
+    path: Path | None
     wall_time: float
 
 
 def record_run(
-    path: str | Path,
+    path: str | Path | None,
     *,
     v_d: float,
     hops: int,
@@ -302,6 +304,9 @@ def record_run(
     progress: ProgressCallback | None = None,
     ramp: bool = True,
     torque_limits: bool = True,
+    live_port: int | None = None,
+    on_live: Callable[[int], None] | None = None,
+    pace: float | None = None,
 ) -> LoggedRun:
     """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
     standing drop, the default, with v_d ramped up from rest unless ``ramp`` is false; or
@@ -314,6 +319,12 @@ def record_run(
     ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
     an exception it raises ends the run (the ``.part`` file stays).
     The strides are bit-identical to ``Simulator.run`` from the same state.
+
+    ``live_port``: also serve the run on the Foxglove SDK's WebSocket server at
+    127.0.0.1:``live_port`` (0: a free port), the same channels and messages as the file;
+    ``on_live(port)`` is called once it listens, before the run starts. ``path`` None: no
+    file, only the live stream. ``pace``: simulated seconds per wall second (1: real time),
+    waited for after every flush; None: as fast as it computes.
     """
     if hops < 1:
         raise ValueError(f"hops={hops} must be a positive number of strides")
@@ -340,9 +351,23 @@ def record_run(
     x0 = sim.x_hat()
     ramped = x_hat0 is None and start == "drop" and ramp
 
-    final = Path(path)
+    final = None if path is None else Path(path)
+    if pace is not None:
+        pacer = Pacer(pace)
+        report = progress
+
+        def progress(t: float, strides: int) -> None:
+            pacer.wait(t)
+            if report is not None:
+                report(t, strides)
+
     t0 = time.perf_counter()
-    with atomic_write(final, keep_partial=True) as part, LogWriter(part) as log:
+    writing = (
+        contextlib.nullcontext(None) if final is None else atomic_write(final, keep_partial=True)
+    )
+    with writing as part, LogWriter(part, live_port) as log:
+        if log.server is not None and on_live is not None:
+            on_live(log.server.port)
         try:
             log.metadata(
                 RUN_META,

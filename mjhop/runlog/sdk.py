@@ -12,6 +12,7 @@ SDK's own schemas. ``tests/test_runlog.py`` checks this module against the insta
 
 from __future__ import annotations
 
+import re
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Protocol
@@ -41,6 +42,51 @@ def open_mcap(path: Path, options: MCAPWriteOptions) -> tuple[foxglove.Context, 
     _channel_factory(context)
     writer = foxglove.open_mcap(path, allow_overwrite=True, context=context, writer_options=options)
     return context, writer
+
+
+def new_context() -> foxglove.Context:
+    """A new context with no sink yet (a live run without a file); checks, as
+    :func:`open_mcap` does, that channels can be made on it."""
+    context = foxglove.Context()
+    _channel_factory(context)
+    return context
+
+
+#: Where a live run is served: the local machine only (Foxglove connects to
+#: ``ws://127.0.0.1:PORT``).
+LIVE_HOST = "127.0.0.1"
+#: Foxglove's default WebSocket port.
+LIVE_PORT = 8765
+
+
+def start_live(context: foxglove.Context, port: int = LIVE_PORT) -> foxglove.WebSocketServer:
+    """The Foxglove SDK's WebSocket server on ``context``, bound to :data:`LIVE_HOST`: it
+    advertises the context's channels, with their schemas, to every client that connects.
+
+    Parameters
+    ----------
+    context
+        The context whose channels are served (the run log's, if the run is also logged).
+    port
+        The TCP port; 0 picks a free one (the server's ``port()`` says which).
+
+    Returns
+    -------
+    foxglove.WebSocketServer
+        The running server; ``stop()`` it when the run ends.
+
+    Raises
+    ------
+    OSError
+        If the port cannot be bound (in use, or not allowed).
+    """
+    try:
+        return foxglove.start_server(
+            name="mjhop", host=LIVE_HOST, port=port, context=context, session_id="mjhop"
+        )
+    except RuntimeError as exc:  # "FoxgloveError: IO error: Address already in use (os error 98)"
+        reason = re.sub(r" \(os error \d+\)$", "", str(exc).removeprefix("FoxgloveError: "))
+        raise OSError(f"cannot serve on {LIVE_HOST}:{port}: {reason}") from None
 
 
 def create_channel(context: foxglove.Context, topic: str, spec: ChannelSpec) -> SdkChannel:

@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions, MCAPWriter
+from foxglove.websocket import WebSocketServer
 
 from mjhop.runlog import sdk
 from mjhop.runlog.schema import CHANNELS, STATE_SIZE, STATE_TOPIC, dumps, encode_states
@@ -50,22 +51,39 @@ class StateBatch:
 class LogWriter:
     """The MCAP file ``path`` with every channel of :data:`CHANNELS`; a context manager that
     writes the summary and closes the file. The SDK context is kept with it: dropping the
-    context closes its channels."""
+    context closes its channels.
 
-    def __init__(self, path: Path) -> None:
+    With ``live_port`` the same context is also served by the SDK's WebSocket server
+    (:func:`~mjhop.runlog.sdk.start_live`): the file and the live stream get the same channels,
+    schemas and messages. ``path`` None: no file (a live run only; metadata and attachments,
+    which the WebSocket protocol does not carry, are dropped)."""
+
+    def __init__(self, path: Path | None, live_port: int | None = None) -> None:
         self.path = path
         self.failed = False
+        self.writer: MCAPWriter | None = None
+        self.server: WebSocketServer | None = None
         options = MCAPWriteOptions(
             compression=COMPRESSION,
             chunk_size=CHUNK_SIZE,
             compression_threads=0,  # single-threaded: deterministic and no extra cores
             profile="",
         )
-        try:
-            self.context, self.writer = sdk.open_mcap(path, options)
-        except OSError as exc:  # "No such file or directory (os error 2)"
-            reason = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
-            raise OSError(f"cannot write {path}: {reason}") from None
+        if path is None:
+            self.context = sdk.new_context()
+        else:
+            try:
+                self.context, self.writer = sdk.open_mcap(path, options)
+            except OSError as exc:  # "No such file or directory (os error 2)"
+                reason = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
+                raise OSError(f"cannot write {path}: {reason}") from None
+        if live_port is not None:
+            try:
+                self.server = sdk.start_live(self.context, live_port)
+            except OSError:
+                if self.writer is not None:
+                    self.writer.close()
+                raise
         self.channels = {
             topic: sdk.create_channel(self.context, topic, spec) for topic, spec in CHANNELS.items()
         }
@@ -89,10 +107,14 @@ class LogWriter:
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
         """A metadata record; the values as JSON texts."""
+        if self.writer is None:
+            return
         with self._writing():
             self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
 
     def attach(self, name: str, media_type: str, data: bytes) -> None:
+        if self.writer is None:
+            return
         with self._writing():
             self.writer.attach(
                 log_time=0, create_time=0, name=name, media_type=media_type, data=data
@@ -100,6 +122,8 @@ class LogWriter:
 
     def flush(self) -> None:
         """Close the open chunk and flush the file."""
+        if self.writer is None:
+            return
         with self._writing():
             self.writer.flush()
 
@@ -119,11 +143,14 @@ class LogWriter:
         """Write the summary and close the file (also after an error: then a failure to close
         does not hide that error), then the channels."""
         try:
-            with self._writing():
-                self.writer.close()
+            if self.writer is not None:
+                with self._writing():
+                    self.writer.close()
         except OSError:
             if exc_type is None:
                 raise
         finally:
+            if self.server is not None:
+                self.server.stop()
             for channel in self.channels.values():
                 channel.close()
