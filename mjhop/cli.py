@@ -37,6 +37,7 @@ from mjhop.params import (
 )
 from mjhop.schedule import GainSchedule, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
+from mjhop.viewer import NoDisplayError
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -609,9 +610,66 @@ def build_parser() -> argparse.ArgumentParser:
                           "FLUSH_EVERY)")  # fmt: skip
     run.set_defaults(func=cmd_run)
     add_render_parser(sub)
+    add_view_parser(sub)
     add_plot_parser(sub)
     add_log_parsers(sub)
     return parser
+
+
+def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    """``mjhop view [LOG.mcap] [--case|--speed] [--start] [--gains] [--set] [--xml]``."""
+    p = sub.add_parser("view", help="the hopper live in MuJoCo's viewer (or a log played back)")
+    p.add_argument("log", nargs="?", help="a run log FILE.mcap to play back (default: live)")
+    add_target_args(p)
+    add_start_arg(p)
+    add_set_arg(p)
+    p.add_argument("--slowmo", type=positive_float, default=1.0, metavar="F",
+                   help="simulated seconds per wall second (default 1: real time; 0.25: four "
+                   "times slower)")  # fmt: skip
+    p.set_defaults(func=cmd_view)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """``mjhop view``: the controlled hopper in the passive viewer (keys: see
+    :mod:`mjhop.viewer`), or a log's states played back. Without a display: one line, rc 2."""
+    import mujoco
+
+    from mjhop import viewer
+
+    session: viewer.Session
+    if args.log is not None:
+        from mjhop.runlog import read_run
+
+        if args.case is not None or args.speed is not None or args.set:
+            raise UserError("give either a log FILE.mcap or --case/--speed/--set, not both")
+        viewer.check_display()  # before reading a large log
+        log = read_run(args.log, allow_incomplete=True)
+        model = load_model(log.mjcf, log.run["mjcf"])
+        data = mujoco.MjData(model)
+        state = log.state
+        session = viewer.LogPlayer(model, data, state["time"], state["q"], args.slowmo)
+    else:
+        v_d = target_speed(args)
+        warn_unsupported(v_d)
+        viewer.check_display()
+        gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
+        model = patch_model(load_model(args.xml), args.set)
+        sim = Simulator(gains, v_d, model=model, torque_limits=not args.no_torque_limits)
+        schedule = getattr(args, "schedule", None)
+        speed_range = SUPPORTED_SPEEDS
+        if schedule is not None:
+            sim.schedule = schedule
+            speed_range = (schedule.nodes[0], schedule.nodes[-1])
+        mjcf = patched if patched is not None or args.xml is None else Path(args.xml).read_bytes()
+        session = viewer.HopperSession(sim, args.start, v_d, mjcf=mjcf,
+                                       speed_range=speed_range, slowmo=args.slowmo,
+                                       ramp=not args.no_ramp)  # fmt: skip
+        model, data = sim.model, sim.data
+    try:
+        viewer.view(session, model, data)
+    except KeyboardInterrupt:
+        pass
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -620,6 +678,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         merge_gains_file(args)
         return func(args)
+    except NoDisplayError as exc:
+        print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (UserError, ModelError, ValueError, SimulationError, OSError) as exc:
         print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -36,6 +36,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.pictures",
         "mjhop.batch",
         "mjhop.info",
+        "mjhop.viewer",
     ),
     "cli": ("mjhop.cli",),
     "maps": ("mjhop.analysis.maps",),
