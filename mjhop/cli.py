@@ -13,7 +13,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from mjhop.gait import STARTS, begin_run
 from mjhop.params import (
@@ -35,6 +35,7 @@ from mjhop.params import (
     patch_model,
     spring_settings,
 )
+from mjhop.pictures.viewer import NoDisplayError
 from mjhop.schedule import GainSchedule, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
 
@@ -80,6 +81,31 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a TCP port, 0 (any free one) to 65535."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (0-65535)") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port number (0-65535; 0: a free one)")
+    return value
+
+
+#: ``--live``: simulated seconds between flushes, i.e. between the bursts of messages the
+#: server sends (and the pacing waits), unless ``--flush-every`` is given.
+LIVE_FLUSH = 0.05
+
+
+def add_live_args(p: argparse.ArgumentParser) -> None:
+    """``--live [--live-port N]``: serve the run to Foxglove over WebSocket, at real time."""
+    p.add_argument("--live", action="store_true",
+                   help="serve the run's channels live on ws://127.0.0.1:PORT (Foxglove: Open "
+                   "connection, Foxglove WebSocket), paced to real time")  # fmt: skip
+    p.add_argument("--live-port", type=port_number, metavar="N",
+                   help="the WebSocket port (default 8765; 0: a free one)")  # fmt: skip
 
 
 def positive_int(text: str) -> int:
@@ -180,7 +206,9 @@ def warn_unsupported(v_d: float) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
     warn_unsupported(v_d)
-    if args.out is not None:
+    if args.live_port is not None and not args.live:
+        raise UserError(f"--live-port {args.live_port}: only with --live")
+    if args.out is not None or args.live:
         result = record_run_to(args, v_d)
     else:
         gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
@@ -366,12 +394,24 @@ class ProgressLine:
 
 
 def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
-    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`)."""
+    """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`); with
+    ``--live`` also (or only) served over WebSocket, paced to real time."""
     from mjhop.runlog import record_run
+    from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
+
+    def announce(port: int) -> None:
+        print(f"mjhop run: serving live on ws://{LIVE_HOST}:{port} (Foxglove: Open connection, "
+              "Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
 
     case = args.case or ("B" if args.speed is None else None)
     progress = ProgressLine(args.hops)
     patched = run_mjcf(args)
+    live: dict[str, Any] = {}
+    if args.live:
+        port = LIVE_PORT if args.live_port is None else args.live_port
+        live = {"live_port": port, "on_live": announce, "pace": 1.0}
+        if args.flush_every is None:
+            live["flush_every"] = LIVE_FLUSH
     logged = record_run(
         args.out,
         v_d=v_d,
@@ -388,20 +428,46 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         progress=progress,
         ramp=not args.no_ramp,
         torque_limits=not args.no_torque_limits,
+        **live,
     )
     end = "\n" if progress.tty else ""
-    print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
+    if logged.path is not None:
+        print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
+    elif end:
+        print(file=sys.stderr)
     return logged.result
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete."""
+    """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete.
+    ``mjhop info --layout [--out FILE.json]``: the Foxglove layout's path, or a copy of it."""
     from mjhop.info import describe
     from mjhop.runlog import read_run
 
+    if args.layout:
+        return _info_layout(args)
+    if args.out:
+        raise UserError(f"--out {args.out}: only with --layout (a copy of the Foxglove layout)")
+    if args.file is None:
+        raise UserError("give a run log FILE.mcap, or --layout for the Foxglove layout")
     log = read_run(args.file, allow_incomplete=True)
     print("\n".join(describe(log)))
     return 0 if log.complete else 1
+
+
+def _info_layout(args: argparse.Namespace) -> int:
+    from mjhop.files import check_output, write_text
+    from mjhop.runlog.layout import layout_path
+
+    if args.file is not None:
+        raise UserError(f"--layout takes no log file (got {args.file}); it prints the layout path")
+    if not args.out:
+        print(layout_path())
+        return 0
+    out = check_output(args.out, (".json",), UserError, "layout")
+    write_text(out, layout_path().read_text())
+    print(f"mjhop info: wrote the Foxglove layout to {out}", file=sys.stderr)
+    return 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -480,7 +546,11 @@ def add_rate_args(p: argparse.ArgumentParser) -> None:
 def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     """``mjhop info``, ``mjhop replay``, ``mjhop batch``."""
     info = sub.add_parser("info", help="summarize a run log FILE.mcap")
-    info.add_argument("file", help="a run log FILE.mcap (or a FILE.mcap.part)")
+    info.add_argument("file", nargs="?", help="a run log FILE.mcap (or a FILE.mcap.part)")
+    info.add_argument("--layout", action="store_true",
+                      help="print the path of the Foxglove layout shipped with mjhop "
+                      "(import it in Foxglove: Layouts, Import from file)")  # fmt: skip
+    info.add_argument("--out", metavar="FILE.json", help="with --layout: write a copy here")
     info.set_defaults(func=cmd_info)
     rep = sub.add_parser("replay", help="re-run a log and compare its strides bit for bit")
     rep.add_argument("file", help="a complete run log FILE.mcap")
@@ -531,6 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
+    add_live_args(run)
     add_set_arg(run)
     add_rate_args(run)
     run.add_argument("--flush-every", type=positive_float, metavar="S",
@@ -539,9 +610,67 @@ def build_parser() -> argparse.ArgumentParser:
                           "FLUSH_EVERY)")  # fmt: skip
     run.set_defaults(func=cmd_run)
     add_render_parser(sub)
+    add_view_parser(sub)
     add_plot_parser(sub)
     add_log_parsers(sub)
     return parser
+
+
+def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    """``mjhop view [LOG.mcap] [--case|--speed] [--start] [--gains] [--set] [--xml]``."""
+    p = sub.add_parser("view", help="the hopper live in MuJoCo's viewer (or a log played back)")
+    p.add_argument("log", nargs="?", help="a run log FILE.mcap to play back (default: live)")
+    add_target_args(p)
+    add_start_arg(p)
+    add_set_arg(p)
+    p.add_argument("--slowmo", type=positive_float, default=1.0, metavar="F",
+                   help="simulated seconds per wall second (default 1: real time; 0.25: four "
+                   "times slower)")  # fmt: skip
+    p.set_defaults(func=cmd_view)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """``mjhop view``: the controlled hopper in the passive viewer (keys: see
+    :mod:`mjhop.pictures.viewer`), or a log's states played back. Without a display: one line,
+    rc 2."""
+    import mujoco
+
+    from mjhop.pictures import viewer
+
+    session: viewer.Session
+    if args.log is not None:
+        from mjhop.runlog import read_run
+
+        if args.case is not None or args.speed is not None or args.set:
+            raise UserError("give either a log FILE.mcap or --case/--speed/--set, not both")
+        viewer.check_display()  # before reading a large log
+        log = read_run(args.log, allow_incomplete=True)
+        model = load_model(log.mjcf, log.run["mjcf"])
+        data = mujoco.MjData(model)
+        state = log.state
+        session = viewer.LogPlayer(model, data, state["time"], state["q"], args.slowmo)
+    else:
+        v_d = target_speed(args)
+        warn_unsupported(v_d)
+        viewer.check_display()
+        gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
+        model = patch_model(load_model(args.xml), args.set)
+        sim = Simulator(gains, v_d, model=model, torque_limits=not args.no_torque_limits)
+        schedule = getattr(args, "schedule", None)
+        speed_range = SUPPORTED_SPEEDS
+        if schedule is not None:
+            sim.schedule = schedule
+            speed_range = (schedule.nodes[0], schedule.nodes[-1])
+        mjcf = patched if patched is not None or args.xml is None else Path(args.xml).read_bytes()
+        session = viewer.HopperSession(sim, args.start, v_d, mjcf=mjcf,
+                                       speed_range=speed_range, slowmo=args.slowmo,
+                                       ramp=not args.no_ramp)  # fmt: skip
+        model, data = sim.model, sim.data
+    try:
+        viewer.view(session, model, data)
+    except KeyboardInterrupt:
+        pass
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -550,6 +679,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         merge_gains_file(args)
         return func(args)
+    except NoDisplayError as exc:
+        print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (UserError, ModelError, ValueError, SimulationError, OSError) as exc:
         print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)
         return 2

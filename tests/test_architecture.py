@@ -26,6 +26,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.mjwarn",
         "mjhop.messages",
         "mjhop.pool",
+        "mjhop.pacing",
     ),
     "laws": ("mjhop.control", "mjhop.kinematics", "mjhop.ideal"),
     "sim": ("mjhop.sim",),

@@ -25,6 +25,7 @@ DATA_PACKAGES = {
     "mjhop": "mjhop",
     "mjhop.sim.backends": "mjhop/sim/backends",
     "mjhop.assets": "assets",
+    "mjhop.runlog": "mjhop/runlog",
 }
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -255,15 +255,28 @@ def run_request(req: Request) -> dict[str, Any]:
 
 
 def run_requests(
-    reqs: Sequence[Request], workers: Workers = None, scheduler: str | None = None
+    reqs: Sequence[Request],
+    workers: Workers = None,
+    scheduler: str | None = None,
+    progress: Callable[[], None] | None = None,
 ) -> list[dict[str, Any]]:
     """The reports of ``reqs`` in order: in this process, or on ``workers`` local processes
     or a Dask scheduler (:func:`mjhop.pool.executor`). Each task is a whole deterministic
     continuation whose own finite differences run in its process, so the reports do not
-    depend on where they ran (but for ``seconds``)."""
+    depend on where they ran (but for ``seconds``). ``progress`` is called once per finished
+    request, in order."""
+    done = progress or (lambda: None)
+
+    def each(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+        out = []
+        for rep in results:
+            out.append(rep)
+            done()
+        return out
+
     if scheduler is None and workers in (None, 1):
-        return [run_request(r) for r in reqs]
+        return each(run_request(r) for r in reqs)
     if scheduler is None:
-        return map_ordered(run_request, reqs, workers)
+        return each(map_ordered(run_request, reqs, workers))
     with executor(None, scheduler) as pool:
-        return map_ordered(run_request, reqs, pool)
+        return each(map_ordered(run_request, reqs, pool))
