@@ -1,6 +1,8 @@
-"""Sphinx configuration: Markdown pages (myst-parser), the furo theme, autodoc with NumPy-style
-docstrings. Build: ``sphinx-build -W --keep-going -b html docs docs/_build/html``."""
+"""Sphinx configuration: Markdown pages (MyST, through myst-nb, which also executes the
+tutorial), the furo theme, autodoc with NumPy-style docstrings. Build:
+``sphinx-build -W --keep-going -b html docs docs/_build/html``."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -13,14 +15,22 @@ author = "mjhop contributors"
 copyright = "mjhop contributors, MIT license"
 
 extensions = [
-    "myst_parser",
+    "myst_nb",
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
     "jsontable",
 ]
 
-source_suffix = {".md": "markdown"}
+# The tutorial (docs/tutorial.md, a MyST notebook) runs top to bottom on every build, in a
+# temporary folder, and an error in a cell fails the build. Its shell cells call the console
+# scripts of the Python that builds the docs.
+nb_execution_mode = "force"
+nb_execution_in_temp = True
+nb_execution_timeout = 120
+nb_execution_raise_on_error = True
+os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+os.environ.setdefault("MUJOCO_GL", "egl")
 root_doc = "index"
 # The JSON and PNG results stay beside the pages; they are data and images, not sources.
 exclude_patterns = ["_build", "**/*.json", "**/*.png", "**/*.gif", "README.md"]
