@@ -43,6 +43,19 @@ napoleon_numpy_docstring = True
 autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_typehints = "description"
+# A dataclass field documented by its ``#:`` comment and in the class's Attributes section is
+# one object: napoleon renders Attributes as fields of the class, not as objects of their own.
+napoleon_use_ivar = True
+
+
+def _literal_bars(app, what, name, obj, options, lines):  # noqa: ANN001, ARG001
+    """The docstrings write |mu|, |f_t| / f_n as in the paper: plain bars, not reST
+    substitution references."""
+    lines[:] = [line.replace("|", "\\|") for line in lines]
+
+
+def setup(app):  # noqa: ANN001
+    app.connect("autodoc-process-docstring", _literal_bars)
 
 html_theme = "furo"
 html_title = "mjhop"

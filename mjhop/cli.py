@@ -8,12 +8,13 @@ A user error (bad file, bad value) prints one line on stderr and exits with stat
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from mjhop.gait import STARTS, begin_run
 from mjhop.params import (
@@ -38,6 +39,9 @@ from mjhop.params import (
 from mjhop.pictures.viewer import NoDisplayError
 from mjhop.schedule import GainSchedule, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
+
+if TYPE_CHECKING:
+    from mjhop.runlog.recorder import LiveFeed
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -626,6 +630,7 @@ def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--slowmo", type=positive_float, default=1.0, metavar="F",
                    help="simulated seconds per wall second (default 1: real time; 0.25: four "
                    "times slower)")  # fmt: skip
+    add_live_args(p)
     p.set_defaults(func=cmd_view)
 
 
@@ -638,11 +643,16 @@ def cmd_view(args: argparse.Namespace) -> int:
     from mjhop.pictures import viewer
 
     session: viewer.Session
+    if args.live_port is not None and not args.live:
+        raise UserError(f"--live-port {args.live_port}: only with --live")
+    stack = contextlib.ExitStack()  # the live feed, if any, until the window closes
     if args.log is not None:
         from mjhop.runlog import read_run
 
         if args.case is not None or args.speed is not None or args.set:
             raise UserError("give either a log FILE.mcap or --case/--speed/--set, not both")
+        if args.live:
+            raise UserError("--live serves a live hopper, not a log played back")
         viewer.check_display()  # before reading a large log
         log = read_run(args.log, allow_incomplete=True)
         model = load_model(log.mjcf, log.run["mjcf"])
@@ -662,15 +672,43 @@ def cmd_view(args: argparse.Namespace) -> int:
             sim.schedule = schedule
             speed_range = (schedule.nodes[0], schedule.nodes[-1])
         mjcf = patched if patched is not None or args.xml is None else Path(args.xml).read_bytes()
+        feed = stack.enter_context(serve_live(sim, args.live_port, "view")) if args.live else None
         session = viewer.HopperSession(sim, args.start, v_d, mjcf=mjcf,
                                        speed_range=speed_range, slowmo=args.slowmo,
-                                       ramp=not args.no_ramp)  # fmt: skip
+                                       ramp=not args.no_ramp, live=feed)  # fmt: skip
         model, data = sim.model, sim.data
-    try:
-        viewer.view(session, model, data)
-    except KeyboardInterrupt:
-        pass
+    with stack:
+        try:
+            viewer.view(session, model, data)
+        except KeyboardInterrupt:
+            pass
     return 0
+
+
+def serve_live(sim: Simulator, port: int | None, command: str) -> LiveFeed:
+    """The live feed of ``mjhop view --live``, its address announced on stderr.
+
+    Parameters
+    ----------
+    sim
+        The simulator the viewer steps.
+    port
+        The WebSocket port (None: the default, 0: a free one).
+    command
+        The subcommand, for the announcement.
+
+    Returns
+    -------
+    LiveFeed
+        The feed, serving (leave it as a context manager to stop the server).
+    """
+    from mjhop.runlog.recorder import LiveFeed
+    from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
+
+    feed = LiveFeed(sim, LIVE_PORT if port is None else port)
+    print(f"mjhop {command}: serving live on ws://{LIVE_HOST}:{feed.port} (Foxglove: Open "
+          "connection, Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
+    return feed
 
 
 def main(argv: Sequence[str] | None = None) -> int:

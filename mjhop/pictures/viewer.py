@@ -39,6 +39,7 @@ import numpy as np
 from mjhop.control import Phase
 from mjhop.gait import begin_run
 from mjhop.params import SUPPORTED_SPEEDS
+from mjhop.runlog.recorder import LiveFeed
 from mjhop.sim import Event, SimulationError, Simulator
 
 # GLFW key codes, as MuJoCo's viewer passes them to the key callback
@@ -122,6 +123,8 @@ class HopperSession(_Keys):
         Simulated seconds per wall second (1: real time).
     ramp
         From the drop, ramp v_d up from rest (:func:`mjhop.gait.begin_run`).
+    live
+        Serve the run's channels live as it is stepped (``mjhop view --live``), or None.
     """
 
     def __init__(
@@ -134,9 +137,11 @@ class HopperSession(_Keys):
         speed_range: tuple[float, float] = SUPPORTED_SPEEDS,
         slowmo: float = 1.0,
         ramp: bool = True,
+        live: LiveFeed | None = None,
     ) -> None:
         super().__init__()
         self.sim, self.start, self.v_start, self.mjcf = sim, start, v_d, mjcf
+        self.live = live
         self.ramp = ramp
         self.speed_range = speed_range
         self.speed = slowmo
@@ -154,6 +159,8 @@ class HopperSession(_Keys):
         self.strides = 0
         self.last_speed: float | None = None
         self.stopped: str | None = None  # why stepping stopped (a fall, a simulation error)
+        if self.live is not None:
+            self.live.restart()  # the live grids start again with the time
 
     def handle_keys(self) -> None:
         """Apply the queued keys (under the viewer's lock)."""
@@ -200,15 +207,16 @@ class HopperSession(_Keys):
         t_stop = self.t_goal
         try:
             while sim.time < t_stop:
-                event = sim.advance(t_stop)
-                if event is Event.LIFTOFF and sim.last_stride is not None:
-                    self.strides += 1
-                    self.last_speed = sim.last_stride.speed
-                elif event is Event.FALL:
-                    fall = sim.fall
-                    assert fall is not None
-                    self.stopped = f"FELL ({fall.kind}): {fall.reason}"
-                    return
+                events = [sim.advance(t_stop)] if self.live is None else self.live.advance(t_stop)
+                for event in events:
+                    if event is Event.LIFTOFF and sim.last_stride is not None:
+                        self.strides += 1
+                        self.last_speed = sim.last_stride.speed
+                    elif event is Event.FALL:
+                        fall = sim.fall
+                        assert fall is not None
+                        self.stopped = f"FELL ({fall.kind}): {fall.reason}"
+                        return
         except SimulationError as exc:  # MuJoCo gave up (a huge perturbation): say so
             self.stopped = f"simulation stopped: {exc}"
 

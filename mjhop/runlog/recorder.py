@@ -406,3 +406,62 @@ def record_run(
                 log.metadata(ERROR_META, error)
             raise
     return LoggedRun(result, final, wall)
+
+
+class LiveFeed:
+    """The channels of a run served live while something else drives the simulator: the viewer
+    (``mjhop view --live``) steps ``sim`` frame by frame through :meth:`advance`, and each frame's
+    states, frames, events and strides go out on the Foxglove SDK's WebSocket server at
+    127.0.0.1:``port`` (0: a free one) with the schemas of a run log. A context manager: leaving
+    it stops the server.
+
+    Parameters
+    ----------
+    sim
+        The simulator to step and publish.
+    port
+        The WebSocket port (0: a free one).
+    state_rate, frame_rate
+        ``/hopper/state`` and ``/hopper/tf`` messages per simulated second.
+    """
+
+    def __init__(
+        self, sim: Simulator, port: int, state_rate: float = 1000.0, frame_rate: float = 100.0
+    ) -> None:
+        self.sim, self.state_rate, self.frame_rate = sim, state_rate, frame_rate
+        self.log = LogWriter(None, port)
+        assert self.log.server is not None
+        self.port: int = self.log.server.port
+        self.restart()
+
+    def __enter__(self) -> LiveFeed:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.log.__exit__(*exc)
+
+    def restart(self) -> None:
+        """Start the sampling grids anew at the simulator's time (after a reset)."""
+        self.rec = _Recorder(self.log, self.sim, None, self.state_rate, self.frame_rate)
+
+    def advance(self, t_stop: float) -> list[Event]:
+        """Step to ``t_stop`` (or to a fall), publishing as a run log records.
+
+        Parameters
+        ----------
+        t_stop
+            The simulated time to reach (s).
+
+        Returns
+        -------
+        list of Event
+            The events on the way, in order (a fall ends the list).
+        """
+        rec, events = self.rec, []
+        for stop in stepping(self.sim, t_stop, rec.sampler):
+            rec.add_rows(stop.rows)
+            if stop.event is not None:
+                rec.event(stop.event)
+                events.append(stop.event)
+        rec.flush(self.sim.time, rec.n_strides)
+        return events

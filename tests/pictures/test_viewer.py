@@ -10,6 +10,7 @@ import signal
 import struct
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,8 +20,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjhop import viewer
 from mjhop.params import SUPPORTED_SPEEDS
+from mjhop.pictures import viewer
 from mjhop.pictures.viewer import (
     KEY_BACKSPACE,
     KEY_COMMA,
@@ -378,3 +379,34 @@ def test_the_real_viewer_under_xvfb_shows_the_hopper(tmp_path: Path) -> None:
     assert blue > 200 and green > 200, (blue, green)
     # and an empty screen has none: the check sees the hopper, not the screen
     assert _hopper_pixels(np.full_like(img, 200)) == (0, 0)
+
+
+def test_view_live_serves_the_session_without_changing_its_physics() -> None:
+    """``mjhop view --live``: the states the viewer steps reach a WebSocket client on localhost
+    (the log's schemas), in order, and the hopper moves exactly as without the feed."""
+    from foxglove_client import receive
+
+    from mjhop.runlog.recorder import LiveFeed
+    from mjhop.runlog.schema import STATE_TOPIC, decode_states
+
+    plain = _session(start="gait", v_d=0.3)
+    sim = Simulator(None, 0.3)
+    got: list[tuple[int, bytes]] = []
+    with LiveFeed(sim, 0) as feed:
+        live = HopperSession(sim, "gait", 0.3, live=feed)
+        client = threading.Thread(target=lambda: got.extend(receive(feed.port, STATE_TOPIC, 50)[1]))
+        client.start()
+        deadline = time.monotonic() + 60
+        while client.is_alive() and time.monotonic() < deadline:
+            live.advance(viewer.FRAME)
+            plain.advance(viewer.FRAME)
+            time.sleep(0.005)
+        client.join(timeout=10)
+    assert len(got) == 50
+    times = [t for t, _ in got]
+    assert times == sorted(times) and len(set(times)) == 50
+    # each message is one state of the session, sampled at 1 kHz on its own clock
+    q = [decode_states(data)["q"][0] for _, data in got]
+    assert all(len(row) == sim.model.nq for row in q)
+    assert np.all(np.diff(times) >= 999_000)
+    assert live.strides == plain.strides and np.array_equal(sim.x_hat(), plain.sim.x_hat())

@@ -5,62 +5,17 @@ from __future__ import annotations
 
 import base64
 import json
-import re
-import struct
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from foxglove_client import MJHOP, receive, start
 from mcap.reader import make_reader
 
 from mjhop.pacing import Pacer
 from mjhop.runlog.schema import CHANNELS, STATE_TOPIC, decode_states
-
-MJHOP = [sys.executable, "-m", "mjhop.cli"]
-#: The Foxglove WebSocket protocol's subprotocol as the SDK 0.30 server speaks it.
-SUBPROTOCOL = "foxglove.sdk.v1"
-#: Server-to-client binary opcode: a message on a subscription.
-MESSAGE_DATA = 0x01
-
-
-def _start(argv: list[str]) -> tuple[subprocess.Popen[str], int]:
-    proc = subprocess.Popen(
-        [*MJHOP, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    assert proc.stderr is not None
-    line = proc.stderr.readline()
-    m = re.search(r"serving live on ws://127\.0\.0\.1:(\d+) ", line)
-    assert m, line
-    return proc, int(m.group(1))
-
-
-def _receive(port: int, topic: str, n: int) -> tuple[dict[str, Any], list[tuple[int, bytes]]]:
-    """Connect, read the advertisement, subscribe to ``topic``, take ``n`` messages, close.
-    Returns the advertised channels by topic and the (log time, payload) received."""
-    sync_client = pytest.importorskip("websockets.sync.client")
-    channels: dict[str, Any] = {}
-    got: list[tuple[int, bytes]] = []
-    with sync_client.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:
-        assert ws.subprotocol == SUBPROTOCOL
-        deadline = time.monotonic() + 20
-        while len(channels) < len(CHANNELS) and time.monotonic() < deadline:
-            frame = ws.recv(timeout=10)
-            if isinstance(frame, str):
-                msg = json.loads(frame)
-                if msg["op"] == "advertise":
-                    channels.update({c["topic"]: c for c in msg["channels"]})
-        subscription = {"id": 7, "channelId": channels[topic]["id"]}
-        ws.send(json.dumps({"op": "subscribe", "subscriptions": [subscription]}))
-        while len(got) < n and time.monotonic() < deadline:
-            frame = ws.recv(timeout=10)
-            if isinstance(frame, bytes) and frame[0] == MESSAGE_DATA:
-                sub, log_time = struct.unpack_from("<IQ", frame, 1)
-                assert sub == 7
-                got.append((log_time, frame[13:]))
-    return channels, got
 
 
 def _advertised_schema(channel: dict[str, Any]) -> bytes:
@@ -73,10 +28,10 @@ def test_a_live_run_is_received_on_localhost_with_the_logs_schemas_and_messages(
     tmp_path: Path,
 ) -> None:
     out = tmp_path / "live.mcap"
-    proc, port = _start(["run", "--case", "B", "--hops", "12", "--live", "--live-port", "0",
+    proc, port = start(["run", "--case", "B", "--hops", "12", "--live", "--live-port", "0",
                          "--out", str(out), "--json"])  # fmt: skip
     try:
-        channels, got = _receive(port, STATE_TOPIC, 20)
+        channels, got = receive(port, STATE_TOPIC, 20)
     finally:
         stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 0, stderr
@@ -106,7 +61,7 @@ def test_a_live_run_is_received_on_localhost_with_the_logs_schemas_and_messages(
 
 def test_a_live_run_without_a_file_is_paced_to_real_time(tmp_path: Path) -> None:
     t0 = time.perf_counter()
-    proc, port = _start(["run", "--case", "B", "--hops", "4", "--live", "--live-port", "0"])
+    proc, port = start(["run", "--case", "B", "--hops", "4", "--live", "--live-port", "0"])
     stdout, stderr = proc.communicate(timeout=60)
     wall = time.perf_counter() - t0
     assert proc.returncode == 0, stderr
@@ -131,11 +86,13 @@ def test_live_argument_errors_are_one_line(argv: list[str], says: str) -> None:
 
 
 def test_a_port_in_use_is_one_line() -> None:
-    proc, port = _start(["run", "--case", "B", "--hops", "6", "--live", "--live-port", "0"])
+    # about a minute of real time: still serving however slowly the second process starts
+    proc, port = start(["run", "--case", "B", "--hops", "200", "--live", "--live-port", "0"])
     try:
         r = subprocess.run([*MJHOP, "run", "--hops", "1", "--live", "--live-port", str(port)],
                            capture_output=True, text=True, timeout=60)  # fmt: skip
     finally:
+        proc.terminate()
         proc.communicate(timeout=60)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1
