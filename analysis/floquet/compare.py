@@ -23,7 +23,19 @@ from mjhop.pool import Workers
 
 @dataclass(frozen=True)
 class ModelResult:
-    """A map's orbit, monodromy, labelled multipliers and the wall time they took."""
+    """A map's orbit, monodromy, labelled multipliers and the wall time they took.
+
+    Attributes
+    ----------
+    orbit
+        The periodic orbit (:func:`~mjhop.analysis.floquet.orbit.periodic_orbit`).
+    mono
+        DP and dDP/dP_sigma at the orbit's lift-off state.
+    floquet
+        The labelled multipliers of ``mono``.
+    seconds
+        Wall time of the orbit search and the Floquet analysis (s).
+    """
 
     orbit: Orbit
     mono: Monodromy
@@ -31,6 +43,14 @@ class ModelResult:
     seconds: float
 
     def orbit_quantities(self) -> dict[str, float]:
+        """The orbit-level quantities :func:`compare` takes the differences of.
+
+        Returns
+        -------
+        dict[str, float]
+            ``period``, ``flight_time``, ``stance_time`` (s), ``toe_apex`` (m) and ``K_v`` (m)
+            at the orbit's lift-off state.
+        """
         info = self.orbit.info
         return {
             "period": info.period,
@@ -43,7 +63,17 @@ class ModelResult:
 
 @dataclass(frozen=True)
 class Comparison:
-    """Matched nontrivial multipliers (a, b pairs), their largest difference, orbit diffs."""
+    """Matched nontrivial multipliers (a, b pairs), their largest difference, orbit diffs.
+
+    Attributes
+    ----------
+    pairs
+        Each nontrivial multiplier of a with its partner in b, in a's order.
+    max_nontrivial_diff
+        The largest |mu_a - mu_b| over the pairs.
+    orbit_diff
+        ``a - b`` of each :meth:`ModelResult.orbit_quantities` entry.
+    """
 
     pairs: list[tuple[Multiplier, Multiplier]]
     max_nontrivial_diff: float
@@ -56,7 +86,31 @@ def solve(
     workers: Workers = None,
     method: str | None = None,
 ) -> ModelResult:
-    """Orbit (from x0, default the standing drop) and Floquet analysis of ``pmap``."""
+    """Orbit (from x0, default the standing drop) and Floquet analysis of ``pmap``.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+    x0
+        The start of the orbit search, shape (13,): x_hat = [q, qdot, K_v] (None: the standing
+        drop).
+    workers
+        Where the strides run (:func:`mjhop.pool.map_ordered`).
+    method
+        The monodromy method, ``"saltation"`` or ``"fd"`` (None: :func:`default_method` of
+        ``pmap``).
+
+    Returns
+    -------
+    ModelResult
+        The orbit, its monodromy, the labelled multipliers and the wall time.
+
+    Raises
+    ------
+    NoOrbitError
+        If :func:`~mjhop.analysis.floquet.orbit.periodic_orbit` finds no orbit.
+    """
     start = time.perf_counter()
     orbit = periodic_orbit(pmap, x0, workers=workers)
     mono = monodromy(pmap, orbit, method or default_method(pmap), workers)
@@ -64,7 +118,19 @@ def solve(
 
 
 def compare(a: ModelResult, b: ModelResult) -> Comparison:
-    """Match a's nontrivial multipliers to b's one to one (see the module docstring)."""
+    """Match a's nontrivial multipliers to b's one to one (see the module docstring).
+
+    Parameters
+    ----------
+    a, b
+        The two models' results (a's nontrivial multipliers are matched to b's; the differences
+        are ``a - b``).
+
+    Returns
+    -------
+    Comparison
+        The matched pairs, their largest difference and the orbit-level differences.
+    """
     ma, mb = a.floquet.nontrivial, b.floquet.nontrivial
     order, largest = match(ma, mb)
     qa, qb = a.orbit_quantities(), b.orbit_quantities()

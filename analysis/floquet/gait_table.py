@@ -24,7 +24,14 @@ STEP = 0.05
 
 
 def default_speeds() -> np.ndarray:
-    """The grid over the supported range, both ends included."""
+    """The grid over the supported range, both ends included.
+
+    Returns
+    -------
+    numpy.ndarray
+        Speeds (m/s) from the low to the high end of :data:`mjhop.params.SUPPORTED_SPEEDS`,
+        :data:`STEP` apart.
+    """
     lo, hi = SUPPORTED_SPEEDS
     n = int(round((hi - lo) / STEP)) + 1
     return np.linspace(lo, hi, n)
@@ -36,7 +43,30 @@ def gait_table(
     workers: Workers = None,
     progress: Callable[[Orbit], None] | None = None,
 ) -> GaitTable:
-    """The table for ``speeds`` (default :func:`default_speeds`); orbits continued in order."""
+    """The table for ``speeds`` (default :func:`default_speeds`); orbits continued in order.
+
+    Parameters
+    ----------
+    speeds
+        The target speeds v_d (m/s; None: :func:`default_speeds`).
+    gains
+        The controller gains (None: the default :class:`~mjhop.params.Gains`).
+    workers
+        Where the strides run (:func:`mjhop.pool.map_ordered`).
+    progress
+        Called with each orbit as it is found.
+
+    Returns
+    -------
+    GaitTable
+        The orbits' v_d, lift-off states (shifted to x_G = 0), periods, the MJCF's SHA-256
+        and the gains, in increasing order of v_d.
+
+    Raises
+    ------
+    NoOrbitError
+        If a speed has no periodic orbit.
+    """
     gains = gains or Gains()
     speeds = default_speeds() if speeds is None else np.asarray(speeds, dtype=float)
 
