@@ -6,13 +6,12 @@ lift-off state, and dDP/dP_sigma for eq. (28):
 * ``"fd"`` works on any :class:`mjhop.analysis.maps.poincare.PoincareMap`: central differences with
   per-coordinate steps h_j = eps (1 + |x_j|) in the map's ``fd_coords``. For the rigid models
   these are the ten coordinates along the lift-off section
-  (:data:`mjhop.analysis.maps.poincare.SECTION_COORDS`) and the columns of z_A, xdot_A, zdot_A are
-  left
-  zero: the impact fixes these three at every touchdown, so (with the rows or the columns of
-  those coordinates zero) they carry the multiplier 0 whatever their columns hold. Soft contact
-  perturbs all 13 (see :mod:`mjhop.analysis.maps.poincare`). The perturbed stride maps run in a
-  process
-  pool; results come back in order, so DP is bit-identical for any number of workers.
+  (:data:`mjhop.analysis.maps.poincare.SECTION_COORDS`) and the columns of z_A, xdot_A, zdot_A
+  are left zero: the impact fixes these three at every touchdown, so (with the rows or the
+  columns of those coordinates zero) they carry the multiplier 0 whatever their columns hold.
+  Soft contact perturbs all 13 (see :mod:`mjhop.analysis.maps.poincare`). The perturbed stride
+  maps run in a process pool; results come back in order, so DP is bit-identical for any
+  number of workers.
 * ``"saltation"`` (a map that linearises itself, ``pmap.linearize``: the reference model's
   variational equations (26) and saltation matrices composed as (27), projected onto the
   section, :mod:`mjhop.analysis.maps.reference.variational`).
@@ -48,7 +47,19 @@ METHODS = ("saltation", "fd")
 
 @dataclass(frozen=True)
 class Monodromy:
-    """DP and dDP/dP_sigma at one lift-off state, how they were obtained and in what time."""
+    """DP and dDP/dP_sigma at one lift-off state, how they were obtained and in what time.
+
+    Attributes
+    ----------
+    DP
+        The monodromy, 13 x 13 on x_hat = [q, qdot, K_v].
+    dDP_dPsigma
+        Its derivative by P_sigma, -e_Kv grad sigma^T (13 x 13, eq. 22).
+    method
+        ``"saltation"`` or ``"fd"``.
+    seconds
+        Wall time of the computation (s).
+    """
 
     DP: np.ndarray
     dDP_dPsigma: np.ndarray
@@ -63,8 +74,28 @@ def _stride(pmap: PoincareMap, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInf
 def map_many(
     pmap: PoincareMap, states: list[np.ndarray], workers: Workers = None
 ) -> list[tuple[np.ndarray, StrideInfo]]:
-    """pmap on each state, in order, on ``workers`` (:func:`mjhop.pool.map_ordered`: an
-    executor passed in, a number of local processes, or 1 for this process)."""
+    """pmap on each state, in order, on ``workers``.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map (pickled to the workers).
+    states
+        Lift-off states, each of shape (13,).
+    workers
+        :func:`mjhop.pool.map_ordered`'s workers: an executor passed in, a number of local
+        processes, or 1 for this process.
+
+    Returns
+    -------
+    list[tuple[numpy.ndarray, StrideInfo]]
+        (x_next, info) of each state's stride, in the order of ``states``.
+
+    Raises
+    ------
+    StrideError
+        If a stride cannot be completed.
+    """
     return map_ordered(partial(_stride, pmap), states, workers)
 
 
@@ -75,7 +106,20 @@ CONTACT_SCALE = 1e-2
 
 
 def fd_steps(x_hat: np.ndarray, eps: float = FD_EPS) -> np.ndarray:
-    """Per-coordinate steps h_j = eps (1 + |x_j|), times CONTACT_SCALE for z_A, xdot_A, zdot_A."""
+    """Per-coordinate steps h_j = eps (1 + |x_j|), times CONTACT_SCALE for z_A, xdot_A, zdot_A.
+
+    Parameters
+    ----------
+    x_hat
+        The state differentiated at, shape (13,).
+    eps
+        The relative step.
+
+    Returns
+    -------
+    numpy.ndarray
+        The steps h, shape (13,).
+    """
     h = eps * (1.0 + np.abs(x_hat))
     h[list(CONTACT_COORDS)] *= CONTACT_SCALE
     return h
@@ -108,7 +152,18 @@ def _fd(
 
 def default_method(pmap: PoincareMap) -> str:
     """The paper's saltation method where the map can linearise itself, finite differences
-    otherwise."""
+    otherwise.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+
+    Returns
+    -------
+    str
+        ``"saltation"`` if ``pmap.linearize`` is not None, else ``"fd"``.
+    """
     return "fd" if pmap.linearize is None else "saltation"
 
 
@@ -138,7 +193,33 @@ def linearize(
     workers: Workers = None,
     eps: float = FD_EPS,
 ) -> tuple[np.ndarray, StrideInfo, Monodromy]:
-    """P(x_hat), its stride and DP at x_hat by ``method`` ("saltation" or "fd")."""
+    """P(x_hat), its stride and DP at x_hat by ``method``.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+    x_hat
+        The lift-off state, shape (13,).
+    method
+        ``"saltation"`` or ``"fd"``.
+    workers
+        Where the strides of ``"fd"`` run (:func:`mjhop.pool.map_ordered`).
+    eps
+        The relative step of ``"fd"`` (:func:`fd_steps`).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, StrideInfo, Monodromy]
+        P(x_hat) (13,), the stride's :class:`StrideInfo` and DP with dDP/dP_sigma at x_hat.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, or ``"saltation"`` for a map that cannot linearise itself.
+    StrideError
+        If a stride cannot be completed.
+    """
     stride, mono = _derivatives(pmap, x_hat, method, workers, eps, center=True)
     assert stride is not None
     return stride[0], stride[1], mono
@@ -151,5 +232,31 @@ def monodromy(
     workers: Workers = None,
     eps: float = FD_EPS,
 ) -> Monodromy:
-    """DP at the orbit's lift-off state by ``method``: "saltation", or "fd" (2 x 10 strides)."""
+    """DP at the orbit's lift-off state by ``method``: "saltation", or "fd" (2 x 10 strides).
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map the orbit is of.
+    orbit
+        The periodic orbit (its ``x_hat``).
+    method
+        ``"saltation"`` or ``"fd"`` (two strides per coordinate of ``pmap.fd_coords``).
+    workers
+        Where the strides of ``"fd"`` run (:func:`mjhop.pool.map_ordered`).
+    eps
+        The relative step of ``"fd"`` (:func:`fd_steps`).
+
+    Returns
+    -------
+    Monodromy
+        DP and dDP/dP_sigma at the orbit's lift-off state.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, or ``"saltation"`` for a map that cannot linearise itself.
+    StrideError
+        If a stride cannot be completed.
+    """
     return _derivatives(pmap, orbit.x_hat, method, workers, eps, center=False)[1]

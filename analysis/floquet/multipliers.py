@@ -47,13 +47,30 @@ LABELS = ("translation", "controlled", "internal", "structural")
 
 @dataclass(frozen=True)
 class Multiplier:
-    """A Floquet multiplier mu, |d mu / d P_sigma| and its label (one of :data:`LABELS`)."""
+    """A Floquet multiplier mu, |d mu / d P_sigma| and its label (one of :data:`LABELS`).
+
+    Attributes
+    ----------
+    mu
+        The multiplier.
+    dmu_dPsigma
+        |d mu / d P_sigma| (eq. 28; 0 for the translation).
+    label
+        ``"translation"``, ``"controlled"``, ``"internal"`` or ``"structural"``.
+    """
 
     mu: complex
     dmu_dPsigma: float
     label: str
 
     def as_dict(self) -> dict[str, float | str]:
+        """The multiplier as plain numbers.
+
+        Returns
+        -------
+        dict[str, float | str]
+            ``re``, ``im`` and ``abs`` of mu, ``dmu_dPsigma`` and ``label``.
+        """
         return {
             "re": float(self.mu.real),
             "im": float(self.mu.imag),
@@ -65,11 +82,30 @@ class Multiplier:
 
 @dataclass(frozen=True)
 class Floquet:
-    """The labelled multipliers (translation, controlled, internal by |mu|, structural)."""
+    """The labelled multipliers (translation, controlled, internal by |mu|, structural).
+
+    Attributes
+    ----------
+    multipliers
+        All 13: the translation, the controlled one (or pair), the internal ones and the
+        structural ones, each group but the controlled by decreasing |mu|.
+    """
 
     multipliers: tuple[Multiplier, ...]
 
     def of(self, label: str) -> list[Multiplier]:
+        """The multipliers with one label.
+
+        Parameters
+        ----------
+        label
+            One of :data:`LABELS`.
+
+        Returns
+        -------
+        list[Multiplier]
+            Those labelled ``label``, in the order of :attr:`multipliers`.
+        """
         return [m for m in self.multipliers if m.label == label]
 
     @property
@@ -79,6 +115,7 @@ class Floquet:
 
     @property
     def max_internal_abs(self) -> float:
+        """The largest |mu| of the internal multipliers (0 if there is none)."""
         return max((abs(m.mu) for m in self.of("internal")), default=0.0)
 
     @property
@@ -111,7 +148,18 @@ def _controlled(mu: np.ndarray, dmu: np.ndarray, candidates: list[int]) -> set[i
 
 
 def analyse(mono: Monodromy) -> Floquet:
-    """Label the multipliers of DP (see the module docstring)."""
+    """Label the multipliers of DP (see the module docstring).
+
+    Parameters
+    ----------
+    mono
+        DP and dDP/dP_sigma at a lift-off state of the orbit.
+
+    Returns
+    -------
+    Floquet
+        The 13 labelled multipliers with their |d mu / d P_sigma|.
+    """
     idx = list(ANALYSED_COORDS)
     mu, dmu = _sensitivities(mono.DP[np.ix_(idx, idx)], mono.dDP_dPsigma[np.ix_(idx, idx)])
     by_size = sorted(range(len(mu)), key=lambda i: abs(mu[i]))
@@ -130,9 +178,19 @@ def analyse(mono: Monodromy) -> Floquet:
 
 
 def match(a: Sequence[Multiplier], b: Sequence[Multiplier]) -> tuple[list[int], float]:
-    """Match multipliers one to one, the assignment that minimises the total distance: for
-    each of ``a`` the index of its partner in ``b``, and the largest |mu_a - mu_b| over the
-    pairs."""
+    """Match multipliers one to one, the assignment that minimises the total distance.
+
+    Parameters
+    ----------
+    a, b
+        The multipliers to match (``a`` no longer than ``b``).
+
+    Returns
+    -------
+    tuple[list[int], float]
+        For each of ``a`` the index of its partner in ``b``, and the largest |mu_a - mu_b| over
+        the pairs.
+    """
     cost = np.abs(np.array([m.mu for m in a])[:, None] - np.array([m.mu for m in b])[None, :])
     rows, cols = linear_sum_assignment(cost)
     order = [int(c) for _, c in sorted(zip(rows, cols, strict=True))]
