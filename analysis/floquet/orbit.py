@@ -35,7 +35,17 @@ from mjhop.pool import Workers
 
 
 class NoOrbitError(RuntimeError):
-    """No periodic orbit was found; the message names v_d and the reason."""
+    """No periodic orbit was found; the message names v_d and the reason.
+
+    Parameters
+    ----------
+    v_d
+        The target speed of the map (m/s).
+    reason
+        Why, in short (``"fell"``, ``"Newton diverged"``, ...).
+    detail
+        More about it, appended to the message if not empty.
+    """
 
     def __init__(self, v_d: float, reason: str, detail: str = "") -> None:
         message = f"no periodic orbit at v_d = {v_d:+g} m/s: {reason}"
@@ -48,8 +58,24 @@ class NoOrbitError(RuntimeError):
 class Orbit:
     """A lift-off state x_hat of the relative periodic orbit: P(x_hat) = x_hat + shift e_xA.
 
-    residual: max |P(x_hat) - x_hat - shift e_xA| over all 13 coordinates; info: its stride;
-    mono: DP at x_hat where Newton computed it there (the saltation method), else None.
+    Attributes
+    ----------
+    v_d
+        The target speed of the map (m/s).
+    x_hat
+        The lift-off state, shape (13,): [q, qdot, K_v].
+    shift
+        The shift of x_A over one stride (m).
+    info
+        The stride from x_hat.
+    residual
+        max abs(P(x_hat) - x_hat - shift e_xA) over all 13 coordinates.
+    newton_steps
+        The Newton steps taken.
+    settle_hops
+        The strides iterated to settle before Newton.
+    mono
+        DP at x_hat where Newton computed it there (the saltation method), else None.
     """
 
     v_d: float
@@ -72,7 +98,29 @@ def _residual(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
 def settle(
     pmap: PoincareMap, x0: np.ndarray, settle_tol: float, max_hops: int
 ) -> tuple[np.ndarray, int]:
-    """Iterate the map from x0 until max |P(x) - x| (x_A excluded) <= settle_tol."""
+    """Iterate the map from x0 until max |P(x) - x| (x_A excluded) <= settle_tol.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+    x0
+        The start, shape (13,).
+    settle_tol
+        The stride-to-stride change to settle to.
+    max_hops
+        The most strides to iterate.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, int]
+        The last state and the strides taken (``max_hops`` if it did not settle).
+
+    Raises
+    ------
+    StrideError
+        If a stride cannot be completed.
+    """
     x = np.asarray(x0, dtype=float)
     for hop in range(1, max_hops + 1):
         x_next, _ = pmap(x)
@@ -96,11 +144,42 @@ def periodic_orbit(
 ) -> Orbit:
     """Newton shooting for the relative periodic orbit of ``pmap`` (see the module docstring).
 
-    The map is iterated from ``x0`` (default: the standing drop) until its stride-to-stride
-    change is below ``settle_tols[0]``; if Newton fails from there, settling continues to the
-    next tolerance and Newton is tried again. ``method`` is the DP Newton uses ("saltation" or
-    "fd"; default: the best ``pmap`` supports). Raises :class:`NoOrbitError` if the hopper falls,
-    a stride is ill-posed, or Newton diverges or has not reached ``tol`` in ``max_newton`` steps.
+    The map is iterated from ``x0`` until its stride-to-stride change is below
+    ``settle_tols[0]``; if Newton fails from there, settling continues to the next tolerance
+    and Newton is tried again.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+    x0
+        The start, shape (13,): x_hat = [q, qdot, K_v] (None: the standing drop).
+    method
+        The DP Newton uses, ``"saltation"`` or ``"fd"`` (None: the best ``pmap`` supports,
+        :func:`~mjhop.analysis.floquet.monodromy.default_method`).
+    tol
+        The residual (max over the 13 coordinates, modulo the x_A shift) to reach.
+    max_newton
+        The most Newton steps per attempt.
+    settle_tols
+        The settling tolerances, tried in turn.
+    max_hops
+        The most strides of settling in all.
+    workers
+        Where the strides of ``"fd"`` run (:func:`mjhop.pool.map_ordered`).
+
+    Returns
+    -------
+    Orbit
+        The lift-off state of the orbit, its shift, stride and residual.
+
+    Raises
+    ------
+    NoOrbitError
+        If the hopper falls, a stride is ill-posed, or Newton diverges or has not reached
+        ``tol`` in ``max_newton`` steps.
+    ValueError
+        If ``settle_tols`` is empty.
     """
     method = method or default_method(pmap)
     x = standing_drop(pmap.params) if x0 is None else np.asarray(x0, dtype=float)

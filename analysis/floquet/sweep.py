@@ -2,11 +2,10 @@
 
 Each speed's orbit is continued from its neighbour's (Newton starts from the previous lift-off
 state, which settles in a few hops where the gait changes smoothly with v_d), outwards from the
-speed nearest 0. Where two
-neighbouring speeds get different verdicts (stable / unstable / no orbit), the edge between
-them is located by bisection to ``edge_tol`` (0.02 m/s by default), continuing from the stable
-side. A speed is *stable* when its orbit exists and every nontrivial multiplier is inside the
-unit circle (``orbit_stable``).
+speed nearest 0. Where two neighbouring speeds get different verdicts (stable / unstable / no
+orbit), the edge between them is located by bisection to ``edge_tol`` (0.02 m/s by default),
+continuing from the stable side. A speed is *stable* when its orbit exists and every
+nontrivial multiplier is inside the unit circle (``orbit_stable``).
 """
 
 from __future__ import annotations
@@ -29,7 +28,26 @@ MapAt = Callable[[float], PoincareMap]
 
 @dataclass(frozen=True)
 class SweepRow:
-    """One speed of a sweep; ``error`` says why there is no orbit (the other numbers are NaN)."""
+    """One speed of a sweep; ``error`` says why there is no orbit (the other numbers are NaN).
+
+    Attributes
+    ----------
+    v_d
+        The target speed (m/s).
+    period
+        The orbit's stride period (s).
+    toe_apex
+        The orbit's tiptoe apex (m).
+    max_internal_abs
+        The largest modulus of the internal multipliers.
+    controlled_abs
+        The largest modulus of the controlled multipliers (NaN if there is none).
+    internal_stable, orbit_stable
+        The verdicts (:class:`~mjhop.analysis.floquet.multipliers.Floquet`; False without an
+        orbit).
+    error
+        The :class:`~mjhop.analysis.floquet.orbit.NoOrbitError` message, or None.
+    """
 
     v_d: float
     period: float
@@ -41,13 +59,37 @@ class SweepRow:
     error: str | None = None
 
     def as_dict(self) -> dict[str, object]:
+        """The row as a plain dict.
+
+        Returns
+        -------
+        dict[str, object]
+            The fields by name (:func:`dataclasses.asdict`).
+        """
         return asdict(self)
 
 
 def evaluate(
     map_at: MapAt, v_d: float, x0: np.ndarray | None, workers: Workers
 ) -> tuple[SweepRow, Orbit | None]:
-    """The sweep row at v_d (orbit from x0, monodromy by the map's default method)."""
+    """The sweep row at v_d (orbit from x0, monodromy by finite differences).
+
+    Parameters
+    ----------
+    map_at
+        The map at a given v_d.
+    v_d
+        The target speed (m/s).
+    x0
+        The start of the orbit search, shape (13,) (None: the standing drop).
+    workers
+        Where the strides run (:func:`mjhop.pool.map_ordered`).
+
+    Returns
+    -------
+    tuple[SweepRow, Orbit | None]
+        The row and the orbit (None, with the row's ``error`` set, if there is no orbit).
+    """
     pmap = map_at(v_d)
     try:
         orbit = periodic_orbit(pmap, x0, workers=workers)
@@ -77,9 +119,24 @@ def outwards(
     x_start: np.ndarray | None = None,
 ) -> list[tuple[float, T]]:
     """``step(v_d, x0)`` over the speeds in increasing order of v_d, called from the speed
-    nearest 0 outwards both ways, each with the previous orbit's lift-off state as ``x0``
-    (``x_start`` at the start; None: the standing drop), so that an orbit that exists is not
-    missed for want of a good start."""
+    nearest 0 outwards both ways, each with the previous orbit's lift-off state as ``x0``, so
+    that an orbit that exists is not missed for want of a good start.
+
+    Parameters
+    ----------
+    speeds
+        The target speeds (m/s).
+    step
+        Called as ``step(v_d, x0)``; returns its result and the orbit found (None if none,
+        the next speed then starts from the last orbit found).
+    x_start
+        ``x0`` at the speed nearest 0 (None: the standing drop).
+
+    Returns
+    -------
+    list[tuple[float, T]]
+        (v_d, ``step``'s result) in increasing order of v_d.
+    """
     grid = sorted(float(v) for v in speeds)
     start = min(range(len(grid)), key=lambda i: abs(grid[i]))
     done: dict[float, T] = {}
@@ -101,8 +158,26 @@ def sweep(
     progress: Callable[[SweepRow], None] | None = None,
     x_start: np.ndarray | None = None,
 ) -> tuple[list[SweepRow], dict[float, Orbit]]:
-    """Rows for the speeds (in increasing order), continued :func:`outwards` (from
-    ``x_start`` at the speed nearest 0; None: the standing drop)."""
+    """Rows for the speeds (in increasing order), continued :func:`outwards`.
+
+    Parameters
+    ----------
+    map_at
+        The map at a given v_d.
+    speeds
+        The target speeds (m/s).
+    workers
+        Where the strides run (:func:`mjhop.pool.map_ordered`).
+    progress
+        Called with each row as it is computed.
+    x_start
+        The start of the orbit search at the speed nearest 0 (None: the standing drop).
+
+    Returns
+    -------
+    tuple[list[SweepRow], dict[float, Orbit]]
+        The rows in increasing order of v_d, and the orbits found, by v_d.
+    """
     orbits: dict[float, Orbit] = {}
 
     def step(v_d: float, x0: np.ndarray | None) -> tuple[SweepRow, Orbit | None]:
@@ -125,9 +200,28 @@ def stable_range(
 ) -> tuple[float, float] | None:
     """The stable interval around the sweep's stable speeds, edges bisected to ``edge_tol``.
 
-    ``None`` if no speed of the sweep is stable. An edge at the end of the sweep is the sweep's
-    end (the range may extend beyond it). If the stable speeds are not contiguous, the interval
-    spans the first to the last stable one (the README reports the rows).
+    An edge at the end of the sweep is the sweep's end (the range may extend beyond it). If the
+    stable speeds are not contiguous, the interval spans the first to the last stable one (the
+    README reports the rows).
+
+    Parameters
+    ----------
+    map_at
+        The map at a given v_d.
+    rows
+        The sweep's rows, in increasing order of v_d (:func:`sweep`).
+    orbits
+        The sweep's orbits by v_d (the bisection continues from the stable side's).
+    edge_tol
+        The width (m/s) to which each edge is bisected.
+    workers
+        Where the strides run (:func:`mjhop.pool.map_ordered`).
+
+    Returns
+    -------
+    tuple[float, float] or None
+        The lowest and highest stable speeds (m/s), or ``None`` if no speed of the sweep is
+        stable.
     """
     stable = [i for i, r in enumerate(rows) if r.orbit_stable]
     if not stable:
