@@ -31,7 +31,23 @@ BISECTIONS = 40
 
 
 def contact_free_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
-    """The full hopper without its tiptoe contact: the flight vector field f_F (eq. 3)."""
+    """The full hopper without its tiptoe contact: the flight vector field f_F (eq. 3).
+
+    Parameters
+    ----------
+    xml_path
+        The MJCF (None: the package's hopper.xml).
+
+    Returns
+    -------
+    mujoco.MjModel
+        The compiled model with every contact pair deleted.
+
+    Raises
+    ------
+    ModelError
+        If the MJCF cannot be read or fails :func:`mjhop.params.load_model`'s checks.
+    """
     spec = load_spec(xml_path)
     for pair in list(spec.pairs):
         spec.delete(pair)
@@ -45,8 +61,24 @@ def _with_dt(model: mujoco.MjModel, dt: float | None) -> mujoco.MjModel:
 
 
 class IdealMap:
-    """Lift-off-to-lift-off map of MuJoCo with rigid, inelastic, no-slip contact; ``dt`` is the
-    time step of both phases (default: the MJCF's)."""
+    """Lift-off-to-lift-off map of MuJoCo with rigid, inelastic, no-slip contact.
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    v_d
+        The target speed (m/s).
+    xml_path
+        The MJCF (None: the package's hopper.xml).
+    dt
+        The time step of both phases (s; None: the MJCF's).
+
+    Raises
+    ------
+    ValueError
+        If ``dt`` is not a finite positive number.
+    """
 
     fd_coords = SECTION_COORDS
     #: DP by finite differences only.
@@ -77,17 +109,32 @@ class IdealMap:
 
     @property
     def params(self) -> HopperParams:
+        """The mechanical parameters (of the flight simulator's model)."""
         return self._built()[0].params
 
     @property
     def gains(self) -> Gains:
+        """The controller gains."""
         return self._gains
 
     @property
     def v_d(self) -> float:
+        """The target speed (m/s)."""
         return self._v_d
 
     def with_gains(self, gains: Gains) -> IdealMap:
+        """The same map with other gains.
+
+        Parameters
+        ----------
+        gains
+            The controller gains of the new map.
+
+        Returns
+        -------
+        IdealMap
+            A map with the same v_d, MJCF and time step.
+        """
         return IdealMap(gains, self._v_d, self.xml_path, self.dt)
 
     def __getstate__(self) -> dict[str, Any]:

@@ -33,7 +33,24 @@ from mjhop.sim import FallError, SimulationError, Simulator
 @dataclass(frozen=True)
 class Contact:
     """Tiptoe contact setting: stiffness k and damping b of the direct ``solref="-k -b"``
-    (the contact's reference acceleration is -b v - k r), time step dt (s), sphere radius (m)."""
+    (the contact's reference acceleration is -b v - k r), time step dt (s), sphere radius (m).
+
+    Attributes
+    ----------
+    stiffness
+        k of ``solref="-k -b"``.
+    damping
+        b of ``solref="-k -b"``.
+    dt
+        The time step (s).
+    radius
+        The tiptoe sphere's radius (m).
+
+    Raises
+    ------
+    ValueError
+        If a field is not finite and positive.
+    """
 
     stiffness: float
     damping: float
@@ -42,7 +59,23 @@ class Contact:
 
     @classmethod
     def of(cls, xml_path: str | Path | None = None) -> Contact:
-        """The setting of the MJCF (default: assets/hopper.xml)."""
+        """The setting of the MJCF (default: assets/hopper.xml).
+
+        Parameters
+        ----------
+        xml_path
+            The MJCF (None: the package's hopper.xml).
+
+        Returns
+        -------
+        Contact
+            The MJCF's contact solref, time step and tiptoe radius.
+
+        Raises
+        ------
+        ModelError
+            If the MJCF cannot be read or fails :func:`mjhop.params.load_model`'s checks.
+        """
         model = load_model(xml_path)
         k, b = -model.pair_solref[0]
         radius = model.geom_size[model.geom("tiptoe").id, 0]
@@ -55,7 +88,18 @@ class Contact:
                 raise ValueError(f"contact {name}={plain(value)} must be finite and positive")
 
     def stiffer(self, factor: float) -> Contact:
-        """k * factor, b * sqrt(factor), dt / sqrt(factor), radius / sqrt(factor)."""
+        """k * factor, b * sqrt(factor), dt / sqrt(factor), radius / sqrt(factor).
+
+        Parameters
+        ----------
+        factor
+            The stiffness factor.
+
+        Returns
+        -------
+        Contact
+            The refined setting (same damping ratio and b dt).
+        """
         s = math.sqrt(factor)
         return Contact(self.stiffness * factor, self.damping * s, self.dt / s, self.radius / s)
 
@@ -65,7 +109,24 @@ class Contact:
         return self.damping * self.dt
 
     def model(self, xml_path: str | Path | None = None) -> mujoco.MjModel:
-        """The hopper MJCF with this contact setting (floor lowered by the radius)."""
+        """The hopper MJCF with this contact setting (floor lowered by the radius).
+
+        Parameters
+        ----------
+        xml_path
+            The MJCF (None: the package's hopper.xml).
+
+        Returns
+        -------
+        mujoco.MjModel
+            The compiled model.
+
+        Raises
+        ------
+        ModelError
+            If the MJCF cannot be read, or the patched model fails
+            :func:`mjhop.params.check_structure`.
+        """
         spec = load_spec(xml_path)
         spec.option.timestep = self.dt
         spec.pairs[0].solref = [-self.stiffness, -self.damping]
@@ -77,12 +138,27 @@ class Contact:
 
 
 class MuJoCoMap:
-    """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``); the MJCF
-    as it is, or with another :class:`Contact` setting, and with the ``springs`` settings
-    (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`) patched into the compiled
-    model; ``torque_limits=False`` lifts the motors' limits (they never bind on the gait or its
-    perturbations: the maps are the same, bit for bit). Finite differences perturb all 13
-    coordinates (see :mod:`mjhop.analysis.maps.poincare`)."""
+    """Lift-off-to-lift-off map of the MuJoCo simulation (implements ``PoincareMap``).
+
+    Finite differences perturb all 13 coordinates (see :mod:`mjhop.analysis.maps.poincare`).
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    v_d
+        The target speed (m/s).
+    contact
+        Another :class:`Contact` setting (None: the MJCF's as it is).
+    xml_path
+        The MJCF (None: the package's hopper.xml).
+    torque_limits
+        False lifts the motors' limits (they never bind on the gait or its perturbations: the
+        maps are the same, bit for bit).
+    springs
+        Spring settings (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`)
+        patched into the compiled model.
+    """
 
     fd_coords = ALL_COORDS
     #: DP by finite differences only.
@@ -107,6 +183,7 @@ class MuJoCoMap:
 
     @property
     def sim(self) -> Simulator:
+        """The simulator, built on first use (not pickled)."""
         if self._sim is None:
             model = None if self.contact is None else self.contact.model(self.xml_path)
             if self.springs:
@@ -122,14 +199,17 @@ class MuJoCoMap:
 
     @property
     def params(self) -> HopperParams:
+        """The mechanical parameters (of the simulator's model)."""
         return self.sim.params
 
     @property
     def gains(self) -> Gains:
+        """The controller gains."""
         return self._gains
 
     @property
     def v_d(self) -> float:
+        """The target speed (m/s)."""
         return self._v_d
 
     def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
@@ -150,6 +230,18 @@ class MuJoCoMap:
         return x_next, info
 
     def with_gains(self, gains: Gains) -> MuJoCoMap:
+        """The same map with other gains.
+
+        Parameters
+        ----------
+        gains
+            The controller gains of the new map.
+
+        Returns
+        -------
+        MuJoCoMap
+            A map with the same v_d, contact, MJCF, torque limits and springs.
+        """
         return MuJoCoMap(
             gains, self._v_d, self.contact, self.xml_path, self.torque_limits, self.springs
         )

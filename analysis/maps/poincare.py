@@ -4,9 +4,8 @@ A :class:`PoincareMap` maps a lift-off state x_hat = [q, qdot, K_v] (13 numbers,
 the state at the next lift-off (G2F, eq. 7), with K_v already jumped by eq. (22). The start
 is treated as a lift-off: its own x_G and time are the "previous lift-off" of sigma (eq. 18),
 so a perturbed start perturbs sigma consistently. Both the reference ODE model
-(:class:`mjhop.analysis.maps.reference.ReferenceMap`) and the MuJoCo simulator implement it; the
-orbit
-finder, the finite-difference monodromy and the Floquet analysis use nothing else.
+(:class:`mjhop.analysis.maps.reference.ReferenceMap`) and the MuJoCo simulator implement it;
+the orbit finder, the finite-difference monodromy and the Floquet analysis use nothing else.
 
 Members of the protocol:
 
@@ -56,11 +55,22 @@ ALL_COORDS = tuple(range(13))
 class StrideInfo:
     """One stride, lift-off to lift-off (SI units).
 
-    period: T between the lift-offs; flight_time, stance_time: its two phases; toe_apex: the
-    largest tiptoe height z_A in flight; speed: (x_G(T) - x_G(0)) / T; sigma: eq. (18);
-    required_friction: the friction coefficient the no-slip assumption needs, max |lambda_x /
-    lambda_z| over the impact and the loaded stance (None where the model does not compute it;
-    see :func:`mjhop.analysis.maps.reference.hybrid.required_friction`).
+    Attributes
+    ----------
+    period
+        T between the lift-offs (s).
+    flight_time, stance_time
+        Its two phases (s).
+    toe_apex
+        The largest tiptoe height z_A in flight (m).
+    speed
+        (x_G(T) - x_G(0)) / T (m/s).
+    sigma
+        Eq. (18) (m).
+    required_friction
+        The friction coefficient the no-slip assumption needs, max abs(lambda_x / lambda_z)
+        over the impact and the loaded stance (None where the model does not compute it; see
+        :func:`mjhop.analysis.maps.reference.hybrid.required_friction`).
     """
 
     period: float
@@ -73,7 +83,15 @@ class StrideInfo:
 
 
 class StrideError(RuntimeError):
-    """A stride could not be completed; ``reason`` is short ("fell", "ill-posed lift-off")."""
+    """A stride could not be completed; ``reason`` is short ("fell", "ill-posed lift-off").
+
+    Parameters
+    ----------
+    reason
+        What went wrong, in short.
+    detail
+        Where and how; the message is ``"reason: detail"``.
+    """
 
     def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f"{reason}: {detail}")
@@ -86,36 +104,67 @@ class Linearized(Protocol):
     d x_hat (13), so that dDP/dP_sigma = -e_Kv grad_sigma^T (eq. 22)."""
 
     @property
-    def x_next(self) -> np.ndarray: ...
+    def x_next(self) -> np.ndarray:
+        """The state at the next lift-off, shape (13,)."""
+        ...
 
     @property
-    def info(self) -> StrideInfo: ...
+    def info(self) -> StrideInfo:
+        """The stride."""
+        ...
 
     @property
-    def DP(self) -> np.ndarray: ...
+    def DP(self) -> np.ndarray:
+        """The Jacobian of the map at x_hat, 13 x 13."""
+        ...
 
     @property
-    def grad_sigma(self) -> np.ndarray: ...
+    def grad_sigma(self) -> np.ndarray:
+        """d sigma / d x_hat, shape (13,)."""
+        ...
 
 
 class PoincareMap(Protocol):
     """Lift-off to lift-off map on x_hat = [q, qdot, K_v] (see the module docstring)."""
 
     @property
-    def params(self) -> HopperParams: ...
+    def params(self) -> HopperParams:
+        """The mechanical parameters."""
+        ...
 
     @property
-    def gains(self) -> Gains: ...
+    def gains(self) -> Gains:
+        """The controller gains."""
+        ...
 
     @property
-    def v_d(self) -> float: ...
+    def v_d(self) -> float:
+        """The target speed (m/s)."""
+        ...
 
     def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]: ...
 
     @property
-    def fd_coords(self) -> tuple[int, ...]: ...
+    def fd_coords(self) -> tuple[int, ...]:
+        """The coordinates a finite-difference DP perturbs."""
+        ...
 
-    def with_gains(self, gains: Gains) -> PoincareMap: ...
+    def with_gains(self, gains: Gains) -> PoincareMap:
+        """The same map with other gains.
+
+        Parameters
+        ----------
+        gains
+            The controller gains of the new map.
+
+        Returns
+        -------
+        PoincareMap
+            A map of the same kind, parameters and v_d.
+        """
+        ...
 
     @property
-    def linearize(self) -> Callable[[np.ndarray], Linearized] | None: ...
+    def linearize(self) -> Callable[[np.ndarray], Linearized] | None:
+        """x_hat -> :class:`Linearized` for a map that linearises itself, else None."""
+        ...
