@@ -28,7 +28,22 @@ class ReferenceMap:
     """The rigid-contact reference model as a :class:`mjhop.analysis.maps.poincare.PoincareMap`.
 
     Calling it on a lift-off state x_hat gives the next lift-off state and the stride's
-    :class:`StrideInfo`; ``fields`` are its vector fields (23)-(24).
+    :class:`StrideInfo`.
+
+    Attributes
+    ----------
+    params
+        The mechanical parameters.
+    gains
+        The controller gains.
+    v_d
+        The target speed (m/s).
+    tol
+        The integrator's tolerances.
+    ground_height
+        The height of the ground the tiptoe lands on (m).
+    fields
+        Its vector fields (23)-(24), built from the above.
     """
 
     params: HopperParams
@@ -48,7 +63,27 @@ class ReferenceMap:
     def load(
         cls, v_d: float, gains: Gains | None = None, xml_path: str | Path | None = None
     ) -> ReferenceMap:
-        """The model with the parameters of the MJCF (default: the package's hopper.xml)."""
+        """The model with the parameters of the MJCF (default: the package's hopper.xml).
+
+        Parameters
+        ----------
+        v_d
+            The target speed (m/s).
+        gains
+            The controller gains (None: the default :class:`~mjhop.params.Gains`).
+        xml_path
+            The MJCF (None: the package's hopper.xml).
+
+        Returns
+        -------
+        ReferenceMap
+            The map with the default tolerances on the ground at height 0.
+
+        Raises
+        ------
+        ModelError
+            If the MJCF cannot be read or fails :func:`mjhop.params.load_model`'s checks.
+        """
         return cls(HopperParams.from_model(load_model(xml_path)), gains or Gains(), v_d)
 
     def __call__(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideInfo]:
@@ -56,6 +91,18 @@ class ReferenceMap:
         return rec.x_next, rec.info
 
     def with_gains(self, gains: Gains) -> ReferenceMap:
+        """The same map with other gains.
+
+        Parameters
+        ----------
+        gains
+            The controller gains of the new map.
+
+        Returns
+        -------
+        ReferenceMap
+            A copy with ``gains`` replaced (its fields rebuilt).
+        """
         return replace(self, gains=gains)
 
     @property

@@ -1,9 +1,9 @@
 """The paper's monodromy: variational equations (26) and saltation matrices, composed as (27).
 
 Everything is on the flow state X = [q, qdot, K_v, xi] of
-:mod:`mjhop.analysis.maps.reference.hybrid`
-(xi: the speed loop's memory, sigma = xi at lift-off); DP, the Jacobian of the lift-off map on
-x_hat = [q, qdot, K_v], is read off at the end.
+:mod:`mjhop.analysis.maps.reference.hybrid` (xi: the speed loop's memory, sigma = xi at
+lift-off); DP, the Jacobian of the lift-off map on x_hat = [q, qdot, K_v], is read off at the
+end.
 
 * Jacobians are exact: complex step (f(X + i h e_j) with h = 1e-30) through the closed-form
   dynamics and through :mod:`mjhop.control`'s torque laws, which accept complex scalars.
@@ -65,7 +65,21 @@ GAUSS_C, GAUSS_A, GAUSS_B = _gauss_legendre(4)
 
 
 def jacobians(f: Field, X: np.ndarray) -> np.ndarray:
-    """grad f at the states X (..., 14) by complex step, shape (..., 14, 14)."""
+    """grad f at the states X (..., 14) by complex step, shape (..., 14, 14).
+
+    Parameters
+    ----------
+    f
+        A batched vector field (:data:`~mjhop.analysis.maps.reference.hybrid.Field`) that
+        accepts complex states.
+    X
+        The states, shape (..., 14).
+
+    Returns
+    -------
+    numpy.ndarray
+        d f_i / d X_j at each state, shape (..., 14, 14).
+    """
     Xs = np.asarray(X, dtype=float).reshape(-1, N_X)
     batch = Xs[:, None, :] + 1j * H_CS * np.eye(N_X)
     Fi = f(batch.reshape(-1, N_X)).imag.reshape(-1, N_X, N_X) / H_CS
@@ -73,7 +87,20 @@ def jacobians(f: Field, X: np.ndarray) -> np.ndarray:
 
 
 def gradient(h: Field, X: np.ndarray) -> np.ndarray:
-    """grad h of a scalar function h (batched like the fields) at one state, by complex step."""
+    """grad h of a scalar function h (batched like the fields) at one state, by complex step.
+
+    Parameters
+    ----------
+    h
+        The scalar function, batched: (N, 14) -> (N,), complex states accepted.
+    X
+        The state, shape (14,).
+
+    Returns
+    -------
+    numpy.ndarray
+        d h / d X, shape (14,).
+    """
     return np.asarray(h(X + 1j * H_CS * np.eye(N_X))).imag / H_CS
 
 
@@ -83,6 +110,25 @@ def fundamental_matrix(phase: PhaseSolution, f: Field, substeps: int = 1) -> np.
     One Gauss-Legendre step per DOP853 step of the state (split into ``substeps``): with the
     stage values Y_i = Phi_k + h sum_j a_ij A_j Y_j, A_j = grad f(X*(t_k + c_j h)), the step
     propagator is R_k = I + h sum_i b_i A_i Y_i(Phi_k = I).
+
+    Parameters
+    ----------
+    phase
+        The computed phase, integrated with dense output.
+    f
+        The phase's vector field (:data:`~mjhop.analysis.maps.reference.hybrid.Field`).
+    substeps
+        Gauss-Legendre steps per DOP853 step.
+
+    Returns
+    -------
+    numpy.ndarray
+        Phi at the phase's end, 14 x 14.
+
+    Raises
+    ------
+    ValueError
+        If the phase has no dense output.
     """
     if phase.dense is None:
         raise ValueError("the phase was integrated without dense output")
@@ -110,7 +156,20 @@ def _complex_step_columns(g: Field, X: np.ndarray) -> np.ndarray:
 
 
 def impact_map(fields: Fields, X: np.ndarray) -> np.ndarray:
-    """g_F2G of eqs. (5), (21) on X = [q, qdot, K_v, xi] (real or complex)."""
+    """g_F2G of eqs. (5), (21) on X = [q, qdot, K_v, xi] (real or complex).
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields (its rod chain).
+    X
+        The state just before the impact, shape (14,).
+
+    Returns
+    -------
+    numpy.ndarray
+        X with qdot replaced by the post-impact velocities, shape (14,).
+    """
     return np.concatenate([X[:6], dy.impact(fields.rc, X[:6], X[6:12]), X[12:]])
 
 
@@ -122,7 +181,20 @@ def _saltation(
 
 
 def saltation_F2G(fields: Fields, X: np.ndarray) -> np.ndarray:
-    """S_F2G at the touchdown state X (just before the impact): h = z_A, g = eq. (5)."""
+    """S_F2G at the touchdown state X (just before the impact): h = z_A, g = eq. (5).
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X
+        The touchdown state, shape (14,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The saltation matrix, 14 x 14.
+    """
     Dg = _complex_step_columns(lambda Y: impact_map(fields, Y), X)
     grad_h = np.eye(N_X)[1]
     return _saltation(Dg, fields.flight(X), fields.stance(impact_map(fields, X)), grad_h)
@@ -130,7 +202,19 @@ def saltation_F2G(fields: Fields, X: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LiftoffJump:
-    """What the G2F transition contributes at the lift-off state X (xi = sigma, eq. 7-8, 22)."""
+    """What the G2F transition contributes at the lift-off state X (xi = sigma, eq. 7-8, 22).
+
+    Attributes
+    ----------
+    Dg
+        The Jacobian of the jump (8), (22), 14 x 14.
+    f_minus
+        The stance field at X, shape (14,).
+    f_plus
+        The flight field after the jump, shape (14,).
+    grad_h
+        The gradient of the guard lambda_z at X, shape (14,).
+    """
 
     Dg: np.ndarray
     f_minus: np.ndarray
@@ -139,6 +223,20 @@ class LiftoffJump:
 
     @classmethod
     def at(cls, fields: Fields, X: np.ndarray) -> LiftoffJump:
+        """The jump at a lift-off state.
+
+        Parameters
+        ----------
+        fields
+            The model's vector fields.
+        X
+            The state at the end of the stance, before the reset (xi = sigma), shape (14,).
+
+        Returns
+        -------
+        LiftoffJump
+            Dg, f^-, f^+ and grad h there.
+        """
         Dg = np.eye(N_X)
         Dg[K_V, XI] = -fields.gains.P_sigma
         Dg[XI, XI] = 0.0
@@ -160,8 +258,18 @@ class LiftoffJump:
 class Linearization:
     """One stride and its Jacobians (eqs. 26-27).
 
-    DP: Jacobian of the lift-off map on x_hat (13 x 13); grad_sigma: d sigma / d x_hat (13), so
-    dDP/dP_sigma = -e_Kv grad_sigma^T; Phi_27: eq. (27) as printed, on X (14 x 14).
+    Attributes
+    ----------
+    x_next
+        The next lift-off state, shape (13,).
+    info
+        The stride.
+    DP
+        Jacobian of the lift-off map on x_hat (13 x 13).
+    grad_sigma
+        d sigma / d x_hat (13), so dDP/dP_sigma = -e_Kv grad_sigma^T.
+    Phi_27
+        Eq. (27) as printed, on X (14 x 14).
     """
 
     x_next: np.ndarray
@@ -172,7 +280,27 @@ class Linearization:
 
 
 def linearize(model: ReferenceMap, x_hat: np.ndarray, substeps: int = 1) -> Linearization:
-    """The stride from x_hat with DP by variational equations and saltation matrices."""
+    """The stride from x_hat with DP by variational equations and saltation matrices.
+
+    Parameters
+    ----------
+    model
+        The reference map (its fields and tolerances).
+    x_hat
+        The lift-off state, shape (13,).
+    substeps
+        Gauss-Legendre steps per DOP853 step (:func:`fundamental_matrix`).
+
+    Returns
+    -------
+    Linearization
+        The stride, DP, grad sigma and eq. (27)'s monodromy.
+
+    Raises
+    ------
+    StrideError
+        If the stride cannot be completed.
+    """
     fields = model.fields
     rec = stride(fields, x_hat, model.tol, dense=True)
     Phi_F = fundamental_matrix(rec.flight, fields.flight, substeps)
