@@ -68,7 +68,21 @@ GAMMA_Q = np.eye(2, 6)
 
 @dataclass(frozen=True)
 class RodChain:
-    """The mass geometry of the hopper: M, S_k, I_kj, J_k and the parameters (eq. 1)."""
+    """The mass geometry of the hopper: M, S_k, I_kj, J_k and the parameters (eq. 1).
+
+    Attributes
+    ----------
+    params
+        The mechanical parameters.
+    M
+        The total mass (kg).
+    S
+        The first moments S_1, S_2, S_3 (kg m).
+    I
+        The second moments I_kj, 3 x 3 (kg m^2).
+    J
+        The rods' inertias J_1, J_2, J_3 about their centres of mass (kg m^2).
+    """
 
     params: HopperParams
     M: float
@@ -78,7 +92,18 @@ class RodChain:
 
     @classmethod
     def from_params(cls, p: HopperParams) -> RodChain:
-        """Moments of the rod chain plus wheel from the segment data of Sec. 2.1."""
+        """Moments of the rod chain plus wheel from the segment data of Sec. 2.1.
+
+        Parameters
+        ----------
+        p
+            The mechanical parameters (masses, lengths, centres of mass, inertias).
+
+        Returns
+        -------
+        RodChain
+            M, S_k, I_kj and J_k of ``p``.
+        """
         masses = np.array([p.m1, p.m2, p.m3, p.m_r])
         # a[b, k]: lever of body b (foot, shank, thigh, wheel) along e_k.
         a = np.array([[p.c1, 0.0, 0.0], [p.l1, p.c2, 0.0], [p.l1, p.l2, p.c3], [p.l1, p.l2, p.l3]])
@@ -102,7 +127,17 @@ def _math(x: Scalar) -> ModuleType:
 
 @dataclass(frozen=True)
 class Pose:
-    """What depends on the configuration only: c_k, s_k = cos, sin phi_k, B_k and K (H_p)."""
+    """What depends on the configuration only: c_k, s_k = cos, sin phi_k, B_k and K (H_p).
+
+    Attributes
+    ----------
+    c, s
+        cos phi_k and sin phi_k of the three segments.
+    Bx, Bz
+        The columns B_k = S_k (-sin phi_k, cos phi_k) of H_p, by component.
+    K
+        K_kj = I_kj cos(phi_k - phi_j) + J_k delta_kj, 3 x 3.
+    """
 
     c: tuple[Scalar, Scalar, Scalar]
     s: tuple[Scalar, Scalar, Scalar]
@@ -112,7 +147,20 @@ class Pose:
 
 
 def pose(rc: RodChain, q: Sequence[Scalar]) -> Pose:
-    """The configuration-dependent blocks of H_p at q = [x_A, z_A, th1, th12, th23, th_r]."""
+    """The configuration-dependent blocks of H_p at q = [x_A, z_A, th1, th12, th23, th_r].
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+
+    Returns
+    -------
+    Pose
+        c_k, s_k, B_k and K at q.
+    """
     phi1 = q[2]
     phi2 = phi1 + q[3]
     phi3 = phi2 + q[4]
@@ -129,7 +177,18 @@ def pose(rc: RodChain, q: Sequence[Scalar]) -> Pose:
 
 
 def segment_rates(qdot: Sequence[Scalar]) -> tuple[Scalar, Scalar, Scalar, Scalar]:
-    """Absolute angular rates (phidot_1, phidot_2, phidot_3, phidot_r) = L qdot."""
+    """Absolute angular rates (phidot_1, phidot_2, phidot_3, phidot_r) = L qdot.
+
+    Parameters
+    ----------
+    qdot
+        The rates of q = [x_A, z_A, th1, th12, th23, th_r] (m/s, rad/s).
+
+    Returns
+    -------
+    tuple
+        phidot_1, phidot_2, phidot_3, phidot_r (rad/s).
+    """
     w1 = qdot[2]
     w2 = w1 + qdot[3]
     w3 = w2 + qdot[4]
@@ -137,7 +196,24 @@ def segment_rates(qdot: Sequence[Scalar]) -> tuple[Scalar, Scalar, Scalar, Scala
 
 
 def com(rc: RodChain, P: Pose, q: Sequence[Scalar], qdot: Sequence[Scalar]) -> tuple[Scalar, ...]:
-    """(x_G, z_G, xdot_G, zdot_G) of the overall centre of mass G (eqs. 13, 18)."""
+    """(x_G, z_G, xdot_G, zdot_G) of the overall centre of mass G (eqs. 13, 18).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+    qdot
+        Its rates (m/s, rad/s).
+
+    Returns
+    -------
+    tuple
+        x_G, z_G (m), xdot_G, zdot_G (m/s).
+    """
     w = segment_rates(qdot)
     S, M = rc.S, rc.M
     x_G = q[0] + (S[0] * P.c[0] + S[1] * P.c[1] + S[2] * P.c[2]) / M
@@ -166,13 +242,44 @@ def Pi_A(rc: RodChain, P: Pose, qdot: Sequence[Scalar]) -> Scalar:
     A unit increase of th1 turns the whole body about A by one radian about -y, so the momentum
     conjugate to th1 is the angular momentum about A along -y:
     Pi_A = [L_G + (r_G - r_A) x M v_G]_y = -(H qdot)_th1 = -(sum_k (H_p pdot)_k + J_r phidot_r).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    qdot
+        The rates of q (m/s, rad/s).
+
+    Returns
+    -------
+    Scalar
+        Pi_A (kg m^2/s).
     """
     h = _angular_momenta(rc, P, qdot)
     return -(h[0] + h[1] + h[2] + rc.params.J_r * segment_rates(qdot)[3])
 
 
 def energy(rc: RodChain, P: Pose, q: Sequence[Scalar], qdot: Sequence[Scalar]) -> Scalar:
-    """E = 1/2 qdot^T H qdot + gravity (zero at z = 0) + the two spring potentials."""
+    """E = 1/2 qdot^T H qdot + gravity (zero at z = 0) + the two spring potentials.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+    qdot
+        Its rates (m/s, rad/s).
+
+    Returns
+    -------
+    Scalar
+        The energy E (J).
+    """
     p = rc.params
     w = segment_rates(qdot)
     h = _angular_momenta(rc, P, qdot)
@@ -186,7 +293,22 @@ def energy(rc: RodChain, P: Pose, q: Sequence[Scalar], qdot: Sequence[Scalar]) -
 
 
 def joint_heights(rc: RodChain, P: Pose, q: Sequence[Scalar]) -> tuple[Scalar, Scalar, Scalar]:
-    """Heights (z_B, z_C, z_D) of the ankle, knee and hip."""
+    """Heights (z_B, z_C, z_D) of the ankle, knee and hip.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+
+    Returns
+    -------
+    tuple
+        z_B, z_C, z_D (m).
+    """
     p = rc.params
     z_B = q[1] + p.l1 * P.s[0]
     z_C = z_B + p.l2 * P.s[1]
@@ -204,7 +326,26 @@ def _joint_torques(rc: RodChain, q: Sequence[Scalar], tau: Sequence[Scalar]) -> 
 def net_force_p(
     rc: RodChain, P: Pose, q: Sequence[Scalar], qdot: Sequence[Scalar], tau: Sequence[Scalar]
 ) -> list[Scalar]:
-    """(Q - C) in the absolute coordinates p: L^{-T} (Q - C), six entries (eq. 1)."""
+    """(Q - C) in the absolute coordinates p: L^{-T} (Q - C), six entries (eq. 1).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+    qdot
+        Its rates (m/s, rad/s).
+    tau
+        The control torques (M_B, M_C, M_D) (N m).
+
+    Returns
+    -------
+    list
+        The six entries of L^{-T} (Q - C) (N, N m).
+    """
     S, I, g = rc.S, rc.I, rc.params.g
     c, s = P.c, P.s
     w = segment_rates(qdot)
@@ -249,7 +390,26 @@ def _to_q(pddot: Sequence[Scalar]) -> list[Scalar]:
 def flight_qddot(
     rc: RodChain, P: Pose, q: Sequence[Scalar], qdot: Sequence[Scalar], tau: Sequence[Scalar]
 ) -> list[Scalar]:
-    """qddot = -H^{-1} (C - Q) of the flight field f_F (eq. 3), by the Schur complement of M I_2."""
+    """qddot = -H^{-1} (C - Q) of the flight field f_F (eq. 3), by the Schur complement of M I_2.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+    qdot
+        Its rates (m/s, rad/s).
+    tau
+        The control torques (M_B, M_C, M_D) (N m).
+
+    Returns
+    -------
+    list
+        qddot, six entries (m/s^2, rad/s^2).
+    """
     F = net_force_p(rc, P, q, qdot, tau)
     M = rc.M
     G = [
@@ -272,6 +432,24 @@ def stance_qddot(
     xddot_A = zddot_A = 0; the angle rows give the reduced field of f_G (eq. 3),
     H_red qddot_red = Q_red - C_red (in p: K phiddot = (Q - C)_phi); the first two rows give
     the contact force lambda = (Q - C)_A - B phiddot.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    P
+        :func:`pose` at q.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad).
+    qdot
+        Its rates (m/s, rad/s).
+    tau
+        The control torques (M_B, M_C, M_D) (N m).
+
+    Returns
+    -------
+    tuple
+        qddot, six entries (the first two zero), and lambda = (lambda_x, lambda_z) (N).
     """
     F = net_force_p(rc, P, q, qdot, tau)
     a = _solve_sym3(P.K, F[2:5])
@@ -285,7 +463,20 @@ def stance_qddot(
 
 
 def mass_matrix(rc: RodChain, q: np.ndarray) -> np.ndarray:
-    """H(q) of eq. (1) for one state, 6 x 6 (real or complex q)."""
+    """H(q) of eq. (1) for one state, 6 x 6 (real or complex q).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,), real or complex.
+
+    Returns
+    -------
+    numpy.ndarray
+        H, 6 x 6, of q's dtype.
+    """
     P = pose(rc, list(q))
     Hp = np.zeros((6, 6), dtype=q.dtype)
     Hp[0, 0] = Hp[1, 1] = rc.M
@@ -302,7 +493,22 @@ def _to_generalized(Fp: Sequence[Scalar]) -> np.ndarray:
 
 
 def coriolis(rc: RodChain, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-    """C(q, qdot) of eq. (1): the centrifugal terms of the rotating segments."""
+    """C(q, qdot) of eq. (1): the centrifugal terms of the rotating segments.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+    qdot
+        Its rates (m/s, rad/s), shape (6,).
+
+    Returns
+    -------
+    numpy.ndarray
+        C, shape (6,).
+    """
     zeros = np.zeros(3)
     return generalized_force(rc, q, zeros) - _to_generalized(
         net_force_p(rc, pose(rc, list(q)), list(q), list(qdot), list(zeros))
@@ -310,21 +516,62 @@ def coriolis(rc: RodChain, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
 
 
 def generalized_force(rc: RodChain, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Q(q, qdot) of eq. (1): gravity, springs and the torques tau = (M_B, M_C, M_D)."""
+    """Q(q, qdot) of eq. (1): gravity, springs and the torques tau = (M_B, M_C, M_D).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+    tau
+        The control torques (M_B, M_C, M_D) (N m), shape (3,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Q, shape (6,).
+    """
     Q = gravity_force(rc, q) + spring_force(rc, q)
     Q[3:] += tau
     return Q
 
 
 def gravity_force(rc: RodChain, q: np.ndarray) -> np.ndarray:
-    """Gravity part of Q, -dV_g/dq with V_g = g (M z_A + sum_k S_k sin phi_k)."""
+    """Gravity part of Q, -dV_g/dq with V_g = g (M z_A + sum_k S_k sin phi_k).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+
+    Returns
+    -------
+    numpy.ndarray
+        -dV_g/dq, shape (6,).
+    """
     c = pose(rc, list(q)).c
     g = rc.params.g
     return _to_generalized([0.0, -rc.M * g] + [-g * rc.S[k] * c[k] for k in range(3)] + [0.0])
 
 
 def spring_force(rc: RodChain, q: np.ndarray) -> np.ndarray:
-    """Spring part of Q: -k_B (th12 - alpha12) on th12, -k_C (th23 - alpha23) on th23."""
+    """Spring part of Q: -k_B (th12 - alpha12) on th12, -k_C (th23 - alpha23) on th23.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The spring torques in q's coordinates, shape (6,).
+    """
     t12, t23, _ = _joint_torques(rc, list(q), (0.0, 0.0, 0.0))
     return np.array([0.0, 0.0, 0.0, t12, t23, 0.0], dtype=np.result_type(q, float))
 
@@ -332,7 +579,24 @@ def spring_force(rc: RodChain, q: np.ndarray) -> np.ndarray:
 def contact_force_kkt(
     rc: RodChain, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(qddot, lambda) from eq. (9) literally: the (n + 2) x (n + 2) saddle-point system."""
+    """(qddot, lambda) from eq. (9) literally: the (n + 2) x (n + 2) saddle-point system.
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+    qdot
+        Its rates (m/s, rad/s), shape (6,).
+    tau
+        The control torques (M_B, M_C, M_D) (N m), shape (3,).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, numpy.ndarray]
+        qddot, shape (6,), and lambda = (lambda_x, lambda_z) (N).
+    """
     K = np.block([[mass_matrix(rc, q), GAMMA_Q.T], [GAMMA_Q, np.zeros((2, 2))]])
     rhs = np.concatenate([generalized_force(rc, q, tau) - coriolis(rc, q, qdot), np.zeros(2)])
     sol = np.linalg.solve(K, rhs)
@@ -340,19 +604,62 @@ def contact_force_kkt(
 
 
 def impact_projector(rc: RodChain, q: np.ndarray) -> np.ndarray:
-    """P_c = H^{-1} gamma_q^T (gamma_q H^{-1} gamma_q^T)^{-1} gamma_q (eq. 6)."""
+    """P_c = H^{-1} gamma_q^T (gamma_q H^{-1} gamma_q^T)^{-1} gamma_q (eq. 6).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+
+    Returns
+    -------
+    numpy.ndarray
+        P_c, 6 x 6.
+    """
     Hinv_Gt = np.linalg.solve(mass_matrix(rc, q), GAMMA_Q.T)
     return Hinv_Gt @ np.linalg.solve(GAMMA_Q @ Hinv_Gt, GAMMA_Q)
 
 
 def impact(rc: RodChain, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-    """Post-impact velocities (I - P_c(q)) qdot of the jump function g_F2G (eq. 5)."""
+    """Post-impact velocities (I - P_c(q)) qdot of the jump function g_F2G (eq. 5).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+    qdot
+        The pre-impact rates (m/s, rad/s), shape (6,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The post-impact qdot, shape (6,).
+    """
     return qdot - impact_projector(rc, q) @ qdot
 
 
 def hip_impulse(rc: RodChain, q: np.ndarray, p_x: float) -> np.ndarray:
     """The jump of qdot by a horizontal impulse p_x (N s) on the upper body at the hip D:
-    H dqdot = J_D^T p_x, with J_D = d x_D / d q (eq. 1's free chain: flight)."""
+    H dqdot = J_D^T p_x, with J_D = d x_D / d q (eq. 1's free chain: flight).
+
+    Parameters
+    ----------
+    rc
+        The hopper's mass geometry.
+    q
+        [x_A, z_A, th1, th12, th23, th_r] (m, rad), shape (6,).
+    p_x
+        The impulse (N s).
+
+    Returns
+    -------
+    numpy.ndarray
+        dqdot, shape (6,).
+    """
     P = pose(rc, list(q))
     p = rc.params
     dxD_dp = np.array([1.0, 0.0, -p.l1 * P.s[0], -p.l2 * P.s[1], -p.l3 * P.s[2], 0.0])
