@@ -80,10 +80,21 @@ class Fields:
     """The augmented vector fields f_F, f_G of eqs. (23)-(24), extended by xidot = xdot_G - v_d.
 
     Each takes X = [q, qdot, K_v, xi] of shape (14,) (real or complex) or (N, 14).
-    ``torques_on=False`` switches the controller off (M_B = M_C = M_D = 0), for energy checks.
-    ``ground`` is the height h (m) of the ground the tiptoe lands on: the touchdown guard is
-    z_A = h and the fall margins are measured from it. E (eqs. 15-16) keeps its gravity zero at
-    z = 0, as MuJoCo's energy does: the controller does not know the ground moved.
+
+    Attributes
+    ----------
+    rc
+        The hopper's mass geometry.
+    gains
+        The controller gains.
+    v_d
+        The target speed (m/s).
+    torques_on
+        False switches the controller off (M_B = M_C = M_D = 0), for energy checks.
+    ground
+        The height h (m) of the ground the tiptoe lands on: the touchdown guard is z_A = h and
+        the fall margins are measured from it. E (eqs. 15-16) keeps its gravity zero at z = 0,
+        as MuJoCo's energy does: the controller does not know the ground moved.
     """
 
     rc: dy.RodChain
@@ -95,7 +106,22 @@ class Fields:
     def flight_torques(
         self, P: dy.Pose, x: list[Any], cm: tuple[Any, ...] | None = None
     ) -> tuple[Any, Any, Any]:
-        """(M_B, M_C, M_D) of eqs. (11)-(13) at the coordinates x of X (cm: its dy.com)."""
+        """(M_B, M_C, M_D) of eqs. (11)-(13) at the coordinates x of X (cm: its dy.com).
+
+        Parameters
+        ----------
+        P
+            :func:`~mjhop.analysis.maps.reference.dynamics.pose` at x.
+        x
+            The 14 coordinates of X (scalars, or arrays for a batch).
+        cm
+            :func:`~mjhop.analysis.maps.reference.dynamics.com` at x (None: computed here).
+
+        Returns
+        -------
+        tuple
+            M_B, M_C, M_D (N m; zero with ``torques_on=False``).
+        """
         q, qdot = x[:6], x[6:12]
         x_G, _, xdot_G, _ = cm or dy.com(self.rc, P, q, qdot)
         law = partial(control.flight_torques, self.gains) if self.torques_on else _no_torques
@@ -103,14 +129,38 @@ class Fields:
         return _law(law, *args)
 
     def stance_torques(self, P: dy.Pose, x: list[Any]) -> tuple[Any, Any, Any]:
-        """(M_B, M_C, M_D) of eqs. (15)-(17) at the coordinates x of X."""
+        """(M_B, M_C, M_D) of eqs. (15)-(17) at the coordinates x of X.
+
+        Parameters
+        ----------
+        P
+            :func:`~mjhop.analysis.maps.reference.dynamics.pose` at x.
+        x
+            The 14 coordinates of X (scalars, or arrays for a batch).
+
+        Returns
+        -------
+        tuple
+            M_B, M_C, M_D (N m; zero with ``torques_on=False``).
+        """
         q, qdot = x[:6], x[6:12]
         E = dy.energy(self.rc, P, q, qdot)
         law = partial(control.stance_torques, self.gains) if self.torques_on else _no_torques
         return _law(law, q[3], q[4], q[5], qdot[5], E)
 
     def flight(self, X: np.ndarray) -> np.ndarray:
-        """f_F with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
+        """f_F with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d.
+
+        Parameters
+        ----------
+        X
+            The flow state [q, qdot, K_v, xi], shape (14,) or (N, 14), real or complex.
+
+        Returns
+        -------
+        numpy.ndarray
+            Xdot, of X's shape.
+        """
         x = _columns(X)
         P = dy.pose(self.rc, x)
         cm = dy.com(self.rc, P, x[:6], x[6:12])
@@ -118,7 +168,18 @@ class Fields:
         return _stack(x[6:12] + qddot + [0.0, cm[2] - self.v_d], X)
 
     def stance(self, X: np.ndarray) -> np.ndarray:
-        """f_G with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d."""
+        """f_G with K_v constant (eqs. 3, 20) and xidot = xdot_G - v_d.
+
+        Parameters
+        ----------
+        X
+            The flow state [q, qdot, K_v, xi], shape (14,) or (N, 14), real or complex.
+
+        Returns
+        -------
+        numpy.ndarray
+            Xdot, of X's shape.
+        """
         x = _columns(X)
         P = dy.pose(self.rc, x)
         qddot, _ = dy.stance_qddot(self.rc, P, x[:6], x[6:12], self.stance_torques(P, x))
@@ -126,7 +187,18 @@ class Fields:
         return _stack([0.0, 0.0] + x[8:12] + qddot + [0.0, xidot], X)
 
     def contact_force(self, X: np.ndarray) -> np.ndarray:
-        """lambda = (lambda_x, lambda_z) of eq. (9) under the stance torques."""
+        """lambda = (lambda_x, lambda_z) of eq. (9) under the stance torques.
+
+        Parameters
+        ----------
+        X
+            The flow state [q, qdot, K_v, xi], shape (14,) or (N, 14), real or complex.
+
+        Returns
+        -------
+        numpy.ndarray
+            lambda (N), shape (2,) or (N, 2).
+        """
         x = _columns(X)
         P = dy.pose(self.rc, x)
         _, lam = dy.stance_qddot(self.rc, P, x[:6], x[6:12], self.stance_torques(P, x))
@@ -134,23 +206,67 @@ class Fields:
 
     def fall_margin(self, X: np.ndarray) -> float:
         """min(z_B, z_C, z_D - FALL_HIP_HEIGHT) above the ground for one real state: negative
-        once fallen."""
+        once fallen.
+
+        Parameters
+        ----------
+        X
+            One real flow state [q, qdot, K_v, xi], shape (14,).
+
+        Returns
+        -------
+        float
+            The margin (m).
+        """
         x = X.tolist()
         z_B, z_C, z_D = dy.joint_heights(self.rc, dy.pose(self.rc, x), x)
         h = self.ground
         return min(z_B - h, z_C - h, z_D - h - FALL_HIP_HEIGHT)
 
     def touchdown_gap(self, X: np.ndarray) -> float:
-        """z_A - h: the touchdown guard (eq. 4) on the ground at height h."""
+        """z_A - h: the touchdown guard (eq. 4) on the ground at height h.
+
+        Parameters
+        ----------
+        X
+            One real flow state [q, qdot, K_v, xi], shape (14,).
+
+        Returns
+        -------
+        float
+            z_A - h (m).
+        """
         return float(X[1]) - self.ground
 
     def zdot_G(self, X: np.ndarray) -> float:
-        """zdot_G of one real state (zero at the apex of the CoM)."""
+        """zdot_G of one real state (zero at the apex of the CoM).
+
+        Parameters
+        ----------
+        X
+            One real flow state [q, qdot, K_v, xi], shape (14,).
+
+        Returns
+        -------
+        float
+            zdot_G (m/s).
+        """
         x = X.tolist()
         return float(dy.com(self.rc, dy.pose(self.rc, x), x[:6], x[6:12])[3])
 
     def x_G(self, X: np.ndarray) -> float:
-        """x_G of one real state."""
+        """x_G of one real state.
+
+        Parameters
+        ----------
+        X
+            One real flow state [q, qdot, K_v, xi], shape (14,).
+
+        Returns
+        -------
+        float
+            x_G (m).
+        """
         x = X.tolist()
         return float(dy.com(self.rc, dy.pose(self.rc, x), x[:6], x[6:12])[0])
 
@@ -161,6 +277,18 @@ def impact_reset(fields: Fields, X: np.ndarray) -> np.ndarray:
     z_A is set to exactly the ground height h (the event is located to round-off) and the tiptoe
     rates to exactly 0 (what (I - P_c) qdot gives to round-off), so that the stance starts on
     the constraint.
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields (its rod chain and ground height).
+    X
+        The state just before the touchdown, shape (14,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state just after it, shape (14,).
     """
     Xp = X.copy()
     Xp[6:12] = dy.impact(fields.rc, X[:6], X[6:12])
@@ -170,7 +298,20 @@ def impact_reset(fields: Fields, X: np.ndarray) -> np.ndarray:
 
 
 def liftoff_reset(gains: Gains, X: np.ndarray) -> np.ndarray:
-    """The jump g_G2F (eqs. 8, 22): K_v+ = K_v - P_sigma sigma with sigma = xi; xi reset to 0."""
+    """The jump g_G2F (eqs. 8, 22): K_v+ = K_v - P_sigma sigma with sigma = xi; xi reset to 0.
+
+    Parameters
+    ----------
+    gains
+        The controller gains (P_sigma).
+    X
+        The state at the end of the stance, shape (14,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state at the start of the flight, shape (14,).
+    """
     Xp = X.copy()
     Xp[12] = control.K_v_update(X[12], X[XI], gains.P_sigma)
     Xp[XI] = 0.0
@@ -179,7 +320,13 @@ def liftoff_reset(gains: Gains, X: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Tolerances:
-    """solve_ivp tolerances; the defaults make the map accurate to about 1e-12."""
+    """solve_ivp tolerances; the defaults make the map accurate to about 1e-12.
+
+    Attributes
+    ----------
+    rtol, atol
+        The relative and absolute tolerances.
+    """
 
     rtol: float = 1e-12
     atol: float = 1e-12
@@ -188,7 +335,21 @@ class Tolerances:
 @dataclass(frozen=True)
 class PhaseSolution:
     """A smooth phase from t = 0 to its end event: its duration, the state just before the
-    event, the integrator's step grid and (if asked for) its dense output."""
+    event, the integrator's step grid and (if asked for) its dense output.
+
+    Attributes
+    ----------
+    duration
+        The time to the end event (s).
+    X_end
+        The state at the event, before its reset, shape (14,).
+    t
+        The integrator's step times (s).
+    X
+        The states at ``t``, shape (len(t), 14).
+    dense
+        The dense output, or None.
+    """
 
     duration: float
     X_end: np.ndarray
@@ -248,8 +409,29 @@ def integrate_flight(
 ) -> tuple[PhaseSolution, float]:
     """Flight (f_F) from a lift-off until the armed touchdown z_A = h downwards (eq. 4).
 
-    Returns the phase and the tiptoe apex (the largest z_A at the zdot_A = 0 crossings).
-    ``armed``: the tiptoe has passed its apex before X0 (a flight resumed after a push).
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X0
+        The state at the start, shape (14,).
+    tol
+        The integrator's tolerances.
+    dense
+        Keep the dense output.
+    armed
+        The tiptoe has passed its apex before X0 (a flight resumed after a push).
+
+    Returns
+    -------
+    tuple[PhaseSolution, float]
+        The phase and the tiptoe apex (the largest z_A at the zdot_A = 0 crossings, m).
+
+    Raises
+    ------
+    StrideError
+        If the tiptoe reaches the ground before its apex (ill-posed lift-off), the hopper falls,
+        the integration fails, or there is no touchdown within MAX_PHASE_TIME.
     """
     events = [
         _event(fields.touchdown_gap, -1.0, True),
@@ -270,7 +452,29 @@ def integrate_pushed_flight(
 ) -> tuple[PhaseSolution, float]:
     """Flight with a horizontal impulse ``push`` (N s) on the upper body at the CoM apex
     (zdot_G = 0 downwards): qdot jumps by H^-1 J_D^T p (:func:`dy.hip_impulse`), then the flight
-    goes on to the touchdown as in :func:`integrate_flight`. No dense output."""
+    goes on to the touchdown as in :func:`integrate_flight`. No dense output.
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X0
+        The state at the start, shape (14,).
+    tol
+        The integrator's tolerances.
+    push
+        The impulse (N s).
+
+    Returns
+    -------
+    tuple[PhaseSolution, float]
+        The whole flight (no dense output) and the tiptoe apex (m).
+
+    Raises
+    ------
+    StrideError
+        If the flight ends before the CoM apex, or as in :func:`integrate_flight` after it.
+    """
     events = [
         _event(fields.zdot_G, -1.0, True),
         _event(lambda y: y[7], -1.0, False),
@@ -296,7 +500,30 @@ def integrate_pushed_flight(
 def integrate_stance(
     fields: Fields, X0: np.ndarray, tol: Tolerances, dense: bool = False
 ) -> PhaseSolution:
-    """Stance (f_G) from a touchdown until lambda_z of eq. (9) crosses zero upwards (eq. 7)."""
+    """Stance (f_G) from a touchdown until lambda_z of eq. (9) crosses zero upwards (eq. 7).
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X0
+        The state just after the impact, shape (14,).
+    tol
+        The integrator's tolerances.
+    dense
+        Keep the dense output.
+
+    Returns
+    -------
+    PhaseSolution
+        The stance.
+
+    Raises
+    ------
+    StrideError
+        If the ground would pull right after the impact (ill-posed touchdown), the hopper falls,
+        the integration fails, or there is no lift-off within MAX_PHASE_TIME.
+    """
     lam_z0 = float(fields.contact_force(X0)[1])
     if lam_z0 >= 0:
         raise StrideError(
@@ -322,6 +549,20 @@ def required_friction(fields: Fields, X_touchdown: np.ndarray, stance: PhaseSolu
     The larger of the impact's ratio |Lambda_x / Lambda_z| (the ground's impulse on the tiptoe
     is (H dqdot)_A, eqs. 5-6) and max |lambda_x / lambda_z| at the stance's integrator steps
     while |lambda_z| >= FRICTION_LOAD_FRACTION of its peak.
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X_touchdown
+        The state just before the impact, shape (14,).
+    stance
+        The stance that follows it.
+
+    Returns
+    -------
+    float
+        The friction coefficient.
     """
     q, qdot = X_touchdown[:6], X_touchdown[6:12]
     impulse = dy.mass_matrix(fields.rc, q) @ (dy.impact(fields.rc, q, qdot) - qdot)
@@ -338,6 +579,18 @@ def check_liftoff(fields: Fields, X: np.ndarray) -> None:
     flight law, or the foot would re-enter the ground at once and the hybrid model is
     ill-posed) and to the start of every stride, which may be a perturbed lift-off: on or
     below the ground the tiptoe must move, or else accelerate, upwards.
+
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    X
+        The state at the start of the flight, shape (14,).
+
+    Raises
+    ------
+    StrideError
+        If the tiptoe would go into the ground under the flight law (ill-posed lift-off).
     """
     z_A, zdot_A = fields.touchdown_gap(X), float(X[7])
     if z_A > 0:
@@ -353,7 +606,17 @@ def check_liftoff(fields: Fields, X: np.ndarray) -> None:
 
 @dataclass(frozen=True)
 class ReferenceStride:
-    """A stride and its two phases (X_end of the stance has xi = sigma, before the reset)."""
+    """A stride and its two phases (X_end of the stance has xi = sigma, before the reset).
+
+    Attributes
+    ----------
+    x_next
+        The next lift-off state, shape (13,).
+    info
+        The stride.
+    flight, stance
+        The two phases.
+    """
 
     x_next: np.ndarray
     info: StrideInfo
@@ -371,10 +634,34 @@ def stride(
 ) -> ReferenceStride:
     """One lift-off-to-lift-off stride from x_hat, treated as a lift-off (xi = 0).
 
-    ``push``: a horizontal impulse (N s) on the upper body at the CoM apex
-    (:func:`integrate_pushed_flight`; no dense output). ``start_ground``: the height of the
-    ground x_hat lifts off from, when it differs from the one it lands on (``fields.ground``:
-    a step in the ground under this stride).
+    Parameters
+    ----------
+    fields
+        The model's vector fields.
+    x_hat
+        The lift-off state, shape (13,).
+    tol
+        The integrator's tolerances.
+    dense
+        Keep the phases' dense output (for :mod:`~mjhop.analysis.maps.reference.variational`).
+    push
+        A horizontal impulse (N s) on the upper body at the CoM apex
+        (:func:`integrate_pushed_flight`; no dense output).
+    start_ground
+        The height of the ground x_hat lifts off from, when it differs from the one it lands
+        on (``fields.ground``: a step in the ground under this stride).
+
+    Returns
+    -------
+    ReferenceStride
+        The next lift-off state, the stride's info and its two phases.
+
+    Raises
+    ------
+    ValueError
+        If both ``push`` and ``dense`` are asked for.
+    StrideError
+        If the hopper falls, a lift-off or the touchdown is ill-posed, or an integration fails.
     """
     if push and dense:
         raise ValueError("a pushed stride has no dense output")
