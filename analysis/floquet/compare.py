@@ -70,7 +70,7 @@ class Comparison:
     pairs
         Each nontrivial multiplier of a with its partner in b, in a's order.
     max_nontrivial_diff
-        The largest |mu_a - mu_b| over the pairs.
+        The largest abs(mu_a - mu_b) over the pairs.
     orbit_diff
         ``a - b`` of each :meth:`ModelResult.orbit_quantities` entry.
     """

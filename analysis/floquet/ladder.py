@@ -45,7 +45,7 @@ class Rung:
     radius
         The tiptoe sphere's radius (m; None for rigid contact).
     max_nontrivial_diff
-        The largest matched |mu - mu_reference| of the nontrivial multipliers.
+        The largest matched abs(mu - mu_reference) of the nontrivial multipliers.
     orbit_diff
         The rung's orbit quantities minus the reference's
         (:meth:`~mjhop.analysis.floquet.compare.ModelResult.orbit_quantities`).

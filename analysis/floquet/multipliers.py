@@ -54,7 +54,7 @@ class Multiplier:
     mu
         The multiplier.
     dmu_dPsigma
-        |d mu / d P_sigma| (eq. 28; 0 for the translation).
+        abs(d mu / d P_sigma) (eq. 28; 0 for the translation).
     label
         ``"translation"``, ``"controlled"``, ``"internal"`` or ``"structural"``.
     """
@@ -88,7 +88,7 @@ class Floquet:
     ----------
     multipliers
         All 13: the translation, the controlled one (or pair), the internal ones and the
-        structural ones, each group but the controlled by decreasing |mu|.
+        structural ones, each group but the controlled by decreasing abs(mu).
     """
 
     multipliers: tuple[Multiplier, ...]
@@ -115,7 +115,7 @@ class Floquet:
 
     @property
     def max_internal_abs(self) -> float:
-        """The largest |mu| of the internal multipliers (0 if there is none)."""
+        """The largest abs(mu) of the internal multipliers (0 if there is none)."""
         return max((abs(m.mu) for m in self.of("internal")), default=0.0)
 
     @property
@@ -158,7 +158,7 @@ def analyse(mono: Monodromy) -> Floquet:
     Returns
     -------
     Floquet
-        The 13 labelled multipliers with their |d mu / d P_sigma|.
+        The 13 labelled multipliers with their abs(d mu / d P_sigma).
     """
     idx = list(ANALYSED_COORDS)
     mu, dmu = _sensitivities(mono.DP[np.ix_(idx, idx)], mono.dDP_dPsigma[np.ix_(idx, idx)])
@@ -188,8 +188,8 @@ def match(a: Sequence[Multiplier], b: Sequence[Multiplier]) -> tuple[list[int], 
     Returns
     -------
     tuple[list[int], float]
-        For each of ``a`` the index of its partner in ``b``, and the largest |mu_a - mu_b| over
-        the pairs.
+        For each of ``a`` the index of its partner in ``b``, and the largest abs(mu_a - mu_b)
+        over the pairs.
     """
     cost = np.abs(np.array([m.mu for m in a])[:, None] - np.array([m.mu for m in b])[None, :])
     rows, cols = linear_sum_assignment(cost)
