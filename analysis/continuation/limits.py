@@ -35,7 +35,13 @@ SAMPLES = 400
 
 @functools.cache
 def mjcf_torque_limits() -> tuple[float, float, float]:
-    """The MJCF's motor limits (M_B, M_C, M_D), N m."""
+    """The MJCF's motor limits (M_B, M_C, M_D), N m.
+
+    Returns
+    -------
+    tuple[float, float, float]
+        The ctrlrange bound of each motor (N m).
+    """
     return torque_limits(load_model())
 
 
@@ -52,8 +58,24 @@ def _peaks(fields: Fields, X: np.ndarray, stance: bool) -> np.ndarray:
 
 
 def stride_limits(setting: Setting, x_hat: np.ndarray) -> dict[str, Any]:
-    """The stride from the lift-off state ``x_hat`` at ``setting`` on the reference model,
-    measured against each bound of the module docstring."""
+    """The stride from a lift-off state on the reference model, measured against each bound of
+    the module docstring.
+
+    Parameters
+    ----------
+    setting
+        The setting (v_d and overrides) of the reference map.
+    x_hat
+        The lift-off state, shape (13,): [q, qdot, K_v].
+
+    Returns
+    -------
+    dict[str, Any]
+        ``v_d``; ``required_friction`` and ``mjcf_friction``; ``peak_torques`` (N m, of M_B,
+        M_C, M_D), ``torque_limits`` (N m) and ``torque_use`` (their ratios);
+        ``lambda_z_after_impact`` (N); ``touchdown_placement_error`` (m); ``flight_time`` and
+        ``stance_time`` (s); ``toe_apex`` (m); ``speed`` (m/s).
+    """
     pmap = build_map("reference", setting)
     assert isinstance(pmap, ReferenceMap)
     fields = pmap.fields

@@ -44,8 +44,25 @@ Failure = tuple[int, str]
 def episode(
     gait: Gait, spread: float, rng: np.random.Generator, max_strides: int
 ) -> Failure | None:
-    """One episode on random terrain from x*: the stride (1-based) that fails and how (a fall's
-    kind, or ``tripped``), or None if ``max_strides`` strides survive."""
+    """One episode on random terrain from x*: the stride (1-based) that fails and how.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait (its gains, v_d and lift-off state x*).
+    spread
+        The standard deviation of the ground height (m).
+    rng
+        The generator of the ground heights (advanced by one draw per stride).
+    max_strides
+        The episode's length (strides).
+
+    Returns
+    -------
+    Failure or None
+        (the failing stride, 1-based; a fall's kind, or ``tripped``), or None if
+        ``max_strides`` strides survive.
+    """
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat)
     rc = dy.RodChain.from_params(sim.params)
@@ -64,8 +81,22 @@ def episode(
 
 
 def rate_interval(failures: int, strides: int, level: float = 0.95) -> tuple[float, float]:
-    """The exact (Garwood) interval of a Poisson rate per stride: ``failures`` over
-    ``strides``."""
+    """The exact (Garwood) interval of a Poisson rate per stride.
+
+    Parameters
+    ----------
+    failures
+        The failure count.
+    strides
+        The exposure: the strides taken.
+    level
+        The confidence level.
+
+    Returns
+    -------
+    tuple[float, float]
+        The rate's lower and upper ends (per stride; the lower is 0 with no failure).
+    """
     a = (1.0 - level) / 2.0
     lo = 0.0 if failures == 0 else scipy.stats.chi2.ppf(a, 2 * failures) / (2 * strides)
     hi = scipy.stats.chi2.ppf(1.0 - a, 2 * failures + 2) / (2 * strides)
@@ -73,8 +104,22 @@ def rate_interval(failures: int, strides: int, level: float = 0.95) -> tuple[flo
 
 
 def estimate(lifetimes: list[int | None], max_strides: int) -> dict[str, Any]:
-    """MFPT from episode lifetimes (None: survived ``max_strides``), with its 95 % interval
-    (``mfpt`` None when nothing failed: the interval's lower end is then a bound)."""
+    """MFPT from episode lifetimes, with its 95 % interval.
+
+    Parameters
+    ----------
+    lifetimes
+        Per episode, the stride that failed (None: survived ``max_strides``).
+    max_strides
+        The episodes' length (strides).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``episodes``, ``failures``, ``strides`` (taken), ``mfpt`` (strides; None when nothing
+        failed: the interval's lower end is then a bound), ``interval`` ([lower, upper] in
+        strides, upper None when nothing failed) and ``lifetimes``.
+    """
     failures = sum(t is not None for t in lifetimes)
     strides = sum(max_strides if t is None else t for t in lifetimes)
     lo, hi = rate_interval(failures, strides)
@@ -95,7 +140,32 @@ def mfpt(
     max_strides: int = MAX_STRIDES,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """The MFPT of the gait on terrain of this spread (m), from ``episodes`` episodes."""
+    """The MFPT of the gait on random terrain (see the module docstring).
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait the episodes start on.
+    spread
+        The standard deviation of the ground height (m).
+    episodes
+        The number of episodes.
+    max_strides
+        Each episode's length (strides).
+    seed
+        The seed of the terrain's random stream.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``spread``, ``seed``, ``max_strides``, ``by_kind`` (failure kind -> count) and the
+        entries of :func:`estimate`.
+
+    Raises
+    ------
+    ValueError
+        If ``spread`` is not finite and positive, or ``episodes`` or ``max_strides`` is below 1.
+    """
     if not (np.isfinite(spread) and spread > 0) or episodes < 1 or max_strides < 1:
         raise ValueError(f"spread={spread!r} m, episodes={episodes}, max_strides={max_strides}: "
                          "need a spread > 0 and at least one episode of one stride")  # fmt: skip

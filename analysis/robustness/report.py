@@ -40,10 +40,41 @@ def report(
     spread: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """The robustness report at v_d: ``parts`` of :data:`PARTS`, with the wall time of each
-    (``mfpt``: :mod:`mjhop.analysis.robustness.mfpt` on terrain of this spread, m, default its
-    SPREAD, with the basin's seed). ``progress`` is called with each part's name when it is
-    done."""
+    """The robustness report at v_d: some parts of :data:`PARTS`, with the wall time of each.
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    v_d
+        Target speed (m/s).
+    parts
+        The parts to run, of :data:`PARTS`, in this order.
+    samples
+        The basin's number of samples.
+    scale
+        The basin samples' scale s (in envelopes).
+    seed
+        The basin's seed, also MFPT's.
+    workers
+        Processes for the basin (None: one per core).
+    spread
+        ``mfpt``: :mod:`mjhop.analysis.robustness.mfpt` on terrain of this spread, m (None: its
+        SPREAD).
+    progress
+        Called with each part's name when it is done.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``v_d``, ``gains``, ``period`` (T*, s), ``return`` (the return criterion), ``seconds``
+        (the wall time per part) and one entry per part run.
+
+    Raises
+    ------
+    ValueError
+        If a part is not one of :data:`PARTS`.
+    """
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
@@ -76,7 +107,18 @@ def report(
 
 
 def report_text(doc: dict[str, Any]) -> str:
-    """The report as a few lines of text."""
+    """The report as a few lines of text.
+
+    Parameters
+    ----------
+    doc
+        A report of :func:`report`.
+
+    Returns
+    -------
+    str
+        One line for the header and one or more per part.
+    """
     lines = [f"robustness at v_d = {doc['v_d']:+g} m/s (T* = {doc['period']:.5f} s)"]
     if "gsn" in doc:
         for name in ("step", "push"):
