@@ -50,7 +50,25 @@ from mjhop.messages import plain
 class Evaluation:
     """The family at one (u, p): F, F_u, F_p (None when not asked for), multipliers, margins
     (a branch ends where one reaches 0), events (their zeros are located and reported, the
-    branch goes on), and the family's own record of the point (``data``, for reports)."""
+    branch goes on), and the family's own record of the point (``data``, for reports).
+
+    Attributes
+    ----------
+    residual
+        F(u, p) = P(u, p) - u, shape (n,).
+    F_u
+        dF/du, shape (n, n) (None when not asked for).
+    F_p
+        dF/dp, shape (n,) (None when not asked for).
+    multipliers
+        The nontrivial multipliers (complex eigenvalues of P_u).
+    margins
+        Name -> value; the branch ends where one reaches 0.
+    events
+        Name -> value; their zeros are located and reported, the branch goes on.
+    data
+        The family's own record of the point, for reports.
+    """
 
     residual: np.ndarray
     F_u: np.ndarray | None
@@ -62,7 +80,15 @@ class Evaluation:
 
 
 class BranchEnd(RuntimeError):
-    """The map cannot be evaluated at this (u, p); ``reason`` names why (e.g. a hybrid event)."""
+    """The map cannot be evaluated at this (u, p); ``reason`` names why (e.g. a hybrid event).
+
+    Parameters
+    ----------
+    reason
+        Why, in a few words (kept as the attribute ``reason``).
+    detail
+        More of the story, appended to the message.
+    """
 
     def __init__(self, reason: str, detail: str = "") -> None:
         super().__init__(reason + (f": {detail}" if detail else ""))
@@ -82,12 +108,42 @@ class Family(Protocol):
     """Fixed points of u -> P(u, p) (see the module docstring)."""
 
     @property
-    def dim(self) -> int: ...
+    def dim(self) -> int:
+        """n, the number of unknowns u."""
+        ...
 
-    def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation: ...
+    def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
+        """The family at (u, p).
+
+        Parameters
+        ----------
+        u
+            The unknowns, shape (n,).
+        p
+            The parameter.
+        derivatives
+            Compute F_u and F_p (else they are None).
+
+        Returns
+        -------
+        Evaluation
+            F, its Jacobians, the multipliers, margins and events at (u, p).
+
+        Raises
+        ------
+        BranchEnd
+            Where the map cannot be evaluated (:class:`OutsideDomain` outside its domain).
+        """
+        ...
 
     def doubled(self) -> Family:
-        """The family of P o P (its fixed points are P's period-2 points)."""
+        """The family of P o P (its fixed points are P's period-2 points).
+
+        Returns
+        -------
+        Family
+            The family of P o P.
+        """
         ...
 
 
@@ -95,7 +151,40 @@ class Family(Protocol):
 class ContinuationSettings:
     """Step control and tolerances. ``ds`` etc. are arclengths in z = (u, p / p_scale);
     ``tol`` bounds max |F| at an accepted point; ``p_tol`` is the location accuracy (in p) of
-    bifurcations and branch ends; ``dp_max`` caps |dp| per step (None: no cap)."""
+    bifurcations and branch ends; ``dp_max`` caps |dp| per step (None: no cap).
+
+    Attributes
+    ----------
+    ds
+        The first step's arclength.
+    ds_min
+        The smallest step; the branch ends when the step control goes below it.
+    ds_max
+        The largest step.
+    p_scale
+        The parameter's scale: z = (u, p / p_scale).
+    dp_max
+        The cap on |dp| per step (None: no cap).
+    tol
+        The bound on max |F| at an accepted point.
+    p_tol
+        The location accuracy (in p) of bifurcations and branch ends.
+    max_newton
+        The most corrector steps before a step is retried shorter.
+    fast_newton
+        A corrector of at most this many steps grows the next step by 1.5 (more than
+        fast_newton + 2 shrink it by 0.7).
+    min_cos
+        The smallest cosine between consecutive tangents; a larger turn retries the step.
+    max_points
+        The most points of a branch.
+
+    Raises
+    ------
+    ValueError
+        If ds, ds_min, ds_max, p_scale, tol or p_tol is not finite and positive, or
+        ds_min <= ds <= ds_max does not hold.
+    """
 
     ds: float = 0.02
     ds_min: float = 1e-6
@@ -122,7 +211,23 @@ class ContinuationSettings:
 @dataclass(frozen=True)
 class Point:
     """An accepted point of a branch: u, p, the unit tangent in z, its evaluation, the corrector
-    steps it took and the arclength ``ds`` from the previous point along that point's tangent."""
+    steps it took and the arclength ``ds`` from the previous point along that point's tangent.
+
+    Attributes
+    ----------
+    u
+        The unknowns, shape (n,).
+    p
+        The parameter.
+    tangent
+        The unit tangent in z = (u, p / p_scale), shape (n + 1,).
+    ev
+        The family's evaluation at (u, p), with derivatives.
+    newton_steps
+        The corrector steps it took.
+    ds
+        The arclength from the previous point along that point's tangent.
+    """
 
     u: np.ndarray
     p: float
@@ -132,13 +237,37 @@ class Point:
     ds: float = 0.0
 
     def z(self, p_scale: float) -> np.ndarray:
+        """The point in z = (u, p / p_scale).
+
+        Parameters
+        ----------
+        p_scale
+            The parameter's scale.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n + 1,).
+        """
         return np.append(self.u, self.p / p_scale)
 
 
 @dataclass(frozen=True)
 class Branch:
     """The accepted points in order, why the branch ended, the family's period (1: P itself;
-    2: P o P) and the parameter bounds it was followed within."""
+    2: P o P) and the parameter bounds it was followed within.
+
+    Attributes
+    ----------
+    points
+        The accepted points in order.
+    end
+        Why the branch ended (with the p where it did).
+    period
+        The family's period (1: P itself; 2: P o P).
+    bounds
+        The parameter bounds (low, high) it was followed within.
+    """
 
     points: list[Point]
     end: str
@@ -152,7 +281,27 @@ def _augmented(ev: Evaluation, p_scale: float) -> np.ndarray:
 
 
 def tangent(ev: Evaluation, p_scale: float, orient: np.ndarray) -> np.ndarray:
-    """Unit null vector of [F_u, F_p p_scale], with positive component along ``orient``."""
+    """Unit null vector of [F_u, F_p p_scale], with positive component along ``orient``.
+
+    Parameters
+    ----------
+    ev
+        An evaluation with derivatives.
+    p_scale
+        The parameter's scale.
+    orient
+        The direction the tangent is oriented along, shape (n + 1,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The unit tangent in z, shape (n + 1,).
+
+    Raises
+    ------
+    NotConverged
+        If the tangent is not finite (a singular augmented Jacobian).
+    """
     A = np.vstack([_augmented(ev, p_scale), orient])
     rhs = np.zeros(len(orient))
     rhs[-1] = 1.0
@@ -174,11 +323,37 @@ def correct(
     near: Evaluation | None = None,
     derivatives: bool = True,
 ) -> tuple[np.ndarray, Evaluation, int]:
-    """Newton (chord, Broyden-updated) on F = 0 and normal . (z - z_pred) = 0 from z_pred;
-    returns z, its evaluation (with derivatives unless told not) and the number of corrector
-    steps. The chord matrix starts as the Jacobian of ``near`` (the previous point's, when
-    given) or of the predictor. Raises :class:`NotConverged` or the family's
-    :class:`BranchEnd`."""
+    """Newton (chord, Broyden-updated) on F = 0 and normal . (z - z_pred) = 0 from z_pred.
+
+    Parameters
+    ----------
+    family
+        The family.
+    z_pred
+        The predictor in z = (u, p / p_scale), shape (n + 1,).
+    normal
+        The normal of the hyperplane the corrector stays on, shape (n + 1,).
+    settings
+        The tolerances (``tol``, ``max_newton``, ``p_scale``).
+    near
+        The evaluation whose Jacobian starts the chord matrix (the previous point's, when
+        given; None: the predictor's).
+    derivatives
+        Evaluate the result with its derivatives.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, Evaluation, int]
+        z, its evaluation (with derivatives unless told not) and the number of corrector
+        steps.
+
+    Raises
+    ------
+    NotConverged
+        If the corrector diverges or does not reach ``tol`` in ``max_newton`` steps.
+    BranchEnd
+        The family's, where the map cannot be evaluated.
+    """
     n, s = family.dim, settings.p_scale
     z = z_pred.copy()
     ev = family.evaluate(z[:n], z[n] * s, derivatives=near is None)
@@ -218,7 +393,33 @@ def start(
     family: Family, u0: np.ndarray, p0: float, direction: float, settings: ContinuationSettings
 ) -> Point:
     """The fixed point at p = p0 by Newton from u0 (p held), with the tangent whose p-component
-    has the sign of ``direction``."""
+    has the sign of ``direction``.
+
+    Parameters
+    ----------
+    family
+        The family.
+    u0
+        The initial guess of the unknowns, shape (n,).
+    p0
+        The parameter, held.
+    direction
+        Its sign is that of the tangent's p-component.
+    settings
+        The continuation settings.
+
+    Returns
+    -------
+    Point
+        The first point of a branch.
+
+    Raises
+    ------
+    NotConverged
+        If Newton does not converge (:func:`correct`) or the tangent is singular.
+    BranchEnd
+        The family's, where the map cannot be evaluated.
+    """
     n, s = family.dim, settings.p_scale
     e_p = np.zeros(n + 1)
     e_p[n] = 1.0
@@ -284,8 +485,29 @@ def bisect_along(
     corrector's (a Newton iterate far off the branch), not the branch's. Every good trial
     point becomes the new base (the predictor then starts from a nearer tangent), so the
     location does not suffer from the tangent line's departure from the branch; a failure at
-    the located end is confirmed by one more trial from the last good point. Returns the good
-    points, p at the bad end and the reason there (p NaN if the branch does not end)."""
+    the located end is confirmed by one more trial from the last good point.
+
+    Parameters
+    ----------
+    family
+        The family.
+    prev
+        The last accepted point.
+    ds
+        The arclength of the step that failed or ended the branch.
+    end_reason
+        Point -> why it ends the branch (None: it does not).
+    settings
+        The continuation settings (``p_tol``, ``ds_min``).
+    bad
+        (p, reason) of the point at ds if it was found and is bad; None: a suspicion.
+
+    Returns
+    -------
+    tuple[list[Point], float, str]
+        The good points, p at the bad end and the reason there (p NaN if the branch does not
+        end).
+    """
     s = settings.p_scale
     base, hi = prev, ds
     good: list[Point] = []
@@ -322,7 +544,33 @@ def follow(
     period: int = 1,
 ) -> Branch:
     """Continue from ``first`` (a point with its tangent) until the branch leaves p_bounds, a
-    margin or the map ends it, or the step control gives up (see the module docstring)."""
+    margin or the map ends it, or the step control gives up (see the module docstring).
+
+    Parameters
+    ----------
+    family
+        The family.
+    first
+        The first point, with its tangent (:func:`start`).
+    p_bounds
+        The parameter interval (either order).
+    settings
+        The continuation settings.
+    period
+        The family's period, recorded in the branch (1: P; 2: P o P).
+
+    Returns
+    -------
+    Branch
+        The accepted points and why the branch ended.
+
+    Raises
+    ------
+    NotConverged
+        If the point at a crossed bound cannot be corrected (:func:`point_at`).
+    BranchEnd
+        The family's, at a crossed bound.
+    """
     s = settings.p_scale
     lo_p, hi_p = bounds = min(p_bounds), max(p_bounds)
     points = [first]
@@ -404,7 +652,33 @@ def point_at(
     family: Family, prev: Point, nxt: Point, p_end: float, settings: ContinuationSettings
 ) -> Point:
     """The branch point at p = p_end between consecutive points prev and nxt: Newton with p
-    held, from the linear interpolation."""
+    held, from the linear interpolation.
+
+    Parameters
+    ----------
+    family
+        The family.
+    prev
+        The point before p_end.
+    nxt
+        The point after p_end.
+    p_end
+        The parameter of the point wanted.
+    settings
+        The continuation settings.
+
+    Returns
+    -------
+    Point
+        The point at p_end, its tangent oriented along prev's, ``ds`` its distance from prev.
+
+    Raises
+    ------
+    NotConverged
+        If Newton does not converge or the tangent is singular.
+    BranchEnd
+        The family's, where the map cannot be evaluated.
+    """
     s = settings.p_scale
     w = (p_end - prev.p) / (nxt.p - prev.p)
     u0 = prev.u + w * (nxt.u - prev.u)
@@ -424,7 +698,35 @@ def branch(
     p_bounds: tuple[float, float] | None = None,
 ) -> Branch:
     """The branch through the fixed point near u0 at p0, followed towards p_end (and, after a
-    fold, wherever it goes within p_bounds, default [p0, p_end])."""
+    fold, wherever it goes within p_bounds, default [p0, p_end]).
+
+    Parameters
+    ----------
+    family
+        The family.
+    u0
+        The initial guess of the unknowns at p0, shape (n,).
+    p0
+        The starting parameter.
+    p_end
+        The parameter the branch is followed towards.
+    settings
+        The continuation settings.
+    p_bounds
+        The parameter interval (None: [p0, p_end]).
+
+    Returns
+    -------
+    Branch
+        The branch (:func:`follow`).
+
+    Raises
+    ------
+    NotConverged
+        If the first point cannot be found (:func:`start`).
+    BranchEnd
+        The family's, at the first point.
+    """
     first = start(family, u0, p0, p_end - p0, settings)
     return follow(family, first, p_bounds or (p0, p_end), settings)
 
@@ -437,7 +739,21 @@ MapFunction = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.nda
 class MapFamily:
     """The family of a smooth map given with its derivatives: ``f(u, p) -> (P, P_u, P_p)``;
     ``iterations`` composes it (chain rule). Every multiplier is nontrivial; ``margins(u, p)``
-    and ``events(u, p)`` (optional) give the margins and the events."""
+    and ``events(u, p)`` (optional) give the margins and the events.
+
+    Attributes
+    ----------
+    f
+        (u, p) -> (P, P_u, P_p): the map and its derivatives.
+    dim
+        n, the number of unknowns.
+    iterations
+        How many times f is composed.
+    margins
+        (u, p) -> name -> margin (None: no margins).
+    events
+        (u, p) -> name -> event function (None: no events).
+    """
 
     f: MapFunction
     dim: int
@@ -446,6 +762,22 @@ class MapFamily:
     events: Callable[[np.ndarray, float], dict[str, float]] | None = None
 
     def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
+        """The family at (u, p), every eigenvalue of P_u a multiplier.
+
+        Parameters
+        ----------
+        u
+            The unknowns, shape (n,).
+        p
+            The parameter.
+        derivatives
+            Return F_u and F_p (else they are None).
+
+        Returns
+        -------
+        Evaluation
+            F, its Jacobians, the multipliers, margins and events at (u, p).
+        """
         x = np.asarray(u, dtype=float)
         P_u = np.eye(self.dim)
         P_p = np.zeros(self.dim)
@@ -459,4 +791,11 @@ class MapFamily:
         return Evaluation(x - u, F_u, P_p if derivatives else None, mu, margins, events)
 
     def doubled(self) -> MapFamily:
+        """The family of P o P (its fixed points are P's period-2 points).
+
+        Returns
+        -------
+        MapFamily
+            This family with twice the iterations.
+        """
         return replace(self, iterations=2 * self.iterations)

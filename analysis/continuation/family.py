@@ -67,13 +67,37 @@ FRICTION_MARGIN = "MJCF friction - required friction"
 
 @dataclass(frozen=True)
 class Setting:
-    """v_d (m/s) and the overrides (name -> value) of gains and springs."""
+    """v_d (m/s) and the overrides (name -> value) of gains and springs.
+
+    Attributes
+    ----------
+    v_d
+        Target speed (m/s).
+    values
+        The overrides: a settable gain or spring parameter's name -> its value.
+    """
 
     v_d: float
     values: Mapping[str, float] = field(default_factory=dict)
 
     def get(self, name: str) -> float:
-        """The value of a parameter of :data:`PARAMETERS` at this setting (default if unset)."""
+        """The value of a parameter of :data:`PARAMETERS` at this setting (default if unset).
+
+        Parameters
+        ----------
+        name
+            ``v_d`` or a name of :data:`mjhop.params.SETTABLE`.
+
+        Returns
+        -------
+        float
+            Its override, else the default gain or the MJCF's spring parameter.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not one of :data:`PARAMETERS`.
+        """
         if name == "v_d":
             return self.v_d
         if name not in SETTABLE:
@@ -84,13 +108,46 @@ class Setting:
         return gains[name] if name in gains else float(getattr(_mjcf_params(), name))
 
     def with_(self, name: str, value: float) -> Setting:
+        """This setting with one parameter changed.
+
+        Parameters
+        ----------
+        name
+            ``v_d`` or a name of :data:`mjhop.params.SETTABLE`.
+        value
+            Its new value.
+
+        Returns
+        -------
+        Setting
+            A new setting (this one is unchanged).
+
+        Raises
+        ------
+        mjhop.params.SettingError
+            If ``name`` is not settable or ``value`` is nonphysical
+            (:func:`mjhop.params.check_setting`).
+        """
         if name == "v_d":
             return Setting(float(value), self.values)
         return Setting(self.v_d, {**self.values, name: check_setting(name, value)})
 
     def lerp(self, other: Setting, theta: float) -> Setting:
-        """The setting a fraction theta of the way to ``other`` (every parameter linearly, as
-        (1 - theta) a + theta b: exactly ``other``'s values at theta = 1)."""
+        """The setting a fraction theta of the way to another (every parameter linearly, as
+        (1 - theta) a + theta b: exactly ``other``'s values at theta = 1).
+
+        Parameters
+        ----------
+        other
+            The setting at theta = 1.
+        theta
+            The fraction of the way (0: this setting).
+
+        Returns
+        -------
+        Setting
+            v_d and the parameters overridden in either setting, interpolated.
+        """
         names = set(self.values) | set(other.values)
 
         def mix(a: float, b: float) -> float:
@@ -100,7 +157,13 @@ class Setting:
         return Setting(mix(self.v_d, other.v_d), values)
 
     def as_dict(self) -> dict[str, float]:
-        """v_d and every gain and spring parameter in effect."""
+        """v_d and every gain and spring parameter in effect.
+
+        Returns
+        -------
+        dict[str, float]
+            ``v_d`` and each name of :data:`mjhop.params.SETTABLE` -> its value.
+        """
         return {"v_d": self.v_d, **{n: self.get(n) for n in SETTABLE}}
 
 
@@ -111,13 +174,39 @@ def _mjcf_params() -> HopperParams:
 
 @functools.cache
 def mjcf_friction() -> float:
-    """The tiptoe-floor friction coefficient of the MJCF (its contact pair)."""
+    """The tiptoe-floor friction coefficient of the MJCF (its contact pair).
+
+    Returns
+    -------
+    float
+        The pair's sliding friction coefficient.
+    """
     model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
     return float(model.pair_friction[0, 0])
 
 
 def build_map(model: str, setting: Setting) -> PoincareMap:
-    """The lift-off map of ``model`` ("reference" or "mujoco") at ``setting``."""
+    """The lift-off map of a model at a setting.
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    setting
+        v_d and the overrides of gains and springs.
+
+    Returns
+    -------
+    PoincareMap
+        A :class:`~mjhop.analysis.maps.reference.ReferenceMap` (its
+        :class:`~mjhop.params.HopperParams` with the springs replaced) or a
+        :class:`~mjhop.analysis.maps.mujoco.MuJoCoMap` (the compiled model patched).
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not one of :data:`MODEL_NAMES`, or an override is nonphysical.
+    """
     gains = apply_gains(Gains(), setting.values)
     if model == "reference":
         params = apply_params(_mjcf_params(), setting.values)
@@ -130,7 +219,17 @@ def build_map(model: str, setting: Setting) -> PoincareMap:
 @dataclass(frozen=True)
 class GaitPoint:
     """What the family records at a point: the full lift-off state, the strides (one per
-    iteration), the labelled multipliers (None without derivatives)."""
+    iteration), the labelled multipliers (None without derivatives).
+
+    Attributes
+    ----------
+    x_hat
+        The full lift-off state, shape (13,): [q, qdot, K_v].
+    strides
+        The record of each stride, one per iteration.
+    floquet
+        The labelled multipliers (None without derivatives).
+    """
 
     x_hat: np.ndarray
     strides: tuple[StrideInfo, ...]
@@ -138,14 +237,17 @@ class GaitPoint:
 
     @property
     def period(self) -> float:
+        """The period (s): the strides' periods summed."""
         return sum(s.period for s in self.strides)
 
     @property
     def toe_apex(self) -> float:
+        """The lowest toe apex (m) of the strides."""
         return min(s.toe_apex for s in self.strides)
 
     @property
     def required_friction(self) -> float | None:
+        """The largest friction coefficient the strides need (None if a stride's is unknown)."""
         values = [s.required_friction for s in self.strides]
         return None if any(v is None for v in values) else max(v for v in values if v is not None)
 
@@ -154,7 +256,25 @@ Path = Callable[[float], Setting]
 
 
 def parameter_path(base: Setting, name: str) -> Path:
-    """p -> ``base`` with parameter ``name`` = p."""
+    """p -> ``base`` with parameter ``name`` = p.
+
+    Parameters
+    ----------
+    base
+        The setting of the other parameters.
+    name
+        The parameter varied, one of :data:`PARAMETERS`.
+
+    Returns
+    -------
+    Path
+        The function p -> Setting.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not one of :data:`PARAMETERS`.
+    """
     if name not in PARAMETERS:
         raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
     return lambda p: base.with_(name, p)
@@ -163,11 +283,23 @@ def parameter_path(base: Setting, name: str) -> Path:
 class GaitFamily:
     """The relative periodic orbit of ``model`` along ``path`` (see the module docstring).
 
-    ``template``: a lift-off state whose x_A and unsolved coordinates are kept; ``workers``:
-    processes for finite differences (1: in process); ``stop_at_friction``: end the branch
-    where the required friction reaches the MJCF's (else that crossing is an event: located
-    and reported, the branch goes on; the rigid model stays well-posed, only its no-slip
-    assumption stops being what MuJoCo's friction cone can hold)."""
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    path
+        The settings along the branch: p -> Setting.
+    template
+        A lift-off state, shape (13,), whose x_A and unsolved coordinates are kept.
+    iterations
+        Strides per map: 1 for P, 2 for P o P (the period-2 gait).
+    workers
+        Processes for finite differences (1: in process).
+    stop_at_friction
+        End the branch where the required friction reaches the MJCF's (else that crossing is
+        an event: located and reported, the branch goes on; the rigid model stays well-posed,
+        only its no-slip assumption stops being what MuJoCo's friction cone can hold).
+    """
 
     def __init__(
         self,
@@ -190,9 +322,27 @@ class GaitFamily:
 
     @property
     def dim(self) -> int:
+        """The number of unknowns u."""
         return len(self.idx)
 
     def map_at(self, p: float) -> PoincareMap:
+        """The lift-off map at ``path(p)`` (cached).
+
+        Parameters
+        ----------
+        p
+            The path's parameter.
+
+        Returns
+        -------
+        PoincareMap
+            The map of :func:`build_map`.
+
+        Raises
+        ------
+        OutsideDomain
+            If the setting at p is nonphysical.
+        """
         if p not in self._maps:
             if len(self._maps) > 16:
                 self._maps.clear()
@@ -203,11 +353,30 @@ class GaitFamily:
         return self._maps[p]
 
     def embed(self, u: np.ndarray) -> np.ndarray:
+        """The full lift-off state of the unknowns.
+
+        Parameters
+        ----------
+        u
+            The unknowns, shape (:attr:`dim`,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The template with the unknowns' coordinates replaced by u, shape (13,).
+        """
         x = self.template.copy()
         x[self.idx] = u
         return x
 
     def doubled(self) -> GaitFamily:
+        """The family of P o P (its fixed points are P's period-2 points).
+
+        Returns
+        -------
+        GaitFamily
+            The same family with twice the iterations.
+        """
         return GaitFamily(
             self.model,
             self.path,
@@ -246,6 +415,29 @@ class GaitFamily:
         return (self._iterate(x0, p + h)[0] - image)[self.idx] / h
 
     def evaluate(self, u: np.ndarray, p: float, derivatives: bool = True) -> Evaluation:
+        """The family at (u, p): F on the unknowns, F_u, F_p, multipliers, margins and events.
+
+        Parameters
+        ----------
+        u
+            The unknowns, shape (:attr:`dim`,).
+        p
+            The path's parameter.
+        derivatives
+            Compute F_u, F_p and the multipliers (else they are None and empty).
+
+        Returns
+        -------
+        Evaluation
+            The evaluation, its ``data`` the :class:`GaitPoint`.
+
+        Raises
+        ------
+        BranchEnd
+            If a stride cannot be completed (its reason).
+        OutsideDomain
+            If the setting at p is nonphysical.
+        """
         x0 = self.embed(u)
         try:
             if derivatives:
