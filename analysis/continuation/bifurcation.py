@@ -57,14 +57,51 @@ DISTANCE: dict[str, Callable[[complex], float]] = {
 
 
 def psi_fold(mu: np.ndarray) -> float:
+    """The fold test function psi_LP = prod_i (mu_i - 1) = det(P_u - I).
+
+    Parameters
+    ----------
+    mu
+        The nontrivial multipliers.
+
+    Returns
+    -------
+    float
+        Its real part (real for multipliers in conjugate pairs).
+    """
     return float(np.real(np.prod(mu - 1.0)))
 
 
 def psi_flip(mu: np.ndarray) -> float:
+    """The flip test function psi_PD = prod_i (mu_i + 1) = det(P_u + I).
+
+    Parameters
+    ----------
+    mu
+        The nontrivial multipliers.
+
+    Returns
+    -------
+    float
+        Its real part (real for multipliers in conjugate pairs).
+    """
     return float(np.real(np.prod(mu + 1.0)))
 
 
 def psi_ns(mu: np.ndarray) -> float:
+    """The Neimark-Sacker test function psi_NS = prod_{i<j} (mu_i mu_j - 1) (1 for fewer
+    than two multipliers).
+
+    Parameters
+    ----------
+    mu
+        The nontrivial multipliers.
+
+    Returns
+    -------
+    float
+        Its real part (real for multipliers in conjugate pairs).
+    """
     pairs = [a * b - 1.0 for a, b in itertools.combinations(mu, 2)]
     return float(np.real(np.prod(pairs))) if pairs else 1.0
 
@@ -81,7 +118,22 @@ class Bifurcation:
     """A located special point: a bifurcation (``fold``, ``branch point``, ``flip``,
     ``neimark-sacker``) with its crossing multiplier (for Neimark-Sacker the one with positive
     imaginary part), or an event of the family (its name; ``multiplier`` None); the parameter,
-    the bracket it was located in and the point itself."""
+    the bracket it was located in and the point itself.
+
+    Attributes
+    ----------
+    name
+        ``fold``, ``branch point``, ``flip``, ``neimark-sacker``, a nonsmooth point's
+        description, or the event's name.
+    p
+        The parameter at the located point.
+    bracket
+        The bracket in p it was located in.
+    multiplier
+        The crossing multiplier (None for an event or a nonsmooth point).
+    point
+        The located point.
+    """
 
     name: str
     p: float
@@ -90,6 +142,14 @@ class Bifurcation:
     point: Point
 
     def as_dict(self) -> dict[str, object]:
+        """The bifurcation for a JSON report (without the point).
+
+        Returns
+        -------
+        dict[str, object]
+            ``name``, ``p``, ``bracket``, ``multiplier`` (``re``, ``im``, ``abs``; None) and
+            ``angle`` (rad; None).
+        """
         mu = self.multiplier
         return {
             "name": self.name,
@@ -101,8 +161,23 @@ class Bifurcation:
 
 
 def crossing(kind: str, mu: np.ndarray) -> tuple[complex, bool]:
-    """The multiplier that crosses at a zero of ``kind``'s test function, and whether the zero
-    is that bifurcation (False for a neutral saddle of psi_NS)."""
+    """The multiplier that crosses at a zero of a test function, and whether the zero is that
+    bifurcation.
+
+    Parameters
+    ----------
+    kind
+        One of :data:`KINDS`.
+    mu
+        The nontrivial multipliers at the zero.
+
+    Returns
+    -------
+    tuple[complex, bool]
+        The multiplier nearest +1 (fold) or -1 (flip), or of the pair whose product is nearest 1
+        the one with positive imaginary part (Neimark-Sacker); and whether the zero is that
+        bifurcation (False for a neutral saddle of psi_NS).
+    """
     if kind == "fold":
         return complex(mu[np.argmin(np.abs(mu - 1.0))]), True
     if kind == "flip":
@@ -141,9 +216,29 @@ def zero_on_segment(
 ) -> Located | None:
     """The zero of ``value`` between consecutive points a and b (values of opposite signs) by
     the Illinois method on the arclength from a, each trial corrected onto the branch, until
-    the bracket is p_tol wide in p and in arclength; the point nearer the zero (evaluated with
-    its derivatives) and the bracket in p. ``derivatives``: whether ``value`` needs them at
-    the trial points. None if a trial point cannot be corrected."""
+    the bracket is p_tol wide in p and in arclength.
+
+    Parameters
+    ----------
+    family
+        The family.
+    a
+        The point before the zero.
+    b
+        The next point of the branch.
+    value
+        Point -> the function whose zero is wanted.
+    settings
+        The continuation settings (``p_tol``).
+    derivatives
+        Whether ``value`` needs the derivatives at the trial points.
+
+    Returns
+    -------
+    Located or None
+        The point nearer the zero (evaluated with its derivatives) and the bracket in p; None if
+        a trial point cannot be corrected.
+    """
     lo, hi = (0.0, value(a), a), (b.ds, value(b), b)
     side = 0
     for _ in range(100):
@@ -179,8 +274,27 @@ def zero_on_segment(
 def locate(
     family: Family, a: Point, b: Point, kind: str, settings: ContinuationSettings
 ) -> Bifurcation | None:
-    """The bifurcation ``kind`` between consecutive points a and b (see the module docstring);
-    None if it is a neutral saddle or the location failed."""
+    """The bifurcation ``kind`` between consecutive points a and b (see the module docstring).
+
+    Parameters
+    ----------
+    family
+        The family.
+    a
+        The point before the sign change.
+    b
+        The next point of the branch.
+    kind
+        One of :data:`KINDS`.
+    settings
+        The continuation settings.
+
+    Returns
+    -------
+    Bifurcation or None
+        The located bifurcation (a fold without a turn: ``branch point``; a jump of the test
+        function: a nonsmooth point); None if it is a neutral saddle or the location failed.
+    """
     psi = TEST_FUNCTIONS[kind]
     found = zero_on_segment(family, a, b, lambda q: psi(q.ev.multipliers), settings)
     if found is None:
@@ -204,7 +318,22 @@ def _event_value(name: str) -> Callable[[Point], float]:
 
 def scan(family: Family, branch: Branch, settings: ContinuationSettings) -> list[Bifurcation]:
     """Every sign change of a test function or of an event between consecutive points,
-    located, in the order of the branch."""
+    located, in the order of the branch.
+
+    Parameters
+    ----------
+    family
+        The family the branch was followed on.
+    branch
+        The branch.
+    settings
+        The continuation settings.
+
+    Returns
+    -------
+    list[Bifurcation]
+        The located bifurcations and events.
+    """
     found: list[Bifurcation] = []
     for a, b in itertools.pairwise(branch.points):
         for kind, psi in TEST_FUNCTIONS.items():
@@ -227,9 +356,31 @@ def period_two(
     amplitude: float | None = None,
 ) -> Point:
     """The first point of the period-2 branch born at ``flip``, on ``family.doubled()``, with
-    its tangent pointing away from the flip point. ``amplitude``: the distance (in z) of the
-    first point from the flip point (default settings.ds). Raises NotConverged if the
-    corrector ends on a period-1 point."""
+    its tangent pointing away from the flip point.
+
+    Parameters
+    ----------
+    family
+        The period-1 family.
+    flip
+        The located flip.
+    settings
+        The continuation settings.
+    amplitude
+        The distance (in z) of the first point from the flip point (default settings.ds).
+
+    Returns
+    -------
+    Point
+        The first point, on ``family.doubled()``.
+
+    Raises
+    ------
+    NotConverged
+        If the corrector ends on a period-1 point, or does not converge.
+    BranchEnd
+        The family's, where the map cannot be evaluated.
+    """
     s = settings.p_scale
     n = family.dim
     at = flip.point
@@ -253,7 +404,18 @@ def period_two(
 @dataclass(frozen=True)
 class Diagram:
     """Branches and their bifurcations: the period-1 branch first, then any period-2 branch
-    started at one of its flips (``parent``: the index of that flip in the first list)."""
+    started at one of its flips (``parent``: the index of that flip in the first list).
+
+    Attributes
+    ----------
+    branches
+        The period-1 branch, then the period-2 branches.
+    bifurcations
+        The bifurcations of each branch.
+    parents
+        Per branch, the index of its flip in the first branch's bifurcations (None for the
+        first).
+    """
 
     branches: list[Branch]
     bifurcations: list[list[Bifurcation]]
@@ -263,8 +425,26 @@ class Diagram:
 def diagram(
     family: Family, main: Branch, settings: ContinuationSettings, switch: bool = True
 ) -> Diagram:
-    """The bifurcations of the followed branch ``main`` and, at each flip (with ``switch``),
-    the period-2 branch followed within the same bounds."""
+    """The bifurcations of a followed branch and, at each flip, the period-2 branch followed
+    within the same bounds.
+
+    Parameters
+    ----------
+    family
+        The family the branch was followed on.
+    main
+        The followed period-1 branch.
+    settings
+        The continuation settings.
+    switch
+        Start and follow the period-2 branch at each flip (an empty branch saying why when it
+        cannot be started).
+
+    Returns
+    -------
+    Diagram
+        The branches and their bifurcations.
+    """
     bifs = scan(family, main, settings)
     d = Diagram([main], [bifs], [None])
     if not switch:

@@ -55,7 +55,27 @@ HOMOTOPY = ContinuationSettings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_sc
 
 def known_orbit(model: str, v_d: float, workers: Workers = 1) -> tuple[Setting, np.ndarray]:
     """The default-gain setting nearest v_d with a known orbit, and that orbit's lift-off state
-    on ``model`` (see the module docstring)."""
+    on ``model`` (see the module docstring).
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    v_d
+        Target speed (m/s), clipped to the gait table's range.
+    workers
+        Processes for the finite differences of Newton (1: in process).
+
+    Returns
+    -------
+    tuple[Setting, numpy.ndarray]
+        The setting (v_d only) and the orbit's lift-off state, shape (13,).
+
+    Raises
+    ------
+    NoOrbitError
+        If Newton on ``model`` finds no orbit (:func:`mjhop.analysis.floquet.orbit.periodic_orbit`).
+    """
     table = load_gait()
     if table is not None:
         v_known = float(np.clip(v_d, table.v_d[0], table.v_d[-1]))
@@ -75,8 +95,27 @@ def orbit_at(
     model: str, target: Setting, workers: Workers = 1
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The lift-off state of the orbit at ``target`` by homotopy from :func:`known_orbit`, with
-    the last point of the homotopy and its family (theta = 1 there). Raises NoOrbitError naming
-    why the homotopy ended elsewhere."""
+    the last point of the homotopy and its family (theta = 1 there).
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    target
+        The setting whose orbit is wanted.
+    workers
+        Processes for finite differences (1: in process).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, Point, GaitFamily]
+        The lift-off state, shape (13,), the homotopy's last point and its family.
+
+    Raises
+    ------
+    NoOrbitError
+        Naming why the homotopy ended elsewhere (or no known orbit was found).
+    """
     known, x_known = known_orbit(model, target.v_d, workers)
     return homotopy(model, known, x_known, target, workers, "default parameters")
 
@@ -90,8 +129,33 @@ def homotopy(
     start_name: str = "the start",
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The orbit at ``target`` continued from the orbit ``x_start`` at ``start`` (every changed
-    parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it. Raises
-    NoOrbitError naming where the homotopy ended (``start_name`` says what the start was)."""
+    parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it.
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    start
+        The setting of the known orbit (theta = 0).
+    x_start
+        The known orbit's lift-off state, shape (13,).
+    target
+        The setting whose orbit is wanted (theta = 1).
+    workers
+        Processes for finite differences (1: in process).
+    start_name
+        What the start was, for the error message.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, Point, GaitFamily]
+        The lift-off state at ``target``, shape (13,), the homotopy's last point and its family.
+
+    Raises
+    ------
+    NoOrbitError
+        Naming where the homotopy ended, if not at theta = 1.
+    """
     fam = GaitFamily(model, lambda theta: start.lerp(target, theta), x_start, workers=workers)
     if target == start:  # nothing to move: the start's orbit is the one at theta = 1
         return x_start, branch_start(fam, x_start[fam.idx], 1.0, 1.0, HOMOTOPY), fam
@@ -115,7 +179,31 @@ def homotopy(
 @dataclass(frozen=True)
 class Request:
     """One continuation: ``model``, parameter ``name`` from ``p_from`` to ``p_to`` at ``base``
-    (the other parameters), with these settings; ``switch``: follow period-2 branches."""
+    (the other parameters), with these settings.
+
+    Attributes
+    ----------
+    model
+        "reference" or "mujoco".
+    name
+        The parameter continued, one of :data:`~mjhop.analysis.continuation.family.PARAMETERS`.
+    p_from
+        Its start value.
+    p_to
+        The value it is followed towards.
+    base
+        The other parameters.
+    settings
+        The continuation settings.
+    switch
+        Follow period-2 branches.
+    stop_at_friction
+        End the branch where the required friction reaches the MJCF's (reference model).
+    workers
+        Processes for finite differences (1: in process).
+    schedule
+        A gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`).
+    """
 
     model: str
     name: str
@@ -130,7 +218,19 @@ class Request:
     schedule: GainSchedule | None = None
 
     def path(self) -> Path:
-        """p -> the setting at parameter value p."""
+        """p -> the setting at parameter value p.
+
+        Returns
+        -------
+        Path
+            :func:`~mjhop.analysis.continuation.family.parameter_path`, or
+            :func:`scheduled_path` with a schedule.
+
+        Raises
+        ------
+        SettingError
+            If a schedule is given for a parameter other than v_d.
+        """
         if self.schedule is None:
             return parameter_path(self.base, self.name)
         if self.name != "v_d":
@@ -143,14 +243,47 @@ def scheduled_path(base: Setting, schedule: GainSchedule) -> Path:
     (``--set`` wins, as everywhere: a gain set there stays fixed along the path): the schedule
     is part of the map, so the family's F_p is the total derivative dP/dv_d = P_v + P_G dG/dv_d.
     Outside the schedule's nodes the path is not defined (the family's map raises
-    OutsideDomain there, which ends a branch)."""
+    OutsideDomain there, which ends a branch).
+
+    Parameters
+    ----------
+    base
+        The setting whose overrides win over the schedule's gains.
+    schedule
+        The gain schedule G(v_d).
+
+    Returns
+    -------
+    Path
+        The function p -> Setting.
+    """
     return lambda p: Setting(float(p), {**schedule.at(p).as_dict(), **base.values})
 
 
 def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> ContinuationSettings:
     """Arclength steps for a parameter range: p scaled by the range, at most a tenth of it per
     step; Newton to 1e-9 (the reference map is accurate to about 1e-12); bifurcations and ends
-    located to ``p_tol``."""
+    located to ``p_tol``.
+
+    Parameters
+    ----------
+    p_from
+        The start of the parameter range.
+    p_to
+        Its end.
+    p_tol
+        The location accuracy (in p) of bifurcations and ends.
+
+    Returns
+    -------
+    ContinuationSettings
+        The settings.
+
+    Raises
+    ------
+    ValueError
+        If ``p_from`` and ``p_to`` are equal.
+    """
     span = abs(p_to - p_from)
     if not span > 0:
         raise ValueError(f"--from and --to must differ, got {p_from:g} twice")
@@ -167,7 +300,27 @@ def default_settings(p_from: float, p_to: float, p_tol: float = 1e-6) -> Continu
 
 
 def continue_gait(req: Request) -> Diagram:
-    """The branch of ``req`` (see :class:`Request`), its bifurcations and period-2 branches."""
+    """The branch of a request, its bifurcations and period-2 branches.
+
+    Parameters
+    ----------
+    req
+        The continuation (see :class:`Request`).
+
+    Returns
+    -------
+    Diagram
+        The branches and their bifurcations.
+
+    Raises
+    ------
+    NoOrbitError
+        If there is no orbit at the start (:func:`orbit_at`).
+    NotConverged
+        If the first point cannot be corrected.
+    BranchEnd
+        If the map cannot be evaluated at the first point.
+    """
     path = req.path()
     x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers)
     fam = GaitFamily(
@@ -186,7 +339,21 @@ def _mu(m: complex) -> dict[str, float]:
 
 
 def point_report(point: Point, period: int) -> dict[str, Any]:
-    """A branch point: p, the state, period, toe apex, friction, all multipliers, verdicts."""
+    """A branch point: p, the state, period, toe apex, friction, all multipliers, verdicts.
+
+    Parameters
+    ----------
+    point
+        A point of a :class:`~mjhop.analysis.continuation.family.GaitFamily` branch, with
+        derivatives.
+    period
+        The branch's period in strides.
+
+    Returns
+    -------
+    dict[str, Any]
+        The point's JSON.
+    """
     data: GaitPoint = point.ev.data
     fl = data.floquet
     assert fl is not None
@@ -212,6 +379,22 @@ def _bifurcation_report(bif: Bifurcation, period: int) -> dict[str, Any]:
 
 
 def branch_report(br: Branch, bifs: list[Bifurcation], parent: int | None) -> dict[str, Any]:
+    """A branch: its period, parent flip, end, points and bifurcations.
+
+    Parameters
+    ----------
+    br
+        The branch.
+    bifs
+        Its bifurcations.
+    parent
+        The index of the flip it was started at (None: the period-1 branch).
+
+    Returns
+    -------
+    dict[str, Any]
+        The branch's JSON (:func:`point_report` per point).
+    """
     return {
         "period_strides": br.period,
         "parent_flip": parent,
@@ -223,7 +406,22 @@ def branch_report(br: Branch, bifs: list[Bifurcation], parent: int | None) -> di
 
 def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
     """The JSON of one continuation: what was asked, every parameter in effect at the start,
-    the branches with their points, bifurcations and ends, and the wall time."""
+    the branches with their points, bifurcations and ends, and the wall time.
+
+    Parameters
+    ----------
+    req
+        The continuation asked for.
+    d
+        Its diagram.
+    seconds
+        The wall time (s).
+
+    Returns
+    -------
+    dict[str, Any]
+        The report's JSON.
+    """
     scheduled = {} if req.schedule is None else {"schedule": req.schedule.as_doc()["schedule"]}
     return {
         "model": req.model,
@@ -243,7 +441,18 @@ def diagram_report(req: Request, d: Diagram, seconds: float) -> dict[str, Any]:
 def run_request(req: Request) -> dict[str, Any]:
     """One continuation and its report (the task a worker runs), with its CPU time
     (``cpu_seconds``: on a shared machine the wall time ``seconds`` stretches); without an
-    orbit at the start, the report has ``error`` (why) and no branches."""
+    orbit at the start, the report has ``error`` (why) and no branches.
+
+    Parameters
+    ----------
+    req
+        The continuation.
+
+    Returns
+    -------
+    dict[str, Any]
+        :func:`diagram_report`'s JSON with ``cpu_seconds`` and ``error`` (None if none).
+    """
     start, cpu = time.perf_counter(), time.process_time()
     error: str | None = None
     try:
@@ -264,7 +473,24 @@ def run_requests(
     or a Dask scheduler (:func:`mjhop.pool.executor`). Each task is a whole deterministic
     continuation whose own finite differences run in its process, so the reports do not
     depend on where they ran (but for ``seconds``). ``progress`` is called once per finished
-    request, in order."""
+    request, in order.
+
+    Parameters
+    ----------
+    reqs
+        The continuations.
+    workers
+        Local processes (None or 1: in this process; see :data:`mjhop.pool.Workers`).
+    scheduler
+        The address of a Dask scheduler (None: local).
+    progress
+        Called once per finished request.
+
+    Returns
+    -------
+    list[dict[str, Any]]
+        The reports (:func:`run_request`) in the order of ``reqs``.
+    """
     done = progress or (lambda: None)
 
     def each(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
