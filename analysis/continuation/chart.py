@@ -31,7 +31,19 @@ from mjhop.pool import Workers
 
 @dataclass(frozen=True)
 class Axis:
-    """A chart axis: parameter ``name`` at ``n`` values from ``lo`` to ``hi``."""
+    """A chart axis: parameter ``name`` at ``n`` values from ``lo`` to ``hi``.
+
+    Attributes
+    ----------
+    name
+        The parameter, one of :data:`~mjhop.analysis.continuation.family.PARAMETERS`.
+    lo
+        The lowest value.
+    hi
+        The highest value.
+    n
+        The number of values.
+    """
 
     name: str
     lo: float
@@ -40,11 +52,29 @@ class Axis:
 
     @property
     def values(self) -> np.ndarray:
+        """The ``n`` values from ``lo`` to ``hi``, evenly spaced."""
         return np.linspace(self.lo, self.hi, self.n)
 
 
 def parse_axis(text: str) -> Axis:
-    """``NAME:LO:HI:N`` -> Axis, or a ValueError saying what is wrong."""
+    """``NAME:LO:HI:N`` -> Axis, or a ValueError saying what is wrong.
+
+    Parameters
+    ----------
+    text
+        The axis as ``NAME:LO:HI:N``.
+
+    Returns
+    -------
+    Axis
+        The axis.
+
+    Raises
+    ------
+    ValueError
+        If the text is not four fields, names an unknown parameter, has fields that are not
+        numbers, or does not have finite LO < HI and N >= 2.
+    """
     parts = text.split(":")
     if len(parts) != 4:
         raise ValueError(f"axis must be NAME:LO:HI:N, got {text!r}")
@@ -64,7 +94,26 @@ def column_requests(
     model: str, x: Axis, y: Axis, base: Setting, p_tol: float = 1e-6
 ) -> list[list[Request]]:
     """Per value of x, the continuations in y from y0 (the setting's y clipped to [LO, HI]:
-    the known orbit is nearest there) to LO and to HI (one of them if y0 is an end)."""
+    the known orbit is nearest there) to LO and to HI (one of them if y0 is an end).
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    x
+        The axis across the columns.
+    y
+        The axis continued in.
+    base
+        The setting of the other parameters.
+    p_tol
+        The location accuracy (in y) of bifurcations and ends.
+
+    Returns
+    -------
+    list[list[Request]]
+        Per value of x, its one or two requests (no branch switching).
+    """
     y0 = float(np.clip(base.get(y.name), y.lo, y.hi))
     columns = []
     for v in x.values:
@@ -81,7 +130,19 @@ def column_requests(
 
 def merge_column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, str]:
     """One column's branch from LO to HI (the part towards LO reversed, then the part towards
-    HI) and why it ended at each side; None if no part has an orbit."""
+    HI) and why it ended at each side; None if no part has an orbit.
+
+    Parameters
+    ----------
+    reports
+        The column's reports (:func:`~mjhop.analysis.continuation.branches.run_request`).
+
+    Returns
+    -------
+    tuple[dict[str, Any] or None, str]
+        The branch (``points`` and ``bifurcations``, in order of y) or None, and the ends
+        joined by "; ".
+    """
     parts = [r["branches"][0] for r in reports if r["branches"]]
     ends = "; ".join(r["error"] or r["branches"][0]["end"] for r in reports)
     if not parts:
@@ -101,7 +162,20 @@ def merge_column(reports: list[dict[str, Any]]) -> tuple[dict[str, Any] | None, 
 
 def on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
     """max |mu| at the grid values, interpolated between the first two branch points that
-    bracket each (NaN where none do)."""
+    bracket each (NaN where none do).
+
+    Parameters
+    ----------
+    points
+        The branch's point reports, in order along it.
+    grid
+        The values of y.
+
+    Returns
+    -------
+    numpy.ndarray
+        max |mu| at each grid value, shape (len(grid),).
+    """
     out = np.full(len(grid), np.nan)
     for j, g in enumerate(grid):
         for a, b in zip(points, points[1:]):
@@ -126,8 +200,33 @@ def chart(
 ) -> dict[str, Any]:
     """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
     (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
-    [x, y, re mu, im mu] rows) and why each column's branch ended. ``progress(done, total)``
-    is called before the first continuation and after each."""
+    [x, y, re mu, im mu] rows) and why each column's branch ended.
+
+    Parameters
+    ----------
+    model
+        "reference" or "mujoco".
+    x
+        The axis across the columns.
+    y
+        The axis continued in.
+    base
+        The setting of the other parameters.
+    workers
+        Local processes (see :func:`~mjhop.analysis.continuation.branches.run_requests`).
+    scheduler
+        The address of a Dask scheduler (None: local).
+    p_tol
+        The location accuracy (in y) of the boundary points.
+    progress
+        ``progress(done, total)`` is called before the first continuation and after each.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``model``, ``x``, ``y``, ``parameters``, ``max_abs`` (rows: y, columns: x; None where
+        no orbit), ``boundaries``, ``ends``, ``seconds`` and ``cpu_seconds``.
+    """
     columns = column_requests(model, x, y, base, p_tol)
     flat_reqs = [r for col in columns for r in col]
     tick = progress or (lambda done, total: None)
