@@ -67,7 +67,19 @@ CHECK_COMPARED, CHECK_RUN = 40, 100
 
 @dataclass(frozen=True)
 class Gait:
-    """The MuJoCo gait at v_d: its lift-off state x* and its stride's period T*."""
+    """The MuJoCo gait at v_d: its lift-off state x* and its stride's period T*.
+
+    Attributes
+    ----------
+    gains
+        The controller gains.
+    v_d
+        Target speed (m/s).
+    x_hat
+        The lift-off state x*, shape (13,): [q, qdot, K_v].
+    period
+        The stride's period T* (s).
+    """
 
     gains: Gains
     v_d: float
@@ -77,7 +89,25 @@ class Gait:
 
 def mujoco_gait(gains: Gains, v_d: float) -> Gait:
     """x* from ``assets/orbits.json`` when it fits the gains, else by Newton on the MuJoCo map
-    from the reference model's orbit; T* from one stride of it."""
+    from the reference model's orbit; T* from one stride of it.
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    v_d
+        Target speed (m/s).
+
+    Returns
+    -------
+    Gait
+        x* and T*.
+
+    Raises
+    ------
+    NoOrbitError
+        If Newton finds no orbit (:func:`mjhop.analysis.floquet.orbit.periodic_orbit`).
+    """
     table = load_gait(gains)
     lo, hi = SUPPORTED_SPEEDS
     if table is not None and lo <= v_d <= hi:
@@ -91,7 +121,17 @@ def mujoco_gait(gains: Gains, v_d: float) -> Gait:
 
 @dataclass(frozen=True)
 class Trial:
-    """One disturbed run: its strides (stride 0 disturbed) and whether and why it fell."""
+    """One disturbed run: its strides (stride 0 disturbed) and whether and why it fell.
+
+    Attributes
+    ----------
+    strides
+        The strides' records, stride 0 disturbed.
+    fall
+        Why it fell (None: it did not).
+    ground
+        The ground height the run ended on (m).
+    """
 
     strides: list[StrideRecord]
     fall: str | None
@@ -99,7 +139,20 @@ class Trial:
 
 
 def zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
-    """The CoM's vertical velocity at the simulator's state (zero at the apex)."""
+    """The CoM's vertical velocity at the simulator's state (zero at the apex).
+
+    Parameters
+    ----------
+    sim
+        The simulator.
+    rc
+        Its rod chain (:meth:`~mjhop.analysis.maps.reference.dynamics.RodChain.from_params`).
+
+    Returns
+    -------
+    float
+        zdot_G (m/s).
+    """
     q, qdot = sim.data.qpos.tolist(), sim.data.qvel.tolist()
     return float(dy.com(rc, dy.pose(rc, q), q, qdot)[3])
 
@@ -109,7 +162,20 @@ class Tripped(RuntimeError):
 
 
 def to_apex(sim: Simulator, rc: dy.RodChain) -> Event | None:
-    """Step to the flight's CoM apex (zdot_G <= 0); the event if one comes first."""
+    """Step to the flight's CoM apex (zdot_G <= 0); the event if one comes first.
+
+    Parameters
+    ----------
+    sim
+        The simulator, in flight.
+    rc
+        Its rod chain.
+
+    Returns
+    -------
+    Event or None
+        The event that came first, or None at the apex.
+    """
     while zdot_G(sim, rc) > 0.0:
         event = sim.step()
         if event is not None:
@@ -119,7 +185,20 @@ def to_apex(sim: Simulator, rc: dy.RodChain) -> Event | None:
 
 def move_ground(sim: Simulator, h: float) -> None:
     """The ground to height h (m) under a hopper in flight: Tripped if h is at or above the
-    tiptoe."""
+    tiptoe.
+
+    Parameters
+    ----------
+    sim
+        The simulator, in flight.
+    h
+        The new ground height (m).
+
+    Raises
+    ------
+    Tripped
+        If h is at or above the tiptoe.
+    """
     if h >= sim.data.qpos[1]:
         raise Tripped(f"tripped: the step {h:.4g} m is above the tiptoe")
     sim.ground_height = h
@@ -128,7 +207,29 @@ def move_ground(sim: Simulator, h: float) -> None:
 def disturbed(
     gait: Gait, *, step: float = 0.0, push: float = 0.0, start: np.ndarray | None = None
 ) -> Simulator:
-    """A simulator at x* (or ``start``), disturbed at stride 0's CoM apex if step or push."""
+    """A simulator at x* (or ``start``), disturbed at stride 0's CoM apex if step or push.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    step
+        The ground step (m).
+    push
+        The horizontal impulse on the upper body (N s).
+    start
+        The lift-off state to start from, shape (13,) (None: x*).
+
+    Returns
+    -------
+    Simulator
+        The simulator at the apex after the disturbance (at the start without one).
+
+    Raises
+    ------
+    Tripped
+        If an event comes before the CoM apex, or the step is at or above the tiptoe.
+    """
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat if start is None else start)
     if step or push:
@@ -148,7 +249,26 @@ def run_trial(
     start: np.ndarray | None = None,
     strides: int = RETURN_STRIDE + CHECK_STRIDES,
 ) -> Trial:
-    """``strides`` strides from x* (or ``start``), stride 0 disturbed at its CoM apex."""
+    """``strides`` strides from x* (or ``start``), stride 0 disturbed at its CoM apex.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    step
+        The ground step (m).
+    push
+        The horizontal impulse on the upper body (N s).
+    start
+        The lift-off state to start from, shape (13,) (None: x*).
+    strides
+        The number of strides run.
+
+    Returns
+    -------
+    Trial
+        The run (no strides and a ``fall`` if the disturbance could not be applied).
+    """
     try:
         sim = disturbed(gait, step=step, push=push, start=start)
     except Tripped as exc:
@@ -160,8 +280,22 @@ def run_trial(
 
 def failure(trial: Trial, gait: Gait, settled_period: bool = False) -> str | None:
     """None if the trial is back within 1 % by stride RETURN_STRIDE (module docstring), else
-    why not. ``settled_period``: the reference period is the checked strides' mean (after a
-    step) instead of T*."""
+    why not.
+
+    Parameters
+    ----------
+    trial
+        The run.
+    gait
+        The gait it was disturbed from.
+    settled_period
+        The reference period is the checked strides' mean (after a step) instead of T*.
+
+    Returns
+    -------
+    str or None
+        None if back, else why not (the fall, too few strides, or the period or speed off).
+    """
     rows = trial.strides[RETURN_STRIDE : RETURN_STRIDE + CHECK_STRIDES]
     if trial.fall is not None:
         return trial.fall
@@ -178,15 +312,58 @@ def failure(trial: Trial, gait: Gait, settled_period: bool = False) -> str | Non
 
 
 def returned(trial: Trial, gait: Gait, settled_period: bool = False) -> bool:
-    """Back within 1 % by stride RETURN_STRIDE (:func:`failure` is None)."""
+    """Back within 1 % by stride RETURN_STRIDE (:func:`failure` is None).
+
+    Parameters
+    ----------
+    trial
+        The run.
+    gait
+        The gait it was disturbed from.
+    settled_period
+        The reference period is the checked strides' mean (after a step) instead of T*.
+
+    Returns
+    -------
+    bool
+        Whether the trial returned.
+    """
     return failure(trial, gait, settled_period) is None
 
 
 def step_failure(gait: Gait, h: float) -> str | None:
+    """Why a ground step h does not return (:func:`failure` after a step).
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    h
+        The ground step (m).
+
+    Returns
+    -------
+    str or None
+        None if it returns, else why not.
+    """
     return failure(run_trial(gait, step=h), gait, settled_period=True)
 
 
 def push_failure(gait: Gait, p: float) -> str | None:
+    """Why a push p does not return (:func:`failure`).
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    p
+        The horizontal impulse (N s).
+
+    Returns
+    -------
+    str or None
+        None if it returns, else why not.
+    """
     return failure(run_trial(gait, push=p), gait)
 
 
@@ -194,8 +371,23 @@ def largest(
     fails: Callable[[float], str | None], bracket: float, resolution: float
 ) -> dict[str, Any]:
     """The largest w in (0, bracket] where fails(w) is None (w = 0 assumed to return), by
-    bisection: ``value`` (the last success), ``first_failure`` and its ``failure`` (None if the
-    bracket's end returns), ``trials``."""
+    bisection.
+
+    Parameters
+    ----------
+    fails
+        w -> why it fails (None: it returns).
+    bracket
+        The upper end of the bracket.
+    resolution
+        The bracket width at which the bisection stops.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``value`` (the last success), ``first_failure`` and its ``failure`` (None if the
+        bracket's end returns), ``trials``.
+    """
     why = fails(bracket)
     if why is None:
         return {"value": bracket, "first_failure": None, "failure": None, "trials": 1}
@@ -212,7 +404,18 @@ def largest(
 
 
 def survivable_disturbances(gait: Gait) -> dict[str, dict[str, Any]]:
-    """The largest step down and up (m) and push forwards and backwards (N s) it returns from."""
+    """The largest step down and up (m) and push forwards and backwards (N s) it returns from.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+
+    Returns
+    -------
+    dict[str, dict[str, Any]]
+        ``step_down``, ``step_up``, ``push_forward``, ``push_backward``: each :func:`largest`'s.
+    """
     return {
         "step_down": largest(lambda h: step_failure(gait, -h), STEP_BRACKET, STEP_RESOLUTION),
         "step_up": largest(lambda h: step_failure(gait, h), STEP_BRACKET, STEP_RESOLUTION),
@@ -228,7 +431,18 @@ RATES = (8, 9, 10, 11)
 
 def envelope(gait: Gait) -> tuple[np.ndarray, float]:
     """Per coordinate of x_hat, its range along the orbit's stride (K_v: that of x_A - x_G),
-    and the range of the kinetic energy (J) along it."""
+    and the range of the kinetic energy (J) along it.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+
+    Returns
+    -------
+    tuple[numpy.ndarray, float]
+        The ranges, shape (13,), and the kinetic energy's range (J).
+    """
     sim = Simulator(gait.gains, gait.v_d)
     sim.reset(gait.x_hat)
     rc = dy.RodChain.from_params(sim.params)
@@ -250,7 +464,29 @@ def basin_starts(gait: Gait, samples: int, scale: float, seed: int) -> np.ndarra
     c R^-1 xi with H_rates = R^T R (the mass matrix's block at x*) and c^2 = scale^2 dK / 2, so
     that the perturbation's kinetic energy 1/2 dqdot^T H dqdot averages scale^2 dK (dK: the
     range of the kinetic energy along the stride). Relative joint rates scaled one by one would
-    swing the whole chain about the tiptoe (a rate of the foot, 1 kg, moves the 59 kg body)."""
+    swing the whole chain about the tiptoe (a rate of the foot, 1 kg, moves the 59 kg body).
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    samples
+        The number of starts.
+    scale
+        Their scale s (in envelopes).
+    seed
+        The seed of ``default_rng``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The starts, shape (samples, 13).
+
+    Raises
+    ------
+    ValueError
+        If ``samples`` < 1 or ``scale`` is not positive.
+    """
     if samples < 1 or not scale > 0:
         raise ValueError(f"samples={samples}, scale={scale}: need samples >= 1 and scale > 0")
     rng = np.random.default_rng(seed)
@@ -282,7 +518,33 @@ def basin(
     workers: Workers = None,
 ) -> dict[str, Any]:
     """The fraction of perturbed starts (:func:`basin_starts`) that return; in a process pool
-    of ``workers`` (results in order: the same for any number of workers)."""
+    of ``workers`` (results in order: the same for any number of workers).
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    samples
+        The number of starts.
+    scale
+        Their scale s (in envelopes).
+    seed
+        The seed of the starts.
+    workers
+        The pool (see :data:`mjhop.pool.Workers`).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``samples``, ``scale``, ``seed``, ``returned`` (count), ``fraction``, ``failures``
+        (kind -> count), ``outcomes`` (per start, why it failed or None) and ``last_speeds``
+        (m/s; None if it fell).
+
+    Raises
+    ------
+    ValueError
+        If ``samples`` < 1 or ``scale`` is not positive.
+    """
     starts = basin_starts(gait, samples, scale, seed)
     rows = map_ordered(partial(_basin_sample, gait), starts, workers)
     ok = [r[0] is None for r in rows]
@@ -300,7 +562,18 @@ def basin(
 
 
 def trial_indicators(trial: Trial) -> np.ndarray:
-    """The :data:`mjhop.analysis.robustness.gsn.INDICATORS` of each stride (rows)."""
+    """The :data:`mjhop.analysis.robustness.gsn.INDICATORS` of each stride (rows).
+
+    Parameters
+    ----------
+    trial
+        The run (its toe clearance above its ground).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (strides, 4).
+    """
     return np.array(
         [[r.period, r.speed * r.period, r.speed, r.toe_apex - trial.ground] for r in trial.strides]
     )
@@ -309,7 +582,27 @@ def trial_indicators(trial: Trial) -> np.ndarray:
 def mujoco_response(gait: Gait, disturbance: str, size: float) -> np.ndarray:
     """dg_k/dw measured in MuJoCo: central differences of runs disturbed by +-size, each
     relative to its own settled gait (the mean of its last 10 of CHECK_RUN strides); rows
-    k = 0 .. CHECK_COMPARED - 1."""
+    k = 0 .. CHECK_COMPARED - 1.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+    disturbance
+        ``step`` or ``push``.
+    size
+        The disturbance size (m or N s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (CHECK_COMPARED, 4); columns: the indicators.
+
+    Raises
+    ------
+    RuntimeError
+        If a run falls or ends before CHECK_RUN strides.
+    """
     runs = []
     for w in (size, -size):
         step, push = (w, 0.0) if disturbance == "step" else (0.0, w)
@@ -323,7 +616,24 @@ def mujoco_response(gait: Gait, disturbance: str, size: float) -> np.ndarray:
 
 def gsn_report(gait: Gait) -> dict[str, Any]:
     """The reference model's GSN per disturbance and indicator, and the MuJoCo check: the
-    measured responses' 2-norm over CHECK_COMPARED strides against the linear prediction's."""
+    measured responses' 2-norm over CHECK_COMPARED strides against the linear prediction's.
+
+    Parameters
+    ----------
+    gait
+        The MuJoCo gait.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``indicators``, ``units`` and per disturbance (``step``, ``push``) its unit (``per``),
+        ``gsn`` per indicator, ``strides_to_decay`` and the ``check``.
+
+    Raises
+    ------
+    RuntimeError
+        If a MuJoCo check run falls (:func:`mujoco_response`).
+    """
     model = ReferenceMap.load(gait.v_d, gait.gains)
     lin = gsn.linear_stride_map(model, gsn.reference_orbit(gait.v_d, model))
     doc: dict[str, Any] = {"indicators": list(gsn.INDICATORS), "units": gsn.UNITS}
