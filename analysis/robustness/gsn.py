@@ -59,7 +59,20 @@ ORBIT_TOL = 1e-11
 
 
 def indicators(info: StrideInfo, ground: float = 0.0) -> np.ndarray:
-    """[T, step length, mean speed, toe clearance] of one stride landing on the ground at h."""
+    """[T, step length, mean speed, toe clearance] of one stride landing on the ground at h.
+
+    Parameters
+    ----------
+    info
+        The stride.
+    ground
+        h, the height of the ground it lands on (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4,): s, m, m/s, m (:data:`INDICATORS`).
+    """
     return np.array([info.period, info.speed * info.period, info.speed, info.toe_apex - ground])
 
 
@@ -67,8 +80,25 @@ def disturbed_stride(
     model: ReferenceMap, x_hat: np.ndarray, *, lands: float = 0.0, push: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """One reference stride from x_hat (lifting off the model's ground) that lands on the
-    ground at height ``lands`` and is pushed by ``push`` (N s) at the CoM apex. Returns the
-    next lift-off state relative to that ground (z_A - lands) and the stride's indicators."""
+    ground at height ``lands`` and is pushed by ``push`` (N s) at the CoM apex.
+
+    Parameters
+    ----------
+    model
+        The reference map (its ground height: the lift-off's ground).
+    x_hat
+        The lift-off state, shape (13,).
+    lands
+        The height of the ground it lands on (m).
+    push
+        The horizontal impulse at the CoM apex (N s).
+
+    Returns
+    -------
+    tuple[numpy.ndarray, numpy.ndarray]
+        The next lift-off state relative to that ground (z_A - lands), shape (13,), and the
+        stride's indicators, shape (4,).
+    """
     fields = replace(model.fields, ground=lands)
     rec = stride(fields, x_hat, model.tol, push=push, start_ground=model.ground_height)
     x_next = rec.x_next.copy()
@@ -82,6 +112,23 @@ class LinearStrideMap:
 
     A = DP (saltation), C = dg/dx; per disturbance the first stride's (b_0, d_0) and, for the
     step, the strides' on the new ground (b, d); see the module docstring.
+
+    Attributes
+    ----------
+    orbit
+        The orbit x* it is linearised at.
+    A
+        DP on :data:`REDUCED`, shape (9, 9).
+    C
+        dg/dx, shape (4, 9).
+    b0
+        Per disturbance, d x_1 / dw of the first stride, shape (9,).
+    d0
+        Per disturbance, dg/dw of the first stride, shape (4,).
+    b_step
+        b = d P_h / dh of the strides on the new ground, shape (9,).
+    d_step
+        d = dg/dh of the strides on the new ground, shape (4,).
     """
 
     orbit: Orbit
@@ -93,13 +140,37 @@ class LinearStrideMap:
     d_step: np.ndarray
 
     def steady_step(self) -> tuple[np.ndarray, np.ndarray]:
-        """(dx*/dh, dg_ss/dh): how the orbit and its indicators move per metre of step."""
+        """(dx*/dh, dg_ss/dh): how the orbit and its indicators move per metre of step.
+
+        Returns
+        -------
+        tuple[numpy.ndarray, numpy.ndarray]
+            dx*/dh, shape (9,), and dg_ss/dh, shape (4,).
+        """
         dx = np.linalg.solve(np.eye(len(REDUCED)) - self.A, self.b_step)
         return dx, self.C @ dx + self.d_step
 
     def response(self, disturbance: str, strides: int | None = None) -> np.ndarray:
         """r_k = dg_k / dw for k = 0, 1, ... (rows; columns: :data:`INDICATORS`), relative to
-        the gait after the disturbance; ``strides`` rows, or until decayed (:data:`DECAY`)."""
+        the gait after the disturbance.
+
+        Parameters
+        ----------
+        disturbance
+            ``step`` or ``push`` (:data:`DISTURBANCES`).
+        strides
+            The number of rows (None: until decayed, :data:`DECAY`, at most MAX_STRIDES).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (strides, 4), per unit disturbance.
+
+        Raises
+        ------
+        ValueError
+            If ``disturbance`` is not one of :data:`DISTURBANCES`.
+        """
         if disturbance not in DISTURBANCES:
             raise ValueError(f"disturbance={disturbance!r}: choose one of {list(DISTURBANCES)}")
         e = self.b0[disturbance].copy()
@@ -117,7 +188,25 @@ class LinearStrideMap:
         return np.array(rows)
 
     def gsn(self, disturbance: str, strides: int | None = None) -> np.ndarray:
-        """The gait sensitivity norm of each indicator for a unit disturbance."""
+        """The gait sensitivity norm of each indicator for a unit disturbance.
+
+        Parameters
+        ----------
+        disturbance
+            ``step`` or ``push`` (:data:`DISTURBANCES`).
+        strides
+            The strides summed (None: until decayed).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (4,), per :data:`INDICATORS` (its unit per the disturbance's).
+
+        Raises
+        ------
+        ValueError
+            If ``disturbance`` is not one of :data:`DISTURBANCES`.
+        """
         return np.linalg.norm(self.response(disturbance, strides), axis=0)
 
 
@@ -131,7 +220,25 @@ def _central(f: Callable[[float], Stride], step: float) -> tuple[np.ndarray, np.
 
 
 def linear_stride_map(model: ReferenceMap, orbit: Orbit) -> LinearStrideMap:
-    """A (saltation), C and the disturbance inputs at the orbit of ``model`` (ground 0)."""
+    """A (saltation), C and the disturbance inputs at the orbit of ``model`` (ground 0).
+
+    Parameters
+    ----------
+    model
+        The reference map, its ground at 0.
+    orbit
+        Its orbit x*.
+
+    Returns
+    -------
+    LinearStrideMap
+        The linearised stride map.
+
+    Raises
+    ------
+    ValueError
+        If the model's ground height is not 0.
+    """
     if model.ground_height != 0.0:
         raise ValueError(f"ground_height={model.ground_height}: the orbit's ground must be 0")
     x = orbit.x_hat
@@ -169,7 +276,25 @@ def _lifted(x_hat: np.ndarray, h: float) -> np.ndarray:
 
 
 def reference_orbit(v_d: float, model: ReferenceMap | None = None) -> Orbit:
-    """The reference model's orbit at v_d (default gains unless ``model`` is given)."""
+    """The reference model's orbit at v_d (default gains unless ``model`` is given).
+
+    Parameters
+    ----------
+    v_d
+        Target speed (m/s).
+    model
+        The reference map (None: the default gains' at v_d).
+
+    Returns
+    -------
+    Orbit
+        The orbit (:func:`mjhop.analysis.floquet.orbit.periodic_orbit`).
+
+    Raises
+    ------
+    NoOrbitError
+        If no orbit is found.
+    """
     return periodic_orbit(model or ReferenceMap.load(v_d))
 
 
@@ -178,7 +303,31 @@ def brute_force_response(
 ) -> np.ndarray:
     """dg_k/dw by central differences of the nonlinear map iterated ``strides`` strides after a
     disturbance of +-size, each relative to the gait after it (for the step: the orbit on the
-    ground at +-size, found anew by Newton)."""
+    ground at +-size, found anew by Newton).
+
+    Parameters
+    ----------
+    model
+        The reference map, its ground at 0.
+    orbit
+        Its orbit x*.
+    disturbance
+        ``step`` or ``push`` (:data:`DISTURBANCES`).
+    size
+        The disturbance size (m or N s).
+    strides
+        The strides iterated.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (strides, 4), per unit disturbance.
+
+    Raises
+    ------
+    ValueError
+        If ``disturbance`` is not one of :data:`DISTURBANCES`.
+    """
     if disturbance not in DISTURBANCES:
         raise ValueError(f"disturbance={disturbance!r}: choose one of {list(DISTURBANCES)}")
     runs = []
