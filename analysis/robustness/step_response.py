@@ -51,7 +51,22 @@ SETTLE_TOL = 0.01
 
 def settling_stride(speeds: list[float], target: float, size: float) -> int | None:
     """The first stride (0-based) from which every speed is within SETTLE_TOL x |size| of
-    target; None if the last one is not."""
+    target; None if the last one is not.
+
+    Parameters
+    ----------
+    speeds
+        The strides' mean speeds (m/s).
+    target
+        The target speed (m/s).
+    size
+        The step's size (m/s).
+
+    Returns
+    -------
+    int or None
+        The settling stride.
+    """
     off = np.abs(np.asarray(speeds) - target) > SETTLE_TOL * abs(size)
     if off.size == 0 or off[-1]:
         return None
@@ -64,7 +79,18 @@ def orbit_table(gains: Gains) -> tuple[GaitTable, str]:
     ``assets/orbits.json`` when it fits the gains (P_sigma exempt), else the MuJoCo orbits
     (:func:`mjhop.analysis.floquet.gait_table.gait_table`) from V_FROM to V_TO every STEP m/s. K_v*
     is linear
-    between the table's speeds (:meth:`mjhop.gait.GaitTable.K_v`)."""
+    between the table's speeds (:meth:`mjhop.gait.GaitTable.K_v`).
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+
+    Returns
+    -------
+    tuple[GaitTable, str]
+        The table and where it comes from.
+    """
     table = load_gait(gains)
     if table is not None:
         return table, "assets/orbits.json"
@@ -89,7 +115,26 @@ def _speeds(sim: Simulator, strides: int) -> list[float]:
 
 def from_gait(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
     """The step V_FROM -> V_TO and back, from the gait at V_FROM (with the K_v feed-forward
-    of ``table``'s orbits if given)."""
+    of ``table``'s orbits if given).
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    table
+        The orbits of the K_v feed-forward (None: without it).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``segments``: per step, ``v_from``, ``v_to`` (m/s), ``speeds`` (m/s, per stride) and
+        ``settling_strides``.
+
+    Raises
+    ------
+    RuntimeError
+        If the hopper falls.
+    """
     sim = _simulator(gains, V_FROM, table)
     sim.reset(mujoco_gait(gains, V_FROM).x_hat)
     segments = []
@@ -110,7 +155,25 @@ def from_gait(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
 
 def from_drop(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
     """The run from the standing drop to V_TO (with the ramp of ``mjhop run``; with the K_v
-    feed-forward of ``table``'s orbits at each of the ramp's strides if given)."""
+    feed-forward of ``table``'s orbits at each of the ramp's strides if given).
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    table
+        The orbits of the K_v feed-forward (None: without it).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``v_to`` (m/s), ``speeds`` (m/s, per stride) and ``settling_strides``.
+
+    Raises
+    ------
+    RuntimeError
+        If the hopper falls.
+    """
     sim = _simulator(gains, V_TO, table)
     begin_run(sim, "drop", V_TO)
     speeds = _speeds(sim, DROP_STRIDES)
@@ -121,7 +184,24 @@ def from_drop(gains: Gains, table: GaitTable | None = None) -> dict[str, Any]:
 def modal_speeds(A: np.ndarray, c: np.ndarray, e0: np.ndarray, band: float) -> list[dict[str, Any]]:
     """The speed error c A^k e_0 by the eigenvalues of A (a conjugate pair once, Im mu >= 0):
     mu, |mu|, the amplitude m of its term (|c v_i a_i| with e_0 = V a; twice that for a pair)
-    and n = ln(band / m) / ln |mu| (0 where m <= band), largest n first."""
+    and n = ln(band / m) / ln |mu| (0 where m <= band), largest n first.
+
+    Parameters
+    ----------
+    A
+        The linearised stride map, shape (9, 9).
+    c
+        d speed / dx, shape (9,).
+    e0
+        The initial error, shape (9,).
+    band
+        The settling band (m/s).
+
+    Returns
+    -------
+    list[dict[str, Any]]
+        Per mode ``re``, ``im``, ``abs``, ``amplitude`` (m/s) and ``floor_strides``.
+    """
     mu, V = np.linalg.eig(A)
     amp = np.abs((c @ V) * np.linalg.solve(V, e0))
     modes = []
@@ -145,8 +225,25 @@ def linear_step(
 ) -> dict[str, Any]:
     """The step v_from -> v_to on the reference model's linearised map (module docstring),
     plain and with the feed-forward: the predicted speeds for HOLD strides, their settling
-    stride, and the modes by their floor (the first labelled). ``models`` and ``orbits``: the
-    reference model and its orbit at each of the two speeds."""
+    stride, and the modes by their floor (the first labelled).
+
+    Parameters
+    ----------
+    models
+        The reference model at each of the two speeds (v_d -> map).
+    orbits
+        Its orbit at each of the two speeds (v_d -> orbit).
+    v_from
+        The speed before the step (m/s).
+    v_to
+        The speed after it (m/s).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``v_from``, ``v_to`` and, under ``plain`` and ``feedforward``, the ``speeds``, the
+        ``modes`` (:func:`modal_speeds`) and ``settling_strides``.
+    """
     model, orbit = models[v_to], orbits[v_to]
     lin = linear_stride_map(model, orbit)
     multipliers = analyse(monodromy(model, orbit, method="saltation")).multipliers
@@ -169,7 +266,26 @@ def linear_step(
 def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
     """Both responses for one gain set, with the gains; with ``feedforward`` also both with the
     K_v feed-forward (under ``"feedforward"``, with its table's K_v* at V_FROM and V_TO), and
-    the step and its return on the linearised map, plain and with it (``"linear"``)."""
+    the step and its return on the linearised map, plain and with it (``"linear"``).
+
+    Parameters
+    ----------
+    gains
+        The controller gains.
+    feedforward
+        Also run with the K_v feed-forward, and on the linearised map.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``gains``, ``gait`` (:func:`from_gait`), ``drop`` (:func:`from_drop`) and, with
+        ``feedforward``, ``feedforward`` and ``linear`` (:func:`linear_step`).
+
+    Raises
+    ------
+    RuntimeError
+        If a response falls.
+    """
     doc: dict[str, Any] = {"gains": gains.as_dict(), "gait": from_gait(gains),
                            "drop": from_drop(gains)}  # fmt: skip
     if feedforward:
@@ -188,7 +304,25 @@ def step_responses(gains: Gains, feedforward: bool = False) -> dict[str, Any]:
 
 
 def with_compared(sets: dict[str, Gains], compared: list[tuple[str, Gains]]) -> dict[str, Gains]:
-    """``sets`` and the ``--compare`` sets after them; a label given twice is an error."""
+    """``sets`` and the ``--compare`` sets after them; a label given twice is an error.
+
+    Parameters
+    ----------
+    sets
+        Label -> gains.
+    compared
+        The ``--compare`` sets, (label, gains).
+
+    Returns
+    -------
+    dict[str, Gains]
+        All the sets, in order.
+
+    Raises
+    ------
+    SettingError
+        If a compared label is already taken.
+    """
     out = dict(sets)
     for label, gains in compared:
         if label in out:
@@ -199,7 +333,18 @@ def with_compared(sets: dict[str, Gains], compared: list[tuple[str, Gains]]) -> 
 
 
 def step_table(docs: dict[str, dict[str, Any]]) -> str:
-    """One line per gain set (and per set with the feed-forward): the strides to settle."""
+    """One line per gain set (and per set with the feed-forward): the strides to settle.
+
+    Parameters
+    ----------
+    docs
+        Label -> :func:`step_responses`'s result.
+
+    Returns
+    -------
+    str
+        The lines, with the linearised predictions where present.
+    """
     lines = []
     for label, doc in docs.items():
         runs = [(label, doc)]
