@@ -181,7 +181,7 @@ class Request:
     """One continuation: ``model``, parameter ``name`` from ``p_from`` to ``p_to`` at ``base``
     (the other parameters), with these settings.
 
-    Attributes
+    Parameters
     ----------
     model
         "reference" or "mujoco".

@@ -174,7 +174,7 @@ def on_grid(points: Sequence[dict[str, Any]], grid: np.ndarray) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        max |mu| at each grid value, shape (len(grid),).
+        ``max |mu|`` at each grid value, shape (len(grid),).
     """
     out = np.full(len(grid), np.nan)
     for j, g in enumerate(grid):

@@ -164,9 +164,9 @@ class ContinuationSettings:
     p_scale
         The parameter's scale: z = (u, p / p_scale).
     dp_max
-        The cap on |dp| per step (None: no cap).
+        The cap on ``|dp|`` per step (None: no cap).
     tol
-        The bound on max |F| at an accepted point.
+        The bound on ``max |F|`` at an accepted point.
     p_tol
         The location accuracy (in p) of bifurcations and branch ends.
     max_newton
