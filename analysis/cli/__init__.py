@@ -68,7 +68,13 @@ COMMANDS = (
 
 
 def build_parser() -> Parser:
-    """The ``mjhop-analyse`` parser: every subcommand sets ``func`` (returns the exit status)."""
+    """The ``mjhop-analyse`` parser: every subcommand sets ``func`` (returns the exit status).
+
+    Returns
+    -------
+    Parser
+        The parser with one subparser per entry of :data:`COMMANDS`.
+    """
     parser = Parser(prog="mjhop-analyse", description="Stability analysis of the hopper.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for add in COMMANDS:
@@ -83,7 +89,25 @@ def _axes(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``mjhop-analyse``."""
+    """Console script ``mjhop-analyse``.
+
+    Parameters
+    ----------
+    argv
+        The arguments after the program name; None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: the subcommand's; else (one line on stderr) 2 for a bad ``--set``
+        name or value, 1 for no periodic orbit, a missing or malformed MJCF, or an output file
+        of an unsupported type or that cannot be written, 130 for Ctrl-C.
+
+    Raises
+    ------
+    SystemExit
+        With status 2, from the parser, on a bad argument (one line on stderr).
+    """
     args = build_parser().parse_args(argv)
     try:
         merge_gains_file(args, _axes(args))

@@ -68,17 +68,50 @@ def progress_bar(args: argparse.Namespace, total: int | None, desc: str) -> tqdm
 
 
 def add_quiet(p: argparse.ArgumentParser) -> None:
-    """``--quiet``: no progress bar (there is none off a terminal or with ``--json`` either)."""
+    """``--quiet``: no progress bar (there is none off a terminal or with ``--json`` either).
+
+    Parameters
+    ----------
+    p
+        The subcommand's parser; gains the option.
+    """
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def model_names(choice: str) -> tuple[str, ...]:
-    """The models of ``--model``, in solving order (``both``: :data:`BOTH`)."""
+    """The models of ``--model``, in solving order (``both``: :data:`BOTH`).
+
+    Parameters
+    ----------
+    choice
+        The ``--model`` value: ``mujoco``, ``reference`` or ``both``.
+
+    Returns
+    -------
+    tuple of str
+        The model names to solve, in order.
+    """
     return BOTH if choice == "both" else (choice,)
 
 
 def speeds_arg(text: str) -> list[float]:
-    """argparse type of ``--speeds`` (the :mod:`mjhop.speeds` grammar)."""
+    """argparse type of ``--speeds`` (the :mod:`mjhop.speeds` grammar).
+
+    Parameters
+    ----------
+    text
+        The option's value, e.g. ``LOW:HIGH:N``.
+
+    Returns
+    -------
+    list of float
+        The speeds v_d (m/s).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` does not parse (argparse reports it as a bad argument).
+    """
     try:
         return parse_speeds(text)
     except ValueError as exc:
@@ -86,7 +119,24 @@ def speeds_arg(text: str) -> list[float]:
 
 
 def axis_arg(text: str) -> Axis:
-    """argparse type of ``chart --x/--y`` (``NAME:LO:HI:N``)."""
+    """argparse type of ``chart --x/--y`` (``NAME:LO:HI:N``).
+
+    Parameters
+    ----------
+    text
+        The option's value.
+
+    Returns
+    -------
+    Axis
+        The parameter's name and its grid.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a valid axis (an unknown name, a bad number, ``LO >= HI`` or
+        ``N < 2``); argparse reports it as a bad argument.
+    """
     try:
         return parse_axis(text)
     except ValueError as exc:
@@ -94,14 +144,35 @@ def axis_arg(text: str) -> Axis:
 
 
 def gains_only(args: argparse.Namespace, command: str, why: str) -> None:
-    """Refuse spring parameters in ``--set`` for a command that varies gains only."""
+    """Refuse spring parameters in ``--set`` for a command that varies gains only.
+
+    Parameters
+    ----------
+    args
+        The parsed command line; ``set`` is read.
+    command
+        The subcommand's name, for the message.
+    why
+        Why the command takes gains only, for the message.
+
+    Raises
+    ------
+    SettingError
+        If ``--set`` names a spring parameter.
+    """
     springs = spring_settings(args.set)
     if springs:
         raise SettingError(f"{command} --set takes gains only ({why}); got {', '.join(springs)}")
 
 
 def add_scale_out(p: argparse.ArgumentParser) -> None:
-    """``--workers N`` or ``--scheduler ADDRESS``: where the command's tasks run."""
+    """``--workers N`` or ``--scheduler ADDRESS``: where the command's tasks run.
+
+    Parameters
+    ----------
+    p
+        The subcommand's parser; gains the two options, mutually exclusive.
+    """
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int,
                        help="local processes, one task each (default: this process)")  # fmt: skip
@@ -115,14 +186,39 @@ def add_case_or_speed(
     default: str | None = None,
     case_help: str | None = None,
 ) -> None:
-    """``--case A|B|C`` (the paper's cases, Sec. 4) or ``--speed V``, one of them."""
+    """``--case A|B|C`` (the paper's cases, Sec. 4) or ``--speed V``, one of them.
+
+    Parameters
+    ----------
+    p
+        The subcommand's parser; gains the two options, mutually exclusive.
+    required
+        Whether one of the two must be given.
+    default
+        The default of ``--case``.
+    case_help
+        The help text of ``--case``.
+    """
     target = p.add_mutually_exclusive_group(required=required)
     target.add_argument("--case", choices=("A", "B", "C"), default=default, help=case_help)
     target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
 
 
 def target_v_d(args: argparse.Namespace, default_case: str = "B") -> float:
-    """v_d from ``--speed``, else from ``--case`` (``default_case`` if neither is given)."""
+    """v_d from ``--speed``, else from ``--case`` (``default_case`` if neither is given).
+
+    Parameters
+    ----------
+    args
+        The parsed command line; ``speed`` and ``case`` are read.
+    default_case
+        The paper's case (A, B or C) taken when neither option is given.
+
+    Returns
+    -------
+    float
+        The target speed v_d (m/s).
+    """
     if args.speed is not None:
         return float(args.speed)
     return get_case(args.case or default_case).v_d

@@ -25,7 +25,25 @@ from mjhop.params import SettingError
 
 
 def cmd_chart(args: argparse.Namespace) -> int:
-    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map."""
+    """Run ``chart``: boundary curves by continuation in y at each x, the max |mu| map.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``chart``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--x`` and ``--y`` name the same parameter, or an axis is also in ``--set``.
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     if args.x.name == args.y.name:
@@ -58,7 +76,13 @@ def cmd_chart(args: argparse.Namespace) -> int:
 
 
 def add_chart(sub: Subparsers) -> None:
-    """Register ``chart``."""
+    """Register ``chart``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``chart``, whose ``func`` is its command.
+    """
     ch = sub.add_parser("chart", help="two-parameter stability chart")
     ch.add_argument("--x", type=axis_arg, required=True, help="NAME:LO:HI:N (the columns)")
     ch.add_argument("--y", type=axis_arg, required=True, help="NAME:LO:HI:N (continued in)")

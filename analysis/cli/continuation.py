@@ -27,7 +27,26 @@ from mjhop.params import SettingError
 
 
 def cmd_continue(args: argparse.Namespace) -> int:
-    """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG."""
+    """Run ``continue``: a branch per model and target, bifurcations, ends; JSON/PNG.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``continue``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 if a model's continuation reported an error (printed on
+        stderr).
+
+    Raises
+    ------
+    SettingError
+        If ``--param`` is also given in ``--set``.
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     v_d = target_v_d(args)
@@ -121,7 +140,13 @@ def _print_continuation(rep: dict[str, Any]) -> None:
 
 
 def add_continue(sub: Subparsers) -> None:
-    """Register ``continue``."""
+    """Register ``continue``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``continue``, whose ``func`` is its command.
+    """
     co = sub.add_parser("continue", help="pseudo-arclength continuation of the gait")
     co.add_argument("--param", required=True, choices=PARAMETERS, help="parameter to vary")
     co.add_argument("--from", dest="p_from", type=finite_float, required=True, help="start")

@@ -21,7 +21,25 @@ from mjhop.params import Gains, apply_gains
 
 
 def cmd_converge(args: argparse.Namespace) -> int:
-    """Run ``converge``: the soft-to-rigid ladder at one speed."""
+    """Run ``converge``: the soft-to-rigid ladder at one speed.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``converge``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--set`` names a spring parameter (the ladder varies gains only).
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     v_d = target_v_d(args)
@@ -51,7 +69,13 @@ def _num(x: float | None) -> str:
 
 
 def add_converge(sub: Subparsers) -> None:
-    """Register ``converge``."""
+    """Register ``converge``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``converge``, whose ``func`` is its command.
+    """
     cv = sub.add_parser("converge", help="cross-check ladder from soft to rigid contact")
     add_case_or_speed(cv, default="B")
     cv.add_argument("--png", help="convergence plot image")

@@ -17,7 +17,24 @@ from mjhop.params import Gains, SettingError
 
 def cmd_design(args: argparse.Namespace) -> int:
     """Run ``design``: optimise, verify on MuJoCo, print the before/after table, write the
-    gains file."""
+    gains file.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``design``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--gains`` names an unknown or repeated gain, or ``--out`` is not a writable
+        ``.json`` file (both checked before the run).
+    """
     from mjhop.analysis.design import gains as design
 
     names = design.parse_names(args.names)
@@ -105,7 +122,13 @@ def _print_design(doc: dict[str, Any]) -> None:
 
 
 def add_design(sub: Subparsers) -> None:
-    """Register ``design``."""
+    """Register ``design``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``design``, whose ``func`` is its command.
+    """
     de = sub.add_parser("design", help="gains minimising the worst nontrivial |mu| over speeds")
     de.add_argument("--speeds", type=speeds_arg, required=True, help="LOW:HIGH:N in m/s")
     de.add_argument("--gains", dest="names", metavar="NAME,...",
