@@ -27,7 +27,19 @@ def _read_rows(path: str) -> Any:
 def rows_from_json(doc: Any) -> Any:
     """The rows in a JSON document: the analyser's ``sweep --json`` (``{"models": {name:
     {"rows": [...]}}}``) or ``converge --json`` (``{"rungs": [...]}``) output, ``{"rows": ...}``,
-    or the rows themselves."""
+    or the rows themselves.
+
+    Parameters
+    ----------
+    doc
+        The parsed JSON document.
+
+    Returns
+    -------
+    Any
+        ``{model: rows}`` for a ``sweep`` document, else the list of rows (``doc`` itself if
+        it has no known key).
+    """
     if isinstance(doc, dict):
         if isinstance(doc.get("models"), dict):
             return {k: v["rows"] if isinstance(v, dict) else v for k, v in doc["models"].items()}
@@ -38,7 +50,19 @@ def rows_from_json(doc: Any) -> Any:
 
 
 def cmd_figure(args: argparse.Namespace) -> int:
-    """Run ``figure NAME``: errors are one line on stderr and exit status 2."""
+    """Run ``figure NAME``: errors are one line on stderr and exit status 2.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``figure``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 2 after a bad or missing ``--rows`` file, a bad output path or
+        a failed simulation (one line on stderr).
+    """
     try:
         if args.name == "fig3":
             out = args.out or "fig3.png"
@@ -70,7 +94,13 @@ def _need_rows(args: argparse.Namespace) -> Any:
 
 
 def add_figure(sub: Subparsers) -> None:
-    """Register ``figure``."""
+    """Register ``figure``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``figure``, whose ``func`` is its command.
+    """
     p = sub.add_parser("figure", help="draw a figure: fig3 | stability | convergence")
     p.add_argument("name", choices=("fig3", "stability", "convergence"), help="which figure")
     p.add_argument("--out", help="output image (.png, .pdf, .svg); default NAME.png")

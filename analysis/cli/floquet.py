@@ -54,7 +54,25 @@ def analyse_model(
     pmap: PoincareMap, workers: int | None = None, x0: Any = None
 ) -> tuple[dict[str, Any], ModelResult]:
     """Orbit, multipliers by the map's best method (and by finite differences beside them where
-    that is another method), verdicts; the report and the result it came from."""
+    that is another method), verdicts; the report and the result it came from.
+
+    Parameters
+    ----------
+    pmap
+        The model's Poincare map.
+    workers
+        Processes for the finite differences (None: this process).
+    x0
+        Newton's start, x_hat (13,); None: from the standing drop.
+
+    Returns
+    -------
+    report : dict
+        The orbit summary, the method, the multipliers (and their finite-difference twins,
+        matched in order), the verdicts (eq. 28) and the wall time (s); JSON-ready.
+    result : ModelResult
+        The orbit, monodromy and Floquet analysis the report came from.
+    """
     result = solve(pmap, x0, workers=workers)
     fl, method = result.floquet, result.mono.method
     start = time.perf_counter()
@@ -106,7 +124,19 @@ def _print_model(name: str, r: dict[str, Any]) -> None:
 
 
 def cmd_floquet(args: argparse.Namespace) -> int:
-    """Run ``floquet``: the report of every chosen model, or one error line."""
+    """Run ``floquet``: the report of every chosen model, or one error line.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``floquet``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 if a model has no periodic orbit or its MJCF is missing or
+        malformed (one line on stderr).
+    """
     v_d = target_v_d(args)
     setting = Setting(v_d, args.set)
     models: dict[str, dict[str, Any]] = {}
@@ -157,7 +187,13 @@ def _print_matched(doc: dict[str, Any]) -> None:
 
 
 def add_floquet(sub: Subparsers) -> None:
-    """Register ``floquet``."""
+    """Register ``floquet``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``floquet``, whose ``func`` is its command.
+    """
     fl = sub.add_parser("floquet", help="periodic orbit and labelled Floquet multipliers")
     add_case_or_speed(fl, required=True, case_help="the paper's case (Sec. 4)")
     fl.add_argument(

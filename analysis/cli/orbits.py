@@ -14,7 +14,23 @@ from mjhop.params import Gains, apply_gains
 
 
 def cmd_orbits(args: argparse.Namespace) -> int:
-    """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``."""
+    """Run ``orbits``: the gait table; written to assets/orbits.json with ``--write``.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``orbits``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--set`` names a spring parameter (the gait table records gains only).
+    """
     gains_only(args, "orbits", "the gait table records gains, not springs")
     table = gait_table(gains=apply_gains(Gains(), args.set), workers=args.workers)
     if args.write:
@@ -27,7 +43,13 @@ def cmd_orbits(args: argparse.Namespace) -> int:
 
 
 def add_orbits(sub: Subparsers) -> None:
-    """Register ``orbits``."""
+    """Register ``orbits``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``orbits``, whose ``func`` is its command.
+    """
     ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
     ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
     ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")

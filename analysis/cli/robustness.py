@@ -23,7 +23,26 @@ from mjhop.params import Gains, SettingError, apply_gains
 
 def cmd_robustness(args: argparse.Namespace) -> int:
     """Run ``robustness``: GSN (reference, checked in MuJoCo), survivable steps and pushes,
-    the basin estimate (:mod:`mjhop.analysis.robustness.disturbances`)."""
+    the basin estimate (:mod:`mjhop.analysis.robustness.disturbances`).
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``robustness``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--set`` names a spring parameter, ``--only`` an unknown part, ``--samples`` is
+        below 1, or ``--scale`` or ``--spread`` is not positive.
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     gains_only(args, "robustness", "the robustness trials use the MJCF's springs")
@@ -51,7 +70,13 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def add_robustness(sub: Subparsers) -> None:
-    """Register ``robustness``."""
+    """Register ``robustness``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``robustness``, whose ``func`` is its command.
+    """
     rb = sub.add_parser("robustness", help="GSN, survivable steps and pushes, basin (MuJoCo)")
     add_case_or_speed(rb, case_help="the paper's case (default A)")
     rb.add_argument("--only", help=f"comma-separated parts of {','.join(report.PARTS)}")
