@@ -25,7 +25,13 @@ from mjhop.schedule import GainSchedule
 
 
 def add_schedule(sub: Subparsers) -> None:
-    """``mjhop-analyse schedule``: build the schedule, its orbits, their limits, MuJoCo."""
+    """``mjhop-analyse schedule``: build the schedule, its orbits, their limits, MuJoCo.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``schedule``, whose ``func`` is its command.
+    """
     p = sub.add_parser("schedule", help="a gain schedule in v_d with E0 following m v_d^2 / 2")
     p.add_argument(
         "--base",
@@ -81,7 +87,26 @@ def add_schedule(sub: Subparsers) -> None:
 
 
 def cmd_schedule(args: argparse.Namespace) -> int:
-    """Run ``schedule``: the schedule, its orbits (reference), MuJoCo; write and print."""
+    """Run ``schedule``: the schedule, its orbits (reference), MuJoCo; write and print.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``schedule``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--out`` is not a writable ``.json`` file, ``--base`` is a gain schedule rather
+        than one gain set, or ``--check`` is missing without both ``--png`` and ``--compare``.
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.out:
         check_output(args.out, (".json",), SettingError, "gains file")
     if args.png:

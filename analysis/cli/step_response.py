@@ -16,7 +16,24 @@ from mjhop.params import Gains, apply_gains
 
 
 def compared_set(text: str) -> tuple[str, Gains]:
-    """argparse type of ``--compare LABEL=FILE``: a label and the gains of a gains file."""
+    """argparse type of ``--compare LABEL=FILE``: a label and the gains of a gains file.
+
+    Parameters
+    ----------
+    text
+        The option's value, ``LABEL=FILE``.
+
+    Returns
+    -------
+    tuple of (str, Gains)
+        The label and the file's gain set.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not ``LABEL=FILE``, the file is not a valid gains file, or it holds a
+        gain schedule rather than one gain set.
+    """
     label, sep, path = text.partition("=")
     if not sep or not label or not path:
         raise argparse.ArgumentTypeError(f"{text!r}: expected LABEL=FILE (a gains file)")
@@ -27,7 +44,25 @@ def compared_set(text: str) -> tuple[str, Gains]:
 
 
 def cmd_step_response(args: argparse.Namespace) -> int:
-    """Run ``step-response``: the default gains, and the ``--gains``/``--set`` ones beside them."""
+    """Run ``step-response``: the default gains, and the ``--gains``/``--set`` ones beside them.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``step-response``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If ``--set`` names a spring parameter (the runs use the MJCF's springs).
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     gains_only(args, "step-response", "the runs use the MJCF's springs")
@@ -47,7 +82,13 @@ def cmd_step_response(args: argparse.Namespace) -> int:
 
 
 def add_step_response(sub: Subparsers) -> None:
-    """Register ``step-response``."""
+    """Register ``step-response``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``step-response``, whose ``func`` is its command.
+    """
     st = sub.add_parser("step-response", help="v_d step responses in MuJoCo (defaults vs --gains)")
     st.add_argument("--label", default="designed", help="name of the --gains/--set set")
     st.add_argument("--png", help="image: speed per stride, one line per gain set")

@@ -45,7 +45,23 @@ def _sweep_model(name: str, args: argparse.Namespace, workers: Workers) -> dict[
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run ``sweep``: rows per model, the stable range, optional JSON/PNG."""
+    """Run ``sweep``: rows per model, the stable range, optional JSON/PNG.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``sweep``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     if args.scheduler is None:
@@ -92,7 +108,13 @@ def _print_sweep(name: str, model: dict[str, Any]) -> None:
 
 
 def add_sweep(sub: Subparsers) -> None:
-    """Register ``sweep``."""
+    """Register ``sweep``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``sweep``, whose ``func`` is its command.
+    """
     sw = sub.add_parser("sweep", help="orbits and verdicts over a range of speeds")
     sw.add_argument(
         "--speeds",
