@@ -46,7 +46,13 @@ from mjhop.schedule import GainSchedule
 
 @functools.cache
 def mass() -> float:
-    """The hopper's total mass m (kg) in the MJCF."""
+    """The hopper's total mass m (kg) in the MJCF.
+
+    Returns
+    -------
+    float
+        m in kg (computed once).
+    """
     return HopperParams.from_model(load_model()).mass
 
 
@@ -54,7 +60,29 @@ def energy_schedule(
     base: Gains, v_in: float, nodes: Sequence[float], extra_energy: float
 ) -> GainSchedule:
     """The schedule of the module docstring: ``base`` at -v_in, +v_in and at every node inside;
-    at outer nodes ``base`` with E0 = E0_base + extra_energy + m (v^2 - v_in^2) / 2."""
+    at outer nodes ``base`` with E0 = E0_base + extra_energy + m (v^2 - v_in^2) / 2.
+
+    Parameters
+    ----------
+    base
+        The inner gain set (its E0 is E0_base).
+    v_in
+        The inner speed (m/s): ``base`` holds for |v_d| <= v_in.
+    nodes
+        The other node speeds (m/s).
+    extra_energy
+        dE (J): the hop's energy above the base's at v_in.
+
+    Returns
+    -------
+    GainSchedule
+        The schedule over the sorted nodes, -v_in and +v_in among them.
+
+    Raises
+    ------
+    SettingError
+        If ``v_in`` is not positive.
+    """
     if not v_in > 0:
         raise SettingError(f"--inner {v_in!r} must be a positive speed in m/s")
     speeds = sorted({-float(v_in), float(v_in), *(float(v) for v in nodes)})
@@ -70,7 +98,22 @@ def energy_schedule(
 @dataclass(frozen=True)
 class ScheduledPoint:
     """The scheduled controller's orbit at one speed on the reference model, its limits and
-    its MuJoCo check (None before :func:`verify_schedule`)."""
+    its MuJoCo check.
+
+    Attributes
+    ----------
+    point
+        The orbit on the reference model.
+    gains
+        The schedule's gain set at the point's speed.
+    limits
+        The orbit against the physical bounds
+        (:func:`mjhop.analysis.continuation.limits.stride_limits`).
+    mujoco
+        The orbit on MuJoCo (None before :func:`verify_schedule`, or if it has none).
+    failure
+        Why MuJoCo has no orbit ("" if it has one or was not checked).
+    """
 
     point: design.SpeedPoint
     gains: Gains
@@ -79,6 +122,15 @@ class ScheduledPoint:
     failure: str = ""
 
     def as_dict(self) -> dict[str, Any]:
+        """The row of the ``schedule`` output.
+
+        Returns
+        -------
+        dict
+            ``v_d``; worst, controlled and internal |mu| on the reference model
+            (``reference_*``); ``mujoco_worst`` and ``worst_diff`` (None without a MuJoCo
+            orbit); ``E0``; ``limits``; ``failure`` (None if none).
+        """
         mj = self.mujoco
         return {
             "v_d": self.point.v_d,
@@ -107,8 +159,29 @@ def schedule_orbits(
     """The orbits at ``speeds`` (and v_d = 0), continued along the schedule outwards from
     v_d = 0 on the reference model through every node on the way (so that each homotopy, linear
     in v_d and the gains, is the schedule's own path), and for each direction where it
-    stopped, why (the speed it could not reach and the homotopy's end). ``progress`` is called
-    with each speed whose orbit is found."""
+    stopped, why (the speed it could not reach and the homotopy's end).
+
+    Parameters
+    ----------
+    schedule
+        The gain schedule.
+    speeds
+        The speeds v_d (m/s) whose orbits are wanted.
+    progress
+        Called with each speed whose orbit is found (None: not called).
+
+    Returns
+    -------
+    points : list of ScheduledPoint
+        The orbits found, v_d = 0 among them, in increasing v_d.
+    ends : list of str
+        Per direction where the continuation stopped, why (empty if every speed was reached).
+
+    Raises
+    ------
+    NoOrbitError
+        If the orbit at v_d = 0 is not found.
+    """
     done = progress or (lambda v: None)
     x0 = orbit_at("reference", Setting(0.0, schedule.at(0.0).as_dict()))[0]
     out = {0.0: _point(schedule, 0.0, x0)}
@@ -153,7 +226,22 @@ def verify_schedule(
     """Each point on MuJoCo (as :func:`mjhop.analysis.design.gains.verify_candidate`): Newton
     shooting on the FD map
     from the reference orbit at the schedule's gains there, its FD monodromy and multipliers.
-    ``progress`` is called with each point's v_d when it is done."""
+
+    Parameters
+    ----------
+    points
+        The reference orbits (:func:`schedule_orbits`).
+    workers
+        Processes for the finite differences (None: this process).
+    progress
+        Called with each point's v_d when it is done (None: not called).
+
+    Returns
+    -------
+    list of ScheduledPoint
+        The points with ``mujoco`` set, or ``failure`` where MuJoCo has no orbit; in the order
+        of ``points``.
+    """
     out = []
     for p in points:
         out.append(_verify_point(p, workers))
