@@ -35,7 +35,21 @@ def _runs(points: list[dict[str, Any]]) -> list[tuple[bool, list[dict[str, Any]]
 
 
 def branch_diagram(reports: Sequence[dict[str, Any]], out: str | Path) -> None:
-    """Write the branch diagram of ``reports`` (continue --json objects) to ``out``."""
+    """Write the branch diagram of ``reports`` (continue --json objects) to ``out``.
+
+    Parameters
+    ----------
+    reports
+        The runs of ``mjhop-analyse continue --json`` (its ``runs``), one colour per model.
+    out
+        The image file (.png, .pdf, .svg).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written, or no report has a
+        branch point.
+    """
     path = check_figure_path(out)
     if not reports or not any(b["points"] for r in reports for b in r["branches"]):
         raise FigureError("no branch points to plot")
@@ -120,9 +134,22 @@ EVENT_STYLE, NONSMOOTH_STYLE = "g-o", "c:x"
 
 def stability_chart(doc: dict[str, Any], out: str | Path) -> None:
     """Write the two-parameter chart of :func:`mjhop.analysis.continuation.chart.chart`'s JSON to
-    ``out``: max
-    |mu| shaded on the grid (diverging at 1, grey where no orbit was found), the unit level of
-    the grid dotted, the continued boundary curves solid and named."""
+    ``out``: max |mu| shaded on the grid (diverging at 1, grey where no orbit was found), the
+    unit level of the grid dotted, the continued boundary curves solid and named.
+
+    Parameters
+    ----------
+    doc
+        The chart's JSON document (``mjhop-analyse chart --json``).
+    out
+        The image file (.png, .pdf, .svg).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written, or no grid point
+        has an orbit.
+    """
     from matplotlib.colors import TwoSlopeNorm
 
     path = check_figure_path(out)

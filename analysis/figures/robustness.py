@@ -19,7 +19,20 @@ SET_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
 
 def robustness_figure(doc: dict[str, Any], out: str | Path) -> None:
     """The GSN check: per disturbance and indicator, dg_k/dw in MuJoCo against the reference
-    model's linear response."""
+    model's linear response.
+
+    Parameters
+    ----------
+    doc
+        A ``mjhop-analyse robustness --json`` report with its ``gsn`` part.
+    out
+        The image file (.png, .pdf, .svg).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written.
+    """
     path = check_figure_path(out)
     plt = pyplot()
     with house_style():
@@ -45,7 +58,21 @@ def robustness_figure(doc: dict[str, Any], out: str | Path) -> None:
 
 def step_response_figure(sets: dict[str, dict[str, Any]], out: str | Path) -> None:
     """Mean speed per stride: the step 0 -> +0.5 -> 0 m/s from the gait, and the run from the
-    standing drop, one line per gain set (dashed: with the K_v feed-forward)."""
+    standing drop, one line per gain set (dashed: with the K_v feed-forward).
+
+    Parameters
+    ----------
+    sets
+        Per gain set's label, its :func:`mjhop.analysis.robustness.step_response.step_responses`
+        report (``mjhop-analyse step-response --json``).
+    out
+        The image file (.png, .pdf, .svg).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written.
+    """
     path = check_figure_path(out)
     plt = pyplot()
     with house_style():

@@ -16,8 +16,21 @@ TOP = 1.3
 
 
 def schedule_figure(docs: Sequence[dict[str, Any]], out: str | Path) -> None:
-    """Worst nontrivial |mu| against v_d, one colour per run (``--json`` of this command):
-    the reference model as a line, MuJoCo as dots; |mu| = 1 marked."""
+    """Worst nontrivial |mu| against v_d, one colour per run: the reference model as a line,
+    MuJoCo as dots; |mu| = 1 marked.
+
+    Parameters
+    ----------
+    docs
+        The runs, each the ``--json`` output of ``mjhop-analyse schedule``.
+    out
+        The image file (.png, .pdf, .svg).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written.
+    """
     path = check_figure_path(out)
     plt = pyplot()
     with house_style():
