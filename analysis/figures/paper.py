@@ -55,7 +55,23 @@ class FigureError(ValueError):
 
 # ------------------------------------------------------------------------------ style
 def check_figure_path(out: str | Path) -> Path:
-    """``out`` if its extension is a supported image format and its folder is writable."""
+    """``out`` if its extension is a supported image format and its folder is writable.
+
+    Parameters
+    ----------
+    out
+        The image file (.png, .pdf, .svg).
+
+    Returns
+    -------
+    Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written.
+    """
     return check_plot_path(out, FigureError)
 
 
@@ -64,12 +80,39 @@ def check_figure_path(out: str | Path) -> Path:
 class CasePaths:
     """What Fig. 3 plots for one case, in the simulator's world coordinates (m, s).
 
-    ``t`` (N,): sample times from the start lift-off; ``qpos`` (N, 6) the simulator's q there;
-    ``com`` (N, 2): x_G, z_G (``data.subtree_com`` of the root body); ``toe`` (N, 2): x_A, z_A
-    (site A); ``points`` (N, 4, 2): the sites A, B, C, D (tiptoe, ankle, knee, hip);
-    ``wheel_angle`` (N,): the wheel's absolute angle th1 + th12 + th23 + th_r. ``liftoffs``:
-    times of the lift-offs ending each hop; ``strobe``: sample indices of the stick figures.
-    ``x_shift`` is subtracted from x in the picture (x_G = 0 at the start).
+    Attributes
+    ----------
+    case
+        The paper's case, ``A``, ``B`` or ``C``.
+    v_d
+        Its target speed (m/s).
+    start
+        How the start lift-off state was obtained (:func:`mjhop.gait.gait_start`).
+    x_hat0
+        The start lift-off state x_hat = [q, qdot, K_v], shape (13,).
+    t
+        Sample times from the start lift-off, shape (N,).
+    qpos
+        The simulator's q there, shape (N, 6).
+    com
+        x_G, z_G (``data.subtree_com`` of the root body), shape (N, 2).
+    toe
+        x_A, z_A (site A), shape (N, 2).
+    points
+        The sites A, B, C, D (tiptoe, ankle, knee, hip), shape (N, 4, 2).
+    wheel_angle
+        The wheel's absolute angle th1 + th12 + th23 + th_r (rad), shape (N,).
+    liftoffs
+        Times of the lift-offs ending each hop.
+    touchdowns
+        Times of the touchdowns.
+    strobe
+        Sample indices of the stick figures, one per hop.
+    x_shift
+        Subtracted from x in the picture (x_G = 0 at the start).
+    reference
+        The reference model's paths from the same start (``t``, ``qpos``, ``com``, ``toe``,
+        :func:`reference_paths`), or None.
     """
 
     case: str
@@ -91,7 +134,17 @@ class CasePaths:
 
 @dataclass
 class Fig3Data:
-    """The figure file and the per-case data it shows."""
+    """The figure file and the per-case data it shows.
+
+    Attributes
+    ----------
+    out
+        The figure file (None: not written).
+    hops
+        Hops per case.
+    cases
+        Per case name, its :class:`CasePaths`, in the order drawn.
+    """
 
     out: Path | None
     hops: int
@@ -102,11 +155,35 @@ def record_hops(
     sim: Simulator, hops: int, sample_dt: float = SAMPLE_DT
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Step ``hops`` strides from the simulator's current state; sample q every ``sample_dt``
-    and at every touchdown and lift-off. Returns (t, qpos, lift-off times, touchdown times),
-    times relative to the start.
+    and at every touchdown and lift-off.
 
     The samples are a :class:`~mjhop.sim.Sampler`'s (none lies past a lift-off), with the
     event states added.
+
+    Parameters
+    ----------
+    sim
+        The simulator, at the start; left at the last lift-off.
+    hops
+        Strides to step (each ends at a lift-off).
+    sample_dt
+        The sampling interval (s).
+
+    Returns
+    -------
+    t : numpy.ndarray
+        Sample times (s) relative to the start, shape (N,).
+    qpos : numpy.ndarray
+        The simulator's q at them, shape (N, nq).
+    liftoffs : numpy.ndarray
+        Lift-off times (s) relative to the start, shape (hops,).
+    touchdowns : numpy.ndarray
+        Touchdown times (s) relative to the start.
+
+    Raises
+    ------
+    SimulationError
+        If the hopper falls.
     """
     t0, nq = sim.time, sim.model.nq
     sampler = Sampler(sim, 1.0 / sample_dt, t0=t0)  # the step nearest to each grid time
@@ -132,7 +209,22 @@ def record_hops(
 
 def strobe_indices(t: np.ndarray, liftoffs: np.ndarray, phases: Sequence[float]) -> np.ndarray:
     """One sample per period: in hop k (from lift-off k-1 to lift-off k) the sample nearest to
-    the phase ``phases[k]`` of that period."""
+    the phase ``phases[k]`` of that period.
+
+    Parameters
+    ----------
+    t
+        Sample times (s) from the start lift-off, shape (N,).
+    liftoffs
+        The lift-off times (s) ending each hop.
+    phases
+        The phase per period, as a fraction of it (used cyclically if shorter).
+
+    Returns
+    -------
+    numpy.ndarray
+        Sample indices into ``t``, one per hop (int).
+    """
     starts = np.concatenate([[0.0], liftoffs[:-1]])
     idx = []
     for k, (a, b) in enumerate(zip(starts, liftoffs)):
@@ -150,7 +242,36 @@ def case_paths(
     sample_dt: float = SAMPLE_DT,
     reference: bool = False,
 ) -> CasePaths:
-    """Simulate one case of Fig. 3 on its periodic gait and collect what the figure shows."""
+    """Simulate one case of Fig. 3 on its periodic gait and collect what the figure shows.
+
+    Parameters
+    ----------
+    case
+        The paper's case, ``A``, ``B`` or ``C``.
+    hops
+        Hops to record.
+    settle_hops
+        Hops from the standing drop to settle on the gait instead of starting from the gait
+        table (None: :func:`mjhop.gait.gait_start`'s default).
+    phases
+        The stick-figure phase per period (None: k/hops in hop k).
+    sample_dt
+        The sampling interval (s).
+    reference
+        Also the reference model's paths from the same start.
+
+    Returns
+    -------
+    CasePaths
+        The paths, events and stick-figure samples.
+
+    Raises
+    ------
+    SimulationError
+        If the hopper falls.
+    FigureError
+        If a stride of the reference model fails (with ``reference``).
+    """
     c = get_case(case)
     sim = Simulator(v_d=c.v_d)
     x_hat0, how = gait_start(sim, settle_hops, case)
@@ -186,7 +307,30 @@ def reference_paths(
     """The reference (rigid-contact) model's CoM and tiptoe paths for ``hops`` strides from
     ``x_hat0``, the soft-contact lift-off state with the tiptoe put on the ground at rest
     (z_A = xdot_A = zdot_A = 0: a rigid lift-off). Sampled every ``sample_dt`` on the
-    integrator's dense output; the positions come from the same MJCF kinematics."""
+    integrator's dense output; the positions come from the same MJCF kinematics.
+
+    Parameters
+    ----------
+    sim
+        The simulator whose parameters, gains, v_d and MJCF kinematics are used.
+    x_hat0
+        The soft-contact lift-off state, shape (13,).
+    hops
+        Strides to integrate.
+    sample_dt
+        The sampling interval (s).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``t`` (N,) times from the start (s), ``qpos`` (N, 6), ``com`` (N, 2) and ``toe``
+        (N, 2) as in :class:`CasePaths`.
+
+    Raises
+    ------
+    FigureError
+        If a stride of the reference model fails.
+    """
     from mjhop.analysis.maps.poincare import StrideError
     from mjhop.analysis.maps.reference.hybrid import stride
     from mjhop.analysis.maps.reference.model import ReferenceMap
@@ -223,7 +367,21 @@ def _wheel_radius(model: mujoco.MjModel) -> float:
 def draw_stick(
     ax: Axes, points: np.ndarray, wheel_angle: float, radius: float, alpha: float = 1.0
 ) -> None:
-    """The leg at one instant: foot A-B, shank B-C, thigh C-D, the wheel at D with a spoke."""
+    """The leg at one instant: foot A-B, shank B-C, thigh C-D, the wheel at D with a spoke.
+
+    Parameters
+    ----------
+    ax
+        The axes to draw on.
+    points
+        The sites A, B, C, D in the picture's coordinates (m), shape (4, 2).
+    wheel_angle
+        The wheel's absolute angle (rad), for the spoke.
+    radius
+        The wheel's radius (m).
+    alpha
+        The opacity, 0 to 1.
+    """
     ax.plot(points[:, 0], points[:, 1], "-", color=STICK_COLOUR, lw=1.6, alpha=alpha, zorder=3)
     ax.plot(points[1:, 0], points[1:, 1], "o", ms=2.8, mfc="white", mec=STICK_COLOUR,
             mew=0.8, alpha=alpha, zorder=4)  # fmt: skip
@@ -237,7 +395,22 @@ def draw_stick(
 
 
 def plot_fig3(data: Fig3Data, radius: float, out: Path | None) -> Figure:
-    """Draw the panels of :class:`Fig3Data` side by side with equal, shared scales."""
+    """Draw the panels of :class:`Fig3Data` side by side with equal, shared scales.
+
+    Parameters
+    ----------
+    data
+        The cases to draw.
+    radius
+        The wheel's radius (m).
+    out
+        The image file (None: not written).
+
+    Returns
+    -------
+    Figure
+        The matplotlib figure.
+    """
     names = list(data.cases)
     spans = []
     for p in data.cases.values():
@@ -301,12 +474,37 @@ def fig3(
     settle_hops: int | None = None,
     phases: Sequence[float] | None = None,
 ) -> Fig3Data:
-    """The paper's Fig. 3: simulate each case and write the figure to ``out`` (None: only
-    compute). Returns the plotted data (:class:`Fig3Data`).
+    """The paper's Fig. 3: simulate each case and write the figure to ``out``.
 
-    ``settle_hops`` overrides the start: that many hops from the standing drop instead of the
-    periodic gait of ``assets/orbits.json`` (or the default settling, see
-    :func:`mjhop.gait.gait_start`). ``phases``: stick-figure phase per period (default k/hops).
+    Parameters
+    ----------
+    out
+        The image file (.png, .pdf, .svg); None: only compute.
+    cases
+        The cases to draw, e.g. ``"ABC"`` or ``["A", "C"]``.
+    hops
+        Hops per case.
+    reference
+        Overlay the reference (rigid-contact) model's paths from the same start, dashed.
+    settle_hops
+        Overrides the start: that many hops from the standing drop instead of the periodic
+        gait of ``assets/orbits.json`` (or the default settling, see
+        :func:`mjhop.gait.gait_start`).
+    phases
+        The stick-figure phase per period (default k/hops).
+
+    Returns
+    -------
+    Fig3Data
+        The plotted data (:class:`Fig3Data`).
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written, ``cases`` is empty
+        or names an unknown case, ``hops`` is below 1, or a reference stride fails.
+    SimulationError
+        If the hopper falls.
     """
     path = check_figure_path(out) if out is not None else None
     names = list(cases)
@@ -341,7 +539,20 @@ def _ok(rows: Sequence[dict[str, Any]]) -> np.ndarray:
 
 
 def stable_bands(v: np.ndarray, stable: np.ndarray) -> list[tuple[float, float]]:
-    """Contiguous runs of stable grid speeds, as (first, last) v_d of each run."""
+    """Contiguous runs of stable grid speeds, as (first, last) v_d of each run.
+
+    Parameters
+    ----------
+    v
+        The grid speeds v_d (m/s), in any order.
+    stable
+        Whether the gait at each is stable (bool, same shape as ``v``).
+
+    Returns
+    -------
+    list of tuple of (float, float)
+        The (first, last) v_d of each run, in increasing v_d.
+    """
     order = np.argsort(v)
     v, stable = v[order], stable[order]
     bands: list[tuple[float, float]] = []
@@ -359,9 +570,25 @@ def stable_bands(v: np.ndarray, stable: np.ndarray) -> list[tuple[float, float]]
 def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) -> dict[str, Any]:
     """|mu| (internal and controlled) vs v_d per model with the stable band; writes ``out``.
 
-    ``rows[model]`` are the sweep's rows: ``v_d``, ``period``, ``toe_apex``,
-    ``max_internal_abs``, ``controlled_abs``, ``internal_stable``, ``orbit_stable``, ``error``.
-    Returns what was plotted: per model the arrays and the stable bands.
+    Parameters
+    ----------
+    rows
+        Per model, the sweep's rows: ``v_d``, ``period``, ``toe_apex``, ``max_internal_abs``,
+        ``controlled_abs``, ``internal_stable``, ``orbit_stable``, ``error``.
+    out
+        The image file (.png, .pdf, .svg).
+
+    Returns
+    -------
+    dict
+        What was plotted: per model the arrays (``v_d``, ``internal``, ``controlled``,
+        ``stable``, ``ok``) and the stable ``bands``.
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written, or there are no
+        rows.
     """
     path = check_figure_path(out)
     if not rows or not any(rows.values()):
@@ -424,9 +651,25 @@ def stability_diagram(rows: dict[str, list[dict[str, Any]]], out: str | Path) ->
 def convergence_plot(rows: Sequence[dict[str, Any]], out: str | Path) -> dict[str, Any]:
     """max |mu - mu_ref| of the nontrivial multipliers vs contact stiffness; writes ``out``.
 
-    ``rows``: the converge rows ``rung``, ``stiffness`` (None for the ideal/reference rungs,
-    drawn as horizontal lines), ``dt``, ``radius``, ``max_nontrivial_diff``, ``wall``.
-    Returns what was plotted.
+    Parameters
+    ----------
+    rows
+        The converge rows: ``rung``, ``stiffness`` (None for the ideal/reference rungs,
+        drawn as horizontal lines), ``dt``, ``radius``, ``max_nontrivial_diff``, ``wall``.
+    out
+        The image file (.png, .pdf, .svg).
+
+    Returns
+    -------
+    dict
+        What was plotted: the soft rungs' ``stiffness``, ``diff`` and ``wall`` arrays and the
+        ``rigid`` rows.
+
+    Raises
+    ------
+    FigureError
+        If ``out`` is of an unsupported image type or cannot be written, or there are no
+        rows.
     """
     path = check_figure_path(out)
     if not rows:
