@@ -40,7 +40,22 @@ def _sgn(x: S) -> float:
 
 
 def x_Delta(g: Gains, Pi_A: S, K_v: S) -> S:
-    """Nominal tiptoe offset x_Delta = P_Pi Pi_A - K_v (eq. 14)."""
+    """Nominal tiptoe offset x_Delta = P_Pi Pi_A - K_v (eq. 14).
+
+    Parameters
+    ----------
+    g
+        Controller gains (uses ``P_Pi``).
+    Pi_A
+        Angular momentum about the tiptoe A (kg m^2/s).
+    K_v
+        Speed-loop offset (m).
+
+    Returns
+    -------
+    S
+        x_Delta (m), real or complex as the arguments.
+    """
     return g.P_Pi * Pi_A - K_v
 
 
@@ -55,7 +70,34 @@ def flight_torques(
     Pi_A: S,
     K_v: S,
 ) -> tuple[S, S, S]:
-    """(M_B, M_C, M_D) in flight, eqs. (11)-(13): joint dampers and the tiptoe placement PD."""
+    """(M_B, M_C, M_D) in flight, eqs. (11)-(13): joint dampers and the tiptoe placement PD.
+
+    Parameters
+    ----------
+    g
+        Controller gains (uses ``D_B``, ``D_C``, ``P``, ``D``, ``P_Pi``).
+    th12dot
+        Ankle angle rate (rad/s).
+    th23dot
+        Knee angle rate (rad/s).
+    x_A
+        Horizontal position of the tiptoe A (m).
+    xdot_A
+        Horizontal velocity of the tiptoe A (m/s).
+    x_G
+        Horizontal position of the centre of mass G (m).
+    xdot_G
+        Horizontal velocity of the centre of mass G (m/s).
+    Pi_A
+        Angular momentum about the tiptoe A (kg m^2/s).
+    K_v
+        Speed-loop offset (m).
+
+    Returns
+    -------
+    tuple[S, S, S]
+        The torques (M_B, M_C, M_D) at the ankle, knee and hip (N m).
+    """
     M_B = -g.D_B * th12dot
     M_C = -g.D_C * th23dot
     M_D = g.P * (x_A - (x_G + x_Delta(g, Pi_A, K_v))) + g.D * (xdot_A - xdot_G)
@@ -69,6 +111,26 @@ def stance_torques(g: Gains, th12: S, th23: S, th_r: S, th_rdot: S, E: S) -> tup
     angle counter-clockwise positive, th12 < 0 and th23 > 0 in the working posture) that reading
     drives the knee against the ankle and pumps no energy into the model; the reading used here,
     M_C = P_E (E - E0) sgn(th23), drives both joints towards extension when E < E0.
+
+    Parameters
+    ----------
+    g
+        Controller gains (uses ``P_E``, ``E0``, ``P_r``, ``D_r``).
+    th12
+        Ankle angle (rad).
+    th23
+        Knee angle (rad).
+    th_r
+        Reaction-wheel angle (rad).
+    th_rdot
+        Reaction-wheel angle rate (rad/s).
+    E
+        Total mechanical energy (J).
+
+    Returns
+    -------
+    tuple[S, S, S]
+        The torques (M_B, M_C, M_D) at the ankle, knee and hip (N m).
     """
     e = g.P_E * (E - g.E0)
     M_B = e * _sgn(th12)
@@ -78,19 +140,70 @@ def stance_torques(g: Gains, th12: S, th23: S, th_r: S, th_rdot: S, E: S) -> tup
 
 
 def sigma(x_G: S, x_G_prev: S, T: S, v_d: float) -> S:
-    """Speed-loop output sigma = x_G(t+T) - x_G(t) - T v_d (eq. 18), evaluated at lift-off."""
+    """Speed-loop output sigma = x_G(t+T) - x_G(t) - T v_d (eq. 18), evaluated at lift-off.
+
+    Parameters
+    ----------
+    x_G
+        Horizontal CoM position at this lift-off, x_G(t+T) (m).
+    x_G_prev
+        Horizontal CoM position at the previous lift-off, x_G(t) (m).
+    T
+        Time between the two lift-offs (s).
+    v_d
+        Target speed (m/s).
+
+    Returns
+    -------
+    S
+        sigma (m).
+    """
     return x_G - x_G_prev - T * v_d
 
 
 def K_v_update(K_v: S, sigma_: S, P_sigma: float) -> S:
-    """The lift-off jump of K_v, g_G2F^{K_v} = K_v - P_sigma sigma (eq. 22)."""
+    """The lift-off jump of K_v, g_G2F^{K_v} = K_v - P_sigma sigma (eq. 22).
+
+    Parameters
+    ----------
+    K_v
+        Speed-loop offset before the jump (m).
+    sigma_
+        Speed-loop output sigma at this lift-off (m), see :func:`sigma`.
+    P_sigma
+        Speed-loop gain (dimensionless).
+
+    Returns
+    -------
+    S
+        K_v after the jump (m).
+    """
     return K_v - P_sigma * sigma_
 
 
 def mujoco_torques(
     model: mujoco.MjModel, data: mujoco.MjData, g: Gains, phase: Phase, K_v: float
 ) -> tuple[float, float, float]:
-    """The torques of ``phase`` at MuJoCo's current state (valid after ``mj_step1``)."""
+    """The torques of ``phase`` at MuJoCo's current state (valid after ``mj_step1``).
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    data
+        Its data, at the state to evaluate.
+    g
+        Controller gains.
+    phase
+        Which law applies: stance (eqs. 15-17) or flight (eqs. 11-13).
+    K_v
+        Speed-loop offset (m), used in flight only.
+
+    Returns
+    -------
+    tuple[float, float, float]
+        The torques (M_B, M_C, M_D) at the ankle, knee and hip (N m).
+    """
     qpos, qvel = data.qpos, data.qvel
     if phase is Phase.STANCE:
         return stance_torques(g, qpos[3], qpos[4], qpos[5], qvel[5], energy(data))
@@ -104,6 +217,15 @@ class ControlCallback:
     ``phase`` and ``K_v`` are read, never written, by the call: whoever locates the events
     (F2G, G2F) sets them between steps. Use :meth:`installed` to make it MuJoCo's global
     callback for a block, with the previous callback restored afterwards.
+
+    Parameters
+    ----------
+    gains
+        Controller gains.
+    phase
+        The initial phase.
+    K_v
+        The initial speed-loop offset (m).
     """
 
     def __init__(self, gains: Gains, phase: Phase = Phase.FLIGHT, K_v: float = 0.0) -> None:
@@ -116,7 +238,13 @@ class ControlCallback:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[ControlCallback]:
-        """Install as ``mujoco.set_mjcb_control`` for the block; restore the previous one."""
+        """Install as ``mujoco.set_mjcb_control`` for the block; restore the previous one.
+
+        Yields
+        ------
+        ControlCallback
+            This callback, installed.
+        """
         previous: Callable[[Any, Any], None] | None = mujoco.get_mjcb_control()
         mujoco.set_mjcb_control(self)
         try:

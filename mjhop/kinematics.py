@@ -17,7 +17,13 @@ from mjhop.quantities import ComMotion, com_motion
 
 class Kinematics:
     """A scratch ``MjData`` for ``model``; the numpy views of q and qdot are made once (each
-    attribute access of ``MjData`` builds a new one)."""
+    attribute access of ``MjData`` builds a new one).
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    """
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
@@ -28,28 +34,76 @@ class Kinematics:
 
     def pose(self, qpos: np.ndarray | list[float]) -> mujoco.MjData:
         """Set q and compute the body and site poses and the centre of mass (``mj_kinematics``,
-        ``mj_comPos``); returns the scratch data."""
+        ``mj_comPos``).
+
+        Parameters
+        ----------
+        qpos
+            The configuration q, shape (6,).
+
+        Returns
+        -------
+        mujoco.MjData
+            The scratch data (reused by the next call).
+        """
         self._qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
         return self.data
 
     def motion(self, qpos: np.ndarray, qvel: np.ndarray) -> ComMotion:
-        """x_G, z_G, their rates and Pi_A at (q, qdot) (:func:`mjhop.quantities.com_motion`)."""
+        """x_G, z_G, their rates and Pi_A at (q, qdot) (:func:`mjhop.quantities.com_motion`).
+
+        Parameters
+        ----------
+        qpos
+            The configuration q, shape (6,).
+        qvel
+            The velocity qdot, shape (6,).
+
+        Returns
+        -------
+        ComMotion
+            CoM position and velocity (m, m/s) and Pi_A (kg m^2/s).
+        """
         np.copyto(self._qvel, qvel)
         self.pose(qpos)
         mujoco.mj_comVel(self.model, self.data)
         return com_motion(self.model, self.data)
 
     def at_rest(self, qpos: np.ndarray) -> mujoco.MjData:
-        """Set q, qdot = 0 and run ``mj_forward`` (everything a renderer reads)."""
+        """Set q, qdot = 0 and run ``mj_forward`` (everything a renderer reads).
+
+        Parameters
+        ----------
+        qpos
+            The configuration q, shape (6,).
+
+        Returns
+        -------
+        mujoco.MjData
+            The scratch data (reused by the next call).
+        """
         self._qpos[:] = qpos
         self._qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
         return self.data
 
     def paths(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x_G, z_G) (N, 2) and the sites A-D, x and z (N, 4, 2), for each row of qpos (N, 6)."""
+        """(x_G, z_G) (N, 2) and the sites A-D, x and z (N, 4, 2), for each row of qpos (N, 6).
+
+        Parameters
+        ----------
+        qpos
+            The configurations, shape (N, 6), or one, shape (6,) (then N = 1).
+
+        Returns
+        -------
+        com : numpy.ndarray
+            (x_G, z_G) of each row, shape (N, 2) (m).
+        points : numpy.ndarray
+            x and z of the sites A, B, C, D of each row, shape (N, 4, 2) (m).
+        """
         qpos = np.atleast_2d(qpos)
         com = np.empty((len(qpos), 2))
         points = np.empty((len(qpos), len(self.sites), 2))

@@ -20,7 +20,21 @@ ROOT_BODY = 1
 
 
 class ComMotion(NamedTuple):
-    """CoM position and velocity (m, m/s) and Pi_A (kg m^2/s)."""
+    """CoM position and velocity (m, m/s) and Pi_A (kg m^2/s).
+
+    Attributes
+    ----------
+    x_G
+        Horizontal position of the centre of mass G (m).
+    z_G
+        Vertical position of G (m).
+    xdot_G
+        Horizontal velocity of G (m/s).
+    zdot_G
+        Vertical velocity of G (m/s).
+    Pi_A
+        Angular momentum about the tiptoe A (kg m^2/s), eq. 14.
+    """
 
     x_G: float
     z_G: float
@@ -30,7 +44,20 @@ class ComMotion(NamedTuple):
 
 
 def com_motion(model: mujoco.MjModel, data: mujoco.MjData) -> ComMotion:
-    """x_G, z_G, their rates and Pi_A at the current state (calls ``mj_subtreeVel``)."""
+    """x_G, z_G, their rates and Pi_A at the current state (calls ``mj_subtreeVel``).
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    data
+        Its data, after ``mj_step1`` or ``mj_forward``.
+
+    Returns
+    -------
+    ComMotion
+        CoM position and velocity (m, m/s) and Pi_A (kg m^2/s).
+    """
     mujoco.mj_subtreeVel(model, data)
     M = model.body_subtreemass[ROOT_BODY]
     x_G, _, z_G = data.subtree_com[ROOT_BODY]
@@ -46,10 +73,40 @@ def com_motion(model: mujoco.MjModel, data: mujoco.MjData) -> ComMotion:
 
 
 def Pi_A_from(L_Gy: float, dx: float, dz: float, p_x: float, p_z: float) -> float:
-    """y-component of L_G + r x p, with r = r_G - r_A = (dx, dz) and p = M v_G (eq. 14)."""
+    """y-component of L_G + r x p, with r = r_G - r_A = (dx, dz) and p = M v_G (eq. 14).
+
+    Parameters
+    ----------
+    L_Gy
+        y-component of the angular momentum about G (kg m^2/s).
+    dx
+        x_G - x_A (m).
+    dz
+        z_G - z_A (m).
+    p_x
+        Horizontal linear momentum M xdot_G (kg m/s).
+    p_z
+        Vertical linear momentum M zdot_G (kg m/s).
+
+    Returns
+    -------
+    float
+        Pi_A (kg m^2/s).
+    """
     return L_Gy + dz * p_x - dx * p_z
 
 
 def energy(data: mujoco.MjData) -> float:
-    """Total mechanical energy E (J): MuJoCo's potential (gravity + springs) plus kinetic."""
+    """Total mechanical energy E (J): MuJoCo's potential (gravity + springs) plus kinetic.
+
+    Parameters
+    ----------
+    data
+        The hopper's MuJoCo data, with ``energy`` computed (valid after ``mj_step1``).
+
+    Returns
+    -------
+    float
+        E (J).
+    """
     return float(data.energy[0] + data.energy[1])
