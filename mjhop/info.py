@@ -13,7 +13,19 @@ _START_NAMES = {"drop": "standing drop", "gait": "periodic gait", "given": "give
 
 
 def describe(log: RunLog) -> list[str]:
-    """The lines ``mjhop info`` prints."""
+    """The lines ``mjhop info`` prints.
+
+    Parameters
+    ----------
+    log
+        The run log, complete or not.
+
+    Returns
+    -------
+    list[str]
+        The lines, without newlines: file, status, run settings, simulated span, channels,
+        strides, outcome and versions.
+    """
     run = log.run
     lines = [f"file: {log.path}"]
     if log.complete:

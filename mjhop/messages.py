@@ -9,8 +9,20 @@ import numpy as np
 
 
 def first_line(exc: BaseException, typed: bool = False) -> str:
-    """The first line of ``exc``'s message (``typed``: after its type's name), or the type's
-    name if the message is empty."""
+    """The first line of ``exc``'s message, or the type's name if the message is empty.
+
+    Parameters
+    ----------
+    exc
+        The exception.
+    typed
+        Put the type's name before the line (``TypeName: line``).
+
+    Returns
+    -------
+    str
+        One line.
+    """
     lines = str(exc).strip().splitlines()
     if not lines:
         return type(exc).__name__
@@ -19,7 +31,18 @@ def first_line(exc: BaseException, typed: bool = False) -> str:
 
 def plain(value: Any) -> str:
     """``repr`` of ``value`` with numpy scalars and arrays (also inside tuples and lists) as the
-    Python numbers and lists they hold."""
+    Python numbers and lists they hold.
+
+    Parameters
+    ----------
+    value
+        Any value.
+
+    Returns
+    -------
+    str
+        Its ``repr``, as the user would write it (``-9647.18``, not ``np.float64(-9647.18)``).
+    """
     return repr(_python(value))
 
 

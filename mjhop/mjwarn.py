@@ -18,7 +18,18 @@ import mujoco
 
 @contextlib.contextmanager
 def captured(sink: list[str]) -> Iterator[list[str]]:
-    """MuJoCo's warning messages go to ``sink`` (a list) for the block."""
+    """MuJoCo's warning messages go to ``sink`` for the block.
+
+    Parameters
+    ----------
+    sink
+        The list each warning message is appended to.
+
+    Yields
+    ------
+    list[str]
+        ``sink`` itself.
+    """
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(sink.append)
     try:

@@ -21,6 +21,11 @@ class Pacer:
         The wall clock and the sleep function (stand-ins in tests).
     max_lag
         Wall seconds the simulation may fall behind before the pacing forgets the lost time.
+
+    Raises
+    ------
+    ValueError
+        ``speed`` is not a finite positive number.
     """
 
     def __init__(
@@ -38,7 +43,13 @@ class Pacer:
         self._wall0 = 0.0
 
     def start(self, t: float) -> None:
-        """Pace from simulated time ``t`` on, starting now (also after a pause or a seek)."""
+        """Pace from simulated time ``t`` on, starting now (also after a pause or a seek).
+
+        Parameters
+        ----------
+        t
+            The simulated time now (s).
+        """
         self._t0, self._wall0 = t, self.clock()
 
     def wait(self, t: float) -> float:

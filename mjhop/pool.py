@@ -44,6 +44,16 @@ def _ignore_sigint() -> None:
 def local_executor(workers: int | None = None) -> cf.ProcessPoolExecutor:
     """A pool of ``workers`` local processes (default: one per core) that ignore SIGINT.
 
+    Parameters
+    ----------
+    workers
+        The number of processes (None: one per core).
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+        The pool (``forkserver`` start method).
+
     Raises
     ------
     PoolError
@@ -66,6 +76,11 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
         The number of local processes (ignored with ``scheduler``).
     scheduler
         The address of a Dask scheduler (``tcp://host:port``).
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        The local pool or the cluster's executor, shut down (the client closed) afterwards.
 
     Raises
     ------
@@ -96,6 +111,28 @@ def map_ordered(fn: Callable[[T], R], items: Iterable[T], workers: Workers = Non
 
     On a pool this call opens, a Ctrl-C cancels the tasks not started, lets the running ones
     finish and shuts the workers down before the KeyboardInterrupt propagates.
+
+    Parameters
+    ----------
+    fn
+        The function to apply (picklable, for worker processes).
+    items
+        Its arguments.
+    workers
+        An executor, a number of local processes for this call (None: one per core) or 1
+        (this process).
+
+    Returns
+    -------
+    list
+        ``fn(x)`` for each ``x`` of ``items``, in input order.
+
+    Raises
+    ------
+    PoolError
+        ``workers`` is a number less than 1.
+    KeyboardInterrupt
+        Ctrl-C, re-raised after the pool this call opened is shut down.
     """
     if isinstance(workers, cf.Executor):
         return list(workers.map(fn, items))
