@@ -49,14 +49,40 @@ class GaitError(ValueError):
 
 
 def mjcf_sha256(mjcf: bytes | str | Path | None = None) -> str:
-    """SHA-256 of an MJCF: its bytes, or the bytes of the file (default the package's)."""
+    """SHA-256 of an MJCF: its bytes, or the bytes of the file (default the package's).
+
+    Parameters
+    ----------
+    mjcf
+        The MJCF's bytes, or the path of its file (None: the package's ``assets/hopper.xml``).
+
+    Returns
+    -------
+    str
+        The hex digest.
+    """
     data = mjcf if isinstance(mjcf, bytes) else Path(mjcf or MODEL_XML).read_bytes()
     return hashlib.sha256(data).hexdigest()
 
 
 @dataclass(frozen=True)
 class GaitTable:
-    """Lift-off states of the periodic gait at increasing speeds ``v_d`` (m/s)."""
+    """Lift-off states of the periodic gait at increasing speeds ``v_d`` (m/s).
+
+    Attributes
+    ----------
+    v_d
+        The speeds of the orbits (m/s), shape (n,), increasing.
+    x_hat
+        The lift-off state x_hat = [q, qdot, K_v] of each orbit, shape (n, 13), shifted so
+        that x_G = 0.
+    period
+        The stride period of each orbit (s), shape (n,).
+    mjcf_sha256
+        SHA-256 of the MJCF the orbits were computed for (:func:`mjcf_sha256`).
+    gains
+        The gains they were computed with, by name.
+    """
 
     v_d: np.ndarray
     x_hat: np.ndarray
@@ -65,7 +91,23 @@ class GaitTable:
     gains: dict[str, float]
 
     def state(self, v_d: float) -> np.ndarray:
-        """x_hat on the gait at v_d, interpolated; an error outside the table's range."""
+        """x_hat on the gait at v_d, interpolated linearly between the table's speeds.
+
+        Parameters
+        ----------
+        v_d
+            Target speed (m/s).
+
+        Returns
+        -------
+        numpy.ndarray
+            x_hat = [q, qdot, K_v], shape (13,).
+
+        Raises
+        ------
+        ValueError
+            ``v_d`` is outside the table's range.
+        """
         lo, hi = float(self.v_d[0]), float(self.v_d[-1])
         if not lo <= v_d <= hi:
             raise ValueError(f"v_d={plain(v_d)} is outside the gait table's range [{lo}, {hi}] m/s")
@@ -73,10 +115,33 @@ class GaitTable:
 
     def K_v(self, v_d: float) -> float:
         """K_v* (m) of the orbit at v_d, interpolated as :meth:`state`: the table of the K_v
-        feed-forward (:attr:`mjhop.sim.Simulator.K_v_feedforward`)."""
+        feed-forward (:attr:`mjhop.sim.Simulator.K_v_feedforward`).
+
+        Parameters
+        ----------
+        v_d
+            Target speed (m/s).
+
+        Returns
+        -------
+        float
+            K_v* (m).
+
+        Raises
+        ------
+        ValueError
+            ``v_d`` is outside the table's range.
+        """
         return float(self.state(v_d)[-1])
 
     def to_json(self) -> dict[str, Any]:
+        """The JSON form of ``assets/orbits.json``.
+
+        Returns
+        -------
+        dict[str, Any]
+            ``{"mjcf_sha256": ..., "gains": {...}, "orbits": [{"v_d", "period", "x_hat"}, ...]}``.
+        """
         return {
             "mjcf_sha256": self.mjcf_sha256,
             "gains": self.gains,
@@ -88,6 +153,25 @@ class GaitTable:
 
     @classmethod
     def from_json(cls, doc: dict[str, Any]) -> GaitTable:
+        """The table of a parsed JSON document of the form :meth:`to_json` writes.
+
+        Parameters
+        ----------
+        doc
+            The document; its orbits may come in any order (they are sorted by v_d).
+
+        Returns
+        -------
+        GaitTable
+            The table.
+
+        Raises
+        ------
+        ValueError
+            Fewer than two orbits, or an x_hat that is not 13 numbers.
+        KeyError
+            A key is missing.
+        """
         rows = sorted(doc["orbits"], key=lambda r: r["v_d"])
         x_hat = np.array([r["x_hat"] for r in rows], dtype=float)
         if x_hat.ndim != 2 or x_hat.shape[1] != N_HAT or len(rows) < 2:
@@ -101,8 +185,21 @@ class GaitTable:
         )
 
     def mismatch(self, gains: Gains, sha256: str) -> str | None:
-        """Why the table does not fit these gains and the MJCF of this SHA-256 (None: it fits;
-        P_sigma is exempt)."""
+        """Why the table does not fit these gains and the MJCF of this SHA-256 (P_sigma is
+        exempt).
+
+        Parameters
+        ----------
+        gains
+            The gains of the run.
+        sha256
+            SHA-256 of the run's MJCF (:func:`mjcf_sha256`).
+
+        Returns
+        -------
+        str or None
+            The reason, or None if the table fits.
+        """
         if self.mjcf_sha256 != sha256:
             return "it was computed for another MJCF (SHA-256 differs)"
         other = [
@@ -113,11 +210,30 @@ class GaitTable:
         return f"it was computed with other gains ({', '.join(other)})" if other else None
 
     def is_fresh(self, gains: Gains | None = None, xml_path: str | Path | None = None) -> bool:
-        """Computed for this MJCF and these gains (default gains and MJCF)?"""
+        """Computed for this MJCF and these gains (default gains and MJCF)?
+
+        Parameters
+        ----------
+        gains
+            The gains (None: the default :class:`~mjhop.params.Gains`).
+        xml_path
+            The MJCF file (None: the package's).
+
+        Returns
+        -------
+        bool
+            True if :meth:`mismatch` finds no reason.
+        """
         return self.mismatch(gains or Gains(), mjcf_sha256(xml_path)) is None
 
     def write(self, path: str | Path = ORBITS_JSON) -> None:
-        """Write atomically (:func:`mjhop.files.atomic_write`)."""
+        """Write atomically (:func:`mjhop.files.atomic_write`).
+
+        Parameters
+        ----------
+        path
+            The JSON file (default :data:`ORBITS_JSON`).
+        """
         write_text(path, json.dumps(self.to_json(), indent=1) + "\n")
 
     @classmethod
@@ -127,9 +243,28 @@ class GaitTable:
         mjcf: bytes | str | Path | None = None,
         path: str | Path | None = None,
     ) -> GaitTable:
-        """The table at ``path`` (default :data:`ORBITS_JSON`) if it fits the gains (default
-        gains) and the MJCF (its bytes or file; default the package's); else
-        :class:`GaitError` naming the file and the reason."""
+        """The table at ``path`` if it fits the gains and the MJCF.
+
+        Parameters
+        ----------
+        gains
+            The gains of the run (None: the default gains).
+        mjcf
+            The run's MJCF, its bytes or file (None: the package's).
+        path
+            The table's JSON file (None: :data:`ORBITS_JSON`).
+
+        Returns
+        -------
+        GaitTable
+            The table.
+
+        Raises
+        ------
+        GaitError
+            Naming the file and the reason: it is missing, cannot be read, or does not fit
+            the gains or the MJCF.
+        """
         path = Path(path if path is not None else ORBITS_JSON)
         try:
             table = cls.from_json(json.loads(path.read_text()))
@@ -150,8 +285,25 @@ def load_gait(
     *,
     warn: bool = False,
 ) -> GaitTable | None:
-    """:meth:`GaitTable.load`, or ``None`` where it raises (with a warning giving the reason
-    if ``warn``), for callers that fall back to the standing drop."""
+    """:meth:`GaitTable.load`, or ``None`` where it raises, for callers that fall back to the
+    standing drop.
+
+    Parameters
+    ----------
+    gains
+        The gains of the run (None: the default gains).
+    mjcf
+        The run's MJCF, its bytes or file (None: the package's).
+    path
+        The table's JSON file (None: :data:`ORBITS_JSON`).
+    warn
+        Issue a warning giving the reason when there is no table.
+
+    Returns
+    -------
+    GaitTable or None
+        The table, or None if it cannot be used.
+    """
     try:
         return GaitTable.load(gains, mjcf, path)
     except GaitError as exc:
@@ -165,10 +317,35 @@ def load_gait(
 def start_state(
     start: str, v_d: float, params: HopperParams, gains: Gains, mjcf: bytes | None = None
 ) -> np.ndarray:
-    """x_hat of a run's start: ``"drop"``, the standing drop; ``"gait"``, the lift-off state
-    of the periodic gait at v_d (:meth:`GaitTable.load` for these gains and ``mjcf``, the MJCF's
-    bytes, default the package's; interpolated between its speeds); a :class:`GaitError`
-    unless the table fits and covers v_d."""
+    """x_hat of a run's start: the standing drop, or the lift-off state of the periodic gait.
+
+    Parameters
+    ----------
+    start
+        ``"drop"``, the standing drop; ``"gait"``, the lift-off state of the periodic gait at
+        v_d (:meth:`GaitTable.load` for these gains and ``mjcf``; interpolated between its
+        speeds).
+    v_d
+        Target speed (m/s), used by ``"gait"``.
+    params
+        The hopper's mechanical parameters, used by ``"drop"``.
+    gains
+        The gains of the run, which the gait table must fit.
+    mjcf
+        The MJCF's bytes (None: the package's).
+
+    Returns
+    -------
+    numpy.ndarray
+        x_hat = [q, qdot, K_v], shape (13,).
+
+    Raises
+    ------
+    GaitError
+        ``"gait"`` unless the table fits and covers v_d.
+    ValueError
+        ``start`` is neither ``"drop"`` nor ``"gait"``.
+    """
     if start == "drop":
         return standing_drop(params)
     if start != "gait":
@@ -185,7 +362,28 @@ def begin_run(
     """Reset ``sim`` for a run at v_d from ``start`` (:func:`start_state`). From the standing
     drop, at rest, v_d is ramped up from 0 (:meth:`mjhop.sim.Simulator.ramp`) unless ``ramp``
     is false; on the gait the run tracks v_d from the first stride. (v_d is set before the
-    reset, so that a K_v feed-forward takes the start state as it is.)"""
+    reset, so that a K_v feed-forward takes the start state as it is.)
+
+    Parameters
+    ----------
+    sim
+        The simulator to reset.
+    start
+        ``"drop"`` or ``"gait"`` (:data:`STARTS`).
+    v_d
+        Target speed (m/s).
+    ramp
+        From the drop, ramp v_d up from 0 (else set it at once).
+    mjcf
+        The MJCF's bytes, for the gait table's check (None: the package's).
+
+    Raises
+    ------
+    GaitError
+        ``"gait"`` unless the table fits and covers v_d.
+    ValueError
+        ``start`` is neither ``"drop"`` nor ``"gait"``.
+    """
     x_hat = start_state(start, v_d, sim.params, sim.gains, mjcf)
     if start == "drop" and ramp:
         sim.ramp(v_d, start=0.0)
@@ -203,6 +401,28 @@ def gait_start(
     :data:`SETTLE_FROM_ORBIT` more hops), otherwise by ``settle_hops`` hops from the standing
     drop (default :data:`SETTLE_HOPS` of the case, 150 for other speeds). The simulator is left
     at that lift-off.
+
+    Parameters
+    ----------
+    sim
+        The simulator, with ``v_d`` set; it is reset and run.
+    settle_hops
+        Hops from the standing drop (None: use the gait table if it fits, else
+        :data:`SETTLE_HOPS`).
+    case
+        The case name (``"A"``, ``"B"``, ``"C"``) choosing the default of ``settle_hops``.
+
+    Returns
+    -------
+    x_hat : numpy.ndarray
+        The lift-off state [q, qdot, K_v], shape (13,).
+    how : str
+        How it was obtained, for messages.
+
+    Raises
+    ------
+    mjhop.sim.SimulationError
+        The hopper fell while settling.
     """
     from mjhop.sim import SimulationError
 

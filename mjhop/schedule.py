@@ -49,7 +49,21 @@ SCHEDULE_FILE_KEYS = ("kind", "version", "units", "schedule", "note")
 @dataclass(frozen=True)
 class GainSchedule:
     """Gain sets ``gains`` at the speeds ``nodes`` (m/s, strictly increasing, at least two),
-    interpolated linearly in v_d between them (see the module docstring)."""
+    interpolated linearly in v_d between them (see the module docstring).
+
+    Attributes
+    ----------
+    nodes
+        The speeds v_0 < v_1 < ... < v_n (m/s), at least two.
+    gains
+        The gain set G_k at each node, one per node.
+
+    Raises
+    ------
+    mjhop.params.SettingError
+        Fewer than two nodes, not one gain set per node, a node that is not a finite number,
+        nodes not strictly increasing, or a gain set that is not a :class:`~mjhop.params.Gains`.
+    """
 
     nodes: tuple[float, ...]
     gains: tuple[Gains, ...]
@@ -84,7 +98,23 @@ class GainSchedule:
         return self.nodes[0], self.nodes[-1]
 
     def at(self, v_d: float) -> Gains:
-        """The gain set G(v_d); a SettingError naming v_d outside the nodes' span."""
+        """The gain set G(v_d), interpolated linearly between the nodes.
+
+        Parameters
+        ----------
+        v_d
+            Target speed (m/s).
+
+        Returns
+        -------
+        Gains
+            G(v_d); at a node, that node's gain set itself.
+
+        Raises
+        ------
+        mjhop.params.SettingError
+            Naming ``v_d`` when it lies outside the nodes' span (or is not finite).
+        """
         lo, hi = self.span
         if not (math.isfinite(v_d) and lo <= v_d <= hi):
             raise SettingError(
@@ -101,7 +131,18 @@ class GainSchedule:
         return Gains(**{n: a[n] + t * (b[n] - a[n]) for n in GAIN_NAMES})
 
     def as_doc(self, note: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        """The file form (see :func:`load_gains_file`)."""
+        """The file form (see :func:`load_gains_file`).
+
+        Parameters
+        ----------
+        note
+            Provenance stored as the file's ``note`` (None: no ``note``).
+
+        Returns
+        -------
+        dict[str, Any]
+            The version-2 ``mjhop.gains`` document.
+        """
         doc: dict[str, Any] = {
             "kind": GAINS_KIND,
             "version": SCHEDULE_VERSION,
@@ -116,7 +157,15 @@ class GainSchedule:
         return doc
 
     def write(self, path: str | Path, note: Mapping[str, Any] | None = None) -> None:
-        """Write the schedule file atomically (as :meth:`mjhop.params.Gains.write`)."""
+        """Write the schedule file atomically (as :meth:`mjhop.params.Gains.write`).
+
+        Parameters
+        ----------
+        path
+            The JSON file.
+        note
+            Provenance stored as the file's ``note`` (None: no ``note``).
+        """
         write_text(path, json.dumps(self.as_doc(note), indent=2) + "\n")
 
 
@@ -124,13 +173,45 @@ def load_gains_file(path: str | Path) -> Gains | GainSchedule:
     """A gains file of either form: version 1, one gain set (:func:`mjhop.params.load_gains`),
     or version 2, a schedule: ``{"kind": "mjhop.gains", "version": 2, "units": {NAME: UNIT},
     "schedule": {"v_d": [v_0, ...], "gains": [{NAME: VALUE}, ...]}, "note": {...}}``, one gain
-    set per node, each checked as a version-1 file's. Anything else is a
-    :class:`~mjhop.params.GainsFileError` naming the file and the bad key or value."""
+    set per node, each checked as a version-1 file's.
+
+    Parameters
+    ----------
+    path
+        The gains file.
+
+    Returns
+    -------
+    Gains or GainSchedule
+        The gain set (version 1) or the schedule (version 2).
+
+    Raises
+    ------
+    mjhop.params.GainsFileError
+        Naming the file and the bad key or value: it cannot be read, is not JSON, or is not a
+        valid gains file of either form.
+    """
     return read_gains_file(path, gains_from_doc)
 
 
 def gains_from_doc(doc: Any) -> Gains | GainSchedule:
-    """The gain set or schedule of a parsed gains file (see :func:`load_gains_file`)."""
+    """The gain set or schedule of a parsed gains file (see :func:`load_gains_file`).
+
+    Parameters
+    ----------
+    doc
+        The parsed JSON document.
+
+    Returns
+    -------
+    Gains or GainSchedule
+        The gain set (version 1) or the schedule (version 2).
+
+    Raises
+    ------
+    mjhop.params.SettingError
+        The document is not a valid gains file of either form.
+    """
     if isinstance(doc, dict) and doc.get("version") == SCHEDULE_VERSION:
         return _schedule_from_doc(doc)
     return _gains_from_doc(doc)
