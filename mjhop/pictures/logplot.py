@@ -34,13 +34,50 @@ class PlotError(ValueError):
 
 
 def check_plot_path(out: str | Path) -> Path:
-    """``out`` if it can be written as a figure (:func:`mjhop.pictures.style.check_plot_path`)."""
+    """``out`` if it can be written as a figure (:func:`mjhop.pictures.style.check_plot_path`).
+
+    Parameters
+    ----------
+    out
+        The figure's path.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    PlotError
+        Its extension is not a figure format, or its folder is missing or not writable.
+    """
     return plotstyle.check_plot_path(out, PlotError)
 
 
 def read_log(path: Path, allow_incomplete: bool = False) -> Any:
     """:func:`mjhop.runlog.read_run`, with any failure of a damaged file as one
-    :class:`ValueError` line naming the file."""
+    :class:`ValueError` line naming the file.
+
+    Parameters
+    ----------
+    path
+        The run log (``.mcap``).
+    allow_incomplete
+        Return what is readable of a truncated or aborted log instead of raising.
+
+    Returns
+    -------
+    mjhop.runlog.RunLog
+        The log.
+
+    Raises
+    ------
+    PlotError
+        The file does not exist, or reading it failed otherwise than with a LogError.
+    mjhop.runlog.LogError
+        The reader's own error: not a readable (or, without ``allow_incomplete``, complete)
+        run log.
+    """
     from mjhop.runlog import LogError, read_run
 
     if not path.is_file():
@@ -55,7 +92,21 @@ def read_log(path: Path, allow_incomplete: bool = False) -> Any:
 
 
 def stance_intervals(t: np.ndarray, phase: np.ndarray) -> list[tuple[float, float]]:
-    """(start, end) times of the runs of samples with phase == 1 (stance)."""
+    """(start, end) times of the runs of samples with phase == 1 (stance).
+
+    Parameters
+    ----------
+    t
+        The sample times (s), shape (N,).
+    phase
+        The phase of each sample (0 flight, 1 stance), shape (N,).
+
+    Returns
+    -------
+    list[tuple[float, float]]
+        One (start, end) per stance run (s); a start is the sample before the run's first
+        (the touchdown lies between the two), except at the first sample.
+    """
     stance = np.asarray(phase).astype(int) == 1
     out: list[tuple[float, float]] = []
     i, n = 0, len(stance)
@@ -73,12 +124,46 @@ def stance_intervals(t: np.ndarray, phase: np.ndarray) -> list[tuple[float, floa
 
 
 def com_height(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
-    """z_G for each row of qpos (the root body's ``subtree_com``)."""
+    """z_G for each row of qpos (the root body's ``subtree_com``).
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    qpos
+        The configurations q, shape (N, 6).
+
+    Returns
+    -------
+    numpy.ndarray
+        z_G of each row (m), shape (N,).
+    """
     return Kinematics(model).paths(qpos)[0][:, 1]
 
 
 def run_series(log: Any) -> dict[str, Any]:
-    """The arrays the plot shows, from a :class:`mjhop.runlog.RunLog`."""
+    """The arrays the plot shows, from a :class:`mjhop.runlog.RunLog`.
+
+    Parameters
+    ----------
+    log
+        The run log (its ``/hopper/state`` and ``/hopper/stride`` channels, run settings and
+        MJCF).
+
+    Returns
+    -------
+    dict[str, Any]
+        The state series (``t``, ``z_G``, ``z_A``, ``xdot_G``, ``torques``, ``phase``), the
+        ``stance`` intervals, the per-stride series (``stride_t``, ``stride_period``,
+        ``stride_speed``, ``K_v``, ``sigma``), and ``v_d``, ``case``, ``complete``.
+
+    Raises
+    ------
+    PlotError
+        The log has no ``/hopper/state`` samples, or lacks fields the plot needs.
+    mjhop.params.ModelError
+        The log's MJCF does not compile or fails the model's checks.
+    """
     state = log.channels.get("/hopper/state", {})
     needed = ("time", "q", "phase", "torques", "xdot_G")
     missing = [k for k in needed if k not in state]
@@ -118,8 +203,33 @@ def _shade(axes: Sequence[Any], intervals: list[tuple[float, float]]) -> None:
 def plot_run(
     path: str | Path, out: str | Path | None = None, allow_incomplete: bool = False
 ) -> tuple[Path, dict[str, Any]]:
-    """``mjhop plot``: read the log at ``path`` and write the time series to ``out`` (default:
-    the log's name with ``.png``). Returns the output path and the plotted arrays."""
+    """``mjhop plot``: read the log at ``path`` and write the time series to ``out``.
+
+    Parameters
+    ----------
+    path
+        The run log (``.mcap``).
+    out
+        The figure (None: the log's name with ``.png``).
+    allow_incomplete
+        Plot what is readable of a truncated or aborted log.
+
+    Returns
+    -------
+    out : pathlib.Path
+        The output path.
+    series : dict[str, Any]
+        The plotted arrays (:func:`run_series`).
+
+    Raises
+    ------
+    PlotError
+        A bad output path, a missing or damaged log, or nothing to plot.
+    mjhop.runlog.LogError
+        Not a readable (or, without ``allow_incomplete``, complete) run log.
+    mjhop.params.ModelError
+        The log's MJCF does not compile or fails the model's checks.
+    """
     src = Path(path)
     dest = check_plot_path(out if out is not None else src.with_suffix(".png"))
     log = read_log(src, allow_incomplete)

@@ -19,7 +19,13 @@ PLOT_FORMATS = (".png", ".pdf", ".svg")
 
 def pyplot() -> Any:
     """matplotlib.pyplot on the non-interactive Agg backend (imported on first use: it is slow
-    to import, and the command lines that never draw should not pay for it)."""
+    to import, and the command lines that never draw should not pay for it).
+
+    Returns
+    -------
+    module
+        The ``matplotlib.pyplot`` module.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,7 +36,13 @@ def pyplot() -> Any:
 
 @contextmanager
 def house_style() -> Iterator[None]:
-    """The common look of the project's figures."""
+    """The common look of the project's figures.
+
+    Yields
+    ------
+    None
+        Inside the block, matplotlib's rc settings are the house style's.
+    """
     style: dict[str, Any] = {
         "figure.dpi": 110,
         "savefig.dpi": 110,
@@ -51,13 +63,39 @@ def house_style() -> Iterator[None]:
 
 
 def check_plot_path(out: str | Path, error: type[Exception] = ValueError) -> Path:
-    """``out`` if its extension is one of :data:`PLOT_FORMATS` and its folder is writable; else
-    ``error`` (one line naming the path and what is allowed)."""
+    """``out`` if its extension is one of :data:`PLOT_FORMATS` and its folder is writable.
+
+    Parameters
+    ----------
+    out
+        The figure's path.
+    error
+        The exception type raised otherwise.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    Exception
+        ``error`` (one line naming the path and what is allowed): a bad extension, a missing
+        folder, or no permission to write.
+    """
     return check_output(out, PLOT_FORMATS, error, kind="figure")
 
 
 def save_figure(fig: Any, path: Path) -> None:
-    """Save a matplotlib figure atomically (an interrupted save leaves no file) and close it."""
+    """Save a matplotlib figure atomically (an interrupted save leaves no file) and close it.
+
+    Parameters
+    ----------
+    fig
+        The matplotlib figure (closed afterwards, also on failure).
+    path
+        The output file; its extension gives the format.
+    """
     try:
         with atomic_write(path) as part:
             fig.savefig(part, bbox_inches="tight", format=path.suffix.lstrip(".").lower())
