@@ -62,13 +62,39 @@ HELP_LOG = "space pause | right/left seek 1 s | up/down speed x2 /2 | backspace 
 class ViewerHandle(Protocol):
     """What :func:`run_loop` uses of ``mujoco.viewer.Handle``."""
 
-    def is_running(self) -> bool: ...
+    def is_running(self) -> bool:
+        """Whether the window is still open.
 
-    def lock(self) -> AbstractContextManager[Any]: ...
+        Returns
+        -------
+        bool
+            False once the window is closed.
+        """
+        ...
 
-    def sync(self) -> None: ...
+    def lock(self) -> AbstractContextManager[Any]:
+        """The viewer's lock, held while the model and data are changed.
 
-    def set_texts(self, texts: Any) -> None: ...
+        Returns
+        -------
+        contextlib.AbstractContextManager
+            The lock, as a context manager.
+        """
+        ...
+
+    def sync(self) -> None:
+        """Show the data's current state; write the mouse perturbation into the data."""
+        ...
+
+    def set_texts(self, texts: Any) -> None:
+        """Set the overlay texts.
+
+        Parameters
+        ----------
+        texts
+            A list of ``(font, grid position, left text, right text)``.
+        """
+        ...
 
 
 class Session(Protocol):
@@ -77,13 +103,41 @@ class Session(Protocol):
     paused: bool
     speed: float
 
-    def on_key(self, key: int) -> None: ...
+    def on_key(self, key: int) -> None:
+        """Queue a key (called on the viewer's thread).
 
-    def handle_keys(self) -> None: ...
+        Parameters
+        ----------
+        key
+            The GLFW key code.
+        """
+        ...
 
-    def advance(self, dt: float) -> None: ...
+    def handle_keys(self) -> None:
+        """Apply the queued keys (under the viewer's lock)."""
+        ...
 
-    def overlay(self) -> tuple[str, str]: ...
+    def advance(self, dt: float) -> None:
+        """Advance the session.
+
+        Parameters
+        ----------
+        dt
+            The session time to advance (s): a frame's wall time times ``speed``.
+        """
+        ...
+
+    def overlay(self) -> tuple[str, str]:
+        """The overlay's two columns: names and values.
+
+        Returns
+        -------
+        names : str
+            The left column, one line per row.
+        values : str
+            The right column, one line per row.
+        """
+        ...
 
 
 class _Keys:
@@ -122,6 +176,11 @@ class HopperSession(_Keys):
         Simulated seconds per wall second (1: real time).
     ramp
         From the drop, ramp v_d up from rest (:func:`mjhop.gait.begin_run`).
+
+    Raises
+    ------
+    mjhop.gait.GaitError
+        ``"gait"`` unless the gait table fits and covers v_d.
     """
 
     def __init__(
@@ -145,7 +204,13 @@ class HopperSession(_Keys):
         self.reset()
 
     def reset(self) -> None:
-        """Back to the start (the standing drop, the v_d ramp from rest; or the gait)."""
+        """Back to the start (the standing drop, the v_d ramp from rest; or the gait).
+
+        Raises
+        ------
+        mjhop.gait.GaitError
+            ``"gait"`` unless the gait table fits and covers v_d.
+        """
         self.sim.data.xfrc_applied[:] = 0.0
         begin_run(self.sim, self.start, self.v_start, ramp=self.ramp, mjcf=self.mjcf)
         mujoco.mj_forward(self.sim.model, self.sim.data)
@@ -172,7 +237,13 @@ class HopperSession(_Keys):
                 self.log.append("reset")
 
     def set_target(self, v: float) -> None:
-        """Ramp v_d towards ``v`` (rounded to the V_STEP grid), kept within ``speed_range``."""
+        """Ramp v_d towards ``v`` (rounded to the V_STEP grid), kept within ``speed_range``.
+
+        Parameters
+        ----------
+        v
+            The new target speed (m/s).
+        """
         lo, hi = self.speed_range
         v = min(max(round(v / V_STEP) * V_STEP, lo), hi)
         v = round(v, 10)
@@ -184,7 +255,13 @@ class HopperSession(_Keys):
         self.log.append(f"v_d -> {v:+.2f} m/s")
 
     def push(self, sign: float) -> None:
-        """The push task's largest impulse on the upper body, forwards (+) or backwards (-)."""
+        """The push task's largest impulse on the upper body, forwards (+) or backwards (-).
+
+        Parameters
+        ----------
+        sign
+            1.0 forwards, -1.0 backwards (scales the impulse ``mass * PUSH_SPEED``, N s).
+        """
         if self.stopped:
             return
         p_x = sign * self.sim.mass * PUSH_SPEED
@@ -192,7 +269,13 @@ class HopperSession(_Keys):
         self.log.append(f"push {p_x:+.1f} N s")
 
     def advance(self, dt: float) -> None:
-        """Simulate ``dt`` s (events and all); after a fall or a simulation error, nothing."""
+        """Simulate ``dt`` s (events and all); after a fall or a simulation error, nothing.
+
+        Parameters
+        ----------
+        dt
+            Simulated time to advance (s).
+        """
         if self.stopped:
             return
         sim = self.sim
@@ -213,7 +296,15 @@ class HopperSession(_Keys):
             self.stopped = f"simulation stopped: {exc}"
 
     def overlay(self) -> tuple[str, str]:
-        """The overlay's two columns: names and values."""
+        """The overlay's two columns: names and values.
+
+        Returns
+        -------
+        names : str
+            The left column, one line per row.
+        values : str
+            The right column, one line per row.
+        """
         sim = self.sim
         rows = [
             ("v_d", f"{sim.v_d:+.3f} m/s (target {self.target:+.2f})"),
@@ -242,6 +333,11 @@ class LogPlayer(_Keys):
         The state rows' times (s, increasing) and their q (N x 6).
     speed
         Playback speed (1: the log's simulated time at real time).
+
+    Raises
+    ------
+    ValueError
+        ``times`` is empty (no state messages to play).
     """
 
     def __init__(
@@ -274,6 +370,7 @@ class LogPlayer(_Keys):
         mujoco.mj_forward(self.model, self.data)
 
     def handle_keys(self) -> None:
+        """Apply the queued keys (under the viewer's lock), then show the row."""
         lo, hi = PLAY_SPEEDS
         for key in self.pending():
             if key == KEY_SPACE:
@@ -289,12 +386,23 @@ class LogPlayer(_Keys):
         self.show()
 
     def seek(self, t: float) -> None:
-        """Go to playback time ``t``, clipped to the log's span."""
+        """Go to playback time ``t``, clipped to the log's span.
+
+        Parameters
+        ----------
+        t
+            The playback time (s, on the log's clock).
+        """
         self.t = min(max(t, float(self.times[0])), float(self.times[-1]))
 
     def advance(self, dt: float) -> None:
-        """Play ``dt`` s of the log (wall time times the playback speed is passed in); at
-        the end, stay there, paused."""
+        """Play ``dt`` s of the log; at the end, stay there, paused.
+
+        Parameters
+        ----------
+        dt
+            Log time to play (s): wall time times the playback speed.
+        """
         if self.paused:
             return
         self.seek(self.t + dt)
@@ -303,6 +411,15 @@ class LogPlayer(_Keys):
         self.show()
 
     def overlay(self) -> tuple[str, str]:
+        """The overlay's two columns: names and values.
+
+        Returns
+        -------
+        names : str
+            The left column, one line per row.
+        values : str
+            The right column, one line per row.
+        """
         rows = [
             ("log time", f"{self.t:.3f} / {self.times[-1]:.3f} s"),
             ("speed", f"x{self.speed:g}" + (" PAUSED" if self.paused else "")),
@@ -314,7 +431,17 @@ class LogPlayer(_Keys):
 # ------------------------------------------------------------------------ the loop
 @dataclass
 class LoopReport:
-    """What :func:`run_loop` did: frames shown, wall time (s), session time advanced (s)."""
+    """What :func:`run_loop` did: frames shown, wall time (s), session time advanced (s).
+
+    Attributes
+    ----------
+    frames
+        Frames shown.
+    wall
+        Wall time of the loop (s).
+    advanced
+        Session time advanced (s).
+    """
 
     frames: int
     wall: float
@@ -414,7 +541,27 @@ def check_display() -> None:
 
 def launch(model: mujoco.MjModel, data: mujoco.MjData, session: Session) -> ViewerHandle:
     """MuJoCo's passive viewer on ``model``/``data``, keys to ``session``; the camera looks at
-    the hopper's plane (x-z) from the side and follows the upper body."""
+    the hopper's plane (x-z) from the side and follows the upper body.
+
+    Parameters
+    ----------
+    model
+        The model to show.
+    data
+        Its data, which the viewer shows.
+    session
+        The session the keys go to.
+
+    Returns
+    -------
+    ViewerHandle
+        The viewer's handle.
+
+    Raises
+    ------
+    NoDisplayError
+        Where no window can be opened (:func:`check_display`).
+    """
     import mujoco.viewer
 
     check_display()
@@ -431,7 +578,27 @@ def launch(model: mujoco.MjModel, data: mujoco.MjData, session: Session) -> View
 
 def view(session: Session, model: mujoco.MjModel, data: mujoco.MjData) -> LoopReport:
     """Open the window and run the loop until it is closed; the window is closed on the way
-    out (also on ctrl-C)."""
+    out (also on ctrl-C).
+
+    Parameters
+    ----------
+    session
+        A :class:`HopperSession` or a :class:`LogPlayer`.
+    model
+        The model to show.
+    data
+        The data the session advances, which the viewer shows.
+
+    Returns
+    -------
+    LoopReport
+        Frames shown, wall time and session time advanced.
+
+    Raises
+    ------
+    NoDisplayError
+        Where no window can be opened (:func:`check_display`).
+    """
     handle = launch(model, data, session)
     try:
         return run_loop(session, handle)
