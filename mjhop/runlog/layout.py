@@ -47,7 +47,19 @@ _TOKEN = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 @dataclass(frozen=True)
 class Reference:
     """A topic the layout names, with a message path into it (``()``: the topic alone)
-    and whether the path must end on a number (a plotted value)."""
+    and whether the path must end on a number (a plotted value).
+
+    Attributes
+    ----------
+    panel
+        The panel's id in the layout (``"Plot!..."``, ``"3D!..."``).
+    topic
+        The topic named.
+    path
+        The message path's steps into the topic: field names (str) and indices (int).
+    numeric
+        Whether the path must end on a number.
+    """
 
     panel: str
     topic: str
@@ -71,7 +83,18 @@ def layout_path() -> Path:
 
 
 def load_layout(path: str | Path | None = None) -> dict[str, Any]:
-    """A layout file's JSON (default: the shipped one)."""
+    """A layout file's JSON (default: the shipped one).
+
+    Parameters
+    ----------
+    path
+        The layout file (None: :func:`layout_path`).
+
+    Returns
+    -------
+    dict[str, Any]
+        The parsed layout (``configById``, ``layout``).
+    """
     return dict(json.loads(Path(path or layout_path()).read_text()))
 
 
@@ -109,7 +132,23 @@ def parse_path(text: str) -> tuple[str, tuple[str | int, ...]]:
 
 def references(layout: Mapping[str, Any]) -> Iterator[Reference]:
     """Every topic and message path the layout's panels name (3D topics, plot series, the log
-    topic, the raw-messages path)."""
+    topic, the raw-messages path).
+
+    Parameters
+    ----------
+    layout
+        A layout's JSON (:func:`load_layout`).
+
+    Yields
+    ------
+    Reference
+        One per topic or message path named, in panel order.
+
+    Raises
+    ------
+    ValueError
+        A plot series or raw-messages path is not a supported message path (:func:`parse_path`).
+    """
     for panel, config in layout["configById"].items():
         kind = panel.split("!")[0]
         if kind == "3D":
@@ -128,7 +167,18 @@ def references(layout: Mapping[str, Any]) -> Iterator[Reference]:
 
 @dataclass(frozen=True)
 class ChannelSchema:
-    """What :func:`unresolved` needs of a channel: its schema's name, encoding and data."""
+    """What :func:`unresolved` needs of a channel: its schema's name, encoding and data.
+
+    Attributes
+    ----------
+    name
+        The schema's name (e.g. ``mjhop.State``).
+    encoding
+        The schema's encoding (``"jsonschema"`` or ``"protobuf"``; others are not checked).
+    data
+        The schema's data: a JSON schema's text, or a serialized protobuf
+        ``FileDescriptorSet``.
+    """
 
     name: str
     encoding: str

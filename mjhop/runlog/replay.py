@@ -22,7 +22,17 @@ def _bits(x: Any) -> Any:
 
 @dataclass(frozen=True)
 class ReplayReport:
-    """Result of :func:`replay`: the strides logged and replayed, the differences found."""
+    """Result of :func:`replay`: the strides logged and replayed, the differences found.
+
+    Attributes
+    ----------
+    logged
+        Strides in the log.
+    replayed
+        Strides of the replay.
+    mismatches
+        One line per difference found (empty: the replay matches bit for bit).
+    """
 
     logged: int
     replayed: int
@@ -30,13 +40,33 @@ class ReplayReport:
 
     @property
     def match(self) -> bool:
+        """Whether the replay matches the log: no mismatches."""
         return not self.mismatches
 
 
 def replay(path: str | Path) -> ReplayReport:
     """Re-run a complete log from its own metadata and MJCF attachment (with
     ``Simulator.run``, the speed ramp and the torque limits as recorded) and compare every
-    stride and impact record bit for bit."""
+    stride and impact record bit for bit.
+
+    Parameters
+    ----------
+    path
+        A complete run log (``.mcap``).
+
+    Returns
+    -------
+    ReplayReport
+        The strides logged and replayed and the differences found (strides, impacts, the
+        fall, split stances, the MJCF's sha256).
+
+    Raises
+    ------
+    mjhop.runlog.LogError
+        The file is not a readable, complete run log.
+    mjhop.params.ModelError
+        The attached MJCF does not compile or fails the model's checks.
+    """
     log = read_run(path)
     run, mismatches = log.run, []
     mjcf = log.mjcf
