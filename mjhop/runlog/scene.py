@@ -19,7 +19,29 @@ _POSE_COLUMNS = (0, 1, 2, 4, 5, 6, 3)
 
 def frame_transforms(sec: Any, nsec: Any, poses: Sequence[Sequence[Any]]) -> dict[str, Any]:
     """foxglove.FrameTransforms: world -> each body of :data:`~mjhop.params.BODIES`, stamped
-    {sec, nsec}, a body's pose being [x, y, z, qx, qy, qz, qw]."""
+    {sec, nsec}, a body's pose being [x, y, z, qx, qy, qz, qw].
+
+    Parameters
+    ----------
+    sec
+        The stamp's whole seconds.
+    nsec
+        The stamp's nanoseconds.
+    poses
+        One pose [x, y, z, qx, qy, qz, qw] (m; unit quaternion) per body of
+        :data:`~mjhop.params.BODIES`, in that order.
+
+    Returns
+    -------
+    dict[str, Any]
+        The ``foxglove.FrameTransforms`` message, ready for
+        :func:`~mjhop.runlog.schema.dumps`.
+
+    Raises
+    ------
+    ValueError
+        ``poses`` does not have one pose per body.
+    """
     ts = {"sec": sec, "nsec": nsec}
     return {
         "transforms": [
@@ -55,7 +77,20 @@ def frame_messages(times: Sequence[float], poses: np.ndarray) -> list[bytes]:
     """The ``foxglove.FrameTransforms`` JSON message of each time and body poses (N, bodies, 7),
     the bytes of ``dumps(frame_transforms(*stamp(t).values(), poses[i]))``: the numbers are
     formatted by one :func:`~mjhop.runlog.schema.dumps` call, and all the frames are filled in
-    at once, a NUL after each."""
+    at once, a NUL after each.
+
+    Parameters
+    ----------
+    times
+        The simulated times (s), N of them.
+    poses
+        The body poses at each time, shape (N, bodies, 7): x, y, z, qx, qy, qz, qw.
+
+    Returns
+    -------
+    list[bytes]
+        One JSON message per time (empty if there are no times).
+    """
     if not len(times):
         return []
     numbers = dumps(np.asarray(poses, dtype=float).ravel().tolist())[1:-1].split(b",")
@@ -69,7 +104,15 @@ class FrameProbe:
     ``data``, a scratch ``MjData`` of ``model`` (default a new one; when logging, the sampler's
     probe, :attr:`mjhop.sim.Sampler.probe`), so that logging cannot perturb the simulation (the
     simulator's own derived fields are one step stale after ``mj_step2``). The numpy views are
-    made once: each attribute access builds a new one."""
+    made once: each attribute access builds a new one.
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    data
+        A scratch data of ``model`` (None: a new one).
+    """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
         self.model = model
@@ -78,7 +121,18 @@ class FrameProbe:
         self._qpos, self._xpos, self._xquat = self.data.qpos, self.data.xpos, self.data.xquat
 
     def poses(self, qpos: np.ndarray) -> np.ndarray:
-        """The body poses (N, bodies, 7: x, y, z, qx, qy, qz, qw) at each row of qpos (N, nq)."""
+        """The body poses (N, bodies, 7: x, y, z, qx, qy, qz, qw) at each row of qpos (N, nq).
+
+        Parameters
+        ----------
+        qpos
+            The configurations q, shape (N, nq).
+
+        Returns
+        -------
+        numpy.ndarray
+            The poses of the bodies of :data:`~mjhop.params.BODIES`, shape (N, bodies, 7).
+        """
         m, d = self.model, self.data
         xpos = np.empty((len(qpos), *self._xpos.shape))
         xquat = np.empty((len(qpos), *self._xquat.shape))
@@ -90,7 +144,20 @@ class FrameProbe:
         return np.concatenate((xpos, xquat), axis=2)[:, self.bodies][:, :, _POSE_COLUMNS]
 
     def messages(self, times: Sequence[float], qpos: np.ndarray) -> list[bytes]:
-        """The ``foxglove.FrameTransforms`` JSON message at each (t, q)."""
+        """The ``foxglove.FrameTransforms`` JSON message at each (t, q).
+
+        Parameters
+        ----------
+        times
+            The simulated times (s), N of them.
+        qpos
+            The configurations q at those times, shape (N, nq).
+
+        Returns
+        -------
+        list[bytes]
+            One JSON message per time (:func:`frame_messages`).
+        """
         return frame_messages(times, self.poses(qpos))
 
 
@@ -152,7 +219,18 @@ def _geom_primitives(model: mujoco.MjModel, g: int) -> dict[str, list[dict[str, 
 
 def scene(model: mujoco.MjModel) -> dict[str, Any]:
     """foxglove.SceneUpdate: one entity per body (and the world), its geoms as primitives in
-    the body's frame, shown until replaced (lifetime 0)."""
+    the body's frame, shown until replaced (lifetime 0).
+
+    Parameters
+    ----------
+    model
+        The MuJoCo model whose geoms are shown (planes, spheres, capsules, cylinders, boxes).
+
+    Returns
+    -------
+    dict[str, Any]
+        The ``foxglove.SceneUpdate`` message, stamped at time 0.
+    """
     prims: dict[int, dict[str, list[dict[str, Any]]]] = {}
     for g in range(model.ngeom):
         lists = prims.setdefault(

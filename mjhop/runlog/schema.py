@@ -47,7 +47,18 @@ class LogError(ValueError):
 
 # ---------------------------------------------------------------------------- JSON
 def json_clean(obj: Any) -> Any:
-    """``obj`` with non-finite floats replaced by None (JSON has no NaN or infinity)."""
+    """``obj`` with non-finite floats replaced by None (JSON has no NaN or infinity).
+
+    Parameters
+    ----------
+    obj
+        A value; dicts, lists and tuples are cleaned recursively (tuples become lists).
+
+    Returns
+    -------
+    Any
+        The cleaned copy (other values as they are).
+    """
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -58,12 +69,34 @@ def json_clean(obj: Any) -> Any:
 
 
 def dumps(obj: Any) -> bytes:
-    """Compact JSON, floats exact (shortest round-trip form), NaN and infinities as null."""
+    """Compact JSON, floats exact (shortest round-trip form), NaN and infinities as null.
+
+    Parameters
+    ----------
+    obj
+        A JSON-serializable value (orjson's types).
+
+    Returns
+    -------
+    bytes
+        The JSON text, UTF-8.
+    """
     return orjson.dumps(obj)
 
 
 def stamp(t: float) -> dict[str, int]:
-    """Simulated time t (s) as a Foxglove time {sec, nsec}."""
+    """Simulated time t (s) as a Foxglove time {sec, nsec}.
+
+    Parameters
+    ----------
+    t
+        Simulated time (s).
+
+    Returns
+    -------
+    dict[str, int]
+        ``{"sec": ..., "nsec": ...}``, t rounded to the nanosecond.
+    """
     sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
     return {"sec": sec, "nsec": nsec}
 
@@ -95,7 +128,13 @@ _LEN, _I64, _VARINT = 2, 1, 0  # protobuf wire types
 
 
 def state_descriptor() -> bytes:
-    """The ``FileDescriptorSet`` of ``mjhop.State`` (proto3: repeated doubles packed)."""
+    """The ``FileDescriptorSet`` of ``mjhop.State`` (proto3: repeated doubles packed).
+
+    Returns
+    -------
+    bytes
+        The serialized descriptor set: the fields of :data:`STATE_FIELDS`, then ``phase``.
+    """
     msg = descriptor_pb2.DescriptorProto(name="State")
     for number, (name, n, _) in enumerate(STATE_FIELDS, start=1):
         label = _FIELD.LABEL_REPEATED if n > 1 else _FIELD.LABEL_OPTIONAL
@@ -154,7 +193,20 @@ STATE_SIZE = STATE_DTYPE.itemsize
 def encode_states(rows: np.ndarray) -> tuple[bytes, list[int]]:
     """Sampler rows as ``mjhop.State`` messages laid end to end, each ``STATE_SIZE`` bytes
     (the doubles are the rows' own bits), and their log times (the rows' times in ns,
-    rounded half to even as ``round`` does)."""
+    rounded half to even as ``round`` does).
+
+    Parameters
+    ----------
+    rows
+        Sampler rows [time, q, qdot, ctrl, K_v, phase, x_G, xdot_G, Pi_A, E], shape (N, 22).
+
+    Returns
+    -------
+    data : bytes
+        The N messages end to end, N * ``STATE_SIZE`` bytes.
+    log_times : list[int]
+        Each row's time in ns.
+    """
     if len(rows) == 0:
         return b"", []
     a = np.asarray(rows, dtype=np.float64)
@@ -171,7 +223,24 @@ def encode_states(rows: np.ndarray) -> tuple[bytes, list[int]]:
 
 def decode_states(data: bytes) -> dict[str, np.ndarray]:
     """The columns of ``mjhop.State`` messages laid end to end (as :func:`encode_states` writes
-    them), in :data:`STATE_COLUMNS` order: float64, (N, n) for the vectors, ``phase`` int64."""
+    them), in :data:`STATE_COLUMNS` order: float64, (N, n) for the vectors, ``phase`` int64.
+
+    Parameters
+    ----------
+    data
+        The messages end to end.
+
+    Returns
+    -------
+    dict[str, numpy.ndarray]
+        Column name -> its values, one row per message.
+
+    Raises
+    ------
+    ValueError
+        The length is not a multiple of ``STATE_SIZE``, a message's fields are not the
+        schema's in order, or a phase is not 0 or 1.
+    """
     if len(data) % STATE_SIZE:
         raise ValueError(f"mjhop.State messages are {STATE_SIZE} bytes, got {len(data)} in all")
     raw = np.frombuffer(data, np.uint8).reshape(-1, STATE_SIZE)
@@ -362,7 +431,19 @@ FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
 
 @dataclass(frozen=True)
 class ChannelSpec:
-    """A channel's schema (name, encoding, data) and its message encoding."""
+    """A channel's schema (name, encoding, data) and its message encoding.
+
+    Attributes
+    ----------
+    schema_name
+        The schema's name (``mjhop.State``, ``foxglove.Log``, ...).
+    schema_encoding
+        The schema's encoding: ``"protobuf"`` or ``"jsonschema"``.
+    schema_data
+        The schema: a serialized ``FileDescriptorSet``, or a JSON schema's text.
+    message_encoding
+        The messages' encoding: ``"protobuf"`` or ``"json"``.
+    """
 
     schema_name: str
     schema_encoding: str

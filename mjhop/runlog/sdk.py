@@ -26,9 +26,21 @@ from mjhop.runlog.schema import ChannelSpec
 class SdkChannel(Protocol):
     """What a run log uses of the SDK's channel (``BaseChannel``)."""
 
-    def log(self, msg: bytes, log_time: int | None = None) -> None: ...
+    def log(self, msg: bytes, log_time: int | None = None) -> None:
+        """Log one message.
 
-    def close(self) -> None: ...
+        Parameters
+        ----------
+        msg
+            The encoded message.
+        log_time
+            Its log time (ns; None: the current time).
+        """
+        ...
+
+    def close(self) -> None:
+        """Close the channel."""
+        ...
 
 
 class SdkError(RuntimeError):
@@ -37,7 +49,27 @@ class SdkError(RuntimeError):
 
 def open_mcap(path: Path, options: MCAPWriteOptions) -> tuple[foxglove.Context, MCAPWriter]:
     """A new context and an MCAP writer on it (overwriting ``path``); checks first that
-    channels can be made on it, so that no file is opened that could not be written."""
+    channels can be made on it, so that no file is opened that could not be written.
+
+    Parameters
+    ----------
+    path
+        The MCAP file (overwritten if it exists).
+    options
+        The MCAP writer's options.
+
+    Returns
+    -------
+    context : foxglove.Context
+        The new context.
+    writer : foxglove.mcap.MCAPWriter
+        The MCAP writer on it.
+
+    Raises
+    ------
+    SdkError
+        The installed foxglove-sdk cannot make channels on a context.
+    """
     context = foxglove.Context()
     _channel_factory(context)
     writer = foxglove.open_mcap(path, allow_overwrite=True, context=context, writer_options=options)
@@ -46,7 +78,18 @@ def open_mcap(path: Path, options: MCAPWriteOptions) -> tuple[foxglove.Context, 
 
 def new_context() -> foxglove.Context:
     """A new context with no sink yet (a live run without a file); checks, as
-    :func:`open_mcap` does, that channels can be made on it."""
+    :func:`open_mcap` does, that channels can be made on it.
+
+    Returns
+    -------
+    foxglove.Context
+        The new context.
+
+    Raises
+    ------
+    SdkError
+        The installed foxglove-sdk cannot make channels on a context.
+    """
     context = foxglove.Context()
     _channel_factory(context)
     return context
@@ -90,7 +133,27 @@ def start_live(context: foxglove.Context, port: int = LIVE_PORT) -> foxglove.Web
 
 
 def create_channel(context: foxglove.Context, topic: str, spec: ChannelSpec) -> SdkChannel:
-    """A channel on ``context`` only, with ``spec``'s schema and message encoding."""
+    """A channel on ``context`` only, with ``spec``'s schema and message encoding.
+
+    Parameters
+    ----------
+    context
+        The context the channel belongs to.
+    topic
+        The channel's topic.
+    spec
+        Its schema and message encoding.
+
+    Returns
+    -------
+    SdkChannel
+        The channel.
+
+    Raises
+    ------
+    SdkError
+        The installed foxglove-sdk cannot make such a channel.
+    """
     schema = foxglove.Schema(
         name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
     )
