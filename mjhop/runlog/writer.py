@@ -35,13 +35,28 @@ COMPRESSION = MCAPCompression.Lz4
 
 class StateBatch:
     """``mjhop.State`` messages of sampler ``rows``, encoded together, published in order:
-    :meth:`publish` writes the next n, from ``next`` on."""
+    :meth:`publish` writes the next n, from ``next`` on.
+
+    Parameters
+    ----------
+    log
+        The state channel's ``log(data, log_time in ns)``.
+    rows
+        Sampler rows (time first), shape (N, 22) (:func:`~mjhop.runlog.schema.encode_states`).
+    """
 
     def __init__(self, log: Callable[[bytes, int], None], rows: np.ndarray) -> None:
         self.next, self._log = 0, log
         self._data, self._times = encode_states(rows)
 
     def publish(self, n: int) -> None:
+        """Write the next ``n`` messages, in order, at their rows' times.
+
+        Parameters
+        ----------
+        n
+            How many messages to write (fewer if fewer are left).
+        """
         start, end, size = self.next, self.next + n, STATE_SIZE
         messages = [self._data[i : i + size] for i in range(start * size, end * size, size)]
         deque(map(self._log, messages, self._times[start:end]), maxlen=0)  # no loop in Python
@@ -56,7 +71,22 @@ class LogWriter:
     With ``live_port`` the same context is also served by the SDK's WebSocket server
     (:func:`~mjhop.runlog.sdk.start_live`): the file and the live stream get the same channels,
     schemas and messages. ``path`` None: no file (a live run only; metadata and attachments,
-    which the WebSocket protocol does not carry, are dropped)."""
+    which the WebSocket protocol does not carry, are dropped).
+
+    Parameters
+    ----------
+    path
+        The MCAP file, overwritten (None: no file).
+    live_port
+        Serve the channels live on this TCP port too (None: no server; 0: a free port).
+
+    Raises
+    ------
+    OSError
+        Naming the file if it cannot be written, or if the live port cannot be bound.
+    mjhop.runlog.sdk.SdkError
+        The installed foxglove-sdk cannot make the channels.
+    """
 
     def __init__(self, path: Path | None, live_port: int | None = None) -> None:
         self.path = path
@@ -93,26 +123,86 @@ class LogWriter:
         }
 
     def message(self, topic: str, t: float, payload: dict[str, Any]) -> None:
-        """A JSON message at simulated time t."""
+        """A JSON message at simulated time t.
+
+        Parameters
+        ----------
+        topic
+            A topic of :data:`CHANNELS` with JSON messages.
+        t
+            Simulated time (s), the message's log time.
+        payload
+            The message (:func:`~mjhop.runlog.schema.dumps` encodes it).
+        """
         self.write(topic, t, dumps(payload))
 
     def write(self, topic: str, t: float, data: bytes) -> None:
-        """An encoded message at simulated time t."""
+        """An encoded message at simulated time t.
+
+        Parameters
+        ----------
+        topic
+            A topic of :data:`CHANNELS`.
+        t
+            Simulated time (s), the message's log time.
+        data
+            The message, encoded as the channel's message encoding says.
+        """
         self.publish[topic](data, round(t * 1e9))
 
     def states(self, rows: np.ndarray) -> StateBatch:
         """``mjhop.State`` messages of sampler rows (time first), encoded together, to be
-        published in order."""
+        published in order.
+
+        Parameters
+        ----------
+        rows
+            Sampler rows (time first), shape (N, 22).
+
+        Returns
+        -------
+        StateBatch
+            The encoded messages, to publish with :meth:`StateBatch.publish`.
+        """
         return StateBatch(self.publish[STATE_TOPIC], rows)
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
-        """A metadata record; the values as JSON texts."""
+        """A metadata record; the values as JSON texts (nothing without a file).
+
+        Parameters
+        ----------
+        name
+            The record's name (``mjhop.run``, ``mjhop.gains``, ...).
+        values
+            Key -> a JSON-serializable value.
+
+        Raises
+        ------
+        OSError
+            Naming the file, if the write fails (then ``failed`` is set).
+        """
         if self.writer is None:
             return
         with self._writing():
             self.writer.write_metadata(name, {k: dumps(v).decode() for k, v in values.items()})
 
     def attach(self, name: str, media_type: str, data: bytes) -> None:
+        """An attachment, at log time 0 (nothing without a file).
+
+        Parameters
+        ----------
+        name
+            The attachment's name (the MJCF's file name).
+        media_type
+            Its media type.
+        data
+            Its bytes.
+
+        Raises
+        ------
+        OSError
+            Naming the file, if the write fails (then ``failed`` is set).
+        """
         if self.writer is None:
             return
         with self._writing():
@@ -121,7 +211,13 @@ class LogWriter:
             )
 
     def flush(self) -> None:
-        """Close the open chunk and flush the file."""
+        """Close the open chunk and flush the file.
+
+        Raises
+        ------
+        OSError
+            Naming the file, if the write fails (then ``failed`` is set).
+        """
         if self.writer is None:
             return
         with self._writing():
