@@ -22,7 +22,7 @@ ROOT_BODY = 1
 class ComMotion(NamedTuple):
     """CoM position and velocity (m, m/s) and Pi_A (kg m^2/s).
 
-    Attributes
+    Parameters
     ----------
     x_G
         Horizontal position of the centre of mass G (m).
