@@ -35,7 +35,26 @@ DEFAULT_SIZE = 480
 
 
 def speed_range(target: Any, what: str) -> tuple[float, float]:
-    """(low, high) of a target speed or range, checked against SUPPORTED_SPEEDS."""
+    """(low, high) of a target speed or range, checked against SUPPORTED_SPEEDS.
+
+    Parameters
+    ----------
+    target
+        A speed (m/s) or a ``(low, high)`` range of speeds (m/s).
+    what
+        The argument's name, for the error message (e.g. ``"target_speed"``).
+
+    Returns
+    -------
+    tuple[float, float]
+        ``(low, high)`` in m/s; ``low == high`` for a single speed.
+
+    Raises
+    ------
+    ValueError
+        If ``target`` is neither a number nor a pair of numbers, is not finite, has
+        ``low > high``, or leaves the supported range ``mjhop.params.SUPPORTED_SPEEDS``.
+    """
     lo_ok, hi_ok = SUPPORTED_SPEEDS
     if isinstance(target, (int, float, np.floating, np.integer)):
         low = high = float(target)
@@ -69,7 +88,51 @@ def _non_negative(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """The validated arguments of :class:`mjhop.env.HopperEnv` (see its docstring)."""
+    """The validated arguments of :class:`mjhop.env.HopperEnv` (see its docstring).
+
+    Attributes
+    ----------
+    target_speed
+        ``(low, high)`` target speed range (m/s), sampled uniformly at every reset; ``low ==
+        high`` for a fixed target.
+    control
+        The control mode: ``"residual"``, ``"torque"`` or ``"speed"``.
+    task
+        The task: ``"track"``, ``"schedule"``, ``"push"`` or ``"terrain"``.
+    control_dt
+        Time per env step in the torque modes (s), a multiple of the model's time step.
+    xml_file
+        The MJCF model.
+    reset_noise_scale
+        ``s`` of the reset noise ``U(-s, s)`` (non-negative).
+    render_mode
+        ``None``, ``"human"``, ``"rgb_array"`` or ``"depth_array"``.
+    width
+        Frame width (pixels).
+    height
+        Frame height (pixels).
+    camera
+        ``None`` (track the CoM from the side), or an MJCF camera's name or id (-1: free).
+    gains
+        The controller's gains.
+    torque_scale
+        Torque per unit action (N m) on (th12, th23, th_r); ``None``: the mode's default.
+    normalize_action
+        In ``"speed"`` mode, whether the action box is ``Box(-1, 1)`` mapped onto the supported
+        speeds.
+    scale_observation
+        Whether the observation is scaled per entry (:mod:`mjhop.env.observation`).
+    healthy_reward
+        ``reward_survive`` of a step that does not terminate (non-negative).
+    track_weight
+        Weight of the tracking term ``reward_track`` (non-negative).
+    ctrl_cost_weight
+        Weight of the control cost ``reward_ctrl`` (non-negative).
+    exclude_current_positions_from_observation
+        Whether the observation leaves out x_A.
+    orbits_file
+        The periodic orbits the reset starts from (JSON); ``None``: the standing drop.
+    """
 
     target_speed: tuple[float, float] = SUPPORTED_SPEEDS
     control: str = "residual"
@@ -93,7 +156,29 @@ class EnvConfig:
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
-        """Check and normalise the constructor's arguments (one-line ``ValueError``s)."""
+        """Check and normalise the constructor's arguments (one-line ``ValueError``s).
+
+        Parameters
+        ----------
+        **kw
+            Every argument of :class:`mjhop.env.HopperEnv`, by name. ``target_speed``
+            ``None`` becomes the task's default range; ``gains`` may be a :class:`Gains`, a
+            mapping of overrides of the default gains, a gains file or ``None`` (the
+            defaults); paths may be strings.
+
+        Returns
+        -------
+        EnvConfig
+            The validated, normalised configuration.
+
+        Raises
+        ------
+        ValueError
+            If a value is not allowed: an unknown control mode, task or render mode, a
+            negative or non-finite weight or noise scale, a target speed outside the supported
+            range, a bad ``torque_scale``, a non-positive frame size, or ``normalize_action``
+            outside ``"speed"`` mode.
+        """
         _choice("control", kw["control"], CONTROL_MODES)
         _choice("task", kw["task"], TASKS)
         mode = kw["render_mode"]

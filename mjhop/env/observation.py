@@ -72,7 +72,17 @@ X_A_SCALE = (0.0, 1.0)
 
 @dataclass(frozen=True)
 class ObservationScale:
-    """The affine map from the raw observation to the one handed out (identity when off)."""
+    """The affine map from the raw observation to the one handed out (identity when off).
+
+    Attributes
+    ----------
+    centre
+        Per-entry centre, shape (14,) or (15,) with x_A.
+    scale
+        Per-entry scale (half-width), the same shape.
+    enabled
+        Whether the map applies (``scale_observation=True``); otherwise it is the identity.
+    """
 
     centre: np.ndarray
     scale: np.ndarray
@@ -80,12 +90,37 @@ class ObservationScale:
 
     @classmethod
     def for_layout(cls, exclude_x: bool, enabled: bool) -> ObservationScale:
+        """The scales of the table above for a layout.
+
+        Parameters
+        ----------
+        exclude_x
+            Whether the layout leaves out x_A (14 entries; otherwise 15, x_A first).
+        enabled
+            Whether the scaling is on.
+
+        Returns
+        -------
+        ObservationScale
+            The centres and scales of the layout's entries.
+        """
         rows = GAIT_SCALES if exclude_x else (X_A_SCALE, *GAIT_SCALES)
         table = np.array(rows)
         return cls(table[:, 0], table[:, 1], enabled)
 
     def apply(self, obs: np.ndarray) -> np.ndarray:
-        """The observation handed out (a new array)."""
+        """The observation handed out (a new array).
+
+        Parameters
+        ----------
+        obs
+            A raw observation, shape (14,) or (15,).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(obs - centre) / scale`` when enabled, else a float64 copy of ``obs``.
+        """
         if not self.enabled:
             return np.array(obs, dtype=np.float64)
         out: np.ndarray = (obs - self.centre) / self.scale
@@ -94,7 +129,15 @@ class ObservationScale:
 
 class Observer:
     """The raw observation of a simulator's state (:meth:`observe`), its box, and the space and
-    layout handed out (``exclude_x``: without x_A; ``scaled``: :class:`ObservationScale` on)."""
+    layout handed out.
+
+    Parameters
+    ----------
+    exclude_x
+        Whether the observation leaves out x_A (14 entries instead of 15).
+    scaled
+        Whether :class:`ObservationScale` is on.
+    """
 
     def __init__(self, exclude_x: bool, scaled: bool) -> None:
         self.exclude_x = exclude_x
@@ -119,7 +162,21 @@ class Observer:
 
     def observe(self, sim: Simulator, target: float) -> tuple[np.ndarray, bool]:
         """The raw observation, and whether it is finite and inside the box (checked on Python
-        floats: cheaper than numpy reductions on 14 numbers)."""
+        floats: cheaper than numpy reductions on 14 numbers).
+
+        Parameters
+        ----------
+        sim
+            The simulator whose state (qpos, qvel, phase, K_v) is observed.
+        target
+            The current target speed (m/s), the last entry.
+
+        Returns
+        -------
+        tuple[numpy.ndarray, bool]
+            The raw observation, shape (14,) or (15,), and whether it is finite and inside the
+            raw box.
+        """
         d, ev = sim.data, sim.ev
         q: list[float] = d.qpos.tolist()
         state = q[1:] if self.exclude_x else q
@@ -140,7 +197,21 @@ class Observer:
 
     def fault(self, obs: np.ndarray, x: float) -> Termination:
         """Why an observation that :meth:`observe` found not ok ends the episode: a non-finite
-        state (``x``: a further finiteness probe) or entries outside the box."""
+        state or entries outside the box.
+
+        Parameters
+        ----------
+        obs
+            The raw observation.
+        x
+            A further finiteness probe (the env passes x_G + xdot_G).
+
+        Returns
+        -------
+        Termination
+            ``"simulation_error"`` for a non-finite state, else ``"unhealthy"`` naming the
+            entries outside the box.
+        """
         if not (np.all(np.isfinite(obs)) and math.isfinite(x)):
             return Termination("simulation_error", "non-finite state")
         bad = np.flatnonzero((obs < self.low) | (obs > self.high))
@@ -150,5 +221,16 @@ class Observer:
         )
 
     def clip(self, obs: np.ndarray) -> np.ndarray:
-        """A terminal observation, clipped into the box."""
+        """A terminal observation, clipped into the box.
+
+        Parameters
+        ----------
+        obs
+            The raw observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``obs`` clipped into the raw box (a new array).
+        """
         return np.clip(obs, self.low, self.high)

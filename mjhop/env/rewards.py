@@ -30,14 +30,37 @@ TRACK_MARGIN = 0.2
 
 def tolerance(error: float, margin: float = TRACK_MARGIN) -> float:
     """dm_control's ``tolerance(error, bounds=(0, 0), margin, sigmoid="long_tail",
-    value_at_margin=0.5)``: 1 at zero error, 0.5 at ``margin``, > 0 everywhere."""
+    value_at_margin=0.5)``: 1 at zero error, 0.5 at ``margin``, > 0 everywhere.
+
+    Parameters
+    ----------
+    error
+        The speed error (m/s).
+    margin
+        The error at which the value is 0.5 (m/s).
+
+    Returns
+    -------
+    float
+        ``1 / ((error / margin)^2 + 1)``, in (0, 1].
+    """
     x = error / margin
     return 1.0 / (x * x + 1.0)
 
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """The weights of the three terms (validated by :class:`mjhop.env.config.EnvConfig`)."""
+    """The weights of the three terms (validated by :class:`mjhop.env.config.EnvConfig`).
+
+    Attributes
+    ----------
+    track
+        ``track_weight``: the tracking term's maximum.
+    survive
+        ``healthy_reward``: the reward of a step that does not terminate.
+    ctrl
+        ``ctrl_cost_weight``: the control cost per unit mean squared action.
+    """
 
     track: float
     survive: float
@@ -46,7 +69,24 @@ class RewardWeights:
     def terms(
         self, v: float, v_target: float, mean_sq_action: float, terminated: bool
     ) -> dict[str, float]:
-        """The reward terms of one step (``v`` NaN: no speed measure yet, no tracking reward)."""
+        """The reward terms of one step.
+
+        Parameters
+        ----------
+        v
+            The mode's speed measure (m/s); NaN: no speed measure yet, no tracking reward.
+        v_target
+            The target speed (m/s).
+        mean_sq_action
+            The mean of the squared action entries.
+        terminated
+            Whether the step terminates the episode (then tracking and survival are 0).
+
+        Returns
+        -------
+        dict[str, float]
+            ``reward_track``, ``reward_survive`` and ``reward_ctrl``.
+        """
         ctrl = -self.ctrl * mean_sq_action
         if terminated or not math.isfinite(v):
             track = 0.0
@@ -59,5 +99,11 @@ class RewardWeights:
         }
 
     def bounds(self) -> tuple[float, float]:
-        """The documented bound of every step's reward."""
+        """The documented bound of every step's reward.
+
+        Returns
+        -------
+        tuple[float, float]
+            ``(-ctrl, track + survive)``.
+        """
         return (-self.ctrl, self.track + self.survive)
