@@ -24,15 +24,40 @@ DEFAULT_CAMERA_CONFIG: dict[str, float] = {
 
 def display_available() -> bool:
     """Whether MuJoCo's viewer can open a window (on Linux it needs DISPLAY or WAYLAND_DISPLAY;
-    without one it would end the process)."""
+    without one it would end the process).
+
+    Returns
+    -------
+    bool
+        True off Linux, or on Linux when DISPLAY or WAYLAND_DISPLAY is set.
+    """
     if not sys.platform.startswith("linux"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def make_camera(model: mujoco.MjModel, camera: str | int | None) -> int | mujoco.MjvCamera:
-    """``None``: a camera tracking the CoM from the side; a name or id: an MJCF camera (-1:
-    MuJoCo's free camera)."""
+    """The camera for the renderer.
+
+    Parameters
+    ----------
+    model
+        The MuJoCo model (its cameras).
+    camera
+        ``None``: a camera tracking the CoM from the side; a name or id: an MJCF camera (-1:
+        MuJoCo's free camera).
+
+    Returns
+    -------
+    int | mujoco.MjvCamera
+        The camera id, or for ``None`` a tracking :class:`mujoco.MjvCamera` set from
+        :data:`DEFAULT_CAMERA_CONFIG`.
+
+    Raises
+    ------
+    ValueError
+        If the name is not a camera of the MJCF, or the id is outside -1 .. ncam - 1.
+    """
     if camera is None:
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
@@ -53,7 +78,26 @@ def make_camera(model: mujoco.MjModel, camera: str | int | None) -> int | mujoco
 
 
 class View:
-    """The env's renderer and viewer, created on first use."""
+    """The env's renderer and viewer, created on first use.
+
+    Parameters
+    ----------
+    sim
+        The simulator whose model and data are drawn.
+    width
+        Frame width (pixels).
+    height
+        Frame height (pixels).
+    camera
+        The camera, as for :func:`make_camera`.
+    dt
+        The env step (s): ``"human"`` frames are paced to one per ``dt`` of wall time.
+
+    Raises
+    ------
+    ValueError
+        If ``camera`` names no camera of the MJCF (:func:`make_camera`).
+    """
 
     def __init__(
         self, sim: Simulator, width: int, height: int, camera: str | int | None, dt: float
@@ -73,7 +117,19 @@ class View:
         return self._renderer
 
     def render(self, mode: str) -> np.ndarray | None:
-        """A frame in ``mode`` (``None`` in ``"human"``)."""
+        """A frame in ``mode`` (``None`` in ``"human"``).
+
+        Parameters
+        ----------
+        mode
+            ``"rgb_array"``, ``"depth_array"`` or ``"human"`` (sync the passive viewer).
+
+        Returns
+        -------
+        numpy.ndarray | None
+            (height, width, 3) uint8 for ``"rgb_array"``, (height, width) float32 depth (m)
+            for ``"depth_array"``, ``None`` for ``"human"``.
+        """
         if mode == "human":
             self._human()
             return None
@@ -87,6 +143,13 @@ class View:
         return frame
 
     def segmentation(self) -> np.ndarray:
+        """A segmentation frame of the current state.
+
+        Returns
+        -------
+        numpy.ndarray
+            (height, width, 2) int32: per pixel the object id and type (mjtObj), -1 if none.
+        """
         r = self._offscreen()
         r.enable_segmentation_rendering()
         frame: np.ndarray = r.render()
@@ -105,6 +168,7 @@ class View:
         self._last_frame_wall = time.perf_counter()
 
     def close(self) -> None:
+        """Close the renderer and the viewer, if open; safe to call twice."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

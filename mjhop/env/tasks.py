@@ -49,7 +49,13 @@ def _within(rng: np.random.Generator, centre: float, step: float, lo: float, hi:
 
 class Task:
     """``track``, and the hooks the other tasks override. ``next_time`` is the simulated time
-    (s) of the next timed disturbance (inf: none)."""
+    (s) of the next timed disturbance (inf: none).
+
+    Parameters
+    ----------
+    target_range
+        The ``(low, high)`` target speed range (m/s), ``target_speed`` of the config.
+    """
 
     name = "track"
 
@@ -58,43 +64,142 @@ class Task:
         self.next_time = math.inf
 
     def reset(self, rng: np.random.Generator, sim: Simulator) -> None:
-        """Start an episode; called before the simulator's reset (episodes start at t = 0)."""
+        """Start an episode; called before the simulator's reset (episodes start at t = 0).
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator.
+        """
 
     def on_liftoff(self, rng: np.random.Generator, sim: Simulator, target: float) -> float:
-        """The target after a lift-off."""
+        """The target after a lift-off.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator, at the lift-off.
+        target
+            The current target speed (m/s).
+
+        Returns
+        -------
+        float
+            The target speed for the next stride (m/s); here ``target`` unchanged.
+        """
         return target
 
     def fire(self, rng: np.random.Generator, sim: Simulator) -> None:
-        """The timed disturbance due at ``next_time``; schedules the next one."""
+        """The timed disturbance due at ``next_time``; schedules the next one.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator, paused at ``next_time``.
+        """
 
 
 class Schedule(Task):
+    """``schedule``: the target moves at some lift-offs (see the module docstring)."""
+
     name = "schedule"
 
     def on_liftoff(self, rng: np.random.Generator, sim: Simulator, target: float) -> float:
+        """The target after a lift-off: with probability :data:`SWITCH_PROBABILITY` a new one.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator, at the lift-off.
+        target
+            The current target speed (m/s).
+
+        Returns
+        -------
+        float
+            ``target``, or a speed drawn uniformly within :data:`MAX_TARGET_STEP` of it inside
+            the target range (m/s).
+        """
         if rng.uniform() >= SWITCH_PROBABILITY:
             return target
         return _within(rng, target, MAX_TARGET_STEP, *self.target_range)
 
 
 class Push(Task):
+    """``push``: horizontal impulses on the upper body at exponential intervals."""
+
     name = "push"
 
     def reset(self, rng: np.random.Generator, sim: Simulator) -> None:
+        """Schedule the first push: :data:`PUSH_DELAY` plus an exponential interval.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator.
+        """
         self.next_time = PUSH_DELAY + float(rng.exponential(PUSH_INTERVAL))
 
     def fire(self, rng: np.random.Generator, sim: Simulator) -> None:
+        """Push: a CoM speed change ``U(-PUSH_SPEED, PUSH_SPEED)``; schedule the next push.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator, paused at ``next_time``; the impulse (the speed change times its
+            mass) is applied to it.
+        """
         sim.apply_impulse(sim.mass * float(rng.uniform(-PUSH_SPEED, PUSH_SPEED)))
         self.next_time = sim.time + float(rng.exponential(PUSH_INTERVAL))
 
 
 class Terrain(Task):
+    """``terrain``: ground steps under the next touchdown at some lift-offs (blind)."""
+
     name = "terrain"
 
     def reset(self, rng: np.random.Generator, sim: Simulator) -> None:
+        """Level the ground: ``sim.ground_height = 0``.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator.
+        """
         sim.ground_height = 0.0
 
     def on_liftoff(self, rng: np.random.Generator, sim: Simulator, target: float) -> float:
+        """With probability :data:`STEP_PROBABILITY`, step the ground under the next touchdown.
+
+        Parameters
+        ----------
+        rng
+            The env's ``np_random``.
+        sim
+            The simulator, at the lift-off; its ``ground_height`` moves by up to
+            :data:`GROUND_STEP`, inside :data:`GROUND_RANGE`.
+        target
+            The current target speed (m/s).
+
+        Returns
+        -------
+        float
+            ``target`` unchanged.
+        """
         if rng.uniform() < STEP_PROBABILITY:
             sim.ground_height = _within(rng, sim.ground_height, GROUND_STEP, *GROUND_RANGE)
         return target

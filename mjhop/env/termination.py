@@ -48,8 +48,22 @@ MAX_STRIDE_GAP = 0.56
 
 @dataclass(frozen=True)
 class Termination:
-    """Why an episode ended: ``kind`` in :data:`TERMINATIONS`, a one-line ``detail``, and the
-    simulator's fall kind for a fall."""
+    """Why an episode ended.
+
+    Attributes
+    ----------
+    kind
+        One of :data:`TERMINATIONS`.
+    detail
+        A one-line description.
+    fall_kind
+        For a fall, the simulator's fall kind (:data:`mjhop.sim.FALL_KINDS`); else ``None``.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is not in :data:`TERMINATIONS`.
+    """
 
     kind: str
     detail: str
@@ -61,14 +75,39 @@ class Termination:
 
     @classmethod
     def fall(cls, fall: Fall) -> Termination:
+        """The termination of a fall of the simulator.
+
+        Parameters
+        ----------
+        fall
+            The simulator's fall.
+
+        Returns
+        -------
+        Termination
+            Kind ``"fall"``, with the fall's kind, reason and time.
+        """
         return cls("fall", f"{fall.kind}: {fall.reason} at t={fall.time:.4f} s", fall.kind)
 
     @classmethod
     def no_liftoff(cls) -> Termination:
+        """The termination of a ``"speed"``-mode step without a lift-off.
+
+        Returns
+        -------
+        Termination
+            Kind ``"no_liftoff"``.
+        """
         return cls("no_liftoff", f"no lift-off within {MAX_STRIDE_TIME} s")
 
     def info(self) -> dict[str, str]:
-        """The ``info`` entries of a terminal step."""
+        """The ``info`` entries of a terminal step.
+
+        Returns
+        -------
+        dict[str, str]
+            ``termination``, ``termination_detail`` and, for a fall, ``fall_kind``.
+        """
         out = {"termination": self.kind, "termination_detail": self.detail}
         if self.fall_kind is not None:
             out["fall_kind"] = self.fall_kind
@@ -77,7 +116,21 @@ class Termination:
 
 @dataclass(frozen=True)
 class Posture:
-    """The quantities the healthy ranges bound, at one state (heights above the ground)."""
+    """The quantities the healthy ranges bound, at one state (heights above the ground).
+
+    Attributes
+    ----------
+    joint_rates
+        The hinge rates of th1, th12, th23 and th_r (rad/s).
+    hip_height
+        The height of the hip D (m).
+    com_height
+        The CoM height z_G (m).
+    thigh_attitude
+        The thigh's attitude th1 + th12 + th23 from the horizontal (rad).
+    stride_gap
+        The time since the last lift-off, or the reset (s).
+    """
 
     joint_rates: tuple[float, float, float, float]
     hip_height: float
@@ -87,7 +140,18 @@ class Posture:
 
 
 def unhealthy(p: Posture) -> Termination | None:
-    """``"unhealthy"`` naming the first range the posture leaves, else None."""
+    """``"unhealthy"`` naming the first range the posture leaves, else None.
+
+    Parameters
+    ----------
+    p
+        The posture of the current state.
+
+    Returns
+    -------
+    Termination | None
+        An ``"unhealthy"`` termination, or ``None`` if every quantity is in its healthy range.
+    """
     rate = max(abs(r) for r in p.joint_rates)
     if rate > MAX_JOINT_RATE:
         return _out(f"hinge rate {rate:.1f} rad/s above {MAX_JOINT_RATE}")
