@@ -38,7 +38,63 @@ __all__ = ["SPEED_ACTION_BOUND", "HopperEnv"]
 
 class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     """The hopper of the paper as a Gymnasium environment; see :mod:`mjhop.env` for the
-    observation layout, the action scaling, the tasks, the reward terms and the episode end."""
+    observation layout, the action scaling, the tasks, the reward terms and the episode end.
+
+    Parameters
+    ----------
+    target_speed
+        The target speed (m/s), or a ``(low, high)`` range sampled uniformly at every reset;
+        ``None``: the whole supported range (``schedule``:
+        :data:`mjhop.env.tasks.SCHEDULE_RANGE`).
+    control
+        The control mode: ``"residual"``, ``"torque"`` or ``"speed"``.
+    task
+        The task: ``"track"``, ``"schedule"``, ``"push"`` or ``"terrain"``.
+    control_dt
+        Time per env step in the torque modes (s), a multiple of the model's time step.
+    xml_file
+        The MJCF model; ``None``: the package's model.
+    reset_noise_scale
+        ``s`` of the reset noise ``U(-s, s)`` on the angles and velocities.
+    render_mode
+        ``None``, ``"human"``, ``"rgb_array"`` or ``"depth_array"``.
+    width
+        Frame width (pixels).
+    height
+        Frame height (pixels).
+    camera
+        ``None``: track the CoM from the side; a name or id: an MJCF camera (-1: free).
+    gains
+        The controller's gains: a :class:`mjhop.params.Gains`, a mapping of overrides of the
+        default gains, a gains file, or ``None`` (the defaults).
+    torque_scale
+        Torque per unit action (N m) on (th12, th23, th_r), one number or three; ``None``: the
+        mode's default (residual: :data:`RESIDUAL_TORQUE_SCALE`, torque: the motors' limits).
+    normalize_action
+        ``"speed"`` mode only: the action box is ``Box(-1, 1)``, mapped onto the supported
+        speeds.
+    scale_observation
+        Whether every observation entry is scaled (:mod:`mjhop.env.observation`).
+    healthy_reward
+        ``reward_survive`` of a step that does not terminate.
+    track_weight
+        Weight of the tracking term ``reward_track``.
+    ctrl_cost_weight
+        Weight of the control cost ``reward_ctrl``.
+    exclude_current_positions_from_observation
+        Whether the observation leaves out x_A.
+    orbits_file
+        The periodic orbits the reset starts from (JSON); ``None`` or a missing file: the
+        standing drop.
+
+    Raises
+    ------
+    ValueError
+        If an argument is not allowed (:meth:`EnvConfig.from_kwargs`, with the message naming
+        the value and what is allowed).
+    RuntimeError
+        If ``render_mode="human"`` and no display is available.
+    """
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 100.0}
     action_space: spaces.Box
@@ -114,7 +170,28 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode near the gait for the target (see :mod:`mjhop.env`)."""
+        """Start an episode near the gait for the target (see :mod:`mjhop.env`).
+
+        Parameters
+        ----------
+        seed
+            Seed of the env's ``np_random`` (Gymnasium's convention).
+        options
+            ``{"target_speed": v}`` sets the target (a speed or a ``(low, high)`` range, m/s)
+            for this episode.
+
+        Returns
+        -------
+        tuple[numpy.ndarray, dict[str, Any]]
+            The first observation and the ``info`` (with ``reset_from``: ``"gait"`` or
+            ``"standing_drop"``).
+
+        Raises
+        ------
+        ValueError
+            If ``options`` has a key other than ``target_speed``, or the target speed is
+            outside the supported range.
+        """
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"target_speed"})
@@ -168,7 +245,26 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
 
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Advance one env step (``control_dt``, or one stride in ``"speed"`` mode)."""
+        """Advance one env step (``control_dt``, or one stride in ``"speed"`` mode).
+
+        Parameters
+        ----------
+        action
+            The action, in the action space (see :mod:`mjhop.env`).
+
+        Returns
+        -------
+        tuple[numpy.ndarray, SupportsFloat, bool, bool, dict[str, Any]]
+            Gymnasium's ``(observation, reward, terminated, truncated, info)``; ``truncated``
+            is always False (the ``TimeLimit`` wrapper truncates). After termination, without
+            a reset: the last observation, reward 0 and ``terminated`` True, with a warning.
+
+        Raises
+        ------
+        ValueError
+            If the action has the wrong shape, a non-finite entry or an entry outside the
+            action space (nothing is clipped).
+        """
         a = self.mode.check(action)
         if self._done is not None:
             logger.warn(
@@ -313,14 +409,28 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:
-        """A frame in ``render_mode`` (see :mod:`mjhop.env`); ``None`` in ``"human"``."""
+        """A frame in ``render_mode`` (see :mod:`mjhop.env`); ``None`` in ``"human"``.
+
+        Returns
+        -------
+        numpy.ndarray | None
+            (height, width, 3) uint8 for ``"rgb_array"``, (height, width) float32 (m) for
+            ``"depth_array"``; ``None`` for ``"human"`` or without a ``render_mode`` (with a
+            warning).
+        """
         if self.render_mode is None:
             logger.warn("render() called without a render_mode; pass render_mode= to make()")
             return None
         return self._view.render(self.render_mode)
 
     def render_segmentation(self) -> np.ndarray:
-        """(height, width, 2) int32: per pixel the object id and type (mjtObj), -1 if none."""
+        """(height, width, 2) int32: per pixel the object id and type (mjtObj), -1 if none.
+
+        Returns
+        -------
+        numpy.ndarray
+            The segmentation frame of the current state.
+        """
         return self._view.segmentation()
 
     def close(self) -> None:
