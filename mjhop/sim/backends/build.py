@@ -69,7 +69,21 @@ def _build(target: Path) -> None:
 
 @cache
 def load() -> ctypes.CDLL | None:
-    """The compiled core, building it if needed; ``None`` if it cannot be built here."""
+    """The compiled core, building it if needed; ``None`` if it cannot be built here.
+
+    Returns
+    -------
+    ctypes.CDLL | None
+        The loaded library with its functions' signatures set; ``None`` with
+        ``MJHOP_BACKEND=python``, without a C compiler or ``libmujoco``, or when the build
+        fails (with a warning).
+
+    Raises
+    ------
+    ImportError
+        If the loaded core's struct sizes differ from ctypes' (:func:`layout.check
+        <mjhop.sim.backends.layout.check>`).
+    """
     if os.environ.get("MJHOP_BACKEND") == "python":
         return None
     text = SOURCE.read_bytes() + layout.header().encode() + mujoco.__version__.encode()

@@ -30,8 +30,26 @@ if TYPE_CHECKING:
 @dataclass
 class Workspace:
     """What a core steps on: MuJoCo's model and data, the constants and the event state, the
-    two saved pre-step states ``bufs`` (``ev.flip`` picks the current one) and the slip ring
-    (times, slips)."""
+    two saved pre-step states and the slip ring.
+
+    Attributes
+    ----------
+    model
+        The MuJoCo model.
+    data
+        The MuJoCo data.
+    const
+        The simulator's constants (gains, geometry, event thresholds, ids).
+    ev
+        The per-step event state.
+    bufs
+        The two saved pre-step states, shape (2, state size of ``STATE_SPEC``); ``ev.flip``
+        picks the current one.
+    ring
+        The slip ring, shape (2, ``const.ring_cap``): times (s) and slips (m).
+    gains
+        The controller's gains (eqs. 11-22).
+    """
 
     model: mujoco.MjModel
     data: mujoco.MjData
@@ -47,11 +65,33 @@ class Core(Protocol):
 
     def advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:
         """Step until ``time >= t_stop``, ``max_steps`` steps or an event (with a sampler:
-        sampling on its grid, and stopping when it is full)."""
+        sampling on its grid, and stopping when it is full).
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+        max_steps
+            The most MuJoCo steps to take.
+        sampler
+            The state sampler, or ``None`` for no sampling.
+
+        Returns
+        -------
+        Code
+            The event stopped at, or ``Code.RUNNING`` (``Code.HEALTH`` for a look at a fall
+            or an instability).
+        """
         ...
 
     def sample_due(self, sampler: Sampler) -> None:
-        """Let the sampler take the current state if it is due."""
+        """Let the sampler take the current state if it is due.
+
+        Parameters
+        ----------
+        sampler
+            The state sampler.
+        """
         ...
 
     def controlled_step(self) -> None:
@@ -63,16 +103,36 @@ class Core(Protocol):
         ...
 
     def force_here(self) -> float:
-        """The eq. (9) force at the current state with the stance torques there."""
+        """The eq. (9) force at the current state with the stance torques there.
+
+        Returns
+        -------
+        float
+            The normal force (N).
+        """
         ...
 
     def rigid_normal_force(self) -> float:
-        """The eq. (9) force at the state of the last ``mj_fwdAcceleration``."""
+        """The eq. (9) force at the state of the last ``mj_fwdAcceleration``.
+
+        Returns
+        -------
+        float
+            The normal force (N).
+        """
         ...
 
 
 class CCore:
-    """The compiled core (``lib`` from :func:`mjhop.sim.backends.build.load`) on a workspace."""
+    """The compiled core on a workspace.
+
+    Parameters
+    ----------
+    lib
+        The compiled core, from :func:`mjhop.sim.backends.build.load`.
+    ws
+        The workspace it steps on (kept alive by the core).
+    """
 
     def __init__(self, lib: ctypes.CDLL, ws: Workspace) -> None:
         self._lib = lib
@@ -91,20 +151,59 @@ class CCore:
         self._ws = ws  # keeps the arrays the pointers point into alive
 
     def advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:
+        """``hop_advance``: see :meth:`Core.advance`.
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+        max_steps
+            The most MuJoCo steps to take.
+        sampler
+            The state sampler, or ``None`` for no sampling.
+
+        Returns
+        -------
+        Code
+            The event stopped at, or ``Code.RUNNING``.
+        """
         g = None if sampler is None else sampler.address
         return Code(self._lib.hop_advance(*self._args, *self._arrays, t_stop, max_steps, g))
 
     def sample_due(self, sampler: Sampler) -> None:
+        """``hop_sample_due``: see :meth:`Core.sample_due`.
+
+        Parameters
+        ----------
+        sampler
+            The state sampler.
+        """
         self._lib.hop_sample_due(sampler.address)
 
     def controlled_step(self) -> None:
+        """``hop_controlled_step``: mj_step1, the law of the current phase, mj_step2."""
         self._lib.hop_controlled_step(*self._args)
 
     def torques(self) -> None:
+        """``hop_torques``: set the controls to the law of the current phase."""
         self._lib.hop_torques(*self._args)
 
     def force_here(self) -> float:
+        """``hop_force_here``: see :meth:`Core.force_here`.
+
+        Returns
+        -------
+        float
+            The normal force (N).
+        """
         return float(self._lib.hop_force_here(*self._args))
 
     def rigid_normal_force(self) -> float:
+        """``hop_rigid_normal_force``: see :meth:`Core.rigid_normal_force`.
+
+        Returns
+        -------
+        float
+            The normal force (N).
+        """
         return float(self._lib.hop_rigid_normal_force(*self._args[:2]))
