@@ -31,7 +31,18 @@ if TYPE_CHECKING:
 
 
 def flagged(d: mujoco.MjData) -> bool:
-    """MuJoCo set a warning, or the state is not finite."""
+    """MuJoCo set a warning, or the state is not finite.
+
+    Parameters
+    ----------
+    d
+        The MuJoCo data.
+
+    Returns
+    -------
+    bool
+        True if a warning is set or qpos or qvel has a non-finite entry.
+    """
     return bool(
         d.warning.number.any() or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
     )
@@ -39,14 +50,33 @@ def flagged(d: mujoco.MjData) -> bool:
 
 def applied_torques(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
     """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
-    limits, as MuJoCo clamps them."""
+    limits, as MuJoCo clamps them.
+
+    Parameters
+    ----------
+    m
+        The MuJoCo model (the actuators' control ranges).
+    d
+        The MuJoCo data (the controls).
+
+    Returns
+    -------
+    numpy.ndarray
+        The applied torques (N m), shape (3,).
+    """
     u = d.ctrl
     lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
     return np.where(m.actuator_ctrllimited != 0, np.minimum(np.maximum(u, lo), hi), u)
 
 
 class PyCore:
-    """The per-step loop in Python on a workspace (see :class:`~mjhop.sim.backends.core.Core`)."""
+    """The per-step loop in Python on a workspace (see :class:`~mjhop.sim.backends.core.Core`).
+
+    Parameters
+    ----------
+    ws
+        The workspace it steps on.
+    """
 
     def __init__(self, ws: Workspace) -> None:
         self.ws = ws
@@ -54,8 +84,14 @@ class PyCore:
     # ---- the law
     def torques(self, cm: ComMotion | None = None) -> None:
         """The law of the current phase at the current state (after ``mj_step1``), plus the
-        extra torques: eqs. (11)-(14) in flight, (15)-(17) in stance. ``cm``: the CoM motion
-        at this state, if the caller has it (the flight step does)."""
+        extra torques: eqs. (11)-(14) in flight, (15)-(17) in stance.
+
+        Parameters
+        ----------
+        cm
+            The CoM motion at this state, if the caller has it (the flight step does); then
+            the phase must be flight.
+        """
         ws = self.ws
         ev, d = ws.ev, ws.data
         if not ws.const.law_enabled:
@@ -71,6 +107,7 @@ class PyCore:
         ctrl[0], ctrl[1], ctrl[2] = law[0] + extra[0], law[1] + extra[1], law[2] + extra[2]
 
     def controlled_step(self) -> None:
+        """mj_step1, the law of the current phase (:meth:`torques`), mj_step2."""
         m, d = self.ws.model, self.ws.data
         mujoco.mj_step1(m, d)
         self.torques()
@@ -78,7 +115,13 @@ class PyCore:
 
     def rigid_normal_force(self) -> float:
         """-lambda_z of eq. (9) at the state of the last ``mj_fwdAcceleration``: with the
-        constraint Jacobian G = [I_2 0], lambda = (G H^-1 G^T)^-1 G qacc_smooth."""
+        constraint Jacobian G = [I_2 0], lambda = (G H^-1 G^T)^-1 G qacc_smooth.
+
+        Returns
+        -------
+        float
+            The normal force -lambda_z (N).
+        """
         m, d = self.ws.model, self.ws.data
         y = np.zeros((2, m.nv))
         y[0, 0] = y[1, 1] = 1.0
@@ -89,6 +132,14 @@ class PyCore:
         return -float((-A10 * d.qacc_smooth[0] + A00 * d.qacc_smooth[1]) / det)
 
     def force_here(self) -> float:
+        """The eq. (9) force at the current state with the stance torques there (mj_step1, the
+        law, ``mj_fwdActuation``, ``mj_fwdAcceleration``; the state is not advanced).
+
+        Returns
+        -------
+        float
+            The normal force -lambda_z (N).
+        """
         m, d = self.ws.model, self.ws.data
         mujoco.mj_step1(m, d)
         self.torques()
@@ -98,6 +149,23 @@ class PyCore:
 
     # ---- the stepping loop
     def advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:
+        """Step until ``time >= t_stop``, ``max_steps`` steps or an event (see
+        :meth:`~mjhop.sim.backends.core.Core.advance`); a pending sample row is completed.
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+        max_steps
+            The most MuJoCo steps to take.
+        sampler
+            The state sampler, or ``None`` for no sampling.
+
+        Returns
+        -------
+        Code
+            The event stopped at, or ``Code.RUNNING``.
+        """
         code = self._advance(t_stop, max_steps, sampler)
         if sampler is not None and sampler.grid.pending:
             self._derive_on_probe(sampler)
@@ -141,6 +209,21 @@ class PyCore:
         return Code.HEALTH if flagged(d) else Code.RUNNING  # see the end of advance in _core.c
 
     def flight_step(self, sp: Sampler | None) -> Code:
+        """One flight step: the flight law, the apex trackers, touchdown arming (once the toe is
+        above the ground and the CoM descends; armed, the pre-step state is saved) and the
+        touchdown test.
+
+        Parameters
+        ----------
+        sp
+            The state sampler, or ``None`` for no sampling.
+
+        Returns
+        -------
+        Code
+            ``Code.TOUCHDOWN`` if armed and the toe is below the ground height, else
+            ``Code.RUNNING``.
+        """
         ws = self.ws
         m, d, ev, h = ws.model, ws.data, ws.ev, ws.const.ground
         cur = ws.bufs[ev.flip]
@@ -163,6 +246,20 @@ class PyCore:
         return Code.TOUCHDOWN if ev.armed and d.qpos[1] < h else Code.RUNNING
 
     def stance_step(self, sp: Sampler | None) -> Code:
+        """One stance step: the stance law, the lift-off test on the eq. (9) force (after the
+        lift-off guard), the stance trackers and the tests for a lost or split contact.
+
+        Parameters
+        ----------
+        sp
+            The state sampler, or ``None`` for no sampling.
+
+        Returns
+        -------
+        Code
+            ``Code.LIFTOFF`` (or ``Code.LIFTOFF_HERE`` if the caller has just changed the
+            torques or the state), ``Code.AIRBORNE``, ``Code.SPLIT`` or ``Code.RUNNING``.
+        """
         ws = self.ws
         m, d, ev = ws.model, ws.data, ws.ev
         guarded = d.time - ev.t_touchdown < LIFTOFF_GUARD
@@ -219,7 +316,14 @@ class PyCore:
 
     def liftoff_ahead(self) -> bool:
         """liftoff_ahead of _core.c: is the current state already past a lift-off? (The next
-        stance step's own test, made before the state is handed out; see there.)"""
+        stance step's own test, made before the state is handed out; see there.)
+
+        Returns
+        -------
+        bool
+            True if in stance, past the lift-off guard, and the eq. (9) force here is not
+            positive (then the saved buffer flips and the step is counted).
+        """
         ws = self.ws
         m, d, ev = ws.model, ws.data, ws.ev
         if not ev.phase or d.time - ev.t_touchdown < LIFTOFF_GUARD:
@@ -234,7 +338,14 @@ class PyCore:
         return True
 
     def unhealthy(self) -> bool:
-        """Does the periodic check (instability, fall, runaway joint) need a look?"""
+        """Does the periodic check (instability, fall, runaway joint) need a look?
+
+        Returns
+        -------
+        bool
+            True if :func:`flagged`, a hinge rate exceeds ``OMEGA_MAX``, a site B, C or D is
+            below the ground, or the hip D is less than ``HIP_MIN_HEIGHT`` above it.
+        """
         d, c = self.ws.data, self.ws.const
         if flagged(d):
             return True
@@ -245,7 +356,13 @@ class PyCore:
 
     # ---- the sampler (see hop_sampler in _core.c: a row is pending until the next step)
     def sample_due(self, sp: Sampler) -> None:
-        """hop_sample_due of _core.c: a complete row, if due."""
+        """hop_sample_due of _core.c: a complete row, if due.
+
+        Parameters
+        ----------
+        sp
+            The state sampler.
+        """
         if self.ws.data.time < sp.grid.due or sp.grid.n_rows >= sp.grid.cap:
             return
         self._take_row(sp)
@@ -295,7 +412,15 @@ class PyCore:
 
     @staticmethod
     def retract_row_at(sp: Sampler, t: float) -> None:
-        """retract_row_at of _core.c: take back a row taken at t, past the lift-off just seen."""
+        """retract_row_at of _core.c: take back a row taken at t, past the lift-off just seen.
+
+        Parameters
+        ----------
+        sp
+            The state sampler.
+        t
+            The time (s) of the row to take back; a last row at another time stays.
+        """
         g = sp.grid
         if g.n_rows == 0 or sp.rows[g.n_rows - 1, 0] != t:
             return
