@@ -32,7 +32,23 @@ from mjhop.sim.settings import SimSettings
 
 @dataclass
 class RunState:
-    """Stride-level state kept in Python: the previous lift-off (eq. 18), counters, the fall."""
+    """Stride-level state kept in Python: the previous lift-off (eq. 18), counters, the fall.
+
+    Attributes
+    ----------
+    t_prev_liftoff
+        Time of the previous lift-off, or of the run's start (s).
+    x_G_prev_liftoff
+        x_G at the previous lift-off (m), the reference of sigma (eq. 18).
+    n_strides
+        Strides closed since the run's start.
+    fall
+        The recorded fall, or ``None``.
+    fall_reported
+        Whether the fall has been returned as ``Event.FALL``.
+    n_short
+        Strides in a row shorter than ``MIN_PERIOD``.
+    """
 
     t_prev_liftoff: float = 0.0
     x_G_prev_liftoff: float = 0.0
@@ -45,11 +61,24 @@ class RunState:
 
 
 class Landing:
-    """The event landing of one simulator, on its ``workspace`` with its ``core`` (steps of
-    length up to ``dt``): lands the events the core stops at, closes the strides with the K_v
-    update at the v_d and gains of ``settings`` (whose ramp then takes its step), and records a
-    fall in :attr:`run_state` (the text of a MuJoCo instability from ``warnings``, the list
-    the simulator's steps collect MuJoCo's warnings in)."""
+    """The event landing of one simulator: lands the events the core stops at, closes the
+    strides with the K_v update, and records a fall in :attr:`run_state`.
+
+    Parameters
+    ----------
+    workspace
+        The simulator's workspace.
+    core
+        The simulator's stepping core.
+    dt
+        The model's time step (s): the longest step, which a shortened step is cut from.
+    settings
+        The simulator's settings: the v_d and gains of the K_v update (whose ramp then takes
+        its step).
+    warnings
+        The list the simulator's steps collect MuJoCo's warnings in; the last one is the text
+        of a MuJoCo instability.
+    """
 
     def __init__(
         self,
@@ -69,14 +98,37 @@ class Landing:
         self.last_impact: ImpactRecord | None = None
 
     def start(self, x_G: float) -> None:
-        """A run starts at a lift-off with the CoM at x_G (the reference of sigma, eq. 18)."""
+        """A run starts at a lift-off with the CoM at x_G (the reference of sigma, eq. 18).
+
+        Parameters
+        ----------
+        x_G
+            The CoM's horizontal position at the start (m).
+        """
         self.run_state = RunState(x_G_prev_liftoff=x_G)
         self.last_stride = None
         self.last_impact = None
 
     def land(self, code: Code) -> Event | None:
         """Land the event a stepping loop stopped at (see the module docstring of
-        :mod:`mjhop.sim`)."""
+        :mod:`mjhop.sim`).
+
+        Parameters
+        ----------
+        code
+            What the core's ``advance`` stopped at.
+
+        Returns
+        -------
+        Event | None
+            The event landed on (a fall as ``Event.FALL``), or ``None`` if there was none.
+
+        Raises
+        ------
+        SimulationError
+            On a health stop at a MuJoCo instability or a non-finite state
+            (:meth:`check_health`).
+        """
         if code == Code.TOUCHDOWN:
             self._land_touchdown()
             return Event.TOUCHDOWN
@@ -136,7 +188,20 @@ class Landing:
 
     def force_after(self, start: np.ndarray, h: float) -> float:
         """The rigid-contact normal force at the state reached from ``start`` by a stance step
-        of length h, evaluated with the stance torques there."""
+        of length h, evaluated with the stance torques there.
+
+        Parameters
+        ----------
+        start
+            A saved pre-step state (``STATE_SPEC``); the data is set to it.
+        h
+            The step length (s).
+
+        Returns
+        -------
+        float
+            The eq. (9) normal force (N).
+        """
         mujoco.mj_setState(self._ws.model, self._ws.data, start, STATE_SPEC)
         self._controlled_step(h)
         return self._core.force_here()
@@ -208,7 +273,13 @@ class Landing:
         return ImpactRecord(ev.t_touchdown, ev.rebound, float(slip), ev.penetration)
 
     def check_health(self) -> None:
-        """Raise on a MuJoCo instability or a non-finite state; record a fall."""
+        """Raise on a MuJoCo instability or a non-finite state; record a fall.
+
+        Raises
+        ------
+        SimulationError
+            If MuJoCo set a warning or the state is not finite.
+        """
         d, c = self._ws.data, self._ws.const
         if flagged(d):
             names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number > 0]
