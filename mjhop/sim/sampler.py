@@ -32,7 +32,27 @@ class Sampler:
     at the state where the next step sees a lift-off (seen one step late, and landed in the
     step before) is taken back, and the last row before a return is tested at once. Up to
     ``cap`` rows are kept; ``advance`` returns early (None) when it is full, and :meth:`take`
-    empties it, so the caller's loop must take the rows (:func:`stepping` does)."""
+    empties it, so the caller's loop must take the rows (:func:`stepping` does).
+
+    Parameters
+    ----------
+    sim
+        The simulator sampled.
+    rate
+        The grid's rate (Hz).
+    cap
+        The most rows kept between two :meth:`take` calls.
+    t0
+        The grid's first time (s).
+    lead
+        How long before a grid time it is due (s), from 0 to half a step; ``None``: dt/2.
+
+    Raises
+    ------
+    ValueError
+        If ``rate`` is not positive and finite, ``cap < 1``, ``t0`` is not finite, or
+        ``lead`` is outside [0, dt/2].
+    """
 
     #: the stages of ``mj_forward`` that the derived quantities need (hop_sample_due)
     STAGES = (
@@ -99,10 +119,17 @@ class Sampler:
 
     @property
     def full(self) -> bool:
+        """Whether ``cap`` rows are waiting to be taken."""
         return self.grid.n_rows >= self.grid.cap
 
     def take(self) -> np.ndarray:
-        """The rows taken since the last call (a copy, one row per sample), oldest first."""
+        """The rows taken since the last call (a copy, one row per sample), oldest first.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, row length), the rows as described in the class docstring.
+        """
         n = self.grid.n_rows
         self.grid.n_rows = 0
         return self.rows[:n].copy()
@@ -111,7 +138,15 @@ class Sampler:
 class Stop(NamedTuple):
     """Where :func:`stepping` handed over: the sampler's rows since the last stop (none without
     a sampler) and the event the simulator stopped at (None: a pause, the rows full, or the
-    end)."""
+    end).
+
+    Attributes
+    ----------
+    rows
+        The sampler's rows since the last stop, shape (n, row length).
+    event
+        The event the simulator stopped at, or ``None``.
+    """
 
     rows: np.ndarray
     event: Event | None
@@ -124,12 +159,31 @@ def stepping(
     every: float = math.inf,
     pause_at: Callable[[], float] | None = None,
 ) -> Iterator[Stop]:
-    """Step ``sim`` until ``t_stop``, ``sampler`` attached (its first row is the start state, if
-    due), and hand over at every event, whenever the sampler is full, at every multiple of
-    ``every`` (s), at the time ``pause_at()`` returns (asked anew before each stretch of
-    stepping: the caller may move it at a stop) and at t_stop. It ends after a fall (the last
-    stop carries Event.FALL) or at t_stop; a caller that has what it wants stops iterating (the
-    sampler is then detached)."""
+    """Step ``sim`` until ``t_stop`` and hand over at every event, whenever the sampler is full,
+    at every multiple of ``every``, at the time ``pause_at()`` returns and at t_stop. It ends
+    after a fall (the last stop carries Event.FALL) or at t_stop; a caller that has what it
+    wants stops iterating (the sampler is then detached).
+
+    Parameters
+    ----------
+    sim
+        The simulator to step.
+    t_stop
+        The time to stop at (s).
+    sampler
+        The sampler attached while stepping (its first row is the start state, if due), or
+        ``None``.
+    every
+        Hand over at every multiple of this time (s); default: never.
+    pause_at
+        Returns a time (s) to hand over at; asked anew before each stretch of stepping (the
+        caller may move it at a stop).
+
+    Yields
+    ------
+    Stop
+        The rows since the last stop and the event stopped at.
+    """
     empty = np.empty((0, sampler.row_len if sampler else 0))
     sim.sampler = sampler
     try:
@@ -150,7 +204,17 @@ class GridFirsts:
     """Picks, from increasing sample times handed over in order, those that are the first at or
     after a time of the grid t0 + k / rate (k = 0, 1, ...), t_k being due from t_k - ``half`` on,
     with the comparisons of the sampler's grid step (``take_row`` in ``_core.c``): so a run log
-    takes its frames at the state samples nearest to the frame times."""
+    takes its frames at the state samples nearest to the frame times.
+
+    Parameters
+    ----------
+    rate
+        The grid's rate (Hz).
+    half
+        How long before a grid time it is due (s).
+    t0
+        The grid's first time (s).
+    """
 
     def __init__(self, rate: float, half: float, t0: float = 0.0) -> None:
         self.rate, self.half, self.t0 = rate, half, t0
@@ -158,7 +222,18 @@ class GridFirsts:
 
     def firsts(self, times: list[float]) -> list[int]:
         """The indices of the times (after those of the earlier calls) that are the first at or
-        after a grid time."""
+        after a grid time.
+
+        Parameters
+        ----------
+        times
+            Increasing sample times (s), continuing those of the earlier calls.
+
+        Returns
+        -------
+        list[int]
+            Indices into ``times``, increasing.
+        """
         t0, rate, half = self.t0, self.rate, self.half
         out: list[int] = []
         i = bisect.bisect_left(times, t0 + self.k / rate - half)

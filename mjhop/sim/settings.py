@@ -18,9 +18,23 @@ from mjhop.sim.policy import RAMP_GAIN, RAMP_RATE, RAMP_SNAP
 
 
 class SimSettings:
-    """The settable controller state of one simulator, on its ``workspace`` (``floor``: the id of
-    the floor geom that :attr:`ground_height` moves). Starts at ``v_d`` with the workspace's
-    gains, no schedule, no feed-forward and no ramp."""
+    """The settable controller state of one simulator, on its ``workspace``. Starts at ``v_d``
+    with the workspace's gains, no schedule, no feed-forward and no ramp.
+
+    Parameters
+    ----------
+    workspace
+        The simulator's workspace, where the settings are written.
+    v_d
+        The initial target speed (m/s).
+    floor
+        The id of the floor geom that :attr:`ground_height` moves.
+
+    Raises
+    ------
+    ValueError
+        If ``v_d`` is not finite.
+    """
 
     def __init__(self, workspace: Workspace, v_d: float, floor: int) -> None:
         self._ws = workspace
@@ -34,6 +48,7 @@ class SimSettings:
 
     @property
     def gains(self) -> Gains:
+        """The controller's gains (eqs. 11-22); setting them writes the core's constants."""
         return self._ws.gains
 
     @gains.setter
@@ -88,6 +103,8 @@ class SimSettings:
 
     @property
     def v_d(self) -> float:
+        """The speed (m/s) the loop (18)-(22) tracks; setting it ends a :meth:`ramp`
+        (ValueError if it is not finite or not covered by the schedule or feed-forward)."""
         return self._v_d
 
     @v_d.setter
@@ -122,8 +139,23 @@ class SimSettings:
     def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
         """Move v_d towards ``v_target`` at every lift-off, after the K_v update of the stride
         just closed (eqs. 18 and 22 use the v_d of that stride): by RAMP_GAIN times the gap,
-        at most ``rate`` (m/s), and onto it once the gap is below RAMP_SNAP. v_d starts at
-        ``start`` (default: where it is)."""
+        at most ``rate`` (m/s), and onto it once the gap is below RAMP_SNAP.
+
+        Parameters
+        ----------
+        v_target
+            The speed the ramp ends at (m/s).
+        rate
+            The largest step of v_d per stride (m/s).
+        start
+            Where v_d starts (m/s), set as :attr:`v_d` is; default: where it is.
+
+        Raises
+        ------
+        ValueError
+            If ``v_target`` or ``start`` is not finite, ``rate`` is not positive and finite,
+            or the schedule or the K_v feed-forward does not cover ``v_target``.
+        """
         if start is not None:
             self.v_d = start
         if not math.isfinite(v_target):
@@ -148,12 +180,20 @@ class SimSettings:
 
     def restore_v_d(self, v_d: float) -> None:
         """v_d where a snapshot took it (a ramp's progress; K_v comes back with the state, so
-        no feed-forward), and the scheduled gains there."""
+        no feed-forward), and the scheduled gains there.
+
+        Parameters
+        ----------
+        v_d
+            The snapshot's v_d (m/s).
+        """
         self._v_d = v_d
         self._on_speed_change()
 
     @property
     def law_enabled(self) -> bool:
+        """Whether the paper's torque law (eqs. 11-17) runs; off, the motors get the extra
+        torques alone."""
         return bool(self._ws.const.law_enabled)
 
     @law_enabled.setter
@@ -164,6 +204,8 @@ class SimSettings:
 
     @property
     def extra_torque(self) -> tuple[float, float, float]:
+        """Torques (N m) added to the law's on (th12, th23, th_r), i.e. (M_B, M_C, M_D); set
+        three finite numbers (ValueError otherwise)."""
         e = self._ws.ev.extra
         return (e[0], e[1], e[2])
 
