@@ -57,7 +57,23 @@ from mjhop.sim.settings import SimSettings
 @dataclass(frozen=True)
 class Snapshot:
     """A complete simulator state: MuJoCo's integration state (with warmstart), the event state,
-    the saved pre-step states the event location uses, the slip tracker and the v_d of a ramp."""
+    the saved pre-step states the event location uses, the slip tracker and the v_d of a ramp.
+
+    Attributes
+    ----------
+    mj_state
+        MuJoCo's integration state (``STATE_SPEC``).
+    events
+        A copy of the per-step event state.
+    run
+        A copy of the stride-level state.
+    bufs
+        The saved pre-step states, shape (2, state size).
+    ring
+        The slip ring, shape (2, ring capacity).
+    v_d
+        The v_d (m/s), where a ramp had taken it.
+    """
 
     mj_state: np.ndarray
     events: HopState
@@ -73,12 +89,6 @@ class Simulator:
     ``Simulator(gains, v_d)`` loads ``assets/hopper.xml`` (or ``xml_path``; or a compiled
     ``model``, which is copied: the simulator changes its time step at events).
 
-    ``backend``: ``"c"`` runs the per-step loop in the compiled core
-    (``mjhop/sim/backends/_core.c``),
-    ``"python"`` runs it in Python with the control law of :mod:`mjhop.control` called between
-    ``mj_step1`` and ``mj_step2``; both give bit-identical trajectories. ``"auto"`` (default)
-    takes the C core where a C compiler is available.
-
     ``extra_torque`` (3 numbers, N m) is added to the law's (M_B, M_C, M_D) in every step, and
     ``law_enabled = False`` switches the paper's law off (the Gymnasium environment's residual
     and torque modes). The motors apply at most the MJCF's ``ctrlrange`` (the torque limits);
@@ -88,6 +98,32 @@ class Simulator:
     ``settings`` (:class:`~mjhop.sim.settings.SimSettings`) holds what may change between
     advances, ``landing`` (:class:`~mjhop.sim.landing.Landing`) lands the events the core stops
     at. The settings and the landing's records are the simulator's properties too.
+
+    Parameters
+    ----------
+    gains
+        The controller's gains; ``None``: the defaults (:class:`~mjhop.params.Gains`).
+    v_d
+        The initial target speed (m/s).
+    model
+        A compiled model to use (copied) instead of loading one.
+    xml_path
+        The MJCF to load; ``None``: ``assets/hopper.xml``.
+    backend
+        ``"c"`` runs the per-step loop in the compiled core (``mjhop/sim/backends/_core.c``),
+        ``"python"`` runs it in Python with the control law of :mod:`mjhop.control` called
+        between ``mj_step1`` and ``mj_step2``; both give bit-identical trajectories.
+        ``"auto"`` (default) takes the C core where a C compiler is available.
+    torque_limits
+        Whether the motors apply at most the MJCF's ``ctrlrange``; False lifts the limits.
+
+    Raises
+    ------
+    ValueError
+        If ``backend`` is not ``"auto"``, ``"c"`` or ``"python"``, ``v_d`` is not finite, or
+        the model lacks a geom ``floor`` or a body ``wheel``.
+    RuntimeError
+        If ``backend="c"`` and the C core could not be built.
     """
 
     def __init__(
@@ -142,7 +178,20 @@ class Simulator:
     # ------------------------------------------------------------------ state
     def reset(self, x_hat: np.ndarray, phase: Phase = Phase.FLIGHT) -> None:
         """Start from x_hat = [q, qdot, K_v] at time 0, taken as a lift-off (its x_G and time are
-        the previous lift-off for sigma, eq. 18). ``extra_torque`` is kept."""
+        the previous lift-off for sigma, eq. 18). ``extra_torque`` is kept.
+
+        Parameters
+        ----------
+        x_hat
+            The augmented state [q, qdot, K_v], shape (13,).
+        phase
+            The phase to start in.
+
+        Raises
+        ------
+        ValueError
+            If ``x_hat`` does not have 13 finite entries.
+        """
         x_hat = np.asarray(x_hat, dtype=float)
         if x_hat.shape != (N_HAT,) or not np.all(np.isfinite(x_hat)):
             raise ValueError(f"x_hat must be {N_HAT} finite numbers, got {plain(x_hat)}")
@@ -164,26 +213,43 @@ class Simulator:
         self.landing.start(float(d.subtree_com[ROOT_BODY, 0]))
 
     def x_hat(self) -> np.ndarray:
-        """The augmented state [q, qdot, K_v] (eq. 23)."""
+        """The augmented state [q, qdot, K_v] (eq. 23).
+
+        Returns
+        -------
+        numpy.ndarray
+            x_hat, shape (13,).
+        """
         return np.concatenate([self.data.qpos, self.data.qvel, [self.ev.K_v]])
 
     @property
     def phase(self) -> Phase:
+        """The current phase (flight or stance)."""
         return Phase(self.ev.phase)
 
     @property
     def K_v(self) -> float:
+        """The speed loop's K_v (m, eq. 14)."""
         return float(self.ev.K_v)
 
     @property
     def time(self) -> float:
+        """The simulation time (s)."""
         return float(self.data.time)
 
     @property
     def fall(self) -> Fall | None:
+        """The fall recorded in this run, or None."""
         return self.landing.run_state.fall
 
     def save(self) -> Snapshot:
+        """The complete current state, for :meth:`restore`.
+
+        Returns
+        -------
+        Snapshot
+            A copy of the state (the settings other than v_d are not part of it).
+        """
         ws = self.workspace
         state = np.empty(ws.bufs.shape[1])
         mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
@@ -197,6 +263,13 @@ class Simulator:
         )
 
     def restore(self, snap: Snapshot) -> None:
+        """Go back to a saved state (and the v_d and scheduled gains there).
+
+        Parameters
+        ----------
+        snap
+            A state from :meth:`save` of this simulator.
+        """
         mujoco.mj_setState(self.model, self.data, snap.mj_state, STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
         ctypes.memmove(
@@ -214,7 +287,18 @@ class Simulator:
         tiptoe takes its share of the jump as a slip velocity, which MuJoCo's soft no-slip contact
         then removes within its time constant (solref), as in any step; the stance goes on
         unless the eq. (9) force at the new state is no longer positive, which is then a lift-off
-        at this instant (as after a torque change)."""
+        at this instant (as after a torque change).
+
+        Parameters
+        ----------
+        p_x
+            The impulse (N s).
+
+        Raises
+        ------
+        ValueError
+            If ``p_x`` is not finite.
+        """
         p_x = float(p_x)
         if not math.isfinite(p_x):
             raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
@@ -232,7 +316,13 @@ class Simulator:
 
     def applied_torques(self) -> np.ndarray:
         """(M_B, M_C, M_D) the motors applied in the last step: the controls within the torque
-        limits, as MuJoCo clamps them."""
+        limits, as MuJoCo clamps them.
+
+        Returns
+        -------
+        numpy.ndarray
+            The torques (N m), shape (3,).
+        """
         return applied_torques(self.model, self.data)
 
     @property
@@ -244,6 +334,8 @@ class Simulator:
     # ------------------------------------------------------------------ settings (SimSettings)
     @property
     def gains(self) -> Gains:
+        """The controller's gains (:attr:`SimSettings.gains
+        <mjhop.sim.settings.SimSettings.gains>`)."""
         return self.settings.gains
 
     @gains.setter
@@ -252,6 +344,8 @@ class Simulator:
 
     @property
     def schedule(self) -> GainSchedule | None:
+        """The gain schedule in v_d, or None (:attr:`SimSettings.schedule
+        <mjhop.sim.settings.SimSettings.schedule>`)."""
         return self.settings.schedule
 
     @schedule.setter
@@ -260,6 +354,8 @@ class Simulator:
 
     @property
     def K_v_feedforward(self) -> Callable[[float], float] | None:
+        """The K_v feed-forward, or None (:attr:`SimSettings.K_v_feedforward
+        <mjhop.sim.settings.SimSettings.K_v_feedforward>`)."""
         return self.settings.K_v_feedforward
 
     @K_v_feedforward.setter
@@ -268,6 +364,7 @@ class Simulator:
 
     @property
     def v_d(self) -> float:
+        """The speed (m/s) the loop (18)-(22) tracks; setting it ends a :meth:`ramp`."""
         return self.settings.v_d
 
     @v_d.setter
@@ -276,13 +373,33 @@ class Simulator:
 
     @property
     def v_target(self) -> float:
+        """The speed (m/s) a :meth:`ramp` ends at; v_d after a plain setting of v_d."""
         return self.settings.v_target
 
     def ramp(self, v_target: float, rate: float = RAMP_RATE, start: float | None = None) -> None:
+        """Ramp v_d towards ``v_target``, a step at every lift-off
+        (:meth:`SimSettings.ramp <mjhop.sim.settings.SimSettings.ramp>`).
+
+        Parameters
+        ----------
+        v_target
+            The speed the ramp ends at (m/s).
+        rate
+            The largest step of v_d per stride (m/s).
+        start
+            Where v_d starts (m/s); default: where it is.
+
+        Raises
+        ------
+        ValueError
+            If a speed is not finite, ``rate`` is not positive, or the schedule or the K_v
+            feed-forward does not cover ``v_target``.
+        """
         self.settings.ramp(v_target, rate, start)
 
     @property
     def law_enabled(self) -> bool:
+        """Whether the paper's torque law (eqs. 11-17) runs."""
         return self.settings.law_enabled
 
     @law_enabled.setter
@@ -291,6 +408,7 @@ class Simulator:
 
     @property
     def extra_torque(self) -> tuple[float, float, float]:
+        """Torques (N m) added to the law's (M_B, M_C, M_D) in every step."""
         return self.settings.extra_torque
 
     @extra_torque.setter
@@ -299,6 +417,8 @@ class Simulator:
 
     @property
     def ground_height(self) -> float:
+        """The ground height h (m) under the tiptoe (:attr:`SimSettings.ground_height
+        <mjhop.sim.settings.SimSettings.ground_height>`)."""
         return self.settings.ground_height
 
     @ground_height.setter
@@ -308,24 +428,56 @@ class Simulator:
     # ------------------------------------------------------------------ records (Landing)
     @property
     def run_state(self) -> RunState:
+        """The stride-level state: the previous lift-off, the counters, the fall."""
         return self.landing.run_state
 
     @property
     def last_stride(self) -> StrideRecord | None:
+        """The record of the last stride closed, or None."""
         return self.landing.last_stride
 
     @property
     def last_impact(self) -> ImpactRecord | None:
+        """The record of the last stride's touchdown, or None."""
         return self.landing.last_impact
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> Event | None:
-        """One step (shortened at an event); the event it lands on, if any."""
+        """One step (shortened at an event); the event it lands on, if any.
+
+        Returns
+        -------
+        Event | None
+            The event landed on, or None.
+
+        Raises
+        ------
+        SimulationError
+            If the hopper fell at an earlier call (reset first), or MuJoCo reported an
+            instability or the state became non-finite.
+        """
         return self._advance(math.inf, 1)
 
     def advance(self, t_stop: float) -> Event | None:
         """Step until ``time >= t_stop`` or an event, whichever comes first (or, with a
-        ``sampler``, until it is full: then the return is None before t_stop)."""
+        ``sampler``, until it is full: then the return is None before t_stop).
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+
+        Returns
+        -------
+        Event | None
+            The event stopped at, or None (t_stop reached, or the sampler full).
+
+        Raises
+        ------
+        SimulationError
+            If the hopper fell at an earlier call (reset first), or MuJoCo reported an
+            instability or the state became non-finite.
+        """
         while self.data.time < t_stop:
             event = self._advance(t_stop, 1 << 62)
             if event is not None:
@@ -363,7 +515,24 @@ class Simulator:
 
     # ------------------------------------------------------------------ runs
     def stride_map(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideRecord]:
-        """Poincare map at lift-off: x_hat (taken as a lift-off) -> the next lift-off state."""
+        """Poincare map at lift-off: x_hat (taken as a lift-off) -> the next lift-off state.
+
+        Parameters
+        ----------
+        x_hat
+            The lift-off state [q, qdot, K_v], shape (13,).
+
+        Returns
+        -------
+        tuple[numpy.ndarray, StrideRecord]
+            The next lift-off's x_hat, shape (13,), and the stride's record.
+
+        Raises
+        ------
+        FallError
+            If the hopper falls during the stride, or no lift-off comes within
+            ``MAX_STRIDE_TIME``.
+        """
         self.reset(x_hat)
         while True:
             event = self.advance(MAX_STRIDE_TIME)
@@ -378,7 +547,26 @@ class Simulator:
 
     def run(self, hops: int) -> RunResult:
         """Step until ``hops`` lift-offs (or a fall) and collect the records (a sampler is
-        detached)."""
+        detached).
+
+        Parameters
+        ----------
+        hops
+            The number of strides to run.
+
+        Returns
+        -------
+        RunResult
+            The stride and impact records and the fall, if any.
+
+        Raises
+        ------
+        ValueError
+            If ``hops < 1``.
+        SimulationError
+            If fewer than ``hops`` strides end by ``MAX_STRIDE_TIME * hops`` without a fall, or
+            MuJoCo reports an instability.
+        """
         if hops < 1:
             raise ValueError(f"hops={hops} must be a positive number of strides")
         strides: list[StrideRecord] = []
