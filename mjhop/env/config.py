@@ -156,7 +156,7 @@ class EnvConfig:
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
-        """Check and normalise the constructor's arguments (one-line ``ValueError``s).
+        """Check and normalise the constructor's arguments (a ``ValueError`` has one line).
 
         Parameters
         ----------

@@ -7,24 +7,24 @@ range over the periodic gaits of the supported speeds (every MuJoCo step of two 
 orbit of ``assets/orbits.json``), rounded: on the gaits every scaled entry lies in about
 [-1, 1]. (Alternatively wrap the raw env in ``gymnasium.wrappers.NormalizeObservation``.)
 
-===  ==========  =================================================  =====  ======  =====
-idx  name        meaning                                            unit   centre  scale
-===  ==========  =================================================  =====  ======  =====
-0    z_A         tiptoe height                                      m      0.023   0.023
-1    th1         foot angle from the horizontal                     rad    2.26    0.17
-2    th12        ankle angle (relative)                             rad    -1.03   0.14
-3    th23        knee angle (relative)                              rad    0.33    0.14
-4    th_r        reaction-wheel angle (relative to the thigh)       rad    0.26    0.55
-5    xdot_A      tiptoe horizontal velocity                         m/s    0.21    2.2
-6    zdot_A      tiptoe vertical velocity                           m/s    1.0     2.0
-7    th1dot      angular velocity of th1                            rad/s  5.3     11.6
-8    th12dot     angular velocity of th12                           rad/s  -6.1    12.8
-9    th23dot     angular velocity of th23                           rad/s  -3.3    10.3
-10   th_rdot     angular velocity of th_r                           rad/s  1.5     6.4
-11   phase       0 flight, 1 stance (the simulator's located phase) -      0.5     0.5
-12   K_v         the speed loop's gain (eq. 14), updated at lift-off m      0.006   0.089
-13   v_target    the current target speed                           m/s    0       0.65
-===  ==========  =================================================  =====  ======  =====
+===  ==========  ===================================================  =====  ======  =====
+idx  name        meaning                                              unit   centre  scale
+===  ==========  ===================================================  =====  ======  =====
+0    z_A         tiptoe height                                        m      0.023   0.023
+1    th1         foot angle from the horizontal                       rad    2.26    0.17
+2    th12        ankle angle (relative)                               rad    -1.03   0.14
+3    th23        knee angle (relative)                                rad    0.33    0.14
+4    th_r        reaction-wheel angle (relative to the thigh)         rad    0.26    0.55
+5    xdot_A      tiptoe horizontal velocity                           m/s    0.21    2.2
+6    zdot_A      tiptoe vertical velocity                             m/s    1.0     2.0
+7    th1dot      angular velocity of th1                              rad/s  5.3     11.6
+8    th12dot     angular velocity of th12                             rad/s  -6.1    12.8
+9    th23dot     angular velocity of th23                             rad/s  -3.3    10.3
+10   th_rdot     angular velocity of th_r                             rad/s  1.5     6.4
+11   phase       0 flight, 1 stance (the simulator's located phase)   -      0.5     0.5
+12   K_v         the speed loop's gain (eq. 14), updated at lift-off  m      0.006   0.089
+13   v_target    the current target speed                             m/s    0       0.65
+===  ==========  ===================================================  =====  ======  =====
 
 x_A (first, when included) is scaled by centre 0, scale 1 m.
 """
@@ -208,7 +208,7 @@ class Observer:
 
         Returns
         -------
-        Termination
+        ~mjhop.env.termination.Termination
             ``"simulation_error"`` for a non-finite state, else ``"unhealthy"`` naming the
             entries outside the box.
         """

@@ -34,7 +34,7 @@ from mjhop.sim.settings import SimSettings
 class RunState:
     """Stride-level state kept in Python: the previous lift-off (eq. 18), counters, the fall.
 
-    Attributes
+    Parameters
     ----------
     t_prev_liftoff
         Time of the previous lift-off, or of the run's start (s).
@@ -120,12 +120,12 @@ class Landing:
 
         Returns
         -------
-        Event | None
+        ~mjhop.sim.records.Event | None
             The event landed on (a fall as ``Event.FALL``), or ``None`` if there was none.
 
         Raises
         ------
-        SimulationError
+        ~mjhop.sim.records.SimulationError
             On a health stop at a MuJoCo instability or a non-finite state
             (:meth:`check_health`).
         """
@@ -277,7 +277,7 @@ class Landing:
 
         Raises
         ------
-        SimulationError
+        ~mjhop.sim.records.SimulationError
             If MuJoCo set a warning or the state is not finite.
         """
         d, c = self._ws.data, self._ws.const

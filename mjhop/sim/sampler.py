@@ -138,15 +138,7 @@ class Sampler:
 class Stop(NamedTuple):
     """Where :func:`stepping` handed over: the sampler's rows since the last stop (none without
     a sampler) and the event the simulator stopped at (None: a pause, the rows full, or the
-    end).
-
-    Attributes
-    ----------
-    rows
-        The sampler's rows since the last stop, shape (n, row length).
-    event
-        The event the simulator stopped at, or ``None``.
-    """
+    end)."""
 
     rows: np.ndarray
     event: Event | None

@@ -447,12 +447,12 @@ class Simulator:
 
         Returns
         -------
-        Event | None
+        ~mjhop.sim.records.Event | None
             The event landed on, or None.
 
         Raises
         ------
-        SimulationError
+        ~mjhop.sim.records.SimulationError
             If the hopper fell at an earlier call (reset first), or MuJoCo reported an
             instability or the state became non-finite.
         """
@@ -469,12 +469,12 @@ class Simulator:
 
         Returns
         -------
-        Event | None
+        ~mjhop.sim.records.Event | None
             The event stopped at, or None (t_stop reached, or the sampler full).
 
         Raises
         ------
-        SimulationError
+        ~mjhop.sim.records.SimulationError
             If the hopper fell at an earlier call (reset first), or MuJoCo reported an
             instability or the state became non-finite.
         """
@@ -524,12 +524,12 @@ class Simulator:
 
         Returns
         -------
-        tuple[numpy.ndarray, StrideRecord]
+        tuple[numpy.ndarray, ~mjhop.sim.records.StrideRecord]
             The next lift-off's x_hat, shape (13,), and the stride's record.
 
         Raises
         ------
-        FallError
+        ~mjhop.sim.records.FallError
             If the hopper falls during the stride, or no lift-off comes within
             ``MAX_STRIDE_TIME``.
         """
@@ -556,14 +556,14 @@ class Simulator:
 
         Returns
         -------
-        RunResult
+        ~mjhop.sim.records.RunResult
             The stride and impact records and the fall, if any.
 
         Raises
         ------
         ValueError
             If ``hops < 1``.
-        SimulationError
+        ~mjhop.sim.records.SimulationError
             If fewer than ``hops`` strides end by ``MAX_STRIDE_TIME * hops`` without a fall, or
             MuJoCo reports an instability.
         """

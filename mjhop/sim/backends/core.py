@@ -73,7 +73,7 @@ class Core(Protocol):
             The time to stop at (s).
         max_steps
             The most MuJoCo steps to take.
-        sampler
+        sampler : ~mjhop.sim.sampler.Sampler or None
             The state sampler, or ``None`` for no sampling.
 
         Returns
@@ -89,7 +89,7 @@ class Core(Protocol):
 
         Parameters
         ----------
-        sampler
+        sampler : ~mjhop.sim.sampler.Sampler
             The state sampler.
         """
         ...
@@ -159,7 +159,7 @@ class CCore:
             The time to stop at (s).
         max_steps
             The most MuJoCo steps to take.
-        sampler
+        sampler : ~mjhop.sim.sampler.Sampler or None
             The state sampler, or ``None`` for no sampling.
 
         Returns
@@ -175,7 +175,7 @@ class CCore:
 
         Parameters
         ----------
-        sampler
+        sampler : ~mjhop.sim.sampler.Sampler
             The state sampler.
         """
         self._lib.hop_sample_due(sampler.address)

@@ -158,7 +158,7 @@ class PyCore:
             The time to stop at (s).
         max_steps
             The most MuJoCo steps to take.
-        sampler
+        sampler : ~mjhop.sim.sampler.Sampler or None
             The state sampler, or ``None`` for no sampling.
 
         Returns
@@ -215,7 +215,7 @@ class PyCore:
 
         Parameters
         ----------
-        sp
+        sp : ~mjhop.sim.sampler.Sampler or None
             The state sampler, or ``None`` for no sampling.
 
         Returns
@@ -251,7 +251,7 @@ class PyCore:
 
         Parameters
         ----------
-        sp
+        sp : ~mjhop.sim.sampler.Sampler or None
             The state sampler, or ``None`` for no sampling.
 
         Returns
@@ -360,7 +360,7 @@ class PyCore:
 
         Parameters
         ----------
-        sp
+        sp : ~mjhop.sim.sampler.Sampler
             The state sampler.
         """
         if self.ws.data.time < sp.grid.due or sp.grid.n_rows >= sp.grid.cap:
@@ -416,7 +416,7 @@ class PyCore:
 
         Parameters
         ----------
-        sp
+        sp : ~mjhop.sim.sampler.Sampler
             The state sampler.
         t
             The time (s) of the row to take back; a last row at another time stays.
