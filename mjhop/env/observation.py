@@ -7,24 +7,24 @@ range over the periodic gaits of the supported speeds (every MuJoCo step of two 
 orbit of ``assets/orbits.json``), rounded: on the gaits every scaled entry lies in about
 [-1, 1]. (Alternatively wrap the raw env in ``gymnasium.wrappers.NormalizeObservation``.)
 
-===  ==========  =================================================  =====  ======  =====
-idx  name        meaning                                            unit   centre  scale
-===  ==========  =================================================  =====  ======  =====
-0    z_A         tiptoe height                                      m      0.023   0.023
-1    th1         foot angle from the horizontal                     rad    2.26    0.17
-2    th12        ankle angle (relative)                             rad    -1.03   0.14
-3    th23        knee angle (relative)                              rad    0.33    0.14
-4    th_r        reaction-wheel angle (relative to the thigh)       rad    0.26    0.55
-5    xdot_A      tiptoe horizontal velocity                         m/s    0.21    2.2
-6    zdot_A      tiptoe vertical velocity                           m/s    1.0     2.0
-7    th1dot      angular velocity of th1                            rad/s  5.3     11.6
-8    th12dot     angular velocity of th12                           rad/s  -6.1    12.8
-9    th23dot     angular velocity of th23                           rad/s  -3.3    10.3
-10   th_rdot     angular velocity of th_r                           rad/s  1.5     6.4
-11   phase       0 flight, 1 stance (the simulator's located phase) -      0.5     0.5
-12   K_v         the speed loop's gain (eq. 14), updated at lift-off m      0.006   0.089
-13   v_target    the current target speed                           m/s    0       0.65
-===  ==========  =================================================  =====  ======  =====
+===  ==========  ===================================================  =====  ======  =====
+idx  name        meaning                                              unit   centre  scale
+===  ==========  ===================================================  =====  ======  =====
+0    z_A         tiptoe height                                        m      0.023   0.023
+1    th1         foot angle from the horizontal                       rad    2.26    0.17
+2    th12        ankle angle (relative)                               rad    -1.03   0.14
+3    th23        knee angle (relative)                                rad    0.33    0.14
+4    th_r        reaction-wheel angle (relative to the thigh)         rad    0.26    0.55
+5    xdot_A      tiptoe horizontal velocity                           m/s    0.21    2.2
+6    zdot_A      tiptoe vertical velocity                             m/s    1.0     2.0
+7    th1dot      angular velocity of th1                              rad/s  5.3     11.6
+8    th12dot     angular velocity of th12                             rad/s  -6.1    12.8
+9    th23dot     angular velocity of th23                             rad/s  -3.3    10.3
+10   th_rdot     angular velocity of th_r                             rad/s  1.5     6.4
+11   phase       0 flight, 1 stance (the simulator's located phase)   -      0.5     0.5
+12   K_v         the speed loop's gain (eq. 14), updated at lift-off  m      0.006   0.089
+13   v_target    the current target speed                             m/s    0       0.65
+===  ==========  ===================================================  =====  ======  =====
 
 x_A (first, when included) is scaled by centre 0, scale 1 m.
 """
@@ -72,7 +72,17 @@ X_A_SCALE = (0.0, 1.0)
 
 @dataclass(frozen=True)
 class ObservationScale:
-    """The affine map from the raw observation to the one handed out (identity when off)."""
+    """The affine map from the raw observation to the one handed out (identity when off).
+
+    Attributes
+    ----------
+    centre
+        Per-entry centre, shape (14,) or (15,) with x_A.
+    scale
+        Per-entry scale (half-width), the same shape.
+    enabled
+        Whether the map applies (``scale_observation=True``); otherwise it is the identity.
+    """
 
     centre: np.ndarray
     scale: np.ndarray
@@ -80,12 +90,37 @@ class ObservationScale:
 
     @classmethod
     def for_layout(cls, exclude_x: bool, enabled: bool) -> ObservationScale:
+        """The scales of the table above for a layout.
+
+        Parameters
+        ----------
+        exclude_x
+            Whether the layout leaves out x_A (14 entries; otherwise 15, x_A first).
+        enabled
+            Whether the scaling is on.
+
+        Returns
+        -------
+        ObservationScale
+            The centres and scales of the layout's entries.
+        """
         rows = GAIT_SCALES if exclude_x else (X_A_SCALE, *GAIT_SCALES)
         table = np.array(rows)
         return cls(table[:, 0], table[:, 1], enabled)
 
     def apply(self, obs: np.ndarray) -> np.ndarray:
-        """The observation handed out (a new array)."""
+        """The observation handed out (a new array).
+
+        Parameters
+        ----------
+        obs
+            A raw observation, shape (14,) or (15,).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(obs - centre) / scale`` when enabled, else a float64 copy of ``obs``.
+        """
         if not self.enabled:
             return np.array(obs, dtype=np.float64)
         out: np.ndarray = (obs - self.centre) / self.scale
@@ -94,7 +129,15 @@ class ObservationScale:
 
 class Observer:
     """The raw observation of a simulator's state (:meth:`observe`), its box, and the space and
-    layout handed out (``exclude_x``: without x_A; ``scaled``: :class:`ObservationScale` on)."""
+    layout handed out.
+
+    Parameters
+    ----------
+    exclude_x
+        Whether the observation leaves out x_A (14 entries instead of 15).
+    scaled
+        Whether :class:`ObservationScale` is on.
+    """
 
     def __init__(self, exclude_x: bool, scaled: bool) -> None:
         self.exclude_x = exclude_x
@@ -119,7 +162,21 @@ class Observer:
 
     def observe(self, sim: Simulator, target: float) -> tuple[np.ndarray, bool]:
         """The raw observation, and whether it is finite and inside the box (checked on Python
-        floats: cheaper than numpy reductions on 14 numbers)."""
+        floats: cheaper than numpy reductions on 14 numbers).
+
+        Parameters
+        ----------
+        sim
+            The simulator whose state (qpos, qvel, phase, K_v) is observed.
+        target
+            The current target speed (m/s), the last entry.
+
+        Returns
+        -------
+        tuple[numpy.ndarray, bool]
+            The raw observation, shape (14,) or (15,), and whether it is finite and inside the
+            raw box.
+        """
         d, ev = sim.data, sim.ev
         q: list[float] = d.qpos.tolist()
         state = q[1:] if self.exclude_x else q
@@ -140,7 +197,21 @@ class Observer:
 
     def fault(self, obs: np.ndarray, x: float) -> Termination:
         """Why an observation that :meth:`observe` found not ok ends the episode: a non-finite
-        state (``x``: a further finiteness probe) or entries outside the box."""
+        state or entries outside the box.
+
+        Parameters
+        ----------
+        obs
+            The raw observation.
+        x
+            A further finiteness probe (the env passes x_G + xdot_G).
+
+        Returns
+        -------
+        ~mjhop.env.termination.Termination
+            ``"simulation_error"`` for a non-finite state, else ``"unhealthy"`` naming the
+            entries outside the box.
+        """
         if not (np.all(np.isfinite(obs)) and math.isfinite(x)):
             return Termination("simulation_error", "non-finite state")
         bad = np.flatnonzero((obs < self.low) | (obs > self.high))
@@ -150,5 +221,16 @@ class Observer:
         )
 
     def clip(self, obs: np.ndarray) -> np.ndarray:
-        """A terminal observation, clipped into the box."""
+        """A terminal observation, clipped into the box.
+
+        Parameters
+        ----------
+        obs
+            The raw observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``obs`` clipped into the raw box (a new array).
+        """
         return np.clip(obs, self.low, self.high)
