@@ -17,8 +17,7 @@ commensurate with the state). From a point z_k with unit tangent t_k (the null v
   update after each step and refreshed when the residual shrinks less than tenfold); the
   accepted point is evaluated with its own Jacobian;
 * step control: ds grows by 1.5 after a corrector of at most
-:attr:`ContinuationSettings.fast_newton`
-  steps, shrinks by 0.7 after more than fast_newton + 2, and is scaled (by 0.1 to 1.5) so
+  :attr:`ContinuationSettings.fast_newton` steps, shrinks by 0.7 after more than fast_newton + 2, and is scaled (by 0.1 to 1.5) so
   that the tangent would turn by 0.8 acos(min_cos) over the next step, taking the turn to
   grow with the step; the step is retried shorter (at most half) when the corrector fails
   or the tangent turns by more than acos(min_cos); the branch ends when ds falls below
