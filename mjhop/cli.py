@@ -179,6 +179,10 @@ def warn_unsupported(v_d: float) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
+    if args.out is not None:  # before the run: a bad --out fails now, not after it
+        from mjhop.files import check_output
+
+        check_output(args.out, (".mcap",), UserError, kind="log")
     warn_unsupported(v_d)
     if args.out is not None:
         result = record_run_to(args, v_d)

@@ -173,7 +173,8 @@ def test_resume_reruns_only_the_missing_runs(two_workers: Path, tmp_path: Path) 
         (out / name).unlink()
     # a run killed mid-way leaves only a .part file
     cut = out / runs[7]["file"]
-    runlog.part_path(cut).write_bytes(cut.read_bytes()[:5000])
+    killed = runlog.part_path(cut, 1)
+    killed.write_bytes(cut.read_bytes()[:5000])
     cut.unlink()
     kept = {p.name: p.stat().st_mtime_ns for p in out.glob("*.mcap")}
     assert len(kept) == 9
@@ -181,7 +182,8 @@ def test_resume_reruns_only_the_missing_runs(two_workers: Path, tmp_path: Path) 
     assert runs_without_wall_times(out) == runs_without_wall_times(two_workers)
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.mcap") if p.name in kept} == kept
     assert sorted(p.name for p in out.glob("*.mcap")) == sorted(r["file"] for r in runs)
-    assert not list(out.glob("*.part"))
+    assert list(out.glob("*.part")) == [killed]  # a killed run's part file is kept, whole
+    assert killed.read_bytes() == (two_workers / runs[7]["file"]).read_bytes()[:5000]
     # a complete file of another run under the same name is not taken for this one
     assert run_batch_cli(out, "--resume", hops="5") == 2
 

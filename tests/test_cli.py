@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -103,3 +104,47 @@ def test_no_ramp_tracks_v_d_from_the_first_stride() -> None:
     plain = json.loads(mjhop("run", "--speed", "0.3", "--hops", "3", "--json", "--no-ramp").stdout)
     assert [s["v_d"] for s in ramped["strides"]] == [0.0, 0.02, 0.04]
     assert [s["v_d"] for s in plain["strides"]] == [0.3, 0.3, 0.3]
+
+
+def test_a_bad_log_output_fails_before_the_run_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 23, findings 2 and 12: a directory, a wrong extension or an unwritable folder
+    at --out is one line before any simulation (no progress line was printed)."""
+    from mjhop.cli import main
+
+    (tmp_path / "d.mcap").mkdir()
+    cases = [
+        (tmp_path / "d.mcap", "it is a directory"),
+        (tmp_path / "x.txt", "unsupported log extension '.txt'"),
+        (tmp_path / "no" / "x.mcap", "does not exist"),
+    ]
+    locked = tmp_path / "ro"
+    locked.mkdir(mode=0o500)
+    if os.geteuid() != 0:  # root writes anywhere
+        cases.append((locked / "x.mcap", "permission denied"))
+    for out, message in cases:
+        assert main(["run", "--hops", "1", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err and str(out) in err, err
+    assert list(locked.iterdir()) == []
+
+
+def test_two_runs_to_one_log_the_second_refuses_and_the_first_completes(tmp_path: Path) -> None:
+    """Issue 23, finding 1: the second run names the first's pid; the first's log is whole."""
+    out = tmp_path / "x.mcap"
+    cmd = [sys.executable, "-m", "mjhop.cli", "run", "--case", "A", "--hops", "300",
+           "--out", str(out)]  # fmt: skip
+    first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert first.stderr is not None
+    assert "t = " in first.stderr.readline()  # it is writing
+    second = subprocess.run(cmd[:-5] + ["C", "--hops", "5", "--out", str(out)],
+                            capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert second.returncode == 2
+    assert second.stderr.count("\n") == 1 and f"pid {first.pid}" in second.stderr, second.stderr
+    first.stderr.read()
+    assert first.wait(120) == 0
+    info = subprocess.run([sys.executable, "-m", "mjhop.cli", "info", str(out)],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert info.returncode == 0 and "status: complete" in info.stdout
+    assert "case A" in info.stdout

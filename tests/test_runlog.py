@@ -596,7 +596,7 @@ def test_sigkill_leaves_a_part_file_readable_to_the_last_progress(tmp_path: Path
                                                 lines) if m]  # fmt: skip
     assert progress, lines
     assert not out.exists()
-    part = runlog.part_path(out)
+    part = runlog.part_path(out, proc.pid)
     log = runlog.read_run(part, allow_incomplete=True)
     assert not log.complete
     margin = log.end_time - progress[-1]
@@ -719,9 +719,10 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -
     )  # fmt: skip
     last = proc.stderr.strip().splitlines()[-1]
     assert proc.returncode == 2, proc.stderr
-    assert last.startswith(f"mjhop run: error: cannot write {runlog.part_path(out)}: I/O error")
+    (part,) = tmp_path.glob("full.mcap.*.part")
+    assert last.startswith(f"mjhop run: error: cannot write {part}: I/O error")
     assert "Traceback" not in proc.stderr and not out.exists()
-    log = runlog.read_run(runlog.part_path(out), allow_incomplete=True)
+    log = runlog.read_run(part, allow_incomplete=True)
     assert log.stop is not None and log.stop.startswith("truncated at byte")
     assert log.end_time >= 0.1  # what the flushes before the full one wrote
     # no stride yet: its channel has no records in the file, and is listed all the same

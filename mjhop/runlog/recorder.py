@@ -1,8 +1,11 @@
 """Record a run to a log: simulate it and write its messages as it goes (:func:`record_run`).
 
-Crash safety: a log is written to ``FILE.part`` and renamed to ``FILE`` only when the run has
-finished, so a file under its final name is whole. The writer is finished in ``finally`` on any
-error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
+Crash safety: a log is written to ``FILE.<pid>.part`` (:func:`mjhop.files.part_path`: unique
+per run, never a symlink, never a killed run's part file) and renamed to ``FILE`` only when the
+run has finished, so a file under its final name is whole; a second run to the same ``FILE``
+refuses while the first holds its lock (:func:`mjhop.files.atomic_write`). The writer is
+finished in ``finally`` on any error (the ``.part`` file stays, readable, without
+``mjhop.result``). Every ``flush_every`` of
 simulated time (:data:`FLUSH_EVERY`) the open chunk is closed and the file flushed before
 progress is reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to
 at least the last progress it reported.
