@@ -551,12 +551,18 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(glue_negative_values(sys.argv[1:] if argv is None else argv))
     func: Command = args.func
+    from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
+
     try:
-        merge_gains_file(args)
-        return func(args)
+        with terminate_as_interrupt():
+            merge_gains_file(args)
+            return func(args)
     except (UserError, ModelError, ValueError, SimulationError, OSError) as exc:
         print(f"mjhop {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: nothing under a final name is partial
+        print(f"mjhop {args.command}: {signal_name(exc)}; no output completed", file=sys.stderr)
+        return exit_status(exc)
 
 
 if __name__ == "__main__":

@@ -300,3 +300,43 @@ def test_entry_point_renders_headless(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     assert "rendering" in proc.stderr  # the progress bar
     assert iio.imread(out, index=None).shape[:3] == (3, 48, 64)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError])
+def test_an_interrupted_render_keeps_the_previous_video_whole(
+    exc: type[BaseException],
+    drop_traj: render.Trajectory,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 23, finding 3: the video is written under a temporary name and renamed; Ctrl-C
+    while frames are written leaves the previous video as it was, one line, rc 130, no
+    imageio "Exception ignored" text, no temporary file left."""
+    out = tmp_path / "v.gif"
+    render.render_video(drop_traj, out, view=render.View(96, 64), max_frames=4, progress=False)
+    before = out.read_bytes()
+    frames = render.frames
+
+    def interrupted(*args: object, **kwargs: object) -> object:
+        for i, image in enumerate(frames(*args, **kwargs)):  # type: ignore[arg-type]
+            if i == 3:
+                raise exc("stopped by the test")
+            yield image
+
+    monkeypatch.setattr(render, "frames", interrupted)
+    argv = ["render", "--start", "drop", "--hops", "2", "--width", "96", "--height", "64",
+            "--quiet", "--out", str(out)]  # fmt: skip
+    if exc is KeyboardInterrupt:
+        assert cli.main(argv) == 130
+    else:
+        with pytest.raises(RuntimeError):
+            cli.main(argv)
+    import gc
+
+    gc.collect()
+    err = capsys.readouterr().err
+    if exc is KeyboardInterrupt:
+        assert err == "mjhop render: interrupted; no output completed\n", err
+    assert "Exception ignored" not in err
+    assert out.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["v.gif"]

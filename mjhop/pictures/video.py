@@ -27,6 +27,7 @@ import math  # noqa: E402
 from collections.abc import Iterator, Sequence  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -315,12 +316,31 @@ def write_video(images: Iterator[np.ndarray] | Sequence[np.ndarray], out: Path, 
         for image in images:
             writer.append_data(image)
             n += 1
-    finally:
-        writer.close()
+    except BaseException:
+        _close_quietly(writer)  # the error wins; the half-written file is removed by the caller
+        raise
+    writer.close()
     if n == 0:
         out.unlink(missing_ok=True)
         raise RenderError("no frames to write")
     return n
+
+
+def _close_quietly(writer: Any) -> None:
+    """Close an imageio writer after an error without its own errors or "Exception ignored"
+    text (ffmpeg killed by the same Ctrl-C): the writer is closed here, so it has nothing left
+    to do when it is collected."""
+    try:
+        writer.close()
+    except BaseException:  # noqa: BLE001 - the error being raised wins
+        pass
+    gen = getattr(writer, "_write_gen", None)  # imageio-ffmpeg's generator
+    if gen is not None:
+        try:
+            gen.close()
+        except BaseException:  # noqa: BLE001
+            pass
+        writer._write_gen = None
 
 
 def render_video(
@@ -345,11 +365,10 @@ def render_video(
     if view.camera not in CAMERAS:
         raise RenderError(f"unknown camera {view.camera!r}; choose one of {list(CAMERAS)}")
     images = frames(traj, rate, view, model=model, max_frames=max_frames, progress=progress)
-    try:
-        n = write_video(images, path, rate)
-    except BaseException:
-        path.unlink(missing_ok=True)
-        raise
+    # a temporary name beside the video, renamed when whole: an error or Ctrl-C leaves the
+    # previous video as it was, and SIGKILL no partial file under the final name
+    with files.atomic_write(path) as part:
+        n = write_video(images, part, rate)
     return path, n, rate
 
 
