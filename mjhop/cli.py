@@ -145,7 +145,7 @@ def run_mjcf(args: argparse.Namespace) -> bytes | None:
     """The MJCF bytes of a run with spring settings patched in (None: the file as it is)."""
     if not spring_settings(args.set):
         return None
-    return patch_mjcf(Path(args.xml or MODEL_XML).read_bytes(), args.set)
+    return patch_mjcf(Path(args.xml or MODEL_XML), args.set)
 
 
 def add_target_args(p: argparse.ArgumentParser) -> None:

@@ -13,7 +13,7 @@ import copy
 import functools
 import json
 import math
-import re
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Container, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from importlib.resources import files
@@ -288,8 +288,15 @@ def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
     """``from_path(file)`` or ``from_text(text)`` with the errors of :func:`load_model`."""
     if isinstance(xml, bytes):
         try:
-            return from_text(xml.decode("utf-8"))
-        except (ValueError, UnicodeDecodeError) as exc:
+            text = xml.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ModelError(
+                f"MJCF {name} is not UTF-8 text (byte 0x{xml[exc.start]:02x} at offset "
+                f"{exc.start}); save it as UTF-8"
+            ) from None
+        try:
+            return from_text(text)
+        except ValueError as exc:
             raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
     path = Path(xml) if xml is not None else MODEL_XML
     if not path.is_file():
@@ -429,22 +436,101 @@ SPRING_ATTRIBUTE = {"k_B": "stiffness", "k_C": "stiffness", "alpha12": "springre
                     "alpha23": "springref"}  # fmt: skip
 
 
-def patch_mjcf(xml: bytes, settings: Mapping[str, float]) -> bytes:
-    """The MJCF text with the spring settings written into the ``<joint>`` tags of th12 / th23
-    (every other byte kept), so that a run's log carries the model it ran; the result compiles
-    to :func:`patch_model` of the original (``repr`` round-trips the doubles)."""
-    text = xml.decode()
-    for name, value in spring_settings(settings).items():
-        joint, attr = SPRING_JOINT[name], SPRING_ATTRIBUTE[name]
-        tag = re.search(rf'<joint\b[^>]*\bname="{joint}"[^>]*>', text)
-        if tag is None:
-            raise ModelError(f"MJCF lacks a <joint name={joint!r}> tag to set {name} in")
-        old = tag.group(0)
-        new, n = re.subn(rf'\b{attr}="[^"]*"', f'{attr}="{float(value)!r}"', old)
-        if n == 0:
-            new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{float(value)!r}"', 1)
-        text = text[: tag.start()] + new + text[tag.end() :]
-    return text.encode()
+def patch_mjcf(xml: MjcfSource, settings: Mapping[str, float], name: str = "hopper.xml") -> bytes:
+    """The MJCF with the spring settings written into the ``<joint>`` elements of th12 / th23
+    through an XML parser (never by text search: comments, quoting and encodings are the
+    parser's business), its ``<include>`` files inlined (:func:`standalone_mjcf`), so that a
+    run's log carries the model it ran; the result compiles to :func:`patch_model` of the
+    original (``repr`` round-trips the doubles). ``xml``: a file or its bytes."""
+    root = _mjcf_tree(xml, name)
+    for setting, value in spring_settings(settings).items():
+        joint_name = SPRING_JOINT[setting]
+        joints = [el for el in root.iter("joint") if el.get("name") == joint_name]
+        if len(joints) != 1:
+            raise ModelError(
+                f"MJCF {name} has {len(joints)} <joint name={joint_name!r}> elements to set "
+                f"{setting} in; it needs exactly one"
+            )
+        joints[0].set(SPRING_ATTRIBUTE[setting], repr(float(value)))
+    return _xml_bytes(root)
+
+
+def has_includes(mjcf: bytes) -> bool:
+    """Whether an MJCF text has an ``<include>`` element (parsed as XML; comments do not
+    count). A text that is not XML has none (its compile reports it)."""
+    try:
+        root = ET.fromstring(mjcf)
+    except ET.ParseError:
+        return False
+    return any(True for _ in root.iter("include"))
+
+
+def standalone_mjcf(xml: MjcfSource, name: str = "hopper.xml") -> bytes:
+    """The MJCF as one text: every ``<include file=...>`` (relative to the main file's folder,
+    as MuJoCo resolves it) replaced by the children of the included file's ``<mujoco>``."""
+    return _xml_bytes(_mjcf_tree(xml, name))
+
+
+#: Nesting of <include> beyond this is an error (a file including itself).
+MAX_INCLUDE_DEPTH = 16
+
+
+def _mjcf_tree(xml: MjcfSource, name: str) -> ET.Element:
+    """The MJCF's element tree, comments kept and includes inlined; every failure is one
+    :class:`ModelError` line."""
+    if isinstance(xml, bytes):
+        return _inline(_parse_xml(xml, name), Path.cwd(), name, 0)
+    path = Path(xml) if xml is not None else MODEL_XML
+    return _inline(_parse_xml(_read_mjcf(path), str(path)), path.parent, str(path), 0)
+
+
+def _read_mjcf(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read MJCF file {path}: {exc.strerror}") from None
+
+
+def _parse_xml(data: bytes, name: str) -> ET.Element:
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    try:
+        return ET.fromstring(data, parser)
+    except ET.ParseError as exc:
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as bad:
+            raise ModelError(
+                f"MJCF {name} is not UTF-8 text (byte 0x{data[bad.start]:02x} at offset "
+                f"{bad.start}) and declares no other encoding; save it as UTF-8"
+            ) from None
+        raise ModelError(f"malformed MJCF {name}: {exc}") from None
+
+
+def _inline(root: ET.Element, base: Path, name: str, depth: int) -> ET.Element:
+    if depth > MAX_INCLUDE_DEPTH:
+        raise ModelError(f"MJCF {name}: <include> nested deeper than {MAX_INCLUDE_DEPTH}")
+    for parent in list(root.iter()):
+        if not any(child.tag == "include" for child in parent):
+            continue
+        children: list[ET.Element] = []
+        for child in parent:
+            if child.tag != "include":
+                children.append(child)
+                continue
+            file = child.get("file")
+            if not file:
+                raise ModelError(f"MJCF {name}: an <include> without file=")
+            path = base / file
+            sub = _inline(_parse_xml(_read_mjcf(path), str(path)), base, str(path), depth + 1)
+            if sub.tag != "mujoco":
+                raise ModelError(f"MJCF {path}: an included file's root must be <mujoco>")
+            children.extend(sub)
+        parent[:] = children
+    return root
+
+
+def _xml_bytes(root: ET.Element) -> bytes:
+    return ET.tostring(root, encoding="utf-8", xml_declaration=False) + b"\n"
 
 
 # ------------------------------------------------------------------ the gains file

@@ -24,6 +24,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.files",
         "mjhop.speeds",
         "mjhop.mjwarn",
+        "mjhop.signals",
         "mjhop.messages",
     ),
     "laws": ("mjhop.control", "mjhop.kinematics", "mjhop.ideal"),

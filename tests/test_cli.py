@@ -148,3 +148,74 @@ def test_two_runs_to_one_log_the_second_refuses_and_the_first_completes(tmp_path
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert info.returncode == 0 and "status: complete" in info.stdout
     assert "case A" in info.stdout
+
+
+def _variant(tmp_path: Path, name: str, edit: object, encoding: str = "utf-8") -> Path:
+    path = tmp_path / name
+    text = MODEL_XML.read_text()
+    path.write_bytes(edit(text).encode(encoding))  # type: ignore[operator]
+    return path
+
+
+def _logged_k_b(out: Path) -> float:
+    from mjhop.params import HopperParams, load_model
+    from mjhop.runlog import read_run
+
+    log = read_run(out)
+    return HopperParams.from_model(load_model(log.mjcf, "logged")).k_B
+
+
+def test_spring_settings_go_through_the_mjcf_parser_not_text_search(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 23, finding 4: a comment naming the joint, single-quoted attributes: the logged
+    model has the --set value; a latin-1 file is one line."""
+    from mjhop.cli import main
+
+    joint = '<joint name="th12" type="hinge"'
+    commented = _variant(tmp_path, "c.xml", lambda t: t.replace(
+        "<worldbody>", f'<!-- {joint} stiffness="1"/> --><worldbody>', 1))  # fmt: skip
+    quoted = _variant(
+        tmp_path, "q.xml", lambda t: t.replace(joint, "<joint name='th12' type='hinge'")
+    )
+    for xml in (commented, quoted):
+        out = tmp_path / f"{xml.stem}.mcap"
+        argv = ["run", "--hops", "1", "--xml", str(xml), "--set", "k_B=700", "--out", str(out)]
+        assert main(argv) == 0, capsys.readouterr().err
+        assert _logged_k_b(out) == 700.0
+        assert main(["replay", str(out)]) == 0
+    latin = _variant(tmp_path, "l.xml", lambda t: t.replace("<worldbody>", "<!-- é --><worldbody>"),
+                     "latin-1")  # fmt: skip
+    capsys.readouterr()
+    assert main(["run", "--hops", "1", "--xml", str(latin), "--set", "k_B=700"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "l.xml is not UTF-8 text (byte 0xe9" in err, err
+
+
+def test_a_log_carries_its_included_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 23, finding 5: an MJCF with a relative <include> is logged with --out (run from
+    another folder), and changing the included file afterwards changes neither replay nor
+    info's check."""
+    import re
+
+    from mjhop.cli import main
+
+    text = MODEL_XML.read_text()
+    option = re.search(r"<option\b.*?</option>", text, re.S)
+    assert option is not None
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "option.xml").write_text(f"<mujoco>{option.group(0)}</mujoco>")
+    include = '<include file="option.xml"/>'
+    (tmp_path / "sub" / "main.xml").write_text(text.replace(option.group(0), include))
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "inc.mcap"
+    assert main(["run", "--hops", "2", "--xml", "sub/main.xml", "--out", str(out)]) == 0
+    (tmp_path / "sub" / "option.xml").write_text(
+        f"<mujoco>{option.group(0).replace('1e-4', '2e-4')}</mujoco>")  # fmt: skip
+    capsys.readouterr()
+    assert main(["replay", str(out)]) == 0
+    assert "MATCH" in capsys.readouterr().out
+    assert main(["info", str(out)]) == 0
+    assert "sha256 matches" in capsys.readouterr().out

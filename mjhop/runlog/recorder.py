@@ -31,7 +31,14 @@ import numpy as np
 from mjhop.files import atomic_write
 from mjhop.gait import begin_run
 from mjhop.messages import plain
-from mjhop.params import MODEL_XML, Gains, ModelError, load_model
+from mjhop.params import (
+    MODEL_XML,
+    Gains,
+    ModelError,
+    has_includes,
+    load_model,
+    standalone_mjcf,
+)
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
     ERROR_META,
@@ -332,6 +339,8 @@ def record_run(
         except OSError as exc:
             raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
         mjcf_name = mjcf_name or src.name
+        if has_includes(mjcf):  # the log carries one standalone MJCF: the includes inlined
+            mjcf = standalone_mjcf(src, mjcf_name)
     mjcf_name = mjcf_name or "hopper.xml"
     sim = Simulator(gains, v_d, model=load_model(mjcf, mjcf_name), torque_limits=torque_limits)
     if x_hat0 is None:
