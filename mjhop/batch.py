@@ -51,6 +51,7 @@ from mjhop.params import (
     SettingError,
     apply_gains,
     check_setting,
+    load_model,
     patch_mjcf,
     split_setting,
     spring_settings,
@@ -325,6 +326,7 @@ def run_batch(
         mjcf = src.read_bytes()
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
+    load_model(mjcf, src.name)  # a bad model is one line here, before any worker starts
     settings = BatchSettings(
         mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits
     )

@@ -23,6 +23,7 @@ from typing import Any, TypeVar
 import mujoco
 import numpy as np
 
+from mjhop import mjwarn
 from mjhop.files import write_text
 from mjhop.messages import first_line, plain
 
@@ -274,6 +275,7 @@ def load_model(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjMod
     ``name`` in errors). Every failure is one :class:`ModelError` line."""
     model = _parsed(xml, name, mujoco.MjModel.from_xml_path, mujoco.MjModel.from_xml_string)
     check_structure(model)
+    check_physics(model, name if isinstance(xml, bytes) else str(xml or MODEL_XML))
     return model
 
 
@@ -294,17 +296,25 @@ def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
                 f"MJCF {name} is not UTF-8 text (byte 0x{xml[exc.start]:02x} at offset "
                 f"{exc.start}); save it as UTF-8"
             ) from None
-        try:
-            return from_text(text)
-        except ValueError as exc:
-            raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
+        return _compiled(lambda: from_text(text), name)
     path = Path(xml) if xml is not None else MODEL_XML
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path}")
+    return _compiled(lambda: from_path(str(path)), str(path))
+
+
+def _compiled(compile: Callable[[], T], name: str) -> T:
+    """``compile()`` inside MuJoCo's warning capture (no text on stdout, no MUJOCO_LOG.TXT): an
+    error or a warning of the compiler (``XML contains a 'NaN'``) is one ModelError line."""
+    warnings: list[str] = []
     try:
-        return from_path(str(path))
+        with mjwarn.captured(warnings):
+            result = compile()
     except ValueError as exc:
-        raise ModelError(f"malformed MJCF {path}: {first_line(exc)}") from None
+        raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
+    if warnings:
+        raise ModelError(f"malformed MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}")
+    return result
 
 
 def torque_limits(model: mujoco.MjModel) -> tuple[float, float, float]:
@@ -333,6 +343,36 @@ def check_structure(model: mujoco.MjModel) -> None:
     order = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
     if tuple(order) != JOINTS or model.nq != N_Q or model.nv != N_Q:
         raise ModelError(f"MJCF joints must be exactly {list(JOINTS)} in this order, got {order}")
+
+
+#: The time steps the simulator takes, s: event location and the flush/sample grids need a
+#: step well under a stance (~0.1 s); below 1e-7 s a stride takes 1e6+ steps.
+TIMESTEP_RANGE = (1e-7, 1e-2)
+#: Bound on every body's mass (kg) and principal inertia (kg m^2): the hopper's are 1-7 kg and
+#: under 0.2 kg m^2; far beyond, MuJoCo's mass matrix is singular in double precision.
+MAX_MASS = 1e4
+
+
+def check_physics(model: mujoco.MjModel, name: str = "hopper.xml") -> None:
+    """Raise :class:`ModelError` (one line naming the value and what is allowed) for a time
+    step, mass or inertia the simulator cannot take, then evaluate the model once at its
+    initial pose inside MuJoCo's warning capture: a warning there is an error too."""
+    dt = float(model.opt.timestep)
+    lo, hi = TIMESTEP_RANGE
+    if not (math.isfinite(dt) and lo <= dt <= hi):
+        raise ModelError(f"MJCF {name}: timestep={dt!r} s must be within {lo:g} .. {hi:g} s")
+    for kind, values in (("mass", model.body_mass[1:]), ("inertia", model.body_inertia[1:])):
+        bad = [float(v) for v in np.ravel(values) if not (math.isfinite(v) and 0 <= v <= MAX_MASS)]
+        if bad:
+            raise ModelError(
+                f"MJCF {name}: body {kind} {bad[0]!r} must be finite, >= 0 and <= {MAX_MASS:g}"
+            )
+    warnings: list[str] = []
+    with mjwarn.captured(warnings):
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+    if warnings:
+        raise ModelError(f"MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}")
 
 
 def _id(model: mujoco.MjModel, obj: Any, name: str) -> int:

@@ -110,3 +110,45 @@ def test_gains_and_cases_reject_bad_names_and_values() -> None:
     with pytest.raises(ValueError, match="unknown case 'D'"):
         get_case("D")
     assert [CASES[c].v_d for c in "ABC"] == [0.5, 0.0, -0.3]
+
+
+_BAD_MODELS = {
+    "mass_nan": ('mass="1.0"', 'mass="nan"', "MuJoCo warns: XML contains a 'NaN'|mjMINVAL"),
+    "mass_huge": ('mass="1.0"', 'mass="1e300"', "Inertia matrix|mass 1e\\+300"),
+    "timestep_nan": ('timestep="1e-4"', 'timestep="nan"', "'NaN'|timestep=nan"),
+    "timestep_0": ('timestep="1e-4"', 'timestep="0"', r"timestep=0.0 s must be within 1e-07"),
+}
+
+
+@pytest.mark.parametrize("case", list(_BAD_MODELS))
+def test_a_bad_model_is_one_line_without_mujoco_text(
+    case: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 23, findings 6 and 10: NaN or huge masses and a NaN or zero time step are one
+    ModelError line in run, batch and the env; MuJoCo prints nothing (its compile is inside the
+    warning capture) and writes no MUJOCO_LOG.TXT into the working directory."""
+    import re
+
+    from mjhop.cli import main
+    from mjhop.env import HopperEnv
+
+    old, new, message = _BAD_MODELS[case]
+    xml = tmp_path / f"{case}.xml"
+    text = MODEL_XML.read_text()
+    assert old in text
+    xml.write_text(text.replace(old, new, 1))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ModelError, match=message):
+        load_model(xml)
+    with pytest.raises(ModelError, match=message):
+        HopperEnv(xml_file=str(xml)).reset(seed=0)
+    capfd.readouterr()
+    for argv in (
+        ["run", "--hops", "1", "--xml", str(xml)],
+        ["run", "--hops", "1", "--xml", str(xml), "--out", "x.mcap"],
+        ["batch", "--speeds", "0", "--hops", "1", "--xml", str(xml), "--out", "b"],
+    ):
+        assert main(argv) == 2
+        out, err = capfd.readouterr()
+        assert out == "" and err.count("\n") == 1 and re.search(message, err), (argv, out, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [xml.name]
