@@ -313,7 +313,9 @@ def _compiled(compile: Callable[[], T], name: str) -> T:
     except ValueError as exc:
         raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
     if warnings:
-        raise ModelError(f"malformed MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}")
+        raise ModelError(
+            f"malformed MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}"
+        )
     return result
 
 
