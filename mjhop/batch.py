@@ -249,8 +249,12 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
         if n < 1:
             raise BatchError(f"--workers {n} must be at least 1")
         pool = cf.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))
-        with pool:
+        try:
             yield pool
+        except BaseException:  # Ctrl-C, SIGTERM (mjhop.signals) or an error: stop the workers
+            _stop_workers(pool)
+            raise
+        pool.shutdown(wait=True)
         return
     try:
         from distributed import Client
@@ -266,6 +270,21 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
             yield pool
     finally:
         client.close()
+
+
+def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """End a local pool now: the queued runs cancelled, the running ones' workers terminated
+    (their logs stay as ``FILE.<pid>.part``, never under a final name), all of them reaped."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(10)
 
 
 # ---------------------------------------------------------------------------- the batch

@@ -219,3 +219,63 @@ def test_a_log_carries_its_included_files(
     assert "MATCH" in capsys.readouterr().out
     assert main(["info", str(out)]) == 0
     assert "sha256 matches" in capsys.readouterr().out
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").exists() and " Z " not in Path(f"/proc/{pid}/stat").read_text()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["-m", "mjhop.cli", "batch", "--speeds", "0,0.1,0.2,0.3", "--hops", "300",
+         "--workers", "2", "--out", "{tmp}/b"],
+        ["-m", "mjhop.analysis.cli", "continue", "--param", "v_d", "--from", "0", "--to", "0.3", "--workers", "2"],
+    ],
+    ids=["batch", "continue"],
+)  # fmt: skip
+def test_sigterm_stops_the_workers_in_one_line_rc_143(argv: list[str], tmp_path: Path) -> None:
+    """Issue 23, finding 7: SIGTERM ends a command with workers as Ctrl-C does: the workers
+    stopped (none survives the parent), no summary written, one line, rc 143."""
+    import signal
+    import time
+
+    cmd = [sys.executable, *(a.format(tmp=tmp_path) for a in argv)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)  # fmt: skip
+    deadline = time.monotonic() + 60
+    kids: list[int] = []
+    while time.monotonic() < deadline and len(kids) < 2 and proc.poll() is None:
+        time.sleep(0.2)
+        kids = _children(proc.pid)
+    time.sleep(1.5)  # the workers are busy
+    assert proc.poll() is None, proc.communicate()
+    workers = _children(proc.pid)
+    assert workers, "no worker started"
+    proc.send_signal(signal.SIGTERM)
+    t0 = time.monotonic()
+    out, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 10, "the workers went on with their runs"
+    assert proc.returncode == 143, err
+    lines = [line for line in err.splitlines() if line.strip() and "%|" not in line]
+    assert len(lines) == 1 and "terminated" in lines[-1], err
+    time.sleep(0.5)
+    assert not [pid for pid in workers if _alive(pid)]
+    assert not (tmp_path / "b" / "summary.json").exists()

@@ -85,15 +85,19 @@ def _axes(args: argparse.Namespace) -> tuple[str, ...]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mjhop-analyse``."""
     args = build_parser().parse_args(argv)
+    from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
+
     try:
-        merge_gains_file(args, _axes(args))
-        return int(args.func(args))
+        with terminate_as_interrupt():  # SIGTERM ends a command as Ctrl-C does (rc 143)
+            merge_gains_file(args, _axes(args))
+            return int(args.func(args))
     except SettingError as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except (NoOrbitError, ModelError, FigureError, OSError) as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"mjhop-analyse {args.command}: interrupted; no output written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"mjhop-analyse {args.command}: {signal_name(exc)}; no output written",
+              file=sys.stderr)  # fmt: skip
+        return exit_status(exc)
