@@ -247,7 +247,8 @@ def _alive(pid: int) -> bool:
     [
         ["-m", "mjhop.cli", "batch", "--speeds", "0,0.1,0.2,0.3", "--hops", "300",
          "--workers", "2", "--out", "{tmp}/b"],
-        ["-m", "mjhop.analysis.cli", "continue", "--param", "v_d", "--from", "0", "--to", "0.3", "--workers", "2"],
+        ["-m", "mjhop.analysis.cli", "continue", "--param", "v_d", "--from", "0", "--to", "0.3",
+         "--workers", "2"],
     ],
     ids=["batch", "continue"],
 )  # fmt: skip
