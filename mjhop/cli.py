@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -93,6 +94,51 @@ def positive_int(text: str) -> int:
     return value
 
 
+#: The most worker processes a command starts: beyond, they only compete for the cores.
+MAX_WORKERS = min(64, 8 * (os.cpu_count() or 1))
+#: Bounds of the run options (what the physics and the machine allow): strides of a run or a
+#: video, log rates (the time step is 1e-4 s: no more than one state per step), flush interval.
+MAX_HOPS = 100_000
+MAX_VIDEO_HOPS = 1_000
+MAX_STATE_RATE = 10_000.0
+MAX_FRAME_RATE = 1_000.0
+FLUSH_EVERY_RANGE = (1e-3, 1e4)
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """argparse type: an integer in lo..hi, else an error naming the value and the bounds."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text) if len(text) <= 30 else None
+        except ValueError:
+            value = None
+        if value is None:
+            more = f"... ({len(text)} characters)" if len(text) > 40 else ""
+            shown = f"{text[:40]!r}{more}"
+            raise argparse.ArgumentTypeError(f"{shown} is not an integer in {lo}..{hi}")
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} must be an integer in {lo}..{hi}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def float_in(lo: float, hi: float, *, open_lo: bool = False) -> Callable[[str], float]:
+    """argparse type: a finite float in [lo, hi] (``(lo, hi]`` if ``open_lo``)."""
+    bounds = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not ((lo < value if open_lo else lo <= value) and value <= hi):
+            raise argparse.ArgumentTypeError(f"{text!r} must be a number in {bounds}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
 class SetAction(argparse.Action):
     """``--set NAME=VALUE`` (repeatable) into a dict, checked by
     :func:`mjhop.params.parse_settings`; a bad item is a one-line argparse error (status 2)."""
@@ -161,7 +207,7 @@ def target_speed(args: argparse.Namespace) -> float:
     if args.speed is not None:
         return float(args.speed)
     try:
-        return get_case(args.case or "B").v_d
+        return get_case(args.case if args.case is not None else "B").v_d
     except ValueError as exc:
         raise UserError(str(exc)) from None
 
@@ -179,6 +225,12 @@ def warn_unsupported(v_d: float) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
+    if args.out is None:
+        given = [f"--{k.replace('_', '-')}" for k in ("flush_every", "state_rate", "frame_rate")
+                 if getattr(args, k) is not None]  # fmt: skip
+        if given:
+            verb = "needs" if len(given) == 1 else "need"
+            raise UserError(f"{', '.join(given)} {verb} --out FILE.mcap (it shapes the log)")
     if args.out is not None:  # before the run: a bad --out fails now, not after it
         from mjhop.files import check_output
 
@@ -294,7 +346,8 @@ def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p = sub.add_parser("render", help="render a video (.mp4 or .gif) of hops or of a log")
     p.add_argument("log", nargs="?", help="a run log FILE.mcap (else simulate --case/--speed)")
     add_target_args(p)
-    p.add_argument("--hops", type=positive_int, default=5, help="strides to show (default 5)")
+    p.add_argument("--hops", type=int_in(1, MAX_VIDEO_HOPS), default=5,
+                   help="strides to show (default 5)")  # fmt: skip
     p.add_argument("--out", required=True, help="output video, .mp4 or .gif")
     p.add_argument(
         "--start",
@@ -304,25 +357,26 @@ def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     )
     p.add_argument(
         "--settle",
-        type=positive_int,
+        type=int_in(1, MAX_VIDEO_HOPS),
         default=None,
         help="settle this many hops from the standing drop (ignore orbits.json)",
     )
     p.add_argument(
         "--fps",
-        type=finite_float,
+        type=float_in(1.0, 240.0),
         default=None,
         help="frames per (simulated and played) second; default 30 mp4, 25 gif",
     )
-    p.add_argument("--width", type=positive_int, default=640, help="frame width (px)")
-    p.add_argument("--height", type=positive_int, default=480, help="frame height (px)")
+    p.add_argument("--width", type=int_in(16, 4096), default=640, help="frame width (px)")
+    p.add_argument("--height", type=int_in(16, 4096), default=480, help="frame height (px)")
     p.add_argument(
         "--camera",
         choices=("follow", "track"),
         default="follow",
         help="follow: side view following G; track: the MJCF trackcom camera",
     )
-    p.add_argument("--frames", type=positive_int, default=None, help="stop after N frames")
+    p.add_argument("--frames", type=int_in(1, 1_000_000), default=None,
+                   help="stop after N frames")  # fmt: skip
     p.add_argument(
         "--allow-incomplete", action="store_true", help="render what is readable of a truncated log"
     )
@@ -386,8 +440,8 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         mjcf_name=None if patched is None else Path(args.xml or MODEL_XML).name,
         case=case,
         start=args.start,
-        state_rate=args.state_rate,
-        frame_rate=args.frame_rate,
+        state_rate=args.state_rate if args.state_rate is not None else 1000.0,
+        frame_rate=args.frame_rate if args.frame_rate is not None else 100.0,
         **({} if args.flush_every is None else {"flush_every": args.flush_every}),
         progress=progress,
         ramp=not args.no_ramp,
@@ -439,8 +493,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         specs,
         args.out,
         xml_path=args.xml,
-        state_rate=args.state_rate,
-        frame_rate=args.frame_rate,
+        state_rate=args.state_rate if args.state_rate is not None else 1000.0,
+        frame_rate=args.frame_rate if args.frame_rate is not None else 100.0,
         workers=args.workers,
         scheduler=args.scheduler,
         resume=args.resume,
@@ -475,9 +529,9 @@ def add_start_arg(p: argparse.ArgumentParser) -> None:
 
 def add_rate_args(p: argparse.ArgumentParser) -> None:
     """--state-rate and --frame-rate of a log."""
-    p.add_argument("--state-rate", type=positive_float, default=1000.0,
+    p.add_argument("--state-rate", type=float_in(0.0, MAX_STATE_RATE, open_lo=True),
                    help="/hopper/state messages per simulated second (default 1000)")  # fmt: skip
-    p.add_argument("--frame-rate", type=positive_float, default=100.0,
+    p.add_argument("--frame-rate", type=float_in(0.0, MAX_FRAME_RATE, open_lo=True),
                    help="/hopper/tf messages per simulated second (default 100)")  # fmt: skip
 
 
@@ -491,13 +545,15 @@ def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     rep.set_defaults(func=cmd_replay)
     b = sub.add_parser("batch", help="logged runs over a grid of speeds and gains")
     b.add_argument("--speeds", required=True, help="LOW:HIGH:N or V1,V2,... (m/s; mjhop.speeds)")
-    b.add_argument("--hops", type=positive_int, default=40, help="strides per run (default 40)")
+    b.add_argument("--hops", type=int_in(1, MAX_HOPS), default=40,
+                   help="strides per run (default 40)")  # fmt: skip
     b.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="gain values to combine (repeatable; wins over --gains)")  # fmt: skip
     add_gains_arg(b)
     b.add_argument("--out", required=True, help="output directory")
     where = b.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, help="local processes (default: all cores)")
+    where.add_argument("--workers", type=int_in(1, MAX_WORKERS),
+                       help="local processes (default: all cores)")  # fmt: skip
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
     b.add_argument("--resume", action="store_true", help="skip runs whose complete file exists")
     add_start_arg(b)
@@ -532,12 +588,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate hops (from the standing drop or on the gait)")
     add_target_args(run)
     add_start_arg(run)
-    run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
+    run.add_argument("--hops", type=int_in(1, MAX_HOPS), default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
     add_set_arg(run)
     add_rate_args(run)
-    run.add_argument("--flush-every", type=positive_float, metavar="S",
+    run.add_argument("--flush-every", type=float_in(*FLUSH_EVERY_RANGE), metavar="S",
                      help="with --out: close the open chunk and flush the file every S s "
                           "simulated, then report progress (default 0.5, the recorder's "
                           "FLUSH_EVERY)")  # fmt: skip

@@ -13,6 +13,8 @@ import math
 
 #: The grammar, as an error message states it.
 GRAMMAR = "LOW:HIGH:N (LOW <= HIGH, N >= 1; N = 1 needs LOW = HIGH) or a comma list V1,V2,..."
+#: The most speeds a grid may hold (a batch run or a sweep point each takes seconds).
+MAX_SPEEDS = 10_000
 #: Decimals a grid point is rounded to.
 GRID_DECIMALS = 12
 
@@ -20,6 +22,13 @@ GRID_DECIMALS = 12
 def parse_speeds(text: str) -> list[float]:
     """The speeds of ``text`` (see the module docstring), or a one-line :class:`ValueError`
     naming the text and the grammar."""
+    count = (
+        int(text.split(":")[2])
+        if text.count(":") == 2 and _is_int(text.split(":")[2])
+        else text.count(",") + 1
+    )
+    if count > MAX_SPEEDS:
+        raise ValueError(f"--speeds {text!r} holds {count} speeds; at most {MAX_SPEEDS}")
     try:
         speeds = _grid(text) if ":" in text else [float(v) for v in text.split(",")]
     except ValueError:
@@ -27,6 +36,10 @@ def parse_speeds(text: str) -> list[float]:
     if not all(math.isfinite(v) for v in speeds):
         raise ValueError(f"malformed --speeds {text!r}: speeds must be finite")
     return speeds
+
+
+def _is_int(text: str) -> bool:
+    return text.strip().lstrip("+-").isdigit() and len(text) < 100
 
 
 def _grid(text: str) -> list[float]:

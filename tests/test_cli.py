@@ -63,7 +63,7 @@ def _bad_xml(tmp_path: Path, old: str, new: str) -> str:
     [
         (["--case", "D"], "unknown case 'D'"),
         (["--speed", "inf"], "'inf' is not a finite number"),
-        (["--hops", "0"], "0 must be at least 1"),
+        (["--hops", "0"], "0 must be an integer in 1..100000"),
         (["--xml", "/nonexistent/hopper.xml"], "not found"),
     ],
 )
@@ -280,3 +280,75 @@ def test_sigterm_stops_the_workers_in_one_line_rc_143(argv: list[str], tmp_path:
     time.sleep(0.5)
     assert not [pid for pid in workers if _alive(pid)]
     assert not (tmp_path / "b" / "summary.json").exists()
+
+
+BIG = "9" * 40
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", "--flush-every", "1e-15", "--out", "x.mcap"],
+         "--flush-every: '1e-15' must be a number in [0.001, 10000]"),
+        (["run", "--state-rate", "1e12", "--out", "x.mcap"],
+         "--state-rate: '1e12' must be a number in (0, 10000]"),
+        (["run", "--frame-rate", "1e12", "--out", "x.mcap"],
+         "--frame-rate: '1e12' must be a number in (0, 1000]"),
+        (["run", "--hops", BIG], "is not an integer in 1..100000"),
+        (["run", "--hops", "1" + "0" * 400], "(401 characters)"),
+        (["run", "--case", ""], "unknown case ''"),
+        (["run", "--flush-every", "1"], "--flush-every needs --out"),
+        (["run", "--state-rate", "10"], "--state-rate needs --out"),
+        (["render", "--fps", "0", "--out", "v.gif"], "--fps: '0' must be a number in [1, 240]"),
+        (["render", "--hops", BIG, "--out", "v.gif"], "is not an integer in 1..1000"),
+        (["batch", "--speeds", "0:1:100000000000", "--out", "d"], "at most 10000"),
+        (["batch", "--speeds", "0", "--workers", "1000", "--out", "d"],
+         "--workers: 1000 must be an integer in 1.."),
+    ],
+)  # fmt: skip
+def test_every_numeric_option_is_bounded_with_the_bound_in_the_error(
+    argv: list[str], needle: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    """Issue 23, findings 9, 10, 11: each of these hung, raised or ran silently; now one line
+    naming the value and the bound, rc 2, before any work."""
+    from mjhop.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and needle in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["sweep", "--edge-tol=-1"], "--edge-tol: '-1' must be a number in [1e-09, 1]"),
+        (["continue", "--param", "v_d", "--from", "0.2", "--to", "0.2"], "--to 0.2 equals --from"),
+        (["continue", "--param", "v_d", "--from", "0", "--to", "0.2", "--p-tol", "0"],
+         "--p-tol: '0' must be"),
+        (["continue", "--param", "v_d", "--from", "0", "--to", "0.2", "--p-tol=-1"],
+         "--p-tol: '-1' must be"),
+        (["robustness", "--seed=-1"], "--seed: -1 must be an integer in 0..4294967295"),
+        (["robustness", "--only", ""], "--only '' names no part"),
+        (["design", "--speeds", "0:0.1:2", "--restarts=-1"],
+         "--restarts: -1 must be an integer in 0..100"),
+        (["floquet", "--case", "A", "--workers", "1000"],
+         "--workers: 1000 must be an integer in 1.."),
+    ],
+)  # fmt: skip
+def test_analysis_options_are_bounded_with_the_bound_in_the_error(
+    argv: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mjhop.analysis.cli import main
+
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and needle in err, err

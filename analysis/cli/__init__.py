@@ -84,7 +84,12 @@ def _axes(args: argparse.Namespace) -> tuple[str, ...]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``mjhop-analyse``."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from mjhop.cli import MAX_WORKERS
+
+    if (getattr(args, "workers", None) or 0) > MAX_WORKERS:
+        parser.error(f"argument --workers: {args.workers} must be an integer in 1..{MAX_WORKERS}")
     from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
 
     try:

@@ -18,7 +18,7 @@ from mjhop.analysis.continuation.chart import chart
 from mjhop.analysis.continuation.family import Setting
 from mjhop.analysis.figures.branches import stability_chart
 from mjhop.analysis.figures.paper import check_figure_path
-from mjhop.cli import add_set_arg, finite_float
+from mjhop.cli import add_set_arg, float_in
 from mjhop.params import SettingError
 
 
@@ -55,7 +55,9 @@ def add_chart(sub: Subparsers) -> None:
     ch.add_argument("--y", type=axis_arg, required=True, help="NAME:LO:HI:N (continued in)")
     add_case_or_speed(ch, default="B")
     ch.add_argument("--model", choices=MODELS, default="reference")
-    ch.add_argument("--p-tol", type=finite_float, default=1e-6, help="boundary accuracy in y")
+    ch.add_argument(
+        "--p-tol", type=float_in(1e-12, 1.0), default=1e-6, help="boundary accuracy in y"
+    )
     ch.add_argument("--png", help="chart image")
     ch.add_argument("--json", action="store_true", help="print one JSON object")
     add_scale_out(ch)

@@ -20,7 +20,7 @@ from mjhop.analysis.continuation.branches import Request, default_settings, run_
 from mjhop.analysis.continuation.family import PARAMETERS, Setting
 from mjhop.analysis.figures.branches import branch_diagram
 from mjhop.analysis.figures.paper import check_figure_path
-from mjhop.cli import add_set_arg, finite_float
+from mjhop.cli import add_set_arg, finite_float, float_in
 from mjhop.params import SettingError
 
 
@@ -31,6 +31,9 @@ def cmd_continue(args: argparse.Namespace) -> int:
     v_d = target_v_d(args)
     if args.param in args.set:
         raise SettingError(f"--param {args.param} is also given in --set; give it once")
+    same = [p_to for p_to in args.p_to if p_to == args.p_from]
+    if same:
+        raise SettingError(f"--to {same[0]:g} equals --from: a branch needs two distinct ends")
     reqs = [
         Request(
             model,
@@ -126,7 +129,7 @@ def add_continue(sub: Subparsers) -> None:
                     help="end (repeatable: each continued from --from)")  # fmt: skip
     add_case_or_speed(co, default="B")
     co.add_argument("--model", choices=[*MODELS, "both"], default="reference")
-    co.add_argument("--p-tol", type=finite_float, default=1e-6,
+    co.add_argument("--p-tol", type=float_in(1e-12, 1.0), default=1e-6,
                     help="location accuracy of bifurcations, ends (parameter units)")  # fmt: skip
     co.add_argument("--no-switch", action="store_true", help="no period-2 branches at flips")
     co.add_argument("--stop-at-friction", action="store_true",

@@ -11,7 +11,7 @@ from typing import Any
 
 from mjhop.analysis.cli._shared import Subparsers, speeds_arg
 from mjhop.analysis.design.gains import OBJECTIVES
-from mjhop.cli import gains_file, positive_int
+from mjhop.cli import gains_file, int_in, positive_int
 from mjhop.files import check_output
 from mjhop.params import Gains, SettingError
 
@@ -121,7 +121,8 @@ def add_design(sub: Subparsers) -> None:
                     help="a gains file to start from (default: the paper's gains)")  # fmt: skip
     de.add_argument("--max-evals", type=positive_int, default=400,
                     help="candidate evaluations at most (default 400)")  # fmt: skip
-    de.add_argument("--restarts", type=int, default=3, help="Nelder-Mead restarts (default 3)")
+    de.add_argument("--restarts", type=int_in(0, 100), default=3,
+                    help="Nelder-Mead restarts (default 3)")  # fmt: skip
     de.add_argument("--out", help="write the designed gains file (JSON) here")
     de.add_argument("--json", action="store_true", help="print one JSON object")
     de.add_argument("--workers", type=positive_int, help="processes for MuJoCo's FD monodromy")

@@ -10,7 +10,7 @@ from mjhop.analysis.cli._shared import Subparsers, add_case_or_speed, gains_only
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.robustness import robustness_figure
 from mjhop.analysis.robustness import disturbances, report
-from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.cli import add_set_arg, finite_float, int_in, positive_int
 from mjhop.params import Gains, SettingError, apply_gains
 
 
@@ -20,6 +20,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if args.png:
         check_figure_path(args.png)
     gains_only(args, "robustness", "the robustness trials use the MJCF's springs")
+    if args.only is not None and not [p for p in args.only.split(",") if p]:
+        raise SettingError(
+            f"--only {args.only!r} names no part; choose from {','.join(report.PARTS)}"
+        )
     parts = [p for p in args.only.split(",") if p] if args.only else list(report.DEFAULT_PARTS)
     bad = [p for p in parts if p not in report.PARTS]
     if bad:
@@ -51,7 +55,8 @@ def add_robustness(sub: Subparsers) -> None:
                     help="basin samples (default %(default)s)")  # fmt: skip
     rb.add_argument("--scale", type=finite_float, default=disturbances.BASIN_SCALE,
                     help="basin perturbation, in gait envelopes (default %(default)s)")  # fmt: skip
-    rb.add_argument("--seed", type=int, default=0, help="basin (and terrain) seed (default 0)")
+    rb.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
+                    help="basin (and terrain) seed (default 0)")  # fmt: skip
     rb.add_argument("--spread", type=finite_float, help="mfpt: terrain height spread in m")
     rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")

@@ -19,7 +19,7 @@ from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
 from mjhop.analysis.floquet.monodromy import strides_on
 from mjhop.analysis.floquet.sweep import stable_range, sweep
 from mjhop.analysis.maps.poincare import PoincareMap
-from mjhop.cli import add_set_arg, finite_float, positive_int
+from mjhop.cli import add_set_arg, float_in, positive_int
 
 
 def _sweep_model(name: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -110,7 +110,9 @@ def add_sweep(sub: Subparsers) -> None:
     sw.add_argument("--model", choices=[*sorted(MODELS), "both"], default="mujoco")
     sw.add_argument("--png", help="stability diagram image")
     sw.add_argument("--json", action="store_true", help="print one JSON object")
-    sw.add_argument("--edge-tol", type=finite_float, default=0.02, help="edge bisection tolerance")
+    sw.add_argument(
+        "--edge-tol", type=float_in(1e-9, 1.0), default=0.02, help="edge bisection tolerance"
+    )
     where = sw.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="processes for finite differences")
     where.add_argument("--scheduler", metavar="ADDRESS",
