@@ -457,7 +457,9 @@ def test_a_simulation_error_keeps_the_samples_since_the_last_flush(
     assert len(log.state["time"]) == math.floor((raised_at[0] + 0.5e-4) * STATE_RATE) + 1
 
 
-def rewrite(src: Path, dst: Path, edit: Any = bytes, json_state: bool = False) -> None:
+def rewrite(
+    src: Path, dst: Path, edit: Any = bytes, json_state: bool = False, meta: Any = None
+) -> None:
     """A copy of the log whose attachment is ``edit(bytes)`` and, with ``json_state``, whose
     /hopper/state messages are JSON objects with the same fields (a form read_run reads too),
     everything else the same."""
@@ -478,8 +480,9 @@ def rewrite(src: Path, dst: Path, edit: Any = bytes, json_state: bool = False) -
             to_json = json_state and ch.topic == rs.STATE_TOPIC
             encoding = "json" if to_json else ch.message_encoding
             ids[cid] = writer.register_channel(ch.topic, encoding, schemas[ch.schema_id])
-        for meta in reader.iter_metadata():
-            writer.add_metadata(meta.name, meta.metadata)
+        for record in reader.iter_metadata():
+            values = dict(record.metadata)
+            writer.add_metadata(record.name, meta(record.name, values) if meta else values)
         for att in reader.iter_attachments():
             writer.add_attachment(att.create_time, att.log_time, att.name, att.media_type,
                                   edit(att.data))  # fmt: skip
@@ -728,3 +731,82 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -
     # no stride yet: its channel has no records in the file, and is listed all the same
     assert log.counts[rs.STRIDE_TOPIC] == 0 and len(log.strides["log_time"]) == 0
     assert list(log.counts) == list(rs.CHANNELS) and log.schemas[rs.STRIDE_TOPIC] == "mjhop.Stride"
+
+
+def _edit(name: str, key: str, value: Any) -> Any:
+    """A metadata edit for :func:`rewrite`: ``key`` of record ``name`` set to the JSON text
+    ``value`` (None: removed)."""
+
+    def edit(record: str, values: dict[str, str]) -> dict[str, str]:
+        if record == name:
+            values = {k: v for k, v in values.items() if k != key}
+            if value is not None:
+                values[key] = value
+        return values
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("record", "key", "value", "needle"),
+    [
+        (rs.RUN_META, "v_d", None, "v_d = '(missing)' must be a finite number"),
+        (rs.RUN_META, "v_d", "null", "v_d = None must be a finite number"),
+        (rs.RUN_META, "v_d", '"fast"', "v_d = 'fast' must be"),
+        (rs.RUN_META, "seed", "1.5", "seed = 1.5 must be an integer"),
+        (rs.RUN_META, "hops", "1000000000000", "must be an integer in 1..100000"),
+        (rs.RUN_META, "mjcf_sha256", "7", "mjcf_sha256 = 7 must be 64 hex digits"),
+        (rs.GAINS_META, "P", None, "P = '(missing)' must be a finite number"),
+        (rs.GAINS_META, "Q", "1.0", "unknown gain(s) ['Q']"),
+        (rs.RESULT_META, "wall_time", None, "wall_time = '(missing)' must be a finite number"),
+        (rs.INITIAL_META, "x_hat", "[1, 2]", "x_hat = [1, 2] must be a list of 13"),
+    ],
+)  # fmt: skip
+def test_edited_metadata_is_one_line_in_info_and_replay(
+    record: str, key: str, value: Any, needle: str, log: runlog.RunLog, tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    """Issue 23, findings 9 and 10: a log with missing, null or wrong-typed metadata is one
+    line naming the field and what it must be, in info and replay (never a default)."""
+    edited = tmp_path / "edited.mcap"
+    rewrite(log.path, edited, meta=_edit(record, key, value))
+    for command in ("info", "replay"):
+        assert main([command, str(edited)]) == 2
+        out, err = capsys.readouterr()
+        assert err.count("\n") == 1 and needle in err and "Traceback" not in err, err
+
+
+def test_info_checks_the_crcs_the_footer_and_chunk_sizes(
+    log: runlog.RunLog, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 23, finding 11: appended garbage, a doubled log, a flipped byte in the footer's
+    CRC or in the data are not "complete"; a chunk that declares 400 MB uncompressed is refused
+    before it is decompressed."""
+    import struct
+
+    data = log.path.read_bytes()
+    footer = len(data) - 8 - 29
+    summary_start = struct.unpack("<Q", data[footer + 9 : footer + 17])[0]
+    flip_crc = bytearray(data)
+    flip_crc[-9] ^= 0x01
+    flip_data = bytearray(data)
+    flip_data[summary_start - 100] ^= 0x01  # in the last chunk or before the data end
+    first_chunk = data.index(b"\x06", 8)
+    huge = bytearray(data)
+    huge[first_chunk + 9 + 16 : first_chunk + 9 + 24] = struct.pack("<Q", 400 << 20)
+    cases = {
+        "garbage": data + b"garbage\n",
+        "doubled": data + data,
+        "footer_crc": bytes(flip_crc),
+        "data_byte": bytes(flip_data),
+        "huge_chunk": bytes(huge),
+    }
+    assert main(["info", str(log.path)]) == 0
+    capsys.readouterr()
+    for name, content in cases.items():
+        path = tmp_path / f"{name}.mcap"
+        path.write_bytes(content)
+        rc = main(["info", str(path)])
+        out, err = capsys.readouterr()
+        assert rc in (1, 2) and "status: complete" not in out, (name, out, err)
+        assert "Traceback" not in err and len(err.splitlines()) <= 1, (name, err)

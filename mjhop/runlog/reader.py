@@ -5,10 +5,12 @@ one alone (:func:`read_summary`)."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
+import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import IO, Any
 
@@ -37,6 +39,70 @@ from mjhop.runlog.schema import (
 )
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: The largest chunk a log may declare (uncompressed), checked before it is decompressed: the
+#: writer closes a chunk at 4 MiB (:data:`mjhop.runlog.writer.CHUNK_SIZE`) or at a flush.
+MAX_CHUNK_SIZE = 64 << 20
+#: The most strides a log may ask to replay (``mjhop run --hops`` allows as many).
+MAX_LOG_HOPS = 100_000
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary_start, summary_offset_start, crc
+_CHUNK_OP, _FOOTER_OP, _DATA_END_OP = 0x06, 0x02, 0x0F
+
+
+def _crc(stream: IO[bytes], start: int, end: int) -> int:
+    stream.seek(start)
+    crc, left = 0, end - start
+    while left > 0:
+        block = stream.read(min(left, 1 << 20))
+        if not block:
+            break
+        crc, left = zlib.crc32(block, crc), left - len(block)
+    return crc
+
+
+def check_integrity(stream: IO[bytes], size: int) -> str | None:
+    """The MCAP checks the stream reader does not make, as a reason or None: every chunk's
+    declared uncompressed size (before anything is decompressed), then for a file that claims
+    to be whole, its footer at the very end (no bytes appended), the summary CRC and the data
+    section CRC."""
+    pos, op = len(MCAP_MAGIC), -1
+    while pos + 9 <= size:  # top-level records: opcode, length, body
+        stream.seek(pos)
+        head = stream.read(9)
+        op, length = head[0], struct.unpack("<Q", head[1:])[0]
+        if op == _CHUNK_OP:
+            body = stream.read(24)
+            if len(body) == 24:
+                (uncompressed,) = struct.unpack("<Q", body[16:24])
+                if uncompressed > MAX_CHUNK_SIZE and length != (1 << 64) - 1:
+                    return (f"corrupt at byte {pos} (a chunk declares {uncompressed} bytes "
+                            f"uncompressed; at most {MAX_CHUNK_SIZE})")  # fmt: skip
+        if op == _FOOTER_OP or length > size:
+            break
+        pos += 9 + length
+    if op == _FOOTER_OP and pos + _FOOTER.size + len(MCAP_MAGIC) != size:
+        return f"corrupt at byte {pos + _FOOTER.size + len(MCAP_MAGIC)} (bytes after the log's end)"
+    if size < 2 * len(MCAP_MAGIC) + _FOOTER.size:
+        return None
+    stream.seek(size - len(MCAP_MAGIC) - _FOOTER.size)
+    tail = stream.read(_FOOTER.size + len(MCAP_MAGIC))
+    if tail[-len(MCAP_MAGIC) :] != MCAP_MAGIC:
+        return None  # no footer at the end: the stream reader reports where it stops
+    op, length, summary_start, _, summary_crc = _FOOTER.unpack(tail[: _FOOTER.size])
+    footer = size - len(MCAP_MAGIC) - _FOOTER.size
+    if op != _FOOTER_OP or length != 20 or summary_start > footer:
+        return f"corrupt footer at byte {footer}"
+    if pos != footer:
+        return f"corrupt at byte {pos} (bytes after the end of the log, or a damaged record)"
+    if summary_crc and _crc(stream, summary_start or footer, size - 12) != summary_crc:
+        return f"corrupt summary (CRC mismatch, bytes {summary_start}..{footer})"
+    data_end = (summary_start or footer) - 13
+    stream.seek(data_end)
+    record = stream.read(13)
+    if len(record) == 13 and record[0] == _DATA_END_OP:
+        (data_crc,) = struct.unpack("<I", record[9:])
+        if data_crc and _crc(stream, 0, data_end) != data_crc:
+            return f"corrupt data section (CRC mismatch, bytes 0..{data_end})"
+    return None
 
 
 def flatten(obj: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -149,13 +215,17 @@ class _Collector:
         """Read records to the end; None if the file is a whole MCAP, else where it stops
         ("truncated" if the file ends inside a record, else "corrupt")."""
         size = os.fstat(stream.fileno()).st_size
+        damage = check_integrity(stream, size)
+        stream.seek(0)
+        if damage is not None and "chunk declares" in damage:
+            return damage  # nothing is decompressed
         records: Iterator[Any] = iter(StreamReader(stream, validate_crcs=True).records)
         while True:
             start = stream.tell()
             try:
                 record = next(records)
             except StopIteration:
-                return None
+                return damage
             except Exception as exc:  # any decoding failure of damaged bytes
                 what = "truncated" if _ends_inside(stream, start, size) else "corrupt"
                 detail = f" ({type(exc).__name__}: {exc})" if str(exc) else ""
@@ -249,6 +319,7 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
     if RUN_META not in col.metadata:
         why = f"; {stop}" if stop else ""
         raise LogError(f"{path} is not an mjhop run log (no {RUN_META} metadata{why})")
+    check_metadata(path, col.metadata)
     if stop is None and RESULT_META not in col.metadata:
         error = col.metadata.get(ERROR_META, {}).get("error")
         stop = f"the run was aborted: {error}" if error else "the run did not finish"
@@ -278,6 +349,59 @@ def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
             f"{path} is incomplete: {stop} (state readable up to t = {log.end_time:.3f} s)"
         )
     return log
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+#: The run metadata a log must hold, with a check and what it must be.
+_RUN_FIELDS: dict[str, tuple[Any, str]] = {
+    "v_d": (_number, "a finite number"),
+    "hops": (lambda x: isinstance(x, int) and not isinstance(x, bool)
+             and 1 <= x <= MAX_LOG_HOPS, f"an integer in 1..{MAX_LOG_HOPS}"),
+    "seed": (lambda x: isinstance(x, int) and not isinstance(x, bool), "an integer"),
+    "state_rate": (lambda x: _number(x) and x > 0, "a positive number"),
+    "frame_rate": (lambda x: _number(x) and x > 0, "a positive number"),
+    "timestep": (lambda x: _number(x) and x > 0, "a positive number"),
+    "mjcf": (lambda x: isinstance(x, str) and x != "", "a file name"),
+    "mjcf_sha256": (lambda x: isinstance(x, str) and len(x) == 64
+                    and all(c in "0123456789abcdef" for c in x), "64 hex digits"),
+}  # fmt: skip
+
+
+def check_metadata(path: Path, meta: dict[str, dict[str, Any]]) -> None:
+    """A one-line :class:`LogError` for metadata that is missing or of the wrong type (an
+    edited log): never a silent default."""
+
+    def bad(record: str, key: str, what: str) -> LogError:
+        value = meta.get(record, {}).get(key, "(missing)")
+        shown = repr(value)[:60]
+        return LogError(f"{path}: metadata {record} {key} = {shown} must be {what}")
+
+    run = meta[RUN_META]
+    for key, (ok, what) in _RUN_FIELDS.items():
+        if key not in run or not ok(run[key]):
+            raise bad(RUN_META, key, what)
+    names = [f.name for f in fields(Gains)]
+    if GAINS_META in meta:
+        gains = meta[GAINS_META]
+        extra = sorted(set(gains) - set(names))
+        if extra:
+            raise LogError(f"{path}: metadata {GAINS_META} has unknown gain(s) {extra}")
+        for name in names:
+            if not _number(gains.get(name)):
+                raise bad(GAINS_META, name, "a finite number")
+    if INITIAL_META in meta:
+        x = meta[INITIAL_META].get("x_hat")
+        if not (isinstance(x, list) and len(x) == 13 and all(map(_number, x))):
+            raise bad(INITIAL_META, "x_hat", "a list of 13 finite numbers")
+    if RESULT_META in meta:
+        result = meta[RESULT_META]
+        if not _number(result.get("wall_time")):
+            raise bad(RESULT_META, "wall_time", "a finite number")
+        if not isinstance(result.get("result"), dict):
+            raise bad(RESULT_META, "result", "an object")
 
 
 def read_summary(path: str | Path) -> dict[str, dict[str, Any]] | None:
