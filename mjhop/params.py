@@ -603,16 +603,36 @@ def load_gains(path: str | Path) -> Gains:
     return read_gains_file(path, _gains_from_doc)
 
 
+#: A gains file is a few hundred bytes; a schedule a few hundred nodes.
+MAX_GAINS_FILE = 10 << 20
+
+
+def _bounded_int(text: str) -> int | float:
+    """A JSON integer: as an int up to 18 digits (exact), else a float if finite (a gain is
+    a double either way), else a ValueError."""
+    if len(text.lstrip("-")) <= 18:
+        return int(text)
+    value = float(text) if len(text) < 400 else math.inf
+    if not math.isfinite(value):
+        raise ValueError(f"the integer {text[:20]}... ({len(text)} digits) is not a finite double")
+    return value
+
+
 def read_gains_file(path: str | Path, parse: Callable[[Any], T]) -> T:
     """``parse`` of the JSON document in ``path``; a :class:`GainsFileError` naming the file
     if it cannot be read, is not JSON or ``parse`` raises a SettingError."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        if path.stat().st_size > MAX_GAINS_FILE:
+            raise GainsFileError(f"gains file {path} is larger than {MAX_GAINS_FILE} bytes")
+        doc = json.loads(path.read_text(), parse_int=_bounded_int)
     except (OSError, UnicodeDecodeError) as exc:
         raise GainsFileError(f"cannot read gains file {path}: {exc}") from None
     except json.JSONDecodeError as exc:
         raise GainsFileError(f"gains file {path} is not JSON: {exc}") from None
+    except (RecursionError, ValueError) as exc:  # nested too deep; an integer too long
+        reason = "nested too deep" if isinstance(exc, RecursionError) else str(exc)
+        raise GainsFileError(f"gains file {path} is not a gains file: {reason}") from None
     try:
         return parse(doc)
     except SettingError as exc:
@@ -625,7 +645,8 @@ def _gains_from_doc(doc: Any) -> Gains:
     extra = sorted(set(doc) - set(GAINS_FILE_KEYS))
     if extra:
         raise SettingError(f"unknown key(s) {extra}; allowed: {list(GAINS_FILE_KEYS)}")
-    if doc.get("kind") != GAINS_KIND or doc.get("version") != GAINS_VERSION:
+    version = doc.get("version")
+    if doc.get("kind") != GAINS_KIND or isinstance(version, bool) or version != GAINS_VERSION:
         raise SettingError(f"kind/version {doc.get('kind')!r}/{doc.get('version')!r}: "
                            f"expected {GAINS_KIND!r}/{GAINS_VERSION}")  # fmt: skip
     units, values = doc.get("units"), doc.get("gains")

@@ -152,3 +152,24 @@ def test_a_bad_model_is_one_line_without_mujoco_text(
         out, err = capfd.readouterr()
         assert out == "" and err.count("\n") == 1 and re.search(message, err), (argv, out, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == [xml.name]
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ('{"kind": "mjhop.gains", "version": 1, "gains": {"P": 1' + "0" * 400 + "}}",
+         "(401 digits) is not a finite double"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+        ('{"kind": "mjhop.gains", "version": true}', "kind/version 'mjhop.gains'/True"),
+    ],
+)  # fmt: skip
+def test_a_hostile_gains_file_is_one_line(text: str, needle: str, tmp_path: Path) -> None:
+    """Issue 23, findings 10 and 11: a huge integer, deep nesting, "version": true."""
+    from mjhop.params import GainsFileError
+    from mjhop.schedule import load_gains_file
+
+    path = tmp_path / "g.json"
+    path.write_text(text)
+    with pytest.raises(GainsFileError) as exc:
+        load_gains_file(path)
+    assert needle in str(exc.value) and "\n" not in str(exc.value)
