@@ -99,6 +99,8 @@ MAX_WORKERS = min(64, 8 * (os.cpu_count() or 1))
 #: Bounds of the run options (what the physics and the machine allow): strides of a run or a
 #: video, log rates (the time step is 1e-4 s: no more than one state per step), flush interval.
 MAX_HOPS = 100_000
+#: |v_d| bound, m/s: the analysed range is +-0.65; beyond 5 m/s no stride is possible.
+MAX_SPEED = 5.0
 MAX_VIDEO_HOPS = 1_000
 MAX_STATE_RATE = 10_000.0
 MAX_FRAME_RATE = 1_000.0
@@ -198,7 +200,8 @@ def add_target_args(p: argparse.ArgumentParser) -> None:
     """--case A|B|C or --speed V, and --xml."""
     target = p.add_mutually_exclusive_group()
     target.add_argument("--case", help="paper case: A (+0.5 m/s), B (0), C (-0.3 m/s)")
-    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    target.add_argument("--speed", type=float_in(-MAX_SPEED, MAX_SPEED),
+                        help="target speed v_d in m/s")  # fmt: skip
     p.add_argument("--xml", help="MJCF file (default: the package's assets/hopper.xml)")
 
 
