@@ -337,6 +337,8 @@ def test_every_numeric_option_is_bounded_with_the_bound_in_the_error(
         (["robustness", "--only", ""], "--only '' names no part"),
         (["design", "--speeds", "0:0.1:2", "--restarts=-1"],
          "--restarts: -1 must be an integer in 0..100"),
+        (["chart", "--x", "v_d:0:0.1:1000000000", "--y", "P:1:2:3"], "must be at most 1000"),
+        (["floquet", "--speed", "1e308"], "--speed: 1e+308 must be a number in [-5, 5]"),
         (["floquet", "--case", "A", "--workers", "1000"],
          "--workers: 1000 must be an integer in 1.."),
     ],
@@ -352,3 +354,13 @@ def test_analysis_options_are_bounded_with_the_bound_in_the_error(
         rc = int(exc.code or 0)
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and needle in err, err
+
+
+def test_floquet_with_p_sigma_0_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 23, finding 10: the orbit is not isolated without speed feedback: one line, rc 1
+    (the analysis CLI's "no orbit" status), not a LinAlgError traceback."""
+    from mjhop.analysis.cli import main
+
+    assert main(["floquet", "--case", "A", "--set", "P_sigma=0"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no isolated periodic orbit" in err, err

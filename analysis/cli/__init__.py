@@ -33,6 +33,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+
 from mjhop.analysis.cli import (
     chart,
     continuation,
@@ -107,6 +109,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except (NoOrbitError, ModelError, FigureError, OSError) as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except np.linalg.LinAlgError as exc:  # an orbit that is not isolated (P_sigma = 0)
+        print(f"mjhop-analyse {args.command}: error: no isolated periodic orbit: a singular "
+              f"linear system in the orbit search ({exc}); e.g. P_sigma = 0 leaves the speed "
+              f"unregulated", file=sys.stderr)  # fmt: skip
         return 1
     except KeyboardInterrupt as exc:
         print(f"mjhop-analyse {args.command}: {signal_name(exc)}; no output written",

@@ -42,6 +42,10 @@ class Axis:
         return np.linspace(self.lo, self.hi, self.n)
 
 
+#: The most values of a chart axis (each column is a continuation: seconds to minutes).
+MAX_AXIS_POINTS = 1000
+
+
 def parse_axis(text: str) -> Axis:
     """``NAME:LO:HI:N`` -> Axis, or a ValueError saying what is wrong."""
     parts = text.split(":")
@@ -51,11 +55,15 @@ def parse_axis(text: str) -> Axis:
     if name not in PARAMETERS:
         raise ValueError(f"unknown parameter {name!r} in {text!r}; known: {', '.join(PARAMETERS)}")
     try:
-        lo, hi, n = float(parts[1]), float(parts[2]), int(parts[3])
+        lo, hi, n = float(parts[1]), float(parts[2]), int(parts[3][:30])
     except ValueError:
         raise ValueError(f"axis must be NAME:LO:HI:N with numbers, got {text!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi or n < 2:
         raise ValueError(f"axis needs finite LO < HI and N >= 2, got {text!r}")
+    if n > MAX_AXIS_POINTS or len(parts[3]) > 30:
+        raise ValueError(
+            f"axis {text[:60]!r}: N = {parts[3][:30]} must be at most {MAX_AXIS_POINTS}"
+        )
     return Axis(name, lo, hi, n)
 
 
