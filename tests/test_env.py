@@ -616,3 +616,30 @@ def test_bad_reset_options_fail_clearly() -> None:
         env.reset(options={"target_speed": -1.0})
     with pytest.raises(ValueError, match="unknown reset option"):
         env.reset(options={"speed": 0.1})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"gains": {"P": -1}}, "nonphysical P=-1"),
+        ({"gains": {"Q": 1.0}}, "unknown gain(s) ['Q']"),
+        ({"orbits_file": "/nonexistent.json"}, "orbits_file='/nonexistent.json' does not exist"),
+        ({"reset_noise_scale": 1e6}, "reset_noise_scale=1000000.0 must be at most 1"),
+    ],
+)
+def test_env_refuses_what_the_command_line_refuses(kwargs: dict[str, Any], needle: str) -> None:
+    """Issue 23, findings 11 and 12: one-line ValueErrors, never a silent fallback."""
+    with pytest.raises(ValueError) as exc:
+        HopperEnv(**kwargs)
+    assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_env_refuses_a_complex_or_overflowing_action() -> None:
+    env = HopperEnv()
+    env.reset(seed=0)
+    shape = env.action_space.shape
+    assert shape is not None
+    for action in (np.zeros(shape, dtype=complex), [10**400] * shape[0]):
+        with pytest.raises(ValueError, match="complex|not an array of numbers|non-finite"):
+            env.step(action)
+    env.close()

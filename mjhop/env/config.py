@@ -17,7 +17,18 @@ import numpy as np
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
 from mjhop.gait import ORBITS_JSON
 from mjhop.messages import plain
-from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, load_gains
+from mjhop.params import (
+    GAIN_NAMES,
+    MODEL_XML,
+    SUPPORTED_SPEEDS,
+    Gains,
+    SettingError,
+    check_setting,
+    load_gains,
+)
+
+#: The largest ``reset_noise_scale``.
+MAX_RESET_NOISE = 1.0
 
 ControlMode = Literal["residual", "torque", "speed"]
 CONTROL_MODES: tuple[str, ...] = ("residual", "torque", "speed")
@@ -102,16 +113,35 @@ class EnvConfig:
             raise ValueError(f"render_mode={mode!r}: choose None or one of {allowed}")
         for name in ("reset_noise_scale", "healthy_reward", "track_weight", "ctrl_cost_weight"):
             kw[name] = _non_negative(name, kw[name])
+        if kw["reset_noise_scale"] > MAX_RESET_NOISE:
+            raise ValueError(
+                f"reset_noise_scale={plain(kw['reset_noise_scale'])} must be at most "
+                f"{MAX_RESET_NOISE:g} (rad, rad/s: the noise on the start state; beyond, the "
+                "hopper starts in the ground or tumbling)"
+            )
         if kw["target_speed"] is None:
             kw["target_speed"] = SCHEDULE_RANGE if kw["task"] == "schedule" else SUPPORTED_SPEEDS
         kw["target_speed"] = speed_range(kw["target_speed"], "target_speed")
         gains = kw["gains"]
         if isinstance(gains, (str, Path)):
             gains = load_gains(gains)
-        kw["gains"] = Gains().with_(**gains) if isinstance(gains, Mapping) else gains or Gains()
+        if isinstance(gains, Mapping):
+            unknown = sorted(set(gains) - set(GAIN_NAMES))
+            if unknown:
+                raise ValueError(f"gains: unknown gain(s) {unknown}; known: {list(GAIN_NAMES)}")
+            try:  # the checks of --set NAME=VALUE: the same gains refused as on the command line
+                gains = Gains().with_(**{k: check_setting(k, v) for k, v in gains.items()})
+            except (SettingError, TypeError) as exc:
+                raise ValueError(f"gains: {exc}") from None
+        kw["gains"] = gains or Gains()
         kw["xml_file"] = Path(kw["xml_file"]) if kw["xml_file"] is not None else MODEL_XML
         if kw["orbits_file"] is not None:
             kw["orbits_file"] = Path(kw["orbits_file"])
+            if kw["orbits_file"] != ORBITS_JSON and not kw["orbits_file"].is_file():
+                raise ValueError(
+                    f"orbits_file={str(kw['orbits_file'])!r} does not exist; give a gait table "
+                    "or None (the standing drop)"
+                )
         kw["torque_scale"] = _torque_scale(kw["torque_scale"])
         width, height = kw["width"], kw["height"]
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):

@@ -48,9 +48,11 @@ class Mode:
         if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiub":
             a: list[float] = action.tolist()
         else:
+            if np.iscomplexobj(action):
+                raise ValueError(f"action {action!r} is complex; it must be real numbers")
             try:
                 arr = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ValueError(f"action {action!r} is not an array of numbers") from None
             if self.to_liftoff and arr.shape == ():
                 arr = arr.reshape(1)
