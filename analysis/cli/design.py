@@ -25,6 +25,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.out:  # before the run, not after it
         check_output(args.out, (".json",), SettingError, "gains file")
     speeds = [float(v) for v in args.speeds]
+    if args.start is not None and not isinstance(args.start, Gains):
+        raise SettingError(
+            "--start takes a gains file of one gain set (version 1); this one holds a gain "
+            "schedule (design searches one gain set; `mjhop-analyse schedule` builds schedules)"
+        )
     start_gains = args.start or Gains()
     space = design.Space(names, start_gains)
     start = design.first_candidate("reference", speeds, start_gains)
