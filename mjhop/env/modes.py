@@ -64,7 +64,8 @@ class Mode:
         if not all(map(math.isfinite, a)):
             raise ValueError(f"action {a} has non-finite entries (NaN or inf)")
         low, high = self.action_space.low, self.action_space.high
-        if any(x < lo or x > hi for x, lo, hi in zip(a, low, high)):
+        # as Python floats: 1e308 against a float32 bound is no overflow warning
+        if any(x < lo or x > hi for x, lo, hi in zip(a, low.tolist(), high.tolist())):
             raise ValueError(
                 f"action {a} is outside the action space [{low.tolist()}, {high.tolist()}] "
                 f"({self.name} mode); it is not clipped"
