@@ -13,7 +13,7 @@ import copy
 import functools
 import json
 import math
-import re
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Container, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from importlib.resources import files
@@ -23,6 +23,7 @@ from typing import Any, TypeVar
 import mujoco
 import numpy as np
 
+from mjhop import mjwarn
 from mjhop.files import write_text
 from mjhop.messages import first_line, plain
 
@@ -274,6 +275,7 @@ def load_model(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjMod
     ``name`` in errors). Every failure is one :class:`ModelError` line."""
     model = _parsed(xml, name, mujoco.MjModel.from_xml_path, mujoco.MjModel.from_xml_string)
     check_structure(model)
+    check_physics(model, name if isinstance(xml, bytes) else str(xml or MODEL_XML))
     return model
 
 
@@ -288,16 +290,33 @@ def _parsed(xml: MjcfSource, name: str, from_path: Any, from_text: Any) -> Any:
     """``from_path(file)`` or ``from_text(text)`` with the errors of :func:`load_model`."""
     if isinstance(xml, bytes):
         try:
-            return from_text(xml.decode("utf-8"))
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
+            text = xml.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ModelError(
+                f"MJCF {name} is not UTF-8 text (byte 0x{xml[exc.start]:02x} at offset "
+                f"{exc.start}); save it as UTF-8"
+            ) from None
+        return _compiled(lambda: from_text(text), name)
     path = Path(xml) if xml is not None else MODEL_XML
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path}")
+    return _compiled(lambda: from_path(str(path)), str(path))
+
+
+def _compiled(compile: Callable[[], T], name: str) -> T:
+    """``compile()`` inside MuJoCo's warning capture (no text on stdout, no MUJOCO_LOG.TXT): an
+    error or a warning of the compiler (``XML contains a 'NaN'``) is one ModelError line."""
+    warnings: list[str] = []
     try:
-        return from_path(str(path))
+        with mjwarn.captured(warnings):
+            result = compile()
     except ValueError as exc:
-        raise ModelError(f"malformed MJCF {path}: {first_line(exc)}") from None
+        raise ModelError(f"malformed MJCF {name}: {first_line(exc)}") from None
+    if warnings:
+        raise ModelError(
+            f"malformed MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}"
+        )
+    return result
 
 
 def torque_limits(model: mujoco.MjModel) -> tuple[float, float, float]:
@@ -326,6 +345,36 @@ def check_structure(model: mujoco.MjModel) -> None:
     order = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
     if tuple(order) != JOINTS or model.nq != N_Q or model.nv != N_Q:
         raise ModelError(f"MJCF joints must be exactly {list(JOINTS)} in this order, got {order}")
+
+
+#: The time steps the simulator takes, s: event location and the flush/sample grids need a
+#: step well under a stance (~0.1 s); below 1e-7 s a stride takes 1e6+ steps.
+TIMESTEP_RANGE = (1e-7, 1e-2)
+#: Bound on every body's mass (kg) and principal inertia (kg m^2): the hopper's are 1-7 kg and
+#: under 0.2 kg m^2; far beyond, MuJoCo's mass matrix is singular in double precision.
+MAX_MASS = 1e4
+
+
+def check_physics(model: mujoco.MjModel, name: str = "hopper.xml") -> None:
+    """Raise :class:`ModelError` (one line naming the value and what is allowed) for a time
+    step, mass or inertia the simulator cannot take, then evaluate the model once at its
+    initial pose inside MuJoCo's warning capture: a warning there is an error too."""
+    dt = float(model.opt.timestep)
+    lo, hi = TIMESTEP_RANGE
+    if not (math.isfinite(dt) and lo <= dt <= hi):
+        raise ModelError(f"MJCF {name}: timestep={dt!r} s must be within {lo:g} .. {hi:g} s")
+    for kind, values in (("mass", model.body_mass[1:]), ("inertia", model.body_inertia[1:])):
+        bad = [float(v) for v in np.ravel(values) if not (math.isfinite(v) and 0 <= v <= MAX_MASS)]
+        if bad:
+            raise ModelError(
+                f"MJCF {name}: body {kind} {bad[0]!r} must be finite, >= 0 and <= {MAX_MASS:g}"
+            )
+    warnings: list[str] = []
+    with mjwarn.captured(warnings):
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+    if warnings:
+        raise ModelError(f"MJCF {name}: MuJoCo warns: {warnings[0].strip().splitlines()[0]}")
 
 
 def _id(model: mujoco.MjModel, obj: Any, name: str) -> int:
@@ -429,22 +478,101 @@ SPRING_ATTRIBUTE = {"k_B": "stiffness", "k_C": "stiffness", "alpha12": "springre
                     "alpha23": "springref"}  # fmt: skip
 
 
-def patch_mjcf(xml: bytes, settings: Mapping[str, float]) -> bytes:
-    """The MJCF text with the spring settings written into the ``<joint>`` tags of th12 / th23
-    (every other byte kept), so that a run's log carries the model it ran; the result compiles
-    to :func:`patch_model` of the original (``repr`` round-trips the doubles)."""
-    text = xml.decode()
-    for name, value in spring_settings(settings).items():
-        joint, attr = SPRING_JOINT[name], SPRING_ATTRIBUTE[name]
-        tag = re.search(rf'<joint\b[^>]*\bname="{joint}"[^>]*>', text)
-        if tag is None:
-            raise ModelError(f"MJCF lacks a <joint name={joint!r}> tag to set {name} in")
-        old = tag.group(0)
-        new, n = re.subn(rf'\b{attr}="[^"]*"', f'{attr}="{float(value)!r}"', old)
-        if n == 0:
-            new = old.replace(f'name="{joint}"', f'name="{joint}" {attr}="{float(value)!r}"', 1)
-        text = text[: tag.start()] + new + text[tag.end() :]
-    return text.encode()
+def patch_mjcf(xml: MjcfSource, settings: Mapping[str, float], name: str = "hopper.xml") -> bytes:
+    """The MJCF with the spring settings written into the ``<joint>`` elements of th12 / th23
+    through an XML parser (never by text search: comments, quoting and encodings are the
+    parser's business), its ``<include>`` files inlined (:func:`standalone_mjcf`), so that a
+    run's log carries the model it ran; the result compiles to :func:`patch_model` of the
+    original (``repr`` round-trips the doubles). ``xml``: a file or its bytes."""
+    root = _mjcf_tree(xml, name)
+    for setting, value in spring_settings(settings).items():
+        joint_name = SPRING_JOINT[setting]
+        joints = [el for el in root.iter("joint") if el.get("name") == joint_name]
+        if len(joints) != 1:
+            raise ModelError(
+                f"MJCF {name} has {len(joints)} <joint name={joint_name!r}> elements to set "
+                f"{setting} in; it needs exactly one"
+            )
+        joints[0].set(SPRING_ATTRIBUTE[setting], repr(float(value)))
+    return _xml_bytes(root)
+
+
+def has_includes(mjcf: bytes) -> bool:
+    """Whether an MJCF text has an ``<include>`` element (parsed as XML; comments do not
+    count). A text that is not XML has none (its compile reports it)."""
+    try:
+        root = ET.fromstring(mjcf)
+    except ET.ParseError:
+        return False
+    return any(True for _ in root.iter("include"))
+
+
+def standalone_mjcf(xml: MjcfSource, name: str = "hopper.xml") -> bytes:
+    """The MJCF as one text: every ``<include file=...>`` (relative to the main file's folder,
+    as MuJoCo resolves it) replaced by the children of the included file's ``<mujoco>``."""
+    return _xml_bytes(_mjcf_tree(xml, name))
+
+
+#: Nesting of <include> beyond this is an error (a file including itself).
+MAX_INCLUDE_DEPTH = 16
+
+
+def _mjcf_tree(xml: MjcfSource, name: str) -> ET.Element:
+    """The MJCF's element tree, comments kept and includes inlined; every failure is one
+    :class:`ModelError` line."""
+    if isinstance(xml, bytes):
+        return _inline(_parse_xml(xml, name), Path.cwd(), name, 0)
+    path = Path(xml) if xml is not None else MODEL_XML
+    return _inline(_parse_xml(_read_mjcf(path), str(path)), path.parent, str(path), 0)
+
+
+def _read_mjcf(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read MJCF file {path}: {exc.strerror}") from None
+
+
+def _parse_xml(data: bytes, name: str) -> ET.Element:
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    try:
+        return ET.fromstring(data, parser)
+    except ET.ParseError as exc:
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as bad:
+            raise ModelError(
+                f"MJCF {name} is not UTF-8 text (byte 0x{data[bad.start]:02x} at offset "
+                f"{bad.start}) and declares no other encoding; save it as UTF-8"
+            ) from None
+        raise ModelError(f"malformed MJCF {name}: {exc}") from None
+
+
+def _inline(root: ET.Element, base: Path, name: str, depth: int) -> ET.Element:
+    if depth > MAX_INCLUDE_DEPTH:
+        raise ModelError(f"MJCF {name}: <include> nested deeper than {MAX_INCLUDE_DEPTH}")
+    for parent in list(root.iter()):
+        if not any(child.tag == "include" for child in parent):
+            continue
+        children: list[ET.Element] = []
+        for child in parent:
+            if child.tag != "include":
+                children.append(child)
+                continue
+            file = child.get("file")
+            if not file:
+                raise ModelError(f"MJCF {name}: an <include> without file=")
+            path = base / file
+            sub = _inline(_parse_xml(_read_mjcf(path), str(path)), base, str(path), depth + 1)
+            if sub.tag != "mujoco":
+                raise ModelError(f"MJCF {path}: an included file's root must be <mujoco>")
+            children.extend(sub)
+        parent[:] = children
+    return root
+
+
+def _xml_bytes(root: ET.Element) -> bytes:
+    return ET.tostring(root, encoding="utf-8", xml_declaration=False) + b"\n"
 
 
 # ------------------------------------------------------------------ the gains file
@@ -475,16 +603,36 @@ def load_gains(path: str | Path) -> Gains:
     return read_gains_file(path, _gains_from_doc)
 
 
+#: A gains file is a few hundred bytes; a schedule a few hundred nodes.
+MAX_GAINS_FILE = 10 << 20
+
+
+def _bounded_int(text: str) -> int | float:
+    """A JSON integer: as an int up to 18 digits (exact), else a float if finite (a gain is
+    a double either way), else a ValueError."""
+    if len(text.lstrip("-")) <= 18:
+        return int(text)
+    value = float(text) if len(text) < 400 else math.inf
+    if not math.isfinite(value):
+        raise ValueError(f"the integer {text[:20]}... ({len(text)} digits) is not a finite double")
+    return value
+
+
 def read_gains_file(path: str | Path, parse: Callable[[Any], T]) -> T:
     """``parse`` of the JSON document in ``path``; a :class:`GainsFileError` naming the file
     if it cannot be read, is not JSON or ``parse`` raises a SettingError."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        if path.stat().st_size > MAX_GAINS_FILE:
+            raise GainsFileError(f"gains file {path} is larger than {MAX_GAINS_FILE} bytes")
+        doc = json.loads(path.read_text(), parse_int=_bounded_int)
     except (OSError, UnicodeDecodeError) as exc:
         raise GainsFileError(f"cannot read gains file {path}: {exc}") from None
     except json.JSONDecodeError as exc:
         raise GainsFileError(f"gains file {path} is not JSON: {exc}") from None
+    except (RecursionError, ValueError) as exc:  # nested too deep; an integer too long
+        reason = "nested too deep" if isinstance(exc, RecursionError) else str(exc)
+        raise GainsFileError(f"gains file {path} is not a gains file: {reason}") from None
     try:
         return parse(doc)
     except SettingError as exc:
@@ -497,7 +645,8 @@ def _gains_from_doc(doc: Any) -> Gains:
     extra = sorted(set(doc) - set(GAINS_FILE_KEYS))
     if extra:
         raise SettingError(f"unknown key(s) {extra}; allowed: {list(GAINS_FILE_KEYS)}")
-    if doc.get("kind") != GAINS_KIND or doc.get("version") != GAINS_VERSION:
+    version = doc.get("version")
+    if doc.get("kind") != GAINS_KIND or isinstance(version, bool) or version != GAINS_VERSION:
         raise SettingError(f"kind/version {doc.get('kind')!r}/{doc.get('version')!r}: "
                            f"expected {GAINS_KIND!r}/{GAINS_VERSION}")  # fmt: skip
     units, values = doc.get("units"), doc.get("gains")

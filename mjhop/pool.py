@@ -88,8 +88,13 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
         A bad worker count, dask.distributed missing, or the scheduler unreachable.
     """
     if scheduler is None:
-        with local_executor(workers) as pool:
+        pool = local_executor(workers)
+        try:
             yield pool
+        except BaseException:  # Ctrl-C, SIGTERM (mjhop.signals) or an error: stop the workers
+            stop_workers(pool)
+            raise
+        pool.shutdown(wait=True)
         return
     try:
         from distributed import Client
@@ -104,6 +109,27 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Iterat
             yield pool
     finally:
         client.close()
+
+
+def stop_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """End a local pool now: the queued tasks cancelled, the running ones' workers terminated
+    (a batch run's log stays as ``FILE.<pid>.part``, never under a final name), all reaped.
+
+    Parameters
+    ----------
+    pool
+        The pool to end.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(10)
 
 
 def map_ordered(fn: Callable[[T], R], items: Iterable[T], workers: Workers = None) -> list[R]:

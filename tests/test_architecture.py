@@ -24,6 +24,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.files",
         "mjhop.speeds",
         "mjhop.mjwarn",
+        "mjhop.signals",
         "mjhop.messages",
         "mjhop.pool",
         "mjhop.pacing",

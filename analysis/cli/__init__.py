@@ -33,6 +33,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+
 from mjhop.analysis.cli import (
     chart,
     continuation,
@@ -108,16 +110,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     SystemExit
         With status 2, from the parser, on a bad argument (one line on stderr).
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from mjhop.cli import MAX_SPEED, MAX_WORKERS
+
+    speed = getattr(args, "speed", None)
+    if isinstance(speed, float) and not abs(speed) <= MAX_SPEED:
+        parser.error(
+            f"argument --speed: {speed!r} must be a number in [-{MAX_SPEED:g}, {MAX_SPEED:g}]"
+        )
+
+    if (getattr(args, "workers", None) or 0) > MAX_WORKERS:
+        parser.error(f"argument --workers: {args.workers} must be an integer in 1..{MAX_WORKERS}")
+    from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
+
     try:
-        merge_gains_file(args, _axes(args))
-        return int(args.func(args))
+        with terminate_as_interrupt():  # SIGTERM ends a command as Ctrl-C does (rc 143)
+            merge_gains_file(args, _axes(args))
+            return int(args.func(args))
     except SettingError as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except (NoOrbitError, ModelError, FigureError, OSError) as exc:
         print(f"mjhop-analyse {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"mjhop-analyse {args.command}: interrupted; no output written", file=sys.stderr)
-        return 130
+    except np.linalg.LinAlgError as exc:  # an orbit that is not isolated (P_sigma = 0)
+        print(f"mjhop-analyse {args.command}: error: no isolated periodic orbit: a singular "
+              f"linear system in the orbit search ({exc}); e.g. P_sigma = 0 leaves the speed "
+              f"unregulated", file=sys.stderr)  # fmt: skip
+        return 1
+    except KeyboardInterrupt as exc:
+        print(f"mjhop-analyse {args.command}: {signal_name(exc)}; no output written",
+              file=sys.stderr)  # fmt: skip
+        return exit_status(exc)

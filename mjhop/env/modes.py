@@ -66,9 +66,11 @@ class Mode:
         if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiub":
             a: list[float] = action.tolist()
         else:
+            if np.iscomplexobj(action):
+                raise ValueError(f"action {action!r} is complex; it must be real numbers")
             try:
                 arr = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ValueError(f"action {action!r} is not an array of numbers") from None
             if self.to_liftoff and arr.shape == ():
                 arr = arr.reshape(1)
@@ -80,7 +82,8 @@ class Mode:
         if not all(map(math.isfinite, a)):
             raise ValueError(f"action {a} has non-finite entries (NaN or inf)")
         low, high = self.action_space.low, self.action_space.high
-        if any(x < lo or x > hi for x, lo, hi in zip(a, low, high)):
+        # as Python floats: 1e308 against a float32 bound is no overflow warning
+        if any(x < lo or x > hi for x, lo, hi in zip(a, low.tolist(), high.tolist())):
             raise ValueError(
                 f"action {a} is outside the action space [{low.tolist()}, {high.tolist()}] "
                 f"({self.name} mode); it is not clipped"

@@ -1,8 +1,11 @@
 """Record a run to a log: simulate it and write its messages as it goes (:func:`record_run`).
 
-Crash safety: a log is written to ``FILE.part`` and renamed to ``FILE`` only when the run has
-finished, so a file under its final name is whole. The writer is finished in ``finally`` on any
-error (the ``.part`` file stays, readable, without ``mjhop.result``). Every ``flush_every`` of
+Crash safety: a log is written to ``FILE.<pid>.part`` (:func:`mjhop.files.part_path`: unique
+per run, never a symlink, never a killed run's part file) and renamed to ``FILE`` only when the
+run has finished, so a file under its final name is whole; a second run to the same ``FILE``
+refuses while the first holds its lock (:func:`mjhop.files.atomic_write`). The writer is
+finished in ``finally`` on any error (the ``.part`` file stays, readable, without
+``mjhop.result``). Every ``flush_every`` of
 simulated time (:data:`FLUSH_EVERY`) the open chunk is closed and the file flushed before
 progress is reported, so a process killed with SIGKILL leaves a ``.part`` file readable up to
 at least the last progress it reported.
@@ -30,7 +33,14 @@ from mjhop.files import atomic_write
 from mjhop.gait import begin_run
 from mjhop.messages import plain
 from mjhop.pacing import Pacer
-from mjhop.params import MODEL_XML, Gains, ModelError, load_model
+from mjhop.params import (
+    MODEL_XML,
+    Gains,
+    ModelError,
+    has_includes,
+    load_model,
+    standalone_mjcf,
+)
 from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
     ERROR_META,
@@ -340,6 +350,8 @@ def record_run(
         except OSError as exc:
             raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
         mjcf_name = mjcf_name or src.name
+        if has_includes(mjcf):  # the log carries one standalone MJCF: the includes inlined
+            mjcf = standalone_mjcf(src, mjcf_name)
     mjcf_name = mjcf_name or "hopper.xml"
     sim = Simulator(gains, v_d, model=load_model(mjcf, mjcf_name), torque_limits=torque_limits)
     if x_hat0 is None:
