@@ -58,9 +58,26 @@ FOLLOWS_V_D = ("continue",)
 
 def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
     """The gain set of a command given a schedule as ``--gains FILE``: G(v_d) at its
-    ``--speed``, else at its ``--case``'s v_d (``free``: the parameters the command varies;
-    where it varies v_d, only :data:`FOLLOWS_V_D` take a schedule). A SettingError, prefixed
-    ``--gains:``, for a command without a fixed speed or a speed outside the nodes."""
+    ``--speed``, else at its ``--case``'s v_d.
+
+    Parameters
+    ----------
+    args
+        The parsed command line; ``args.gains`` holds the :class:`mjhop.schedule.GainSchedule`.
+    free
+        The parameters the command varies; where it varies v_d, only :data:`FOLLOWS_V_D` take a
+        schedule.
+
+    Returns
+    -------
+    Gains
+        The schedule's gains at the command's one speed.
+
+    Raises
+    ------
+    SettingError
+        Prefixed ``--gains:``, for a command without a fixed speed or a speed outside the nodes.
+    """
     schedule = args.gains
     assert isinstance(schedule, GainSchedule)
     speed, case = getattr(args, "speed", None), getattr(args, "case", None)
@@ -78,7 +95,23 @@ def command_gains(args: argparse.Namespace, free: Sequence[str] = ()) -> Gains:
 
 
 def finite_float(text: str) -> float:
-    """argparse type: a finite float, or an error naming the value."""
+    """argparse type: a finite float, or an error naming the value.
+
+    Parameters
+    ----------
+    text
+        The argument as typed.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not a finite one.
+    """
     try:
         value = float(text)
     except ValueError:
@@ -89,7 +122,23 @@ def finite_float(text: str) -> float:
 
 
 def port_number(text: str) -> int:
-    """argparse type: a TCP port, 0 (any free one) to 65535."""
+    """argparse type: a TCP port, 0 (any free one) to 65535.
+
+    Parameters
+    ----------
+    text
+        The argument as typed.
+
+    Returns
+    -------
+    int
+        The port.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not an integer in 0..65535.
+    """
     try:
         value = int(text)
     except ValueError:
@@ -105,7 +154,13 @@ LIVE_FLUSH = 0.05
 
 
 def add_live_args(p: argparse.ArgumentParser) -> None:
-    """``--live [--live-port N]``: serve the run to Foxglove over WebSocket, at real time."""
+    """``--live [--live-port N]``: serve the run to Foxglove over WebSocket, at real time.
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the options are added to.
+    """
     p.add_argument("--live", action="store_true",
                    help="serve the run's channels live on ws://127.0.0.1:PORT (Foxglove: Open "
                    "connection, Foxglove WebSocket), paced to real time")  # fmt: skip
@@ -114,7 +169,23 @@ def add_live_args(p: argparse.ArgumentParser) -> None:
 
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
+    """argparse type: an integer >= 1.
+
+    Parameters
+    ----------
+    text
+        The argument as typed.
+
+    Returns
+    -------
+    int
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not an integer, or is below 1.
+    """
     try:
         value = int(text)
     except ValueError:
@@ -138,7 +209,21 @@ FLUSH_EVERY_RANGE = (1e-3, 1e4)
 
 
 def int_in(lo: int, hi: int) -> Callable[[str], int]:
-    """argparse type: an integer in lo..hi, else an error naming the value and the bounds."""
+    """argparse type: an integer in lo..hi, else an error naming the value and the bounds.
+
+    Parameters
+    ----------
+    lo
+        The smallest value allowed.
+    hi
+        The largest value allowed.
+
+    Returns
+    -------
+    Callable[[str], int]
+        The parser of one argument; it raises ``argparse.ArgumentTypeError`` for a text that is
+        not an integer (or is over 30 characters) or a value outside lo..hi.
+    """
 
     def parse(text: str) -> int:
         try:
@@ -158,7 +243,23 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
 
 
 def float_in(lo: float, hi: float, *, open_lo: bool = False) -> Callable[[str], float]:
-    """argparse type: a finite float in [lo, hi] (``(lo, hi]`` if ``open_lo``)."""
+    """argparse type: a finite float in [lo, hi] (``(lo, hi]`` if ``open_lo``).
+
+    Parameters
+    ----------
+    lo
+        The lower bound.
+    hi
+        The upper bound (allowed).
+    open_lo
+        Whether ``lo`` itself is refused.
+
+    Returns
+    -------
+    Callable[[str], float]
+        The parser of one argument; it raises ``argparse.ArgumentTypeError`` for a text that is
+        not a finite number or a value outside the bounds.
+    """
     bounds = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
 
     def parse(text: str) -> float:
@@ -189,7 +290,23 @@ class SetAction(argparse.Action):
 
 def gains_file(text: str) -> Gains | GainSchedule:
     """argparse type: the gains or gain schedule of a gains file
-    (:func:`mjhop.schedule.load_gains_file`)."""
+    (:func:`mjhop.schedule.load_gains_file`).
+
+    Parameters
+    ----------
+    text
+        The path to the gains file (JSON).
+
+    Returns
+    -------
+    Gains or GainSchedule
+        The file's gain set, or its gain schedule.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        With the message of the :class:`mjhop.params.GainsFileError` the file raised.
+    """
     try:
         return load_gains_file(text)
     except GainsFileError as exc:
@@ -197,13 +314,26 @@ def gains_file(text: str) -> Gains | GainSchedule:
 
 
 def add_gains_arg(p: argparse.ArgumentParser) -> None:
+    """``--gains FILE``: a gains file, parsed by :func:`gains_file`.
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the option is added to.
+    """
     p.add_argument("--gains", type=gains_file, metavar="FILE",
                    help="a gains file (JSON, as `mjhop-analyse design` writes); "
                         "--set wins over its values")  # fmt: skip
 
 
 def add_set_arg(p: argparse.ArgumentParser) -> None:
-    """``--set NAME=VALUE`` and ``--gains FILE`` (merged by :func:`merge_gains_file`)."""
+    """``--set NAME=VALUE`` and ``--gains FILE`` (merged by :func:`merge_gains_file`).
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the options are added to.
+    """
     p.add_argument("--set", action=SetAction, default={}, metavar="NAME=VALUE",
                    help="a gain, or a spring: k_B, k_C, alpha12, alpha23 (repeatable; "
                         "wins over --gains)")  # fmt: skip
@@ -212,7 +342,18 @@ def add_set_arg(p: argparse.ArgumentParser) -> None:
 
 def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> None:
     """``args.set`` := the ``--gains`` file's gains under the ``--set`` overrides (a command
-    without ``--set NAME=VALUE`` is left alone); ``free``: names not taken from the file."""
+    without ``--set NAME=VALUE`` is left alone).
+
+    A gain schedule is first evaluated at the command's speed (:func:`command_gains`), the
+    schedule itself kept as ``args.schedule``.
+
+    Parameters
+    ----------
+    args
+        The parsed command line, changed in place.
+    free
+        Names not taken from the file.
+    """
     if isinstance(getattr(args, "gains", None), GainSchedule):  # at the command's speed
         args.schedule, args.gains = args.gains, command_gains(args, free)
     if isinstance(getattr(args, "set", None), dict):
@@ -220,14 +361,31 @@ def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> No
 
 
 def run_mjcf(args: argparse.Namespace) -> bytes | None:
-    """The MJCF bytes of a run with spring settings patched in (None: the file as it is)."""
+    """The MJCF bytes of a run with spring settings patched in.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (``args.set``, ``args.xml``).
+
+    Returns
+    -------
+    bytes or None
+        The patched MJCF; None when ``--set`` changes no spring (the file as it is).
+    """
     if not spring_settings(args.set):
         return None
     return patch_mjcf(Path(args.xml or MODEL_XML), args.set)
 
 
 def add_target_args(p: argparse.ArgumentParser) -> None:
-    """--case A|B|C or --speed V, and --xml."""
+    """--case A|B|C or --speed V, and --xml.
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the options are added to.
+    """
     target = p.add_mutually_exclusive_group()
     target.add_argument("--case", help="paper case: A (+0.5 m/s), B (0), C (-0.3 m/s)")
     target.add_argument("--speed", type=float_in(-MAX_SPEED, MAX_SPEED),
@@ -236,7 +394,23 @@ def add_target_args(p: argparse.ArgumentParser) -> None:
 
 
 def target_speed(args: argparse.Namespace) -> float:
-    """v_d from --speed or --case (default case B)."""
+    """v_d from --speed or --case (default case B).
+
+    Parameters
+    ----------
+    args
+        The parsed command line (``args.speed``, ``args.case``).
+
+    Returns
+    -------
+    float
+        The target speed v_d (m/s).
+
+    Raises
+    ------
+    UserError
+        If ``--case`` names no paper case.
+    """
     if args.speed is not None:
         return float(args.speed)
     try:
@@ -246,7 +420,13 @@ def target_speed(args: argparse.Namespace) -> float:
 
 
 def warn_unsupported(v_d: float) -> None:
-    """One line on stderr when v_d lies outside the analysed stable range."""
+    """One line on stderr when v_d lies outside the analysed stable range.
+
+    Parameters
+    ----------
+    v_d
+        Target speed (m/s), compared with ``mjhop.params.SUPPORTED_SPEEDS``.
+    """
     lo, hi = SUPPORTED_SPEEDS
     if not lo <= v_d <= hi:
         print(
@@ -257,6 +437,28 @@ def warn_unsupported(v_d: float) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``mjhop run``: simulate hops and print a row per stride and a summary (or ``--json``).
+
+    With ``--out FILE.mcap`` or ``--live`` the run is logged or served
+    (:func:`record_run_to`).
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    UserError
+        If ``--flush-every``, ``--state-rate`` or ``--frame-rate`` is given without ``--out`` or
+        ``--live``, ``--live-port`` without ``--live``, or ``--out`` is not a writable
+        ``.mcap`` file.
+    """
     v_d = target_speed(args)
     if args.out is None and not args.live:
         given = [f"--{k.replace('_', '-')}" for k in ("flush_every", "state_rate", "frame_rate")
@@ -291,14 +493,32 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def run_parameters(args: argparse.Namespace) -> dict[str, float]:
-    """Every gain and spring parameter of a run (its ``--set`` applied), for ``--json``."""
+    """Every gain and spring parameter of a run (its ``--set`` applied), for ``--json``.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (``args.set``, ``args.xml``).
+
+    Returns
+    -------
+    dict[str, float]
+        The gains of :class:`mjhop.params.Gains` and the springs of
+        ``mjhop.params.SPRING_NAMES``, by name.
+    """
     p = apply_params(HopperParams.from_model(load_model(args.xml)), args.set)
     springs = {name: float(getattr(p, name)) for name in SPRING_NAMES}
     return {**apply_gains(Gains(), args.set).as_dict(), **springs}
 
 
 def print_run(result: RunResult) -> None:
-    """A row per stride and the summary."""
+    """A row per stride and the summary.
+
+    Parameters
+    ----------
+    result
+        The finished run.
+    """
     fall = result.fall
     fell = f"{fall.kind} ({fall.reason}) at t={fall.time:.3f} s" if fall else "no"
     print(f"v_d = {result.v_d:+.3f} m/s")
@@ -327,7 +547,23 @@ def print_run(result: RunResult) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    """``mjhop render``: a real-time video of a simulated run (--case/--speed) or a log."""
+    """``mjhop render``: a real-time video of a simulated run (--case/--speed) or a log.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    UserError
+        If a log is given together with ``--case``/``--speed`` or with ``--gains``.
+    """
     from mjhop.pictures import video as render
 
     out = render.check_output(args.out)
@@ -370,7 +606,18 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    """``mjhop plot``: time series of a logged run."""
+    """``mjhop plot``: time series of a logged run.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from mjhop.pictures.logplot import plot_run
 
     path, series = plot_run(args.log, args.out, args.allow_incomplete)
@@ -379,7 +626,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
-    """``mjhop render [FILE.mcap] [--case A | --speed V] [--gains FILE] --out FILE.mp4|.gif``."""
+    """``mjhop render [FILE.mcap] [--case A | --speed V] [--gains FILE] --out FILE.mp4|.gif``.
+
+    Parameters
+    ----------
+    sub
+        The subcommands of the ``mjhop`` parser.
+    """
     p = sub.add_parser("render", help="render a video (.mp4 or .gif) of hops or of a log")
     p.add_argument("log", nargs="?", help="a run log FILE.mcap (else simulate --case/--speed)")
     add_target_args(p)
@@ -423,7 +676,13 @@ def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
 
 def add_plot_parser(sub: argparse._SubParsersAction[Parser]) -> None:
-    """``mjhop plot FILE.mcap [--out FILE.png]``."""
+    """``mjhop plot FILE.mcap [--out FILE.png]``.
+
+    Parameters
+    ----------
+    sub
+        The subcommands of the ``mjhop`` parser.
+    """
     p = sub.add_parser("plot", help="plot the time series of a run log")
     p.add_argument("log", help="a run log FILE.mcap")
     p.add_argument("--out", help="output image (.png, .pdf, .svg); default FILE.png")
@@ -434,7 +693,23 @@ def add_plot_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
 
 def positive_float(text: str) -> float:
-    """argparse type: a finite float > 0."""
+    """argparse type: a finite float > 0.
+
+    Parameters
+    ----------
+    text
+        The argument as typed.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a finite number, or is not positive.
+    """
     value = finite_float(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
@@ -443,7 +718,13 @@ def positive_float(text: str) -> float:
 
 class ProgressLine:
     """``mjhop run --out`` progress on stderr: simulated time and strides, every 0.5 s of
-    simulated time (one line each; rewritten in place on a terminal)."""
+    simulated time (one line each; rewritten in place on a terminal).
+
+    Parameters
+    ----------
+    hops
+        The strides the run is to simulate, shown as the total.
+    """
 
     EVERY = 0.5
 
@@ -462,7 +743,20 @@ class ProgressLine:
 
 def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
     """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`); with
-    ``--live`` also (or only) served over WebSocket, paced to real time."""
+    ``--live`` also (or only) served over WebSocket, paced to real time.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+    v_d
+        Target speed (m/s).
+
+    Returns
+    -------
+    RunResult
+        The run's result.
+    """
     from mjhop.runlog import record_run
     from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
 
@@ -507,7 +801,24 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
 
 def cmd_info(args: argparse.Namespace) -> int:
     """``mjhop info FILE.mcap``: a log's summary; exit 1 if the log is incomplete.
-    ``mjhop info --layout [--out FILE.json]``: the Foxglove layout's path, or a copy of it."""
+    ``mjhop info --layout [--out FILE.json]``: the Foxglove layout's path, or a copy of it.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 for an incomplete log.
+
+    Raises
+    ------
+    UserError
+        If ``--out`` is given without ``--layout``, no log file is given without
+        ``--layout``, or a log file is given with ``--layout``.
+    """
     from mjhop.info import describe
     from mjhop.runlog import read_run
 
@@ -539,7 +850,18 @@ def _info_layout(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """``mjhop replay FILE.mcap``: re-run a log from its metadata and MJCF; exit 1 on a
-    mismatch."""
+    mismatch.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0 if the strides match bit for bit, else 1.
+    """
     from mjhop.runlog import replay
 
     report = replay(args.file)
@@ -557,7 +879,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_batch(args: argparse.Namespace) -> int:
     """``mjhop batch``: a grid of logged runs and their summary. A run that raised
     ``SimulationError`` (a numerical blow-up) is an outcome of the grid, not an error of the
-    batch: its row says so, and a warning names it."""
+    batch: its row says so, and a warning names it.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from mjhop import batch
     from mjhop.speeds import parse_speeds
 
@@ -588,7 +921,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def add_start_arg(p: argparse.ArgumentParser) -> None:
-    """--start drop|gait, --no-ramp and --no-torque-limits."""
+    """--start drop|gait, --no-ramp and --no-torque-limits.
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the options are added to.
+    """
     p.add_argument("--start", choices=STARTS, default="drop",
                    help="the standing drop (default) or the periodic gait of "
                         "assets/orbits.json at v_d")  # fmt: skip
@@ -603,7 +942,13 @@ def add_start_arg(p: argparse.ArgumentParser) -> None:
 
 
 def add_rate_args(p: argparse.ArgumentParser) -> None:
-    """--state-rate and --frame-rate of a log."""
+    """--state-rate and --frame-rate of a log.
+
+    Parameters
+    ----------
+    p
+        The (sub)command's parser the options are added to.
+    """
     p.add_argument("--state-rate", type=float_in(0.0, MAX_STATE_RATE, open_lo=True),
                    help="/hopper/state messages per simulated second (default 1000)")  # fmt: skip
     p.add_argument("--frame-rate", type=float_in(0.0, MAX_FRAME_RATE, open_lo=True),
@@ -611,7 +956,13 @@ def add_rate_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
-    """``mjhop info``, ``mjhop replay``, ``mjhop batch``."""
+    """``mjhop info``, ``mjhop replay``, ``mjhop batch``.
+
+    Parameters
+    ----------
+    sub
+        The subcommands of the ``mjhop`` parser.
+    """
     info = sub.add_parser("info", help="summarize a run log FILE.mcap")
     info.add_argument("file", nargs="?", help="a run log FILE.mcap (or a FILE.mcap.part)")
     info.add_argument("--layout", action="store_true",
@@ -643,7 +994,18 @@ def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
 
 def glue_negative_values(argv: Sequence[str]) -> list[str]:
     """``--speeds -0.6:0.6:13`` -> ``--speeds=-0.6:0.6:13`` (argparse takes a value starting
-    with '-' that is not a plain number for an option)."""
+    with '-' that is not a plain number for an option).
+
+    Parameters
+    ----------
+    argv
+        The command-line arguments (without the program name).
+
+    Returns
+    -------
+    list[str]
+        The arguments, each value after ``--speeds`` that starts with '-' joined to it.
+    """
     out: list[str] = []
     for arg in argv:
         if out and out[-1] == "--speeds" and arg.startswith("-"):
@@ -657,11 +1019,30 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage dump), for ``mjhop`` and ``mjhop-analyse``."""
 
     def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE`` on stderr and exit with status 2.
+
+        Parameters
+        ----------
+        message
+            The error message.
+
+        Raises
+        ------
+        SystemExit
+            Always, with status 2.
+        """
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(2)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``mjhop`` parser: subcommands run, render, view, plot, info, replay and batch.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; each subcommand sets ``func`` to its ``cmd_*`` function.
+    """
     parser = Parser(prog="mjhop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     run = sub.add_parser("run", help="simulate hops (from the standing drop or on the gait)")
@@ -686,7 +1067,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
-    """``mjhop view [LOG.mcap] [--case|--speed] [--start] [--gains] [--set] [--xml]``."""
+    """``mjhop view [LOG.mcap] [--case|--speed] [--start] [--gains] [--set] [--xml]``.
+
+    Parameters
+    ----------
+    sub
+        The subcommands of the ``mjhop`` parser.
+    """
     p = sub.add_parser("view", help="the hopper live in MuJoCo's viewer (or a log played back)")
     p.add_argument("log", nargs="?", help="a run log FILE.mcap to play back (default: live)")
     add_target_args(p)
@@ -702,7 +1089,26 @@ def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 def cmd_view(args: argparse.Namespace) -> int:
     """``mjhop view``: the controlled hopper in the passive viewer (keys: see
     :mod:`mjhop.pictures.viewer`), or a log's states played back. Without a display: one line,
-    rc 2."""
+    rc 2.
+
+    Parameters
+    ----------
+    args
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    UserError
+        If ``--live-port`` is given without ``--live``, or a log is given together with
+        ``--case``/``--speed``/``--set`` or with ``--live``.
+    NoDisplayError
+        If there is no display to open the viewer on (:func:`mjhop.pictures.viewer.check_display`).
+    """
     import mujoco
 
     from mjhop.pictures import viewer
@@ -777,6 +1183,20 @@ def serve_live(sim: Simulator, port: int | None, command: str) -> LiveFeed:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``mjhop`` command line: parse ``argv``, run the subcommand, and turn a user error into
+    one line on stderr.
+
+    Parameters
+    ----------
+    argv
+        The arguments after the program name (None: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: the subcommand's, 2 for a user error (bad file, bad value, no display,
+        a numerical blow-up), 130 for Ctrl-C and 143 for SIGTERM.
+    """
     args = build_parser().parse_args(glue_negative_values(sys.argv[1:] if argv is None else argv))
     func: Command = args.func
     from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
