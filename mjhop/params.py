@@ -56,7 +56,23 @@ class ModelError(ValueError):
 
 def asset(name: str) -> Path:
     """The data file ``name`` of the package ``mjhop.assets``: the source tree's ``assets/``,
-    mapped there by an editable install and shipped in the wheel; found by importlib.resources."""
+    mapped there by an editable install and shipped in the wheel; found by importlib.resources.
+
+    Parameters
+    ----------
+    name
+        The file's name in ``assets/`` (e.g. ``"hopper.xml"``).
+
+    Returns
+    -------
+    Path
+        The file on disk.
+
+    Raises
+    ------
+    ModelError
+        If the package data is not a file on disk (a zipped install).
+    """
     resource = files("mjhop.assets").joinpath(name)
     if not isinstance(resource, Path):  # a zipped install: MuJoCo and the writers need a file
         raise ModelError(f"package data {name} is not a file on disk ({resource})")
@@ -72,6 +88,54 @@ class HopperParams:
 
     Masses in kg, lengths in m, inertias (about each segment's centre of mass, or about D for
     the wheel) in kg m^2, spring stiffness in N m/rad, spring rest angles in rad, g in m/s^2.
+
+    Attributes
+    ----------
+    m1
+        Mass of the foot (segment 1, A to B).
+    m2
+        Mass of the shank (segment 2, B to C).
+    m3
+        Mass of the thigh (segment 3, C to D).
+    m_r
+        Mass of the upper body, the reaction wheel at the hip D.
+    l1
+        Length of the foot, A to B.
+    l2
+        Length of the shank, B to C.
+    l3
+        Length of the thigh, C to D.
+    J1
+        Inertia of the foot about its centre of mass.
+    J2
+        Inertia of the shank about its centre of mass.
+    J3
+        Inertia of the thigh about its centre of mass.
+    J_r
+        Inertia of the reaction wheel about D.
+    c1
+        Distance from A to the foot's centre of mass.
+    c2
+        Distance from B to the shank's centre of mass.
+    c3
+        Distance from C to the thigh's centre of mass.
+    k_B
+        Stiffness of the ankle spring on th12.
+    k_C
+        Stiffness of the knee spring on th23.
+    alpha12
+        Rest angle of the ankle spring (th12).
+    alpha23
+        Rest angle of the knee spring (th23).
+    g
+        Gravitational acceleration (downwards).
+    tip_radius
+        Radius of the tiptoe sphere (m).
+
+    Raises
+    ------
+    ModelError
+        If a value is not finite, or (all but ``alpha12`` and ``alpha23``) not positive.
     """
 
     m1: float
@@ -112,7 +176,23 @@ class HopperParams:
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> HopperParams:
-        """Read and validate the parameters from a compiled hopper model."""
+        """Read and validate the parameters from a compiled hopper model.
+
+        Parameters
+        ----------
+        model
+            The compiled hopper (the joints, bodies and tiptoe geom of :func:`check_structure`).
+
+        Returns
+        -------
+        HopperParams
+            The model's mechanical parameters.
+
+        Raises
+        ------
+        ModelError
+            If the model lacks a part of the hopper, or a parameter is nonphysical.
+        """
         check_structure(model)
         bid = {b: _id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in BODIES}
         jid = {j: _id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS}
@@ -149,10 +229,33 @@ class HopperParams:
 class Gains:
     """Controller gains, SI units (eqs. 11-17 and 22); the defaults hop stably.
 
-    D_B, D_C: flight joint dampers (11)-(12), N m s/rad. P, D: tiptoe placement PD (13), N m/m
-    and N m s/m. P_Pi: angular-momentum gain of x_Delta (14), m per kg m^2/s. E0: target energy
-    (15)-(16), J. P_E: energy gain, N m/J. P_r, D_r: wheel spring/damper (17). P_sigma: speed-loop
-    gain (22), dimensionless (K_v and sigma are both lengths).
+    Parameters
+    ----------
+    D_B
+        Flight damper of the ankle joint (11), N m s/rad.
+    D_C
+        Flight damper of the knee joint (12), N m s/rad.
+    P
+        Proportional gain of the tiptoe placement PD (13), N m/m.
+    D
+        Derivative gain of the tiptoe placement PD (13), N m s/m.
+    P_Pi
+        Angular-momentum gain of x_Delta (14), m per kg m^2/s.
+    E0
+        Target energy (15)-(16), J.
+    P_E
+        Energy gain, N m/J.
+    P_r
+        Wheel spring (17), N m/rad.
+    D_r
+        Wheel damper (17), N m s/rad.
+    P_sigma
+        Speed-loop gain (22), dimensionless (K_v and sigma are both lengths).
+
+    Raises
+    ------
+    ValueError
+        If a gain is not a finite number.
     """
 
     D_B: float = 3.0
@@ -177,7 +280,23 @@ class Gains:
                 raise ValueError(f"gain {f.name}={plain(value)} must be a finite number")
 
     def with_(self, **changes: float) -> Gains:
-        """A copy with some gains changed; unknown names are an error naming them."""
+        """A copy with some gains changed; unknown names are an error naming them.
+
+        Parameters
+        ----------
+        **changes
+            New values of gains, by name.
+
+        Returns
+        -------
+        Gains
+            The copy.
+
+        Raises
+        ------
+        ValueError
+            If a name is not a gain (or a value not a finite number).
+        """
         known = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
@@ -185,12 +304,27 @@ class Gains:
         return replace(self, **{k: float(v) for k, v in changes.items()})
 
     def as_dict(self) -> dict[str, float]:
+        """The gains by name.
+
+        Returns
+        -------
+        dict[str, float]
+            Every gain, in field order.
+        """
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
 
     def write(self, path: str | Path, note: Mapping[str, Any] | None = None) -> None:
         """Write the gains file (schema: :func:`load_gains`) atomically: under a temporary
-        name in the same directory, renamed when complete. ``note``: free-form provenance
-        (JSON-serialisable), kept under ``"note"`` and ignored by the loader."""
+        name in the same directory, renamed when complete.
+
+        Parameters
+        ----------
+        path
+            The gains file to write (JSON).
+        note
+            Free-form provenance (JSON-serialisable), kept under ``"note"`` and ignored by the
+            loader; None: no note.
+        """
         doc: dict[str, Any] = {"kind": GAINS_KIND, "version": GAINS_VERSION,
                                "units": dict(GAIN_UNITS), "gains": self.as_dict()}  # fmt: skip
         if note is not None:
@@ -200,7 +334,17 @@ class Gains:
 
 @dataclass(frozen=True)
 class Case:
-    """One of the paper's hopping cases (Sec. 4): its name and target speed v_d (m/s)."""
+    """One of the paper's hopping cases (Sec. 4): its name and target speed v_d (m/s).
+
+    Attributes
+    ----------
+    name
+        The case's letter: ``"A"``, ``"B"`` or ``"C"``.
+    v_d
+        Target speed (m/s).
+    title
+        What the case is, in words (e.g. ``"forward hopping"``).
+    """
 
     name: str
     v_d: float
@@ -215,7 +359,23 @@ CASES: dict[str, Case] = {
 
 
 def get_case(name: str) -> Case:
-    """The case by name, or an error naming the allowed ones."""
+    """The case by name, or an error naming the allowed ones.
+
+    Parameters
+    ----------
+    name
+        A key of :data:`CASES`: ``"A"``, ``"B"`` or ``"C"``.
+
+    Returns
+    -------
+    Case
+        The case.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a case.
+    """
     try:
         return CASES[name]
     except KeyError:
@@ -229,7 +389,13 @@ DROP_KEY = "standing_drop"
 
 @functools.cache
 def drop_pose() -> tuple[float, float]:
-    """z_A and th1 of the standing drop, from the package MJCF's keyframe :data:`DROP_KEY`."""
+    """z_A and th1 of the standing drop, from the package MJCF's keyframe :data:`DROP_KEY`.
+
+    Returns
+    -------
+    tuple[float, float]
+        ``(z_A, th1)``: the tiptoe height (m) and the foot angle (rad).
+    """
     q = load_model().key(DROP_KEY).qpos
     return float(q[1]), float(q[2])
 
@@ -239,6 +405,16 @@ def standing_drop(p: HopperParams) -> np.ndarray:
 
     At rest, z_A and th1 from the keyframe (:func:`drop_pose`), the springs unstretched
     (th12 = alpha12, th23 = alpha23: ``p``'s, which ``--set`` may change), th_r = 0, K_v = 0.
+
+    Parameters
+    ----------
+    p
+        The mechanical parameters (masses, lengths and spring rest angles).
+
+    Returns
+    -------
+    numpy.ndarray
+        x_hat, shape (13,).
     """
     z_A, th1 = drop_pose()
     q = np.array([0.0, z_A, th1, p.alpha12, p.alpha23, 0.0])
@@ -249,7 +425,20 @@ def standing_drop(p: HopperParams) -> np.ndarray:
 
 
 def com_offset_x(p: HopperParams, q: np.ndarray) -> float:
-    """x_G - x_A for the rod chain at configuration q (Fig. 1 geometry)."""
+    """x_G - x_A for the rod chain at configuration q (Fig. 1 geometry).
+
+    Parameters
+    ----------
+    p
+        The mechanical parameters (masses, lengths, centres of mass).
+    q
+        The configuration ``[x_A, z_A, th1, th12, th23, th_r]``, shape (6,) (m, rad).
+
+    Returns
+    -------
+    float
+        The horizontal offset of the centre of mass G from the tiptoe A (m).
+    """
     phi1 = q[2]
     phi2 = phi1 + q[3]
     phi3 = phi2 + q[4]
@@ -270,9 +459,27 @@ MjcfSource = str | Path | bytes | None
 
 
 def load_model(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjModel:
-    """Compile the hopper MJCF and check it (:func:`check_structure`): a file (default the
-    package's ``assets/hopper.xml``) or the bytes of one (e.g. a log's attachment, called
-    ``name`` in errors). Every failure is one :class:`ModelError` line."""
+    """Compile the hopper MJCF and check it (:func:`check_structure`, :func:`check_physics`).
+
+    Parameters
+    ----------
+    xml
+        A file (default None: the package's ``assets/hopper.xml``) or the bytes of one (e.g. a
+        log's attachment).
+    name
+        The name of MJCF bytes in errors.
+
+    Returns
+    -------
+    mujoco.MjModel
+        The compiled model.
+
+    Raises
+    ------
+    ModelError
+        One line, for every failure: a missing or unreadable file, malformed MJCF, a MuJoCo
+        warning, a part of the hopper missing, or a nonphysical time step, mass or inertia.
+    """
     model = _parsed(xml, name, mujoco.MjModel.from_xml_path, mujoco.MjModel.from_xml_string)
     check_structure(model)
     check_physics(model, name if isinstance(xml, bytes) else str(xml or MODEL_XML))
@@ -281,7 +488,25 @@ def load_model(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjMod
 
 def load_spec(xml: MjcfSource = None, name: str = "hopper.xml") -> mujoco.MjSpec:
     """The hopper MJCF as an editable :class:`mujoco.MjSpec`, after the checks of
-    :func:`load_model`."""
+    :func:`load_model`.
+
+    Parameters
+    ----------
+    xml
+        A file (default None: the package's ``assets/hopper.xml``) or the bytes of one.
+    name
+        The name of MJCF bytes in errors.
+
+    Returns
+    -------
+    mujoco.MjSpec
+        The parsed specification.
+
+    Raises
+    ------
+    ModelError
+        For every failure of :func:`load_model`.
+    """
     load_model(xml, name)
     return _parsed(xml, name, mujoco.MjSpec.from_file, mujoco.MjSpec.from_string)
 
@@ -321,7 +546,18 @@ def _compiled(compile: Callable[[], T], name: str) -> T:
 
 def torque_limits(model: mujoco.MjModel) -> tuple[float, float, float]:
     """The largest torque magnitude (N m) each motor (M_B, M_C, M_D) of ``model`` applies; inf
-    where its limit is lifted (``ctrllimited`` off)."""
+    where its limit is lifted (``ctrllimited`` off).
+
+    Parameters
+    ----------
+    model
+        The compiled hopper.
+
+    Returns
+    -------
+    tuple[float, float, float]
+        The limits of M_B, M_C and M_D (N m).
+    """
     lim = [
         float(model.actuator_ctrlrange[i, 1]) if model.actuator_ctrllimited[i] else math.inf
         for i in range(3)
@@ -330,7 +566,19 @@ def torque_limits(model: mujoco.MjModel) -> tuple[float, float, float]:
 
 
 def check_structure(model: mujoco.MjModel) -> None:
-    """Raise :class:`ModelError` naming the first joint/body/site/actuator the hopper lacks."""
+    """Raise :class:`ModelError` naming the first joint/body/site/actuator the hopper lacks.
+
+    Parameters
+    ----------
+    model
+        The compiled model.
+
+    Raises
+    ------
+    ModelError
+        If the model lacks a joint, body, site, actuator or the tiptoe geom of the hopper, or
+        its joints are not exactly :data:`JOINTS` in this order.
+    """
     wanted: list[tuple[Any, tuple[str, ...], str]] = [
         (mujoco.mjtObj.mjOBJ_JOINT, JOINTS, "joint"),
         (mujoco.mjtObj.mjOBJ_BODY, BODIES, "body"),
@@ -358,7 +606,21 @@ MAX_MASS = 1e4
 def check_physics(model: mujoco.MjModel, name: str = "hopper.xml") -> None:
     """Raise :class:`ModelError` (one line naming the value and what is allowed) for a time
     step, mass or inertia the simulator cannot take, then evaluate the model once at its
-    initial pose inside MuJoCo's warning capture: a warning there is an error too."""
+    initial pose inside MuJoCo's warning capture: a warning there is an error too.
+
+    Parameters
+    ----------
+    model
+        The compiled model.
+    name
+        The MJCF's name in errors.
+
+    Raises
+    ------
+    ModelError
+        If the time step is outside :data:`TIMESTEP_RANGE`, a body's mass or inertia is not
+        finite or outside 0 .. :data:`MAX_MASS`, or MuJoCo warns at the initial pose.
+    """
     dt = float(model.opt.timestep)
     lo, hi = TIMESTEP_RANGE
     if not (math.isfinite(dt) and lo <= dt <= hi):
@@ -410,7 +672,25 @@ def check_setting(name: str, value: float) -> float:
     """``value`` as a float if ``name`` is settable and the value physical, else SettingError.
 
     Gains are dampers, stiffnesses and loop gains: >= 0 (E0, the target energy: > 0); spring
-    stiffnesses > 0; spring rest angles within (-pi, pi)."""
+    stiffnesses > 0; spring rest angles within (-pi, pi).
+
+    Parameters
+    ----------
+    name
+        A gain or spring parameter (:data:`SETTABLE`).
+    value
+        Its value (SI units, rad for the rest angles).
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    SettingError
+        If ``name`` is not settable, or ``value`` is not a finite number in its range.
+    """
     if name not in SETTABLE:
         raise SettingError(f"unknown parameter {name!r}; known: {', '.join(SETTABLE)}")
     words, ok = _allowed(name)
@@ -420,8 +700,27 @@ def check_setting(name: str, value: float) -> float:
 
 
 def split_setting(item: str, seen: Container[str], form: str = "NAME=VALUE") -> tuple[str, str]:
-    """A ``--set`` item ``NAME=TEXT`` -> (name, text); a SettingError naming the item if it is
-    malformed (``form`` says what is allowed) or its name is already in ``seen``."""
+    """A ``--set`` item ``NAME=TEXT`` -> (name, text).
+
+    Parameters
+    ----------
+    item
+        The item as typed.
+    seen
+        The names already given.
+    form
+        What is allowed, for the error message.
+
+    Returns
+    -------
+    tuple[str, str]
+        The name (stripped) and the text after ``=``.
+
+    Raises
+    ------
+    SettingError
+        Naming the item, if it is malformed or its name is already in ``seen``.
+    """
     name, sep, text = item.partition("=")
     name = name.strip()
     if not sep or not name or not text.strip():
@@ -432,7 +731,24 @@ def split_setting(item: str, seen: Container[str], form: str = "NAME=VALUE") -> 
 
 
 def parse_settings(items: Sequence[str]) -> dict[str, float]:
-    """``NAME=VALUE`` items -> {name: value}, each checked by :func:`check_setting`."""
+    """``NAME=VALUE`` items -> {name: value}, each checked by :func:`check_setting`.
+
+    Parameters
+    ----------
+    items
+        The ``--set`` items.
+
+    Returns
+    -------
+    dict[str, float]
+        The values by name.
+
+    Raises
+    ------
+    SettingError
+        If an item is malformed, its name is given twice or unknown, or its value is not a
+        physical number.
+    """
     out: dict[str, float] = {}
     for item in items:
         name, text = split_setting(item, out)
@@ -445,24 +761,74 @@ def parse_settings(items: Sequence[str]) -> dict[str, float]:
 
 
 def apply_gains(gains: Gains, settings: Mapping[str, float]) -> Gains:
-    """``gains`` with the settings that name gains applied."""
+    """``gains`` with the settings that name gains applied.
+
+    Parameters
+    ----------
+    gains
+        The gains to start from.
+    settings
+        Overrides by name; those that are not gains are ignored.
+
+    Returns
+    -------
+    Gains
+        The changed copy.
+    """
     return gains.with_(**{k: v for k, v in settings.items() if k in GAIN_NAMES})
 
 
 def spring_settings(settings: Mapping[str, float]) -> dict[str, float]:
-    """The settings that name model parameters (:data:`SPRING_NAMES`)."""
+    """The settings that name model parameters (:data:`SPRING_NAMES`).
+
+    Parameters
+    ----------
+    settings
+        Overrides by name.
+
+    Returns
+    -------
+    dict[str, float]
+        The spring settings, each checked by :func:`check_setting`.
+    """
     return {k: check_setting(k, v) for k, v in settings.items() if k in SPRING_NAMES}
 
 
 def apply_params(params: HopperParams, settings: Mapping[str, float]) -> HopperParams:
-    """``params`` with the spring settings applied (the reference model's parameters)."""
+    """``params`` with the spring settings applied (the reference model's parameters).
+
+    Parameters
+    ----------
+    params
+        The mechanical parameters to start from.
+    settings
+        Overrides by name; those that are not springs are ignored.
+
+    Returns
+    -------
+    HopperParams
+        The changed copy.
+    """
     return replace(params, **spring_settings(settings))
 
 
 def patch_model(model: mujoco.MjModel, settings: Mapping[str, float]) -> mujoco.MjModel:
     """A copy of the compiled hopper with the spring settings patched in: ``jnt_stiffness``
     (k_B, k_C) and ``qpos_spring`` (alpha12, alpha23) of th12 / th23. MuJoCo's passive spring
-    force and its energy (the stance law's E, eq. 15) both read these."""
+    force and its energy (the stance law's E, eq. 15) both read these.
+
+    Parameters
+    ----------
+    model
+        The compiled hopper (left unchanged).
+    settings
+        Overrides by name; those that are not springs are ignored.
+
+    Returns
+    -------
+    mujoco.MjModel
+        The patched copy.
+    """
     patched = copy.deepcopy(model)
     for name, value in spring_settings(settings).items():
         jid = _id(patched, mujoco.mjtObj.mjOBJ_JOINT, SPRING_JOINT[name])
@@ -483,7 +849,28 @@ def patch_mjcf(xml: MjcfSource, settings: Mapping[str, float], name: str = "hopp
     through an XML parser (never by text search: comments, quoting and encodings are the
     parser's business), its ``<include>`` files inlined (:func:`standalone_mjcf`), so that a
     run's log carries the model it ran; the result compiles to :func:`patch_model` of the
-    original (``repr`` round-trips the doubles). ``xml``: a file or its bytes."""
+    original (``repr`` round-trips the doubles).
+
+    Parameters
+    ----------
+    xml
+        A file (None: the package's) or its bytes.
+    settings
+        Overrides by name; those that are not springs are ignored.
+    name
+        The name of MJCF bytes in errors.
+
+    Returns
+    -------
+    bytes
+        The patched, standalone MJCF (UTF-8).
+
+    Raises
+    ------
+    ModelError
+        If the MJCF cannot be read or parsed, an include fails, or it has not exactly one
+        ``<joint>`` of the name a setting needs.
+    """
     root = _mjcf_tree(xml, name)
     for setting, value in spring_settings(settings).items():
         joint_name = SPRING_JOINT[setting]
@@ -499,7 +886,18 @@ def patch_mjcf(xml: MjcfSource, settings: Mapping[str, float], name: str = "hopp
 
 def has_includes(mjcf: bytes) -> bool:
     """Whether an MJCF text has an ``<include>`` element (parsed as XML; comments do not
-    count). A text that is not XML has none (its compile reports it)."""
+    count). A text that is not XML has none (its compile reports it).
+
+    Parameters
+    ----------
+    mjcf
+        The MJCF text.
+
+    Returns
+    -------
+    bool
+        True if it has an ``<include>``.
+    """
     try:
         root = ET.fromstring(mjcf)
     except ET.ParseError:
@@ -509,7 +907,28 @@ def has_includes(mjcf: bytes) -> bool:
 
 def standalone_mjcf(xml: MjcfSource, name: str = "hopper.xml") -> bytes:
     """The MJCF as one text: every ``<include file=...>`` (relative to the main file's folder,
-    as MuJoCo resolves it) replaced by the children of the included file's ``<mujoco>``."""
+    as MuJoCo resolves it) replaced by the children of the included file's ``<mujoco>``.
+
+    Parameters
+    ----------
+    xml
+        A file (None: the package's) or its bytes (includes then relative to the working
+        directory).
+    name
+        The name of MJCF bytes in errors.
+
+    Returns
+    -------
+    bytes
+        The MJCF with its includes inlined (UTF-8).
+
+    Raises
+    ------
+    ModelError
+        One line, if a file cannot be read, is not XML, an ``<include>`` lacks ``file=`` or
+        includes a file whose root is not ``<mujoco>``, or includes nest deeper than
+        :data:`MAX_INCLUDE_DEPTH`.
+    """
     return _xml_bytes(_mjcf_tree(xml, name))
 
 
@@ -598,8 +1017,23 @@ def load_gains(path: str | Path) -> Gains:
     """The gains of a gains file: a JSON object ``{"kind": "mjhop.gains", "version": 1,
     "units": {NAME: UNIT}, "gains": {NAME: VALUE}, "note": {...}}`` with every gain of
     :class:`Gains` exactly once, its unit as :data:`GAIN_UNITS` says, and a physical value
-    (:func:`check_setting`); ``note`` is optional provenance. Anything else is a
-    :class:`GainsFileError` naming the file and the bad key or value."""
+    (:func:`check_setting`); ``note`` is optional provenance.
+
+    Parameters
+    ----------
+    path
+        The gains file.
+
+    Returns
+    -------
+    Gains
+        The file's gains.
+
+    Raises
+    ------
+    GainsFileError
+        Naming the file and the bad key or value, for anything else.
+    """
     return read_gains_file(path, _gains_from_doc)
 
 
@@ -619,8 +1053,26 @@ def _bounded_int(text: str) -> int | float:
 
 
 def read_gains_file(path: str | Path, parse: Callable[[Any], T]) -> T:
-    """``parse`` of the JSON document in ``path``; a :class:`GainsFileError` naming the file
-    if it cannot be read, is not JSON or ``parse`` raises a SettingError."""
+    """``parse`` of the JSON document in ``path``.
+
+    Parameters
+    ----------
+    path
+        The file (at most :data:`MAX_GAINS_FILE` bytes).
+    parse
+        Turns the JSON document into the result; raises a SettingError for a bad one.
+
+    Returns
+    -------
+    T
+        What ``parse`` returns.
+
+    Raises
+    ------
+    GainsFileError
+        Naming the file, if it cannot be read, is too large, is not JSON (or holds an integer
+        too long or is nested too deep) or ``parse`` raises a SettingError.
+    """
     path = Path(path)
     try:
         if path.stat().st_size > MAX_GAINS_FILE:
@@ -670,10 +1122,23 @@ def _gains_from_doc(doc: Any) -> Gains:
 def file_settings(
     gains: Gains | None, settings: Mapping[str, float], free: Container[str] = ()
 ) -> dict[str, float]:
-    """The overrides of a run given ``--gains FILE`` (``gains``) and ``--set`` (``settings``):
-    the file's gains that differ from the defaults, then every ``--set`` on top (``--set``
-    wins). Names in ``free`` (a continuation's or chart's own axes) are not taken from the
-    file."""
+    """The overrides of a run given ``--gains FILE`` and ``--set``: the file's gains that
+    differ from the defaults, then every ``--set`` on top (``--set`` wins).
+
+    Parameters
+    ----------
+    gains
+        The gains file's gains (None: no file).
+    settings
+        The ``--set`` overrides by name.
+    free
+        Names not taken from the file (a continuation's or chart's own axes).
+
+    Returns
+    -------
+    dict[str, float]
+        The overrides by name.
+    """
     base = {} if gains is None else gains.as_dict()
     default = Gains().as_dict()
     chosen = {k: v for k, v in base.items() if v != default[k] and k not in free}
