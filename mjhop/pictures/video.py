@@ -73,7 +73,27 @@ def _ensure_gl_backend() -> None:
 
 
 def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """A headless renderer, with the offscreen buffer enlarged when the size needs it."""
+    """A headless renderer, with the offscreen buffer enlarged when the size needs it.
+
+    Parameters
+    ----------
+    model
+        The model to render; its offscreen buffer size is raised to the frame size.
+    width
+        Frame width (pixels), at least 16.
+    height
+        Frame height (pixels), at least 16.
+
+    Returns
+    -------
+    mujoco.Renderer
+        The renderer.
+
+    Raises
+    ------
+    RenderError
+        If the frame is smaller than 16x16, or no offscreen OpenGL context can be created.
+    """
     _ensure_gl_backend()
     if width < 16 or height < 16:
         raise RenderError(f"frame size {width}x{height} is too small (at least 16x16)")
@@ -89,12 +109,22 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
 
 
 def render_model(xml: MjcfSource = None) -> mujoco.MjModel:
-    """The hopper MJCF (:func:`mjhop.params.load_spec`: a file, default the package's, or the
-    text of one, e.g. a log's attachment) with a light gradient sky added and a smaller shadow
-    map, for pictures.
+    """The hopper MJCF (:func:`mjhop.params.load_spec`) with a light gradient sky added and a
+    smaller shadow map, for pictures.
 
     Only looks change: bodies, joints and geoms are the simulator's, so any q of the simulator
-    renders as it is."""
+    renders as it is.
+
+    Parameters
+    ----------
+    xml
+        A file (default None: the package's) or the text of one, e.g. a log's attachment.
+
+    Returns
+    -------
+    mujoco.MjModel
+        The compiled render model.
+    """
     spec = load_spec(xml)
     spec.add_texture(
         name="mjhop_render_sky",
@@ -113,8 +143,24 @@ def render_model(xml: MjcfSource = None) -> mujoco.MjModel:
 # --------------------------------------------------------------------------------- trajectories
 @dataclass(frozen=True)
 class Trajectory:
-    """Sampled motion: times ``t`` (s, shape (N,)), ``qpos`` (N, 6), the target speed and a
-    label for the frame overlay."""
+    """Sampled motion, with the target speed and a label for the frame overlay.
+
+    Attributes
+    ----------
+    t
+        Sample times (s), shape (N,), non-decreasing.
+    qpos
+        The configuration q at each time, shape (N, 6) (m, rad).
+    v_d
+        Target speed (m/s), or None if unknown.
+    label
+        Text of the frame overlay.
+
+    Raises
+    ------
+    RenderError
+        If the shapes do not match, a value is not finite, or the times decrease.
+    """
 
     t: np.ndarray
     qpos: np.ndarray
@@ -133,10 +179,22 @@ class Trajectory:
 
     @property
     def duration(self) -> float:
+        """Time from the first sample to the last (s)."""
         return float(self.t[-1] - self.t[0])
 
     def at(self, times: np.ndarray) -> np.ndarray:
-        """q at ``times`` (linear interpolation between samples), shape (len(times), 6)."""
+        """q at ``times`` (linear interpolation between samples).
+
+        Parameters
+        ----------
+        times
+            The times (s), shape (M,).
+
+        Returns
+        -------
+        numpy.ndarray
+            q at each time, shape (len(times), 6).
+        """
         return np.stack([np.interp(times, self.t, self.qpos[:, j]) for j in range(N_Q)], axis=1)
 
 
@@ -155,8 +213,40 @@ def simulate(
     """Simulate ``hops`` strides at ``v_d`` with ``gains`` (default the paper's) and sample q at
     the frame times ``k / fps``.
 
-    ``start``: ``"gait"`` (the periodic gait, :func:`mjhop.gait.gait_start`) or ``"drop"``
-    (the standing drop). Sampling stops at the last lift-off, or after ``max_frames`` frames.
+    Sampling stops at the last lift-off, or after ``max_frames`` frames.
+
+    Parameters
+    ----------
+    v_d
+        Target speed (m/s).
+    hops
+        Strides to simulate, at least 1.
+    fps
+        Frame rate (frames per simulated second), 1 to 240.
+    start
+        ``"gait"`` (the periodic gait, :func:`mjhop.gait.gait_start`) or ``"drop"`` (the
+        standing drop).
+    case
+        The paper case the speed is (for the gait start and the label), or None.
+    settle_hops
+        With ``start="gait"``: settle this many hops from the standing drop instead of taking
+        ``assets/orbits.json``; None: the orbit file when it matches.
+    xml_path
+        The MJCF file (None: the package's).
+    max_frames
+        The most frames to sample (None: no limit).
+    gains
+        The controller's gains (None: the defaults).
+
+    Returns
+    -------
+    Trajectory
+        The sampled motion, times from 0.
+
+    Raises
+    ------
+    RenderError
+        If ``start`` is unknown, ``hops`` is below 1 or ``fps`` is out of range.
     """
     if start not in ("gait", "drop"):
         raise RenderError(f"unknown start {start!r}; choose 'gait' or 'drop'")
@@ -187,7 +277,25 @@ def trajectory_from_mcap(
     path: str | Path, allow_incomplete: bool = False
 ) -> tuple[Trajectory, mujoco.MjModel]:
     """The ``/hopper/state`` q samples of a logged run (:func:`mjhop.runlog.read_run`) and a
-    render model compiled from the MJCF the log carries."""
+    render model compiled from the MJCF the log carries.
+
+    Parameters
+    ----------
+    path
+        The run log (.mcap).
+    allow_incomplete
+        Whether a truncated log is read as far as it goes.
+
+    Returns
+    -------
+    tuple[Trajectory, mujoco.MjModel]
+        The motion (times from 0) and the render model (:func:`render_model`).
+
+    Raises
+    ------
+    RenderError
+        If the log has no ``/hopper/state`` samples.
+    """
     from mjhop.pictures.logplot import read_log
 
     p = Path(path)
@@ -207,7 +315,25 @@ def trajectory_from_mcap(
 
 @dataclass(frozen=True)
 class View:
-    """Frame size (pixels), camera and the ``follow`` camera's distance / height (m)."""
+    """Frame size (pixels), camera and the ``follow`` camera's distance / height (m).
+
+    Attributes
+    ----------
+    width
+        Frame width (pixels).
+    height
+        Frame height (pixels).
+    camera
+        ``"follow"`` (side view following G) or ``"track"`` (the MJCF's trackcom camera).
+    distance
+        Distance of the ``follow`` camera from its look-at point (m).
+    height_m
+        Height of the ``follow`` camera's look-at point (m).
+    elevation
+        Elevation of the ``follow`` camera (degrees; negative: looking down).
+    overlay
+        Whether the time and the trajectory's label are drawn on each frame.
+    """
 
     width: int = 640
     height: int = 480
@@ -219,7 +345,27 @@ class View:
 
 
 def frame_times(traj: Trajectory, fps: float, max_frames: int | None = None) -> np.ndarray:
-    """Real-time frame times ``t0 + k / fps`` covering the trajectory."""
+    """Real-time frame times ``t0 + k / fps`` covering the trajectory.
+
+    Parameters
+    ----------
+    traj
+        The motion; ``t0`` is its first time.
+    fps
+        Frame rate (frames per second), 1 to 240.
+    max_frames
+        The most frames (None: as many as the trajectory covers).
+
+    Returns
+    -------
+    numpy.ndarray
+        The frame times (s).
+
+    Raises
+    ------
+    RenderError
+        If ``fps`` is out of range.
+    """
     _check_fps(fps)
     n = int(math.floor(traj.duration * fps + 1e-9)) + 1
     if max_frames is not None:
@@ -237,8 +383,36 @@ def frames(
     progress: bool = True,
     segmentation: bool = False,
 ) -> Iterator[np.ndarray]:
-    """Render the trajectory at ``fps`` (uint8 RGB frames, or (h, w, 2) int32 segmentation:
-    object id and object type per pixel)."""
+    """Render the trajectory at ``fps``.
+
+    Parameters
+    ----------
+    traj
+        The motion.
+    fps
+        Frame rate (frames per second), 1 to 240.
+    view
+        Frame size and camera.
+    model
+        The render model (None: :func:`render_model` of the package MJCF).
+    max_frames
+        The most frames (None: the whole trajectory).
+    progress
+        Whether a tqdm bar shows the progress.
+    segmentation
+        Whether segmentation frames are rendered instead of RGB.
+
+    Yields
+    ------
+    numpy.ndarray
+        A uint8 RGB frame (h, w, 3), or a (h, w, 2) int32 segmentation frame: object id and
+        object type per pixel.
+
+    Raises
+    ------
+    RenderError
+        If the camera is unknown, ``fps`` is out of range or no renderer can be made.
+    """
     from tqdm import tqdm
 
     if view.camera not in CAMERAS:
@@ -288,18 +462,67 @@ def _overlay(image: np.ndarray, text: str) -> np.ndarray:
 
 # --------------------------------------------------------------------------------- files
 def check_output(out: str | Path, formats: Sequence[str] = FORMATS) -> Path:
-    """The output path, if its extension is supported and its folder exists and is writable."""
+    """The output path, if its extension is supported and its folder exists and is writable.
+
+    Parameters
+    ----------
+    out
+        The output file.
+    formats
+        The allowed extensions.
+
+    Returns
+    -------
+    Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    RenderError
+        Naming the path, for an unsupported extension or a target that cannot be written.
+    """
     return files.check_output(out, formats, RenderError)
 
 
 def gif_fps(fps: float) -> float:
-    """The frame rate a GIF can store exactly: frame durations are whole 10 ms ticks."""
+    """The frame rate a GIF can store exactly: frame durations are whole 10 ms ticks.
+
+    Parameters
+    ----------
+    fps
+        The frame rate asked for (frames per second).
+
+    Returns
+    -------
+    float
+        The nearest rate of whole ticks (at most 100).
+    """
     ticks = max(1, round(100.0 / fps))
     return 100.0 / ticks
 
 
 def write_video(images: Iterator[np.ndarray] | Sequence[np.ndarray], out: Path, fps: float) -> int:
-    """Write frames to ``out`` (.gif or .mp4) at ``fps``; returns the number of frames."""
+    """Write frames to ``out`` (.gif or .mp4) at ``fps``.
+
+    Parameters
+    ----------
+    images
+        The frames (uint8 RGB).
+    out
+        The video file; its extension chooses the format.
+    fps
+        Frame rate (frames per second).
+
+    Returns
+    -------
+    int
+        The number of frames written.
+
+    Raises
+    ------
+    RenderError
+        If the extension is not .gif or .mp4, or there are no frames (the file is removed).
+    """
     import imageio.v2 as imageio
 
     ext = out.suffix.lower()
@@ -353,7 +576,39 @@ def render_video(
     progress: bool = True,
     model: mujoco.MjModel | None = None,
 ) -> tuple[Path, int, float]:
-    """Render ``traj`` to ``out`` at real-time speed; returns (path, frames, fps)."""
+    """Render ``traj`` to ``out`` at real-time speed.
+
+    The video is written under a temporary name beside ``out`` and renamed when whole.
+
+    Parameters
+    ----------
+    traj
+        The motion.
+    out
+        The video file, .gif or .mp4.
+    fps
+        Frame rate (None: :data:`DEFAULT_FPS` of the format); for a GIF, rounded by
+        :func:`gif_fps`.
+    view
+        Frame size and camera.
+    max_frames
+        The most frames (None: the whole trajectory).
+    progress
+        Whether a tqdm bar shows the progress.
+    model
+        The render model (None: :func:`render_model` of the package MJCF).
+
+    Returns
+    -------
+    tuple[Path, int, float]
+        The video's path, its number of frames and its frame rate.
+
+    Raises
+    ------
+    RenderError
+        If the output is not writable or its format unsupported, ``fps`` is out of range, an
+        MP4's frame size is odd, or the camera is unknown.
+    """
     path = check_output(out)
     ext = path.suffix.lower()
     rate = fps if fps is not None else DEFAULT_FPS[ext]
