@@ -60,10 +60,23 @@ def _crc(stream: IO[bytes], start: int, end: int) -> int:
 
 
 def check_integrity(stream: IO[bytes], size: int) -> str | None:
-    """The MCAP checks the stream reader does not make, as a reason or None: every chunk's
-    declared uncompressed size (before anything is decompressed), then for a file that claims
-    to be whole, its footer at the very end (no bytes appended), the summary CRC and the data
-    section CRC."""
+    """The MCAP checks the stream reader does not make: every chunk's declared uncompressed size
+    (before anything is decompressed), then for a file that claims to be whole, its footer at
+    the very end (no bytes appended), the summary CRC and the data section CRC.
+
+    Parameters
+    ----------
+    stream
+        The log, opened for binary reading and seekable (its position is moved).
+    size
+        The file's size (bytes).
+
+    Returns
+    -------
+    str or None
+        The reason the file is damaged and where (a chunk too large, bytes after the end, a
+        corrupt footer, a CRC mismatch), or None if these checks pass.
+    """
     pos, op = len(MCAP_MAGIC), -1
     while pos + 9 <= size:  # top-level records: opcode, length, body
         stream.seek(pos)
@@ -106,7 +119,20 @@ def check_integrity(stream: IO[bytes], size: int) -> str | None:
 
 
 def flatten(obj: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested dicts as one level with dotted keys ({"a": {"b": 1}} -> {"a.b": 1})."""
+    """Nested dicts as one level with dotted keys ({"a": {"b": 1}} -> {"a.b": 1}).
+
+    Parameters
+    ----------
+    obj
+        The nested dict.
+    prefix
+        Put in front of every key.
+
+    Returns
+    -------
+    dict[str, Any]
+        The flat dict.
+    """
     out: dict[str, Any] = {}
     for k, v in obj.items():
         if isinstance(v, dict):
@@ -139,6 +165,29 @@ class RunLog:
     ``message``; the scene updates the numbers of ``entities`` and ``deletions``, and ``scene``
     holds them as decoded JSON. ``complete`` is
     False for a truncated, corrupt or aborted log, and ``stop`` then says where reading stopped.
+
+    Attributes
+    ----------
+    path
+        The log file.
+    complete
+        Whether the log is whole and its run finished.
+    stop
+        Where and why reading stopped (None for a complete log).
+    metadata
+        The metadata records by name (``mjhop.run``, ``mjhop.gains``, ...), decoded from JSON.
+    attachments
+        The attachments by name (the MJCF of the run).
+    channels
+        Per topic, the field arrays of its messages.
+    counts
+        Per topic, the number of messages read.
+    schemas
+        Per topic, its schema's name.
+    scene
+        The scene updates, as decoded JSON.
+    frame_ids
+        The bodies of the transforms, in their order.
     """
 
     path: Path
@@ -154,18 +203,22 @@ class RunLog:
 
     @property
     def run(self) -> dict[str, Any]:
+        """The run's metadata ``mjhop.run`` (v_d, hops, seed, rates, time step, MJCF name)."""
         return self.metadata[RUN_META]
 
     @property
     def gains(self) -> Gains:
+        """The run's gains (the ``mjhop.gains`` metadata)."""
         return Gains(**self.metadata[GAINS_META])
 
     @property
     def initial_state(self) -> np.ndarray:
+        """The initial state x_hat = [q, qdot, K_v], shape (13,), of the metadata."""
         return np.array(self.metadata[INITIAL_META]["x_hat"], dtype=float)
 
     @property
     def mjcf(self) -> bytes:
+        """The MJCF the run used, the log's attachment (a :class:`LogError` if missing)."""
         name = self.run["mjcf"]
         if name not in self.attachments:
             raise LogError(f"{self.path}: the MJCF attachment {name!r} is missing")
@@ -179,14 +232,17 @@ class RunLog:
 
     @property
     def state(self) -> dict[str, np.ndarray]:
+        """The ``/hopper/state`` channel's arrays (empty if it has none)."""
         return self.channels.get(STATE_TOPIC, {})
 
     @property
     def strides(self) -> dict[str, np.ndarray]:
+        """The ``/hopper/stride`` channel's arrays (empty if it has none)."""
         return self.channels.get(STRIDE_TOPIC, {})
 
     @property
     def events(self) -> dict[str, np.ndarray]:
+        """The ``/hopper/event`` channel's arrays (empty if it has none)."""
         return self.channels.get(EVENT_TOPIC, {})
 
     @property
@@ -302,9 +358,27 @@ def _channel_columns(topic: str, col: _Collector) -> dict[str, np.ndarray]:
 def read_run(path: str | Path, allow_incomplete: bool = False) -> RunLog:
     """Read a run log into per-channel numpy arrays plus metadata.
 
-    A truncated, corrupt or aborted log (no ``mjhop.result``) raises :class:`LogError` unless
-    ``allow_incomplete``: then what is readable is returned, ``complete`` is False and
-    ``stop`` says where and why reading stopped."""
+    Parameters
+    ----------
+    path
+        The log file (.mcap, or a .mcap.part).
+    allow_incomplete
+        Whether a truncated, corrupt or aborted log is returned as far as it is readable, with
+        ``complete`` False and ``stop`` saying where and why reading stopped.
+
+    Returns
+    -------
+    RunLog
+        The log.
+
+    Raises
+    ------
+    LogError
+        If the file cannot be read, is not an MCAP file or not an mjhop run log, its metadata
+        is missing or of the wrong type (:func:`check_metadata`), a channel cannot be decoded,
+        or, unless ``allow_incomplete``, the log is truncated, corrupt or aborted (no
+        ``mjhop.result``).
+    """
     path = Path(path)
     try:
         stream = path.open("rb")
@@ -372,7 +446,22 @@ _RUN_FIELDS: dict[str, tuple[Any, str]] = {
 
 def check_metadata(path: Path, meta: dict[str, dict[str, Any]]) -> None:
     """A one-line :class:`LogError` for metadata that is missing or of the wrong type (an
-    edited log): never a silent default."""
+    edited log): never a silent default.
+
+    Parameters
+    ----------
+    path
+        The log file, for the message.
+    meta
+        The log's metadata records by name; it must hold ``mjhop.run``.
+
+    Raises
+    ------
+    LogError
+        Naming the record, the key and what it must be, for a missing or bad run field, an
+        unknown or non-finite gain, an initial state that is not 13 finite numbers, or a bad
+        result record.
+    """
 
     def bad(record: str, key: str, what: str) -> LogError:
         value = meta.get(record, {}).get(key, "(missing)")
@@ -406,7 +495,19 @@ def check_metadata(path: Path, meta: dict[str, dict[str, Any]]) -> None:
 
 def read_summary(path: str | Path) -> dict[str, dict[str, Any]] | None:
     """The metadata of a complete log (via the file's summary section, without reading the
-    messages), or None if the file is missing, incomplete or not an mjhop log."""
+    messages).
+
+    Parameters
+    ----------
+    path
+        The log file.
+
+    Returns
+    -------
+    dict[str, dict[str, Any]] or None
+        The metadata records by name, or None if the file is missing, incomplete or not an
+        mjhop log.
+    """
     try:
         with Path(path).open("rb") as stream:
             reader = make_reader(stream)
