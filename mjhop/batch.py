@@ -69,8 +69,25 @@ class BatchError(ValueError):
 
 # ---------------------------------------------------------------------------- the grid
 def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
-    """``NAME=V1,V2,...`` items (gains or springs by name, :data:`mjhop.params.SETTABLE`, each
-    value checked by :func:`mjhop.params.check_setting`) -> {name: values}."""
+    """``NAME=V1,V2,...`` items -> {name: values}.
+
+    Parameters
+    ----------
+    items
+        The ``--set`` items: gains or springs by name (:data:`mjhop.params.SETTABLE`), each
+        value checked by :func:`mjhop.params.check_setting`.
+
+    Returns
+    -------
+    dict[str, list[float]]
+        The values of each name, in the order given.
+
+    Raises
+    ------
+    BatchError
+        If an item is malformed, its name is given twice or unknown, or a value is not a
+        physical number.
+    """
     out: dict[str, list[float]] = {}
     for item in items:
         try:
@@ -91,7 +108,25 @@ def parse_set(items: Sequence[str]) -> dict[str, list[float]]:
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a batch: its index, v_d (m/s), the gains it changes, strides, file name, and
-    its start (:data:`mjhop.gait.STARTS`)."""
+    its start (:data:`mjhop.gait.STARTS`).
+
+    Attributes
+    ----------
+    index
+        The run's number in the batch, from 0.
+    v_d
+        Target speed (m/s).
+    changes
+        The gain and spring settings of the run, by name.
+    hops
+        Strides to run.
+    file
+        The log's file name in the batch directory.
+    start
+        ``"drop"`` (the standing drop) or ``"gait"`` (the periodic gait).
+    base
+        The gains the changes apply to (the ``--gains`` file's, else the defaults).
+    """
 
     index: int
     v_d: float
@@ -107,7 +142,18 @@ class RunSpec:
         return apply_gains(self.base, self.changes)
 
     def mjcf(self, base: bytes) -> bytes:
-        """The run's MJCF: ``base`` with its spring settings patched in."""
+        """The run's MJCF: ``base`` with its spring settings patched in.
+
+        Parameters
+        ----------
+        base
+            The batch's MJCF text.
+
+        Returns
+        -------
+        bytes
+            The patched MJCF, or ``base`` itself when the run changes no spring.
+        """
         return patch_mjcf(base, self.changes) if spring_settings(self.changes) else base
 
 
@@ -119,7 +165,31 @@ def make_grid(
     base: Gains | None = None,
 ) -> list[RunSpec]:
     """Every combination of the gain values (outer, in the order given) and the speeds, each
-    changing the gains ``base`` (default: the defaults)."""
+    changing the gains ``base``.
+
+    Parameters
+    ----------
+    speeds
+        Target speeds v_d (m/s).
+    sets
+        The values of each gain or spring to combine (:func:`parse_set`).
+    hops
+        Strides per run, at least 1.
+    start
+        ``"drop"`` or ``"gait"`` (:data:`mjhop.gait.STARTS`).
+    base
+        The gains the settings change (None: the defaults).
+
+    Returns
+    -------
+    list[RunSpec]
+        The runs, indexed from 0.
+
+    Raises
+    ------
+    BatchError
+        If ``hops`` is below 1 or ``start`` is unknown.
+    """
     if hops < 1:
         raise BatchError(f"hops={hops} must be a positive number of strides")
     if start not in STARTS:
@@ -140,7 +210,23 @@ def make_grid(
 @dataclass(frozen=True)
 class BatchSettings:
     """What every run of a batch shares: the MJCF (bytes), its name, the log rates, the speed
-    ramp from the drop and the torque limits (on or off)."""
+    ramp from the drop and the torque limits (on or off).
+
+    Attributes
+    ----------
+    mjcf
+        The MJCF text.
+    mjcf_name
+        Its file name, as the logs record it.
+    state_rate
+        ``/hopper/state`` messages per simulated second.
+    frame_rate
+        ``/hopper/tf`` messages per simulated second.
+    ramp
+        Whether a run from the drop ramps v_d up from 0.
+    torque_limits
+        Whether the motors' torque limits hold.
+    """
 
     mjcf: bytes
     mjcf_name: str
@@ -185,8 +271,26 @@ def _row(
 def run_one(
     spec: RunSpec, out_dir: str, settings: BatchSettings, x_hat0: list[float] | None = None
 ) -> dict[str, Any]:
-    """Worker task: record one run into ``out_dir`` (from ``x_hat0`` if given: the state of
-    its ``start``) and return its summary row."""
+    """Worker task: record one run into ``out_dir`` and return its summary row.
+
+    Parameters
+    ----------
+    spec
+        The run.
+    out_dir
+        The batch directory.
+    settings
+        What the runs share.
+    x_hat0
+        The state of the run's ``start`` (13 numbers), if found beforehand
+        (:func:`gait_starts`); None: the recorder finds it.
+
+    Returns
+    -------
+    dict[str, Any]
+        The run's row (see the module docstring); a run that raised ``SimulationError`` has its
+        message under ``error``.
+    """
     t0 = time.perf_counter()
     try:
         logged = record_run(
@@ -241,7 +345,25 @@ def _resumed_row(spec: RunSpec, path: Path, settings: BatchSettings) -> dict[str
 # ---------------------------------------------------------------------------- the batch
 def gait_starts(specs: Sequence[RunSpec], mjcf: bytes) -> dict[int, list[float]]:
     """The start state of every run that starts on the gait, by index, found before any run
-    starts (and shipped with its task: a remote worker needs no orbits file)."""
+    starts (and shipped with its task: a remote worker needs no orbits file).
+
+    Parameters
+    ----------
+    specs
+        The runs.
+    mjcf
+        The batch's MJCF text.
+
+    Returns
+    -------
+    dict[int, list[float]]
+        x_hat (13 numbers) of each run with ``start="gait"``, by its index.
+
+    Raises
+    ------
+    BatchError
+        Naming the run, if its gait cannot be found.
+    """
     states = {}
     for spec in specs:
         if spec.start == "gait":
@@ -289,7 +411,48 @@ def run_batch(
     ramp: bool = True,
     torque_limits: bool = True,
 ) -> list[dict[str, Any]]:
-    """Run the grid, write ``summary.json`` and ``summary.csv``, return the rows (by index)."""
+    """Run the grid, write ``summary.json`` and ``summary.csv``, return the rows (by index).
+
+    Parameters
+    ----------
+    specs
+        The runs (:func:`make_grid`).
+    out_dir
+        The batch directory (created if needed).
+    xml_path
+        The MJCF file (None: the package's).
+    state_rate
+        ``/hopper/state`` messages per simulated second.
+    frame_rate
+        ``/hopper/tf`` messages per simulated second.
+    workers
+        The number of local worker processes (None: one per core).
+    scheduler
+        The address of a Dask scheduler (``tcp://host:port``); None: local processes.
+    resume
+        Whether a run whose complete file exists is skipped (its row read back from the file).
+    progress
+        Whether a tqdm bar shows the progress.
+    grid
+        The grid's description, stored under ``"grid"`` in ``summary.json``.
+    ramp
+        Whether a run from the drop ramps v_d up from 0.
+    torque_limits
+        Whether the motors' torque limits hold.
+
+    Returns
+    -------
+    list[dict[str, Any]]
+        The runs' rows, in the order of ``specs``.
+
+    Raises
+    ------
+    ModelError
+        If the MJCF cannot be read or is not a valid hopper.
+    BatchError
+        If a run's gait cannot be found, the directory cannot be written, or (with ``resume``)
+        an existing complete file is a log of a different run.
+    """
     out = Path(out_dir)
     src = Path(xml_path) if xml_path is not None else MODEL_XML
     try:
