@@ -41,24 +41,64 @@ class OutputBusy(OSError):
 
 
 def part_path(path: str | Path, pid: int | None = None) -> Path:
-    """The name a run log ``path`` has while process ``pid`` (default: this one) writes it:
-    ``FILE.<pid>.part``."""
+    """The name a run log ``path`` has while process ``pid`` writes it: ``FILE.<pid>.part``.
+
+    Parameters
+    ----------
+    path
+        The log's final name.
+    pid
+        The writer's process id (None: this process).
+
+    Returns
+    -------
+    Path
+        ``FILE.<pid>.part`` beside ``path``.
+    """
     p = Path(path)
     return p.with_name(f"{p.name}.{os.getpid() if pid is None else pid}{PART_SUFFIX}")
 
 
 def lock_path(path: str | Path) -> Path:
-    """The lock file of an output ``path``: ``.FILE.lock`` beside it."""
+    """The lock file of an output ``path``: ``.FILE.lock`` beside it.
+
+    Parameters
+    ----------
+    path
+        The output file.
+
+    Returns
+    -------
+    Path
+        The lock file's path.
+    """
     p = Path(path)
     return p.with_name(f".{p.name}.lock")
 
 
 @contextmanager
 def output_lock(path: str | Path) -> Iterator[None]:
-    """Hold the advisory lock of output ``path`` for the block; :class:`OutputBusy` (one line
-    naming the holder's pid) if another process holds it. The lock file is removed on leaving;
-    a lock file whose inode changed while it was being locked (removed by its holder) is tried
-    again, so two writers never both hold it."""
+    """Hold the advisory lock of output ``path`` for the block. The lock file is removed on
+    leaving; a lock file whose inode changed while it was being locked (removed by its holder)
+    is tried again, so two writers never both hold it.
+
+    Parameters
+    ----------
+    path
+        The output file; its lock is :func:`lock_path`.
+
+    Yields
+    ------
+    None
+        While the lock is held (the lock file holds this process's pid).
+
+    Raises
+    ------
+    OutputBusy
+        One line naming the holder's pid, if another process holds the lock.
+    OSError
+        If the lock file cannot be made or locked.
+    """
     lock = lock_path(path)
     while True:
         try:
@@ -100,7 +140,28 @@ def atomic_write(path: str | Path, *, keep_partial: bool = False) -> Iterator[Pa
     ``path`` when the block ends normally. On an exception it is removed, unless
     ``keep_partial`` (then it is ``FILE.<pid>.part``, readable). The final path must be a
     regular file or absent (checked again at the rename); the block holds the output's lock
-    (:func:`output_lock`)."""
+    (:func:`output_lock`).
+
+    Parameters
+    ----------
+    path
+        The final file.
+    keep_partial
+        Whether the temporary file is ``FILE.<pid>.part`` (:func:`part_path`) and kept on an
+        exception; else a hidden unique name, removed.
+
+    Yields
+    ------
+    Path
+        The temporary file to write.
+
+    Raises
+    ------
+    OSError
+        If ``path`` is a directory or not a regular file, or no temporary file can be made.
+    OutputBusy
+        If another process is writing ``path``.
+    """
     final = Path(path)
     _check_target(final, OSError)
     with output_lock(final):
@@ -164,7 +225,15 @@ def _fsync_dir(folder: Path) -> None:
 
 
 def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (:func:`atomic_write`)."""
+    """Write ``text`` to ``path`` atomically (:func:`atomic_write`).
+
+    Parameters
+    ----------
+    path
+        The file.
+    text
+        Its new content.
+    """
     with atomic_write(path) as part:
         part.write_text(text)
 
@@ -195,7 +264,30 @@ def check_output(
 ) -> Path:
     """``out`` as a Path if its extension is one of ``formats``, it is a regular file or absent,
     and its folder exists and is writable; else ``error`` with one line naming the path and
-    what is allowed (``kind``: what the file is, for the message: "output", "figure")."""
+    what is allowed.
+
+    Parameters
+    ----------
+    out
+        The output file.
+    formats
+        The allowed extensions (lower case, with the dot: ``".mcap"``).
+    error
+        The exception class raised for a bad path.
+    kind
+        What the file is, for the message: "output", "figure".
+
+    Returns
+    -------
+    Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    Exception
+        ``error``, if the extension is not allowed, the target is a directory or not a
+        regular file, its folder is missing, or writing is not permitted.
+    """
     path = Path(out)
     if path.suffix.lower() not in formats:
         raise error(
@@ -212,7 +304,20 @@ def check_output(
 
 
 def check_out_dir(out_dir: Path, error: type[Exception] = ValueError) -> None:
-    """Create the output directory if needed and check that files can be written there."""
+    """Create the output directory if needed and check that files can be written there.
+
+    Parameters
+    ----------
+    out_dir
+        The directory.
+    error
+        The exception class raised if it cannot be used.
+
+    Raises
+    ------
+    Exception
+        ``error``, naming the directory and the reason, if it cannot be created or written.
+    """
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out_dir):
