@@ -87,7 +87,18 @@ ProgressCallback = Callable[[float, int], None]
 
 
 def versions(sim: Simulator) -> dict[str, str]:
-    """Versions of what produced a log (and the simulator backend, bit-identical either way)."""
+    """Versions of what produced a log (and the simulator backend, bit-identical either way).
+
+    Parameters
+    ----------
+    sim
+        The simulator of the run.
+
+    Returns
+    -------
+    dict[str, str]
+        The versions of mjhop, MuJoCo, Python, mcap, foxglove-sdk and numpy, and ``"backend"``.
+    """
     return {**_installed_versions(), "backend": sim.backend}
 
 
@@ -289,7 +300,17 @@ def _simulate(sim: Simulator, rec: _Recorder, hops: int, flush_every: float) -> 
 
 @dataclass(frozen=True)
 class LoggedRun:
-    """What :func:`record_run` returns: the run's records, the file, the wall time (s)."""
+    """What :func:`record_run` returns: the run's records, the file, the wall time (s).
+
+    Attributes
+    ----------
+    result
+        The run's records.
+    path
+        The log file, or None for a run only served live.
+    wall_time
+        Wall time of the simulation (s).
+    """
 
     result: RunResult
     path: Path | None
@@ -318,23 +339,75 @@ def record_run(
     on_live: Callable[[int], None] | None = None,
     pace: float | None = None,
 ) -> LoggedRun:
-    """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start`` (``"drop"``, the
-    standing drop, the default, with v_d ramped up from rest unless ``ramp`` is false; or
-    ``"gait"``: :func:`mjhop.gait.begin_run`), and log them. With ``x_hat0`` given, ``start``
-    only names it in the metadata (default ``"given"``). ``torque_limits=False`` lifts the
-    motors' limits.
+    """Simulate ``hops`` strides at v_d from ``x_hat0``, or else from ``start``, and log them.
 
-    The MJCF is ``mjcf`` (bytes, named ``mjcf_name``) if given, else the file ``xml_path``
-    (default: the package's model); it is compiled from exactly the bytes that are attached.
-    ``progress(t, strides)`` is called after every flush (every ``flush_every`` s simulated);
-    an exception it raises ends the run (the ``.part`` file stays).
-    The strides are bit-identical to ``Simulator.run`` from the same state.
+    The MJCF is compiled from exactly the bytes that are attached to the log. ``progress`` is
+    called after every flush (every ``flush_every`` s simulated); an exception it raises ends
+    the run (the ``.part`` file stays). The strides are bit-identical to ``Simulator.run`` from
+    the same state.
 
-    ``live_port``: also serve the run on the Foxglove SDK's WebSocket server at
-    127.0.0.1:``live_port`` (0: a free port), the same channels and messages as the file;
-    ``on_live(port)`` is called once it listens, before the run starts. ``path`` None: no
-    file, only the live stream. ``pace``: simulated seconds per wall second (1: real time),
-    waited for after every flush; None: as fast as it computes.
+    Parameters
+    ----------
+    path
+        The log file (.mcap), written as ``FILE.<pid>.part`` and renamed when whole; None: no
+        file, only the live stream.
+    v_d
+        Target speed (m/s).
+    hops
+        Strides to simulate, at least 1.
+    gains
+        The controller's gains (None: the defaults).
+    xml_path
+        The MJCF file, if ``mjcf`` is not given (None: the package's model); its includes are
+        inlined.
+    mjcf
+        The MJCF text to run and attach.
+    mjcf_name
+        The MJCF's name in the log (default: the file's name, else ``"hopper.xml"``).
+    case
+        The paper case the run is, recorded in the metadata (None: none).
+    x_hat0
+        The initial state x_hat = [q, qdot, K_v], shape (13,); None: from ``start``.
+    start
+        Without ``x_hat0``: ``"drop"`` (the standing drop, the default) or ``"gait"``
+        (:func:`mjhop.gait.begin_run`). With ``x_hat0`` given, it only names it in the metadata
+        (default ``"given"``).
+    state_rate
+        ``/hopper/state`` messages per simulated second.
+    frame_rate
+        ``/hopper/tf`` messages per simulated second.
+    flush_every
+        Simulated time between flushes (s).
+    progress
+        Called as ``progress(t, strides)`` after every flush.
+    ramp
+        Whether, from the drop, v_d is ramped up from rest.
+    torque_limits
+        Whether the motors' torque limits hold (False lifts them).
+    live_port
+        Also serve the run on the Foxglove SDK's WebSocket server at 127.0.0.1:``live_port``
+        (0: a free port), the same channels and messages as the file; None: not served.
+    on_live
+        Called as ``on_live(port)`` once the server listens, before the run starts.
+    pace
+        Simulated seconds per wall second (1: real time), waited for after every flush; None:
+        as fast as it computes.
+
+    Returns
+    -------
+    LoggedRun
+        The run's records, the log file and the wall time.
+
+    Raises
+    ------
+    ValueError
+        If ``hops`` is below 1, a rate is not positive and finite, or ``flush_every`` is not a
+        positive time.
+    ModelError
+        If the MJCF cannot be read or is not a valid hopper.
+    SimulationError
+        If the simulation blows up numerically (the log, with its ``mjhop.error`` record, stays
+        as ``FILE.<pid>.part``).
     """
     if hops < 1:
         raise ValueError(f"hops={hops} must be a positive number of strides")
