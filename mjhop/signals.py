@@ -26,7 +26,13 @@ def _raise_terminated(signum: int, frame: FrameType | None) -> None:
 @contextlib.contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
     """For the block, SIGTERM raises :class:`Terminated` (in the main thread; elsewhere this
-    does nothing)."""
+    does nothing).
+
+    Yields
+    ------
+    None
+        While the SIGTERM handler is installed; the previous handler is restored afterwards.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -38,9 +44,32 @@ def terminate_as_interrupt() -> Iterator[None]:
 
 
 def exit_status(exc: KeyboardInterrupt) -> int:
-    """130 for Ctrl-C, 143 for SIGTERM."""
+    """130 for Ctrl-C, 143 for SIGTERM.
+
+    Parameters
+    ----------
+    exc
+        The interrupt: a :class:`Terminated` for SIGTERM, else Ctrl-C.
+
+    Returns
+    -------
+    int
+        The exit status, 128 + the signal number.
+    """
     return 128 + (signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT)
 
 
 def signal_name(exc: KeyboardInterrupt) -> str:
+    """What ended a command, in one word, for its last line.
+
+    Parameters
+    ----------
+    exc
+        The interrupt: a :class:`Terminated` for SIGTERM, else Ctrl-C.
+
+    Returns
+    -------
+    str
+        ``"terminated"`` for SIGTERM, else ``"interrupted"``.
+    """
     return "terminated" if isinstance(exc, Terminated) else "interrupted"

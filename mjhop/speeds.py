@@ -20,8 +20,24 @@ GRID_DECIMALS = 12
 
 
 def parse_speeds(text: str) -> list[float]:
-    """The speeds of ``text`` (see the module docstring), or a one-line :class:`ValueError`
-    naming the text and the grammar."""
+    """The speeds of ``text`` (see the module docstring).
+
+    Parameters
+    ----------
+    text
+        ``LOW:HIGH:N`` or ``V1,V2,...`` (m/s).
+
+    Returns
+    -------
+    list[float]
+        The speeds v_d (m/s), in order.
+
+    Raises
+    ------
+    ValueError
+        One line naming the text and the grammar, if it is malformed, holds a non-finite speed
+        or more than :data:`MAX_SPEEDS` speeds.
+    """
     count = (
         int(text.split(":")[2])
         if text.count(":") == 2 and _is_int(text.split(":")[2])
