@@ -2,10 +2,16 @@
 
 - ``docs/floquet.json``: ``mjhop-analyse floquet --case X --json`` for A, B, C;
 - ``docs/continuation_vd.json``: the bifurcations and ends of the reference model's v_d
-  continuation from 0 to +-0.9 m/s (``mjhop-analyse continue ... --json``, without the points).
+  continuation from 0 to +-0.9 m/s (``mjhop-analyse continue ... --json``, without the points);
+- ``docs/derived.json``: figures the pages quote that are a maximum, an interval or a label
+  lookup over the other committed JSON (``python docs/regenerate.py derived``, instant; a fast
+  test recomputes it);
+- ``docs/tasks_zero_action.json``: the zero action (the paper's controller) on each RL task, the
+  held-out seeds of ``examples/train_residual.py`` (``python docs/regenerate.py tasks``, about
+  10 min: it is not part of the default run nor of the tests).
 
-``python docs/regenerate.py`` rewrites both; ``tests/test_docs.py`` (slow) compares fresh runs
-against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
+``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
+runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 FLOQUET_JSON = HERE / "floquet.json"
 CONTINUATION_JSON = HERE / "continuation_vd.json"
+TASKS_JSON = HERE / "tasks_zero_action.json"
+DERIVED_JSON = HERE / "derived.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
 
@@ -80,10 +88,114 @@ def floquet() -> dict[str, Any]:
     return {"command": "mjhop-analyse floquet --case A|B|C --json", "cases": cases}
 
 
+def _load(name: str) -> Any:
+    return json.loads((HERE / name).read_text(encoding="utf-8"))
+
+
+def _crossing(points: list[dict[str, Any]], above: Any) -> list[float] | None:
+    """The last v_d before and the first at which ``above(point)`` holds, walking ``points``."""
+    for before, after in zip(points, points[1:]):
+        if not above(before) and above(after):
+            return [before["v_d"], after["v_d"]]
+    return None
+
+
+def derived() -> dict[str, Any]:
+    """``docs/derived.json``, from the committed JSON only."""
+    gsn_check = {}
+    for label, suffix in (("default", ""), ("designed", "_designed")):
+        gsn_check[label] = max(
+            value
+            for case in CASES
+            for kind in ("step", "push")
+            for value in _load(f"robustness_{case}{suffix}.json")["gsn"][kind]["check"][
+                "relative_difference"
+            ].values()
+        )
+    controlled = [
+        m["abs"]
+        for m in _load("floquet.json")["cases"]["A"]["models"]["reference"]["multipliers"]
+        if m["label"] == "controlled"
+    ]
+    schedule = sorted(_load("design_schedule.json")["points"], key=lambda p: p["v_d"])
+    stable = [
+        p["v_d"]
+        for p in schedule
+        if p["mujoco_worst"] is not None and p["reference_worst"] < 1 and p["mujoco_worst"] < 1
+    ]
+    backward = sorted(_load("schedule_backward.json")["points"], key=lambda p: -p["v_d"])
+    backward = [p for p in backward if p["v_d"] <= schedule[0]["v_d"]]
+    nodes = sorted(_load("schedule_backward.json")["nodes"])
+    last = backward[-1]["v_d"]
+    return {
+        "command": "python docs/regenerate.py derived",
+        "gsn_check_max_relative_difference": gsn_check,
+        "case_A_reference_controlled_abs": max(controlled),
+        "schedule_stable_both_models": [min(stable), max(stable)],
+        "schedule_backward": {
+            "internal_leaves_unit_circle": _crossing(
+                backward, lambda p: p["reference_internal"] >= 1
+            ),
+            "M_D_passes_its_limit": _crossing(
+                backward,
+                lambda p: p["limits"]["peak_torques"][2] > p["limits"]["torque_limits"][2],
+            ),
+            "last_orbit_and_next_node": [last, max(n for n in nodes if n < last)],
+        },
+    }
+
+
+def zero_action_tasks(episodes: int = 20) -> dict[str, Any]:
+    """``docs/tasks_zero_action.json``: the zero action on every task, residual mode, the seeds
+    and the metric of ``examples/train_residual.py`` (mean over episodes of the mean stride-speed
+    error), with each episode's ending."""
+    import gymnasium as gym
+    import numpy as np
+
+    sys.path.insert(0, str(HERE.parent / "examples"))
+    import train_residual  # noqa: PLC0415  (gymnasium, numpy, mjhop only at import)
+
+    tasks: dict[str, Any] = {}
+    for task in train_residual.TASKS:
+        env: gym.Env[Any, Any] = train_residual.make_env(task)
+        errors, endings = [], []
+        for i in range(episodes):
+            env.reset(seed=train_residual.EVAL_SEED0 + i)
+            stride_err = []
+            while True:
+                _, _, terminated, truncated, info = env.step(np.zeros(3, np.float32))
+                if "stride" in info:
+                    stride_err.append(abs(info["stride"]["speed"] - info["stride"]["v_d"]))
+                if terminated or truncated:
+                    ending = "survived" if truncated and not terminated else info["termination"]
+                    if info.get("fall_kind"):
+                        ending += f": {info['fall_kind']}"
+                    endings.append(ending)
+                    break
+            errors.append(float(np.mean(stride_err)) if stride_err else float("nan"))
+        env.close()
+        tasks[task] = {
+            "episodes": episodes,
+            "survived": endings.count("survived"),
+            "endings": {e: endings.count(e) for e in sorted(set(endings))},
+            "speed_error": float(np.nanmean(errors)),
+        }
+    return {
+        "command": "python docs/regenerate.py tasks",
+        "seeds": f"{train_residual.EVAL_SEED0}-{train_residual.EVAL_SEED0 + episodes - 1}",
+        "tasks": tasks,
+    }
+
+
 def write(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":
-    write(FLOQUET_JSON, floquet())
-    write(CONTINUATION_JSON, continuation())
+    if sys.argv[1:] == ["tasks"]:
+        write(TASKS_JSON, zero_action_tasks())
+    elif sys.argv[1:] == ["derived"]:
+        write(DERIVED_JSON, derived())
+    else:
+        write(FLOQUET_JSON, floquet())
+        write(CONTINUATION_JSON, continuation())
