@@ -155,3 +155,93 @@ def test_api_reference_covers_every_module() -> None:
                 continue
             modules.add(".".join([package, *(p for p in parts if p != "__init__")]))
     assert modules - documented == set()
+
+
+# Decimal numbers a page may type: inputs (settings, parameters), never a measured result. A
+# measured number is rendered from its JSON by the {json} role. Each entry: page -> numbers, reason.
+TYPED_INPUTS: dict[str, list[tuple[str, str]]] = {
+    "benchmarks.md": [("0.5 1.25 1.15", "a benchmark's target ratio, set in bench/*.py")],
+    "continuation.md": [
+        ("+0.5", "case A's v_d"),
+        ("0.002", "a gain value tried (P_Pi)"),
+        ("1.5", "MJCF friction"),
+        ("0.1 0.3 0.2", "P_sigma: a continuation's ends and its default"),
+    ],
+    "design.md": [
+        ("1.5", "MJCF friction"),
+        ("0.65 0.1 0.7 2.0 -1.0", "the range schedule's inner bound, node spacing and nodes"),
+        ("-2.0 -3.0", "the schedule's last committed node and its extension"),
+        ("+1.3 +1.5", "the speeds examples/schedule_hold.py holds"),
+    ],
+    "env.md": [
+        ("0.65 -0.65", "the supported range"),
+        ("0.01", "control_dt"),
+        ("0.1 0.05 1.1 -0.05", "reward weights and the bound they make"),
+        ("0.2 0.5", "the tracking reward's tolerance"),
+        ("0.3 0.45 -0.45 -0.3 -0.03 0.03 -0.1", "task settings (mjhop/env/tasks.py)"),
+        ("0.56 0.70 0.75 1.13 1.25 2.05", "the healthy ranges (mjhop/env/termination.py)"),
+    ],
+    "model.md": [
+        ("2.1", "a section of the paper"),
+        ("1.0 0.20 3.3 0.43 7.0 58.7 1.5", "MJCF masses, lengths and friction"),
+    ],
+    "robustness.md": [
+        ("+0.5 0.5 -0.5 -0.01 -0.1 0.05", "v_d, disturbance sizes and bisection resolutions"),
+        ("0.4", "the basin's default s"),
+        ("0.65 6.5", "the return tolerance: 1 % of the speed scale"),
+        ("0.005", "the settling band"),
+    ],
+    "runlogs.md": [("+0.5 -0.3 0.5", "case speeds and the log's chunk period")],
+    "simulator.md": [
+        ("2.2", "a section of the paper"),
+        ("-0.6 -0.65 -0.60 +0.65 0.01", "ramp targets and a test tolerance"),
+        ("0.02 0.1", "the ramp's constants (mjhop.sim.policy)"),
+    ],
+    "stability.md": [("0.02 0.7 +0.8", "the bisection tolerance and sweep grid speeds")],
+}
+_DECIMAL = re.compile(r"(?<![\w.])[-+]?\d+\.\d+(?:[eE][-+]?\d+)?")
+
+
+def _prose(text: str) -> str:
+    """A page without fenced blocks, {json} roles, inline code, $$ math, link targets and the
+    event-policy table rows (tied to the module by the test above)."""
+    text = re.sub(r"^(`{3,})[^\n]*\n.*?^\1[ \t]*$", "", text, flags=re.S | re.M)
+    text = re.sub(r"\{json\}`[^`]*`", "", text)
+    text = re.sub(r"^\| `[A-Z_]+` \| [-0-9.e]+.*$", "", text, flags=re.M)
+    text = re.sub(r"`[^`]*`", "", text)
+    text = re.sub(r"\$\$.*?\$\$", "", text, flags=re.S)
+    return re.sub(r"\]\([^)]*\)", "]", text)
+
+
+@pytest.mark.parametrize(
+    "page",
+    [p for p in sorted(DOCS.glob("*.md")) if p.name != "tutorial.md"],
+    ids=lambda p: p.name,
+)
+def test_no_hand_typed_measured_number(page: Path) -> None:
+    """Every decimal in a page's prose is rendered by the {json} role or is an allowed input."""
+    allowed = {n for numbers, _ in TYPED_INPUTS.get(page.name, []) for n in numbers.split()}
+    found = set(_DECIMAL.findall(_prose(page.read_text(encoding="utf-8"))))
+    assert found - allowed == set(), f"typed by hand in {page.name}: {sorted(found - allowed)}"
+    assert allowed - found == set(), f"stale allow-list entries: {sorted(allowed - found)}"
+
+
+def test_mjcf_friction_is_the_allowed_value() -> None:
+    """The pages type the MJCF's friction as 1.5: it must be the file's."""
+    xml = (ROOT / "assets" / "hopper.xml").read_text(encoding="utf-8")
+    assert re.search(r'friction="1\.5[ "]', xml)
+
+
+def test_derived_json_is_recomputed_from_the_committed_json() -> None:
+    regenerate = _module(DOCS / "regenerate.py")
+    assert regenerate.derived() == _json("derived.json")
+
+
+def test_one_off_results_name_their_command() -> None:
+    """The zero-action task table comes from the command it names (about 10 min, not rerun)."""
+    tasks = _json("tasks_zero_action.json")
+    assert tasks["command"] == "python docs/regenerate.py tasks"
+    env = (DOCS / "env.md").read_text(encoding="utf-8")
+    for task, row in tasks["tasks"].items():
+        assert sum(row["endings"].values()) == row["episodes"]
+        assert f"tasks_zero_action.json tasks.{task}.speed_error" in env
