@@ -146,7 +146,7 @@ def test_random_action_outcomes_add_up() -> None:
 def test_api_reference_covers_every_module() -> None:
     documented: set[str] = set()
     for page in (DOCS / "api").glob("*.md"):
-        documented |= set(re.findall(r"```\{automodule\} (\S+)", page.read_text(encoding="utf-8")))
+        documented |= set(re.findall(r"\.\. automodule:: (\S+)", page.read_text(encoding="utf-8")))
     modules = set()
     for folder, package in (("mjhop", "mjhop"), ("analysis", "mjhop.analysis")):
         for path in (ROOT / folder).rglob("*.py"):
