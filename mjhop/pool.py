@@ -135,8 +135,9 @@ def stop_workers(pool: cf.ProcessPoolExecutor) -> None:
 def map_ordered(fn: Callable[[T], R], items: Iterable[T], workers: Workers = None) -> list[R]:
     """``[fn(x) for x in items]``, on ``workers`` (see :data:`Workers`), in input order.
 
-    On a pool this call opens, a Ctrl-C cancels the tasks not started, lets the running ones
-    finish and shuts the workers down before the KeyboardInterrupt propagates.
+    On a pool this call opens, a Ctrl-C or SIGTERM (:mod:`mjhop.signals`), or an error, stops
+    the workers at once (:func:`stop_workers`: a task may be a whole continuation, minutes
+    long) before it propagates; what they computed is discarded.
 
     Parameters
     ----------
@@ -158,15 +159,11 @@ def map_ordered(fn: Callable[[T], R], items: Iterable[T], workers: Workers = Non
     PoolError
         ``workers`` is a number less than 1.
     KeyboardInterrupt
-        Ctrl-C, re-raised after the pool this call opened is shut down.
+        Ctrl-C (or SIGTERM), re-raised after the workers of the pool this call opened stopped.
     """
     if isinstance(workers, cf.Executor):
         return list(workers.map(fn, items))
     if workers == 1:
         return [fn(x) for x in items]
-    with local_executor(workers) as pool:
-        try:
-            return list(pool.map(fn, items))
-        except KeyboardInterrupt:
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
+    with executor(workers) as pool:
+        return list(pool.map(fn, items))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -252,7 +253,14 @@ def test_the_13_speed_40_hop_batch_local_dask_and_killed_then_resumed(tmp_path: 
     assert got == want
     assert [r["run"] for r in got] == list(range(13))
     assert sorted(p.name for p in out.glob("*.mcap")) == finished
-    assert sorted(p.name for p in out.glob("*.part")) == aborted
+    # the aborted runs' logs, and the part files of the runs the kill cut (at most one per
+    # worker, each kept under its writer's pid: recoverable, never overwritten by the resume)
+    parts = sorted(p.name for p in out.glob("*.part"))
+    stems = [p.split(".mcap.")[0] + ".mcap" for p in parts]
+    assert all(re.fullmatch(r"run\d{3}_.*\.mcap\.\d+\.part", p) for p in parts), parts
+    cut = [s for s in stems if s + ".part" not in aborted]
+    assert len(cut) <= 2 and set(cut) <= set(finished)
+    assert sorted(set(stems) - set(cut)) == [a.removesuffix(".part") for a in aborted]
     print(f"13x40 batch: 2 workers {t_local:.1f} s, Dask LocalCluster(2) {t_dask:.1f} s, "
           f"killed after {len(done)}/13 runs, resume {t_resume:.1f} s; "
           f"{sum(bool(r['fell']) for r in want)} fell, {len(aborted)} SimulationError")  # fmt: skip

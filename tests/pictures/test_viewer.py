@@ -361,9 +361,15 @@ def test_the_real_viewer_under_xvfb_shows_the_hopper(tmp_path: Path) -> None:
         view = subprocess.Popen([*MJHOP, "view", "--start", "gait", "--speed", "0.3"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=env, cwd=work)  # fmt: skip
-        time.sleep(4.0)  # start-up, then about a second or more of hopping
-        assert view.poll() is None, view.communicate()
-        img = _xwd_image(fb / "Xvfb_screen0")
+        # start-up (slow on a loaded machine), then about a second or more of hopping: the
+        # framebuffer is read until the hopper is in it, for at most a minute
+        deadline, img = time.monotonic() + 60, None
+        while time.monotonic() < deadline and view.poll() is None:
+            time.sleep(1.0)
+            img = _xwd_image(fb / "Xvfb_screen0")
+            if min(_hopper_pixels(img)) > 200:
+                break
+        assert view.poll() is None and img is not None, view.communicate()
         view.send_signal(signal.SIGINT)  # ctrl-C: it closes the window and quits
         stdout, stderr = view.communicate(timeout=30)
     finally:
