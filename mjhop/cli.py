@@ -1148,11 +1148,8 @@ def cmd_view(args: argparse.Namespace) -> int:
                                        speed_range=speed_range, slowmo=args.slowmo,
                                        ramp=not args.no_ramp, live=feed)  # fmt: skip
         model, data = sim.model, sim.data
-    with stack:
-        try:
-            viewer.view(session, model, data)
-        except KeyboardInterrupt:
-            pass
+    with stack:  # Ctrl-C ends the loop and closes the window: a normal quit
+        viewer.view(session, model, data)
     return 0
 
 

@@ -24,8 +24,11 @@ the viewer's lock, between frames.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -40,6 +43,7 @@ from mjhop.control import Phase
 from mjhop.gait import begin_run
 from mjhop.params import SUPPORTED_SPEEDS
 from mjhop.runlog.recorder import LiveFeed
+from mjhop.signals import Terminated
 from mjhop.sim import Event, SimulationError, Simulator
 
 # GLFW key codes, as MuJoCo's viewer passes them to the key callback
@@ -95,6 +99,10 @@ class ViewerHandle(Protocol):
         texts
             A list of ``(font, grid position, left text, right text)``.
         """
+        ...
+
+    def close(self) -> None:
+        """Close the window (its thread ends soon after)."""
         ...
 
 
@@ -464,6 +472,7 @@ def run_loop(
     max_frames: int | None = None,
     clock: Callable[[], float] = time.perf_counter,
     sleep: Callable[[float], None] = time.sleep,
+    stop: threading.Event | None = None,
 ) -> LoopReport:
     """Show ``session`` in ``handle`` until the window closes (or ``max_frames``).
 
@@ -479,6 +488,8 @@ def run_loop(
         Stop after this many frames (None: when the window closes).
     clock, sleep
         The wall clock and sleep (stand-ins in tests).
+    stop
+        Set (by a signal handler: Ctrl-C, SIGTERM) to end the loop between frames.
 
     Returns
     -------
@@ -490,7 +501,8 @@ def run_loop(
     frames, advanced = 0, 0.0
     font = mujoco.mjtFontScale.mjFONTSCALE_100
     corner = mujoco.mjtGridPos.mjGRID_TOPLEFT
-    while handle.is_running() and (max_frames is None or frames < max_frames):
+    stopped = stop.is_set if stop is not None else (lambda: False)
+    while handle.is_running() and not stopped() and (max_frames is None or frames < max_frames):
         with handle.lock():
             session.handle_keys()
             if not session.paused:
@@ -606,11 +618,38 @@ def view(session: Session, model: mujoco.MjModel, data: mujoco.MjData) -> LoopRe
     ------
     NoDisplayError
         Where no window can be opened (:func:`check_display`).
+    mjhop.signals.Terminated
+        After a SIGTERM, once the window is closed (Ctrl-C just ends the loop).
     """
+    before = set(threading.enumerate())
     handle = launch(model, data, session)
+    window_threads = [t for t in threading.enumerate() if t not in before]
+    stop, caught = threading.Event(), list[int]()
+    with _signals_stop(stop, caught):
+        try:
+            report = run_loop(session, handle, stop=stop)
+        finally:
+            handle.close()  # then wait for the window's thread: exiting under it crashes GLFW
+            for thread in window_threads:
+                thread.join(timeout=10)
+    if signal.SIGTERM in caught:
+        raise Terminated()
+    return report
+
+
+@contextlib.contextmanager
+def _signals_stop(stop: threading.Event, caught: list[int]) -> Iterator[None]:
+    """For the block, Ctrl-C and SIGTERM set ``stop`` (noting which in ``caught``) instead of
+    raising where they land: inside the viewer's lock or its sync, an exception would leave the
+    window's thread rendering while the interpreter exits."""
+
+    def handler(signum: int, frame: Any) -> None:
+        caught.append(signum)
+        stop.set()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return run_loop(session, handle)
+        yield
     finally:
-        close = getattr(handle, "close", None)
-        if close is not None:
-            close()
+        for s, h in previous.items():
+            signal.signal(s, h)

@@ -343,7 +343,11 @@ def _hopper_pixels(img: np.ndarray) -> tuple[int, int]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(XVFB is None, reason="Xvfb is not installed (apt-get install xvfb)")
-def test_the_real_viewer_under_xvfb_shows_the_hopper(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("stop", "rc"), [(signal.SIGINT, 0), (signal.SIGTERM, 143)])
+def test_the_real_viewer_under_xvfb_shows_the_hopper(tmp_path: Path, stop: int, rc: int) -> None:
+    """The window opens, the hopper is drawn in it, and a Ctrl-C closes it as a quit (rc 0), a
+    SIGTERM as a termination (rc 143, one line): the window's thread is joined first, so the
+    exit never crashes under it (it did: SIGSEGV or a hang in about half the runs)."""
     display = f":{90 + os.getpid() % 100}"
     fb = tmp_path / "fb"
     fb.mkdir()
@@ -370,13 +374,14 @@ def test_the_real_viewer_under_xvfb_shows_the_hopper(tmp_path: Path) -> None:
             if min(_hopper_pixels(img)) > 200:
                 break
         assert view.poll() is None and img is not None, view.communicate()
-        view.send_signal(signal.SIGINT)  # ctrl-C: it closes the window and quits
+        view.send_signal(stop)  # it closes the window and quits
         stdout, stderr = view.communicate(timeout=30)
     finally:
         xvfb.terminate()
         xvfb.wait(timeout=10)
-    assert view.returncode == 0, stderr
-    assert stderr == "" and stdout == ""  # no MuJoCo or GLFW text reaches the user
+    assert view.returncode == rc, stderr
+    assert stdout == ""  # and no MuJoCo or GLFW text reaches the user:
+    assert stderr == ("" if rc == 0 else "mjhop view: terminated; no output completed\n")
     assert not list(work.iterdir())
     import imageio.v3 as iio
 
