@@ -185,13 +185,17 @@ def begin_run(
     """Reset ``sim`` for a run at v_d from ``start`` (:func:`start_state`). From the standing
     drop, at rest, v_d is ramped up from 0 (:meth:`mjhop.sim.Simulator.ramp`) unless ``ramp``
     is false; on the gait the run tracks v_d from the first stride. (v_d is set before the
-    reset, so that a K_v feed-forward takes the start state as it is.)"""
+    reset, so that a K_v feed-forward takes the start state as it is.) A stride feedback
+    (:attr:`mjhop.sim.Simulator.feedback`) corrects a gait start, a lift-off, at once; the
+    drop's first correction is at its first lift-off."""
     x_hat = start_state(start, v_d, sim.params, sim.gains, mjcf)
     if start == "drop" and ramp:
         sim.ramp(v_d, start=0.0)
     else:
         sim.v_d = v_d
     sim.reset(x_hat)
+    if start == "gait" and sim.feedback is not None:
+        sim.apply_feedback()
 
 
 def gait_start(

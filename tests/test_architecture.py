@@ -20,6 +20,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "foundations": (
         "mjhop.params",
         "mjhop.schedule",
+        "mjhop.feedback",
         "mjhop.quantities",
         "mjhop.files",
         "mjhop.speeds",

@@ -42,6 +42,10 @@ class RunState:
     fall_reported: bool = False
     #: strides in a row shorter than MIN_PERIOD
     n_short: int = 0
+    #: K_v after eq. (22) at the last lift-off, before the stride feedback's correction
+    K_v_paper: float = 0.0
+    #: lift-offs at which the stride feedback's box clipped the correction
+    n_saturated: int = 0
 
 
 class Landing:
@@ -67,12 +71,37 @@ class Landing:
         self.run_state = RunState()
         self.last_stride: StrideRecord | None = None
         self.last_impact: ImpactRecord | None = None
+        #: the stride feedback's correction du at the last lift-off (None without feedback)
+        self.last_du: np.ndarray | None = None
 
     def start(self, x_G: float) -> None:
         """A run starts at a lift-off with the CoM at x_G (the reference of sigma, eq. 18)."""
-        self.run_state = RunState(x_G_prev_liftoff=x_G)
+        self.run_state = RunState(x_G_prev_liftoff=x_G, K_v_paper=float(self._ws.ev.K_v))
         self.last_stride = None
         self.last_impact = None
+        self.last_du = None
+
+    def x_hat_paper(self) -> np.ndarray:
+        """The lift-off state x_hat_k the stride feedback sees: [q, qdot, K_v] with K_v after
+        eq. (22) and before the feedback's correction (valid at a lift-off)."""
+        d = self._ws.data
+        return np.concatenate([d.qpos, d.qvel, [self.run_state.K_v_paper]])
+
+    def apply_feedback(self) -> None:
+        """The stride feedback at a lift-off (:mod:`mjhop.feedback`), after eq. (22) and the
+        ramp's step: du_k = sat(-K(v_d) (x_hat_k - x_hat*(v_d))); K_v = K_v(22) + du_Kv, and
+        the coming stride's gains are :attr:`SimSettings.gains` plus their parts of du.
+        Idempotent at one lift-off (it starts from K_v(22) each time), so a change of v_d at
+        the lift-off may apply it again. Without a feedback it does nothing."""
+        fb = self._settings.feedback
+        if fb is None:
+            return
+        du, clipped = fb.correction(self.x_hat_paper(), self._settings.v_d)
+        dK_v, _ = fb.split(du)
+        self._ws.ev.K_v = self.run_state.K_v_paper + dK_v
+        self._settings.apply_gains(fb.corrected_gains(self._settings.gains, du))
+        self.last_du = du
+        self.run_state.n_saturated += int(clipped)
 
     def land(self, code: Code) -> Event | None:
         """Land the event a stepping loop stopped at (see the module docstring of
@@ -173,7 +202,9 @@ class Landing:
         v_d = self._settings.v_d
         s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)
         ev.K_v = float(K_v_update(ev.K_v, s, self._settings.gains.P_sigma))
+        rs.K_v_paper = ev.K_v
         self._settings.ramp_step()
+        self.apply_feedback()
         rs.n_strides += 1
         rs.n_short = rs.n_short + 1 if T < MIN_PERIOD else 0
         if rs.n_short >= COLLAPSE_STRIDES and rs.fall is None:

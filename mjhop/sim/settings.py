@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from mjhop.feedback import StrideFeedback
 from mjhop.messages import plain
 from mjhop.params import Gains
 from mjhop.schedule import GainSchedule
@@ -28,19 +29,51 @@ class SimSettings:
         self._floor_z0 = float(workspace.model.geom_pos[floor, 2])
         self._schedule: GainSchedule | None = None
         self._K_v_feedforward: Callable[[float], float] | None = None
+        self._feedback: StrideFeedback | None = None
+        self._base = workspace.gains
         self._v_d = self.v_target = self._ramp_rate = 0.0
         self.gains = workspace.gains
         self.v_d = v_d
 
     @property
     def gains(self) -> Gains:
-        return self._ws.gains
+        """The gains in use, the paper's or the schedule's G(v_d); with a :attr:`feedback`,
+        the ones it corrects (the stride's own are :attr:`applied_gains`)."""
+        return self._base
 
     @gains.setter
     def gains(self, gains: Gains) -> None:
+        self._base = gains
+        self.apply_gains(gains)
+
+    @property
+    def applied_gains(self) -> Gains:
+        """The gains the law uses in the current stride: :attr:`gains` plus the stride
+        feedback's correction, if any."""
+        return self._ws.gains
+
+    def apply_gains(self, gains: Gains) -> None:
+        """Write ``gains`` where the cores read them (the stride's gains; :attr:`gains`
+        stays)."""
         self._ws.gains = gains
         for name in ("D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r"):
             setattr(self._ws.const, name, getattr(gains, name))
+
+    @property
+    def feedback(self) -> StrideFeedback | None:
+        """The stride feedback (:mod:`mjhop.feedback`), or None (default: the paper's
+        controller). It must cover v_d and the ramp's target when set. Applied at every
+        lift-off after eq. (22) by :meth:`mjhop.sim.landing.Landing.apply_feedback`."""
+        return self._feedback
+
+    @feedback.setter
+    def feedback(self, feedback: StrideFeedback | None) -> None:
+        if feedback is not None:
+            feedback.check(self._v_d)
+            feedback.check(self.v_target)
+        self._feedback = feedback
+        if feedback is None:
+            self.apply_gains(self._base)
 
     @property
     def schedule(self) -> GainSchedule | None:
@@ -80,6 +113,8 @@ class SimSettings:
             self._schedule.at(v)
         if self._K_v_feedforward is not None:
             self._K_v_feedforward(v)
+        if self._feedback is not None:
+            self._feedback.check(v)
 
     def _on_speed_change(self) -> None:
         """Where v_d changes: a scheduled controller takes the gains G(v_d)."""

@@ -19,6 +19,7 @@ import numpy as np
 
 from mjhop import mjwarn, params
 from mjhop.control import Phase
+from mjhop.feedback import StrideFeedback
 from mjhop.messages import plain
 from mjhop.params import N_HAT, N_Q, Gains, HopperParams, load_model
 from mjhop.quantities import ROOT_BODY
@@ -65,6 +66,8 @@ class Snapshot:
     bufs: np.ndarray
     ring: np.ndarray
     v_d: float
+    #: the stride's gains where a stride feedback corrected them (None without feedback)
+    applied: Gains | None = None
 
 
 class Simulator:
@@ -162,6 +165,8 @@ class Simulator:
         self.workspace.bufs[:] = 0.0
         self.workspace.ring[:] = 0.0
         self.landing.start(float(d.subtree_com[ROOT_BODY, 0]))
+        if self.settings.feedback is not None:  # no correction carried over from a past run
+            self.settings.apply_gains(self.settings.gains)
 
     def x_hat(self) -> np.ndarray:
         """The augmented state [q, qdot, K_v] (eq. 23)."""
@@ -194,6 +199,7 @@ class Simulator:
             ws.bufs.copy(),
             ws.ring.copy(),
             self.settings.v_d,
+            self.settings.applied_gains if self.settings.feedback is not None else None,
         )
 
     def restore(self, snap: Snapshot) -> None:
@@ -206,6 +212,8 @@ class Simulator:
         self.workspace.bufs[:] = snap.bufs
         self.workspace.ring[:] = snap.ring
         self.settings.restore_v_d(snap.v_d)
+        if snap.applied is not None and self.settings.feedback is not None:
+            self.settings.apply_gains(snap.applied)
 
     def apply_impulse(self, p_x: float) -> None:
         """A horizontal impulse p_x (N s) on the upper body (the wheel, at its centre D), at once:
@@ -267,12 +275,46 @@ class Simulator:
         self.settings.K_v_feedforward = K_v_star
 
     @property
+    def feedback(self) -> StrideFeedback | None:
+        """The stride feedback (:mod:`mjhop.feedback`; None, the default: the paper's
+        controller); see :attr:`mjhop.sim.settings.SimSettings.feedback`."""
+        return self.settings.feedback
+
+    @feedback.setter
+    def feedback(self, feedback: StrideFeedback | None) -> None:
+        self.settings.feedback = feedback
+
+    @property
+    def applied_gains(self) -> Gains:
+        """The gains of the current stride (:attr:`gains` plus the feedback's correction)."""
+        return self.settings.applied_gains
+
+    def apply_feedback(self) -> None:
+        """Apply the stride feedback at the current state, taken as a lift-off whose K_v is
+        K_v after eq. (22) (:meth:`mjhop.sim.landing.Landing.apply_feedback`): what a run does
+        at every lift-off, for a start that is one (:meth:`stride_map`, a run started on the
+        gait). Nothing without a feedback."""
+        self.landing.run_state.K_v_paper = float(self.ev.K_v)
+        self.landing.apply_feedback()
+
+    @property
     def v_d(self) -> float:
         return self.settings.v_d
 
     @v_d.setter
     def v_d(self, v_d: float) -> None:
+        """The target speed from now on. With a stride feedback, set at the lift-off just
+        landed (a step of v_d between strides), the lift-off's correction is made again at the
+        new v_d (K(v_d), x_hat*(v_d))."""
         self.settings.v_d = v_d
+        rs = self.landing.run_state
+        if (
+            self.settings.feedback is not None
+            and self.phase is Phase.FLIGHT
+            and self.data.time == rs.t_prev_liftoff
+            and rs.n_strides > 0
+        ):
+            self.landing.apply_feedback()
 
     @property
     def v_target(self) -> float:
@@ -363,12 +405,21 @@ class Simulator:
 
     # ------------------------------------------------------------------ runs
     def stride_map(self, x_hat: np.ndarray) -> tuple[np.ndarray, StrideRecord]:
-        """Poincare map at lift-off: x_hat (taken as a lift-off) -> the next lift-off state."""
+        """Poincare map at lift-off: x_hat (taken as a lift-off) -> the next lift-off state.
+
+        With a stride feedback, x_hat is the lift-off state the feedback sees (K_v after eq. 22,
+        before the correction): the start gets the correction, and the state returned is the
+        next lift-off's before its correction (:meth:`Landing.x_hat_paper`), so that the map is
+        the closed loop's, x_hat_k -> x_hat_k+1."""
         self.reset(x_hat)
+        if self.settings.feedback is not None:
+            self.apply_feedback()
         while True:
             event = self.advance(MAX_STRIDE_TIME)
             if event is Event.LIFTOFF:
                 assert self.last_stride is not None
+                if self.settings.feedback is not None:
+                    return self.landing.x_hat_paper(), self.last_stride
                 return self.x_hat(), self.last_stride
             if event is Event.FALL:
                 assert self.fall is not None
