@@ -38,6 +38,7 @@ from mjhop.analysis.cli import (
     continuation,
     converge,
     design,
+    feedback,
     figure,
     floquet,
     orbits,
@@ -62,6 +63,7 @@ COMMANDS = (
     robustness.add_robustness,
     step_response.add_step_response,
     design.add_design,
+    feedback.add_feedback,
     figure.add_figure,
     schedule.add_schedule,
 )

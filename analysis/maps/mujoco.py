@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from mjhop.analysis.maps.poincare import ALL_COORDS, StrideError, StrideInfo
+from mjhop.feedback import StrideFeedback
 from mjhop.messages import plain
 from mjhop.params import Gains, HopperParams, check_structure, load_model, load_spec, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
@@ -82,7 +83,9 @@ class MuJoCoMap:
     (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`) patched into the compiled
     model; ``torque_limits=False`` lifts the motors' limits (they never bind on the gait or its
     perturbations: the maps are the same, bit for bit). Finite differences perturb all 13
-    coordinates (see :mod:`mjhop.analysis.maps.poincare`)."""
+    coordinates (see :mod:`mjhop.analysis.maps.poincare`). ``feedback``: the stride feedback
+    (:mod:`mjhop.feedback`) run by the simulator, which makes this the closed loop's map
+    (:mod:`mjhop.analysis.maps.feedback`); None (default) is the paper's controller."""
 
     fd_coords = ALL_COORDS
     #: DP by finite differences only.
@@ -96,7 +99,11 @@ class MuJoCoMap:
         xml_path: str | Path | None = None,
         torque_limits: bool = True,
         springs: dict[str, float] | None = None,
+        feedback: StrideFeedback | None = None,
     ) -> None:
+        if feedback is not None:
+            feedback.check(float(v_d))
+        self.feedback = feedback
         self._gains = gains
         self._v_d = float(v_d)
         self.contact = contact
@@ -118,6 +125,7 @@ class MuJoCoMap:
                 xml_path=self.xml_path,
                 torque_limits=self.torque_limits,
             )
+            self._sim.feedback = self.feedback
         return self._sim
 
     @property
@@ -151,7 +159,13 @@ class MuJoCoMap:
 
     def with_gains(self, gains: Gains) -> MuJoCoMap:
         return MuJoCoMap(
-            gains, self._v_d, self.contact, self.xml_path, self.torque_limits, self.springs
+            gains,
+            self._v_d,
+            self.contact,
+            self.xml_path,
+            self.torque_limits,
+            self.springs,
+            self.feedback,
         )
 
     def __getstate__(self) -> dict[str, Any]:
@@ -160,4 +174,5 @@ class MuJoCoMap:
         return state
 
     def __repr__(self) -> str:
-        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs})"
+        fb = "" if self.feedback is None else ", feedback=on"
+        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs}{fb})"

@@ -1,0 +1,89 @@
+"""``mjhop-analyse feedback``: design the stride feedback K(v_d) by LQR on MuJoCo's own
+linearisation, measure it on MuJoCo and the reference model, write the feedback file, a JSON
+report and a figure (:mod:`mjhop.analysis.design.feedback`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.design import feedback as design
+from mjhop.analysis.figures.feedback import feedback_figure
+from mjhop.analysis.figures.paper import check_figure_path
+from mjhop.cli import finite_float, positive_int
+from mjhop.files import write_text
+from mjhop.gait import GaitTable
+from mjhop.params import Gains, SettingError
+
+
+def cmd_feedback(args: argparse.Namespace) -> int:
+    """Run ``feedback``: design and measure at each node, then write the outputs."""
+    if args.png:
+        check_figure_path(args.png)
+    gains = Gains()
+    inputs = tuple(args.inputs.split(","))
+    w = design.Weights(
+        slow=args.slow, q=args.q, q_floor=args.q_floor, r=args.r, k_max=args.k_max,
+        iterations=args.iterations,
+    )  # fmt: skip
+    table = GaitTable.load(gains)
+    nodes = []
+    start = time.perf_counter()
+    for v in args.speeds:
+        res = design.design_node(v, gains, inputs, w, table, args.workers, not args.no_reference)
+        nodes.append(res)
+        if not args.quiet:
+            print(f"v_d={v:+.2f}: paper {res.open_mujoco:.3f}, feedback {res.measured_mujoco:.3f}"
+                  f" (reference {res.reference:.3f}){'' if res.error is None else res.error}",
+                  flush=True)  # fmt: skip
+    try:
+        fb = design.feedback_file(nodes, inputs, gains)
+    except ValueError as exc:
+        raise SettingError(str(exc)) from None
+    report = {
+        "inputs": list(inputs),
+        "weights": w.__dict__,
+        "design": "LQR on MuJoCo's finite-difference A, B (dP/dx_hat, dP/du)",
+        "check": "MuJoCo closed loop by FD; reference: saltation A, FD in the gains",
+        "nodes": [n.as_dict() for n in nodes],
+        "worst_max_nontrivial_abs": max(n.measured_mujoco for n in nodes),
+        "seconds": time.perf_counter() - start,
+    }
+    note = {k: report[k] for k in ("inputs", "weights", "design")}
+    fb.write(args.out, note)
+    if args.report:
+        write_text(args.report, json.dumps(report, indent=2) + "\n")
+    if args.png:
+        feedback_figure(report, args.png)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    return 0
+
+
+def add_feedback(sub: Subparsers) -> None:
+    """Register ``feedback``."""
+    fb = sub.add_parser("feedback", help="design the stride feedback K(v_d) (LQR on MuJoCo)")
+    fb.add_argument("--speeds", type=speeds_arg, default=speeds_arg("-0.65:0.65:27"),
+                    help="the nodes v_d (default -0.65:0.65:27, step 0.05)")  # fmt: skip
+    fb.add_argument("--inputs", default=",".join(design.INPUTS),
+                    help="u: K_v and gain names, comma-separated")  # fmt: skip
+    fb.add_argument("--r", type=finite_float, default=design.Weights.r, help="input weight")
+    fb.add_argument("--q", type=finite_float, default=design.Weights.q, help="slow-mode weight")
+    fb.add_argument("--q-floor", type=finite_float, default=design.Weights.q_floor,
+                    help="weight on every coordinate")  # fmt: skip
+    fb.add_argument("--slow", type=finite_float, default=design.Weights.slow,
+                    help="|mu| above which a mode is weighed")  # fmt: skip
+    fb.add_argument("--k-max", type=finite_float, default=design.Weights.k_max,
+                    help="bound on the relative input change for typical deviations")  # fmt: skip
+    fb.add_argument("--iterations", type=positive_int, default=design.Weights.iterations,
+                    help="passes re-aiming Q at the closed loop's slow modes")  # fmt: skip
+    fb.add_argument("--workers", type=positive_int, default=2)
+    fb.add_argument("--no-reference", action="store_true", help="skip the reference check")
+    fb.add_argument("--out", default="feedback.json", help="the feedback file to write")
+    fb.add_argument("--report", help="the JSON report to write")
+    fb.add_argument("--png", help="figure: worst nontrivial |mu| against v_d")
+    fb.add_argument("--json", action="store_true", help="print the report")
+    fb.add_argument("--quiet", action="store_true", help="no progress lines")
+    fb.set_defaults(func=cmd_feedback)

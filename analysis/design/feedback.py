@@ -1,0 +1,344 @@
+"""Design of the stride feedback (:mod:`mjhop.feedback`): LQR on MuJoCo's own linearisation.
+
+At each node v_d the design finds the open-loop orbit x_hat*(v_d) on MuJoCo (Newton from the
+gait table), linearises the lift-off map there by central finite differences,
+
+    A = dP/dx_hat (13 x 13, all coordinates: soft contact),
+    B = dP/du = [A e_Kv, dP/d gains]  (:func:`mjhop.analysis.maps.feedback.gain_jacobian`),
+
+and solves the discrete LQR on the twelve coordinates other than x_A (cyclic; its column of K
+is zero) with the inputs scaled by their nominal sizes (``u_scale``: K_v in m, a gain by its
+value), the state weight on the slow modes only,
+
+    Q = sum_{|mu_i| > slow} w_i w_i^H (real part) + q_floor I,    R = r I,
+
+(w_i the left eigenvectors of A, so Q weighs the modal amplitudes of the slow modes), and
+K = S (R + B_s^T P B_s)^-1 B_s^T P A with B_s = B S. The bound on the feedback (robustness to
+the model: DESIGN.md's feasibility note found unbounded designs commanding 3-17 times the
+nominal gains for 0.01 rad / 0.1 rad/s deviations): the relative input change for the typical
+deviations ``DEV_SCALE``, max_i sum_j |K_s[i, j]| dev_j, must be at most ``k_max``; r is
+doubled until it is. The predicted closed loop is DP_cl = A - B K (its multipliers labelled by
+:func:`mjhop.analysis.floquet.multipliers.analyse`, the trivial ones excluded exactly as
+there); the design is then MEASURED: the finite-difference DP of the closed-loop MuJoCo map,
+and the same K on the reference model about its own orbit (saltation A, FD on the gains).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from mjhop.analysis.floquet.monodromy import Monodromy, map_many, monodromy
+from mjhop.analysis.floquet.multipliers import ANALYSED_COORDS, NONTRIVIAL, Floquet, analyse
+from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit, periodic_orbit
+from mjhop.analysis.maps.feedback import ClosedLoopMap, closed_loop_K, gain_jacobian
+from mjhop.analysis.maps.mujoco import MuJoCoMap
+from mjhop.analysis.maps.poincare import CONTACT_COORDS, K_V, PoincareMap, StrideError
+from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.feedback import StrideFeedback
+from mjhop.gait import GaitTable
+from mjhop.params import N_HAT, Gains
+from mjhop.pool import Workers
+
+#: The default inputs: DESIGN.md's feasibility note (three inputs stall at 0.62-0.66).
+INPUTS = ("K_v", "E0", "P_r", "D_r", "P")
+#: Typical lift-off deviations per coordinate of x_hat (m, rad, m/s, rad/s, m) for the bound.
+DEV_SCALE = np.array([0.0, 1e-4, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1, 0.005])
+#: The scale of K_v in the design (m): its orbit values are a few cm.
+K_V_SCALE = 0.01
+#: The saturation box as a fraction of the input's scale (K_v: of K_V_SCALE; E0: of the
+#: stance energy margin E0 - E_drop = 20 J, not of E0 itself, hence its own entry).
+BOX_FRACTION = 0.5
+E0_SCALE = 20.0
+
+
+def u_scale(gains: Gains, inputs: Sequence[str]) -> np.ndarray:
+    """The scale of each input: K_V_SCALE for K_v, E0_SCALE for E0, |gain| otherwise."""
+    return np.array(
+        [
+            K_V_SCALE
+            if n == "K_v"
+            else (E0_SCALE if n == "E0" else max(abs(getattr(gains, n)), 1e-9))
+            for n in inputs
+        ]
+    )
+
+
+def max_nontrivial_abs(fl: Floquet) -> float:
+    """The worst nontrivial |mu| (controlled and internal; translation and structural
+    excluded as :func:`~mjhop.analysis.floquet.multipliers.analyse` labels them)."""
+    return max((abs(m.mu) for m in fl.multipliers if m.label in NONTRIVIAL), default=math.nan)
+
+
+def floquet_of(DP: np.ndarray, grad_sigma: np.ndarray) -> Floquet:
+    """The labelled multipliers of DP (dDP/dP_sigma = -e_Kv grad_sigma^T, eq. 22)."""
+    return analyse(Monodromy(DP, -np.outer(np.eye(N_HAT)[K_V], grad_sigma), "design", 0.0))
+
+
+@dataclass(frozen=True)
+class Linear:
+    """A, B (and d sigma/dx, d sigma/du) at the orbit x_star."""
+
+    x_star: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    grad_sigma: np.ndarray
+    dsigma_du: np.ndarray
+
+
+def linear_model(
+    pmap: PoincareMap, orbit: Orbit, inputs: Sequence[str], workers: Workers = None
+) -> Linear:
+    """A by central differences of the open-loop map (or saltation where it linearises itself)
+    and B = [A e_Kv, dP/d gains] by central differences in the gains.
+
+    Parameters
+    ----------
+    pmap
+        The open-loop map.
+    orbit
+        Its periodic orbit.
+    inputs
+        The names of u.
+    workers
+        Worker processes for the strides.
+
+    Returns
+    -------
+    Linear
+        The linear model at the orbit.
+    """
+    method = "fd" if pmap.linearize is None else "saltation"
+    mono = monodromy(pmap, orbit, method, workers)
+    grad_sigma = -mono.dDP_dPsigma[K_V]
+    gains = [n for n in inputs if n != "K_v"]
+    Bg, dsg = gain_jacobian(pmap, orbit.x_hat, gains, stride=lambda m, xs: map_many(m, xs, workers))
+    B = np.zeros((N_HAT, len(inputs)))
+    ds = np.zeros(len(inputs))
+    for j, n in enumerate(inputs):
+        if n == "K_v":
+            B[:, j], ds[j] = mono.DP[:, K_V], grad_sigma[K_V]
+        else:
+            k = gains.index(n)
+            B[:, j], ds[j] = Bg[:, k], dsg[k]
+    return Linear(orbit.x_hat.copy(), mono.DP, B, grad_sigma, ds)
+
+
+@dataclass(frozen=True)
+class Weights:
+    """LQR weights: modes with |mu| > ``slow`` weighed by ``q``, ``q_floor`` on every
+    coordinate, ``r`` on the scaled inputs, the bound ``k_max`` on the relative input change
+    for the deviations :data:`DEV_SCALE`, and the passes that re-aim Q (:func:`lqr`)."""
+
+    slow: float = 0.1
+    q: float = 1.0
+    q_floor: float = 1e-4
+    r: float = 1e-4
+    k_max: float = 3.0
+    iterations: int = 10
+
+
+def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, float]:
+    """The bounded LQR gain (see the module docstring), with the state weight re-aimed
+    ``w.iterations`` times: each pass adds the left eigenvectors of the closed loop's modes
+    still slower than ``w.slow`` to Q (the LQR optimum of one pass leaves other modes slow).
+
+    Parameters
+    ----------
+    lin
+        The linear model.
+    scale
+        The inputs' scales (:func:`u_scale`).
+    w
+        The weights.
+
+    Returns
+    -------
+    tuple
+        K (len(inputs) x 13, x_A's column zero), the r used, the bound's value at K.
+    """
+    idx = list(ANALYSED_COORDS)
+    A = lin.A[np.ix_(idx, idx)]
+    Bs = lin.B[idx] * scale[None, :]
+    dev = DEV_SCALE[idx]
+    r = w.r
+    for _ in range(40):
+        Ks = _reweighted(A, Bs, r, w)
+        bound = float(np.max(np.abs(Ks) @ dev))
+        if bound <= w.k_max:
+            break
+        r *= 2.0
+    K = np.zeros((len(scale), N_HAT))
+    K[:, idx] = Ks * scale[:, None]
+    return K, r, bound
+
+
+def _reweighted(A: np.ndarray, Bs: np.ndarray, r: float, w: Weights) -> np.ndarray:
+    Q = w.q_floor * np.eye(A.shape[0])
+    R = r * np.eye(Bs.shape[1])
+    closed = A
+    Ks = np.zeros((Bs.shape[1], A.shape[0]))
+    for _ in range(w.iterations + 1):
+        mu, W = scipy.linalg.eig(closed, left=True, right=False)
+        for i in np.flatnonzero(np.abs(mu) > w.slow):
+            v = W[:, i] / np.linalg.norm(W[:, i])
+            Q = Q + w.q * np.real(np.outer(v.conj(), v))
+        Q = 0.5 * (Q + Q.T)
+        P = scipy.linalg.solve_discrete_are(A, Bs, Q, R)
+        Ks = np.linalg.solve(R + Bs.T @ P @ Bs, Bs.T @ P @ A)
+        closed = A - Bs @ Ks
+    return Ks
+
+
+@dataclass
+class NodeResult:
+    """One node of the design: the orbit, K, the predicted and measured worst |mu|."""
+
+    v_d: float
+    x_star: np.ndarray | None = None
+    K: np.ndarray | None = None
+    r: float = math.nan
+    bound: float = math.nan
+    open_mujoco: float = math.nan
+    predicted: float = math.nan
+    measured_mujoco: float = math.nan
+    open_reference: float = math.nan
+    reference: float = math.nan
+    error: str | None = None
+    multipliers: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "v_d": self.v_d,
+            "paper_max_nontrivial_abs": self.open_mujoco,
+            "predicted_max_nontrivial_abs": self.predicted,
+            "max_nontrivial_abs": self.measured_mujoco,
+            "reference_paper_max_nontrivial_abs": self.open_reference,
+            "reference_max_nontrivial_abs": self.reference,
+            "lqr_r": self.r,
+            "bound": self.bound,
+            "error": self.error,
+        }
+
+
+def design_node(
+    v_d: float,
+    gains: Gains,
+    inputs: Sequence[str],
+    w: Weights,
+    table: GaitTable,
+    workers: Workers = None,
+    check_reference: bool = True,
+) -> NodeResult:
+    """Design K at one node and measure it (see the module docstring)."""
+    res = NodeResult(v_d)
+    scale = u_scale(gains, inputs)
+    open_map = MuJoCoMap(gains, v_d)
+    try:
+        orbit = periodic_orbit(open_map, table.state(v_d), workers=workers)
+    except NoOrbitError as exc:
+        res.error = f"no MuJoCo orbit: {exc}"
+        return res
+    lin = linear_model(open_map, orbit, inputs, workers)
+    res.x_star = orbit.x_hat.copy()
+    res.open_mujoco = max_nontrivial_abs(floquet_of(lin.A, lin.grad_sigma))
+    K, res.r, res.bound = lqr(lin, scale, w)
+    res.K = K
+    res.predicted = max_nontrivial_abs(
+        floquet_of(lin.A - lin.B @ K, lin.grad_sigma - lin.dsigma_du @ K)
+    )
+    fb = node_feedback(inputs, v_d, K, orbit.x_hat, gains, scale)
+    closed = MuJoCoMap(gains, v_d, feedback=fb)
+    mono = monodromy(closed, orbit, "fd", workers)
+    res.measured_mujoco = max_nontrivial_abs(analyse(mono))
+    if check_reference:
+        res.open_reference, res.reference = reference_check(fb, gains, v_d, orbit.x_hat)
+    return res
+
+
+def box(scale: np.ndarray) -> np.ndarray:
+    """The saturation box: BOX_FRACTION of each input's scale."""
+    return BOX_FRACTION * scale
+
+
+def node_feedback(
+    inputs: Sequence[str],
+    v_d: float,
+    K: np.ndarray,
+    x_star: np.ndarray,
+    gains: Gains,
+    scale: np.ndarray,
+) -> StrideFeedback:
+    """A feedback that is K at v_d (two nodes a hair apart around it, both K)."""
+    h = 1e-9
+    fb = StrideFeedback.zero(inputs, (v_d - h, v_d + h), np.array([x_star, x_star]), gains)
+    return StrideFeedback(fb.inputs, fb.nodes, np.array([K, K]), fb.x_star, fb.u_star, box(scale))
+
+
+def reference_check(
+    fb: StrideFeedback, gains: Gains, v_d: float, x0: np.ndarray
+) -> tuple[float, float]:
+    """The worst nontrivial |mu| of the reference model, open and closed by the same K about
+    its own orbit (saltation A, FD on the gains). NaN where it has no orbit."""
+    ref = ReferenceMap.load(v_d, gains)
+    start = np.array(x0, dtype=float)
+    start[list(CONTACT_COORDS)] = 0.0
+    try:
+        orbit = periodic_orbit(ref, start, workers=1)
+    except NoOrbitError:
+        return math.nan, math.nan
+    lin = ref.linearize(orbit.x_hat)
+    open_abs = max_nontrivial_abs(floquet_of(lin.DP, lin.grad_sigma))
+    K, _ = fb.at(v_d)
+    own = StrideFeedback(
+        fb.inputs, fb.nodes, fb.K, np.array([orbit.x_hat] * len(fb.nodes)), fb.u_star, fb.du_max
+    )
+    try:
+        cl = ClosedLoopMap(ref, own).linearize
+        assert cl is not None
+        lc = cl(orbit.x_hat)
+    except StrideError:
+        return open_abs, math.nan
+    del K
+    return open_abs, max_nontrivial_abs(floquet_of(lc.DP, lc.grad_sigma))
+
+
+def feedback_file(
+    nodes: Sequence[NodeResult], inputs: Sequence[str], gains: Gains
+) -> StrideFeedback:
+    """The feedback of the designed nodes (those with an orbit), box from the inputs' scales.
+
+    Raises
+    ------
+    ValueError
+        Fewer than two nodes were designed.
+    """
+    done = [n for n in nodes if n.K is not None and n.x_star is not None]
+    if len(done) < 2:
+        raise ValueError(f"only {len(done)} node(s) designed; a feedback needs two")
+    scale = u_scale(gains, inputs)
+    zero = StrideFeedback.zero(
+        inputs, [n.v_d for n in done], np.array([n.x_star for n in done]), gains
+    )
+    K = np.array([n.K for n in done])
+    return StrideFeedback(zero.inputs, zero.nodes, K, zero.x_star, zero.u_star, box(scale))
+
+
+__all__ = [
+    "INPUTS",
+    "Linear",
+    "NodeResult",
+    "Weights",
+    "closed_loop_K",
+    "design_node",
+    "feedback_file",
+    "linear_model",
+    "lqr",
+    "max_nontrivial_abs",
+    "reference_check",
+]
