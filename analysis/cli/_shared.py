@@ -8,6 +8,7 @@ import argparse
 from mjhop.analysis.continuation.chart import Axis, parse_axis
 from mjhop.analysis.continuation.family import MODEL_NAMES
 from mjhop.cli import finite_float, positive_int
+from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.params import SettingError, get_case, spring_settings
 from mjhop.speeds import parse_speeds
 
@@ -73,3 +74,17 @@ def target_v_d(args: argparse.Namespace, default_case: str = "B") -> float:
     if args.speed is not None:
         return float(args.speed)
     return get_case(args.case or default_case).v_d
+
+
+def add_feedback_arg(parser: argparse.ArgumentParser) -> None:
+    """``--feedback FILE``: analyse the closed loop of the stride feedback
+    (:mod:`mjhop.feedback`); read by :func:`feedback_of`."""
+    parser.add_argument("--feedback", metavar="FILE",
+                        help="analyse the closed loop of this stride feedback file")  # fmt: skip
+
+
+def feedback_of(args: argparse.Namespace) -> StrideFeedback | None:
+    """The law of ``--feedback`` (None without it); a bad file is a one-line
+    :class:`~mjhop.feedback.FeedbackError` (a SettingError: exit status 2)."""
+    path = getattr(args, "feedback", None)
+    return None if path is None else load_feedback(path)

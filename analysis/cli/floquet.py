@@ -13,6 +13,8 @@ from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
+    add_feedback_arg,
+    feedback_of,
     model_names,
     target_v_d,
 )
@@ -22,7 +24,7 @@ from mjhop.analysis.floquet.compare import ModelResult, compare, solve
 from mjhop.analysis.floquet.monodromy import monodromy
 from mjhop.analysis.floquet.multipliers import Floquet, analyse, match
 from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit
-from mjhop.analysis.maps.poincare import PoincareMap
+from mjhop.analysis.maps.poincare import CONTACT_COORDS, PoincareMap
 from mjhop.cli import add_set_arg, positive_int
 from mjhop.params import ModelError
 
@@ -112,16 +114,26 @@ def cmd_floquet(args: argparse.Namespace) -> int:
     models: dict[str, dict[str, Any]] = {}
     results: dict[str, ModelResult] = {}
     x0 = None
+    fb = feedback_of(args)
     try:
         for name in model_names(args.model):
             if args.set:  # by continuation from the nearest known orbit, not from the drop
                 x0 = orbit_at(name, setting, args.workers)[0]
-            models[name], results[name] = analyse_model(build_map(name, setting), args.workers, x0)
+            if fb is not None and x0 is None:  # the closed loop's orbit: from the file's x_hat*
+                x0 = fb.at(v_d)[1].copy()
+                if name == "reference":
+                    x0[list(CONTACT_COORDS)] = 0.0
+            pmap = build_map(name, setting, fb)
+            models[name], results[name] = analyse_model(pmap, args.workers, x0)
+            if fb is not None:  # the labels mean little in a closed loop: the worst one
+                models[name]["max_nontrivial_abs"] = results[name].floquet.max_nontrivial_abs
             x0 = results[name].orbit.x_hat
     except (NoOrbitError, ModelError) as exc:
         print(f"mjhop-analyse floquet: error: {exc}", file=sys.stderr)
         return 1
     doc: dict[str, Any] = {"v_d": v_d, "parameters": setting.as_dict()}
+    if fb is not None:
+        doc["feedback"] = args.feedback
     if len(results) == 2:
         cmp = compare(results["mujoco"], results["reference"])
         doc["max_nontrivial_diff"] = cmp.max_nontrivial_diff
@@ -164,6 +176,7 @@ def add_floquet(sub: Subparsers) -> None:
         "--model", choices=[*sorted(MODELS), "both"], default="both", help="model (default both)"
     )
     fl.add_argument("--json", action="store_true", help="print one JSON object")
+    add_feedback_arg(fl)
     fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
     add_set_arg(fl)
     fl.set_defaults(func=cmd_floquet)

@@ -10,7 +10,14 @@ from typing import Any
 
 from tqdm import tqdm
 
-from mjhop.analysis.cli._shared import MODELS, Subparsers, model_names, speeds_arg
+from mjhop.analysis.cli._shared import (
+    MODELS,
+    Subparsers,
+    add_feedback_arg,
+    feedback_of,
+    model_names,
+    speeds_arg,
+)
 from mjhop.analysis.continuation.branches import orbit_at
 from mjhop.analysis.continuation.family import Setting, build_map
 from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
@@ -23,8 +30,10 @@ from mjhop.pool import Workers, executor
 def _sweep_model(name: str, args: argparse.Namespace, workers: Workers) -> dict[str, Any]:
     """One model's sweep with a progress bar, and its stable range."""
 
+    fb = feedback_of(args)
+
     def map_at(v: float) -> PoincareMap:
-        return build_map(name, Setting(v, args.set))
+        return build_map(name, Setting(v, args.set), fb)
 
     x_start = None
     if args.set:  # the first orbit by continuation from the nearest known one
@@ -105,5 +114,6 @@ def add_sweep(sub: Subparsers) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_feedback_arg(sw)
     add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)

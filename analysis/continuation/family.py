@@ -40,9 +40,11 @@ import numpy as np
 from mjhop.analysis.continuation.engine import BranchEnd, Evaluation, OutsideDomain
 from mjhop.analysis.floquet.monodromy import FD_EPS, Monodromy, default_method, linearize
 from mjhop.analysis.floquet.multipliers import Floquet, analyse
+from mjhop.analysis.maps.feedback import ClosedLoopMap
 from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.poincare import X_A, PoincareMap, StrideError, StrideInfo
 from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.feedback import StrideFeedback
 from mjhop.params import (
     MODEL_XML,
     SETTABLE,
@@ -116,14 +118,19 @@ def mjcf_friction() -> float:
     return float(model.pair_friction[0, 0])
 
 
-def build_map(model: str, setting: Setting) -> PoincareMap:
-    """The lift-off map of ``model`` ("reference" or "mujoco") at ``setting``."""
+def build_map(model: str, setting: Setting, feedback: StrideFeedback | None = None) -> PoincareMap:
+    """The lift-off map of ``model`` ("reference" or "mujoco") at ``setting``; with a stride
+    ``feedback`` (:mod:`mjhop.feedback`), the closed loop's (MuJoCo: the simulator option;
+    the reference: :class:`~mjhop.analysis.maps.feedback.ClosedLoopMap`, the file's law as it
+    is, x_hat* included)."""
     gains = apply_gains(Gains(), setting.values)
     if model == "reference":
         params = apply_params(_mjcf_params(), setting.values)
-        return ReferenceMap(params, gains, setting.v_d)
+        ref = ReferenceMap(params, gains, setting.v_d)
+        return ref if feedback is None else ClosedLoopMap(ref, feedback)
     if model == "mujoco":
-        return MuJoCoMap(gains, setting.v_d, springs=spring_settings(setting.values))
+        springs = spring_settings(setting.values)
+        return MuJoCoMap(gains, setting.v_d, springs=springs, feedback=feedback)
     raise ValueError(f"unknown model {model!r}; choose one of {list(MODEL_NAMES)}")
 
 

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from mjhop.analysis.floquet.monodromy import Monodromy, map_many, monodromy
-from mjhop.analysis.floquet.multipliers import ANALYSED_COORDS, NONTRIVIAL, Floquet, analyse
+from mjhop.analysis.floquet.multipliers import ANALYSED_COORDS, Floquet, analyse
 from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit, periodic_orbit
 from mjhop.analysis.maps.feedback import ClosedLoopMap, closed_loop_K, gain_jacobian
 from mjhop.analysis.maps.mujoco import MuJoCoMap
@@ -72,7 +72,7 @@ def u_scale(gains: Gains, inputs: Sequence[str]) -> np.ndarray:
 def max_nontrivial_abs(fl: Floquet) -> float:
     """The worst nontrivial |mu| (controlled and internal; translation and structural
     excluded as :func:`~mjhop.analysis.floquet.multipliers.analyse` labels them)."""
-    return max((abs(m.mu) for m in fl.multipliers if m.label in NONTRIVIAL), default=math.nan)
+    return fl.max_nontrivial_abs
 
 
 def floquet_of(DP: np.ndarray, grad_sigma: np.ndarray) -> Floquet:

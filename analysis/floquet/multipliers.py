@@ -78,6 +78,12 @@ class Floquet:
         return [m for m in self.multipliers if m.label in NONTRIVIAL]
 
     @property
+    def max_nontrivial_abs(self) -> float:
+        """The worst nontrivial |mu| (controlled or internal): in a closed loop of the stride
+        feedback, where the controlled label means little, the one number to report."""
+        return max((abs(m.mu) for m in self.nontrivial), default=0.0)
+
+    @property
     def max_internal_abs(self) -> float:
         return max((abs(m.mu) for m in self.of("internal")), default=0.0)
 

@@ -39,6 +39,8 @@ class SweepRow:
     internal_stable: bool
     orbit_stable: bool
     error: str | None = None
+    #: the worst nontrivial |mu| (controlled or internal)
+    max_nontrivial_abs: float = math.nan
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -64,6 +66,7 @@ def evaluate(
         controlled,
         fl.internal_stable,
         fl.orbit_stable,
+        max_nontrivial_abs=fl.max_nontrivial_abs,
     )
     return row, orbit
 
