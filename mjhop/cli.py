@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from mjhop.feedback import load_feedback
 from mjhop.gait import STARTS, begin_run
 from mjhop.params import (
     MODEL_XML,
@@ -180,17 +181,26 @@ def warn_unsupported(v_d: float) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     v_d = target_speed(args)
     warn_unsupported(v_d)
+    feedback = None if args.feedback is None else load_feedback(args.feedback)
+    if feedback is not None and args.out is not None:
+        raise SettingError("--feedback with --out: the MCAP log does not record the feedback yet")
+    saturated = 0
     if args.out is not None:
         result = record_run_to(args, v_d)
     else:
         gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
         model = patch_model(load_model(args.xml), args.set)
         sim = Simulator(gains, v_d, model=model, torque_limits=not args.no_torque_limits)
+        sim.feedback = feedback
         mjcf = patched if patched is not None or args.xml is None else Path(args.xml).read_bytes()
         begin_run(sim, args.start, v_d, ramp=not args.no_ramp, mjcf=mjcf)
         result = sim.run(args.hops)
+        saturated = sim.run_state.n_saturated
     if args.json:
-        json.dump({**result.to_json(), "parameters": run_parameters(args)}, sys.stdout, indent=1)
+        doc = {**result.to_json(), "parameters": run_parameters(args)}
+        if feedback is not None:
+            doc["feedback"] = {"file": args.feedback, "saturated_strides": saturated}
+        json.dump(doc, sys.stdout, indent=1)
         print()
     else:
         print_run(result)
@@ -530,6 +540,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_start_arg(run)
     run.add_argument("--hops", type=positive_int, default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.add_argument("--feedback", metavar="FILE",
+                     help="run with the stride feedback of this file (mjhop.feedback)")  # fmt: skip
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
     add_set_arg(run)
     add_rate_args(run)
