@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
-from mjhop.analysis.cli._shared import Subparsers, gains_only
+from mjhop.analysis.cli._shared import Subparsers, add_feedback_arg, feedback_of, gains_only
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.robustness import step_response_figure
 from mjhop.analysis.robustness import step_response
-from mjhop.analysis.robustness.step_response import step_responses
-from mjhop.cli import add_set_arg, gains_file
+from mjhop.analysis.robustness.step_response import feedback_steps, step_responses
+from mjhop.cli import add_set_arg, gains_file, positive_float
 from mjhop.params import Gains, apply_gains
 
 
@@ -35,6 +36,12 @@ def cmd_step_response(args: argparse.Namespace) -> int:
     if args.set:
         sets[args.label] = apply_gains(Gains(), args.set)
     sets = step_response.with_compared(sets, args.compare)
+    fb = feedback_of(args)
+    if fb is not None:  # both measured the same way: steps 0 -> +0.5 -> 0, 0 -> -0.5, the drop
+        docs = {label: feedback_steps(gains, None, args.rate) for label, gains in sets.items()}
+        docs["feedback"] = feedback_steps(Gains(), fb, args.rate)
+        print(json.dumps(docs, indent=2) if args.json else feedback_table(docs))
+        return 0
     docs = {label: step_responses(gains, args.feedforward) for label, gains in sets.items()}
     if args.png:
         step_response_figure(docs, args.png)
@@ -52,5 +59,21 @@ def add_step_response(sub: Subparsers) -> None:
                     metavar="LABEL=FILE", help="one more gains file (repeatable)")  # fmt: skip
     st.add_argument("--feedforward", action="store_true",
                     help="each set also with the K_v feed-forward at v_d changes")  # fmt: skip
+    add_feedback_arg(st)
+    st.add_argument("--rate", type=positive_float, default=None,
+                    help="with --feedback: v_d ramped at this rate (m/s per stride)")  # fmt: skip
     add_set_arg(st)
     st.set_defaults(func=cmd_step_response)
+
+
+def feedback_table(docs: dict[str, Any]) -> str:
+    """Settling strides (None: never within 1 %), falls, saturation and friction per set."""
+    lines = []
+    for label, doc in docs.items():
+        for seg in [*doc["gait"]["segments"], doc["drop"]]:
+            lines.append(
+                f"{label:>10} {seg['v_from']:+.2f} -> {seg['v_to']:+.2f}: settles in "
+                f"{seg['settling_strides']} strides, fell {seg['fell']}, saturated steps "
+                f"{seg['saturated_steps']}, max |f_t|/f_n {seg['max_friction_ratio']:.3f}"
+            )
+    return "\n".join(lines)

@@ -17,8 +17,8 @@ K = S (R + B_s^T P B_s)^-1 B_s^T P A with B_s = B S. The bound on the feedback (
 the model: DESIGN.md's feasibility note found unbounded designs commanding 3-17 times the
 nominal gains for 0.01 rad / 0.1 rad/s deviations): the relative input change for the typical
 deviations ``DEV_SCALE``, max_i sum_j |K_s[i, j]| dev_j, must be at most ``k_max``; r is
-doubled until it is. The predicted closed loop is DP_cl = A - B K (its multipliers labelled by
-:func:`mjhop.analysis.floquet.multipliers.analyse`, the trivial ones excluded exactly as
+raised by 25 % until it is. The predicted closed loop is DP_cl = A - B K (its multipliers
+labelled by :func:`mjhop.analysis.floquet.multipliers.analyse`, the trivial ones excluded as
 there); the design is then MEASURED: the finite-difference DP of the closed-loop MuJoCo map,
 and the same K on the reference model about its own orbit (saltation A, FD on the gains).
 """
@@ -139,8 +139,8 @@ class Weights:
     q: float = 1.0
     q_floor: float = 1e-4
     r: float = 1e-4
-    k_max: float = 3.0
-    iterations: int = 10
+    k_max: float = 4.0
+    iterations: int = 30
 
 
 def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, float]:
@@ -172,7 +172,7 @@ def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, 
         bound = float(np.max(np.abs(Ks) @ dev))
         if bound <= w.k_max:
             break
-        r *= 2.0
+        r *= 1.25
     K = np.zeros((len(scale), N_HAT))
     K[:, idx] = Ks * scale[:, None]
     return K, r, bound

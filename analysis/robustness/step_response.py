@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from mjhop.analysis.floquet.gait_table import STEP, gait_table
@@ -38,9 +39,11 @@ from mjhop.analysis.maps.poincare import K_V
 from mjhop.analysis.maps.reference.model import ReferenceMap
 from mjhop.analysis.robustness.disturbances import mujoco_gait
 from mjhop.analysis.robustness.gsn import INDICATORS, REDUCED, linear_stride_map
+from mjhop.control import Phase
+from mjhop.feedback import StrideFeedback
 from mjhop.gait import GaitTable, begin_run, load_gait
-from mjhop.params import Gains, SettingError
-from mjhop.sim import Simulator
+from mjhop.params import Gains, SettingError, standing_drop
+from mjhop.sim import RAMP_RATE, Event, Simulator
 
 #: The step and its return: v_d from V_FROM to V_TO and back (m/s).
 V_FROM, V_TO = 0.0, 0.5
@@ -218,3 +221,118 @@ def step_table(docs: dict[str, dict[str, Any]]) -> str:
                              f"{slow['abs']:.3f} (amplitude "
                              f"{slow['amplitude']:.3f} m/s)")  # fmt: skip
     return "\n".join(lines)
+
+
+def measured_segment(
+    sim: Simulator, v_to: float, strides: int, rate: float | None
+) -> dict[str, Any]:
+    """From the simulator's state at a lift-off, v_d to ``v_to`` (a step, or a ramp of
+    ``rate`` m/s per stride: then a stride feedback's x_hat*(v_d) is rate-limited with it),
+    stepped one step at a time for ``strides`` strides, measuring per stride the mean speed,
+    the motors' saturation (steps where a commanded torque exceeds its ctrlrange) and the
+    friction the contact uses, max |f_t| / f_n over the loaded stance (f_n above
+    LOADED_FORCE).
+
+    Parameters
+    ----------
+    sim
+        A simulator at a lift-off.
+    v_to
+        The target speed (m/s).
+    strides
+        How many strides to run.
+    rate
+        None for a step of v_d, else the ramp's rate (m/s per stride).
+
+    Returns
+    -------
+    dict
+        speeds, fell (None or the fall's kind), saturated_steps, max_friction_ratio,
+        saturated_feedback_strides.
+    """
+    v_from = sim.v_d
+    if rate is None:
+        sim.v_d = v_to
+    else:
+        sim.ramp(v_to, rate)
+    m, d = sim.model, sim.data
+    limits = np.array(sim.torque_limits)
+    force = np.zeros(6)
+    speeds: list[float] = []
+    saturated = 0
+    friction = 0.0
+    n_sat0 = sim.run_state.n_saturated
+    fell = None
+    while len(speeds) < strides:
+        event = sim.step()
+        if np.any(np.abs(d.ctrl) > limits):
+            saturated += 1
+        if sim.phase is Phase.STANCE and d.ncon > 0:
+            mujoco.mj_contactForce(m, d, 0, force)
+            if force[0] > LOADED_FORCE:
+                friction = max(friction, float(np.hypot(force[1], force[2]) / force[0]))
+        if event is Event.LIFTOFF:
+            assert sim.last_stride is not None
+            speeds.append(sim.last_stride.speed)
+        elif event is Event.FALL:
+            fell = sim.fall.kind if sim.fall is not None else "fall"
+            break
+    return {
+        "v_from": v_from,
+        "v_to": v_to,
+        "rate": rate,
+        "speeds": speeds,
+        "settling_strides": None if fell else settling_stride(speeds, v_to, v_to - v_from),
+        "fell": fell,
+        "saturated_steps": saturated,
+        "saturated_feedback_strides": sim.run_state.n_saturated - n_sat0,
+        "max_friction_ratio": friction,
+    }
+
+
+#: The normal force (N) above which a stance counts as loaded for the friction ratio.
+LOADED_FORCE = 50.0
+#: The speed steps of the stride feedback's measurement: from the gait at 0, and back.
+FEEDBACK_STEPS = ((0.0, 0.5), (0.5, 0.0), (0.0, -0.5))
+
+
+def feedback_steps(
+    gains: Gains, feedback: StrideFeedback | None, rate: float | None = None, hold: int = 30
+) -> dict[str, Any]:
+    """The speed steps of :data:`FEEDBACK_STEPS` (each from the gait at its v_from, corrected at
+    once) and the standing drop to V_TO, in MuJoCo with the stride ``feedback`` (None: the
+    paper's controller), measured by :func:`measured_segment`.
+
+    Parameters
+    ----------
+    gains
+        The gains (u_paper).
+    feedback
+        The stride feedback or None.
+    rate
+        None: steps of v_d (and the drop with the paper's ramp); else the ramp's rate for
+        every segment and the drop.
+    hold
+        Strides per segment.
+
+    Returns
+    -------
+    dict
+        ``segments`` (as :func:`measured_segment`) and ``drop``.
+    """
+    segments = []
+    for v_from, v_to in FEEDBACK_STEPS:
+        sim = Simulator(gains, v_from)
+        sim.feedback = feedback
+        begin_run(sim, "gait", v_from)
+        segments.append(measured_segment(sim, v_to, hold, rate))
+    sim = Simulator(gains, 0.0)
+    sim.feedback = feedback
+    sim.reset(begin_drop_state(sim))
+    drop = measured_segment(sim, V_TO, 3 * hold, rate if rate is not None else RAMP_RATE)
+    return {"gains": gains.as_dict(), "gait": {"segments": segments}, "drop": drop}
+
+
+def begin_drop_state(sim: Simulator) -> np.ndarray:
+    """The standing drop's x_hat for this simulator's model."""
+    return standing_drop(sim.params)
