@@ -26,7 +26,7 @@ def cmd_feedback(args: argparse.Namespace) -> int:
     inputs = tuple(args.inputs.split(","))
     w = design.Weights(
         slow=args.slow, q=args.q, q_floor=args.q_floor, r=args.r, k_max=args.k_max,
-        iterations=args.iterations,
+        iterations=args.iterations, target=args.target, k_max_limit=args.k_max_limit,
     )  # fmt: skip
     table = GaitTable.load(gains)
     nodes = []
@@ -79,6 +79,10 @@ def add_feedback(sub: Subparsers) -> None:
                     help="bound on the relative input change for typical deviations")  # fmt: skip
     fb.add_argument("--iterations", type=positive_int, default=design.Weights.iterations,
                     help="passes re-aiming Q at the closed loop's slow modes")  # fmt: skip
+    fb.add_argument("--target", type=finite_float, default=design.Weights.target,
+                    help="predicted worst |mu| a node aims at (relaxing --k-max)")  # fmt: skip
+    fb.add_argument("--k-max-limit", type=finite_float, default=design.Weights.k_max_limit,
+                    help="the largest bound --target may relax --k-max to")  # fmt: skip
     fb.add_argument("--workers", type=positive_int, default=2)
     fb.add_argument("--no-reference", action="store_true", help="skip the reference check")
     fb.add_argument("--out", default="feedback.json", help="the feedback file to write")

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -133,7 +133,8 @@ def linear_model(
 class Weights:
     """LQR weights: modes with |mu| > ``slow`` weighed by ``q``, ``q_floor`` on every
     coordinate, ``r`` on the scaled inputs, the bound ``k_max`` on the relative input change
-    for the deviations :data:`DEV_SCALE`, and the passes that re-aim Q (:func:`lqr`)."""
+    for the deviations :data:`DEV_SCALE`, the passes that re-aim Q (:func:`lqr`), and the
+    target with the bound's limit (:func:`bound_ladder`)."""
 
     slow: float = 0.1
     q: float = 1.0
@@ -141,6 +142,18 @@ class Weights:
     r: float = 1e-4
     k_max: float = 4.0
     iterations: int = 30
+    #: the predicted worst |mu| a node aims at: where the bound k_max keeps the design above
+    #: it, the bound is relaxed along :func:`bound_ladder` (at most k_max_limit)
+    target: float = 0.3
+    k_max_limit: float = 8.0
+
+
+def bound_ladder(w: Weights) -> list[float]:
+    """The bounds a node tries in turn: k_max, then 1.5 times more up to k_max_limit."""
+    out = [w.k_max]
+    while out[-1] * 1.5 <= w.k_max_limit * (1 + 1e-12):
+        out.append(out[-1] * 1.5)
+    return out
 
 
 def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, float]:
@@ -247,11 +260,14 @@ def design_node(
     lin = linear_model(open_map, orbit, inputs, workers)
     res.x_star = orbit.x_hat.copy()
     res.open_mujoco = max_nontrivial_abs(floquet_of(lin.A, lin.grad_sigma))
-    K, res.r, res.bound = lqr(lin, scale, w)
-    res.K = K
-    res.predicted = max_nontrivial_abs(
-        floquet_of(lin.A - lin.B @ K, lin.grad_sigma - lin.dsigma_du @ K)
-    )
+    for k_max in bound_ladder(w):
+        K, res.r, res.bound = lqr(lin, scale, replace(w, k_max=k_max))
+        res.K = K
+        res.predicted = max_nontrivial_abs(
+            floquet_of(lin.A - lin.B @ K, lin.grad_sigma - lin.dsigma_du @ K)
+        )
+        if res.predicted <= w.target:
+            break
     fb = node_feedback(inputs, v_d, K, orbit.x_hat, gains, scale)
     closed = MuJoCoMap(gains, v_d, feedback=fb)
     mono = monodromy(closed, orbit, "fd", workers)

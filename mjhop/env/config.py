@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
+from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.gait import ORBITS_JSON
 from mjhop.messages import plain
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, load_gains
@@ -90,6 +91,8 @@ class EnvConfig:
     ctrl_cost_weight: float = 0.05
     exclude_current_positions_from_observation: bool = True
     orbits_file: Path | None = ORBITS_JSON
+    #: the stride feedback (:mod:`mjhop.feedback`) under the paper's law, or None
+    feedback: StrideFeedback | None = None
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
@@ -113,6 +116,13 @@ class EnvConfig:
         if kw["orbits_file"] is not None:
             kw["orbits_file"] = Path(kw["orbits_file"])
         kw["torque_scale"] = _torque_scale(kw["torque_scale"])
+        feedback = kw.get("feedback")
+        if isinstance(feedback, (str, Path)):
+            feedback = load_feedback(feedback)
+        if feedback is not None:
+            for v in kw["target_speed"]:
+                feedback.check(v)
+        kw["feedback"] = feedback
         width, height = kw["width"], kw["height"]
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(

@@ -65,6 +65,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         ctrl_cost_weight: float = 0.05,
         exclude_current_positions_from_observation: bool = True,
         orbits_file: str | Path | None = ORBITS_JSON,
+        feedback: str | Path | None = None,
     ) -> None:
         kwargs = {k: v for k, v in locals().items() if k != "self"}
         utils.EzPickle.__init__(self, **kwargs)
@@ -73,6 +74,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self.gains: Gains = cfg.gains
         self.xml_file = cfg.xml_file
         self.sim = Simulator(self.gains, cfg.target_speed[0], xml_path=self.xml_file)
+        self.sim.feedback = cfg.feedback
         self.mode = make_mode(cfg, self.sim)
         self.sim.law_enabled = self.mode.law
         self.dt = self.mode.dt
