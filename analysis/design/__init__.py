@@ -5,5 +5,7 @@
   :func:`verify_candidate`);
 * :mod:`~mjhop.analysis.design.schedule`: a schedule with E0 following the forward kinetic
   energy, its orbits continued along it (:func:`energy_schedule`, :func:`schedule_orbits`,
-  :func:`verify_schedule`).
+  :func:`verify_schedule`);
+* :mod:`~mjhop.analysis.design.feedback`: the stride feedback K(v_d) (:mod:`mjhop.feedback`) by
+  bounded LQR on MuJoCo's finite-difference linearisation (:func:`design_node`, :func:`lqr`).
 """

@@ -43,7 +43,7 @@ from mjhop.control import Phase
 from mjhop.feedback import StrideFeedback
 from mjhop.gait import GaitTable, begin_run, load_gait
 from mjhop.params import Gains, SettingError, standing_drop
-from mjhop.sim import RAMP_RATE, Event, Simulator
+from mjhop.sim import LIFTOFF_GUARD, RAMP_RATE, Event, Simulator
 
 #: The step and its return: v_d from V_FROM to V_TO and back (m/s).
 V_FROM, V_TO = 0.0, 0.5
@@ -231,7 +231,8 @@ def measured_segment(
     stepped one step at a time for ``strides`` strides, measuring per stride the mean speed,
     the motors' saturation (steps where a commanded torque exceeds its ctrlrange) and the
     friction the contact uses, max |f_t| / f_n over the loaded stance (f_n above
-    LOADED_FORCE).
+    LOADED_FORCE, from LIFTOFF_GUARD after touchdown on: the impact's first steps sit on the
+    friction cone of any gains) and, apart, over the whole stance.
 
     Parameters
     ----------
@@ -260,7 +261,7 @@ def measured_segment(
     force = np.zeros(6)
     speeds: list[float] = []
     saturated = 0
-    friction = 0.0
+    friction = friction_all = 0.0
     n_sat0 = sim.run_state.n_saturated
     fell = None
     while len(speeds) < strides:
@@ -270,7 +271,10 @@ def measured_segment(
         if sim.phase is Phase.STANCE and d.ncon > 0:
             mujoco.mj_contactForce(m, d, 0, force)
             if force[0] > LOADED_FORCE:
-                friction = max(friction, float(np.hypot(force[1], force[2]) / force[0]))
+                ratio = float(np.hypot(force[1], force[2]) / force[0])
+                friction_all = max(friction_all, ratio)
+                if sim.time - sim.ev.t_touchdown >= LIFTOFF_GUARD:
+                    friction = max(friction, ratio)
         if event is Event.LIFTOFF:
             assert sim.last_stride is not None
             speeds.append(sim.last_stride.speed)
@@ -287,6 +291,7 @@ def measured_segment(
         "saturated_steps": saturated,
         "saturated_feedback_strides": sim.run_state.n_saturated - n_sat0,
         "max_friction_ratio": friction,
+        "max_friction_ratio_with_impact": friction_all,
     }
 
 
