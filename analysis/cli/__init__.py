@@ -40,6 +40,7 @@ from mjhop.analysis.cli import (
     continuation,
     converge,
     design,
+    feedback,
     figure,
     floquet,
     orbits,
@@ -64,6 +65,7 @@ COMMANDS = (
     robustness.add_robustness,
     step_response.add_step_response,
     design.add_design,
+    feedback.add_feedback,
     figure.add_figure,
     schedule.add_schedule,
 )

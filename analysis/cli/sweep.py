@@ -10,7 +10,9 @@ from typing import Any
 from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
+    add_feedback_arg,
     add_quiet,
+    feedback_of,
     model_names,
     progress_bar,
     speeds_arg,
@@ -27,8 +29,10 @@ from mjhop.pool import Workers, executor
 def _sweep_model(name: str, args: argparse.Namespace, workers: Workers) -> dict[str, Any]:
     """One model's sweep with a progress bar, and its stable range."""
 
+    fb = feedback_of(args)
+
     def map_at(v: float) -> PoincareMap:
-        return build_map(name, Setting(v, args.set))
+        return build_map(name, Setting(v, args.set), fb)
 
     x_start = None
     if args.set:  # the first orbit by continuation from the nearest known one
@@ -133,5 +137,6 @@ def add_sweep(sub: Subparsers) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
     add_quiet(sw)
+    add_feedback_arg(sw)
     add_set_arg(sw)
     sw.set_defaults(func=cmd_sweep)

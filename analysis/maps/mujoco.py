@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from mjhop.analysis.maps.poincare import ALL_COORDS, StrideError, StrideInfo
+from mjhop.feedback import StrideFeedback
 from mjhop.messages import plain
 from mjhop.params import Gains, HopperParams, check_structure, load_model, load_spec, patch_model
 from mjhop.sim import FallError, SimulationError, Simulator
@@ -158,6 +159,10 @@ class MuJoCoMap:
     springs
         Spring settings (k_B, k_C, alpha12, alpha23; :func:`mjhop.params.patch_model`)
         patched into the compiled model.
+    feedback
+        The stride feedback (:mod:`mjhop.feedback`) run by the simulator, which makes this the
+        closed loop's map (:mod:`mjhop.analysis.maps.feedback`); None (default) is the paper's
+        controller.
     """
 
     fd_coords = ALL_COORDS
@@ -172,7 +177,11 @@ class MuJoCoMap:
         xml_path: str | Path | None = None,
         torque_limits: bool = True,
         springs: dict[str, float] | None = None,
+        feedback: StrideFeedback | None = None,
     ) -> None:
+        if feedback is not None:
+            feedback.check(float(v_d))
+        self.feedback = feedback
         self._gains = gains
         self._v_d = float(v_d)
         self.contact = contact
@@ -195,6 +204,7 @@ class MuJoCoMap:
                 xml_path=self.xml_path,
                 torque_limits=self.torque_limits,
             )
+            self._sim.feedback = self.feedback
         return self._sim
 
     @property
@@ -243,7 +253,13 @@ class MuJoCoMap:
             A map with the same v_d, contact, MJCF, torque limits and springs.
         """
         return MuJoCoMap(
-            gains, self._v_d, self.contact, self.xml_path, self.torque_limits, self.springs
+            gains,
+            self._v_d,
+            self.contact,
+            self.xml_path,
+            self.torque_limits,
+            self.springs,
+            self.feedback,
         )
 
     def __getstate__(self) -> dict[str, Any]:
@@ -252,4 +268,5 @@ class MuJoCoMap:
         return state
 
     def __repr__(self) -> str:
-        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs})"
+        fb = "" if self.feedback is None else ", feedback=on"
+        return f"MuJoCoMap(v_d={self._v_d}, contact={self.contact}, springs={self.springs}{fb})"

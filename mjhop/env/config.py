@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
+from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.gait import ORBITS_JSON
 from mjhop.messages import plain
 from mjhop.params import (
@@ -164,6 +165,8 @@ class EnvConfig:
     ctrl_cost_weight: float = 0.05
     exclude_current_positions_from_observation: bool = True
     orbits_file: Path | None = ORBITS_JSON
+    #: the stride feedback (:mod:`mjhop.feedback`) under the paper's law, or None
+    feedback: StrideFeedback | None = None
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
@@ -228,6 +231,13 @@ class EnvConfig:
                     "or None (the standing drop)"
                 )
         kw["torque_scale"] = _torque_scale(kw["torque_scale"])
+        feedback = kw.get("feedback")
+        if isinstance(feedback, (str, Path)):
+            feedback = load_feedback(feedback)
+        if feedback is not None:
+            for v in kw["target_speed"]:
+                feedback.check(v)
+        kw["feedback"] = feedback
         width, height = kw["width"], kw["height"]
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(
