@@ -14,6 +14,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -770,11 +771,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         The run's result.
     """
     from mjhop.runlog import record_run
-    from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
-
-    def announce(port: int) -> None:
-        print(f"mjhop run: serving live on ws://{LIVE_HOST}:{port} (Foxglove: Open connection, "
-              "Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
+    from mjhop.runlog.sdk import LIVE_PORT
 
     case = args.case or ("B" if args.speed is None else None)
     progress = ProgressLine(args.hops)
@@ -782,7 +779,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
     live: dict[str, Any] = {}
     if args.live:
         port = LIVE_PORT if args.live_port is None else args.live_port
-        live = {"live_port": port, "on_live": announce, "pace": 1.0}
+        live = {"live_port": port, "on_live": partial(announce_live, "run"), "pace": 1.0}
         if args.flush_every is None:
             live["flush_every"] = LIVE_FLUSH
     logged = record_run(
@@ -1185,12 +1182,27 @@ def serve_live(sim: Simulator, port: int | None, command: str) -> LiveFeed:
         The feed, serving (leave it as a context manager to stop the server).
     """
     from mjhop.runlog.recorder import LiveFeed
-    from mjhop.runlog.sdk import LIVE_HOST, LIVE_PORT
+    from mjhop.runlog.sdk import LIVE_PORT
 
     feed = LiveFeed(sim, LIVE_PORT if port is None else port)
-    print(f"mjhop {command}: serving live on ws://{LIVE_HOST}:{feed.port} (Foxglove: Open "
-          "connection, Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
+    announce_live(command, feed.port)
     return feed
+
+
+def announce_live(command: str, port: int) -> None:
+    """Say on stderr where a live stream is served (the first line a client waits for).
+
+    Parameters
+    ----------
+    command
+        The subcommand (``run``, ``view``).
+    port
+        The port the server listens on.
+    """
+    from mjhop.runlog.sdk import LIVE_HOST
+
+    print(f"mjhop {command}: serving live on ws://{LIVE_HOST}:{port} (Foxglove: Open connection, "
+          "Foxglove WebSocket)", file=sys.stderr, flush=True)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
