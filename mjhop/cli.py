@@ -155,6 +155,18 @@ def port_number(text: str) -> int:
 LIVE_FLUSH = 0.05
 
 
+def add_feedback_arg(p: argparse.ArgumentParser) -> None:
+    """``--feedback FILE``: the stride feedback of a file (:mod:`mjhop.feedback`).
+
+    Parameters
+    ----------
+    p
+        The subcommand's parser.
+    """
+    p.add_argument("--feedback", metavar="FILE",
+                   help="with the stride feedback of this file (mjhop.feedback)")  # fmt: skip
+
+
 def add_live_args(p: argparse.ArgumentParser) -> None:
     """``--live [--live-port N]``: serve the run to Foxglove over WebSocket, at real time.
 
@@ -1059,8 +1071,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_start_arg(run)
     run.add_argument("--hops", type=int_in(1, MAX_HOPS), default=60, help="strides to simulate")
     run.add_argument("--json", action="store_true", help="print one JSON object")
-    run.add_argument("--feedback", metavar="FILE",
-                     help="run with the stride feedback of this file (mjhop.feedback)")  # fmt: skip
+    add_feedback_arg(run)
     run.add_argument("--out", help="log the run to FILE.mcap (progress on stderr)")
     add_live_args(run)
     add_set_arg(run)
@@ -1093,6 +1104,7 @@ def add_view_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--slowmo", type=positive_float, default=1.0, metavar="F",
                    help="simulated seconds per wall second (default 1: real time; 0.25: four "
                    "times slower)")  # fmt: skip
+    add_feedback_arg(p)
     add_live_args(p)
     p.set_defaults(func=cmd_view)
 
@@ -1133,8 +1145,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 
         if args.case is not None or args.speed is not None or args.set:
             raise UserError("give either a log FILE.mcap or --case/--speed/--set, not both")
-        if args.live:
-            raise UserError("--live serves a live hopper, not a log played back")
+        if args.live or args.feedback is not None:
+            raise UserError("--live and --feedback act on a live hopper, not a log played back")
         viewer.check_display()  # before reading a large log
         log = read_run(args.log, allow_incomplete=True)
         model = load_model(log.mjcf, log.run["mjcf"])
@@ -1148,6 +1160,8 @@ def cmd_view(args: argparse.Namespace) -> int:
         gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
         model = patch_model(load_model(args.xml), args.set)
         sim = Simulator(gains, v_d, model=model, torque_limits=not args.no_torque_limits)
+        if args.feedback is not None:  # the stride feedback acts on the live hopper
+            sim.feedback = load_feedback(args.feedback)
         schedule = getattr(args, "schedule", None)
         speed_range = SUPPORTED_SPEEDS
         if schedule is not None:

@@ -421,3 +421,23 @@ def test_view_live_serves_the_session_without_changing_its_physics() -> None:
     assert all(len(row) == sim.model.nq for row in q)
     assert np.all(np.diff(times) >= 999_000)
     assert live.strides == plain.strides and np.array_equal(sim.x_hat(), plain.sim.x_hat())
+
+
+def test_view_takes_a_stride_feedback_file_and_the_hopper_keeps_hopping() -> None:
+    """``mjhop view --feedback FILE``: the viewer's simulator runs the closed loop (the shipped
+    assets/feedback.json): 3 s of hopping at +0.5 m/s with no fall, corrections applied; a log
+    played back takes no feedback (one line)."""
+    from mjhop.cli import build_parser, main
+    from mjhop.feedback import load_feedback
+    from mjhop.params import asset
+
+    args = build_parser().parse_args(["view", "--feedback", str(asset("feedback.json"))])
+    assert args.feedback == str(asset("feedback.json"))
+    sim = Simulator(None, 0.5)
+    sim.feedback = load_feedback(asset("feedback.json"))
+    session = HopperSession(sim, "gait", 0.5)
+    for _ in range(int(3.0 / viewer.FRAME)):
+        session.advance(viewer.FRAME)
+    assert session.stopped is None and session.strides >= 8
+    assert session.last_speed is not None and abs(session.last_speed - 0.5) < 0.05
+    assert main(["view", "x.mcap", "--feedback", str(asset("feedback.json"))]) == 2
