@@ -932,6 +932,36 @@ def standalone_mjcf(xml: MjcfSource, name: str = "hopper.xml") -> bytes:
     return _xml_bytes(_mjcf_tree(xml, name))
 
 
+#: The MJCF elements that can load a file of their own (an asset), by tag.
+FILE_ASSET_TAGS = ("mesh", "texture", "hfield", "skin")
+
+
+def file_assets(mjcf: bytes, name: str = "hopper.xml") -> list[tuple[str, str]]:
+    """The files an MJCF text loads besides itself: the ``file=`` of its meshes, textures,
+    height fields and skins (parsed as XML, as :func:`has_includes` does).
+
+    Parameters
+    ----------
+    mjcf
+        The MJCF text (its includes inlined, :func:`standalone_mjcf`).
+    name
+        Its name, in errors.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(tag, file)`` for each such element, in document order.
+
+    Raises
+    ------
+    ModelError
+        One line, if the text is not XML.
+    """
+    root = _parse_xml(mjcf, name)
+    return [(el.tag, el.get("file", "")) for el in root.iter() if el.tag in FILE_ASSET_TAGS
+            and el.get("file")]  # fmt: skip
+
+
 #: Nesting of <include> beyond this is an error (a file including itself).
 MAX_INCLUDE_DEPTH = 16
 

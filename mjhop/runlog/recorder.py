@@ -37,6 +37,7 @@ from mjhop.params import (
     MODEL_XML,
     Gains,
     ModelError,
+    file_assets,
     has_includes,
     load_model,
     standalone_mjcf,
@@ -426,6 +427,12 @@ def record_run(
         if has_includes(mjcf):  # the log carries one standalone MJCF: the includes inlined
             mjcf = standalone_mjcf(src, mjcf_name)
     mjcf_name = mjcf_name or "hopper.xml"
+    for tag, file in file_assets(mjcf, mjcf_name)[:1]:  # a log carries the MJCF text alone
+        raise ModelError(
+            f"MJCF {mjcf_name}: a logged run's model must be self-contained, but its <{tag} "
+            f"file={file!r}> loads a file the log would not carry (use a model without file "
+            "assets, or run without --out)"
+        )
     sim = Simulator(gains, v_d, model=load_model(mjcf, mjcf_name), torque_limits=torque_limits)
     if x_hat0 is None:
         start = start or "drop"

@@ -810,3 +810,29 @@ def test_info_checks_the_crcs_the_footer_and_chunk_sizes(
         out, err = capsys.readouterr()
         assert rc in (1, 2) and "status: complete" not in out, (name, out, err)
         assert "Traceback" not in err and len(err.splitlines()) <= 1, (name, err)
+
+
+def test_a_model_with_file_assets_is_not_logged_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 23, finding 5 (assets): a log carries the MJCF text alone, so a model that loads a
+    mesh or texture file of its own is refused before anything is written (a log whose replay
+    depends on a file it does not carry is a lost run), in one line naming the element."""
+    from mjhop.cli import main
+    from mjhop.params import MODEL_XML, file_assets
+
+    text = MODEL_XML.read_text()
+    asset = '<asset><texture name="grain" type="2d" file="grain.png"/></asset>'
+    xml = tmp_path / "textured.xml"
+    xml.write_text(text.replace("<worldbody>", asset + "<worldbody>", 1))
+    import imageio.v3 as iio
+
+    iio.imwrite(tmp_path / "grain.png", np.full((8, 8, 3), 128, np.uint8))  # it compiles
+    assert file_assets(xml.read_bytes()) == [("texture", "grain.png")]
+    assert file_assets(MODEL_XML.read_bytes()) == []  # the package's model is self-contained
+    out = tmp_path / "x.mcap"
+    assert main(["run", "--hops", "2", "--xml", str(xml), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "<texture file='grain.png'>" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grain.png", "textured.xml"]
+    assert main(["run", "--hops", "2", "--xml", str(xml)]) == 0  # without a log it runs
