@@ -145,7 +145,18 @@ class StrideFeedback:
         return self.nodes[0], self.nodes[-1]
 
     def check(self, v_d: float) -> None:
-        """Raise FeedbackError if v_d lies outside the nodes."""
+        """Raise FeedbackError if v_d lies outside the nodes.
+
+        Parameters
+        ----------
+        v_d
+            The target speed (m/s).
+
+        Raises
+        ------
+        FeedbackError
+            v_d is not finite or lies outside the nodes.
+        """
         lo, hi = self.span
         if not (math.isfinite(v_d) and lo <= v_d <= hi):
             raise FeedbackError(
@@ -185,7 +196,25 @@ class StrideFeedback:
 
     def raw(self, x_hat: np.ndarray, v_d: float) -> np.ndarray:
         """The unsaturated correction -K(v_d) (x_hat - x_hat*(v_d)), x_A's deviation taken
-        as 0 (it is cyclic)."""
+        as 0 (it is cyclic).
+
+        Parameters
+        ----------
+        x_hat
+            The lift-off state [q, qdot, K_v], shape (13,).
+        v_d
+            The target speed (m/s).
+
+        Returns
+        -------
+        numpy.ndarray
+            The correction, one per input (before the box).
+
+        Raises
+        ------
+        FeedbackError
+            v_d outside the nodes.
+        """
         K, x_star = self.at(v_d)
         dx = np.asarray(x_hat, dtype=float) - x_star
         dx[X_A] = 0.0
@@ -216,7 +245,18 @@ class StrideFeedback:
         return clipped, bool(np.any(clipped != du))
 
     def split(self, du: np.ndarray) -> tuple[float, dict[str, float]]:
-        """du as (its K_v part, {gain name: its part})."""
+        """du as (its K_v part, {gain name: its part}).
+
+        Parameters
+        ----------
+        du
+            A correction, one per input.
+
+        Returns
+        -------
+        tuple
+            The K_v part (0.0 if K_v is not an input) and a dict gain name -> its part.
+        """
         dK_v = 0.0
         gains: dict[str, float] = {}
         for name, value in zip(self.inputs, du):
@@ -227,14 +267,39 @@ class StrideFeedback:
         return dK_v, gains
 
     def corrected_gains(self, gains: Gains, du: np.ndarray) -> Gains:
-        """The gains for the coming stride: each input gain plus its part of du."""
+        """The gains for the coming stride: each input gain plus its part of du.
+
+        Parameters
+        ----------
+        gains
+            The gains in use (the paper's or a schedule's).
+        du
+            The correction, one per input.
+
+        Returns
+        -------
+        Gains
+            ``gains`` with each input gain's part of du added (``gains`` itself if no gain is
+            an input).
+        """
         _, parts = self.split(du)
         if not parts:
             return gains
         return replace(gains, **{n: getattr(gains, n) + v for n, v in parts.items()})
 
     def as_doc(self, note: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        """The file form (see the module docstring)."""
+        """The file form (see the module docstring).
+
+        Parameters
+        ----------
+        note
+            Optional provenance, stored under ``"note"``.
+
+        Returns
+        -------
+        dict
+            The JSON document.
+        """
         doc: dict[str, Any] = {
             "kind": FEEDBACK_KIND,
             "version": FEEDBACK_VERSION,
@@ -252,7 +317,15 @@ class StrideFeedback:
         return doc
 
     def write(self, path: str | Path, note: Mapping[str, Any] | None = None) -> None:
-        """Write the feedback file atomically (:func:`mjhop.files.write_text`)."""
+        """Write the feedback file atomically (:func:`mjhop.files.write_text`).
+
+        Parameters
+        ----------
+        path
+            The file to write.
+        note
+            Optional provenance, stored under ``"note"``.
+        """
         write_text(path, json.dumps(self.as_doc(note), indent=1) + "\n")
 
     @classmethod
@@ -260,7 +333,33 @@ class StrideFeedback:
         cls, inputs: Sequence[str], nodes: Sequence[float], x_star: np.ndarray, gains: Gains,
         du_max: Sequence[float] | None = None,
     ) -> StrideFeedback:  # fmt: skip
-        """A feedback that does nothing (K = 0) with these nodes and orbits, u* = ``gains``."""
+        """A feedback that does nothing (K = 0) with these nodes and orbits, u* = ``gains``.
+
+        Parameters
+        ----------
+        inputs
+            The names of u (:data:`INPUT_NAMES`).
+        nodes
+            The speeds v_d of the nodes (m/s), strictly increasing.
+        x_star
+            The orbits' lift-off states x_hat*, reshaped to (len(nodes), 13).
+        gains
+            The nominal gains; u* is 0 for K_v and the gain's value else, at every node.
+        du_max
+            The saturation box, one per input; by default half of abs(u*), or 0.01 where u*
+            is 0.
+
+        Returns
+        -------
+        StrideFeedback
+            The law with K = 0.
+
+        Raises
+        ------
+        FeedbackError
+            As the constructor: unknown inputs, bad nodes or shapes, or a box that is not
+            below abs(u*) of a gain.
+        """
         n, m = len(nodes), len(inputs)
         u = [0.0 if i == "K_v" else getattr(gains, i) for i in inputs]
         box = du_max if du_max is not None else [abs(x) / 2 if x else 0.01 for x in u]

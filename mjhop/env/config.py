@@ -102,7 +102,7 @@ def _non_negative(name: str, value: float) -> float:
 class EnvConfig:
     """The validated arguments of :class:`mjhop.env.HopperEnv` (see its docstring).
 
-    Attributes
+    Parameters
     ----------
     target_speed
         ``(low, high)`` target speed range (m/s), sampled uniformly at every reset; ``low ==
@@ -144,6 +144,8 @@ class EnvConfig:
         Whether the observation leaves out x_A.
     orbits_file
         The periodic orbits the reset starts from (JSON); ``None``: the standing drop.
+    feedback
+        The stride feedback (:mod:`mjhop.feedback`) under the paper's law, or ``None``.
     """
 
     target_speed: tuple[float, float] = SUPPORTED_SPEEDS
@@ -190,8 +192,9 @@ class EnvConfig:
         ValueError
             If a value is not allowed: an unknown control mode, task or render mode, a
             negative or non-finite weight or noise scale, a target speed outside the supported
-            range, a bad ``torque_scale``, a non-positive frame size, or ``normalize_action``
-            outside ``"speed"`` mode.
+            range, a bad ``torque_scale``, a non-positive frame size, ``normalize_action``
+            outside ``"speed"`` mode, or a ``feedback`` file that is not valid or does not
+            cover the target speeds (:class:`mjhop.feedback.FeedbackError`).
         """
         _choice("control", kw["control"], CONTROL_MODES)
         _choice("task", kw["task"], TASKS)

@@ -86,6 +86,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     orbits_file
         The periodic orbits the reset starts from (JSON); ``None`` or a missing file: the
         standing drop.
+    feedback
+        A stride feedback file (:mod:`mjhop.feedback`) applied under the paper's law at every
+        lift-off; ``None``: the paper's controller.
 
     Raises
     ------

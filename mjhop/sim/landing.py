@@ -48,6 +48,10 @@ class RunState:
         Whether the fall has been returned as ``Event.FALL``.
     n_short
         Strides in a row shorter than ``MIN_PERIOD``.
+    K_v_paper
+        K_v after eq. (22) at the last lift-off, before the stride feedback's correction (m).
+    n_saturated
+        Lift-offs at which the stride feedback's box clipped the correction.
     """
 
     t_prev_liftoff: float = 0.0
@@ -118,7 +122,13 @@ class Landing:
 
     def x_hat_paper(self) -> np.ndarray:
         """The lift-off state x_hat_k the stride feedback sees: [q, qdot, K_v] with K_v after
-        eq. (22) and before the feedback's correction (valid at a lift-off)."""
+        eq. (22) and before the feedback's correction (valid at a lift-off).
+
+        Returns
+        -------
+        numpy.ndarray
+            x_hat_k, shape (13,).
+        """
         d = self._ws.data
         return np.concatenate([d.qpos, d.qvel, [self.run_state.K_v_paper]])
 

@@ -68,7 +68,13 @@ class SimSettings:
 
     def apply_gains(self, gains: Gains) -> None:
         """Write ``gains`` where the cores read them (the stride's gains; :attr:`gains`
-        stays)."""
+        stays).
+
+        Parameters
+        ----------
+        gains
+            The gains for the current stride.
+        """
         self._ws.gains = gains
         for name in ("D_B", "D_C", "P", "D", "P_Pi", "E0", "P_E", "P_r", "D_r"):
             setattr(self._ws.const, name, getattr(gains, name))

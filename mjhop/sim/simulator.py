@@ -60,7 +60,7 @@ class Snapshot:
     """A complete simulator state: MuJoCo's integration state (with warmstart), the event state,
     the saved pre-step states the event location uses, the slip tracker and the v_d of a ramp.
 
-    Attributes
+    Parameters
     ----------
     mj_state
         MuJoCo's integration state (``STATE_SPEC``).
@@ -74,6 +74,8 @@ class Snapshot:
         The slip ring, shape (2, ring capacity).
     v_d
         The v_d (m/s), where a ramp had taken it.
+    applied
+        The stride's gains where a stride feedback corrected them (``None`` without feedback).
     """
 
     mj_state: np.ndarray
