@@ -58,7 +58,20 @@ E0_SCALE = 20.0
 
 
 def u_scale(gains: Gains, inputs: Sequence[str]) -> np.ndarray:
-    """The scale of each input: K_V_SCALE for K_v, E0_SCALE for E0, |gain| otherwise."""
+    """The scale of each input: K_V_SCALE for K_v, E0_SCALE for E0, |gain| otherwise.
+
+    Parameters
+    ----------
+    gains
+        The nominal gains.
+    inputs
+        The names of u.
+
+    Returns
+    -------
+    numpy.ndarray
+        One scale per input (a gain's at least 1e-9).
+    """
     return np.array(
         [
             K_V_SCALE
@@ -71,18 +84,56 @@ def u_scale(gains: Gains, inputs: Sequence[str]) -> np.ndarray:
 
 def max_nontrivial_abs(fl: Floquet) -> float:
     """The worst nontrivial |mu| (controlled and internal; translation and structural
-    excluded as :func:`~mjhop.analysis.floquet.multipliers.analyse` labels them)."""
+    excluded as :func:`~mjhop.analysis.floquet.multipliers.analyse` labels them).
+
+    Parameters
+    ----------
+    fl
+        The labelled multipliers.
+
+    Returns
+    -------
+    float
+        The largest nontrivial abs(mu).
+    """
     return fl.max_nontrivial_abs
 
 
 def floquet_of(DP: np.ndarray, grad_sigma: np.ndarray) -> Floquet:
-    """The labelled multipliers of DP (dDP/dP_sigma = -e_Kv grad_sigma^T, eq. 22)."""
+    """The labelled multipliers of DP (dDP/dP_sigma = -e_Kv grad_sigma^T, eq. 22).
+
+    Parameters
+    ----------
+    DP
+        The Jacobian of the stride map, 13 x 13.
+    grad_sigma
+        d sigma / d x_hat, shape (13,).
+
+    Returns
+    -------
+    Floquet
+        The multipliers, labelled by :func:`~mjhop.analysis.floquet.multipliers.analyse`.
+    """
     return analyse(Monodromy(DP, -np.outer(np.eye(N_HAT)[K_V], grad_sigma), "design", 0.0))
 
 
 @dataclass(frozen=True)
 class Linear:
-    """A, B (and d sigma/dx, d sigma/du) at the orbit x_star."""
+    """A, B (and d sigma/dx, d sigma/du) at the orbit x_star.
+
+    Attributes
+    ----------
+    x_star
+        The orbit's lift-off state, shape (13,).
+    A
+        dP/dx_hat, 13 x 13.
+    B
+        dP/du, 13 x len(inputs) (K_v's column is A's K_v column).
+    grad_sigma
+        d sigma / d x_hat, shape (13,).
+    dsigma_du
+        d sigma / du, shape (len(inputs),).
+    """
 
     x_star: np.ndarray
     A: np.ndarray
@@ -134,7 +185,27 @@ class Weights:
     """LQR weights: modes with |mu| > ``slow`` weighed by ``q``, ``q_floor`` on every
     coordinate, ``r`` on the scaled inputs, the bound ``k_max`` on the relative input change
     for the deviations :data:`DEV_SCALE`, the passes that re-aim Q (:func:`lqr`), and the
-    target with the bound's limit (:func:`bound_ladder`)."""
+    target with the bound's limit (:func:`bound_ladder`).
+
+    Parameters
+    ----------
+    slow
+        The modes with abs(mu) above it are weighed in Q.
+    q
+        The weight of each slow mode.
+    q_floor
+        The weight on every coordinate.
+    r
+        The starting weight on the scaled inputs (raised by 25 % until the bound holds).
+    k_max
+        The bound on the relative input change for the deviations :data:`DEV_SCALE`.
+    iterations
+        The passes that re-aim Q at the closed loop's slow modes.
+    target
+        The predicted worst nontrivial abs(mu) a node aims at.
+    k_max_limit
+        The largest bound :func:`bound_ladder` relaxes k_max to.
+    """
 
     slow: float = 0.1
     q: float = 1.0
@@ -149,7 +220,18 @@ class Weights:
 
 
 def bound_ladder(w: Weights) -> list[float]:
-    """The bounds a node tries in turn: k_max, then 1.5 times more up to k_max_limit."""
+    """The bounds a node tries in turn: k_max, then 1.5 times more up to k_max_limit.
+
+    Parameters
+    ----------
+    w
+        The weights.
+
+    Returns
+    -------
+    list of float
+        The bounds, increasing.
+    """
     out = [w.k_max]
     while out[-1] * 1.5 <= w.k_max_limit * (1 + 1e-12):
         out.append(out[-1] * 1.5)
@@ -210,7 +292,35 @@ def _reweighted(A: np.ndarray, Bs: np.ndarray, r: float, w: Weights) -> np.ndarr
 
 @dataclass
 class NodeResult:
-    """One node of the design: the orbit, K, the predicted and measured worst |mu|."""
+    """One node of the design: the orbit, K, the predicted and measured worst |mu|.
+
+    Attributes
+    ----------
+    v_d
+        The node's target speed (m/s).
+    x_star
+        MuJoCo's open-loop orbit x_hat*, shape (13,); ``None`` without an orbit.
+    K
+        The feedback gain, len(inputs) x 13; ``None`` without an orbit.
+    r
+        The LQR input weight used.
+    bound
+        The bound's value at K (relative input change for :data:`DEV_SCALE`).
+    open_mujoco
+        The worst nontrivial abs(mu) of MuJoCo's open loop (the paper's controller).
+    predicted
+        The worst nontrivial abs(mu) predicted by A - B K.
+    measured_mujoco
+        The worst nontrivial abs(mu) of the FD DP of MuJoCo's closed loop.
+    open_reference
+        The worst nontrivial abs(mu) of the reference model's open loop (NaN: no orbit).
+    reference
+        The worst nontrivial abs(mu) of the reference model closed by K (NaN: no orbit).
+    error
+        Why the node was not designed, or ``None``.
+    multipliers
+        Free-form multiplier data (empty by default; :func:`design_node` does not fill it).
+    """
 
     v_d: float
     x_star: np.ndarray | None = None
@@ -226,6 +336,14 @@ class NodeResult:
     multipliers: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
+        """The node as a report row.
+
+        Returns
+        -------
+        dict
+            v_d, the open, predicted and measured worst nontrivial abs(mu) (MuJoCo and the
+            reference), the LQR r, the bound and the error.
+        """
         return {
             "v_d": self.v_d,
             "paper_max_nontrivial_abs": self.open_mujoco,
@@ -248,7 +366,31 @@ def design_node(
     workers: Workers = None,
     check_reference: bool = True,
 ) -> NodeResult:
-    """Design K at one node and measure it (see the module docstring)."""
+    """Design K at one node and measure it (see the module docstring).
+
+    Parameters
+    ----------
+    v_d
+        The node's target speed (m/s).
+    gains
+        The nominal gains u_paper.
+    inputs
+        The names of u.
+    w
+        The weights; the bound is relaxed along :func:`bound_ladder` until the predicted
+        worst abs(mu) is at most ``w.target``.
+    table
+        The gait table the orbit's Newton iteration starts from.
+    workers
+        Worker processes for the strides.
+    check_reference
+        Whether to apply the same K to the reference model (:func:`reference_check`).
+
+    Returns
+    -------
+    NodeResult
+        The node, with ``error`` set (and no K) if MuJoCo has no orbit there.
+    """
     res = NodeResult(v_d)
     scale = u_scale(gains, inputs)
     open_map = MuJoCoMap(gains, v_d)
@@ -278,7 +420,18 @@ def design_node(
 
 
 def box(scale: np.ndarray) -> np.ndarray:
-    """The saturation box: BOX_FRACTION of each input's scale."""
+    """The saturation box: BOX_FRACTION of each input's scale.
+
+    Parameters
+    ----------
+    scale
+        The inputs' scales (:func:`u_scale`).
+
+    Returns
+    -------
+    numpy.ndarray
+        du_max, one per input.
+    """
     return BOX_FRACTION * scale
 
 
@@ -290,7 +443,28 @@ def node_feedback(
     gains: Gains,
     scale: np.ndarray,
 ) -> StrideFeedback:
-    """A feedback that is K at v_d (two nodes a hair apart around it, both K)."""
+    """A feedback that is K at v_d (two nodes a hair apart around it, both K).
+
+    Parameters
+    ----------
+    inputs
+        The names of u.
+    v_d
+        The node's target speed (m/s).
+    K
+        The gain, len(inputs) x 13.
+    x_star
+        The orbit's lift-off state, shape (13,).
+    gains
+        The nominal gains (u*).
+    scale
+        The inputs' scales; the box is :func:`box` of them.
+
+    Returns
+    -------
+    StrideFeedback
+        The law on the nodes v_d -/+ 1e-9.
+    """
     h = 1e-9
     fb = StrideFeedback.zero(inputs, (v_d - h, v_d + h), np.array([x_star, x_star]), gains)
     return StrideFeedback(fb.inputs, fb.nodes, np.array([K, K]), fb.x_star, fb.u_star, box(scale))
@@ -300,7 +474,25 @@ def reference_check(
     fb: StrideFeedback, gains: Gains, v_d: float, x0: np.ndarray
 ) -> tuple[float, float]:
     """The worst nontrivial |mu| of the reference model, open and closed by the same K about
-    its own orbit (saltation A, FD on the gains). NaN where it has no orbit."""
+    its own orbit (saltation A, FD on the gains). NaN where it has no orbit.
+
+    Parameters
+    ----------
+    fb
+        The designed feedback (its x_hat* is replaced by the reference's orbit).
+    gains
+        The nominal gains.
+    v_d
+        The target speed (m/s).
+    x0
+        The start of the orbit search (its contact coordinates are zeroed).
+
+    Returns
+    -------
+    tuple of float
+        The open loop's and the closed loop's worst nontrivial abs(mu) (NaN where there is
+        no orbit or a closed-loop stride fails).
+    """
     ref = ReferenceMap.load(v_d, gains)
     start = np.array(x0, dtype=float)
     start[list(CONTACT_COORDS)] = 0.0
@@ -328,6 +520,20 @@ def feedback_file(
     nodes: Sequence[NodeResult], inputs: Sequence[str], gains: Gains
 ) -> StrideFeedback:
     """The feedback of the designed nodes (those with an orbit), box from the inputs' scales.
+
+    Parameters
+    ----------
+    nodes
+        The design's nodes.
+    inputs
+        The names of u.
+    gains
+        The nominal gains (u* and the inputs' scales).
+
+    Returns
+    -------
+    StrideFeedback
+        The law on the designed nodes.
 
     Raises
     ------

@@ -39,7 +39,20 @@ GAIN_EPS = 3e-6
 
 
 def gain_step(value: float, eps: float = GAIN_EPS) -> float:
-    """The central-difference step in a gain of this value."""
+    """The central-difference step in a gain of this value.
+
+    Parameters
+    ----------
+    value
+        The gain's value.
+    eps
+        The relative step.
+
+    Returns
+    -------
+    float
+        h = eps max(abs(value), 1).
+    """
     return eps * max(abs(value), 1.0)
 
 
@@ -98,7 +111,19 @@ def gain_jacobian(
 
 @dataclass(frozen=True)
 class ClosedLinearized:
-    """One closed-loop stride with its DP = A - B K and grad sigma (as Linearized)."""
+    """One closed-loop stride with its DP = A - B K and grad sigma (as Linearized).
+
+    Attributes
+    ----------
+    x_next
+        The state at the next lift-off, shape (13,).
+    info
+        The stride.
+    DP
+        The closed-loop Jacobian A - B K at x_hat, 13 x 13.
+    grad_sigma
+        d sigma / d x_hat of the closed loop, shape (13,).
+    """
 
     x_next: np.ndarray
     info: StrideInfo
@@ -109,7 +134,20 @@ class ClosedLinearized:
 class ClosedLoopMap:
     """The wrapped map ``base`` closed by the stride feedback ``feedback`` (see the module
     docstring); implements :class:`~mjhop.analysis.maps.poincare.PoincareMap` (``gains`` are
-    the base's, u_paper; ``with_gains`` changes them and keeps the feedback)."""
+    the base's, u_paper; ``with_gains`` changes them and keeps the feedback).
+
+    Parameters
+    ----------
+    base
+        The open-loop map.
+    feedback
+        The stride feedback law.
+
+    Raises
+    ------
+    FeedbackError
+        The base's v_d lies outside the feedback's nodes.
+    """
 
     def __init__(self, base: PoincareMap, feedback: StrideFeedback) -> None:
         feedback.check(base.v_d)
@@ -118,25 +156,58 @@ class ClosedLoopMap:
 
     @property
     def params(self) -> HopperParams:
+        """The mechanical parameters (the base's)."""
         return self.base.params
 
     @property
     def gains(self) -> Gains:
+        """The controller gains u_paper (the base's, before the feedback's correction)."""
         return self.base.gains
 
     @property
     def v_d(self) -> float:
+        """The target speed (m/s, the base's)."""
         return self.base.v_d
 
     @property
     def fd_coords(self) -> tuple[int, ...]:
+        """The coordinates a finite-difference DP perturbs (the base's)."""
         return self.base.fd_coords
 
     def with_gains(self, gains: Gains) -> ClosedLoopMap:
+        """The same closed loop with other gains u_paper.
+
+        Parameters
+        ----------
+        gains
+            The controller gains of the new base map.
+
+        Returns
+        -------
+        ClosedLoopMap
+            The base with these gains, closed by the same feedback.
+        """
         return ClosedLoopMap(self.base.with_gains(gains), self.feedback)
 
     def corrected(self, x_hat: np.ndarray) -> tuple[np.ndarray, PoincareMap, np.ndarray]:
-        """The start with K_v corrected, the open-loop map with the corrected gains, du."""
+        """The start with K_v corrected, the open-loop map with the corrected gains, du.
+
+        Parameters
+        ----------
+        x_hat
+            The lift-off state the feedback sees, shape (13,).
+
+        Returns
+        -------
+        tuple
+            The start x_hat with du's K_v part added, the base map with the corrected gains
+            (the base itself if no gain is an input), and du (saturated).
+
+        Raises
+        ------
+        FeedbackError
+            v_d outside the feedback's nodes.
+        """
         du, _ = self.feedback.correction(x_hat, self.v_d)
         dK_v, parts = self.feedback.split(du)
         x = np.array(x_hat, dtype=float)
@@ -181,7 +252,25 @@ class ClosedLoopMap:
 
 
 def closed_loop_K(feedback: StrideFeedback, v_d: float) -> np.ndarray:
-    """K(v_d) as the law applies it: x_A's column zero (x_A is cyclic)."""
+    """K(v_d) as the law applies it: x_A's column zero (x_A is cyclic).
+
+    Parameters
+    ----------
+    feedback
+        The stride feedback law.
+    v_d
+        The target speed (m/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        K(v_d), len(inputs) x 13, with column 0 zero.
+
+    Raises
+    ------
+    FeedbackError
+        v_d outside the feedback's nodes.
+    """
     K = feedback.at(v_d)[0].copy()
     K[:, 0] = 0.0
     return K
