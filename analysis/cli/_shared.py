@@ -227,13 +227,35 @@ def target_v_d(args: argparse.Namespace, default_case: str = "B") -> float:
 
 def add_feedback_arg(parser: argparse.ArgumentParser) -> None:
     """``--feedback FILE``: analyse the closed loop of the stride feedback
-    (:mod:`mjhop.feedback`); read by :func:`feedback_of`."""
+    (:mod:`mjhop.feedback`); read by :func:`feedback_of`.
+
+    Parameters
+    ----------
+    parser
+        The subcommand's parser; gains ``--feedback``.
+    """
     parser.add_argument("--feedback", metavar="FILE",
                         help="analyse the closed loop of this stride feedback file")  # fmt: skip
 
 
 def feedback_of(args: argparse.Namespace) -> StrideFeedback | None:
     """The law of ``--feedback`` (None without it); a bad file is a one-line
-    :class:`~mjhop.feedback.FeedbackError` (a SettingError: exit status 2)."""
+    :class:`~mjhop.feedback.FeedbackError` (a SettingError: exit status 2).
+
+    Parameters
+    ----------
+    args
+        The parsed command line (``args.feedback``, if the parser has it).
+
+    Returns
+    -------
+    StrideFeedback or None
+        The law of the file, or None without ``--feedback``.
+
+    Raises
+    ------
+    FeedbackError
+        If the file cannot be read or is not a valid feedback file.
+    """
     path = getattr(args, "feedback", None)
     return None if path is None else load_feedback(path)

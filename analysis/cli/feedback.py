@@ -19,7 +19,25 @@ from mjhop.params import Gains, SettingError
 
 
 def cmd_feedback(args: argparse.Namespace) -> int:
-    """Run ``feedback``: design and measure at each node, then write the outputs."""
+    """Run ``feedback``: design and measure at each node, then write the outputs.
+
+    Parameters
+    ----------
+    args
+        The parsed command line of ``feedback``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    SettingError
+        If fewer than two nodes could be designed (no MuJoCo orbit at the others).
+    FigureError
+        If ``--png`` is of an unsupported type or cannot be written (checked before the run).
+    """
     if args.png:
         check_figure_path(args.png)
     gains = Gains()
@@ -63,7 +81,13 @@ def cmd_feedback(args: argparse.Namespace) -> int:
 
 
 def add_feedback(sub: Subparsers) -> None:
-    """Register ``feedback``."""
+    """Register ``feedback``.
+
+    Parameters
+    ----------
+    sub
+        The ``mjhop-analyse`` subparsers; gains ``feedback``, whose ``func`` is its command.
+    """
     fb = sub.add_parser("feedback", help="design the stride feedback K(v_d) (LQR on MuJoCo)")
     fb.add_argument("--speeds", type=speeds_arg, default=speeds_arg("-0.65:0.65:27"),
                     help="the nodes v_d (default -0.65:0.65:27, step 0.05)")  # fmt: skip

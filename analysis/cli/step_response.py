@@ -120,7 +120,19 @@ def add_step_response(sub: Subparsers) -> None:
 
 
 def feedback_table(docs: dict[str, Any]) -> str:
-    """Settling strides (None: never within 1 %), falls, saturation and friction per set."""
+    """Settling strides (None: never within 1 %), falls, saturation and friction per set.
+
+    Parameters
+    ----------
+    docs
+        The measured steps by set label (as
+        :func:`~mjhop.analysis.robustness.step_response.feedback_steps` returns them).
+
+    Returns
+    -------
+    str
+        One line per segment (the gait's steps and the drop) of each set.
+    """
     lines = []
     for label, doc in docs.items():
         for seg in [*doc["gait"]["segments"], doc["drop"]]:

@@ -30,7 +30,7 @@ MapAt = Callable[[float], PoincareMap]
 class SweepRow:
     """One speed of a sweep; ``error`` says why there is no orbit (the other numbers are NaN).
 
-    Attributes
+    Parameters
     ----------
     v_d
         The target speed (m/s).
@@ -47,6 +47,8 @@ class SweepRow:
         orbit).
     error
         The :class:`~mjhop.analysis.floquet.orbit.NoOrbitError` message, or None.
+    max_nontrivial_abs
+        The worst nontrivial abs(mu) (controlled or internal).
     """
 
     v_d: float

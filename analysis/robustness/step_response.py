@@ -484,5 +484,16 @@ def feedback_steps(
 
 
 def begin_drop_state(sim: Simulator) -> np.ndarray:
-    """The standing drop's x_hat for this simulator's model."""
+    """The standing drop's x_hat for this simulator's model.
+
+    Parameters
+    ----------
+    sim
+        The simulator (its mechanical parameters).
+
+    Returns
+    -------
+    numpy.ndarray
+        x_hat of :func:`mjhop.params.standing_drop`, shape (13,).
+    """
     return standing_drop(sim.params)
