@@ -8,12 +8,12 @@ import argparse
 import json
 import time
 
-from mjhop.analysis.cli._shared import Subparsers, speeds_arg
+from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, speeds_arg
 from mjhop.analysis.design import feedback as design
 from mjhop.analysis.figures.feedback import feedback_figure
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.cli import finite_float, positive_int
-from mjhop.files import write_text
+from mjhop.files import check_output, write_text
 from mjhop.gait import GaitTable
 from mjhop.params import Gains, SettingError
 
@@ -40,6 +40,9 @@ def cmd_feedback(args: argparse.Namespace) -> int:
     """
     if args.png:
         check_figure_path(args.png)
+    for path in (args.out, args.report):  # before the work: a bad path fails now, not after it
+        if path is not None:
+            check_output(path, (".json",), SettingError)
     gains = Gains()
     inputs = tuple(args.inputs.split(","))
     w = design.Weights(
@@ -49,13 +52,14 @@ def cmd_feedback(args: argparse.Namespace) -> int:
     table = GaitTable.load(gains)
     nodes = []
     start = time.perf_counter()
-    for v in args.speeds:
-        res = design.design_node(v, gains, inputs, w, table, args.workers, not args.no_reference)
-        nodes.append(res)
-        if not args.quiet:
-            print(f"v_d={v:+.2f}: paper {res.open_mujoco:.3f}, feedback {res.measured_mujoco:.3f}"
-                  f" (reference {res.reference:.3f}){'' if res.error is None else res.error}",
-                  flush=True)  # fmt: skip
+    with progress_bar(args, len(args.speeds), "feedback") as bar:
+        for v in args.speeds:
+            res = design.design_node(v, gains, inputs, w, table, args.workers,
+                                     not args.no_reference)  # fmt: skip
+            nodes.append(res)
+            bar.set_postfix_str(f"v_d {v:+.2f}: paper {res.open_mujoco:.3f}, "
+                                f"feedback {res.measured_mujoco:.3f}")  # fmt: skip
+            bar.update()
     try:
         fb = design.feedback_file(nodes, inputs, gains)
     except ValueError as exc:
@@ -113,5 +117,5 @@ def add_feedback(sub: Subparsers) -> None:
     fb.add_argument("--report", help="the JSON report to write")
     fb.add_argument("--png", help="figure: worst nontrivial |mu| against v_d")
     fb.add_argument("--json", action="store_true", help="print the report")
-    fb.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_quiet(fb)
     fb.set_defaults(func=cmd_feedback)

@@ -29,6 +29,7 @@ LONG = {
     "schedule": ["schedule", "--check", "0"],
     "robustness": ["robustness"],
     "step-response": ["step-response"],
+    "feedback": ["feedback"],
 }
 CLI_DIR = Path(_shared.__file__).parent
 ANALYSE = [sys.executable, "-m", "mjhop.analysis.cli"]
