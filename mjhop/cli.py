@@ -44,6 +44,7 @@ from mjhop.schedule import GainSchedule, load_gains_file
 from mjhop.sim import RAMP_RATE, RunResult, SimulationError, Simulator
 
 if TYPE_CHECKING:
+    from mjhop.feedback import StrideFeedback
     from mjhop.runlog.recorder import LiveFeed
 
 Command = Callable[[argparse.Namespace], int]
@@ -488,15 +489,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_output(args.out, (".mcap",), UserError, kind="log")
     warn_unsupported(v_d)
     feedback = None if args.feedback is None else load_feedback(args.feedback)
-    if feedback is not None and (args.out is not None or args.live):
-        raise SettingError(
-            "--feedback with --out or --live: the MCAP log does not record the feedback yet"
-        )
     saturated = 0
     if args.live_port is not None and not args.live:
         raise UserError(f"--live-port {args.live_port}: only with --live")
     if args.out is not None or args.live:
-        result = record_run_to(args, v_d)
+        result, saturated = record_run_to(args, v_d, feedback)
     else:
         gains, patched = apply_gains(Gains(), args.set), run_mjcf(args)
         model = patch_model(load_model(args.xml), args.set)
@@ -766,7 +763,9 @@ class ProgressLine:
         print(line, end="\r" if self.tty else "\n", file=sys.stderr, flush=True)
 
 
-def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
+def record_run_to(
+    args: argparse.Namespace, v_d: float, feedback: StrideFeedback | None = None
+) -> tuple[RunResult, int]:
     """``mjhop run --out FILE.mcap``: the run, logged (see :mod:`mjhop.runlog`); with
     ``--live`` also (or only) served over WebSocket, paced to real time.
 
@@ -776,11 +775,13 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         The parsed command line.
     v_d
         Target speed (m/s).
+    feedback
+        The stride feedback of ``--feedback`` (recorded in the log), or None.
 
     Returns
     -------
-    RunResult
-        The run's result.
+    tuple[RunResult, int]
+        The run's result, and the strides whose feedback correction the box clipped.
     """
     from mjhop.runlog import record_run
     from mjhop.runlog.sdk import LIVE_PORT
@@ -810,6 +811,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         progress=progress,
         ramp=not args.no_ramp,
         torque_limits=not args.no_torque_limits,
+        feedback=feedback,
         **live,
     )
     end = "\n" if progress.tty else ""
@@ -817,7 +819,7 @@ def record_run_to(args: argparse.Namespace, v_d: float) -> RunResult:
         print(f"{end}mjhop run: wrote {logged.path}", file=sys.stderr)
     elif end:
         print(file=sys.stderr)
-    return logged.result
+    return logged.result, logged.saturated_strides
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -68,6 +68,10 @@ def describe(log: RunLog) -> list[str]:
         )
     else:
         lines.append("outcome: unknown (the run did not finish)")
+    fb = log.feedback  # checked as a feedback file: an edited one is a LogError
+    if fb is not None:
+        span = f"{fb.nodes[0]:+g} .. {fb.nodes[-1]:+g} m/s"
+        lines.append(f"feedback: on {', '.join(fb.inputs)}, {len(fb.nodes)} nodes, v_d {span}")
     v = log.metadata.get(VERSIONS_META, {})
     mjcf = log.attachments.get(run["mjcf"])
     intact = "missing"

@@ -19,11 +19,13 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from mjhop.feedback import FeedbackError, StrideFeedback, feedback_from_doc
 from mjhop.params import Gains
 from mjhop.runlog.schema import (
     CHANNELS,
     ERROR_META,
     EVENT_TOPIC,
+    FEEDBACK_META,
     GAINS_META,
     INITIAL_META,
     LOG_TOPIC,
@@ -215,6 +217,31 @@ class RunLog:
     def initial_state(self) -> np.ndarray:
         """The initial state x_hat = [q, qdot, K_v], shape (13,), of the metadata."""
         return np.array(self.metadata[INITIAL_META]["x_hat"], dtype=float)
+
+    @property
+    def feedback(self) -> StrideFeedback | None:
+        """The stride feedback the run used (the ``mjhop.feedback`` metadata), or None.
+
+        Raises
+        ------
+        LogError
+            If the recorded feedback is not a valid feedback file.
+        """
+        meta = self.metadata.get(FEEDBACK_META)
+        if meta is None:
+            return None
+        try:
+            return feedback_from_doc(meta["file"])
+        except (FeedbackError, KeyError, TypeError) as exc:
+            raise LogError(f"{self.path}: metadata {FEEDBACK_META}: {exc}") from None
+
+    @property
+    def start_state(self) -> np.ndarray:
+        """The state a replay resets to: the initial state, or with a stride feedback the one
+        before the start's correction (which the replay makes again), shape (13,)."""
+        if FEEDBACK_META in self.metadata:
+            return np.array(self.metadata[FEEDBACK_META]["x_hat_paper"], dtype=float)
+        return self.initial_state
 
     @property
     def mjcf(self) -> bytes:
@@ -485,6 +512,13 @@ def check_metadata(path: Path, meta: dict[str, dict[str, Any]]) -> None:
         x = meta[INITIAL_META].get("x_hat")
         if not (isinstance(x, list) and len(x) == 13 and all(map(_number, x))):
             raise bad(INITIAL_META, "x_hat", "a list of 13 finite numbers")
+    if FEEDBACK_META in meta:
+        record = meta[FEEDBACK_META]
+        x = record.get("x_hat_paper")
+        if not (isinstance(x, list) and len(x) == 13 and all(map(_number, x))):
+            raise bad(FEEDBACK_META, "x_hat_paper", "a list of 13 finite numbers")
+        if not isinstance(record.get("file"), dict):
+            raise bad(FEEDBACK_META, "file", "a feedback file's object")
     if RESULT_META in meta:
         result = meta[RESULT_META]
         if not _number(result.get("wall_time")):

@@ -29,6 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjhop.feedback import StrideFeedback
 from mjhop.files import atomic_write
 from mjhop.gait import begin_run
 from mjhop.messages import plain
@@ -46,6 +47,7 @@ from mjhop.runlog.scene import FrameProbe, scene
 from mjhop.runlog.schema import (
     ERROR_META,
     EVENT_TOPIC,
+    FEEDBACK_META,
     GAINS_META,
     INITIAL_META,
     LOG_ERROR,
@@ -311,11 +313,14 @@ class LoggedRun:
         The log file, or None for a run only served live.
     wall_time
         Wall time of the simulation (s).
+    saturated_strides
+        The strides whose stride-feedback correction the box clipped (0 without feedback).
     """
 
     result: RunResult
     path: Path | None
     wall_time: float
+    saturated_strides: int = 0
 
 
 def record_run(
@@ -336,6 +341,7 @@ def record_run(
     progress: ProgressCallback | None = None,
     ramp: bool = True,
     torque_limits: bool = True,
+    feedback: StrideFeedback | None = None,
     live_port: int | None = None,
     on_live: Callable[[int], None] | None = None,
     pace: float | None = None,
@@ -385,6 +391,10 @@ def record_run(
         Whether, from the drop, v_d is ramped up from rest.
     torque_limits
         Whether the motors' torque limits hold (False lifts them).
+    feedback
+        A stride feedback (:mod:`mjhop.feedback`) run by the simulator, recorded in the log's
+        ``mjhop.feedback`` metadata (with the start state before its correction) so that
+        :func:`~mjhop.runlog.replay.replay` runs it again; None: the paper's controller.
     live_port
         Also serve the run on the Foxglove SDK's WebSocket server at 127.0.0.1:``live_port``
         (0: a free port), the same channels and messages as the file; None: not served.
@@ -434,6 +444,7 @@ def record_run(
             "assets, or run without --out)"
         )
     sim = Simulator(gains, v_d, model=load_model(mjcf, mjcf_name), torque_limits=torque_limits)
+    sim.feedback = feedback
     if x_hat0 is None:
         start = start or "drop"
         begin_run(sim, start, v_d, ramp=ramp, mjcf=mjcf)
@@ -482,6 +493,11 @@ def record_run(
             log.metadata(GAINS_META, sim.gains.as_dict())
             log.metadata(PARAMS_META, asdict(sim.params))
             log.metadata(INITIAL_META, {"x_hat": x0.tolist(), "phase": int(sim.phase)})
+            if feedback is not None:  # and the state before the start's correction, if any
+                x_paper = x0.copy()
+                x_paper[-1] = sim.landing.run_state.K_v_paper
+                doc = {"file": feedback.as_doc(), "x_hat_paper": x_paper.tolist()}
+                log.metadata(FEEDBACK_META, doc)
             log.metadata(VERSIONS_META, versions(sim))
             log.attach(mjcf_name, "application/xml", mjcf)
             log.message(SCENE_TOPIC, 0.0, scene(sim.model))
@@ -497,7 +513,7 @@ def record_run(
                 error = {"error": f"{type(exc).__name__}: {exc}", "time": sim.time}
                 log.metadata(ERROR_META, error)
             raise
-    return LoggedRun(result, final, wall)
+    return LoggedRun(result, final, wall, sim.run_state.n_saturated)
 
 
 class LiveFeed:

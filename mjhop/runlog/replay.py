@@ -76,7 +76,10 @@ def replay(path: str | Path) -> ReplayReport:
     # a log that records no torque_limits was run with the limits
     limits = run.get("torque_limits", True)
     sim = Simulator(log.gains, run["v_d"], model=model, torque_limits=limits)
-    sim.reset(log.initial_state)
+    sim.feedback = log.feedback
+    sim.reset(log.start_state)
+    if sim.feedback is not None and run["start"] == "gait":
+        sim.apply_feedback()  # a gait start is a lift-off: corrected at once, as it was
     if run.get("ramp", False):
         sim.ramp(run["v_d"], start=0.0)
     result = sim.run(run["hops"]).to_json()

@@ -36,6 +36,8 @@ INITIAL_META = "mjhop.initial_state"
 VERSIONS_META = "mjhop.versions"
 RESULT_META = "mjhop.result"
 ERROR_META = "mjhop.error"
+#: The stride feedback a run used (:mod:`mjhop.feedback`), only in the log of such a run.
+FEEDBACK_META = "mjhop.feedback"
 
 #: foxglove.LogLevel values.
 LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4

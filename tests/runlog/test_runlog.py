@@ -836,3 +836,33 @@ def test_a_model_with_file_assets_is_not_logged_in_one_line(
     assert err.count("\n") == 1 and "<texture file='grain.png'>" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grain.png", "textured.xml"]
     assert main(["run", "--hops", "2", "--xml", str(xml)]) == 0  # without a log it runs
+
+
+@pytest.mark.parametrize("start", ["gait", "drop"])
+def test_a_feedback_run_is_logged_and_replays_bit_for_bit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], start: str
+) -> None:
+    """Issue 24: the MCAP log records the stride feedback (the file and the start state before
+    its correction) and replay runs it again: MATCH, strides and corrections identical; the
+    logged run equals the same run without a log; a log without feedback has no such record."""
+    from mjhop.cli import main
+    from mjhop.params import asset
+    from mjhop.runlog import read_run
+    from mjhop.runlog.schema import FEEDBACK_META
+
+    fb = str(asset("feedback.json"))
+    out = tmp_path / f"fb_{start}.mcap"
+    argv = ["run", "--speed", "0.5", "--start", start, "--hops", "6", "--json", "--feedback", fb]
+    assert main([*argv, "--out", str(out)]) == 0
+    logged = json.loads(capsys.readouterr().out)
+    assert main(argv) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert logged["strides"] == plain["strides"] and logged["feedback"] == plain["feedback"]
+    log = read_run(out)
+    assert log.feedback is not None and FEEDBACK_META in log.metadata
+    assert main(["replay", str(out)]) == 0
+    assert "MATCH" in capsys.readouterr().out
+    assert main(["info", str(out)]) == 0
+    assert "feedback: on K_v" in capsys.readouterr().out
+    assert main(["run", "--hops", "2", "--out", str(tmp_path / "no_fb.mcap")]) == 0
+    assert FEEDBACK_META not in read_run(tmp_path / "no_fb.mcap").metadata
