@@ -63,7 +63,8 @@ def analyse_model(
     workers
         Processes for the finite differences (None: this process).
     x0
-        Newton's start, x_hat (13,); None: from the standing drop.
+        Newton's start, x_hat (13,); None, or no orbit found from it: from the standing drop,
+        then the gait table (:func:`~mjhop.analysis.floquet.orbit.periodic_orbit`).
 
     Returns
     -------
@@ -73,7 +74,7 @@ def analyse_model(
     result : ModelResult
         The orbit, monodromy and Floquet analysis the report came from.
     """
-    result = solve(pmap, x0, workers=workers)
+    result = solve(pmap, x0, workers=workers, retry=True)
     fl, method = result.floquet, result.mono.method
     start = time.perf_counter()
     fl_fd = fl if method == "fd" else analyse(monodromy(pmap, result.orbit, "fd", workers))

@@ -85,6 +85,7 @@ def solve(
     x0: np.ndarray | None = None,
     workers: Workers = None,
     method: str | None = None,
+    retry: bool = False,
 ) -> ModelResult:
     """Orbit (from x0, default the standing drop) and Floquet analysis of ``pmap``.
 
@@ -100,6 +101,9 @@ def solve(
     method
         The monodromy method, ``"saltation"`` or ``"fd"`` (None: :func:`default_method` of
         ``pmap``).
+    retry
+        If no orbit is found from ``x0``, search again as without it
+        (:func:`~mjhop.analysis.floquet.orbit.periodic_orbit`).
 
     Returns
     -------
@@ -112,7 +116,7 @@ def solve(
         If :func:`~mjhop.analysis.floquet.orbit.periodic_orbit` finds no orbit.
     """
     start = time.perf_counter()
-    orbit = periodic_orbit(pmap, x0, workers=workers)
+    orbit = periodic_orbit(pmap, x0, workers=workers, retry=retry)
     mono = monodromy(pmap, orbit, method or default_method(pmap), workers)
     return ModelResult(orbit, mono, analyse(mono), time.perf_counter() - start)
 

@@ -71,7 +71,7 @@ def gait_table(
     speeds = default_speeds() if speeds is None else np.asarray(speeds, dtype=float)
 
     def step(v_d: float, x0: np.ndarray | None) -> tuple[Orbit, Orbit]:
-        orbit = periodic_orbit(MuJoCoMap(gains, v_d), x0, workers=workers)
+        orbit = periodic_orbit(MuJoCoMap(gains, v_d), x0, workers=workers, retry=True)
         if progress is not None:
             progress(orbit)
         return orbit, orbit

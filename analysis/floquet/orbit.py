@@ -13,12 +13,17 @@ singular).
 
 The start is a settled state: the map iterated from ``x0`` (default: the standing drop) until
 the stride-to-stride change is small (0.1 suffices for the paper's cases; if Newton fails from
-there, settling continues).
+there, settling continues). The standing drop tracks v_d from its first stride, without the
+speed ramp ``mjhop run`` takes; near the ends of the supported range that transient falls, or
+leads Newton to states MuJoCo cannot integrate. Where the search from the drop fails, it is
+repeated from the gait table's orbit at v_d (:func:`gait_start`; the nearest known orbit,
+``assets/orbits.json``): the drop stays the first start, so that every orbit found from it
+(the paper's cases among them) is found exactly as before.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +35,7 @@ from mjhop.analysis.maps.poincare import (
     StrideError,
     StrideInfo,
 )
+from mjhop.gait import load_gait
 from mjhop.params import standing_drop
 from mjhop.pool import Workers
 
@@ -76,6 +82,9 @@ class Orbit:
         The strides iterated to settle before Newton.
     mono
         DP at x_hat where Newton computed it there (the saltation method), else None.
+    start
+        Where the search started: ``"x0"`` (given), ``"drop"`` (the standing drop) or
+        ``"gait"`` (the gait table, :func:`gait_start`).
     """
 
     v_d: float
@@ -86,6 +95,7 @@ class Orbit:
     newton_steps: int
     settle_hops: int
     mono: Monodromy | None = None
+    start: str = "x0"
 
 
 def _residual(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
@@ -141,6 +151,7 @@ def periodic_orbit(
     settle_tols: tuple[float, ...] = (0.1, 1e-3),
     max_hops: int = 300,
     workers: Workers = None,
+    retry: bool = False,
 ) -> Orbit:
     """Newton shooting for the relative periodic orbit of ``pmap`` (see the module docstring).
 
@@ -153,7 +164,8 @@ def periodic_orbit(
     pmap
         The lift-off Poincaré map.
     x0
-        The start, shape (13,): x_hat = [q, qdot, K_v] (None: the standing drop).
+        The start, shape (13,): x_hat = [q, qdot, K_v] (None: the standing drop, and if no
+        orbit is found from there, the gait table's orbit, :func:`gait_start`).
     method
         The DP Newton uses, ``"saltation"`` or ``"fd"`` (None: the best ``pmap`` supports,
         :func:`~mjhop.analysis.floquet.monodromy.default_method`).
@@ -167,6 +179,9 @@ def periodic_orbit(
         The most strides of settling in all.
     workers
         Where the strides of ``"fd"`` run (:func:`mjhop.pool.map_ordered`).
+    retry
+        If no orbit is found from a given ``x0`` (a neighbour's orbit, another model's), search
+        again as without it (the drop, then the gait table).
 
     Returns
     -------
@@ -182,14 +197,77 @@ def periodic_orbit(
         If ``settle_tols`` is empty.
     """
     method = method or default_method(pmap)
-    x = standing_drop(pmap.params) if x0 is None else np.asarray(x0, dtype=float)
+    search = (method, tol, max_newton, settle_tols, max_hops, workers)
+    if x0 is not None:
+        try:
+            return _search(pmap, np.asarray(x0, dtype=float), "x0", *search)
+        except NoOrbitError:
+            if not retry:
+                raise
+    try:
+        return _search(pmap, standing_drop(pmap.params), "drop", *search)
+    except NoOrbitError as from_drop:
+        x_gait = gait_start(pmap)
+        if x_gait is None:
+            raise
+        try:
+            return _search(pmap, x_gait, "gait", *search)
+        except NoOrbitError as exc:
+            raise NoOrbitError(
+                pmap.v_d,
+                exc.reason,
+                f"from the gait table's orbit; from the standing drop: {from_drop.reason}",
+            ) from None
+
+
+def gait_start(pmap: PoincareMap) -> np.ndarray | None:
+    """The nearest known orbit as a start for ``pmap``: the gait table's lift-off state at v_d.
+
+    The table (``assets/orbits.json``, :func:`mjhop.gait.load_gait`) holds MuJoCo's
+    default-gain orbits over the supported range; v_d is clipped to its range. For a map that
+    lifts off with the tiptoe on the ground (the rigid models, whose ``fd_coords`` leave out
+    z_A, xdot_A, zdot_A) those three are set to 0. Other gains or springs move the orbit a
+    little: it is a start for Newton, not the orbit.
+
+    Parameters
+    ----------
+    pmap
+        The lift-off Poincaré map.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        x_hat, shape (13,), or None if the table cannot be read or does not fit the package's
+        MJCF and default gains.
+    """
+    table = load_gait()
+    if table is None:
+        return None
+    x = table.state(float(np.clip(pmap.v_d, table.v_d[0], table.v_d[-1])))
+    x[[j for j in CONTACT_COORDS if j not in pmap.fd_coords]] = 0.0
+    return x
+
+
+def _search(
+    pmap: PoincareMap,
+    x: np.ndarray,
+    start: str,
+    method: str,
+    tol: float,
+    max_newton: int,
+    settle_tols: tuple[float, ...],
+    max_hops: int,
+    workers: Workers,
+) -> Orbit:
+    """Settle from ``x``, then Newton, as :func:`periodic_orbit` describes."""
     hops = 0
     try:
         for k, settle_tol in enumerate(settle_tols):
             x, n = settle(pmap, x, settle_tol, max_hops - hops)
             hops += n
             try:
-                return _newton(pmap, x, hops, method, tol, max_newton, workers)
+                orbit = _newton(pmap, x, hops, method, tol, max_newton, workers)
+                return replace(orbit, start=start)
             except NoOrbitError:
                 if k == len(settle_tols) - 1:
                     raise

@@ -81,7 +81,8 @@ def evaluate(
     v_d
         The target speed (m/s).
     x0
-        The start of the orbit search, shape (13,) (None: the standing drop).
+        The start of the orbit search, shape (13,) (None, or no orbit found from it: the
+        standing drop, then the gait table; :func:`~mjhop.analysis.floquet.orbit.periodic_orbit`).
     workers
         Where the strides run (:func:`mjhop.pool.map_ordered`).
 
@@ -92,7 +93,7 @@ def evaluate(
     """
     pmap = map_at(v_d)
     try:
-        orbit = periodic_orbit(pmap, x0, workers=workers)
+        orbit = periodic_orbit(pmap, x0, workers=workers, retry=True)
     except NoOrbitError as exc:
         nan = math.nan
         return SweepRow(v_d, nan, nan, nan, nan, False, False, str(exc)), None

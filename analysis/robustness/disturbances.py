@@ -114,7 +114,7 @@ def mujoco_gait(gains: Gains, v_d: float) -> Gait:
         x = table.state(v_d)
     else:
         x0 = periodic_orbit(ReferenceMap.load(v_d, gains)).x_hat
-        x = periodic_orbit(MuJoCoMap(gains, v_d), x0).x_hat
+        x = periodic_orbit(MuJoCoMap(gains, v_d), x0, retry=True).x_hat
     _, record = Simulator(gains, v_d).stride_map(x)
     return Gait(gains, v_d, x, record.period)
 
