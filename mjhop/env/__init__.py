@@ -89,6 +89,13 @@ Off-screen frames come from :func:`mjhop.pictures.video.make_renderer` (importin
 :mod:`mjhop.pictures.video` at
 the first frame sets ``MUJOCO_GL=egl`` unless a backend was chosen). ``camera``: ``None``
 (default) tracks the hopper's CoM from the side; a name or id selects an MJCF camera (-1: free).
+
+Copies
+------
+``pickle`` and ``copy.deepcopy`` of the env (unwrapped or wrapped) carry its running state: the
+simulator's snapshot, the RNG, the task, the mode's speed window, the last observation and the
+episode's end. The copy's next step equals the original's bit for bit (a planner can branch from
+it); the two are independent afterwards. A renderer is not copied: the copy makes its own.
 """
 
 from mjhop.env.config import (

@@ -35,6 +35,20 @@ from mjhop.sim import Event, SimulationError, Simulator, stepping
 
 __all__ = ["SPEED_ACTION_BOUND", "HopperEnv"]
 
+#: The env's own attributes that change as it runs (the rest is rebuilt from the arguments).
+_LIVE = (
+    "target_speed",
+    "_obs",
+    "_x_G",
+    "_xdot_G",
+    "_done",
+    "_t0",
+    "task",
+    "mode",
+    "_np_random",
+    "_np_random_seed",
+)
+
 
 class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     """The hopper of the paper as a Gymnasium environment; see :mod:`mjhop.env` for the
@@ -153,6 +167,54 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self._site_D = mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_SITE, "D")
         self._x_G = self._xdot_G = 0.0
         self._done: Termination | None = None
+
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict[str, Any]:
+        """The constructor's arguments and the running state, for pickle and ``copy.deepcopy``.
+
+        The running state: the simulator's :class:`~mjhop.sim.Snapshot` (MuJoCo's state with
+        its warm start, the events, the stride counters) with the settings a snapshot leaves
+        out (``extra_torque``, ``ground_height``) and the last stride, the RNG, the task, the
+        mode's speed window and step counter, the last observation and the episode's end. A
+        renderer or viewer is not part of it (a copy makes its own when it renders).
+
+        Returns
+        -------
+        dict[str, Any]
+            The picklable state :meth:`__setstate__` takes.
+        """
+        state = dict(utils.EzPickle.__getstate__(self))
+        sim = self.sim
+        state["_live"] = {
+            "env": {k: self.__dict__[k] for k in _LIVE if k in self.__dict__},
+            "snapshot": sim.save(),
+            "extra_torque": sim.extra_torque,
+            "ground_height": sim.ground_height,
+            "last_stride": sim.last_stride,
+        }
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the env from its arguments and put it in the state of :meth:`__getstate__`:
+        the copy's next step equals the original's, bit for bit.
+
+        Parameters
+        ----------
+        state
+            From :meth:`__getstate__` (or, without the running state, from EzPickle: a new
+            env, not reset).
+        """
+        state = dict(state)
+        live = state.pop("_live", None)
+        utils.EzPickle.__setstate__(self, state)
+        if live is None:
+            return
+        self.__dict__.update(live["env"])
+        sim = self.sim
+        sim.extra_torque = live["extra_torque"]
+        sim.ground_height = live["ground_height"]  # moves the floor: before MuJoCo's forward
+        sim.restore(live["snapshot"])
+        sim.landing.last_stride = live["last_stride"]
 
     # ------------------------------------------------------------------ construction
     def _set_rendering(self) -> None:
