@@ -12,6 +12,7 @@ SDK's own schemas. ``tests/runlog/test_runlog.py`` checks this module against th
 
 from __future__ import annotations
 
+import logging
 import re
 from importlib import metadata
 from pathlib import Path
@@ -45,6 +46,86 @@ class SdkChannel(Protocol):
 
 class SdkError(RuntimeError):
     """The installed foxglove-sdk lacks what this module needs."""
+
+
+#: The logger the SDK reports a sink's failed write on, one record per message logged (its
+#: Rust side cannot raise from ``log``): "error logging message: McapError(Io(Os {...}))".
+SINK_LOGGER = "foxglove.log_sink_set"
+
+
+class SinkErrors(logging.Handler):
+    """Collects the SDK's reports of failed sink writes (:data:`SINK_LOGGER`) instead of letting
+    them reach stderr; the first one gives the reason of the failure the writer raises later.
+
+    Attributes
+    ----------
+    first
+        The first report's text, or None.
+    count
+        The reports collected.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.first: str | None = None
+        self.count = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        """Keep the record's text if it is the first (nothing is printed).
+
+        Parameters
+        ----------
+        record
+            The SDK's log record.
+        """
+        self.count += 1
+        if self.first is None:
+            self.first = record.getMessage()
+
+    def reason(self) -> str | None:
+        """The operating system's reason in the first report (``"No space left on device"``),
+        else the report itself; None if there was none.
+
+        Returns
+        -------
+        str or None
+            The reason.
+        """
+        if self.first is None:
+            return None
+        found = re.search(r'message: "([^"]+)"|error: (.+?) \(os error \d+\)', self.first)
+        if found:
+            return found.group(1) or found.group(2)
+        return self.first.removeprefix("error logging message: ")
+
+
+def capture_sink_errors() -> SinkErrors:
+    """Start collecting the SDK's sink-write reports (they no longer reach stderr).
+
+    Returns
+    -------
+    SinkErrors
+        The handler; give it to :func:`release_sink_errors` when the writer is closed.
+    """
+    handler = SinkErrors()
+    logger = logging.getLogger(SINK_LOGGER)
+    logger.addHandler(handler)
+    logger.propagate = False
+    return handler
+
+
+def release_sink_errors(handler: SinkErrors) -> None:
+    """Stop collecting with ``handler`` (the logger propagates again when no handler is left).
+
+    Parameters
+    ----------
+    handler
+        From :func:`capture_sink_errors`.
+    """
+    logger = logging.getLogger(SINK_LOGGER)
+    logger.removeHandler(handler)
+    if not logger.handlers:
+        logger.propagate = True
 
 
 def open_mcap(path: Path, options: MCAPWriteOptions) -> tuple[foxglove.Context, MCAPWriter]:

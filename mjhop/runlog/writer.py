@@ -6,7 +6,9 @@ which alone made a 1 kHz state log cost 0.2 of the simulation's time (bench/benc
 ``mcap`` package reads the files. The SDK reports a failed write (disk full, file too large) as
 a RuntimeError at the next flush or metadata write (messages are written with their chunk); it
 is raised as an ``OSError`` naming the file, and ``failed`` stays set: the file takes no more
-writes.
+writes. A chunk written while a message is logged cannot raise: the SDK logs the failure, for
+every message after it too, which the writer collects (:class:`~mjhop.runlog.sdk.SinkErrors`)
+rather than print, and names in the error (``No space left on device``).
 """
 
 from __future__ import annotations
@@ -93,6 +95,7 @@ class LogWriter:
         self.failed = False
         self.writer: MCAPWriter | None = None
         self.server: WebSocketServer | None = None
+        self._sink_errors: sdk.SinkErrors | None = None
         options = MCAPWriteOptions(
             compression=COMPRESSION,
             chunk_size=CHUNK_SIZE,
@@ -107,12 +110,14 @@ class LogWriter:
             except OSError as exc:  # "No such file or directory (os error 2)"
                 reason = exc.strerror or re.sub(r" \(os error \d+\)$", "", str(exc))
                 raise OSError(f"cannot write {path}: {reason}") from None
+            self._sink_errors = sdk.capture_sink_errors()
         if live_port is not None:
             try:
                 self.server = sdk.start_live(self.context, live_port)
             except OSError:
                 if self.writer is not None:
                     self.writer.close()
+                self._release()
                 raise
         self.channels = {
             topic: sdk.create_channel(self.context, topic, spec) for topic, spec in CHANNELS.items()
@@ -230,7 +235,8 @@ class LogWriter:
         except RuntimeError as exc:  # "FoxgloveError: MCAP error: I/O error from writing..."
             self.failed = True
             reason = str(exc).removeprefix("FoxgloveError: ").removeprefix("MCAP error: ")
-            raise OSError(f"cannot write {self.path}: {reason}") from None
+            logged = None if self._sink_errors is None else self._sink_errors.reason()
+            raise OSError(f"cannot write {self.path}: {logged or reason}") from None
 
     def __enter__(self) -> LogWriter:
         return self
@@ -250,3 +256,10 @@ class LogWriter:
                 self.server.stop()
             for channel in self.channels.values():
                 channel.close()
+            self._release()
+
+    def _release(self) -> None:
+        """Stop collecting the SDK's sink-write reports (after the file is closed)."""
+        if self._sink_errors is not None:
+            sdk.release_sink_errors(self._sink_errors)
+            self._sink_errors = None

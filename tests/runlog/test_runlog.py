@@ -733,6 +733,76 @@ def test_a_full_disk_fails_in_one_line_and_keeps_the_part_file(tmp_path: Path) -
     assert list(log.counts) == list(rs.CHANNELS) and log.schemas[rs.STRIDE_TOPIC] == "mjhop.Stride"
 
 
+#: ``mjhop run`` with its log's file descriptor turned into /dev/full (every write: ENOSPC)
+#: from the first batch of states on, after the metadata: chunks then fail while messages are
+#: logged, where the SDK cannot raise and reports each message on its logger.
+_FULL_DISK_RUN = """
+import os, sys
+from pathlib import Path
+from mjhop.cli import main
+from mjhop.runlog.writer import LogWriter
+states = LogWriter.states
+def full(self, rows):
+    if not getattr(self, "_full", False):
+        self._full = True
+        target, dev = str(Path(self.path).resolve()), os.open("/dev/full", os.O_WRONLY)
+        for fd in os.listdir("/proc/self/fd"):
+            try:
+                if os.readlink(f"/proc/self/fd/{fd}") == target:
+                    os.dup2(dev, int(fd))
+            except OSError:
+                pass
+        os.close(dev)
+    return states(self, rows)
+LogWriter.states = full
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_disk_full_while_messages_are_logged_is_one_line_naming_the_reason(
+    tmp_path: Path,
+) -> None:
+    """Issue 23, finding 12: the SDK's Rust "error logging message" reports (one for each
+    message after the failure, 150 000 here) do not reach the user; the error names ENOSPC."""
+    out = tmp_path / "full.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-c", _FULL_DISK_RUN, "run", "--hops", "60", "--flush-every", "100",
+         "--state-rate", "10000", "--out", str(out)],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    (part,) = tmp_path.glob("full.mcap.*.part")
+    assert proc.stderr == f"mjhop run: error: cannot write {part}: No space left on device\n"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("report", "reason"),
+    [
+        ('error logging message: McapError(Io(Os { code: 28, kind: StorageFull, message: "No '
+         'space left on device" }))', "No space left on device"),
+        ("error logging message: McapError(Io(Custom { kind: Other, error: File too large (os "
+         "error 27) }))", "File too large"),
+        ("error logging message: McapError(AttemptedWriteAfterFailure)",
+         "McapError(AttemptedWriteAfterFailure)"),
+    ],
+    ids=["os-error", "custom-error", "no-os-error"],
+)  # fmt: skip
+def test_sink_errors_keep_the_first_report_and_its_reason(report: str, reason: str) -> None:
+    import logging
+
+    handler = sdk.capture_sink_errors()
+    logger = logging.getLogger(sdk.SINK_LOGGER)
+    try:
+        logger.warning(report)
+        logger.warning("error logging message: McapError(AttemptedWriteAfterFailure)")
+        assert handler.count == 2 and handler.reason() == reason
+        assert not logger.propagate
+    finally:
+        sdk.release_sink_errors(handler)
+    assert logger.propagate and handler not in logger.handlers
+
+
 def _edit(name: str, key: str, value: Any) -> Any:
     """A metadata edit for :func:`rewrite`: ``key`` of record ``name`` set to the JSON text
     ``value`` (None: removed)."""
