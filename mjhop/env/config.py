@@ -7,6 +7,7 @@ naming the value and what is allowed, before anything is built.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +30,10 @@ from mjhop.params import (
 
 #: The largest ``reset_noise_scale``.
 MAX_RESET_NOISE = 1.0
+#: The longest ``control_dt`` (s): 10 000 MuJoCo steps at dt = 1e-4 in one env step.
+MAX_CONTROL_DT = 1.0
+#: The largest frame ``width`` and ``height`` (pixels).
+MAX_FRAME_SIZE = 8192
 
 ControlMode = Literal["residual", "torque", "speed"]
 CONTROL_MODES: tuple[str, ...] = ("residual", "torque", "speed")
@@ -43,6 +48,23 @@ NOMINAL_STRIDE_PERIOD = 0.27
 #: default is the motors' torque limits (the MJCF's ``ctrlrange``), so the box maps onto them.
 RESIDUAL_TORQUE_SCALE = (40.0, 40.0, 25.0)
 DEFAULT_SIZE = 480
+
+
+def _is_real(value: Any) -> bool:
+    """A real number of Python or numpy, not a bool (``True`` is no speed or weight)."""
+    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _real(name: str, value: Any, what: str) -> float:
+    """``value`` as a float, or a ValueError naming ``name`` and ``what`` is allowed."""
+    if not _is_real(value):
+        raise ValueError(f"{name}={plain(value)} must be {what}")
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the largest float
+        raise ValueError(f"{name}={plain(value)} must be {what}") from None
 
 
 def speed_range(target: Any, what: str) -> tuple[float, float]:
@@ -67,15 +89,17 @@ def speed_range(target: Any, what: str) -> tuple[float, float]:
         ``low > high``, or leaves the supported range ``mjhop.params.SUPPORTED_SPEEDS``.
     """
     lo_ok, hi_ok = SUPPORTED_SPEEDS
-    if isinstance(target, (int, float, np.floating, np.integer)):
-        low = high = float(target)
+    shape = f"a speed in m/s or a (low, high) range in [{lo_ok}, {hi_ok}] m/s"
+    if _is_real(target):
+        low = high = _real(what, target, shape)
     else:
         try:
-            low, high = (float(x) for x in target)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"{what}={plain(target)} must be a speed in m/s or a (low, high) range"
-            ) from None
+            pair = list(target) if isinstance(target, (tuple, list, np.ndarray)) else None
+        except TypeError:
+            pair = None
+        if pair is None or len(pair) != 2 or not all(_is_real(x) for x in pair):
+            raise ValueError(f"{what}={plain(target)} must be {shape}")
+        low, high = (_real(what, x, shape) for x in pair)
     if not (math.isfinite(low) and math.isfinite(high)) or low > high:
         raise ValueError(f"{what}={plain(target)} must be finite with low <= high")
     if low < lo_ok or high > hi_ok:
@@ -87,14 +111,48 @@ def speed_range(target: Any, what: str) -> tuple[float, float]:
 
 
 def _choice(name: str, value: Any, allowed: Sequence[str]) -> None:
-    if value not in allowed:
+    if not isinstance(value, str) or value not in allowed:
         raise ValueError(f"{name}={value!r}: choose one of {', '.join(allowed)}")
 
 
-def _non_negative(name: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name}={plain(value)} must be a finite, non-negative number")
-    return float(value)
+def _non_negative(name: str, value: Any) -> float:
+    what = "a finite, non-negative number"
+    x = _real(name, value, what)
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"{name}={plain(value)} must be {what}")
+    return x
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}={plain(value)} must be True or False")
+    return bool(value)
+
+
+def _path(name: str, value: Any, none: str) -> Path:
+    """A path argument: a non-empty str or os.PathLike of str (``none``: what None means)."""
+    text = os.fspath(value) if isinstance(value, (str, os.PathLike)) else None
+    if not isinstance(text, str) or not text:
+        raise ValueError(f"{name}={plain(value)} must be a file path (str or Path) or {none}")
+    return Path(text)
+
+
+def _frame_size(name: str, value: Any) -> int:
+    if not (_is_real(value) and isinstance(value, (int, np.integer))) or not (
+        1 <= value <= MAX_FRAME_SIZE
+    ):
+        raise ValueError(f"{name}={plain(value)} must be an integer in 1..{MAX_FRAME_SIZE} pixels")
+    return int(value)
+
+
+def _camera(value: Any) -> str | int | None:
+    if value is None or isinstance(value, str):
+        return value
+    if _is_real(value) and isinstance(value, (int, np.integer)):
+        return int(value)
+    raise ValueError(
+        f"camera={plain(value)} must be None (tracking), an MJCF camera's name or its id (int)"
+    )
 
 
 @dataclass(frozen=True)
@@ -198,6 +256,17 @@ class EnvConfig:
             raise ValueError(f"render_mode={mode!r}: choose None or one of {allowed}")
         for name in ("reset_noise_scale", "healthy_reward", "track_weight", "ctrl_cost_weight"):
             kw[name] = _non_negative(name, kw[name])
+        dt = _real("control_dt", kw["control_dt"], "a time step in s")
+        if not (math.isfinite(dt) and 0 < dt <= MAX_CONTROL_DT):
+            raise ValueError(
+                f"control_dt={plain(kw['control_dt'])} s must be positive and at most "
+                f"{MAX_CONTROL_DT:g} s (a multiple of the model's time step)"
+            )
+        kw["control_dt"] = dt
+        for name in ("normalize_action", "scale_observation",
+                     "exclude_current_positions_from_observation"):  # fmt: skip
+            kw[name] = _flag(name, kw[name])
+        kw["camera"] = _camera(kw["camera"])
         if kw["reset_noise_scale"] > MAX_RESET_NOISE:
             raise ValueError(
                 f"reset_noise_scale={plain(kw['reset_noise_scale'])} must be at most "
@@ -208,31 +277,42 @@ class EnvConfig:
             kw["target_speed"] = SCHEDULE_RANGE if kw["task"] == "schedule" else SUPPORTED_SPEEDS
         kw["target_speed"] = speed_range(kw["target_speed"], "target_speed")
         gains = kw["gains"]
-        if isinstance(gains, (str, Path)):
-            gains = load_gains(gains)
+        if not (gains is None or isinstance(gains, (Gains, Mapping, str, os.PathLike))):
+            raise ValueError(
+                f"gains={plain(gains)} must be a Gains, a mapping of gain names to numbers, a "
+                "gains file or None (the defaults)"
+            )
+        if isinstance(gains, (str, os.PathLike)):
+            gains = load_gains(_path("gains", gains, "a Gains"))
         if isinstance(gains, Mapping):
             unknown = sorted(set(gains) - set(GAIN_NAMES))
             if unknown:
                 raise ValueError(f"gains: unknown gain(s) {unknown}; known: {list(GAIN_NAMES)}")
             try:  # the checks of --set NAME=VALUE: the same gains refused as on the command line
                 gains = Gains().with_(**{k: check_setting(k, v) for k, v in gains.items()})
-            except (SettingError, TypeError) as exc:
+            except (SettingError, TypeError, OverflowError) as exc:
                 raise ValueError(f"gains: {exc}") from None
         kw["gains"] = gains or Gains()
-        kw["xml_file"] = Path(kw["xml_file"]) if kw["xml_file"] is not None else MODEL_XML
+        none = "None (the package's model)"
+        kw["xml_file"] = (
+            MODEL_XML if kw["xml_file"] is None else _path("xml_file", kw["xml_file"], none)
+        )
+        if not kw["xml_file"].is_file():
+            raise ValueError(
+                f"xml_file={str(kw['xml_file'])!r} is not a file; give an MJCF or {none}"
+            )
         if kw["orbits_file"] is not None:
-            kw["orbits_file"] = Path(kw["orbits_file"])
+            kw["orbits_file"] = _path("orbits_file", kw["orbits_file"], "None (the standing drop)")
             if kw["orbits_file"] != ORBITS_JSON and not kw["orbits_file"].is_file():
                 raise ValueError(
                     f"orbits_file={str(kw['orbits_file'])!r} does not exist; give a gait table "
                     "or None (the standing drop)"
                 )
         kw["torque_scale"] = _torque_scale(kw["torque_scale"])
-        width, height = kw["width"], kw["height"]
-        if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-            raise ValueError(
-                f"width={plain(width)}, height={plain(height)} must be positive integers"
-            )
+        kw["width"], kw["height"] = (
+            _frame_size("width", kw["width"]),
+            _frame_size("height", kw["height"]),
+        )
         if kw["normalize_action"] and kw["control"] != "speed":
             raise ValueError(
                 "normalize_action=True applies to control='speed' (the torque modes' action "
@@ -241,12 +321,16 @@ class EnvConfig:
         return cls(**kw)
 
 
-def _torque_scale(scale: float | Sequence[float] | None) -> tuple[float, float, float] | None:
+def _torque_scale(scale: Any) -> tuple[float, float, float] | None:
     if scale is None:
         return None
+    entries: list[Any] = list(scale) if isinstance(scale, (tuple, list, np.ndarray)) else [scale]
     try:
-        arr = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
-    except (TypeError, ValueError):
+        if not all(_is_real(x) for x in entries):
+            raise TypeError
+        values = np.array([float(x) for x in entries], dtype=np.float64)
+        arr = np.broadcast_to(values, (3,))
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(
             f"torque_scale={plain(scale)} must be one or three numbers (N m)"
         ) from None

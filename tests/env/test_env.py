@@ -598,11 +598,11 @@ def test_bad_speed_action_raises() -> None:
         ({"gains": {"Q": 1.0}}, "unknown gain"),
         ({"render_mode": "ascii"}, "render_mode='ascii'"),
         ({"task": "walk"}, "task='walk': choose one of track, schedule, push, terrain"),
-        ({"width": 0}, "width=0, height=480 must be positive integers"),
+        ({"width": 0}, "width=0 must be an integer in 1..8192 pixels"),
         ({"healthy_reward": -1.0}, "healthy_reward=-1.0 must be a finite, non-negative"),
         ({"control": "speed", "torque_scale": "x"}, "torque_scale='x' must be one or three"),
         ({"torque_scale": -1.0}, "torque_scale"),
-        ({"xml_file": "/nonexistent.xml"}, "MJCF file not found"),
+        ({"xml_file": "/nonexistent.xml"}, "xml_file='/nonexistent.xml' is not a file"),
     ],
 )
 def test_bad_construction_fails_clearly(kwargs: dict[str, Any], match: str) -> None:
@@ -632,6 +632,71 @@ def test_env_refuses_what_the_command_line_refuses(kwargs: dict[str, Any], needl
     with pytest.raises(ValueError) as exc:
         HopperEnv(**kwargs)
     assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+#: Hostile constructor arguments: strings for numbers, None, negative, NaN, inf, an int beyond
+#: the largest float, bools, wrong types. Each is a one-line ValueError naming the argument.
+HOSTILE_ENV_ARGS: list[tuple[str, Any]] = [
+    ("target_speed", 10**400),
+    ("target_speed", True),
+    ("target_speed", "0.1"),
+    ("target_speed", (0.1, "x")),
+    ("target_speed", (0.1, 0.2, 0.3)),
+    ("target_speed", {"low": 0.1}),
+    ("control", None),
+    ("control", ["speed"]),
+    ("task", 0),
+    ("control_dt", "0.01"),
+    ("control_dt", None),
+    ("control_dt", 10**400),
+    ("control_dt", float("inf")),
+    ("control_dt", True),
+    ("control_dt", 1e9),
+    ("control_dt", 1j),
+    ("xml_file", 1),
+    ("xml_file", b"hopper.xml"),
+    ("xml_file", ""),
+    ("reset_noise_scale", "0.1"),
+    ("reset_noise_scale", None),
+    ("reset_noise_scale", 10**400),
+    ("reset_noise_scale", float("nan")),
+    ("reset_noise_scale", True),
+    ("width", 1.5),
+    ("width", "480"),
+    ("width", True),
+    ("width", 10**400),
+    ("height", 10**9),
+    ("height", None),
+    ("camera", float("nan")),
+    ("camera", [0]),
+    ("camera", True),
+    ("gains", 1),
+    ("gains", [1, 2]),
+    ("gains", {"P": 10**400}),
+    ("torque_scale", "1"),
+    ("torque_scale", True),
+    ("torque_scale", 10**400),
+    ("torque_scale", [1.0, 2.0, "x"]),
+    ("normalize_action", "yes"),
+    ("scale_observation", 2),
+    ("scale_observation", None),
+    ("exclude_current_positions_from_observation", "no"),
+    ("healthy_reward", 10**400),
+    ("healthy_reward", True),
+    ("track_weight", None),
+    ("ctrl_cost_weight", 1j),
+    ("orbits_file", 1),
+    ("orbits_file", float("nan")),
+]
+
+
+@pytest.mark.parametrize(("name", "value"), HOSTILE_ENV_ARGS)
+def test_a_hostile_env_argument_is_a_one_line_value_error_naming_it(name: str, value: Any) -> None:
+    """Issue 23, finding 12: no AttributeError, OverflowError or TypeError from inside."""
+    with pytest.raises(ValueError) as exc:
+        HopperEnv(**{name: value})
+    message = str(exc.value)
+    assert "\n" not in message and message.startswith((f"{name}=", "gains: ")), message
 
 
 def test_env_refuses_a_complex_or_overflowing_action() -> None:
