@@ -146,7 +146,8 @@ def test_random_action_outcomes_add_up() -> None:
 def test_api_reference_covers_every_module() -> None:
     documented: set[str] = set()
     for page in (DOCS / "api").glob("*.md"):
-        documented |= set(re.findall(r"```\{automodule\} (\S+)", page.read_text(encoding="utf-8")))
+        text = page.read_text(encoding="utf-8")  # MyST's directive or reST's in eval-rst
+        documented |= set(re.findall(r"(?:```\{automodule\}|\.\. automodule::) (\S+)", text))
     modules = set()
     for folder, package in (("mjhop", "mjhop"), ("analysis", "mjhop.analysis")):
         for path in (ROOT / folder).rglob("*.py"):
@@ -155,3 +156,42 @@ def test_api_reference_covers_every_module() -> None:
                 continue
             modules.add(".".join([package, *(p for p in parts if p != "__init__")]))
     assert modules - documented == set()
+
+
+def _collected(files: list[str]) -> list[str]:
+    """The node ids pytest collects from ``files`` (its collection, in a subprocess)."""
+    import subprocess
+
+    out = subprocess.run(
+        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:random_order",
+         "-p", "no:cacheprovider", *files],
+        capture_output=True, text=True, cwd=ROOT, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    return [line.strip() for line in out.stdout.splitlines() if "::" in line]
+
+
+def test_the_hostile_input_table_counts_what_the_suite_tries() -> None:
+    """docs/hostile_input.json: each row's ``tried`` is the number of test cases of its tests as
+    pytest collects them (times ``examples_per_test``, tests/test_fuzz.py's max_examples, for
+    the Hypothesis row), and ``total`` their sum; docs/hostile_input.md renders it."""
+    doc = _json("hostile_input.json")
+    specs = [spec for row in doc["rows"] for spec in row["tests"]]
+    ids = _collected(sorted({spec.split("::")[0] for spec in specs}))
+
+    def count(spec: str) -> int:
+        return sum(i == spec or i.startswith((spec + "[", spec + "::")) for i in ids)
+
+    fuzz = (ROOT / "tests" / "test_fuzz.py").read_text(encoding="utf-8")
+    per_test = int(re.search(r"max_examples=(\d+)", fuzz).group(1))  # type: ignore[union-attr]
+    assert doc["examples_per_test"] == per_test
+    for row in doc["rows"]:
+        counts = {spec: count(spec) for spec in row["tests"]}
+        assert all(counts.values()), f"no such test: {counts}"
+        fuzzed = all(spec.startswith("tests/test_fuzz.py::") for spec in row["tests"])
+        tried = sum(counts.values()) * (per_test if fuzzed else 1)
+        assert row["tried"] == tried, f"{row['input']}: the suite tries {tried}"
+    assert doc["total"] == sum(row["tried"] for row in doc["rows"])
+    page = (DOCS / "hostile_input.md").read_text(encoding="utf-8")
+    assert "```{json-table} hostile_input.json" in page
+    assert re.search(r"^hostile_input$", (DOCS / "index.md").read_text(), re.MULTILINE)
