@@ -129,7 +129,7 @@ MAX_WORKERS = min(64, 8 * (os.cpu_count() or 1))
 #: Bounds of the run options (what the physics and the machine allow): strides of a run or a
 #: video, log rates (the time step is 1e-4 s: no more than one state per step), flush interval.
 MAX_HOPS = 100_000
-#: |v_d| bound, m/s: the analysed range is +-0.65; beyond 5 m/s no stride is possible.
+#: The bound of abs(v_d) in m/s (the analysed range is +-0.65; beyond 5 m/s no stride is possible).
 MAX_SPEED = 5.0
 MAX_VIDEO_HOPS = 1_000
 MAX_STATE_RATE = 10_000.0
