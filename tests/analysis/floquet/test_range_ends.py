@@ -83,3 +83,13 @@ def test_a_sweep_over_the_range_ends_finds_every_orbit(model: str) -> None:
     assert [r.error for r in rows] == [None, None], rows
     assert all(r.orbit_stable for r in rows), rows
     assert sorted(orbits) == [LO, HI]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("v_d", [LO, HI])
+def test_robustness_finds_the_reference_orbit_at_the_range_ends(v_d: float) -> None:
+    """The gait sensitivity norm's orbit is the reference model's, searched from the drop
+    (an ill-posed touchdown at both ends before)."""
+    out = _analyse("robustness", f"--speed={v_d}", "--only", "gsn", "--json")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["v_d"] == v_d
