@@ -253,7 +253,7 @@ def _collected(files: list[str]) -> list[str]:
     import subprocess
 
     out = subprocess.run(
-        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:random_order",
+        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0", "-p", "no:random_order",
          "-p", "no:cacheprovider", *files],
         capture_output=True, text=True, cwd=ROOT, timeout=300,
     )  # fmt: skip
