@@ -41,7 +41,6 @@ File form (:func:`load_feedback`), ``kind`` ``"mjhop.feedback"``, ``version`` 1:
 
 from __future__ import annotations
 
-import bisect
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -54,6 +53,7 @@ import numpy as np
 from mjhop.files import write_text
 from mjhop.messages import plain
 from mjhop.params import GAIN_NAMES, N_HAT, Gains, SettingError
+from mjhop.schedule import segment
 
 FEEDBACK_KIND = "mjhop.feedback"
 FEEDBACK_VERSION = 1
@@ -182,13 +182,9 @@ class StrideFeedback:
             v_d outside the nodes.
         """
         self.check(v_d)
-        k = min(bisect.bisect_right(self.nodes, v_d), len(self.nodes) - 1) - 1
-        v0, v1 = self.nodes[k], self.nodes[k + 1]
-        if v_d == v0:
-            return self.K[k], self.x_star[k]
-        if v_d == v1:
-            return self.K[k + 1], self.x_star[k + 1]
-        t = (v_d - v0) / (v1 - v0)
+        k, t, node = segment(self.nodes, v_d)
+        if node is not None:
+            return self.K[node], self.x_star[node]
         return (
             self.K[k] + t * (self.K[k + 1] - self.K[k]),
             self.x_star[k] + t * (self.x_star[k + 1] - self.x_star[k]),

@@ -22,7 +22,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,29 @@ from mjhop.params import (
 SCHEDULE_VERSION = 2
 #: The keys a schedule file may have (``note`` optional).
 SCHEDULE_FILE_KEYS = ("kind", "version", "units", "schedule", "note")
+
+
+def segment(nodes: Sequence[float], v_d: float) -> tuple[int, float, int | None]:
+    """Where v_d lies among increasing ``nodes`` (it must lie within them): the segment k, the
+    weight t of v_d = (1 - t) nodes[k] + t nodes[k + 1], and the node v_d equals exactly, if
+    any (so that a value at a node is that node's own, not a sum that rounds).
+
+    Parameters
+    ----------
+    nodes
+        The speeds (m/s), strictly increasing, at least two.
+    v_d
+        The speed, within ``nodes[0] .. nodes[-1]``.
+
+    Returns
+    -------
+    tuple of (int, float, int or None)
+        ``k``, ``t`` and the index of the node equal to v_d (None between nodes).
+    """
+    k = min(bisect.bisect_right(nodes, v_d), len(nodes) - 1) - 1
+    v0, v1 = nodes[k], nodes[k + 1]
+    node = k if v_d == v0 else k + 1 if v_d == v1 else None
+    return k, (v_d - v0) / (v1 - v0), node
 
 
 @dataclass(frozen=True)
@@ -120,13 +143,9 @@ class GainSchedule:
             raise SettingError(
                 f"v_d={plain(v_d)} lies outside the gain schedule's nodes {lo:+g} .. {hi:+g} m/s"
             )
-        k = min(bisect.bisect_right(self.nodes, v_d), len(self.nodes) - 1) - 1
-        v0, v1 = self.nodes[k], self.nodes[k + 1]
-        if v_d == v0:
-            return self.gains[k]
-        if v_d == v1:
-            return self.gains[k + 1]
-        t = (v_d - v0) / (v1 - v0)
+        k, t, node = segment(self.nodes, v_d)
+        if node is not None:
+            return self.gains[node]
         a, b = self.gains[k].as_dict(), self.gains[k + 1].as_dict()
         return Gains(**{n: a[n] + t * (b[n] - a[n]) for n in GAIN_NAMES})
 
