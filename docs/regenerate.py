@@ -8,7 +8,13 @@
   test recomputes it);
 - ``docs/tasks_zero_action.json``: the zero action (the paper's controller) on each RL task, the
   held-out seeds of ``examples/train_residual.py`` (``python docs/regenerate.py tasks``, about
-  10 min: it is not part of the default run nor of the tests).
+  10 min: it is not part of the default run nor of the tests);
+- ``docs/robustness_{A,B,C}_feedback.json`` and ``_feedback_mfpt.json``: ``mjhop-analyse
+  robustness --feedback assets/feedback.json`` at A, B, C (the default parts, then MFPT on the
+  15 mm terrain), and the MFPT at B and C of the paper's gains and the GSN set beside them
+  (``python docs/regenerate.py robustness-feedback``, about 40 min with two processes of one
+  worker each; not part of the default run nor of the tests). The files keep the CLI's output
+  as it is, ``seconds`` included, as the other ``robustness_*.json``.
 
 ``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
 runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
@@ -19,6 +25,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +36,11 @@ TASKS_JSON = HERE / "tasks_zero_action.json"
 DERIVED_JSON = HERE / "derived.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
+#: The stride feedback the robustness table measures, and the GSN-designed gains beside it
+#: (relative to the checkout, where the commands run: the outputs record the path).
+FEEDBACK_FILE = "assets/feedback.json"
+GSN_GAINS = "assets/gains_gsn.json"
+MFPT = ("--only", "mfpt", "--spread", "0.015")
 
 
 def without_seconds(value: Any) -> Any:
@@ -187,6 +199,34 @@ def zero_action_tasks(episodes: int = 20) -> dict[str, Any]:
     }
 
 
+def robustness_runs() -> dict[Path, list[str]]:
+    """The ``robustness`` commands of the feedback's table: file -> its arguments."""
+    fb = ("--feedback", FEEDBACK_FILE)
+    runs: dict[Path, list[str]] = {}
+    for case in CASES:
+        at = ("robustness", "--case", case, "--workers", "1", "--json")
+        runs[HERE / f"robustness_{case}_feedback.json"] = [*at, *fb]
+        runs[HERE / f"robustness_{case}_feedback_mfpt.json"] = [*at, *fb, *MFPT]
+        if case != "A":  # A's MFPT of the paper's gains and the GSN set are committed already
+            runs[HERE / f"robustness_{case}_mfpt.json"] = [*at, *MFPT]
+            runs[HERE / f"robustness_{case}_gsn_mfpt.json"] = [*at, "--gains", GSN_GAINS, *MFPT]
+    return runs
+
+
+def robustness_feedback(jobs: int = 2) -> None:
+    """Run :func:`robustness_runs`, ``jobs`` at a time, each output written as printed."""
+
+    def run(item: tuple[Path, list[str]]) -> None:
+        path, args = item
+        command = [*analyse_command(), *args]
+        out = subprocess.run(command, check=True, capture_output=True, cwd=HERE.parent)
+        path.write_bytes(out.stdout)
+        print(f"wrote {path.name}", flush=True)
+
+    with ThreadPoolExecutor(jobs) as pool:
+        list(pool.map(run, robustness_runs().items()))
+
+
 def write(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
@@ -194,6 +234,8 @@ def write(path: Path, data: dict[str, Any]) -> None:
 if __name__ == "__main__":
     if sys.argv[1:] == ["tasks"]:
         write(TASKS_JSON, zero_action_tasks())
+    elif sys.argv[1:] == ["robustness-feedback"]:
+        robustness_feedback()
     elif sys.argv[1:] == ["derived"]:
         write(DERIVED_JSON, derived())
     else:

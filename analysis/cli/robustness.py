@@ -9,7 +9,9 @@ import json
 from mjhop.analysis.cli._shared import (
     Subparsers,
     add_case_or_speed,
+    add_feedback_arg,
     add_quiet,
+    feedback_of,
     gains_only,
     progress_bar,
     target_v_d,
@@ -39,7 +41,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     ------
     SettingError
         If ``--set`` names a spring parameter, ``--only`` an unknown part, ``--samples`` is
-        below 1, or ``--scale`` or ``--spread`` is not positive.
+        below 1, or ``--scale`` or ``--spread`` is not positive; a bad ``--feedback`` file
+        or a v_d outside its nodes (a FeedbackError).
     FigureError
         If ``--png`` is of an unsupported type or cannot be written (checked before the run).
     """
@@ -61,9 +64,14 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         raise SettingError(f"--spread {args.spread}: the terrain spread must be > 0 m")
     v_d = target_v_d(args, "A")
     gains = apply_gains(Gains(), args.set)
+    fb = feedback_of(args)
+    if fb is not None:
+        fb.check(v_d)
     with progress_bar(args, len(parts), "robustness") as bar:
         doc = report.report(gains, v_d, parts, args.samples, args.scale, args.seed,
-                            args.workers, args.spread, lambda part: bar.update())  # fmt: skip
+                            args.workers, args.spread, lambda part: bar.update(), fb)  # fmt: skip
+    if fb is not None:
+        doc["feedback"] = args.feedback
     if args.png and "gsn" in doc:
         robustness_figure(doc, args.png)
     if args.json:
@@ -94,6 +102,7 @@ def add_robustness(sub: Subparsers) -> None:
     rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")
     rb.add_argument("--json", action="store_true", help="print one JSON object")
+    add_feedback_arg(rb)
     add_quiet(rb)
     add_set_arg(rb)
     rb.set_defaults(func=cmd_robustness)

@@ -25,6 +25,10 @@ those strides (the new gait has settled).
 
 The largest step down, step up and push (each sign) are found by bisection, assuming one
 interval of success from 0; the bracket's upper end is reported when it still returns.
+
+With a stride feedback (:mod:`mjhop.feedback`, :attr:`Gait.feedback`) every trial runs the
+closed loop: the simulator corrects each lift-off, the start included, and x* is the closed
+loop's orbit.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.reference import dynamics as dy
 from mjhop.analysis.maps.reference.model import ReferenceMap
 from mjhop.analysis.robustness import gsn
+from mjhop.feedback import StrideFeedback
 from mjhop.gait import load_gait
 from mjhop.params import SUPPORTED_SPEEDS, Gains
 from mjhop.pool import Workers, map_ordered
@@ -79,17 +84,42 @@ class Gait:
         The lift-off state x*, shape (13,): [q, qdot, K_v].
     period
         The stride's period T* (s).
+    feedback
+        The stride feedback of the closed loop (None: the paper's controller).
     """
 
     gains: Gains
     v_d: float
     x_hat: np.ndarray
     period: float
+    feedback: StrideFeedback | None = None
+
+    def simulator(self, start: np.ndarray | None = None) -> Simulator:
+        """A simulator of this gait's controller at the lift-off state ``start`` (None: x*);
+        with a feedback, the start is a lift-off the feedback corrects at once.
+
+        Parameters
+        ----------
+        start
+            The lift-off state, shape (13,) (None: x*).
+
+        Returns
+        -------
+        Simulator
+            The simulator, reset there.
+        """
+        sim = Simulator(self.gains, self.v_d)
+        sim.reset(self.x_hat if start is None else start)
+        if self.feedback is not None:
+            sim.feedback = self.feedback
+            sim.apply_feedback()
+        return sim
 
 
-def mujoco_gait(gains: Gains, v_d: float) -> Gait:
+def mujoco_gait(gains: Gains, v_d: float, feedback: StrideFeedback | None = None) -> Gait:
     """x* from ``assets/orbits.json`` when it fits the gains, else by Newton on the MuJoCo map
-    from the reference model's orbit; T* from one stride of it.
+    from the reference model's orbit; T* from one stride of it. With a stride ``feedback``,
+    the closed loop's orbit, by Newton from the feedback's x_hat*(v_d).
 
     Parameters
     ----------
@@ -97,6 +127,8 @@ def mujoco_gait(gains: Gains, v_d: float) -> Gait:
         The controller gains.
     v_d
         Target speed (m/s).
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -107,16 +139,24 @@ def mujoco_gait(gains: Gains, v_d: float) -> Gait:
     ------
     NoOrbitError
         If Newton finds no orbit (:func:`mjhop.analysis.floquet.orbit.periodic_orbit`).
+    FeedbackError
+        v_d lies outside the feedback's nodes.
     """
     table = load_gait(gains)
     lo, hi = SUPPORTED_SPEEDS
-    if table is not None and lo <= v_d <= hi:
+    if feedback is not None:
+        x0 = feedback.at(v_d)[1]
+        x = periodic_orbit(MuJoCoMap(gains, v_d, feedback=feedback), x0, retry=True).x_hat
+    elif table is not None and lo <= v_d <= hi:
         x = table.state(v_d)
     else:
         x0 = periodic_orbit(ReferenceMap.load(v_d, gains)).x_hat
         x = periodic_orbit(MuJoCoMap(gains, v_d), x0, retry=True).x_hat
-    _, record = Simulator(gains, v_d).stride_map(x)
-    return Gait(gains, v_d, x, record.period)
+    sim = Simulator(gains, v_d)
+    if feedback is not None:
+        sim.feedback = feedback
+    _, record = sim.stride_map(x)
+    return Gait(gains, v_d, x, record.period, feedback)
 
 
 @dataclass(frozen=True)
@@ -131,11 +171,15 @@ class Trial:
         Why it fell (None: it did not).
     ground
         The ground height the run ended on (m).
+    saturated
+        The lift-offs at which the stride feedback's box clipped the correction (0 without
+        one).
     """
 
     strides: list[StrideRecord]
     fall: str | None
     ground: float
+    saturated: int = 0
 
 
 def zdot_G(sim: Simulator, rc: dy.RodChain) -> float:
@@ -230,8 +274,7 @@ def disturbed(
     Tripped
         If an event comes before the CoM apex, or the step is at or above the tiptoe.
     """
-    sim = Simulator(gait.gains, gait.v_d)
-    sim.reset(gait.x_hat if start is None else start)
+    sim = gait.simulator(start)
     if step or push:
         if to_apex(sim, dy.RodChain.from_params(sim.params)) is not None:
             raise Tripped("an event before the CoM apex")
@@ -275,7 +318,7 @@ def run_trial(
         return Trial([], str(exc), step)
     result = sim.run(strides)
     fall = None if result.fall is None else f"{result.fall.kind}: {result.fall.reason}"
-    return Trial(result.strides, fall, sim.ground_height)
+    return Trial(result.strides, fall, sim.ground_height, sim.run_state.n_saturated)
 
 
 def failure(trial: Trial, gait: Gait, settled_period: bool = False) -> str | None:
@@ -443,8 +486,7 @@ def envelope(gait: Gait) -> tuple[np.ndarray, float]:
     tuple[numpy.ndarray, float]
         The ranges, shape (13,), and the kinetic energy's range (J).
     """
-    sim = Simulator(gait.gains, gait.v_d)
-    sim.reset(gait.x_hat)
+    sim = gait.simulator()
     rc = dy.RodChain.from_params(sim.params)
     rows, offsets, kinetic = [], [], []
     while True:
@@ -635,7 +677,8 @@ def gsn_report(gait: Gait) -> dict[str, Any]:
         If a MuJoCo check run falls (:func:`mujoco_response`).
     """
     model = ReferenceMap.load(gait.v_d, gait.gains)
-    lin = gsn.linear_stride_map(model, gsn.reference_orbit(gait.v_d, model))
+    orbit = gsn.reference_orbit(gait.v_d, model, gait.feedback)
+    lin = gsn.linear_stride_map(model, orbit, gait.feedback)
     doc: dict[str, Any] = {"indicators": list(gsn.INDICATORS), "units": gsn.UNITS}
     for name, unit in gsn.DISTURBANCES.items():
         predicted = lin.response(name, CHECK_COMPARED)

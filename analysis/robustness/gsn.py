@@ -22,6 +22,11 @@ Disturbances, both at stride 0 of the orbit x* (ground at z = 0):
 
 b_0, b, b_p, d_0, d, d_p and C are central differences of the reference stride map; the sum
 runs until the response has decayed below :data:`DECAY` of its first value.
+
+With a stride feedback (:mod:`mjhop.feedback`) every stride is the closed loop's
+(:class:`~mjhop.analysis.maps.feedback.ClosedLoopMap`): the correction du is made at each
+lift-off from the state as the feedback sees it (z_A above z = 0: after a step the feedback,
+like E, is not told), A is the closed loop's A - B K, and the orbit is the closed loop's.
 """
 
 from __future__ import annotations
@@ -33,10 +38,12 @@ import numpy as np
 
 from mjhop.analysis.floquet.monodromy import FD_EPS, fd_steps
 from mjhop.analysis.floquet.orbit import Orbit, periodic_orbit
-from mjhop.analysis.maps.poincare import SECTION_COORDS, X_A, StrideInfo
+from mjhop.analysis.maps.feedback import ClosedLoopMap
+from mjhop.analysis.maps.poincare import CONTACT_COORDS, SECTION_COORDS, X_A, StrideInfo
 from mjhop.analysis.maps.reference.hybrid import stride
 from mjhop.analysis.maps.reference.model import ReferenceMap
 from mjhop.analysis.maps.reference.variational import linearize
+from mjhop.feedback import StrideFeedback
 
 #: The gait indicators, one per stride, and their units.
 INDICATORS = ("period", "step_length", "speed", "toe_clearance")
@@ -77,10 +84,16 @@ def indicators(info: StrideInfo, ground: float = 0.0) -> np.ndarray:
 
 
 def disturbed_stride(
-    model: ReferenceMap, x_hat: np.ndarray, *, lands: float = 0.0, push: float = 0.0
+    model: ReferenceMap,
+    x_hat: np.ndarray,
+    *,
+    lands: float = 0.0,
+    push: float = 0.0,
+    feedback: StrideFeedback | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One reference stride from x_hat (lifting off the model's ground) that lands on the
-    ground at height ``lands`` and is pushed by ``push`` (N s) at the CoM apex.
+    ground at height ``lands`` and is pushed by ``push`` (N s) at the CoM apex; with a stride
+    ``feedback``, the closed loop's stride (x_hat corrected at the lift-off first).
 
     Parameters
     ----------
@@ -92,6 +105,8 @@ def disturbed_stride(
         The height of the ground it lands on (m).
     push
         The horizontal impulse at the CoM apex (N s).
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -99,11 +114,43 @@ def disturbed_stride(
         The next lift-off state relative to that ground (z_A - lands), shape (13,), and the
         stride's indicators, shape (4,).
     """
+    if feedback is not None:
+        x_hat, model = corrected(model, x_hat, feedback)
     fields = replace(model.fields, ground=lands)
     rec = stride(fields, x_hat, model.tol, push=push, start_ground=model.ground_height)
     x_next = rec.x_next.copy()
     x_next[Z_A] -= lands
     return x_next, indicators(rec.info, lands)
+
+
+def corrected(
+    model: ReferenceMap, x_hat: np.ndarray, feedback: StrideFeedback
+) -> tuple[np.ndarray, ReferenceMap]:
+    """The start and the model of a closed-loop stride: x_hat with du's K_v part, the model
+    with the corrected gains (:meth:`~mjhop.analysis.maps.feedback.ClosedLoopMap.corrected`).
+
+    Parameters
+    ----------
+    model
+        The open-loop reference map.
+    x_hat
+        The lift-off state the feedback sees, shape (13,).
+    feedback
+        The stride feedback.
+
+    Returns
+    -------
+    tuple
+        The corrected start and the reference map with the corrected gains.
+
+    Raises
+    ------
+    FeedbackError
+        The model's v_d lies outside the feedback's nodes.
+    """
+    x, pmap, _ = ClosedLoopMap(model, feedback).corrected(x_hat)
+    assert isinstance(pmap, ReferenceMap)
+    return x, pmap
 
 
 @dataclass(frozen=True)
@@ -219,15 +266,20 @@ def _central(f: Callable[[float], Stride], step: float) -> tuple[np.ndarray, np.
     return (x_p - x_m)[list(REDUCED)] / (2 * step), (g_p - g_m) / (2 * step)
 
 
-def linear_stride_map(model: ReferenceMap, orbit: Orbit) -> LinearStrideMap:
-    """A (saltation), C and the disturbance inputs at the orbit of ``model`` (ground 0).
+def linear_stride_map(
+    model: ReferenceMap, orbit: Orbit, feedback: StrideFeedback | None = None
+) -> LinearStrideMap:
+    """A (saltation), C and the disturbance inputs at the orbit of ``model`` (ground 0); with
+    a stride ``feedback``, of the closed loop (A - B K, every stride corrected).
 
     Parameters
     ----------
     model
         The reference map, its ground at 0.
     orbit
-        Its orbit x*.
+        Its orbit x* (the closed loop's with a feedback).
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -243,20 +295,22 @@ def linear_stride_map(model: ReferenceMap, orbit: Orbit) -> LinearStrideMap:
         raise ValueError(f"ground_height={model.ground_height}: the orbit's ground must be 0")
     x = orbit.x_hat
     idx = list(REDUCED)
-    A = linearize(model, x).DP[np.ix_(idx, idx)]
+    A = _dp(model, x, feedback)[np.ix_(idx, idx)]
     h = fd_steps(x)
     C = np.zeros((len(INDICATORS), len(idx)))
+    fb = feedback
     for col, j in enumerate(idx):
         e_j = np.eye(len(x))[j] * h[j]
-        C[:, col] = (disturbed_stride(model, x + e_j)[1] - disturbed_stride(model, x - e_j)[1]) / (
-            2 * h[j]
-        )
-    b0_step, d0_step = _central(lambda s: disturbed_stride(model, x, lands=s), H_STEP)
+        g_p = disturbed_stride(model, x + e_j, feedback=fb)[1]
+        C[:, col] = (g_p - disturbed_stride(model, x - e_j, feedback=fb)[1]) / (2 * h[j])
+    b0_step, d0_step = _central(lambda s: disturbed_stride(model, x, lands=s, feedback=fb), H_STEP)
     b_step, d_step = _central(
-        lambda s: disturbed_stride(replace(model, ground_height=s), _lifted(x, s), lands=s),
+        lambda s: disturbed_stride(
+            replace(model, ground_height=s), _lifted(x, s), lands=s, feedback=fb
+        ),
         H_STEP,
     )
-    b_push, d_push = _central(lambda p: disturbed_stride(model, x, push=p), P_STEP)
+    b_push, d_push = _central(lambda p: disturbed_stride(model, x, push=p, feedback=fb), P_STEP)
     return LinearStrideMap(
         orbit,
         A,
@@ -268,6 +322,15 @@ def linear_stride_map(model: ReferenceMap, orbit: Orbit) -> LinearStrideMap:
     )
 
 
+def _dp(model: ReferenceMap, x_hat: np.ndarray, feedback: StrideFeedback | None) -> np.ndarray:
+    """DP at x_hat: the saltation monodromy, or the closed loop's A - B K."""
+    if feedback is None:
+        return linearize(model, x_hat).DP
+    closed = ClosedLoopMap(model, feedback).linearize
+    assert closed is not None
+    return closed(x_hat).DP
+
+
 def _lifted(x_hat: np.ndarray, h: float) -> np.ndarray:
     """x_hat moved up by h (a lift-off from the ground at h)."""
     x = x_hat.copy()
@@ -275,8 +338,12 @@ def _lifted(x_hat: np.ndarray, h: float) -> np.ndarray:
     return x
 
 
-def reference_orbit(v_d: float, model: ReferenceMap | None = None) -> Orbit:
-    """The reference model's orbit at v_d (default gains unless ``model`` is given).
+def reference_orbit(
+    v_d: float, model: ReferenceMap | None = None, feedback: StrideFeedback | None = None
+) -> Orbit:
+    """The reference model's orbit at v_d (default gains unless ``model`` is given); with a
+    stride ``feedback``, the closed loop's, from the feedback's x_hat*(v_d) (its contact
+    coordinates zeroed: the rigid model's tiptoe lifts off at z_A = 0 at rest).
 
     Parameters
     ----------
@@ -284,6 +351,8 @@ def reference_orbit(v_d: float, model: ReferenceMap | None = None) -> Orbit:
         Target speed (m/s).
     model
         The reference map (None: the default gains' at v_d).
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -294,12 +363,24 @@ def reference_orbit(v_d: float, model: ReferenceMap | None = None) -> Orbit:
     ------
     NoOrbitError
         If no orbit is found.
+    FeedbackError
+        v_d lies outside the feedback's nodes.
     """
-    return periodic_orbit(model or ReferenceMap.load(v_d))
+    model = model or ReferenceMap.load(v_d)
+    if feedback is None:
+        return periodic_orbit(model)
+    x0 = feedback.at(v_d)[1].copy()
+    x0[list(CONTACT_COORDS)] = 0.0
+    return periodic_orbit(ClosedLoopMap(model, feedback), x0, retry=True)
 
 
 def brute_force_response(
-    model: ReferenceMap, orbit: Orbit, disturbance: str, size: float, strides: int
+    model: ReferenceMap,
+    orbit: Orbit,
+    disturbance: str,
+    size: float,
+    strides: int,
+    feedback: StrideFeedback | None = None,
 ) -> np.ndarray:
     """dg_k/dw by central differences of the nonlinear map iterated ``strides`` strides after a
     disturbance of +-size, each relative to the gait after it (for the step: the orbit on the
@@ -317,6 +398,8 @@ def brute_force_response(
         The disturbance size (m or N s).
     strides
         The strides iterated.
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -334,13 +417,14 @@ def brute_force_response(
     for w in (size, -size):
         lands, push = (w, 0.0) if disturbance == "step" else (0.0, w)
         on = replace(model, ground_height=lands)
-        x, g = disturbed_stride(model, orbit.x_hat, lands=lands, push=push)
+        x, g = disturbed_stride(model, orbit.x_hat, lands=lands, push=push, feedback=feedback)
         rows = [g]
         for _ in range(strides - 1):
-            x, g = disturbed_stride(on, _lifted(x, lands), lands=lands)
+            x, g = disturbed_stride(on, _lifted(x, lands), lands=lands, feedback=feedback)
             rows.append(g)
         if disturbance == "step":
-            settled = periodic_orbit(on, _lifted(orbit.x_hat, lands), tol=ORBIT_TOL)
+            loop = on if feedback is None else ClosedLoopMap(on, feedback)
+            settled = periodic_orbit(loop, _lifted(orbit.x_hat, lands), tol=ORBIT_TOL)
             steady = indicators(settled.info, lands)
         else:
             steady = indicators(orbit.info)

@@ -32,7 +32,6 @@ import scipy.stats
 
 from mjhop.analysis.maps.reference import dynamics as dy
 from mjhop.analysis.robustness.disturbances import Gait, Tripped, move_ground, to_apex
-from mjhop.sim import Simulator
 
 #: Default terrain spread (m), episodes and their length (strides).
 SPREAD, EPISODES, MAX_STRIDES = 0.015, 40, 100
@@ -63,8 +62,7 @@ def episode(
         (the failing stride, 1-based; a fall's kind, or ``tripped``), or None if
         ``max_strides`` strides survive.
     """
-    sim = Simulator(gait.gains, gait.v_d)
-    sim.reset(gait.x_hat)
+    sim = gait.simulator()
     rc = dy.RodChain.from_params(sim.params)
     for k in range(1, max_strides + 1):
         h = spread * float(rng.standard_normal())

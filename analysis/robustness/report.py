@@ -22,6 +22,7 @@ from mjhop.analysis.robustness.disturbances import (
 )
 from mjhop.analysis.robustness.gsn import UNITS
 from mjhop.analysis.robustness.mfpt import SPREAD, mfpt
+from mjhop.feedback import StrideFeedback
 from mjhop.params import Gains
 
 #: The parts of a report (``mjhop-analyse robustness --only``), and those run by default.
@@ -39,8 +40,11 @@ def report(
     workers: int | None = None,
     spread: float | None = None,
     progress: Callable[[str], None] | None = None,
+    feedback: StrideFeedback | None = None,
 ) -> dict[str, Any]:
-    """The robustness report at v_d: some parts of :data:`PARTS`, with the wall time of each.
+    """The robustness report at v_d: some parts of :data:`PARTS`, with the wall time of each;
+    with a stride ``feedback``, of the closed loop (MuJoCo's trials through the simulator's
+    feedback, the GSN on the reference model's closed loop).
 
     Parameters
     ----------
@@ -63,6 +67,8 @@ def report(
         SPREAD).
     progress
         Called with each part's name when it is done.
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -74,11 +80,15 @@ def report(
     ------
     ValueError
         If a part is not one of :data:`PARTS`.
+    FeedbackError
+        v_d lies outside the feedback's nodes.
     """
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
-    gait = mujoco_gait(gains, v_d)
+    if feedback is not None:
+        feedback.check(v_d)
+    gait = mujoco_gait(gains, v_d, feedback)
     doc: dict[str, Any] = {
         "v_d": v_d,
         "gains": gains.as_dict(),
@@ -119,7 +129,8 @@ def report_text(doc: dict[str, Any]) -> str:
     str
         One line for the header and one or more per part.
     """
-    lines = [f"robustness at v_d = {doc['v_d']:+g} m/s (T* = {doc['period']:.5f} s)"]
+    loop = f", closed by the stride feedback {doc['feedback']}" if "feedback" in doc else ""
+    lines = [f"robustness at v_d = {doc['v_d']:+g} m/s{loop} (T* = {doc['period']:.5f} s)"]
     if "gsn" in doc:
         for name in ("step", "push"):
             part = doc["gsn"][name]
