@@ -10,9 +10,11 @@ from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
+    add_feedback_arg,
     add_quiet,
     add_scale_out,
     axis_arg,
+    feedback_of,
     progress_bar,
     target_v_d,
 )
@@ -40,7 +42,8 @@ def cmd_chart(args: argparse.Namespace) -> int:
     Raises
     ------
     SettingError
-        If ``--x`` and ``--y`` name the same parameter, or an axis is also in ``--set``.
+        If ``--x`` and ``--y`` name the same parameter, or an axis is also in ``--set``; a bad
+        ``--feedback`` file, or an axis or v_d its nodes do not cover (a FeedbackError).
     FigureError
         If ``--png`` is of an unsupported type or cannot be written (checked before the run).
     """
@@ -53,6 +56,7 @@ def cmd_chart(args: argparse.Namespace) -> int:
         raise SettingError(f"{', '.join(sorted(both))} is a chart axis and also in --set")
     v_d = target_v_d(args)
     base = Setting(v_d, args.set)
+    fb = feedback_of(args)
     with progress_bar(args, None, f"chart {args.model}") as bar:
 
         def tick(done: int, total: int) -> None:
@@ -60,7 +64,9 @@ def cmd_chart(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
         doc = chart(args.model, args.x, args.y, base, args.workers, args.scheduler, args.p_tol,
-                    tick)  # fmt: skip
+                    tick, fb)  # fmt: skip
+    if fb is not None:
+        doc["feedback"] = args.feedback
     if args.png:
         stability_chart(doc, args.png)
     if args.json:
@@ -93,6 +99,7 @@ def add_chart(sub: Subparsers) -> None:
     )
     ch.add_argument("--png", help="chart image")
     ch.add_argument("--json", action="store_true", help="print one JSON object")
+    add_feedback_arg(ch)
     add_scale_out(ch)
     add_quiet(ch)
     add_set_arg(ch)

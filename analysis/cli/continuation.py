@@ -12,14 +12,16 @@ from mjhop.analysis.cli._shared import (
     MODELS,
     Subparsers,
     add_case_or_speed,
+    add_feedback_arg,
     add_quiet,
     add_scale_out,
+    feedback_of,
     model_names,
     progress_bar,
     target_v_d,
 )
 from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
-from mjhop.analysis.continuation.family import PARAMETERS, Setting
+from mjhop.analysis.continuation.family import PARAMETERS, Setting, check_covered
 from mjhop.analysis.figures.branches import branch_diagram
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.cli import add_set_arg, finite_float, float_in
@@ -43,7 +45,8 @@ def cmd_continue(args: argparse.Namespace) -> int:
     Raises
     ------
     SettingError
-        If ``--param`` is also given in ``--set``.
+        If ``--param`` is also given in ``--set``; a bad ``--feedback`` file, or a parameter
+        range or v_d its nodes do not cover (a FeedbackError).
     FigureError
         If ``--png`` is of an unsupported type or cannot be written (checked before the run).
     """
@@ -55,6 +58,11 @@ def cmd_continue(args: argparse.Namespace) -> int:
     same = [p_to for p_to in args.p_to if p_to == args.p_from]
     if same:
         raise SettingError(f"--to {same[0]:g} equals --from: a branch needs two distinct ends")
+    fb = feedback_of(args)
+    if fb is not None:
+        check_covered(fb, args.param, [args.p_from, *args.p_to])
+        if args.param != "v_d":
+            check_covered(fb, "v_d", [v_d])
     reqs = [
         Request(
             model,
@@ -66,6 +74,7 @@ def cmd_continue(args: argparse.Namespace) -> int:
             switch=not args.no_switch,
             stop_at_friction=args.stop_at_friction,
             schedule=getattr(args, "schedule", None) if args.param == "v_d" else None,
+            feedback=fb,
         )
         for model in model_names(args.model)
         for p_to in args.p_to
@@ -79,7 +88,10 @@ def cmd_continue(args: argparse.Namespace) -> int:
             return 1
     if args.png:
         branch_diagram(reports, args.png)
-    doc = {"param": args.param, "from": args.p_from, "to": args.p_to, "runs": reports}
+    doc: dict[str, Any] = {"param": args.param, "from": args.p_from, "to": args.p_to}
+    if fb is not None:
+        doc["feedback"] = args.feedback
+    doc["runs"] = reports
     if args.model == "both":
         doc["model_differences"] = _first_bifurcations(reports)
     if args.json:
@@ -165,6 +177,7 @@ def add_continue(sub: Subparsers) -> None:
                          "MJCF's (default: report it and go on)")  # fmt: skip
     co.add_argument("--png", help="branch diagram image")
     co.add_argument("--json", action="store_true", help="print one JSON object")
+    add_feedback_arg(co)
     add_scale_out(co)
     add_quiet(co)
     add_set_arg(co)

@@ -44,6 +44,7 @@ from mjhop.analysis.continuation.family import (
 from mjhop.analysis.floquet.orbit import NoOrbitError, periodic_orbit
 from mjhop.analysis.maps.poincare import CONTACT_COORDS
 from mjhop.analysis.maps.reference import ReferenceMap
+from mjhop.feedback import StrideFeedback
 from mjhop.gait import load_gait
 from mjhop.params import SettingError
 from mjhop.pool import Workers, executor, map_ordered
@@ -53,9 +54,12 @@ from mjhop.schedule import GainSchedule
 HOMOTOPY = ContinuationSettings(ds=0.25, ds_max=0.5, ds_min=1e-4, tol=1e-9, p_scale=1.0, dp_max=0.5)
 
 
-def known_orbit(model: str, v_d: float, workers: Workers = 1) -> tuple[Setting, np.ndarray]:
+def known_orbit(
+    model: str, v_d: float, workers: Workers = 1, feedback: StrideFeedback | None = None
+) -> tuple[Setting, np.ndarray]:
     """The default-gain setting nearest v_d with a known orbit, and that orbit's lift-off state
-    on ``model`` (see the module docstring).
+    on ``model`` (see the module docstring); with a stride ``feedback``, the closed loop's
+    (Newton from the open loop's orbit, which is the law's x_hat* where the file was designed).
 
     Parameters
     ----------
@@ -65,6 +69,8 @@ def known_orbit(model: str, v_d: float, workers: Workers = 1) -> tuple[Setting, 
         Target speed (m/s), clipped to the gait table's range.
     workers
         Processes for the finite differences of Newton (1: in process).
+    feedback
+        The stride feedback (None: the paper's controller).
 
     Returns
     -------
@@ -87,12 +93,12 @@ def known_orbit(model: str, v_d: float, workers: Workers = 1) -> tuple[Setting, 
         x0 = x0.copy()
         x0[list(CONTACT_COORDS)] = 0.0
     setting = Setting(v_known)
-    orbit = periodic_orbit(build_map(model, setting), x0, workers=workers)
+    orbit = periodic_orbit(build_map(model, setting, feedback), x0, workers=workers)
     return setting, orbit.x_hat
 
 
 def orbit_at(
-    model: str, target: Setting, workers: Workers = 1
+    model: str, target: Setting, workers: Workers = 1, feedback: StrideFeedback | None = None
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The lift-off state of the orbit at ``target`` by homotopy from :func:`known_orbit`, with
     the last point of the homotopy and its family (theta = 1 there).
@@ -105,6 +111,8 @@ def orbit_at(
         The setting whose orbit is wanted.
     workers
         Processes for finite differences (1: in process).
+    feedback
+        A stride feedback: the closed loop's orbit (None: the paper's controller).
 
     Returns
     -------
@@ -116,8 +124,8 @@ def orbit_at(
     NoOrbitError
         Naming why the homotopy ended elsewhere (or no known orbit was found).
     """
-    known, x_known = known_orbit(model, target.v_d, workers)
-    return homotopy(model, known, x_known, target, workers, "default parameters")
+    known, x_known = known_orbit(model, target.v_d, workers, feedback)
+    return homotopy(model, known, x_known, target, workers, "default parameters", feedback)
 
 
 def homotopy(
@@ -127,6 +135,7 @@ def homotopy(
     target: Setting,
     workers: Workers = 1,
     start_name: str = "the start",
+    feedback: StrideFeedback | None = None,
 ) -> tuple[np.ndarray, Point, GaitFamily]:
     """The orbit at ``target`` continued from the orbit ``x_start`` at ``start`` (every changed
     parameter moved linearly with theta from 0 to 1), as :func:`orbit_at` returns it.
@@ -145,6 +154,8 @@ def homotopy(
         Processes for finite differences (1: in process).
     start_name
         What the start was, for the error message.
+    feedback
+        A stride feedback: the closed loop's family (None: the paper's controller).
 
     Returns
     -------
@@ -156,7 +167,11 @@ def homotopy(
     NoOrbitError
         Naming where the homotopy ended, if not at theta = 1.
     """
-    fam = GaitFamily(model, lambda theta: start.lerp(target, theta), x_start, workers=workers)
+
+    def path(theta: float) -> Setting:
+        return start.lerp(target, theta)
+
+    fam = GaitFamily(model, path, x_start, workers=workers, feedback=feedback)
     if target == start:  # nothing to move: the start's orbit is the one at theta = 1
         return x_start, branch_start(fam, x_start[fam.idx], 1.0, 1.0, HOMOTOPY), fam
     try:
@@ -203,6 +218,8 @@ class Request:
         Processes for finite differences (1: in process).
     schedule
         A gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`).
+    feedback
+        A stride feedback: the closed loop's branch (None: the paper's controller).
     """
 
     model: str
@@ -216,6 +233,8 @@ class Request:
     workers: Workers = 1
     #: a gain schedule the gains follow along a continuation in v_d (:func:`scheduled_path`)
     schedule: GainSchedule | None = None
+    #: a stride feedback closing the loop (:mod:`mjhop.feedback`)
+    feedback: StrideFeedback | None = None
 
     def path(self) -> Path:
         """p -> the setting at parameter value p.
@@ -322,13 +341,14 @@ def continue_gait(req: Request) -> Diagram:
         If the map cannot be evaluated at the first point.
     """
     path = req.path()
-    x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers)
+    x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers, req.feedback)
     fam = GaitFamily(
         req.model,
         path,
         x0,
         workers=req.workers,
         stop_at_friction=req.stop_at_friction,
+        feedback=req.feedback,
     )
     main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
     return diagram(fam, main, req.settings, switch=req.switch)

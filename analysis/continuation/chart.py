@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from mjhop.analysis.continuation.branches import Request, default_settings, run_requests
-from mjhop.analysis.continuation.family import PARAMETERS, Setting
+from mjhop.analysis.continuation.family import PARAMETERS, Setting, check_covered
+from mjhop.feedback import StrideFeedback
 from mjhop.pool import Workers
 
 
@@ -99,7 +100,12 @@ def parse_axis(text: str) -> Axis:
 
 
 def column_requests(
-    model: str, x: Axis, y: Axis, base: Setting, p_tol: float = 1e-6
+    model: str,
+    x: Axis,
+    y: Axis,
+    base: Setting,
+    p_tol: float = 1e-6,
+    feedback: StrideFeedback | None = None,
 ) -> list[list[Request]]:
     """Per value of x, the continuations in y from y0 (the setting's y clipped to [LO, HI]:
     the known orbit is nearest there) to LO and to HI (one of them if y0 is an end).
@@ -116,6 +122,8 @@ def column_requests(
         The setting of the other parameters.
     p_tol
         The location accuracy (in y) of bifurcations and ends.
+    feedback
+        A stride feedback: the closed loop's chart (None: the paper's controller).
 
     Returns
     -------
@@ -129,7 +137,16 @@ def column_requests(
         ends = [e for e in (y.lo, y.hi) if e != y0]
         columns.append(
             [
-                Request(model, y.name, y0, e, at, default_settings(y0, e, p_tol), switch=False)
+                Request(
+                    model,
+                    y.name,
+                    y0,
+                    e,
+                    at,
+                    default_settings(y0, e, p_tol),
+                    switch=False,
+                    feedback=feedback,
+                )  # fmt: skip
                 for e in ends
             ]
         )
@@ -205,6 +222,7 @@ def chart(
     scheduler: str | None = None,
     p_tol: float = 1e-6,
     progress: Callable[[int, int], None] | None = None,
+    feedback: StrideFeedback | None = None,
 ) -> dict[str, Any]:
     """The chart's JSON: axes, the max |mu| grid (rows: y, columns: x), the boundary curves
     (per bifurcation or event name, its curves: the k-th crossing of each column joined, as
@@ -228,14 +246,27 @@ def chart(
         The location accuracy (in y) of the boundary points.
     progress
         ``progress(done, total)`` is called before the first continuation and after each.
+    feedback
+        A stride feedback: the closed loop's chart (None: the paper's controller); both axes
+        must be covered by its nodes (:func:`~mjhop.analysis.continuation.family.check_covered`).
 
     Returns
     -------
     dict[str, Any]
         ``model``, ``x``, ``y``, ``parameters``, ``max_abs`` (rows: y, columns: x; None where
         no orbit), ``boundaries``, ``ends``, ``seconds`` and ``cpu_seconds``.
+
+    Raises
+    ------
+    FeedbackError
+        With a feedback, an axis or the base v_d that its nodes do not cover.
     """
-    columns = column_requests(model, x, y, base, p_tol)
+    if feedback is not None:
+        for axis in (x, y):
+            check_covered(feedback, axis.name, [axis.lo, axis.hi])
+        if "v_d" not in (x.name, y.name):
+            check_covered(feedback, "v_d", [base.v_d])
+    columns = column_requests(model, x, y, base, p_tol, feedback)
     flat_reqs = [r for col in columns for r in col]
     tick = progress or (lambda done, total: None)
     count = [0]

@@ -26,12 +26,19 @@ to 0) and, on the reference model with ``stop_at_friction``, the MJCF's friction
 otherwise an event, located but not ending the branch). A stride that cannot be completed (a
 touchdown or lift-off that becomes ill-posed: lambda_z's sign; a fall) raises
 :class:`~mjhop.analysis.continuation.engine.BranchEnd` with its reason.
+
+With a stride feedback (:mod:`mjhop.feedback`) the family is the closed loop's
+(:func:`build_map`'s ``feedback``). Its law is defined at v_d within its nodes, about the nominal
+inputs u*(v_d) the file records: :func:`check_covered` refuses a continued v_d outside the
+nodes and a continued parameter that is one of the law's inputs (the nodes hold it at u*),
+rather than extrapolate. A parameter the law does not depend on (P_sigma, a damping, a spring)
+may vary: the closed loop is then the file's law as it is on the changed hopper.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -44,7 +51,7 @@ from mjhop.analysis.maps.feedback import ClosedLoopMap
 from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.poincare import X_A, PoincareMap, StrideError, StrideInfo
 from mjhop.analysis.maps.reference import ReferenceMap
-from mjhop.feedback import StrideFeedback
+from mjhop.feedback import FeedbackError, StrideFeedback
 from mjhop.params import (
     MODEL_XML,
     SETTABLE,
@@ -187,6 +194,38 @@ def mjcf_friction() -> float:
     return float(model.pair_friction[0, 0])
 
 
+def check_covered(feedback: StrideFeedback, name: str, values: Sequence[float]) -> None:
+    """Raise a one-line FeedbackError unless the feedback's nodes cover parameter ``name`` at
+    every one of ``values`` (see the module docstring): v_d within the nodes; not one of the
+    law's inputs (the nodes hold those at u*).
+
+    Parameters
+    ----------
+    feedback
+        The stride feedback.
+    name
+        The parameter continued (one of :data:`PARAMETERS`).
+    values
+        The values it takes (its ends suffice: v_d's coverage is an interval).
+
+    Raises
+    ------
+    FeedbackError
+        A v_d outside the nodes, or ``name`` an input of the law.
+    """
+    if name == "v_d":
+        for v in values:
+            feedback.check(float(v))
+    elif name in feedback.inputs:
+        u = feedback.u_star[:, feedback.inputs.index(name)]
+        lo, hi = min(values), max(values)
+        raise FeedbackError(
+            f"{name} = {lo:g} .. {hi:g} is not covered by the feedback's nodes: they hold the "
+            f"input {name} at u* = {u.min():g} .. {u.max():g} (continue v_d, or a parameter "
+            f"the law does not correct)"
+        )
+
+
 def build_map(model: str, setting: Setting, feedback: StrideFeedback | None = None) -> PoincareMap:
     """The lift-off map of a model at a setting.
 
@@ -307,6 +346,9 @@ class GaitFamily:
         End the branch where the required friction reaches the MJCF's (else that crossing is
         an event: located and reported, the branch goes on; the rigid model stays well-posed,
         only its no-slip assumption stops being what MuJoCo's friction cone can hold).
+    feedback
+        A stride feedback: the family of the closed loop (None: the paper's controller). A
+        setting outside its nodes is outside the family's domain.
     """
 
     def __init__(
@@ -317,8 +359,10 @@ class GaitFamily:
         iterations: int = 1,
         workers: Workers = 1,
         stop_at_friction: bool = False,
+        feedback: StrideFeedback | None = None,
     ) -> None:
         self.model = model
+        self.feedback = feedback
         self.stop_at_friction = stop_at_friction
         self.path = path
         self.template = np.asarray(template, dtype=float).copy()
@@ -355,7 +399,9 @@ class GaitFamily:
             if len(self._maps) > 16:
                 self._maps.clear()
             try:
-                self._maps[p] = build_map(self.model, self.path(p))
+                self._maps[p] = build_map(self.model, self.path(p), self.feedback)
+            except FeedbackError as exc:
+                raise OutsideDomain("outside the feedback's nodes", str(exc)) from None
             except ValueError as exc:
                 raise OutsideDomain("nonphysical parameter", str(exc)) from None
         return self._maps[p]
@@ -392,6 +438,7 @@ class GaitFamily:
             2 * self.iterations,
             self.workers,
             self.stop_at_friction,
+            self.feedback,
         )
 
     def _iterate(self, x: np.ndarray, p: float) -> tuple[np.ndarray, list[StrideInfo]]:
