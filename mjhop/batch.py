@@ -20,6 +20,13 @@ ones as ``summary.mean_speed``), ``wall_time`` and ``error``: null, or the messa
 raised ``SimulationError`` (a numerical blow-up; its ``file`` is null and its aborted log stays
 as ``FILE.part``). NaN is written as null. ``resume`` skips every run whose complete file
 exists (its row is read back from the file).
+
+With a stride feedback (:mod:`mjhop.feedback`, ``mjhop batch --feedback FILE``) every run is the
+closed loop, logged with the ``mjhop.feedback`` metadata as ``mjhop run --out`` logs it (so
+``mjhop replay`` re-runs it with the same law); ``summary.json`` has ``feedback`` (the law's
+file form), and a row ``saturated_strides`` (the lift-offs whose correction the box clipped;
+null for a resumed row, which the log does not record). Every v_d must lie within the law's
+nodes.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from mjhop.feedback import StrideFeedback
 from mjhop.files import check_out_dir, write_text
 from mjhop.gait import STARTS, GaitTable
 from mjhop.params import (
@@ -56,7 +64,7 @@ from mjhop.params import (
 from mjhop.pool import executor
 from mjhop.runlog import read_summary, record_run
 from mjhop.runlog.reader import flatten
-from mjhop.runlog.schema import GAINS_META, RESULT_META, RUN_META, json_clean
+from mjhop.runlog.schema import FEEDBACK_META, GAINS_META, RESULT_META, RUN_META, json_clean
 from mjhop.sim import RunResult, SimulationError
 
 SUMMARY_JSON = "summary.json"
@@ -226,6 +234,8 @@ class BatchSettings:
         Whether a run from the drop ramps v_d up from 0.
     torque_limits
         Whether the motors' torque limits hold.
+    feedback
+        The stride feedback every run closes the loop with (None: the paper's controller).
     """
 
     mjcf: bytes
@@ -234,12 +244,18 @@ class BatchSettings:
     frame_rate: float = 100.0
     ramp: bool = True
     torque_limits: bool = True
+    feedback: StrideFeedback | None = None
 
 
 def _row(
-    spec: RunSpec, result: dict[str, Any] | None, wall: float, error: str | None
+    spec: RunSpec,
+    result: dict[str, Any] | None,
+    wall: float,
+    error: str | None,
+    saturated: int | None = None,
 ) -> dict[str, Any]:
-    """A run's summary row from its ``mjhop run --json`` object (JSON-clean: NaN -> null)."""
+    """A run's summary row from its ``mjhop run --json`` object (JSON-clean: NaN -> null);
+    ``saturated`` (the feedback's clipped strides) only if given (a run with a feedback)."""
     row: dict[str, Any] = {
         "run": spec.index,
         "file": spec.file if error is None else None,
@@ -263,6 +279,8 @@ def _row(
             summary=result["summary"],
             toe_apex=float(np.mean(apexes)) if apexes else None,
         )
+    if saturated is not None:
+        row["saturated_strides"] = saturated
     row.update(wall_time=wall, error=error)
     clean: dict[str, Any] = json_clean(row)
     return clean
@@ -306,12 +324,14 @@ def run_one(
             start=spec.start,
             ramp=settings.ramp,
             torque_limits=settings.torque_limits,
+            feedback=settings.feedback,
         )
     except SimulationError as exc:
         return _row(spec, None, time.perf_counter() - t0, f"SimulationError: {exc}")
     # Through JSON, so that a row is the same whether it comes from here or from the file.
     result = json.loads(json.dumps(json_clean(logged.result.to_json())))
-    return _row(spec, result, logged.wall_time, None)
+    saturated = None if settings.feedback is None else logged.saturated_strides
+    return _row(spec, result, logged.wall_time, None, saturated)
 
 
 def _resumed_row(spec: RunSpec, path: Path, settings: BatchSettings) -> dict[str, Any] | None:
@@ -333,13 +353,18 @@ def _resumed_row(spec: RunSpec, path: Path, settings: BatchSettings) -> dict[str
     differs = [k for k, v in want.items() if run.get(k) != v]
     differs += ["start"] if run.get("start", "drop") != spec.start else []
     differs += [k for k, v in spec.gains.as_dict().items() if gains.get(k) != v]
+    law = None if settings.feedback is None else settings.feedback.as_doc()
+    differs += ["feedback"] if meta.get(FEEDBACK_META, {}).get("file") != law else []
     if differs:
         raise BatchError(
             f"{path} exists but is a log of a different run ({', '.join(differs)} differ); "
             "remove it or use another output directory"
         )
     result = meta[RESULT_META]
-    return _row(spec, result["result"], result["wall_time"], None)
+    row = _row(spec, result["result"], result["wall_time"], None)
+    if settings.feedback is not None:  # not in the log: unknown for a resumed run
+        row = {**row, "saturated_strides": None}
+    return row
 
 
 # ---------------------------------------------------------------------------- the batch
@@ -410,6 +435,7 @@ def run_batch(
     grid: dict[str, Any] | None = None,
     ramp: bool = True,
     torque_limits: bool = True,
+    feedback: StrideFeedback | None = None,
 ) -> list[dict[str, Any]]:
     """Run the grid, write ``summary.json`` and ``summary.csv``, return the rows (by index).
 
@@ -439,6 +465,8 @@ def run_batch(
         Whether a run from the drop ramps v_d up from 0.
     torque_limits
         Whether the motors' torque limits hold.
+    feedback
+        The stride feedback of every run (None: the paper's controller).
 
     Returns
     -------
@@ -452,6 +480,8 @@ def run_batch(
     BatchError
         If a run's gait cannot be found, the directory cannot be written, or (with ``resume``)
         an existing complete file is a log of a different run.
+    FeedbackError
+        If a run's v_d lies outside the feedback's nodes.
     """
     out = Path(out_dir)
     src = Path(xml_path) if xml_path is not None else MODEL_XML
@@ -460,8 +490,11 @@ def run_batch(
     except OSError as exc:
         raise ModelError(f"cannot read MJCF file {src}: {exc.strerror}") from None
     load_model(mjcf, src.name)  # a bad model is one line here, before any worker starts
+    if feedback is not None:
+        for spec in specs:
+            feedback.check(spec.v_d)
     settings = BatchSettings(
-        mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits
+        mjcf, src.name, float(state_rate), float(frame_rate), ramp, torque_limits, feedback
     )
     starts = gait_starts(specs, mjcf)
     check_out_dir(out, BatchError)
@@ -496,6 +529,7 @@ def run_batch(
         "state_rate": settings.state_rate,
         "frame_rate": settings.frame_rate,
         "mjcf": settings.mjcf_name,
+        **({} if feedback is None else {"feedback": feedback.as_doc()}),
         "runs": ordered,
     }
     write_text(out / SUMMARY_JSON, json.dumps(summary, indent=1, allow_nan=False) + "\n")

@@ -920,6 +920,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     speeds = parse_speeds(args.speeds)
     sets = batch.parse_set(args.set)
     specs = batch.make_grid(speeds, sets, args.hops, args.start, args.gains)
+    feedback = None if args.feedback is None else load_feedback(args.feedback)
     rows = batch.run_batch(
         specs,
         args.out,
@@ -932,6 +933,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         grid={"speeds": speeds, "hops": args.hops, "set": sets, "start": args.start},
         ramp=not args.no_ramp,
         torque_limits=not args.no_torque_limits,
+        feedback=feedback,
     )
     fell = sum(1 for r in rows if r["fell"])
     failed = [r for r in rows if r["error"] is not None]
@@ -1010,6 +1012,7 @@ def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
     b.add_argument("--resume", action="store_true", help="skip runs whose complete file exists")
     add_start_arg(b)
+    add_feedback_arg(b)
     b.add_argument("--xml", help="MJCF file (default: the package's assets/hopper.xml)")
     add_rate_args(b)
     b.set_defaults(func=cmd_batch)

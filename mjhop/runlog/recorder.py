@@ -451,6 +451,8 @@ def record_run(
     else:
         start = start or "given"
         sim.reset(np.asarray(x_hat0, dtype=float))
+        if start == "gait" and feedback is not None:  # a lift-off, as begin_run and replay
+            sim.apply_feedback()
     x0 = sim.x_hat()
     ramped = x_hat0 is None and start == "drop" and ramp
 
