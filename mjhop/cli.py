@@ -584,7 +584,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     Raises
     ------
     UserError
-        If a log is given together with ``--case``/``--speed`` or with ``--gains``.
+        If a log is given together with ``--case``/``--speed``, ``--gains`` or
+        ``--feedback``.
     """
     from mjhop.pictures import video as render
 
@@ -595,6 +596,9 @@ def cmd_render(args: argparse.Namespace) -> int:
             raise UserError("give either a log FILE.mcap or --case/--speed, not both")
         if args.gains is not None:
             raise UserError("--gains is for a simulated run (--case/--speed), not for a log")
+        if args.feedback is not None:
+            raise UserError("--feedback is for a simulated run (--case/--speed); a log shows "
+                            "the run it recorded, feedback included")  # fmt: skip
         traj, model = render.trajectory_from_mcap(args.log, args.allow_incomplete)
     else:
         v_d = target_speed(args)
@@ -612,6 +616,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             xml_path=args.xml,
             max_frames=args.frames,
             gains=args.gains,
+            feedback=None if args.feedback is None else load_feedback(args.feedback),
         )
         model = render.render_model(args.xml)
     path, n, fps = render.render_video(
@@ -694,6 +699,7 @@ def add_render_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_gains_arg(p)
+    add_feedback_arg(p)
     p.set_defaults(func=cmd_render)
 
 

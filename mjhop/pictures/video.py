@@ -33,6 +33,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjhop import files  # noqa: E402
+from mjhop.feedback import StrideFeedback  # noqa: E402
 from mjhop.gait import begin_run, gait_start  # noqa: E402
 from mjhop.kinematics import Kinematics  # noqa: E402
 from mjhop.messages import first_line  # noqa: E402
@@ -209,9 +210,12 @@ def simulate(
     xml_path: str | Path | None = None,
     max_frames: int | None = None,
     gains: Gains | None = None,
+    feedback: StrideFeedback | None = None,
 ) -> Trajectory:
     """Simulate ``hops`` strides at ``v_d`` with ``gains`` (default the paper's) and sample q at
-    the frame times ``k / fps``.
+    the frame times ``k / fps``; with a stride ``feedback``, the closed loop (from the drop
+    from the first lift-off; on the gait, from the paper's gait, the state the feedback's
+    x_hat* describes, corrected at its lift-off).
 
     Sampling stops at the last lift-off, or after ``max_frames`` frames.
 
@@ -237,6 +241,8 @@ def simulate(
         The most frames to sample (None: no limit).
     gains
         The controller's gains (None: the defaults).
+    feedback
+        The stride feedback (:mod:`mjhop.feedback`; None: the paper's controller).
 
     Returns
     -------
@@ -247,6 +253,8 @@ def simulate(
     ------
     RenderError
         If ``start`` is unknown, ``hops`` is below 1 or ``fps`` is out of range.
+    FeedbackError
+        If v_d lies outside the feedback's nodes.
     """
     if start not in ("gait", "drop"):
         raise RenderError(f"unknown start {start!r}; choose 'gait' or 'drop'")
@@ -254,9 +262,16 @@ def simulate(
         raise RenderError(f"hops={hops} must be at least 1")
     _check_fps(fps)
     sim = Simulator(gains, v_d=v_d, xml_path=xml_path)
+    if feedback is not None:
+        feedback.check(v_d)
     if start == "gait":
         gait_start(sim, settle_hops, case)
+        if feedback is not None:  # the gait's lift-off, corrected as every later one
+            sim.feedback = feedback
+            sim.apply_feedback()
     else:
+        if feedback is not None:
+            sim.feedback = feedback
         begin_run(sim, "drop", v_d)
     t0 = sim.time
     # frame k is the state at the end of the first step that ends at or after t0 + k / fps
