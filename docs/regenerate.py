@@ -14,7 +14,9 @@
   15 mm terrain), and the MFPT at B and C of the paper's gains and the GSN set beside them
   (``python docs/regenerate.py robustness-feedback``, about 40 min with two processes of one
   worker each; not part of the default run nor of the tests). The files keep the CLI's output
-  as it is, ``seconds`` included, as the other ``robustness_*.json``.
+  as it is, ``seconds`` included, as the other ``robustness_*.json``. Then
+  ``docs/robustness_feedback_why.json``: what limits the feedback where it does worse (the
+  speed offset a ground step leaves, the box's clipping in the failed trials; a few minutes).
 
 ``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
 runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
@@ -29,11 +31,14 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 FLOQUET_JSON = HERE / "floquet.json"
 CONTINUATION_JSON = HERE / "continuation_vd.json"
 TASKS_JSON = HERE / "tasks_zero_action.json"
 DERIVED_JSON = HERE / "derived.json"
+WHY_JSON = HERE / "robustness_feedback_why.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
 #: The stride feedback the robustness table measures, and the GSN-designed gains beside it
@@ -225,6 +230,80 @@ def robustness_feedback(jobs: int = 2) -> None:
 
     with ThreadPoolExecutor(jobs) as pool:
         list(pool.map(run, robustness_runs().items()))
+    write_why()
+
+
+#: The ground steps (m) whose steady speed offset the why-file measures, and the strides the
+#: offset is averaged over (the last 5 of 100).
+WHY_STEP, WHY_STRIDES = 0.005, 100
+
+
+def _step_offsets(gait: Any) -> dict[str, float]:
+    """The mean speed of strides 95-99 less v_d (m/s) after a step of -+WHY_STEP."""
+    from mjhop.analysis.robustness.disturbances import run_trial
+
+    out = {}
+    for h in (-WHY_STEP, WHY_STEP):
+        trial = run_trial(gait, step=h, strides=WHY_STRIDES)
+        speeds = [r.speed for r in trial.strides[-5:]]
+        out[f"{h:+g}"] = sum(speeds) / len(speeds) - gait.v_d if trial.fall is None else None
+    return out
+
+
+def _clipped(gait: Any, **disturbance: Any) -> dict[str, Any]:
+    """A trial's fall, strides and the lift-offs whose correction the box clipped."""
+    from mjhop.analysis.robustness.disturbances import run_trial
+
+    trial = run_trial(gait, **disturbance)
+    return {"fall": trial.fall, "strides": len(trial.strides), "saturated": trial.saturated}
+
+
+def feedback_why(case: str) -> dict[str, Any]:
+    """What limits the feedback at one case: the steady speed offset after a ground step (the
+    paper's gains, the feedback, the feedback with K's z_A column zeroed; the reference model's
+    linear closed loop), the first failing step of each sign and the failed basin samples, each
+    with the lift-offs the box clipped."""
+    from dataclasses import replace
+
+    from mjhop.analysis.maps.reference import ReferenceMap
+    from mjhop.analysis.robustness import gsn
+    from mjhop.analysis.robustness.disturbances import basin_starts, mujoco_gait
+    from mjhop.feedback import load_feedback
+    from mjhop.params import Gains, get_case
+
+    fb = load_feedback(HERE.parent / FEEDBACK_FILE)
+    v_d, doc = get_case(case).v_d, _load(f"robustness_{case}_feedback.json")
+    gait = mujoco_gait(Gains(), v_d, fb, workers=1)
+    no_z = replace(fb, K=fb.K * (np.arange(fb.K.shape[2]) != 1))
+    model = ReferenceMap.load(v_d)
+    lin = gsn.linear_stride_map(model, gsn.reference_orbit(v_d, model, fb), fb)
+    survival, b = doc["survival"], doc["basin"]
+    starts = basin_starts(gait, b["samples"], b["scale"], b["seed"])
+    return {
+        "v_d": v_d,
+        "step_speed_offset": {
+            "paper": _step_offsets(mujoco_gait(Gains(), v_d)),
+            "feedback": _step_offsets(gait),
+            "feedback_without_z_A_column": _step_offsets(replace(gait, feedback=no_z)),
+        },
+        "reference_linear_steady_speed_per_step": float(lin.steady_step()[1][2]),
+        "first_failure": {
+            name: _clipped(gait, step=sign * survival[name]["first_failure"])
+            for name, sign in (("step_down", -1.0), ("step_up", 1.0))
+        },
+        "basin_failures": [
+            {"sample": i, **_clipped(gait, start=starts[i])}
+            for i, why in enumerate(b["outcomes"])
+            if why is not None
+        ],
+    }
+
+
+def write_why() -> None:
+    """``docs/robustness_feedback_why.json`` (:func:`feedback_why` at A, B, C), from the
+    committed ``robustness_*_feedback.json``."""
+    cases = {case: feedback_why(case) for case in CASES}
+    write(WHY_JSON, {"command": "python docs/regenerate.py robustness-feedback", **cases})
 
 
 def write(path: Path, data: dict[str, Any]) -> None:
@@ -236,6 +315,8 @@ if __name__ == "__main__":
         write(TASKS_JSON, zero_action_tasks())
     elif sys.argv[1:] == ["robustness-feedback"]:
         robustness_feedback()
+    elif sys.argv[1:] == ["robustness-feedback-why"]:  # its last step alone
+        write_why()
     elif sys.argv[1:] == ["derived"]:
         write(DERIVED_JSON, derived())
     else:

@@ -116,7 +116,9 @@ class Gait:
         return sim
 
 
-def mujoco_gait(gains: Gains, v_d: float, feedback: StrideFeedback | None = None) -> Gait:
+def mujoco_gait(
+    gains: Gains, v_d: float, feedback: StrideFeedback | None = None, workers: Workers = None
+) -> Gait:
     """x* from ``assets/orbits.json`` when it fits the gains, else by Newton on the MuJoCo map
     from the reference model's orbit; T* from one stride of it. With a stride ``feedback``,
     the closed loop's orbit, by Newton from the feedback's x_hat*(v_d).
@@ -129,6 +131,8 @@ def mujoco_gait(gains: Gains, v_d: float, feedback: StrideFeedback | None = None
         Target speed (m/s).
     feedback
         The stride feedback (None: the paper's controller).
+    workers
+        Where Newton's finite differences run (:data:`mjhop.pool.Workers`).
 
     Returns
     -------
@@ -146,7 +150,8 @@ def mujoco_gait(gains: Gains, v_d: float, feedback: StrideFeedback | None = None
     lo, hi = SUPPORTED_SPEEDS
     if feedback is not None:
         x0 = feedback.at(v_d)[1]
-        x = periodic_orbit(MuJoCoMap(gains, v_d, feedback=feedback), x0, retry=True).x_hat
+        closed = MuJoCoMap(gains, v_d, feedback=feedback)
+        x = periodic_orbit(closed, x0, retry=True, workers=workers).x_hat
     elif table is not None and lo <= v_d <= hi:
         x = table.state(v_d)
     else:

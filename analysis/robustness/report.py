@@ -61,7 +61,7 @@ def report(
     seed
         The basin's seed, also MFPT's.
     workers
-        Processes for the basin (None: one per core).
+        Processes for the basin and the closed loop's Newton (None: one per core).
     spread
         ``mfpt``: :mod:`mjhop.analysis.robustness.mfpt` on terrain of this spread, m (None: its
         SPREAD).
@@ -88,7 +88,7 @@ def report(
         raise ValueError(f"unknown part(s) {bad}; choose from {list(PARTS)}")
     if feedback is not None:
         feedback.check(v_d)
-    gait = mujoco_gait(gains, v_d, feedback)
+    gait = mujoco_gait(gains, v_d, feedback, workers)
     doc: dict[str, Any] = {
         "v_d": v_d,
         "gains": gains.as_dict(),
