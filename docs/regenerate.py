@@ -287,6 +287,11 @@ def feedback_why(case: str) -> dict[str, Any]:
             "feedback_without_z_A_column": _step_offsets(replace(gait, feedback=no_z)),
         },
         "reference_linear_steady_speed_per_step": float(lin.steady_step()[1][2]),
+        "gsn_check_worst": max(
+            v
+            for kind in ("step", "push")
+            for v in doc["gsn"][kind]["check"]["relative_difference"].values()
+        ),
         "first_failure": {
             name: _clipped(gait, step=sign * survival[name]["first_failure"])
             for name, sign in (("step_down", -1.0), ("step_up", 1.0))
