@@ -279,6 +279,11 @@ def feedback_why(case: str) -> dict[str, Any]:
     lin = gsn.linear_stride_map(model, gsn.reference_orbit(v_d, model, fb), fb)
     survival, b = doc["survival"], doc["basin"]
     starts = basin_starts(gait, b["samples"], b["scale"], b["seed"])
+    failed = [
+        {"sample": i, **_clipped(gait, start=starts[i])}
+        for i, why in enumerate(b["outcomes"])
+        if why is not None
+    ]
     return {
         "v_d": v_d,
         "step_speed_offset": {
@@ -296,11 +301,11 @@ def feedback_why(case: str) -> dict[str, Any]:
             name: _clipped(gait, step=sign * survival[name]["first_failure"])
             for name, sign in (("step_down", -1.0), ("step_up", 1.0))
         },
-        "basin_failures": [
-            {"sample": i, **_clipped(gait, start=starts[i])}
-            for i, why in enumerate(b["outcomes"])
-            if why is not None
-        ],
+        "basin_failures": failed,
+        # the failed samples whose correction the box clipped at every lift-off, the start's too
+        "basin_failures_clipped_throughout": sum(
+            f["saturated"] == f["strides"] + 1 for f in failed
+        ),
     }
 
 
