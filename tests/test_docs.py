@@ -248,6 +248,19 @@ def test_one_off_results_name_their_command() -> None:
         assert f"tasks_zero_action.json tasks.{task}.speed_error" in env
 
 
+def test_the_feedback_why_file_matches_the_feedback_table() -> None:
+    """docs/robustness_feedback_why.json is of the committed feedback table: its failed basin
+    samples are the table's, and every table file ran the shipped feedback file."""
+    why = _json("robustness_feedback_why.json")
+    assert why["command"] == "python docs/regenerate.py robustness-feedback"
+    for case in ("A", "B", "C"):
+        table = _json(f"robustness_{case}_feedback.json")
+        assert table["feedback"] == _json(f"robustness_{case}_feedback_mfpt.json")["feedback"]
+        assert table["feedback"] == "assets/feedback.json"
+        failed = [i for i, why in enumerate(table["basin"]["outcomes"]) if why is not None]
+        assert [f["sample"] for f in why[case]["basin_failures"]] == failed
+
+
 def _collected(files: list[str]) -> list[str]:
     """The node ids pytest collects from ``files`` (its collection, in a subprocess)."""
     import subprocess
