@@ -343,7 +343,7 @@ def reference_orbit(
 ) -> Orbit:
     """The reference model's orbit at v_d (default gains unless ``model`` is given); with a
     stride ``feedback``, the closed loop's, from the feedback's x_hat*(v_d) (its contact
-    coordinates zeroed: the rigid model's tiptoe lifts off at z_A = 0 at rest).
+    coordinates zeroed: at the rigid model's lift-off the tiptoe is at z_A = 0 and at rest).
 
     Parameters
     ----------
