@@ -105,7 +105,8 @@ def test_closed_loop_gsn_matches_brute_force(
     """The closed loop's linear response (A - B K, central-difference inputs through the
     corrected strides) against the nonlinear closed loop iterated after +-size, at case A
     (v_d = +0.5 m/s). Tolerance as the open loop's check (test_robustness_gsn.py: 3e-4
-    relative to the GSN)."""
+    relative to the GSN); measured here 9.9e-7 (step) and 2.9e-6 (push): margins 300x and
+    100x."""
     model = ReferenceMap.load(0.5)
     orbit = gsn.reference_orbit(0.5, model, shipped)
     lin = gsn.linear_stride_map(model, orbit, shipped)
