@@ -12,7 +12,7 @@
 - ``docs/robustness_{A,B,C}_feedback.json`` and ``_feedback_mfpt.json``: ``mjhop-analyse
   robustness --feedback assets/feedback.json`` at A, B, C (the default parts, then MFPT on the
   15 mm terrain), and the MFPT at B and C of the paper's gains and the GSN set beside them
-  (``python docs/regenerate.py robustness-feedback``, about 40 min with two processes of one
+  (``python docs/regenerate.py robustness-feedback``, about 30 min with two processes of one
   worker each; not part of the default run nor of the tests). The files keep the CLI's output
   as it is, ``seconds`` included, as the other ``robustness_*.json``. Then
   ``docs/robustness_feedback_why.json``: what limits the feedback where it does worse (the
