@@ -4,7 +4,10 @@
 P_c = H^-1 G^T (G H^-1 G^T)^-1 G built from MuJoCo's own mass matrix H and the x and z rows G
 of the tiptoe Jacobian (the constraint (10); its y row is zero and would make G H^-1 G^T
 singular). :func:`pinned_model` is the fixed-base twin of the hopper: the same MJCF with the
-tiptoe slides removed, i.e. the stance phase (3) with the tiptoe pinned exactly.
+tiptoe slides removed, i.e. the stance phase (3) with the tiptoe pinned exactly, and
+:func:`pin_reaction` its reaction lambda = (lambda_x, lambda_z) of eq. (7);
+:func:`contact_free_model` is the flight twin (the tiptoe contact removed) and
+:func:`tiptoe_friction` the friction coefficient that bounds |lambda_x| / lambda_z.
 """
 
 from __future__ import annotations
@@ -14,7 +17,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjhop.params import load_spec
+from mjhop.params import ModelError, load_spec
+
+#: The tiptoe's contact pair in the MJCF (its sliding friction bounds the rigid stance).
+TIPTOE_PAIR = "tiptoe_floor"
 
 
 def tiptoe_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -96,6 +102,96 @@ def impact_velocity(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     mujoco.mj_forward(model, data)
     P_c = constraint_projector(mass_matrix(model, data), tiptoe_jacobian(model, data))
     return (np.eye(model.nv) - P_c) @ data.qvel
+
+
+def impact_impulse(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The impulse Lambda = -(G H^-1 G^T)^-1 G qdot- of the impact (5)-(6) on the tiptoe
+    (N s; qdot+ = qdot- + H^-1 G^T Lambda), at the current state after ``mj_forward``.
+
+    Parameters
+    ----------
+    model
+        The hopper's MuJoCo model.
+    data
+        Its data at the impact (``qvel`` is qdot-), after ``mj_forward``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (Lambda_x, Lambda_z), shape (2,).
+    """
+    H, G = mass_matrix(model, data), tiptoe_jacobian(model, data)
+    return -np.linalg.solve(G @ np.linalg.solve(H, G.T), G @ data.qvel)
+
+
+def pin_reaction(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float, float]:
+    """(lambda_x, lambda_z): the force of the pin on the tiptoe in the pinned twin (eq. 7),
+    from the interaction force of the foot with the world.
+
+    Parameters
+    ----------
+    model
+        The pinned twin (:func:`pinned_model`).
+    data
+        Its data after ``mj_forward`` at the state and controls of interest
+        (``mj_rnePostConstraint`` is called here).
+
+    Returns
+    -------
+    tuple[float, float]
+        lambda_x and lambda_z (N); the stance holds while lambda_z > 0.
+    """
+    mujoco.mj_rnePostConstraint(model, data)
+    return float(data.cfrc_int[1, 3]), float(data.cfrc_int[1, 5])
+
+
+def tiptoe_friction(model: mujoco.MjModel) -> float:
+    """The sliding friction coefficient mu of the tiptoe's contact pair: a rigid stance
+    holds without slip while |lambda_x| <= mu lambda_z.
+
+    Parameters
+    ----------
+    model
+        The hopper's model with its contact pair (not the contact-free twin).
+
+    Returns
+    -------
+    float
+        mu, the pair's first friction coefficient.
+
+    Raises
+    ------
+    mjhop.params.ModelError
+        If the model has no pair named :data:`TIPTOE_PAIR`.
+    """
+    pair = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PAIR, TIPTOE_PAIR)
+    if pair < 0:
+        raise ModelError(f"the model has no contact pair {TIPTOE_PAIR!r} (see hopper.xml)")
+    return float(model.pair_friction[pair, 0])
+
+
+def contact_free_model(xml_path: str | Path | None = None) -> mujoco.MjModel:
+    """The full hopper without its tiptoe contact: the flight vector field f_F (eq. 3).
+
+    Parameters
+    ----------
+    xml_path
+        The MJCF (None: the package's hopper.xml).
+
+    Returns
+    -------
+    mujoco.MjModel
+        The compiled model with every contact pair deleted.
+
+    Raises
+    ------
+    mjhop.params.ModelError
+        If the MJCF cannot be read or fails :func:`mjhop.params.load_model`'s checks.
+    """
+    spec = load_spec(xml_path)
+    for pair in list(spec.pairs):
+        spec.delete(pair)
+    return spec.compile()
 
 
 def pinned_model(xml_path: str | Path | None = None) -> mujoco.MjModel:

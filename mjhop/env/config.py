@@ -40,6 +40,8 @@ ControlMode = Literal["residual", "torque", "speed"]
 CONTROL_MODES: tuple[str, ...] = ("residual", "torque", "speed")
 TASKS: tuple[str, ...] = tuple(TASK_TYPES)
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array", "depth_array")
+#: The contact models: MuJoCo's soft contact, or the paper's rigid one (:mod:`mjhop.sim.rigid`).
+CONTACT_MODES: tuple[str, ...] = ("soft", "ideal")
 
 #: Default time per env step in the torque modes (s): 100 MuJoCo steps at dt = 1e-4.
 DEFAULT_CONTROL_DT = 0.01
@@ -204,6 +206,8 @@ class EnvConfig:
         The periodic orbits the reset starts from (JSON); ``None``: the standing drop.
     feedback
         The stride feedback (:mod:`mjhop.feedback`) under the paper's law, or ``None``.
+    contact
+        ``"soft"`` (MuJoCo's contact) or ``"ideal"`` (the rigid engine, :mod:`mjhop.sim.rigid`).
     """
 
     target_speed: tuple[float, float] = SUPPORTED_SPEEDS
@@ -227,6 +231,7 @@ class EnvConfig:
     orbits_file: Path | None = ORBITS_JSON
     #: the stride feedback (:mod:`mjhop.feedback`) under the paper's law, or None
     feedback: StrideFeedback | None = None
+    contact: str = "soft"
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
@@ -256,6 +261,7 @@ class EnvConfig:
         """
         _choice("control", kw["control"], CONTROL_MODES)
         _choice("task", kw["task"], TASKS)
+        _choice("contact", kw.get("contact", "soft"), CONTACT_MODES)
         mode = kw["render_mode"]
         if mode is not None and mode not in RENDER_MODES:
             allowed = ", ".join(RENDER_MODES)

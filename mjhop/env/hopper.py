@@ -32,6 +32,7 @@ from mjhop.kinematics import Kinematics
 from mjhop.params import N_Q, Gains, com_offset_x, standing_drop
 from mjhop.quantities import ROOT_BODY
 from mjhop.sim import Event, SimulationError, Simulator, stepping
+from mjhop.sim.rigid import RigidSimulator
 
 __all__ = ["SPEED_ACTION_BOUND", "HopperEnv"]
 
@@ -103,6 +104,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     feedback
         A stride feedback file (:mod:`mjhop.feedback`) applied under the paper's law at every
         lift-off; ``None``: the paper's controller.
+    contact
+        ``"soft"``: MuJoCo's soft contact at the MJCF's time step; ``"ideal"``: the paper's rigid
+        contact (:class:`mjhop.sim.rigid.RigidSimulator` at :data:`mjhop.sim.rigid.RIGID_DT`;
+        a stance outside the friction cone ends the episode as the fall ``"slip"``).
 
     Raises
     ------
@@ -139,6 +144,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         exclude_current_positions_from_observation: bool = True,
         orbits_file: str | Path | None = ORBITS_JSON,
         feedback: str | Path | None = None,
+        contact: str = "soft",
     ) -> None:
         kwargs = {k: v for k, v in locals().items() if k != "self"}
         utils.EzPickle.__init__(self, **kwargs)
@@ -146,7 +152,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self.control: str = cfg.control
         self.gains: Gains = cfg.gains
         self.xml_file = cfg.xml_file
-        self.sim = Simulator(self.gains, cfg.target_speed[0], xml_path=self.xml_file)
+        self.sim = _simulator(cfg)
         self.sim.feedback = cfg.feedback
         self.mode = make_mode(cfg, self.sim)
         self.sim.law_enabled = self.mode.law
@@ -503,3 +509,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
     def close(self) -> None:
         """Release the renderer and the viewer; safe to call twice."""
         self._view.close()
+
+
+def _simulator(cfg: EnvConfig) -> Simulator:
+    """The simulator of the configuration's contact model, at the first target speed."""
+    if cfg.contact == "ideal":
+        return RigidSimulator(cfg.gains, cfg.target_speed[0], xml_path=cfg.xml_file)
+    return Simulator(cfg.gains, cfg.target_speed[0], xml_path=cfg.xml_file)

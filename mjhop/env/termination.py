@@ -3,7 +3,8 @@
 An episode terminates on
 
 * ``"fall"``: the simulator's own fall criteria (:class:`mjhop.sim.Fall`; ``fall_kind`` is one
-  of :data:`mjhop.sim.FALL_KINDS`: below_ground, hip_low, runaway, collapsed);
+  of :data:`mjhop.sim.FALL_KINDS`: below_ground, hip_low, runaway, collapsed, and with
+  ``contact="ideal"`` slip);
 * ``"unhealthy"``: the state leaves the healthy ranges below (checked after every env step);
 * ``"no_liftoff"``: ``"speed"`` mode, no lift-off within :data:`mjhop.sim.MAX_STRIDE_TIME`;
 * ``"simulation_error"``: a MuJoCo instability or a non-finite state (a bug: never seen in the

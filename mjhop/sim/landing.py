@@ -176,12 +176,12 @@ class Landing:
         if code == Code.SPLIT:
             return Event.SPLIT_STANCE
         if code == Code.AIRBORNE:
-            self._close_stride()
+            self.close_stride()
             return Event.LIFTOFF
         if code == Code.LIFTOFF_HERE:  # at the start of the step just taken
             ws = self._ws
             mujoco.mj_setState(ws.model, ws.data, ws.bufs[ws.ev.flip], STATE_SPEC)
-            self._close_stride()
+            self.close_stride()
             return Event.LIFTOFF
         if code == Code.HEALTH:
             self.check_health()
@@ -262,17 +262,25 @@ class Landing:
                 hi = mid
         mujoco.mj_setState(m, d, start, STATE_SPEC)
         self._controlled_step(hi)
-        self._close_stride()
+        self.close_stride()
         return Event.LIFTOFF
 
-    def _close_stride(self) -> None:
-        """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
+    def close_stride(self, x_G: float | None = None) -> None:
+        """G2F (eqs. 8, 18, 22): close the stride record and update K_v.
+
+        Parameters
+        ----------
+        x_G
+            The CoM's horizontal position at the lift-off (m), if the caller has it (the rigid
+            engine, :mod:`mjhop.sim.rigid`); ``None``: from the data's kinematics.
+        """
         ws, rs = self._ws, self.run_state
         m, d, ev = ws.model, ws.data, ws.ev
-        mujoco.mj_kinematics(m, d)  # the landing step left subtree_com at its start state
-        mujoco.mj_comPos(m, d)
+        if x_G is None:
+            mujoco.mj_kinematics(m, d)  # the landing step left subtree_com at its start state
+            mujoco.mj_comPos(m, d)
+            x_G = float(d.subtree_com[ROOT_BODY, 0])
         t = float(d.time)
-        x_G = float(d.subtree_com[ROOT_BODY, 0])
         T = t - rs.t_prev_liftoff
         v_d = self._settings.v_d
         s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)

@@ -118,8 +118,9 @@ class Fall:
 
 #: "below_ground": the ankle, knee or hip below the ground; "hip_low": the hip D less than
 #: HIP_MIN_HEIGHT above it; "runaway": a joint faster than OMEGA_MAX; "collapsed": COLLAPSE_STRIDES
-#: strides in a row shorter than MIN_PERIOD.
-FALL_KINDS = ("below_ground", "hip_low", "runaway", "collapsed")
+#: strides in a row shorter than MIN_PERIOD; "slip": a rigid stance (:mod:`mjhop.sim.rigid`) that
+#: needs more friction than the MJCF's, |lambda_x| > mu lambda_z.
+FALL_KINDS = ("below_ground", "hip_low", "runaway", "collapsed", "slip")
 
 
 @dataclass(frozen=True)
