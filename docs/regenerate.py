@@ -8,7 +8,10 @@
   test recomputes it);
 - ``docs/tasks_zero_action.json``: the zero action (the paper's controller) on each RL task, the
   held-out seeds of ``examples/train_residual.py`` (``python docs/regenerate.py tasks``, about
-  10 min: it is not part of the default run nor of the tests).
+  10 min: it is not part of the default run nor of the tests);
+- ``docs/rigid_dt.json``: the rigid engine's multipliers against the reference model's over its
+  time step at A, B, C, and the largest dt within 0.01 (``python docs/regenerate.py rigid``, about
+  3 min; :mod:`mjhop.analysis.floquet.timestep`).
 
 ``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
 runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
@@ -27,6 +30,7 @@ FLOQUET_JSON = HERE / "floquet.json"
 CONTINUATION_JSON = HERE / "continuation_vd.json"
 TASKS_JSON = HERE / "tasks_zero_action.json"
 DERIVED_JSON = HERE / "derived.json"
+RIGID_DT_JSON = HERE / "rigid_dt.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
 
@@ -196,6 +200,10 @@ if __name__ == "__main__":
         write(TASKS_JSON, zero_action_tasks())
     elif sys.argv[1:] == ["derived"]:
         write(DERIVED_JSON, derived())
+    elif sys.argv[1:] == ["rigid"]:
+        from mjhop.analysis.floquet.timestep import timestep_table
+
+        write(RIGID_DT_JSON, {"command": "python docs/regenerate.py rigid", **timestep_table()})
     else:
         write(FLOQUET_JSON, floquet())
         write(CONTINUATION_JSON, continuation())

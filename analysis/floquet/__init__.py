@@ -9,6 +9,8 @@
 * :mod:`~mjhop.analysis.floquet.compare`: two models side by side (:func:`compare`);
 * :mod:`~mjhop.analysis.floquet.ladder`: the cross-check from soft to rigid contact
   (:func:`ladder`);
+* :mod:`~mjhop.analysis.floquet.timestep`: the rigid engine's time step against the reference
+  model (:func:`timestep_table`);
 * :mod:`~mjhop.analysis.floquet.sweep`: speed sweeps and the stable range (:func:`sweep`,
   :func:`stable_range`);
 * :mod:`~mjhop.analysis.floquet.gait_table`: the gait table ``assets/orbits.json``.

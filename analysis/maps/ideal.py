@@ -116,9 +116,10 @@ class IdealMap:
         sim.reset(x_hat)
         try:
             event = sim.advance(MAX_STRIDE_TIME)
-            if event is not Event.TOUCHDOWN:
-                raise StrideError("fell", f"no touchdown at v_d={self._v_d} ({event})")
-            event = sim.advance(sim.time + MAX_STRIDE_TIME)
+            if event is Event.TOUCHDOWN:
+                event = sim.advance(sim.time + MAX_STRIDE_TIME)
+            elif event is None:
+                raise StrideError("fell", f"no touchdown within {MAX_STRIDE_TIME} s")
         except SimulationError as exc:
             raise StrideError("MuJoCo instability", str(exc)) from None
         if event is Event.FALL:

@@ -29,6 +29,12 @@ AIRBORNE_HEIGHT = 5e-4
 OMEGA_MAX = 100.0
 #: The slip of a stance is measured up to this long (s) before its lift-off.
 SLIP_END_MARGIN = 0.005
+#: The rigid engine (:mod:`mjhop.sim.rigid`) tests the friction cone while lambda_z is at least
+#: this fraction of its peak so far in the stance (the reference model's required friction uses
+#: the same fraction of the stance's peak): lambda_x does not vanish at lift-off, and the ratio
+#: diverges as lambda_z falls to zero. On the orbits of A, B and C lambda_z is below it only in
+#: the last 2 ms of a 110 ms stance.
+SLIP_LOAD_FRACTION = 0.05
 #: A fall: the hip D less than this (m) above the ground, or the ankle, knee or hip below it.
 #: The hip is 0.97 m high or more on every orbit of the supported range: 0.4 m is well below
 #: half of that, so no hop of the gait envelope comes near it, and a leg folded that far has

@@ -13,12 +13,13 @@ speed ramp and the stride feedback) and flight resumes in the full model.
 
 The rigid contact cannot slip: a stance whose reaction leaves the friction cone of the MJCF's
 tiptoe pair, |lambda_x| > mu lambda_z (:func:`mjhop.ideal.tiptoe_friction`), is a fall of kind
-``"slip"``, at once for the impact's impulse, and for the stance force when it stays outside
-for :data:`~mjhop.sim.policy.SLIP_END_MARGIN` (the last moments before a lift-off, where
-lambda_z falls to zero first, are not a slip: the soft contact's slip is measured up to the
-same margin before lift-off). The other falls are the simulator's (its ``check_health``, made
-after every stance step). During stance the full model's data holds the pinned state
-(x_A, z_A = h, zero tiptoe velocity), so observers of ``data`` see one hopper throughout.
+``"slip"``: the impact's impulse, and the stance force while lambda_z is at least
+:data:`~mjhop.sim.policy.SLIP_LOAD_FRACTION` of its peak so far in the stance (lambda_x does not
+vanish at lift-off, so the ratio diverges in the last instants of every stance: the reference
+model's required friction leaves them out the same way). The other falls are the simulator's
+(its ``check_health``, every millisecond of the stance, as in the soft engine). During stance
+the full model's data holds the pinned state (x_A, z_A = h, zero tiptoe velocity), so
+observers of ``data`` see one hopper throughout.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from mjhop.ideal import (
 )
 from mjhop.messages import plain
 from mjhop.params import Gains, load_model
-from mjhop.sim.policy import CHECK_EVERY, LIFTOFF_BISECTIONS, SLIP_END_MARGIN, STATE_SPEC
+from mjhop.sim.policy import CHECK_EVERY, LIFTOFF_BISECTIONS, SLIP_LOAD_FRACTION, STATE_SPEC
 from mjhop.sim.records import Event, Fall, SimulationError
 from mjhop.sim.simulator import Simulator, Snapshot
 
@@ -62,13 +63,13 @@ class RigidSnapshot(Snapshot):
         The twin's integration state (``STATE_SPEC``).
     x_A
         The pin's horizontal position (m).
-    slip_since
-        When the stance force left the friction cone (s; inf: it has not).
+    lambda_z_peak
+        The largest lambda_z of the stance so far (N).
     """
 
     twin: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     x_A: float = 0.0
-    slip_since: float = math.inf
+    lambda_z_peak: float = 0.0
 
 
 class RigidSimulator(Simulator):
@@ -125,7 +126,7 @@ class RigidSimulator(Simulator):
         #: the friction coefficient of the MJCF's tiptoe pair
         self.friction = tiptoe_friction(full)
         self._x_A = 0.0
-        self._slip_since = math.inf
+        self._lambda_z_peak = 0.0
         self._start = np.empty(mujoco.mj_stateSize(self.twin, STATE_SPEC))
         self._law = self._stance_law()
         #: the stance's fall checks run every this many steps: CHECK_EVERY steps of the MJCF's
@@ -145,7 +146,7 @@ class RigidSimulator(Simulator):
         twin = np.empty_like(self._start)
         mujoco.mj_getState(self.twin, self.twin_data, twin, STATE_SPEC)
         fields = {f.name: getattr(snap, f.name) for f in dataclasses.fields(Snapshot)}
-        return RigidSnapshot(**fields, twin=twin, x_A=self._x_A, slip_since=self._slip_since)
+        return RigidSnapshot(**fields, twin=twin, x_A=self._x_A, lambda_z_peak=self._lambda_z_peak)
 
     def restore(self, snap: Snapshot) -> None:
         """Go back to a saved state (see :meth:`Simulator.restore`).
@@ -164,7 +165,7 @@ class RigidSimulator(Simulator):
             raise TypeError(f"a RigidSimulator restores a RigidSnapshot, not {type(snap).__name__}")
         super().restore(snap)
         mujoco.mj_setState(self.twin, self.twin_data, snap.twin, STATE_SPEC)
-        self._x_A, self._slip_since = snap.x_A, snap.slip_since
+        self._x_A, self._lambda_z_peak = snap.x_A, snap.lambda_z_peak
         if self.phase is Phase.STANCE:
             mujoco.mj_forward(self.twin, self.twin_data)
             self._sync()
@@ -222,7 +223,7 @@ class RigidSimulator(Simulator):
         td.qpos[:] = d.qpos[2:]
         td.qvel[:] = qdot_plus[2:]
         td.time = d.time
-        self._slip_since = math.inf
+        self._lambda_z_peak = 0.0
         self._sync()
         if not abs(Lambda_x) <= self.friction * Lambda_z:
             return self._fall(
@@ -260,7 +261,7 @@ class RigidSimulator(Simulator):
                 self._sync()
                 return self._fall(
                     f"the stance needs |lambda_x| / lambda_z = {abs(lambda_x) / lambda_z:.3g} "
-                    f"(friction {self.friction:g}) for {SLIP_END_MARGIN} s"
+                    f"(friction {self.friction:g}) at lambda_z = {lambda_z:.4g} N"
                 )
             if (k + 1) % self._check_every == 0 and self._unhealthy(n_warnings):
                 return Event.FALL
@@ -284,12 +285,10 @@ class RigidSimulator(Simulator):
         return True
 
     def _slipped(self, lambda_x: float, lambda_z: float) -> bool:
-        """Whether the force has stayed outside the friction cone for SLIP_END_MARGIN."""
-        if abs(lambda_x) <= self.friction * lambda_z:
-            return False
-        t = float(self.twin_data.time)
-        self._slip_since = min(self._slip_since, t)
-        return t - self._slip_since >= SLIP_END_MARGIN
+        """Whether the loaded stance force is outside the friction cone."""
+        self._lambda_z_peak = max(self._lambda_z_peak, lambda_z)
+        loaded = lambda_z >= SLIP_LOAD_FRACTION * self._lambda_z_peak
+        return loaded and abs(lambda_x) > self.friction * lambda_z
 
     def _fall(self, reason: str) -> Event:
         rs = self.landing.run_state

@@ -1,0 +1,139 @@
+"""The rigid-contact engine (:mod:`mjhop.sim.rigid`): the impact, the lift-off, the friction
+cone, its state copies."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjhop.env.config import MODEL_XML
+from mjhop.gait import ORBITS_JSON, load_gait
+from mjhop.ideal import (
+    contact_free_model,
+    impact_impulse,
+    impact_velocity,
+    mass_matrix,
+    tiptoe_jacobian,
+)
+from mjhop.params import CASES, Gains
+from mjhop.sim import Event, Simulator
+from mjhop.sim.rigid import RIGID_DT, RigidSimulator
+
+V_A = CASES["A"].v_d
+
+
+def _start(v_d: float = V_A) -> np.ndarray:
+    return load_gait(Gains(), None, ORBITS_JSON).state(v_d)
+
+
+def _with_friction(tmp_path: Path, mu: float) -> Path:
+    tree = ET.parse(MODEL_XML)
+    pair = tree.getroot().find(".//pair[@name='tiptoe_floor']")
+    assert pair is not None
+    rest = pair.attrib["friction"].split()[2:]
+    pair.set("friction", " ".join([str(mu), str(mu), *rest]))
+    path = tmp_path / "hopper.xml"
+    tree.write(path)
+    return path
+
+
+def test_the_friction_is_the_mjcf_pairs() -> None:
+    pair = ET.parse(MODEL_XML).getroot().find(".//pair[@name='tiptoe_floor']")
+    assert pair is not None
+    assert RigidSimulator().friction == float(pair.attrib["friction"].split()[0])
+
+
+def test_a_bad_time_step_is_one_line() -> None:
+    for dt in (0.0, -1e-3, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"^dt=.* must be a positive time step in s$"):
+            RigidSimulator(dt=dt)
+
+
+def test_the_impact_impulse_gives_the_impact_velocity() -> None:
+    """Two forms of eqs. (5)-(6) at the landed touchdown: qdot+ = (I - P_c) qdot- and
+    qdot- + H^-1 G^T Lambda, with the tiptoe at rest after it (G qdot+ = 0); the engine's stance
+    starts from that qdot+."""
+    free = contact_free_model()
+    free.opt.timestep = RIGID_DT
+    flight = Simulator(Gains(), V_A, model=free)
+    flight.reset(_start())
+    assert flight.advance(1.0) is Event.TOUCHDOWN
+    m, d = flight.model, flight.data
+    qdot_minus = d.qvel.copy()
+    qdot_plus = impact_velocity(m, d)
+    Lambda = impact_impulse(m, d)
+    H, G = mass_matrix(m, d), tiptoe_jacobian(m, d)
+    scale = float(np.abs(qdot_minus).max())
+    jump = qdot_minus + np.linalg.solve(H, G.T @ Lambda)
+    np.testing.assert_allclose(jump, qdot_plus, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(G @ qdot_plus, 0.0, rtol=0, atol=1e-12 * scale)
+    assert Lambda[1] > 0.0  # the ground pushes up
+    sim = RigidSimulator(Gains(), V_A)
+    sim.reset(_start())
+    assert sim.advance(1.0) is Event.TOUCHDOWN
+    np.testing.assert_array_equal(sim.twin_data.qvel, qdot_plus[2:])
+    np.testing.assert_array_equal(sim.data.qvel, np.r_[0.0, 0.0, qdot_plus[2:]])
+
+
+def _stride(sim: RigidSimulator) -> list[tuple[float, float, float]]:
+    """Run to the next lift-off, recording (t, lambda_x, lambda_z) at each stance step."""
+    seen: list[tuple[float, float, float]] = []
+    reaction = sim._reaction
+
+    def recorded() -> tuple[float, float]:
+        lx, lz = reaction()
+        seen.append((float(sim.twin_data.time), lx, lz))
+        return lx, lz
+
+    sim._reaction = recorded  # type: ignore[method-assign]
+    try:
+        while (event := sim.advance(sim.time + 1.0)) is not Event.LIFTOFF:
+            assert event in (Event.TOUCHDOWN, None), event
+    finally:
+        del sim._reaction
+    return seen
+
+
+def test_liftoff_is_landed_where_lambda_z_reaches_zero() -> None:
+    """The bisection of the step length (40 halvings of dt) lands the lift-off where lambda_z
+    (eq. 7, with the stance torques there) has just reached zero: measured |lambda_z| there at
+    most 1.3e-14 of the stance's peak at A, B, C; asserted 2e-12 (150x)."""
+    for case in CASES.values():
+        sim = RigidSimulator(Gains(), case.v_d)
+        sim.reset(_start(case.v_d))
+        seen = _stride(sim)
+        peak = max(lz for _, _, lz in seen)
+        _, lz = sim._reaction()
+        assert -2e-12 * peak <= lz <= 0.0, (case, lz, peak)
+
+
+def test_a_stance_outside_the_friction_cone_is_a_slip(tmp_path: Path) -> None:
+    """The same gait start at A: with the MJCF's friction the stride ends at a lift-off; with
+    a friction below the impact's |Lambda_x| / Lambda_z it is a slip fall at the touchdown."""
+    sim = RigidSimulator(Gains(), V_A)
+    sim.reset(_start())
+    _stride(sim)
+    assert sim.fall is None
+    low = RigidSimulator(Gains(), V_A, xml_path=_with_friction(tmp_path, 0.3))
+    assert low.friction == 0.3
+    low.reset(_start())
+    assert low.advance(1.0) is Event.FALL
+    assert low.fall is not None and low.fall.kind == "slip"
+    assert "impact" in low.fall.reason
+
+
+def test_a_restored_stance_replays_bit_for_bit() -> None:
+    sim = RigidSimulator(Gains(), V_A)
+    sim.reset(_start())
+    assert sim.advance(1.0) is Event.TOUCHDOWN
+    sim.advance(sim.time + 0.03)  # mid-stance
+    snap = sim.save()
+    first = (sim.advance(sim.time + 1.0), sim.x_hat(), sim.time)
+    sim.restore(snap)
+    again = (sim.advance(sim.time + 1.0), sim.x_hat(), sim.time)
+    assert first[0] is Event.LIFTOFF and again[0] is Event.LIFTOFF
+    np.testing.assert_array_equal(first[1], again[1])
+    assert first[2] == again[2]
