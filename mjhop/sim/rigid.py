@@ -43,7 +43,14 @@ from mjhop.ideal import (
 )
 from mjhop.messages import plain
 from mjhop.params import Gains, load_model
-from mjhop.sim.policy import CHECK_EVERY, LIFTOFF_BISECTIONS, SLIP_LOAD_FRACTION, STATE_SPEC
+from mjhop.sim.policy import (
+    CHECK_EVERY,
+    HIP_MIN_HEIGHT,
+    LIFTOFF_BISECTIONS,
+    OMEGA_MAX,
+    SLIP_LOAD_FRACTION,
+    STATE_SPEC,
+)
 from mjhop.sim.records import Event, Fall, SimulationError
 from mjhop.sim.simulator import Simulator, Snapshot
 
@@ -129,6 +136,9 @@ class RigidSimulator(Simulator):
         self._lambda_z_peak = 0.0
         self._start = np.empty(mujoco.mj_stateSize(self.twin, STATE_SPEC))
         self._law = self._stance_law()
+        self._sites = tuple(
+            mujoco.mj_name2id(self.twin, mujoco.mjtObj.mjOBJ_SITE, name) for name in "BCD"
+        )
         #: the stance's fall checks run every this many steps: CHECK_EVERY steps of the MJCF's
         #: time step (1 ms), as in the soft engine
         self._check_every = max(1, round(CHECK_EVERY * full.opt.timestep / dt))
@@ -263,8 +273,9 @@ class RigidSimulator(Simulator):
                     f"the stance needs |lambda_x| / lambda_z = {abs(lambda_x) / lambda_z:.3g} "
                     f"(friction {self.friction:g}) at lambda_z = {lambda_z:.4g} N"
                 )
-            if (k + 1) % self._check_every == 0 and self._unhealthy(n_warnings):
-                return Event.FALL
+            if (k + 1) % self._check_every == 0 and self._needs_look():
+                if self._unhealthy(n_warnings):
+                    return Event.FALL
         self._sync()
         return Event.FALL if self._unhealthy(n_warnings) else None
 
@@ -273,6 +284,19 @@ class RigidSimulator(Simulator):
         if self.twin_data.warning.number.any() or len(self.mujoco_warnings) > n_warnings:
             t = float(self.twin_data.time)
             raise SimulationError(f"MuJoCo instability in the stance at t={t:.6f} s")
+
+    def _needs_look(self) -> bool:
+        """Does the periodic check need a look (PyCore.unhealthy on the twin, whose heights are
+        above the pin): a hinge faster than OMEGA_MAX, B, C or D below the ground, D less than
+        HIP_MIN_HEIGHT above it? (MuJoCo's warnings are looked at at the lift-off and at the
+        end of the advance.)"""
+        td, (b, c, d) = self.twin_data, self._sites
+        v, z = td.qvel, td.site_xpos
+        return (
+            max(abs(v[0]), abs(v[1]), abs(v[2]), abs(v[3])) > OMEGA_MAX
+            or min(z[b, 2], z[c, 2], z[d, 2]) < 0.0
+            or z[d, 2] < HIP_MIN_HEIGHT
+        )
 
     def _unhealthy(self, n_warnings: int) -> bool:
         """The simulator's fall checks at the pinned state (a fall is recorded and reported)."""
@@ -329,14 +353,9 @@ class RigidSimulator(Simulator):
         (eq. 9): the stages of ``mj_forward`` (sensors aside) around the torques, so the data
         then holds the forward dynamics of the step that follows."""
         twin, td = self.twin, self.twin_data
-        mujoco.mj_fwdPosition(twin, td)
-        mujoco.mj_energyPos(twin, td)
-        mujoco.mj_fwdVelocity(twin, td)
-        mujoco.mj_energyVel(twin, td)
+        mujoco.mj_step1(twin, td)  # the position and velocity stages, the energy
         td.ctrl[:] = self._torques()
-        mujoco.mj_fwdActuation(twin, td)
-        mujoco.mj_fwdAcceleration(twin, td)
-        mujoco.mj_fwdConstraint(twin, td)
+        mujoco.mj_forwardSkip(twin, td, mujoco.mjtStage.mjSTAGE_VEL, 1)  # and the acceleration
         return pin_reaction(twin, td)
 
     def _land_liftoff(self) -> None:
