@@ -181,6 +181,7 @@ TYPED_INPUTS: dict[str, list[tuple[str, str]]] = {
         ("0.2 0.5", "the tracking reward's tolerance"),
         ("0.3 0.45 -0.45 -0.3 -0.03 0.03 -0.1", "task settings (mjhop/env/tasks.py)"),
         ("0.56 0.70 0.75 1.13 1.25 2.05", "the healthy ranges (mjhop/env/termination.py)"),
+        ("2.2 1.5", "a section of the paper; MJCF friction"),
     ],
     "model.md": [
         ("2.1", "a section of the paper"),

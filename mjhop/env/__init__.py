@@ -25,6 +25,14 @@ after the reset; an event-located step can make one env step up to one MuJoCo st
 longer. ``dt`` is ``control_dt`` in the torque modes and ``NOMINAL_STRIDE_PERIOD`` (0.27 s) in
 ``"speed"`` mode; ``metadata["render_fps"] = 1 / dt``.
 
+Contact (``contact=``)
+----------------------
+``"soft"`` (default): MuJoCo's soft contact at the MJCF's time step, as above. ``"ideal"``: the
+paper's rigid contact, :class:`mjhop.sim.rigid.RigidSimulator` at
+:data:`mjhop.sim.rigid.RIGID_DT` (the impact map at touchdown, the tiptoe pinned in stance, lift-off
+at lambda_z = 0); a stance outside the MJCF's friction cone ends the episode as the fall
+``"slip"``. The observation, reward and termination are the same functions for both.
+
 Action space
 ------------
 Torque modes: ``Box(-1, 1, (3,), float32)``; action ``a`` gives the torques

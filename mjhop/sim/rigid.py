@@ -320,21 +320,23 @@ class RigidSimulator(Simulator):
         rs.fall_reported = True
         return Event.FALL
 
-    def _stance_law(self) -> tuple[Gains | None, float, float, float]:
+    def _stance_law(self) -> tuple[Gains | None, float, float, float, float]:
         """What the stance torques of one advance use: the stride's gains (None: the law is
-        off) and the extra torques."""
+        off), the extra torques, and the potential energy M g h of the pin's height h (the
+        twin's energy is measured from the pin, the full model's from z = 0)."""
         e = self.ev.extra
         gains = self.settings.applied_gains if self.settings.law_enabled else None
-        return (gains, e[0], e[1], e[2])
+        lift = -self.mass * float(self.model.opt.gravity[2]) * self.settings.ground_height
+        return (gains, e[0], e[1], e[2], lift)
 
     def _torques(self) -> tuple[float, float, float]:
         """The stance law (15)-(17), if on, plus the extra torques (:meth:`_stance_law`)."""
-        g, e0, e1, e2 = self._law
+        g, e0, e1, e2, lift = self._law
         if g is None:
             return (e0, e1, e2)
         td = self.twin_data
         q, v = td.qpos, td.qvel
-        law = stance_torques(g, q[1], q[2], q[3], v[3], td.energy[0] + td.energy[1])
+        law = stance_torques(g, q[1], q[2], q[3], v[3], td.energy[0] + td.energy[1] + lift)
         return (law[0] + e0, law[1] + e1, law[2] + e2)
 
     def _twin_step(self, h: float) -> None:

@@ -6,10 +6,12 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
 from mjhop.env.config import MODEL_XML
+from mjhop.feedback import load_feedback
 from mjhop.gait import ORBITS_JSON, load_gait
 from mjhop.ideal import (
     contact_free_model,
@@ -137,3 +139,41 @@ def test_a_restored_stance_replays_bit_for_bit() -> None:
     assert first[0] is Event.LIFTOFF and again[0] is Event.LIFTOFF
     np.testing.assert_array_equal(first[1], again[1])
     assert first[2] == again[2]
+
+
+def test_the_stance_energy_is_the_full_models_on_raised_ground() -> None:
+    """The stance law's E (eq. 15): the twin's energy (from the pin) plus M g h equals the full
+    model's at the pinned state on ground raised by h, to round-off: measured 1.7e-16 of E,
+    asserted 1e-13 (600x)."""
+    sim = RigidSimulator(Gains(), V_A)
+    x = _start()
+    sim.ground_height = 0.03
+    x[1] += 0.03
+    sim.reset(x)
+    assert sim.advance(1.0) is Event.TOUCHDOWN
+    sim.advance(sim.time + 0.02)
+    full = mujoco.MjData(sim.model)
+    full.qpos[:], full.qvel[:] = sim.data.qpos, sim.data.qvel
+    mujoco.mj_forward(sim.model, full)
+    mujoco.mj_forward(sim.twin, sim.twin_data)
+    lift = sim._stance_law()[4]
+    E_twin = sim.twin_data.energy.sum() + lift
+    assert sim.data.qpos[1] == 0.03
+    assert abs(E_twin - full.energy.sum()) <= 1e-13 * abs(full.energy.sum())
+
+
+def test_the_stride_feedback_corrects_every_rigid_liftoff() -> None:
+    """With a feedback file, each lift-off's K_v is eq. (22)'s plus the feedback's du_Kv, and
+    the coming stride's gains are corrected (Landing.apply_feedback, as for soft contact)."""
+    feedback = load_feedback(Path(__file__).parents[2] / "assets" / "feedback.json")
+    sim = RigidSimulator(Gains(), V_A)
+    sim.feedback = feedback
+    sim.reset(_start())
+    for _ in range(4):
+        _stride(sim)
+        du = sim.landing.last_du
+        assert du is not None
+        dK_v, _ = feedback.split(du)
+        assert sim.K_v == sim.run_state.K_v_paper + dK_v
+        assert sim.applied_gains == feedback.corrected_gains(sim.gains, du)
+    assert sim.fall is None
