@@ -12,6 +12,8 @@ The package:
   :class:`~mjhop.sim.settings.SimSettings` (what may change between advances: gains or their
   schedule, v_d and its ramp, the K_v feed-forward, extra torques, the ground height) and a
   :class:`~mjhop.sim.landing.Landing` (touchdown and lift-off location, stride closing);
+* :mod:`~mjhop.sim.rigid`: :class:`~mjhop.sim.rigid.RigidSimulator`, the rigid-contact engine
+  (the paper's impact map and pinned stance; the env's ``contact="ideal"``);
 * :mod:`~mjhop.sim.sampler`: :class:`Sampler` and the one stepping loop :func:`stepping`;
 * :mod:`~mjhop.sim.records`: what a run reports (strides, impacts, falls, errors);
 * :mod:`~mjhop.sim.policy`: the event thresholds;
