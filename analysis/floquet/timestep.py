@@ -48,15 +48,21 @@ def rigid_vs_reference(
     Returns
     -------
     dict[str, Any]
-        ``dt``, ``max_nontrivial_diff`` and ``orbit_diff`` (rigid minus reference), or
-        ``dt`` and ``no_orbit`` (the reason) where the engine has no orbit at that dt.
+        ``dt``, ``max_nontrivial_diff``, ``orbit_diff`` (rigid minus reference) and the
+        engine's ``required_friction`` on its orbit (its slip test's max |lambda_x| /
+        lambda_z), or ``dt`` and ``no_orbit`` (the reason) where it has no orbit at that dt.
     """
     try:
         result = solve(IdealMap(gains, v_d, dt=dt), reference.orbit.x_hat, workers, "fd")
     except NoOrbitError as exc:
         return {"dt": dt, "no_orbit": str(exc)}
     cmp = compare(result, reference)
-    return {"dt": dt, "max_nontrivial_diff": cmp.max_nontrivial_diff, "orbit_diff": cmp.orbit_diff}
+    return {
+        "dt": dt,
+        "max_nontrivial_diff": cmp.max_nontrivial_diff,
+        "orbit_diff": cmp.orbit_diff,
+        "required_friction": result.orbit.info.required_friction,
+    }
 
 
 def timestep_table(
@@ -81,8 +87,9 @@ def timestep_table(
     Returns
     -------
     dict[str, Any]
-        ``tolerance``, ``dts``, ``cases`` (per case: ``v_d`` and its ``rows``, one per dt) and
-        ``chosen_dt`` (:func:`largest_within`).
+        ``tolerance``, ``dts``, ``cases`` (per case: ``v_d``, the reference model's
+        ``reference_required_friction`` and the ``rows``, one per dt) and ``chosen_dt``
+        (:func:`largest_within`).
     """
     gains = gains or Gains()
     table: dict[str, Any] = {}
@@ -90,7 +97,8 @@ def timestep_table(
         v_d = CASES[name].v_d
         reference = solve(ReferenceMap.load(v_d, gains), None, workers)
         rows = [rigid_vs_reference(v_d, dt, reference, gains, workers) for dt in dts]
-        table[name] = {"v_d": v_d, "rows": rows}
+        friction = reference.orbit.info.required_friction
+        table[name] = {"v_d": v_d, "reference_required_friction": friction, "rows": rows}
     return {
         "tolerance": TOLERANCE,
         "dts": list(dts),

@@ -130,6 +130,12 @@ class IdealMap:
         rec = sim.last_stride
         assert rec is not None
         info = StrideInfo(
-            rec.period, rec.flight_time, rec.stance_time, rec.toe_apex, rec.speed, rec.sigma
+            rec.period,
+            rec.flight_time,
+            rec.stance_time,
+            rec.toe_apex,
+            rec.speed,
+            rec.sigma,
+            sim.required_friction,
         )
         return sim.x_hat(), info

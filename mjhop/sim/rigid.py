@@ -72,11 +72,14 @@ class RigidSnapshot(Snapshot):
         The pin's horizontal position (m).
     lambda_z_peak
         The largest lambda_z of the stance so far (N).
+    required_friction
+        The stance's friction requirement so far.
     """
 
     twin: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     x_A: float = 0.0
     lambda_z_peak: float = 0.0
+    required_friction: float = 0.0
 
 
 class RigidSimulator(Simulator):
@@ -134,6 +137,9 @@ class RigidSimulator(Simulator):
         self.friction = tiptoe_friction(full)
         self._x_A = 0.0
         self._lambda_z_peak = 0.0
+        #: the friction coefficient the last (or current) stance needed: max |lambda_x| /
+        #: lambda_z over its impact and its loaded steps (0 before the first touchdown)
+        self.required_friction = 0.0
         self._start = np.empty(mujoco.mj_stateSize(self.twin, STATE_SPEC))
         self._law = self._stance_law()
         self._sites = tuple(
@@ -156,7 +162,13 @@ class RigidSimulator(Simulator):
         twin = np.empty_like(self._start)
         mujoco.mj_getState(self.twin, self.twin_data, twin, STATE_SPEC)
         fields = {f.name: getattr(snap, f.name) for f in dataclasses.fields(Snapshot)}
-        return RigidSnapshot(**fields, twin=twin, x_A=self._x_A, lambda_z_peak=self._lambda_z_peak)
+        return RigidSnapshot(
+            **fields,
+            twin=twin,
+            x_A=self._x_A,
+            lambda_z_peak=self._lambda_z_peak,
+            required_friction=self.required_friction,
+        )
 
     def restore(self, snap: Snapshot) -> None:
         """Go back to a saved state (see :meth:`Simulator.restore`).
@@ -176,6 +188,7 @@ class RigidSimulator(Simulator):
         super().restore(snap)
         mujoco.mj_setState(self.twin, self.twin_data, snap.twin, STATE_SPEC)
         self._x_A, self._lambda_z_peak = snap.x_A, snap.lambda_z_peak
+        self.required_friction = snap.required_friction
         if self.phase is Phase.STANCE:
             mujoco.mj_forward(self.twin, self.twin_data)
             self._sync()
@@ -234,11 +247,12 @@ class RigidSimulator(Simulator):
         td.qvel[:] = qdot_plus[2:]
         td.time = d.time
         self._lambda_z_peak = 0.0
+        self.required_friction = float(abs(Lambda_x) / Lambda_z) if Lambda_z > 0.0 else math.inf
         self._sync()
         if not abs(Lambda_x) <= self.friction * Lambda_z:
+            need = f"{abs(Lambda_x) / Lambda_z:.3g}" if Lambda_z > 0.0 else "inf (Lambda_z <= 0)"
             return self._fall(
-                f"the impact needs |Lambda_x| / Lambda_z = {abs(Lambda_x) / Lambda_z:.3g} "
-                f"(friction {self.friction:g})"
+                f"the impact needs |Lambda_x| / Lambda_z = {need} (friction {self.friction:g})"
             )
         return Event.TOUCHDOWN
 
@@ -311,8 +325,11 @@ class RigidSimulator(Simulator):
     def _slipped(self, lambda_x: float, lambda_z: float) -> bool:
         """Whether the loaded stance force is outside the friction cone."""
         self._lambda_z_peak = max(self._lambda_z_peak, lambda_z)
-        loaded = lambda_z >= SLIP_LOAD_FRACTION * self._lambda_z_peak
-        return loaded and abs(lambda_x) > self.friction * lambda_z
+        if lambda_z < SLIP_LOAD_FRACTION * self._lambda_z_peak:
+            return False
+        ratio = abs(lambda_x) / lambda_z
+        self.required_friction = max(self.required_friction, ratio)
+        return ratio > self.friction
 
     def _fall(self, reason: str) -> Event:
         rs = self.landing.run_state

@@ -31,6 +31,19 @@ def test_largest_within_stops_at_the_first_failure() -> None:
     assert largest_within({"A": {"rows": rows}, "B": {"rows": other}}, 0.01) is None
 
 
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_slip_tests_friction_requirement_converges_at_first_order(name: str) -> None:
+    """The engine's max |lambda_x| / lambda_z on its orbit (sampled at its steps) against the
+    reference model's required friction: the error of a first-order method halves with dt, so
+    e(2e-4) / e(1e-4) is 2 up to an O(dt) term (measured 1.98-2.00 at A, B, C; asserted
+    1.8-2.2)."""
+    case = TABLE["cases"][name]
+    rows = {r["dt"]: r for r in case["rows"]}
+    error = {dt: rows[dt]["required_friction"] - case["reference_required_friction"]
+             for dt in (1e-4, 2e-4)}  # fmt: skip
+    assert 1.8 <= error[2e-4] / error[1e-4] <= 2.2
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_the_rigid_multipliers_are_within_001_of_the_reference(name: str) -> None:
