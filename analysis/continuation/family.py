@@ -45,6 +45,7 @@ from mjhop.analysis.maps.mujoco import MuJoCoMap
 from mjhop.analysis.maps.poincare import X_A, PoincareMap, StrideError, StrideInfo
 from mjhop.analysis.maps.reference import ReferenceMap
 from mjhop.feedback import StrideFeedback
+from mjhop.ideal import tiptoe_friction
 from mjhop.params import (
     MODEL_XML,
     SETTABLE,
@@ -183,8 +184,7 @@ def mjcf_friction() -> float:
     float
         The pair's sliding friction coefficient.
     """
-    model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
-    return float(model.pair_friction[0, 0])
+    return tiptoe_friction(mujoco.MjModel.from_xml_path(str(MODEL_XML)))
 
 
 def build_map(model: str, setting: Setting, feedback: StrideFeedback | None = None) -> PoincareMap:
