@@ -32,6 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mjhop import mjwarn
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import (
     contact_free_model,
@@ -215,14 +216,16 @@ class RigidSimulator(Simulator):
         if not math.isfinite(p_x):
             raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
         m, d = self.twin, self.twin_data
-        mujoco.mj_forward(m, d)
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)
         jacp = np.zeros((3, m.nv))
         wheel = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "wheel")
         mujoco.mj_jacBodyCom(m, d, jacp, None, wheel)
         dq = np.empty((1, m.nv))
         mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
         d.qvel[:] += dq[0]
-        mujoco.mj_forward(m, d)
+        with mjwarn.captured(self.mujoco_warnings):
+            mujoco.mj_forward(m, d)
         self._sync()
 
     # ------------------------------------------------------------------ stepping

@@ -20,6 +20,7 @@ from mjhop.ideal import (
     mass_matrix,
     tiptoe_jacobian,
 )
+from mjhop.kinematics import Kinematics
 from mjhop.params import CASES, Gains
 from mjhop.sim import Event, Simulator
 from mjhop.sim.rigid import RIGID_DT, RigidSimulator
@@ -177,3 +178,23 @@ def test_the_stride_feedback_corrects_every_rigid_liftoff() -> None:
         assert sim.K_v == sim.run_state.K_v_paper + dK_v
         assert sim.applied_gains == feedback.corrected_gains(sim.gains, du)
     assert sim.fall is None
+
+
+def test_a_push_in_stance_turns_about_the_pin() -> None:
+    """An impulse p_x on the wheel's centre D with the tiptoe pinned: the pin's impulsive force
+    acts at A, so the angular momentum about A (Pi_A, eq. 14) jumps by exactly the moment of
+    the impulse, (r_D - r_A) x (p_x, 0, 0) = (z_D - z_A) p_x about y (to round-off: measured
+    7e-16 of the jump, asserted 1e-13), and the tiptoe stays at rest."""
+    sim = RigidSimulator(Gains(), V_A)
+    sim.reset(_start())
+    assert sim.advance(1.0) is Event.TOUCHDOWN
+    sim.advance(sim.time + 0.04)
+    kin = Kinematics(sim.model)
+    before = kin.motion(sim.data.qpos, sim.data.qvel).Pi_A
+    z_D = float(kin.data.site_xpos[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "D"), 2])
+    p_x = 0.3 * sim.mass
+    sim.apply_impulse(p_x)
+    after = kin.motion(sim.data.qpos, sim.data.qvel).Pi_A
+    jump = (z_D - sim.data.qpos[1]) * p_x
+    assert abs((after - before) - jump) <= 1e-13 * abs(jump)
+    assert sim.data.qvel[0] == sim.data.qvel[1] == 0.0
