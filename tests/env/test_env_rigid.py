@@ -10,6 +10,7 @@ import pytest
 from envs import make
 
 from mjhop.params import CASES
+from mjhop.sim import FALL_KINDS
 from mjhop.sim.rigid import RIGID_DT, RigidSimulator
 
 
@@ -106,3 +107,25 @@ def test_speed_mode_strides_on_rigid_contact() -> None:
         _, _, terminated, _, info = env.step(np.array([v], np.float32))
         assert not terminated
         assert info["stride"]["v_d"] == pytest.approx(v, abs=1e-6)
+
+
+@pytest.mark.parametrize("control", ["torque", "residual"])
+def test_bang_actions_end_in_physical_falls_and_print_nothing(control: str, capfd: Any) -> None:
+    """Corners of the action box at random, on the push task: every episode ends as a fall of
+    the simulator's kinds (measured: runaway in torque mode, slip in residual mode), never as a
+    simulation error, and MuJoCo writes nothing to the terminal."""
+    env = make(contact="ideal", control=control, task="push")
+    rng = np.random.default_rng(0)
+    kinds = set()
+    for seed in range(4):
+        env.reset(seed=seed)
+        for _ in range(400):
+            action = rng.choice([-1.0, 1.0], size=3).astype(np.float32)
+            _, _, terminated, _, info = env.step(action)
+            if terminated:
+                assert info["termination"] != "simulation_error", info["termination_detail"]
+                kinds.add(info.get("fall_kind"))
+                break
+    assert kinds and kinds <= set(FALL_KINDS)
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""
