@@ -61,6 +61,10 @@ from mjhop.sim.simulator import Simulator, Snapshot
 RIGID_DT = 5e-4
 
 
+#: mj_forwardSkip from here on: the actuation and acceleration stages (no sensors in the twin).
+_AFTER_VELOCITY = mujoco.mjtStage.mjSTAGE_VEL
+
+
 @dataclass(frozen=True)
 class RigidSnapshot(Snapshot):
     """A :class:`~mjhop.sim.Snapshot` with the pinned twin's state.
@@ -355,8 +359,9 @@ class RigidSimulator(Simulator):
         if g is None:
             return (e0, e1, e2)
         td = self.twin_data
-        q, v = td.qpos, td.qvel
-        law = stance_torques(g, q[1], q[2], q[3], v[3], td.energy[0] + td.energy[1] + lift)
+        _, th12, th23, th_r = td.qpos.tolist()
+        E_pot, E_kin = td.energy.tolist()
+        law = stance_torques(g, th12, th23, th_r, float(td.qvel[3]), E_pot + E_kin + lift)
         return (law[0] + e0, law[1] + e1, law[2] + e2)
 
     def _twin_step(self, h: float) -> None:
@@ -377,7 +382,7 @@ class RigidSimulator(Simulator):
         twin, td = self.twin, self.twin_data
         mujoco.mj_step1(twin, td)  # the position and velocity stages, the energy
         td.ctrl[:] = self._torques()
-        mujoco.mj_forwardSkip(twin, td, mujoco.mjtStage.mjSTAGE_VEL, 1)  # and the acceleration
+        mujoco.mj_forwardSkip(twin, td, _AFTER_VELOCITY, 1)  # and the acceleration
         return pin_reaction(twin, td)
 
     def _land_liftoff(self) -> None:
