@@ -17,6 +17,9 @@
   as it is, ``seconds`` included, as the other ``robustness_*.json``. Then
   ``docs/robustness_feedback_why.json``: what limits the feedback where it does worse (the
   speed offset a ground step leaves, the box's clipping in the failed trials; a few minutes).
+- ``docs/rigid_dt.json``: the rigid engine's multipliers against the reference model's over its
+  time step at A, B, C, and the largest dt within 0.01 (``python docs/regenerate.py rigid``, about
+  3 min; :mod:`mjhop.analysis.floquet.timestep`).
 
 ``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
 runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
@@ -39,6 +42,7 @@ CONTINUATION_JSON = HERE / "continuation_vd.json"
 TASKS_JSON = HERE / "tasks_zero_action.json"
 DERIVED_JSON = HERE / "derived.json"
 WHY_JSON = HERE / "robustness_feedback_why.json"
+RIGID_DT_JSON = HERE / "rigid_dt.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
 #: The stride feedback the robustness table measures, and the GSN-designed gains beside it
@@ -329,6 +333,10 @@ if __name__ == "__main__":
         write_why()
     elif sys.argv[1:] == ["derived"]:
         write(DERIVED_JSON, derived())
+    elif sys.argv[1:] == ["rigid"]:
+        from mjhop.analysis.floquet.timestep import timestep_table
+
+        write(RIGID_DT_JSON, {"command": "python docs/regenerate.py rigid", **timestep_table()})
     else:
         write(FLOQUET_JSON, floquet())
         write(CONTINUATION_JSON, continuation())
