@@ -27,15 +27,22 @@ whatever the gains: MuJoCo clamps them (see :attr:`mjhop.sim.Simulator.torque_li
 K, x_hat* and u* live at nodes v_0 < ... < v_n (m/s) and are interpolated linearly in v_d in
 between; a v_d outside the nodes is an error (as :class:`mjhop.schedule.GainSchedule`).
 
-File form (:func:`load_feedback`), ``kind`` ``"mjhop.feedback"``, ``version`` 1::
+Large speed changes: the law may carry planned transitions (:mod:`mjhop.transition`): after
+a step of v_d (or from the standing drop) that one of them covers, its planned corrections
+replace the law for its N lift-offs (:meth:`StrideFeedback.planned_correction`).
 
-    {"kind": "mjhop.feedback", "version": 1,
+File form (:func:`load_feedback`), ``kind`` ``"mjhop.feedback"``, ``version`` 2 (version 1,
+the same without ``transitions``, is still read)::
+
+    {"kind": "mjhop.feedback", "version": 2,
      "inputs": ["K_v", "E0", ...],           # u: K_v and gain names of mjhop.params.Gains
      "du_max": [...],                         # the saturation box, one per input (SI units)
      "nodes": {"v_d": [...],                  # strictly increasing, at least two
                "K": [[[...13...], ...], ...], # per node: len(inputs) rows of 13
                "x_hat": [[...13...], ...],    # per node: x_hat* (13)
                "u_star": [[...], ...]},       # per node: the nominal u the design linearised at
+     "transitions": [{"source": v_from or "drop", "v_to": ..., "du": [[...], ...],
+                      "x_hat": [[...13...], ...]}, ...],   # N rows each
      "note": {...}}                           # optional provenance
 """
 
@@ -54,10 +61,13 @@ from mjhop.files import write_text
 from mjhop.messages import plain
 from mjhop.params import GAIN_NAMES, N_HAT, Gains, SettingError
 from mjhop.schedule import segment
+from mjhop.transition import DROP, Transition, TransitionError, transition_from_doc
 
 FEEDBACK_KIND = "mjhop.feedback"
-FEEDBACK_VERSION = 1
-FEEDBACK_FILE_KEYS = ("kind", "version", "inputs", "du_max", "nodes", "note")
+FEEDBACK_VERSION = 2
+#: The versions read: 1 (the law alone) and 2 (the law and its planned transitions).
+FEEDBACK_VERSIONS = (1, 2)
+FEEDBACK_FILE_KEYS = ("kind", "version", "inputs", "du_max", "nodes", "transitions", "note")
 #: The inputs the law may correct: K_v (eq. 22) and the gains of eqs. (11)-(17). P_sigma is
 #: not one: it multiplies sigma, which is not known at the lift-off it would act on.
 INPUT_NAMES = ("K_v", *(n for n in GAIN_NAMES if n != "P_sigma"))
@@ -88,12 +98,16 @@ class StrideFeedback:
         (len(nodes), len(inputs)); provenance and the check of ``du_max``.
     du_max
         The saturation box, one positive bound per input (m for K_v, the gain's unit else).
+    transitions
+        The planned speed transitions (:mod:`mjhop.transition`), at most one per (source,
+        v_to); none by default.
 
     Raises
     ------
     FeedbackError
         A wrong shape, a non-finite number, an unknown input, nodes not increasing, a box
-        that is not positive or would let a gain reach zero.
+        that is not positive or would let a gain reach zero, a transition whose speeds lie
+        outside the nodes, whose du does not have one column per input, or given twice.
     """
 
     inputs: tuple[str, ...]
@@ -102,6 +116,7 @@ class StrideFeedback:
     x_star: np.ndarray
     u_star: np.ndarray
     du_max: np.ndarray
+    transitions: tuple[Transition, ...] = ()
 
     def __post_init__(self) -> None:
         n, m = len(self.nodes), len(self.inputs)
@@ -138,6 +153,76 @@ class StrideFeedback:
                     f"du_max of {name} ({self.du_max[i]:g}) must be below |{name}| at every "
                     f"node (min {np.abs(self.u_star[:, i]).min():g}) to keep its sign"
                 )
+        self._check_transitions()
+
+    def _check_transitions(self) -> None:
+        keys = [tr.key() for tr in self.transitions]
+        if len(set(keys)) != len(keys):
+            raise FeedbackError(f"transitions: a (source, v_to) given twice in {keys}")
+        for tr in self.transitions:
+            if tr.du.shape[1] != len(self.inputs):
+                raise FeedbackError(
+                    f"transition {tr.key()}: du has {tr.du.shape[1]} columns, "
+                    f"the feedback {len(self.inputs)} inputs"
+                )
+            for v in (tr.v_to,) if tr.source == DROP else (tr.source, tr.v_to):
+                self.check(float(v))
+
+    def transition(self, source: float | str, v_to: float) -> Transition | None:
+        """The planned transition from ``source`` (a v_from in m/s, or ``"drop"``) to v_to.
+
+        Parameters
+        ----------
+        source
+            The speed the step starts from (m/s), or ``"drop"``.
+        v_to
+            The target speed (m/s).
+
+        Returns
+        -------
+        Transition or None
+            The transition, or None if the feedback has none for these speeds (the speeds
+            must match a transition's exactly).
+        """
+        for tr in self.transitions:
+            if tr.v_to == v_to and (tr.source == source if source == DROP else
+                                    tr.source != DROP and tr.source == source):  # fmt: skip
+                return tr
+        return None
+
+    def planned_correction(
+        self, tr: Transition, k: int, x_hat: np.ndarray, v_d: float
+    ) -> tuple[np.ndarray, bool]:
+        """du_k = du_plan_k + sat(-K(v_d) (x_hat_k - x_hat_plan_k)) at the k-th lift-off of a
+        transition (:mod:`mjhop.transition`), and whether the box clipped the tracking term.
+
+        Parameters
+        ----------
+        tr
+            The transition (one of :attr:`transitions`).
+        k
+            The lift-off's index in the plan, 0 .. tr.strides - 1.
+        x_hat
+            The lift-off state with K_v after eq. (22).
+        v_d
+            The target speed (m/s).
+
+        Returns
+        -------
+        tuple
+            du (one per input) and True if the tracking term was saturated.
+
+        Raises
+        ------
+        FeedbackError
+            v_d outside the nodes.
+        """
+        K, _ = self.at(v_d)
+        dx = np.asarray(x_hat, dtype=float) - tr.x_hat[k]
+        dx[X_A] = 0.0
+        raw = -(K @ dx)
+        track = np.clip(raw, -self.du_max, self.du_max)
+        return tr.du[k] + track, bool(np.any(track != raw))
 
     @property
     def span(self) -> tuple[float, float]:
@@ -307,6 +392,7 @@ class StrideFeedback:
                 "x_hat": self.x_star.tolist(),
                 "u_star": self.u_star.tolist(),
             },
+            "transitions": [tr.as_doc() for tr in self.transitions],
         }
         if note is not None:
             doc["note"] = dict(note)
@@ -398,13 +484,21 @@ def feedback_from_doc(doc: Any) -> StrideFeedback:
     if not isinstance(doc, dict):
         raise FeedbackError("must be a JSON object")
     extra = sorted(set(doc) - set(FEEDBACK_FILE_KEYS))
-    missing = [k for k in FEEDBACK_FILE_KEYS if k != "note" and k not in doc]
+    version = doc.get("version")
+    optional = ("note",) if version == 2 else ("note", "transitions")
+    if version == 1 and "transitions" in doc:
+        extra = sorted(set(extra) | {"transitions"})
+    missing = [k for k in FEEDBACK_FILE_KEYS if k not in optional and k not in doc]
     if extra or missing:
         raise FeedbackError(f"unknown key(s) {extra}, missing key(s) {missing}")
-    if doc["kind"] != FEEDBACK_KIND or doc["version"] != FEEDBACK_VERSION:
+    if (
+        doc["kind"] != FEEDBACK_KIND
+        or isinstance(version, bool)
+        or version not in FEEDBACK_VERSIONS
+    ):
         raise FeedbackError(
-            f"kind/version {doc['kind']!r}/{doc['version']!r}: "
-            f"expected {FEEDBACK_KIND!r}/{FEEDBACK_VERSION}"
+            f"kind/version {doc['kind']!r}/{version!r}: "
+            f"expected {FEEDBACK_KIND!r}/{' or '.join(map(str, FEEDBACK_VERSIONS))}"
         )
     inputs = doc["inputs"]
     if not isinstance(inputs, list) or not all(isinstance(i, str) for i in inputs):
@@ -417,6 +511,13 @@ def feedback_from_doc(doc: Any) -> StrideFeedback:
         isinstance(v, bool) or not isinstance(v, (int, float)) for v in nodes
     ):
         raise FeedbackError(f"'nodes': 'v_d' must be a list of numbers (m/s), got {nodes!r}")
+    transitions = doc.get("transitions", [])
+    if not isinstance(transitions, list):
+        raise FeedbackError("'transitions' must be a list of transitions")
+    try:
+        planned = tuple(transition_from_doc(t, len(inputs)) for t in transitions)
+    except TransitionError as exc:
+        raise FeedbackError(str(exc)) from None
     return StrideFeedback(
         tuple(inputs),
         tuple(float(v) for v in nodes),
@@ -424,6 +525,7 @@ def feedback_from_doc(doc: Any) -> StrideFeedback:
         _array(table["x_hat"], "x_hat"),
         _array(table["u_star"], "u_star"),
         _array(doc["du_max"], "du_max"),
+        planned,
     )
 
 

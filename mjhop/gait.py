@@ -31,6 +31,7 @@ import numpy as np
 from mjhop.files import write_text
 from mjhop.messages import plain
 from mjhop.params import MODEL_XML, N_HAT, Gains, HopperParams, asset, standing_drop
+from mjhop.transition import DROP
 
 if TYPE_CHECKING:
     from mjhop.sim import Simulator
@@ -364,7 +365,8 @@ def begin_run(
     is false; on the gait the run tracks v_d from the first stride. (v_d is set before the
     reset, so that a K_v feed-forward takes the start state as it is.) A stride feedback
     (:attr:`mjhop.sim.Simulator.feedback`) corrects a gait start, a lift-off, at once; the
-    drop's first correction is at its first lift-off.
+    drop's first correction is at its first lift-off; a feedback with a planned transition
+    from the drop to v_d (:mod:`mjhop.transition`) takes the place of the ramp.
 
     Parameters
     ----------
@@ -387,12 +389,16 @@ def begin_run(
         ``start`` is neither ``"drop"`` nor ``"gait"``.
     """
     x_hat = start_state(start, v_d, sim.params, sim.gains, mjcf)
-    if start == "drop" and ramp:
+    fb = sim.feedback
+    planned = start == "drop" and fb is not None and fb.transition(DROP, v_d) is not None
+    if start == "drop" and ramp and not planned:
         sim.ramp(v_d, start=0.0)
     else:
         sim.v_d = v_d
     sim.reset(x_hat)
-    if start == "gait" and sim.feedback is not None:
+    if planned:
+        sim.arm_drop_transition()
+    if start == "gait" and fb is not None:
         sim.apply_feedback()
 
 

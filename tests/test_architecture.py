@@ -21,6 +21,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "mjhop.params",
         "mjhop.schedule",
         "mjhop.feedback",
+        "mjhop.transition",
         "mjhop.quantities",
         "mjhop.files",
         "mjhop.speeds",

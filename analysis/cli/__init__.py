@@ -48,6 +48,7 @@ from mjhop.analysis.cli import (
     schedule,
     step_response,
     sweep,
+    transition,
 )
 from mjhop.analysis.figures.paper import FigureError
 from mjhop.analysis.floquet.orbit import NoOrbitError
@@ -66,6 +67,7 @@ COMMANDS = (
     step_response.add_step_response,
     design.add_design,
     feedback.add_feedback,
+    transition.add_transition,
     figure.add_figure,
     schedule.add_schedule,
 )

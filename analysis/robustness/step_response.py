@@ -44,6 +44,7 @@ from mjhop.feedback import StrideFeedback
 from mjhop.gait import GaitTable, begin_run, load_gait
 from mjhop.params import Gains, SettingError, standing_drop
 from mjhop.sim import LIFTOFF_GUARD, RAMP_RATE, Event, Simulator
+from mjhop.transition import DROP
 
 #: The step and its return: v_d from V_FROM to V_TO and back (m/s).
 V_FROM, V_TO = 0.0, 0.5
@@ -369,7 +370,7 @@ def step_table(docs: dict[str, dict[str, Any]]) -> str:
 
 
 def measured_segment(
-    sim: Simulator, v_to: float, strides: int, rate: float | None
+    sim: Simulator, v_to: float, strides: int, rate: float | None, v_from: float | None = None
 ) -> dict[str, Any]:
     """From the simulator's state at a lift-off, v_d to ``v_to`` (a step, or a ramp of
     ``rate`` m/s per stride: then a stride feedback's x_hat*(v_d) is rate-limited with it),
@@ -389,6 +390,9 @@ def measured_segment(
         How many strides to run.
     rate
         None for a step of v_d, else the ramp's rate (m/s per stride).
+    v_from
+        Where the step starts (m/s), for its size; default the simulator's v_d (a run from
+        the drop with v_d already at v_to starts from rest: 0).
 
     Returns
     -------
@@ -396,7 +400,7 @@ def measured_segment(
         speeds, fell (None or the fall's kind), saturated_steps, max_friction_ratio,
         saturated_feedback_strides.
     """
-    v_from = sim.v_d
+    v_from = sim.v_d if v_from is None else v_from
     if rate is None:
         sim.v_d = v_to
     else:
@@ -451,7 +455,9 @@ def feedback_steps(
 ) -> dict[str, Any]:
     """The speed steps of :data:`FEEDBACK_STEPS` (each from the gait at its v_from, corrected at
     once) and the standing drop to V_TO, in MuJoCo with the stride ``feedback`` (None: the
-    paper's controller), measured by :func:`measured_segment`.
+    paper's controller), measured by :func:`measured_segment`. A feedback's planned
+    transitions (:mod:`mjhop.transition`) run where they cover a step; from the drop, one to
+    V_TO replaces the ramp.
 
     Parameters
     ----------
@@ -478,8 +484,12 @@ def feedback_steps(
         segments.append(measured_segment(sim, v_to, hold, rate))
     sim = Simulator(gains, 0.0)
     sim.feedback = feedback
-    sim.reset(begin_drop_state(sim))
-    drop = measured_segment(sim, V_TO, 3 * hold, rate if rate is not None else RAMP_RATE)
+    if rate is None and feedback is not None and feedback.transition(DROP, V_TO) is not None:
+        begin_run(sim, "drop", V_TO)  # v_d = V_TO at once: the planned transition, no ramp
+        drop = measured_segment(sim, V_TO, 3 * hold, None, v_from=V_FROM)
+    else:
+        sim.reset(begin_drop_state(sim))
+        drop = measured_segment(sim, V_TO, 3 * hold, rate if rate is not None else RAMP_RATE)
     return {"gains": gains.as_dict(), "gait": {"segments": segments}, "drop": drop}
 
 

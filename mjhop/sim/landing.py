@@ -28,6 +28,7 @@ from mjhop.sim.policy import (
 )
 from mjhop.sim.records import Event, Fall, ImpactRecord, SimulationError, StrideRecord
 from mjhop.sim.settings import SimSettings
+from mjhop.transition import Transition
 
 
 @dataclass
@@ -52,6 +53,11 @@ class RunState:
         K_v after eq. (22) at the last lift-off, before the stride feedback's correction (m).
     n_saturated
         Lift-offs at which the stride feedback's box clipped the correction.
+    transition
+        The stride feedback's planned transition in progress (:mod:`mjhop.transition`), or
+        ``None``.
+    transition_start
+        The lift-off (counted as ``n_strides`` there) at which it starts.
     """
 
     t_prev_liftoff: float = 0.0
@@ -66,6 +72,10 @@ class RunState:
     K_v_paper: float = 0.0
     #: lift-offs at which the stride feedback's box clipped the correction
     n_saturated: int = 0
+    #: the stride feedback's planned transition in progress, or None
+    transition: Transition | None = None
+    #: the lift-off (n_strides there) at which the transition starts
+    transition_start: int = 0
 
 
 class Landing:
@@ -132,16 +142,40 @@ class Landing:
         d = self._ws.data
         return np.concatenate([d.qpos, d.qvel, [self.run_state.K_v_paper]])
 
+    def arm_transition(self, transition: Transition | None, start: int) -> None:
+        """Start a planned transition (:mod:`mjhop.transition`) at the lift-off counted
+        ``start`` (``run_state.n_strides`` there), or end the one in progress (None).
+
+        Parameters
+        ----------
+        transition
+            The transition, one of the stride feedback's, or None.
+        start
+            Its first lift-off, as ``n_strides`` counts them (0: the start of the run).
+        """
+        self.run_state.transition = transition
+        self.run_state.transition_start = start
+
     def apply_feedback(self) -> None:
         """The stride feedback at a lift-off (:mod:`mjhop.feedback`), after eq. (22) and the
-        ramp's step: du_k = sat(-K(v_d) (x_hat_k - x_hat*(v_d))); K_v = K_v(22) + du_Kv, and
+        ramp's step: du_k = sat(-K(v_d) (x_hat_k - x_hat*(v_d))), or during a planned
+        transition its k-th planned correction (:meth:`StrideFeedback.planned_correction
+        <mjhop.feedback.StrideFeedback.planned_correction>`; the transition ends after its
+        last lift-off or if v_d leaves its v_to); K_v = K_v(22) + du_Kv, and
         the coming stride's gains are :attr:`SimSettings.gains` plus their parts of du.
         Idempotent at one lift-off (it starts from K_v(22) each time), so a change of v_d at
         the lift-off may apply it again. Without a feedback it does nothing."""
         fb = self._settings.feedback
         if fb is None:
             return
-        du, clipped = fb.correction(self.x_hat_paper(), self._settings.v_d)
+        rs, v_d = self.run_state, self._settings.v_d
+        tr, k = rs.transition, rs.n_strides - rs.transition_start
+        if tr is not None and (k >= tr.strides or v_d != tr.v_to):
+            rs.transition = tr = None
+        if tr is not None and k >= 0:
+            du, clipped = fb.planned_correction(tr, k, self.x_hat_paper(), v_d)
+        else:
+            du, clipped = fb.correction(self.x_hat_paper(), v_d)
         dK_v, _ = fb.split(du)
         self._ws.ev.K_v = self.run_state.K_v_paper + dK_v
         self._settings.apply_gains(fb.corrected_gains(self._settings.gains, du))
@@ -278,9 +312,9 @@ class Landing:
         s = sigma(x_G, rs.x_G_prev_liftoff, T, v_d)
         ev.K_v = float(K_v_update(ev.K_v, s, self._settings.gains.P_sigma))
         rs.K_v_paper = ev.K_v
+        rs.n_strides += 1
         self._settings.ramp_step()
         self.apply_feedback()
-        rs.n_strides += 1
         rs.n_short = rs.n_short + 1 if T < MIN_PERIOD else 0
         if rs.n_short >= COLLAPSE_STRIDES and rs.fall is None:
             rs.fall = Fall(

@@ -53,6 +53,7 @@ from mjhop.sim.records import (
 )
 from mjhop.sim.sampler import Sampler, stepping
 from mjhop.sim.settings import SimSettings
+from mjhop.transition import DROP, DROP_FIRST_LIFTOFF
 
 
 @dataclass(frozen=True)
@@ -403,17 +404,37 @@ class Simulator:
     @v_d.setter
     def v_d(self, v_d: float) -> None:
         """The target speed from now on. With a stride feedback, set at the lift-off just
-        landed (a step of v_d between strides), the lift-off's correction is made again at the
-        new v_d (K(v_d), x_hat*(v_d))."""
+        landed (a step of v_d between strides, or the gait start it corrected), the lift-off's
+        correction is made again at the new v_d (K(v_d), x_hat*(v_d)); a step from v_old that
+        the feedback has a planned transition for (:mod:`mjhop.transition`) starts it there."""
+        v_old = self.settings.v_d
         self.settings.v_d = v_d
-        rs = self.landing.run_state
+        rs, fb = self.landing.run_state, self.settings.feedback
         if (
-            self.settings.feedback is not None
+            fb is not None
             and self.phase is Phase.FLIGHT
             and self.data.time == rs.t_prev_liftoff
-            and rs.n_strides > 0
+            and (rs.n_strides > 0 or self.landing.last_du is not None)
         ):
+            if v_d != v_old:
+                self.landing.arm_transition(fb.transition(v_old, v_d), rs.n_strides)
             self.landing.apply_feedback()
+
+    def arm_drop_transition(self) -> bool:
+        """After a :meth:`reset` to the standing drop with v_d set: start the stride
+        feedback's planned transition from the drop to v_d (:mod:`mjhop.transition`) at the
+        run's first lift-off, if it has one.
+
+        Returns
+        -------
+        bool
+            Whether a transition was armed (False without a feedback or such a transition).
+        """
+        fb = self.settings.feedback
+        tr = None if fb is None else fb.transition(DROP, self.v_d)
+        if tr is not None:
+            self.landing.arm_transition(tr, DROP_FIRST_LIFTOFF)
+        return tr is not None
 
     @property
     def v_target(self) -> float:
