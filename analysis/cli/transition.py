@@ -12,13 +12,14 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar
-from mjhop.analysis.design.transition import plan_transition
+from mjhop.analysis.cli._shared import Subparsers, add_quiet
+from mjhop.analysis.design.transition import Plan, plan_transition
 from mjhop.analysis.robustness.step_response import feedback_steps
 from mjhop.cli import gains_file, positive_int
-from mjhop.feedback import load_feedback
+from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.files import check_output, write_text
 from mjhop.params import Gains, SettingError
+from mjhop.pool import map_ordered
 from mjhop.transition import DROP
 
 
@@ -85,6 +86,17 @@ def compared_gains(text: str) -> tuple[str, Gains]:
     return label, gains
 
 
+def _plan(job: tuple[StrideFeedback, Gains, float | str, float, int]) -> Plan:
+    """One plan (:func:`plan_transition`), for :func:`mjhop.pool.map_ordered`."""
+    return plan_transition(*job)
+
+
+def _steps(job: tuple[Gains, StrideFeedback | None, int]) -> dict[str, Any]:
+    """One set's measured steps (:func:`feedback_steps`), for :func:`mjhop.pool.map_ordered`."""
+    gains, fb, hold = job
+    return feedback_steps(gains, fb, hold=hold)
+
+
 def cmd_transition(args: argparse.Namespace) -> int:
     """Run ``transition``: plan, write the file, measure the steps.
 
@@ -110,18 +122,17 @@ def cmd_transition(args: argparse.Namespace) -> int:
     law = replace(load_feedback(args.feedback), transitions=())
     gains = Gains()
     start = time.perf_counter()
-    plans, rows = [], []
-    with progress_bar(args, len(args.plan), "transition") as bar:
-        for source, v_to, n in args.plan:
-            try:
-                plan = plan_transition(law, gains, source, v_to, n)
-            except RuntimeError as exc:
-                raise SettingError(str(exc)) from None
-            plans.append(plan.transition)
-            rows.append({"source": source, "v_to": v_to, "strides": n,
-                         "residual": plan.residual, "iterations": plan.iterations,
-                         "history": list(plan.history)})  # fmt: skip
-            bar.update()
+    jobs = [(law, gains, source, v_to, n) for source, v_to, n in args.plan]
+    try:
+        done = map_ordered(_plan, jobs, args.workers)
+    except RuntimeError as exc:
+        raise SettingError(str(exc)) from None
+    plans = [plan.transition for plan in done]
+    rows = [
+        {"source": source, "v_to": v_to, "strides": n, "residual": plan.residual,
+         "iterations": plan.iterations, "history": list(plan.history), "rows": plan.rows}
+        for (source, v_to, n), plan in zip(args.plan, done)
+    ]  # fmt: skip
     fb = replace(law, transitions=tuple(plans))
     old = json.loads(open(args.feedback).read()).get("note", {})
     note = {**old, "transitions": "planned by shooting on MuJoCo (mjhop-analyse transition)"}
@@ -150,18 +161,19 @@ def step_sets(fb: Any, args: argparse.Namespace) -> dict[str, Any]:
     Returns
     -------
     dict
-        Label -> measured steps, and a ``note``.
+        ``sets``: label -> measured steps; and a ``note``.
     """
-    doc: dict[str, Any] = {
-        "note": "MuJoCo, measure_segment per step; settling = strides from the step to stay "
-        f"within 1 % of it; {args.hold} strides per segment (the drop: 3 times that)",
-        "paper": feedback_steps(Gains(), None, hold=args.hold),
+    runs: list[tuple[str, Gains, StrideFeedback | None]] = [("paper", Gains(), None)]
+    runs += [(label, gains, None) for label, gains in args.compare]
+    runs += [("feedback_law", Gains(), replace(fb, transitions=())), ("feedback", Gains(), fb)]
+    jobs = [(gains, law, args.hold) for _, gains, law in runs]
+    sets = dict(zip([r[0] for r in runs], map_ordered(_steps, jobs, args.workers)))
+    return {
+        "note": "MuJoCo, measured_segment per step; settling = strides from the step to stay "
+        f"within 1 % of it; {args.hold} strides per segment (the drop: 3 times that); "
+        "feedback_law: the feedback without its planned transitions",
+        "sets": sets,
     }
-    for label, gains in args.compare:
-        doc[label] = feedback_steps(gains, None, hold=args.hold)
-    doc["feedback_law"] = feedback_steps(Gains(), replace(fb, transitions=()), hold=args.hold)
-    doc["feedback"] = feedback_steps(Gains(), fb, hold=args.hold)
-    return doc
 
 
 def add_transition(sub: Subparsers) -> None:
@@ -184,6 +196,7 @@ def add_transition(sub: Subparsers) -> None:
     tr.add_argument("--hold", type=positive_int, default=60, help="strides per step segment")
     tr.add_argument("--compare", type=compared_gains, action="append", default=[],
                     metavar="LABEL=FILE", help="a gains file to measure beside")  # fmt: skip
+    tr.add_argument("--workers", type=positive_int, default=1, help="plans run side by side")
     tr.add_argument("--json", action="store_true", help="print the report")
     add_quiet(tr)
     tr.set_defaults(func=cmd_transition)

@@ -55,18 +55,23 @@ REGULARISATION = 1e-7
 #: Levenberg-Marquardt: the first damping, and its factors on a failed and a good step.
 DAMPING, DAMPING_UP, DAMPING_DOWN = 1.0, 10.0, 3.0
 #: The friction ratio a plan keeps below (the MJCF's cone is 1.5; a margin for the tracking).
-FRICTION_LIMIT = 1.45
-#: The weight of the friction and torque excess rows (squared excess integrals: an excess of
-#: 0.05 for 10 ms counts 1).
-EXCESS_WEIGHT = 4e4
+FRICTION_LIMIT = 1.48
+#: The fraction of ctrlrange above which a command counts as excess (a margin for the
+#: tracking: the quadratic penalty is flat at its edge).
+TORQUE_MARGIN = 0.97
+#: The weight of the torque and friction excess rows (squared excess integrals: an excess of
+#: 0.05 for 10 ms counts 1 and 10).
+EXCESS_WEIGHT, FRICTION_WEIGHT = 4e4, 4e5
+#: The width of the load ramp of the friction excess, as a fraction of LOADED_FORCE.
+LOAD_RAMP = 0.2
 #: The largest gain correction, as a fraction of the gain's scale (the gains keep their sign),
 #: and the weight of its excess rows.
 GAIN_LIMIT, GAIN_WEIGHT = 0.8, 10.0
 #: Central-difference step in the scaled corrections z.
 FD_STEP = 1e-4
 #: Newton stops when the scaled residual's largest entry is below this (x_hat within
-#: 1e-4 DEV_SCALE of the orbit, 1e-6 rad and 1e-5 rad/s: the linear law removes the rest).
-RESIDUAL_TOL = 1e-4
+#: 1e-3 DEV_SCALE of the orbit, 1e-5 rad and 1e-4 rad/s: the linear law removes the rest).
+RESIDUAL_TOL = 1e-3
 NEWTON_ITERATIONS = 25
 #: Tries (the damping raised each time) of a step before the planner gives up.
 LINE_SEARCH = 10
@@ -221,10 +226,13 @@ def stance_excess(sim: Simulator, limit: float) -> tuple[float, float] | None:
     """Run one stride (flight by events, the stance step by step) and integrate, smoothly, the
     friction above ``limit`` over the loaded stance and the motors' commands beyond their
     ctrlrange: sum dt w (max(0, |f_t|/f_n - limit))^2 and sum dt sum_i (max(0, |ctrl_i| /
-    limit_i - 1))^2. The weight w ramps from 0 to 1 as f_n goes from LOADED_FORCE to twice it
-    and as the time since touchdown goes from LIFTOFF_GUARD to twice it (the hard thresholds
-    of :func:`~mjhop.analysis.robustness.step_response.measured_segment`, which measures the
-    plan, made continuous, so that finite differences see no jumps).
+    (TORQUE_MARGIN limit_i) - 1))^2. The weight w ramps from 0 to 1 as f_n goes from
+    LOADED_FORCE to (1 + LOAD_RAMP) LOADED_FORCE and as the time since touchdown goes from half
+    LIFTOFF_GUARD to LIFTOFF_GUARD: the hard thresholds of
+    :func:`~mjhop.analysis.robustness.step_response.measured_segment`, which measures the plan,
+    made continuous (finite differences then see no jumps). Below LOADED_FORCE the unloading
+    tiptoe's ratio is not counted, by the plan as by the measure (the orbits themselves exceed
+    the limit there).
 
     Parameters
     ----------
@@ -246,12 +254,12 @@ def stance_excess(sim: Simulator, limit: float) -> tuple[float, float] | None:
     while sim.time < t_end:
         if sim.phase is Phase.STANCE:
             event = sim.step()
-            over = np.maximum(np.abs(d.ctrl) / limits - 1.0, 0.0)
+            over = np.maximum(np.abs(d.ctrl) / (TORQUE_MARGIN * limits) - 1.0, 0.0)
             torque += sim.dt * float(over @ over)
             if sim.phase is Phase.STANCE and d.ncon > 0:
                 mujoco.mj_contactForce(m, d, 0, force)
-                w = _ramp(force[0] / LOADED_FORCE) * _ramp(
-                    (sim.time - sim.ev.t_touchdown) / LIFTOFF_GUARD
+                w = _ramp(1.0 + (force[0] / LOADED_FORCE - 1.0) / LOAD_RAMP) * _ramp(
+                    2.0 * (sim.time - sim.ev.t_touchdown) / LIFTOFF_GUARD
                 )
                 if w > 0.0:
                     ratio = float(np.hypot(force[1], force[2]) / force[0])
@@ -512,7 +520,7 @@ class _Rows:
         zg = np.abs(z.reshape(self.strides, -1)[:, self.gain_cols]).ravel()
         return np.concatenate([
             (run.end - self.target)[self.idx] / DEV_SCALE[self.idx],
-            EXCESS_WEIGHT * run.friction,
+            FRICTION_WEIGHT * run.friction,
             EXCESS_WEIGHT * run.torque,
             GAIN_WEIGHT * np.maximum(zg - GAIN_LIMIT, 0.0),
         ])  # fmt: skip
