@@ -60,10 +60,10 @@ FRICTION_LIMIT = 1.48
 #: tracking: the quadratic penalty is flat at its edge).
 TORQUE_MARGIN = 0.97
 #: The weight of the torque and friction excess rows (squared excess integrals: an excess of
-#: 0.05 for 10 ms counts 1 and 10).
-EXCESS_WEIGHT, FRICTION_WEIGHT = 4e4, 4e5
-#: The width of the load ramp of the friction excess, as a fraction of LOADED_FORCE.
-LOAD_RAMP = 0.2
+#: 0.05 for 10 ms counts 1). (Ten times more on the friction, measured on 0 -> +0.5 m/s: the
+#: plan then stalls further from the orbit, settles in 8 strides instead of 5, and still
+#: reaches the cone.)
+EXCESS_WEIGHT = FRICTION_WEIGHT = 4e4
 #: The largest gain correction, as a fraction of the gain's scale (the gains keep their sign),
 #: and the weight of its excess rows.
 GAIN_LIMIT, GAIN_WEIGHT = 0.8, 10.0
@@ -226,13 +226,12 @@ def stance_excess(sim: Simulator, limit: float) -> tuple[float, float] | None:
     """Run one stride (flight by events, the stance step by step) and integrate, smoothly, the
     friction above ``limit`` over the loaded stance and the motors' commands beyond their
     ctrlrange: sum dt w (max(0, |f_t|/f_n - limit))^2 and sum dt sum_i (max(0, |ctrl_i| /
-    (TORQUE_MARGIN limit_i) - 1))^2. The weight w ramps from 0 to 1 as f_n goes from
-    LOADED_FORCE to (1 + LOAD_RAMP) LOADED_FORCE and as the time since touchdown goes from half
-    LIFTOFF_GUARD to LIFTOFF_GUARD: the hard thresholds of
+    (TORQUE_MARGIN limit_i) - 1))^2. The weight w ramps from 0 to 1 as f_n goes from half
+    LOADED_FORCE to LOADED_FORCE and as the time since touchdown goes from half LIFTOFF_GUARD
+    to LIFTOFF_GUARD: the hard thresholds of
     :func:`~mjhop.analysis.robustness.step_response.measured_segment`, which measures the plan,
-    made continuous (finite differences then see no jumps). Below LOADED_FORCE the unloading
-    tiptoe's ratio is not counted, by the plan as by the measure (the orbits themselves exceed
-    the limit there).
+    made continuous (finite differences then see no jumps) and conservative (whatever that
+    measure counts has weight 1).
 
     Parameters
     ----------
@@ -258,7 +257,7 @@ def stance_excess(sim: Simulator, limit: float) -> tuple[float, float] | None:
             torque += sim.dt * float(over @ over)
             if sim.phase is Phase.STANCE and d.ncon > 0:
                 mujoco.mj_contactForce(m, d, 0, force)
-                w = _ramp(1.0 + (force[0] / LOADED_FORCE - 1.0) / LOAD_RAMP) * _ramp(
+                w = _ramp(2.0 * force[0] / LOADED_FORCE) * _ramp(
                     2.0 * (sim.time - sim.ev.t_touchdown) / LIFTOFF_GUARD
                 )
                 if w > 0.0:

@@ -454,10 +454,11 @@ def feedback_steps(
     gains: Gains, feedback: StrideFeedback | None, rate: float | None = None, hold: int = 30
 ) -> dict[str, Any]:
     """The speed steps of :data:`FEEDBACK_STEPS` (each from the gait at its v_from, corrected at
-    once) and the standing drop to V_TO, in MuJoCo with the stride ``feedback`` (None: the
-    paper's controller), measured by :func:`measured_segment`. A feedback's planned
-    transitions (:mod:`mjhop.transition`) run where they cover a step; from the drop, one to
-    V_TO replaces the ramp.
+    once; the gait table's state, or MuJoCo's orbit for gains the table does not fit) and the
+    standing drop to V_TO, in MuJoCo with the stride ``feedback`` (None: the paper's
+    controller), measured by :func:`measured_segment`. A feedback's planned transitions
+    (:mod:`mjhop.transition`) run where they cover a step; from the drop, one to V_TO
+    replaces the ramp.
 
     Parameters
     ----------
@@ -480,7 +481,12 @@ def feedback_steps(
     for v_from, v_to in FEEDBACK_STEPS:
         sim = Simulator(gains, v_from)
         sim.feedback = feedback
-        begin_run(sim, "gait", v_from)
+        if load_gait(gains) is not None:
+            begin_run(sim, "gait", v_from)
+        else:  # gains the gait table was not computed for (a designed set): MuJoCo's orbit
+            sim.reset(mujoco_gait(gains, v_from).x_hat)
+            if feedback is not None:
+                sim.apply_feedback()
         segments.append(measured_segment(sim, v_to, hold, rate))
     sim = Simulator(gains, 0.0)
     sim.feedback = feedback

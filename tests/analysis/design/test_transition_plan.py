@@ -35,7 +35,7 @@ def _law() -> StrideFeedback:
 @pytest.mark.slow
 def test_a_planned_step_ends_on_the_target_orbit() -> None:
     law = _law()
-    plan = plan_transition(law, Gains(), 0.2, 0.3, 3)
+    plan = plan_transition(law, Gains(), 0.2, 0.3, 3, limit=2.0)  # the shooting alone
     assert plan.residual <= RESIDUAL_TOL
     fb = StrideFeedback(law.inputs, law.nodes, law.K, law.x_star, law.u_star, law.du_max,
                         (plan.transition,))  # fmt: skip
