@@ -61,3 +61,25 @@ def test_bad_plan_values_are_one_line_errors(text: str) -> None:
 def test_plan_values() -> None:
     assert planned_step("0:0.5:5") == (0.0, 0.5, 5)
     assert planned_step("drop:0.5:8") == ("drop", 0.5, 8)
+
+
+@pytest.mark.slow
+def test_the_committed_steps_are_what_the_shipped_file_does() -> None:
+    """docs/feedback_steps.json's ``feedback`` set is the shipped file's measured steps (the
+    same binary, deterministic: equal to the last bit), and they settle as the page says."""
+    import json
+    from pathlib import Path
+
+    from mjhop.analysis.robustness.step_response import feedback_steps
+    from mjhop.feedback import load_feedback
+    from mjhop.params import asset
+
+    root = Path(__file__).resolve().parents[3]
+    doc = json.loads((root / "docs" / "feedback_steps.json").read_text())
+    hold = len(doc["sets"]["feedback"]["gait"]["segments"][0]["speeds"])
+    fresh = feedback_steps(Gains(), load_feedback(asset("feedback.json")), hold=hold)
+    assert json.loads(json.dumps(fresh)) == doc["sets"]["feedback"]
+    settle = [s["settling_strides"] for s in fresh["gait"]["segments"]]
+    assert max(settle) <= 5 and fresh["drop"]["settling_strides"] <= 10
+    assert all(s["fell"] is None and s["saturated_steps"] == 0
+               for s in [*fresh["gait"]["segments"], fresh["drop"]])  # fmt: skip
