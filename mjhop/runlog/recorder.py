@@ -452,7 +452,8 @@ def record_run(
         start = start or "given"
         sim.reset(np.asarray(x_hat0, dtype=float))
     x0 = sim.x_hat()
-    ramped = x_hat0 is None and start == "drop" and ramp
+    # from the drop, a feedback's planned transition takes the ramp's place (begin_run)
+    ramped = x_hat0 is None and start == "drop" and ramp and sim.run_state.transition is None
 
     final = None if path is None else Path(path)
     if pace is not None:

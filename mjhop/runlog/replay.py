@@ -80,6 +80,8 @@ def replay(path: str | Path) -> ReplayReport:
     sim.reset(log.start_state)
     if sim.feedback is not None and run["start"] == "gait":
         sim.apply_feedback()  # a gait start is a lift-off: corrected at once, as it was
+    if sim.feedback is not None and run["start"] == "drop":
+        sim.arm_drop_transition()  # its planned transition from the drop, if it has one
     if run.get("ramp", False):
         sim.ramp(run["v_d"], start=0.0)
     result = sim.run(run["hops"]).to_json()
