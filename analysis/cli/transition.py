@@ -15,7 +15,7 @@ from typing import Any
 from mjhop.analysis.cli._shared import Subparsers, add_quiet
 from mjhop.analysis.design.transition import Plan, plan_transition
 from mjhop.analysis.robustness.step_response import feedback_steps
-from mjhop.cli import gains_file, positive_int
+from mjhop.cli import finite_float, gains_file, positive_int
 from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.files import check_output, write_text
 from mjhop.params import Gains, SettingError
@@ -91,10 +91,10 @@ def _plan(job: tuple[StrideFeedback, Gains, float | str, float, int]) -> Plan:
     return plan_transition(*job)
 
 
-def _steps(job: tuple[Gains, StrideFeedback | None, int]) -> dict[str, Any]:
+def _steps(job: tuple[Gains, StrideFeedback | None, int, float]) -> dict[str, Any]:
     """One set's measured steps (:func:`feedback_steps`), for :func:`mjhop.pool.map_ordered`."""
-    gains, fb, hold = job
-    return feedback_steps(gains, fb, hold=hold)
+    gains, fb, hold, kick = job
+    return feedback_steps(gains, fb, hold=hold, kick=kick)
 
 
 def cmd_transition(args: argparse.Namespace) -> int:
@@ -156,7 +156,7 @@ def step_sets(fb: Any, args: argparse.Namespace) -> dict[str, Any]:
     fb
         The feedback with its transitions.
     args
-        The command line (``--compare``, ``--hold``).
+        The command line (``--compare``, ``--hold``, ``--kick``).
 
     Returns
     -------
@@ -166,12 +166,17 @@ def step_sets(fb: Any, args: argparse.Namespace) -> dict[str, Any]:
     runs: list[tuple[str, Gains, StrideFeedback | None]] = [("paper", Gains(), None)]
     runs += [(label, gains, None) for label, gains in args.compare]
     runs += [("feedback_law", Gains(), replace(fb, transitions=())), ("feedback", Gains(), fb)]
-    jobs = [(gains, law, args.hold) for _, gains, law in runs]
-    sets = dict(zip([r[0] for r in runs], map_ordered(_steps, jobs, args.workers)))
+    jobs = [(gains, law, args.hold, 0.0) for _, gains, law in runs]
+    labels = [r[0] for r in runs]
+    if args.kick:  # the transitions off their plan's start
+        jobs.append((Gains(), fb, args.hold, args.kick))
+        labels.append("feedback_kicked")
+    sets = dict(zip(labels, map_ordered(_steps, jobs, args.workers)))
     return {
         "note": "MuJoCo, measured_segment per step; settling = strides from the step to stay "
         f"within 1 % of it; {args.hold} strides per segment (the drop: 3 times that); "
-        "feedback_law: the feedback without its planned transitions",
+        "feedback_law: the feedback without its planned transitions; feedback_kicked: the "
+        f"feedback with the wheel's rate kicked by {args.kick:g} rad/s at each step from the gait",
         "sets": sets,
     }
 
@@ -196,6 +201,9 @@ def add_transition(sub: Subparsers) -> None:
     tr.add_argument("--hold", type=positive_int, default=60, help="strides per step segment")
     tr.add_argument("--compare", type=compared_gains, action="append", default=[],
                     metavar="LABEL=FILE", help="a gains file to measure beside")  # fmt: skip
+    tr.add_argument("--kick", type=finite_float, default=0.1,
+                    help="also measure the steps with the wheel's rate kicked by this (rad/s; "
+                    "0: not)")  # fmt: skip
     tr.add_argument("--workers", type=positive_int, default=1, help="plans run side by side")
     tr.add_argument("--json", action="store_true", help="print the report")
     add_quiet(tr)

@@ -446,12 +446,18 @@ def measured_segment(
 
 #: The normal force (N) above which a stance counts as loaded for the friction ratio.
 LOADED_FORCE = 50.0
+#: The wheel's rate th_r dot in qvel (the coordinate a step's kick disturbs).
+WHEEL_RATE = 5
 #: The speed steps of the stride feedback's measurement: from the gait at 0, and back.
 FEEDBACK_STEPS = ((0.0, 0.5), (0.5, 0.0), (0.0, -0.5))
 
 
 def feedback_steps(
-    gains: Gains, feedback: StrideFeedback | None, rate: float | None = None, hold: int = 30
+    gains: Gains,
+    feedback: StrideFeedback | None,
+    rate: float | None = None,
+    hold: int = 30,
+    kick: float = 0.0,
 ) -> dict[str, Any]:
     """The speed steps of :data:`FEEDBACK_STEPS` (each from the gait at its v_from, corrected at
     once; the gait table's state, or MuJoCo's orbit for gains the table does not fit) and the
@@ -471,6 +477,10 @@ def feedback_steps(
         every segment and the drop.
     hold
         Strides per segment.
+    kick
+        A disturbance at each step from the gait: the wheel's rate (rad/s) added at the
+        lift-off of the step, before its correction (0: none; a planned transition then starts
+        off its plan).
 
     Returns
     -------
@@ -487,6 +497,9 @@ def feedback_steps(
             sim.reset(mujoco_gait(gains, v_from).x_hat)
             if feedback is not None:
                 sim.apply_feedback()
+        if kick:
+            sim.data.qvel[WHEEL_RATE] += kick
+            sim.apply_feedback()
         segments.append(measured_segment(sim, v_to, hold, rate))
     sim = Simulator(gains, 0.0)
     sim.feedback = feedback
