@@ -174,7 +174,7 @@ TYPED_INPUTS: dict[str, list[tuple[str, str]]] = {
         ("-2.0 -3.0", "the schedule's last committed node and its extension"),
         ("+1.3 +1.5", "the speeds examples/schedule_hold.py holds"),
     ],
-    "feedback.md": [("1.5", "MJCF friction"), ("+0.5", "a step's target speed")],
+    "feedback.md": [("1.5", "MJCF friction"), ("+0.5 -0.5", "the steps' target speeds")],
     "env.md": [
         ("0.65 -0.65", "the supported range"),
         ("0.01", "control_dt"),
