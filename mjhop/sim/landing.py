@@ -19,12 +19,10 @@ from mjhop.sim.backends.pycore import flagged
 from mjhop.sim.policy import (
     COLLAPSE_STRIDES,
     HIP_MIN_HEIGHT,
-    LIFTOFF_BISECTIONS,
     MIN_PERIOD,
     OMEGA_MAX,
     SLIP_END_MARGIN,
     STATE_SPEC,
-    TOUCHDOWN_TARGET,
 )
 from mjhop.sim.records import Event, Fall, ImpactRecord, SimulationError, StrideRecord
 from mjhop.sim.settings import SimSettings
@@ -169,19 +167,23 @@ class Landing:
             (:meth:`check_health`).
         """
         if code == Code.TOUCHDOWN:
-            self._land_touchdown()
+            self._core.land_touchdown()
             return Event.TOUCHDOWN
-        if code == Code.LIFTOFF:
-            return self._land_liftoff()
+        if code == Code.LIFTOFF:  # G2F (eq. 7): the lift-off bisected and landed by the core
+            self._core.land_liftoff()
+            self.close_stride()
+            return Event.LIFTOFF
+        if code == Code.STRIDE:  # a fleet's core has landed the lift-off
+            self.close_stride()
+            return Event.LIFTOFF
         if code == Code.SPLIT:
             return Event.SPLIT_STANCE
         if code == Code.AIRBORNE:
-            self._close_stride()
+            self.close_stride()
             return Event.LIFTOFF
         if code == Code.LIFTOFF_HERE:  # at the start of the step just taken
-            ws = self._ws
-            mujoco.mj_setState(ws.model, ws.data, ws.bufs[ws.ev.flip], STATE_SPEC)
-            self._close_stride()
+            self._core.land_here()
+            self.close_stride()
             return Event.LIFTOFF
         if code == Code.HEALTH:
             self.check_health()
@@ -198,32 +200,6 @@ class Landing:
             self._core.controlled_step()
         finally:
             self._ws.model.opt.timestep = self._dt
-
-    def _land_touchdown(self) -> None:
-        """F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at
-        z_A = h + TOUCHDOWN_TARGET."""
-        ws = self._ws
-        m, d, ev = ws.model, ws.data, ws.ev
-        target = ws.const.ground + TOUCHDOWN_TARGET
-        if d.qpos[1] < target:
-            a = float(d.qacc[1])
-            mujoco.mj_setState(m, d, ws.bufs[ev.flip], STATE_SPEC)
-            z0, v0 = float(d.qpos[1]), float(d.qvel[1])
-            # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
-            c = z0 - target
-            disc = v0 * v0 - 4.0 * a * c
-            h = 2.0 * c / (-v0 + math.sqrt(max(disc, 0.0)))
-            self._controlled_step(min(max(h, 0.0), self._dt))
-        ev.phase = int(Phase.STANCE)
-        ev.armed = 0
-        ev.soft_lost = 0
-        ev.t_touchdown = float(d.time)
-        ev.x_A_td = float(d.qpos[0])
-        ev.th1_td = float(d.qpos[2])
-        ev.rebound = 0.0
-        ev.penetration = 0.0
-        ev.slip_old_max = 0.0
-        ev.ring_head = ev.ring_len = 0
 
     def force_after(self, start: np.ndarray, h: float) -> float:
         """The rigid-contact normal force at the state reached from ``start`` by a stance step
@@ -245,27 +221,7 @@ class Landing:
         self._controlled_step(h)
         return self._core.force_here()
 
-    def _land_liftoff(self) -> Event:
-        """G2F (eq. 7): bisect the previous step's length on "rigid normal force > 0" and land
-        on the lift-off."""
-        ws = self._ws
-        m, d = ws.model, ws.data
-        start = ws.bufs[1 - ws.ev.flip].copy()
-        lo, hi = 0.0, self._dt
-        for _ in range(LIFTOFF_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            if mid <= lo or mid >= hi:
-                break
-            if self.force_after(start, mid) > 0.0:
-                lo = mid
-            else:
-                hi = mid
-        mujoco.mj_setState(m, d, start, STATE_SPEC)
-        self._controlled_step(hi)
-        self._close_stride()
-        return Event.LIFTOFF
-
-    def _close_stride(self) -> None:
+    def close_stride(self) -> None:
         """G2F (eqs. 8, 18, 22): close the stride record and update K_v."""
         ws, rs = self._ws, self.run_state
         m, d, ev = ws.model, ws.data, ws.ev

@@ -33,6 +33,7 @@ from mjhop.sim.policy import (
     AIRBORNE_HEIGHT,
     CHECK_EVERY,
     HIP_MIN_HEIGHT,
+    LIFTOFF_BISECTIONS,
     LIFTOFF_GUARD,
     MAX_AIRBORNE,
     MAX_STRIDE_TIME,
@@ -41,6 +42,7 @@ from mjhop.sim.policy import (
     REBOUND_WINDOW,
     SLIP_END_MARGIN,
     STATE_SPEC,
+    TOUCHDOWN_TARGET,
 )
 from mjhop.sim.records import (
     Event,
@@ -540,14 +542,54 @@ class Simulator:
             return self._advance_captured(t_stop, max_steps)
 
     def _advance_captured(self, t_stop: float, max_steps: int) -> Event | None:
+        fall = self.pending_fall()
+        if fall is not None:
+            return fall
+        return self.finish(self.core.advance(t_stop, max_steps, self.sampler))
+
+    def pending_fall(self) -> Event | None:
+        """What a step would see first: ``Event.FALL`` for a fall recorded at an event landed by
+        the last call (once), else None.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event | None
+            ``Event.FALL`` or None.
+
+        Raises
+        ------
+        ~mjhop.sim.records.SimulationError
+            If the fall was reported already (reset first).
+        """
         rs = self.landing.run_state
-        if rs.fall is not None:
-            if not rs.fall_reported:  # recorded at an event landed by the last call
-                rs.fall_reported = True
-                return Event.FALL
-            raise SimulationError(f"the hopper fell at t={rs.fall.time:.4f} s; reset first")
+        if rs.fall is None:
+            return None
+        if not rs.fall_reported:  # recorded at an event landed by the last call
+            rs.fall_reported = True
+            return Event.FALL
+        raise SimulationError(f"the hopper fell at t={rs.fall.time:.4f} s; reset first")
+
+    def finish(self, code: Code) -> Event | None:
+        """Land the event the core stopped at and check the state it was landed on (the second
+        half of a step; a fleet's core, :mod:`mjhop.env.fleet`, hands its codes here). Call it
+        inside :func:`mjhop.mjwarn.captured` with :attr:`mujoco_warnings`.
+
+        Parameters
+        ----------
+        code
+            What the core stopped at.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event | None
+            The event landed on, or None.
+
+        Raises
+        ------
+        ~mjhop.sim.records.SimulationError
+            On a MuJoCo instability or a non-finite state.
+        """
         sp = self.sampler
-        code = self.core.advance(t_stop, max_steps, sp)
         event = self.landing.land(code)
         if code not in (Code.RUNNING, Code.HEALTH) and flagged(self.data):
             self.landing.check_health()  # the event landing's steps went unstable: raises
@@ -661,4 +703,7 @@ def _constants(model: mujoco.MjModel, mass: float, tip_radius: float, dt: float)
         spec=int(STATE_SPEC),
         law_enabled=1,
         ground=0.0,
+        dt=dt,
+        touchdown_target=TOUCHDOWN_TARGET,
+        bisections=LIFTOFF_BISECTIONS,
     )

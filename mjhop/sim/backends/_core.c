@@ -4,7 +4,8 @@
  * PyCore.flight_step, stance_step, track_stance, liftoff_ahead, unhealthy, sample_due), with
  * the same floating-point operations in the same order, and returns to Python at every event,
  * which mjhop/sim/landing.py then locates (touchdown landing, lift-off bisection, stride
- * records). The exported functions are the methods of mjhop.sim.backends.core.Core with a hop_ prefix
+ * records; the touchdown and lift-off steps themselves are landed here, hop_land_*). The
+ * exported functions are the methods of mjhop.sim.backends.core.Core with a hop_ prefix
  * (and hop_sizeof, the layout check). tests/test_sim_parity.py checks that both backends give
  * bit-identical trajectories.
  *
@@ -23,6 +24,7 @@ long hop_sizeof(int which) {
     case 0: return sizeof(hop_const);
     case 1: return sizeof(hop_state);
     case 2: return sizeof(hop_sampler);
+    case 3: return sizeof(hop_member);
     default: return -1;
   }
 }
@@ -331,6 +333,9 @@ static int flagged(const mjModel* m, const mjData* d) {
   return 0;
 }
 
+/* flagged, exported (the fleet's check after an event landing). */
+int hop_flagged(const mjModel* m, const mjData* d) { return flagged(m, d); }
+
 /* Does the periodic check (instability, fall, runaway joint) need Python's attention? */
 static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
   if (flagged(m, d)) return 1;
@@ -396,4 +401,68 @@ int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, d
   int code = advance(m, d, c, s, bufs, ring_t, ring_s, t_stop, max_steps, g);
   if (g && g->pending) derive_on_probe(g);
   return code;
+}
+
+/* ---------------------------------------------------------------- event landing
+ * The touchdown and lift-off steps shortened onto the events, mirrored by PyCore.land_touchdown
+ * and PyCore.land_liftoff (mjhop.sim.landing calls them; the stride is closed there). */
+
+/* A controlled step of length h (the model's time step restored to c->dt after it). */
+static void step_of(mjModel* m, mjData* d, const hop_const* c, const hop_state* s, double h) {
+  m->opt.timestep = h;
+  hop_controlled_step(m, d, c, s);
+  m->opt.timestep = c->dt;
+}
+
+/* F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at z_A = h + the
+ * touchdown target (Euler: z(h) = z0 + h (v0 + h a), the root in (0, dt]), then start the
+ * stance: phase, arming, the stance trackers. */
+void hop_land_touchdown(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs) {
+  double target = c->ground + c->touchdown_target;
+  if (d->qpos[1] < target) {
+    double a = d->qacc[1];
+    mj_setState(m, d, bufs + mj_stateSize(m, c->spec) * s->flip, c->spec);
+    double z0 = d->qpos[1], v0 = d->qvel[1];
+    double cc = z0 - target;
+    double disc = v0 * v0 - 4.0 * a * cc;
+    double h = 2.0 * cc / (-v0 + sqrt(0.0 > disc ? 0.0 : disc));
+    h = 0.0 > h ? 0.0 : h;
+    step_of(m, d, c, s, c->dt < h ? c->dt : h);
+  }
+  s->phase = 1;
+  s->armed = 0;
+  s->soft_lost = 0;
+  s->t_touchdown = d->time;
+  s->x_A_td = d->qpos[0];
+  s->th1_td = d->qpos[2];
+  s->rebound = 0.0;
+  s->penetration = 0.0;
+  s->slip_old_max = 0.0;
+  s->ring_head = s->ring_len = 0;
+}
+
+/* G2F (eq. 7): bisect the previous step's length on "eq. (9) force > 0" (c->bisections
+ * halvings at most) and land on the lift-off. */
+void hop_land_liftoff(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs) {
+  int n = mj_stateSize(m, c->spec);
+  double start[n];
+  mju_copy(start, bufs + n * (1 - s->flip), n);
+  double lo = 0.0, hi = c->dt;
+  for (int k = 0; k < c->bisections; k++) {
+    double mid = 0.5 * (lo + hi);
+    if (mid <= lo || mid >= hi) break;
+    mj_setState(m, d, start, c->spec);
+    step_of(m, d, c, s, mid);
+    if (hop_force_here(m, d, c, s) > 0.0)
+      lo = mid;
+    else
+      hi = mid;
+  }
+  mj_setState(m, d, start, c->spec);
+  step_of(m, d, c, s, hi);
+}
+
+/* A lift-off at the start of the step just taken (LIFTOFF_HERE): back to that start. */
+void hop_land_here(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs) {
+  mj_setState(m, d, bufs + mj_stateSize(m, c->spec) * s->flip, c->spec);
 }

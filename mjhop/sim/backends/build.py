@@ -1,4 +1,4 @@
-"""Build and load the C stepping core (``_core.c``) with ctypes.
+"""Build and load the C stepping core (``_core.c``, with the fleet of ``_fleet.c``) with ctypes.
 
 The core is compiled with the header of :mod:`mjhop.sim.backends.layout` (its structs and stepping
 codes), once per (source, header, MuJoCo version) against the headers and the
@@ -18,15 +18,16 @@ import subprocess
 import tempfile
 import warnings
 from functools import cache
-from importlib.resources import as_file, files
+from importlib.resources import files
 from pathlib import Path
 
 import mujoco
 
 from mjhop.sim.backends import layout
 
-#: The C source, package data of ``mjhop`` (compiled from where it is installed).
-SOURCE = files("mjhop.sim.backends").joinpath("_core.c")
+#: The C sources, package data of ``mjhop`` (compiled from where they are installed): the
+#: stepping core and the fleet (N hoppers per call, on threads).
+SOURCES = tuple(files("mjhop.sim.backends").joinpath(name) for name in ("_core.c", "_fleet.c"))
 
 
 def _include_and_lib() -> tuple[Path, Path]:
@@ -54,11 +55,16 @@ def _build(target: Path) -> None:
     fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.part")
     os.close(fd)
     try:
-        with as_file(SOURCE) as source, tempfile.TemporaryDirectory() as gen:
+        with tempfile.TemporaryDirectory() as gen:
             Path(gen, "_core_layout.h").write_text(layout.header())
+            sources = []
+            for k, src in enumerate(SOURCES):  # package data may sit in a zip: copy it out
+                sources.append(str(Path(gen, f"{k}_{src.name}")))
+                Path(sources[-1]).write_bytes(src.read_bytes())
             cmd = [
-                cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", f"-I{include}", f"-I{gen}",
-                str(source), "-o", tmp, str(lib), f"-Wl,-rpath,{lib.parent}",
+                cc, "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-pthread",
+                f"-I{include}", f"-I{gen}", *sources, "-o", tmp, str(lib),
+                f"-Wl,-rpath,{lib.parent}",
             ]  # fmt: skip
             subprocess.run(cmd, check=True, capture_output=True, text=True)
         os.replace(tmp, target)
@@ -86,7 +92,8 @@ def load() -> ctypes.CDLL | None:
     """
     if os.environ.get("MJHOP_BACKEND") == "python":
         return None
-    text = SOURCE.read_bytes() + layout.header().encode() + mujoco.__version__.encode()
+    text = b"".join(src.read_bytes() for src in SOURCES)
+    text += layout.header().encode() + mujoco.__version__.encode()
     key = hashlib.sha256(text).hexdigest()[:16]
     target = _cache_dir() / f"core-{key}.so"
     try:
@@ -114,4 +121,12 @@ def load() -> ctypes.CDLL | None:
     for name in ("hop_controlled_step", "hop_torques"):
         getattr(lib, name).argtypes = [p, p, const, st]
         getattr(lib, name).restype = None
+    for name in ("hop_land_touchdown", "hop_land_liftoff", "hop_land_here"):
+        getattr(lib, name).argtypes = [p, p, const, st, dp]
+        getattr(lib, name).restype = None
+    members, idx = ctypes.POINTER(layout.HopMember), ctypes.POINTER(ctypes.c_int)
+    lib.hop_fleet_step.argtypes = [members, idx, ctypes.c_int, ctypes.c_int]
+    lib.hop_fleet_step.restype = None
+    lib.hop_fleet_observe.argtypes = [members, idx, ctypes.c_int]
+    lib.hop_fleet_observe.restype = None
     return lib

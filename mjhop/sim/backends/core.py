@@ -122,6 +122,18 @@ class Core(Protocol):
         """
         ...
 
+    def land_touchdown(self) -> None:
+        """F2G (eq. 4): land the step that crossed the ground on z_A = h, start the stance."""
+        ...
+
+    def land_liftoff(self) -> None:
+        """G2F (eq. 7): bisect the previous step onto the lift-off and land there."""
+        ...
+
+    def land_here(self) -> None:
+        """A lift-off at the start of the step just taken: back to that start."""
+        ...
+
 
 class CCore:
     """The compiled core on a workspace.
@@ -143,6 +155,7 @@ class CCore:
             ctypes.byref(ws.const),
             ctypes.byref(ws.ev),
         )
+        self._landing_args = (*self._args, ws.bufs.ctypes.data_as(dp))
         self._arrays = (
             ws.bufs.ctypes.data_as(dp),
             ws.ring[0].ctypes.data_as(dp),
@@ -207,3 +220,15 @@ class CCore:
             The normal force (N).
         """
         return float(self._lib.hop_rigid_normal_force(*self._args[:2]))
+
+    def land_touchdown(self) -> None:
+        """``hop_land_touchdown``: see :meth:`Core.land_touchdown`."""
+        self._lib.hop_land_touchdown(*self._landing_args)
+
+    def land_liftoff(self) -> None:
+        """``hop_land_liftoff``: see :meth:`Core.land_liftoff`."""
+        self._lib.hop_land_liftoff(*self._landing_args)
+
+    def land_here(self) -> None:
+        """``hop_land_here``: see :meth:`Core.land_here`."""
+        self._lib.hop_land_here(*self._landing_args)

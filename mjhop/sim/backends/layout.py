@@ -15,6 +15,7 @@ from enum import IntEnum
 from typing import Any
 
 _DOUBLE, _INT, _LONG, _PTR = ctypes.c_double, ctypes.c_int, ctypes.c_long, ctypes.c_void_p
+_CHAR = ctypes.c_char
 
 
 def _fields(ctype: Any, names: str) -> list[tuple[str, Any]]:
@@ -29,7 +30,9 @@ class HopConst(ctypes.Structure):
         _fields(_DOUBLE, "D_B D_C P D P_Pi E0 P_E P_r D_r")
         + _fields(_DOUBLE, "mass tip_radius liftoff_guard rebound_window slip_end_margin")
         + _fields(_DOUBLE, "hip_min max_airborne airborne_height omega_max ground")
+        + _fields(_DOUBLE, "dt touchdown_target")
         + _fields(_INT, "root site_B site_C site_D check_every ring_cap spec law_enabled")
+        + _fields(_INT, "bisections")
     )
 
 
@@ -73,6 +76,31 @@ class HopSampler(ctypes.Structure):
     )
 
 
+class HopMember(ctypes.Structure):
+    """One hopper of a fleet (``mjhop/sim/backends/_fleet.c``): the pointers its core steps on
+    (model, data, hop_const, hop_state, the saved pre-step states, the slip ring) and a scratch
+    data for the observed kinematics; the inputs of one fleet call (the action and its torque
+    scale, whether to apply it, the pause time, the event budget, the contact mode), and its
+    outputs (the stop code, the events so far, the state observed at the stop, the last MuJoCo
+    warning). Observed at the stop: q, qdot, phase, K_v, time, and on the scratch data x_G,
+    xdot_G, z_G and the hip D's height."""
+
+    _fields_ = (
+        _fields(_PTR, "m d c s bufs ring_t ring_s scratch")
+        + [("action", _DOUBLE * 3), ("scale", _DOUBLE * 3)]
+        + _fields(_DOUBLE, "t_pause")
+        + _fields(_LONG, "n_events max_events")
+        + _fields(_INT, "contact set_action code warned")
+        + [("qpos", _DOUBLE * 6), ("qvel", _DOUBLE * 6)]
+        + _fields(_DOUBLE, "phase K_v time x_G xdot_G z_G hip_z")
+        + [("warning", _CHAR * 248)]
+    )
+
+
+#: The contact modes of a fleet member (``HopMember.contact``): the soft MuJoCo contact.
+CONTACT_MODES = {"soft": 0}
+
+
 class Code(IntEnum):
     """What a stepping loop stopped at (returned by ``advance`` of both backends)."""
 
@@ -83,15 +111,18 @@ class Code(IntEnum):
     SPLIT = 4
     AIRBORNE = 5
     LIFTOFF_HERE = 6  # a lift-off at the start of the step just taken
+    STRIDE = 7  # (fleet) a lift-off landed: the stride is Python's to close
+    NO_PROGRESS = 8  # (fleet) the env step's event budget is spent
 
 
 STRUCTS: dict[str, type[ctypes.Structure]] = {
     "hop_const": HopConst,
     "hop_state": HopState,
     "hop_sampler": HopSampler,
+    "hop_member": HopMember,
 }
 
-_C_TYPES = {_DOUBLE: "double", _INT: "int", _LONG: "long", _PTR: "void*"}
+_C_TYPES = {_DOUBLE: "double", _INT: "int", _LONG: "long", _PTR: "void*", _CHAR: "char"}
 
 
 def _c_field(name: str, ctype: Any) -> str:

@@ -5,6 +5,7 @@ law is :mod:`mjhop.control`'s and the CoM motion :mod:`mjhop.quantities`'."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -146,6 +147,66 @@ class PyCore:
         mujoco.mj_fwdActuation(m, d)
         mujoco.mj_fwdAcceleration(m, d)
         return self.rigid_normal_force()
+
+    # ---- event landing (hop_land_* in _core.c)
+    def _step_of(self, h: float) -> None:
+        """A controlled step of length h (the model's time step restored after it)."""
+        m = self.ws.model
+        m.opt.timestep = h
+        try:
+            self.controlled_step()
+        finally:
+            m.opt.timestep = self.ws.const.dt
+
+    def land_touchdown(self) -> None:
+        """F2G (eq. 4): shorten the step that crossed the ground z_A = h to end at
+        z_A = h + ``TOUCHDOWN_TARGET``, then start the stance (phase, arming, trackers)."""
+        ws = self.ws
+        m, d, ev, c = ws.model, ws.data, ws.ev, ws.const
+        target = c.ground + c.touchdown_target
+        if d.qpos[1] < target:
+            a = float(d.qacc[1])
+            mujoco.mj_setState(m, d, ws.bufs[ev.flip], STATE_SPEC)
+            z0, v0 = float(d.qpos[1]), float(d.qvel[1])
+            # Euler: z(h) = z0 + h (v0 + h a); solve z(h) = target for the root in (0, dt].
+            cc = z0 - target
+            disc = v0 * v0 - 4.0 * a * cc
+            h = 2.0 * cc / (-v0 + math.sqrt(max(disc, 0.0)))
+            self._step_of(min(max(h, 0.0), c.dt))
+        ev.phase = int(Phase.STANCE)
+        ev.armed = 0
+        ev.soft_lost = 0
+        ev.t_touchdown = float(d.time)
+        ev.x_A_td = float(d.qpos[0])
+        ev.th1_td = float(d.qpos[2])
+        ev.rebound = 0.0
+        ev.penetration = 0.0
+        ev.slip_old_max = 0.0
+        ev.ring_head = ev.ring_len = 0
+
+    def land_liftoff(self) -> None:
+        """G2F (eq. 7): bisect the previous step's length on "eq. (9) force > 0"
+        (``const.bisections`` halvings at most) and land on the lift-off."""
+        ws = self.ws
+        start = ws.bufs[1 - ws.ev.flip].copy()
+        lo, hi = 0.0, ws.const.dt
+        for _ in range(ws.const.bisections):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            mujoco.mj_setState(ws.model, ws.data, start, STATE_SPEC)
+            self._step_of(mid)
+            if self.force_here() > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        mujoco.mj_setState(ws.model, ws.data, start, STATE_SPEC)
+        self._step_of(hi)
+
+    def land_here(self) -> None:
+        """A lift-off at the start of the step just taken: back to that start."""
+        ws = self.ws
+        mujoco.mj_setState(ws.model, ws.data, ws.bufs[ws.ev.flip], STATE_SPEC)
 
     # ---- the stepping loop
     def advance(self, t_stop: float, max_steps: int, sampler: Sampler | None) -> Code:

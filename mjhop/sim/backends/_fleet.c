@@ -1,0 +1,162 @@
+/* mjhop fleet: one env step of N hoppers in one call, across threads (the GIL is released by
+ * ctypes while it runs).
+ *
+ * Each member (hop_member, declared in mjhop/sim/backends/layout.py) is one simulator's
+ * workspace. A call runs every member to its pause time as Simulator.advance does (the per-step
+ * loop of _core.c, the touchdown and split-stance events landed here, the lift-off bisected
+ * here), and hands a member back to Python at what only Python does: the stride to close at a
+ * lift-off (K_v update, eq. 22, the stride feedback, the task's hooks), a fall or an
+ * instability, the event budget. Members are independent (each has its own model and data), so
+ * the results do not depend on the number of threads or on which thread runs which member.
+ * MuJoCo's warnings go to the member whose step raised them (a thread-local handler), never to
+ * stdout or MUJOCO_LOG.TXT.
+ *
+ * The contact field selects the contact model a member steps with: 0, MuJoCo's soft contact
+ * (the only one here; another model is another case of run_member, on the same members).
+ *
+ * Compile with -ffp-contract=off, as _core.c.
+ */
+#include <pthread.h>
+#include <string.h>
+#include <mujoco/mujoco.h>
+
+#include "_core_layout.h"
+
+/* The exported functions of _core.c used here. */
+int hop_advance(const mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs,
+                double* ring_t, double* ring_s, double t_stop, long max_steps, void* g);
+void hop_land_touchdown(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs);
+void hop_land_liftoff(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs);
+void hop_land_here(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs);
+int hop_flagged(const mjModel* m, const mjData* d);
+
+#define MAX_THREADS 256
+
+static __thread hop_member* current;
+
+static void on_warning(const char* msg) {
+  if (!current) return;
+  strncpy(current->warning, msg, sizeof(current->warning) - 1);
+  current->warning[sizeof(current->warning) - 1] = 0;
+  current->warned = 1;
+}
+
+/* The state at the stop: q, qdot, phase, K_v, time; x_G, xdot_G, z_G and the hip D's height
+ * on the scratch data (mjhop.kinematics.Kinematics.motion: the stages in its order). */
+static void observe(hop_member* e) {
+  const mjModel* m = e->m;
+  const mjData* d = e->d;
+  const hop_const* c = e->c;
+  const hop_state* s = e->s;
+  mjData* p = e->scratch;
+  int r = c->root;
+  mju_copy(e->qpos, d->qpos, 6);
+  mju_copy(e->qvel, d->qvel, 6);
+  e->phase = s->phase;
+  e->K_v = s->K_v;
+  e->time = d->time;
+  mju_copy(p->qvel, d->qvel, m->nv);
+  mju_copy(p->qpos, d->qpos, m->nq);
+  mj_kinematics(m, p);
+  mj_comPos(m, p);
+  mj_comVel(m, p);
+  mj_subtreeVel(m, p);
+  e->x_G = p->subtree_com[3 * r];
+  e->z_G = p->subtree_com[3 * r + 2];
+  e->xdot_G = p->subtree_linvel[3 * r];
+  e->hip_z = p->site_xpos[3 * c->site_D + 2];
+}
+
+/* The action times its torque scale as the extra torques (SimSettings.extra_torque: a change
+ * marks the controls changed). */
+static void apply_action(hop_member* e) {
+  hop_state* s = e->s;
+  double x[3];
+  for (int j = 0; j < 3; j++) x[j] = e->action[j] * e->scale[j];
+  if (x[0] != s->extra[0] || x[1] != s->extra[1] || x[2] != s->extra[2]) {
+    for (int j = 0; j < 3; j++) s->extra[j] = x[j];
+    s->controls_changed = 1;
+  }
+  e->set_action = 0;
+}
+
+/* Simulator.advance(t_pause) with the soft contact, as far as C goes (see the top). */
+static int run_soft(hop_member* e) {
+  mjModel* m = e->m;
+  mjData* d = e->d;
+  const hop_const* c = e->c;
+  hop_state* s = e->s;
+  double* bufs = e->bufs;
+  while (d->time < e->t_pause) {
+    int code = hop_advance(m, d, c, s, bufs, e->ring_t, e->ring_s, e->t_pause, 1L << 62, 0);
+    if (code == RUNNING) continue;
+    if (code == TOUCHDOWN) {
+      hop_land_touchdown(m, d, c, s, bufs);
+    } else if (code == LIFTOFF) {
+      hop_land_liftoff(m, d, c, s, bufs);
+      return STRIDE;
+    } else if (code == LIFTOFF_HERE) {
+      hop_land_here(m, d, c, s, bufs);
+      return STRIDE;
+    } else if (code == AIRBORNE) {
+      return STRIDE;
+    } else if (code != SPLIT) {
+      return code; /* HEALTH: a fall or an instability, Python's to name */
+    }
+    /* a touchdown or a split stance landed (Simulator._advance_captured after land) */
+    if (hop_flagged(m, d)) return HEALTH;
+    s->t_step = d->time;
+    if (++e->n_events >= e->max_events) return NO_PROGRESS;
+  }
+  return RUNNING;
+}
+
+static void run_member(hop_member* e) {
+  current = e;
+  if (e->set_action) apply_action(e);
+  switch (e->contact) {
+    case 0:
+      e->code = run_soft(e);
+      break;
+    default:
+      e->code = -1;
+  }
+  observe(e);
+  current = 0;
+}
+
+typedef struct {
+  hop_member* members;
+  const int* idx;
+  int n;
+  int next;
+} hop_job;
+
+static void* worker(void* arg) {
+  hop_job* job = arg;
+  int i;
+  while ((i = __atomic_fetch_add(&job->next, 1, __ATOMIC_RELAXED)) < job->n)
+    run_member(&job->members[job->idx ? job->idx[i] : i]);
+  return 0;
+}
+
+/* Run the n members idx[0..n) (idx NULL: 0..n) each to its t_pause or a code for Python, on
+ * up to n_threads threads, the calling one included; a member goes to the next free thread. */
+void hop_fleet_step(hop_member* members, const int* idx, int n, int n_threads) {
+  void (*previous)(const char*) = mju_user_warning;
+  mju_user_warning = on_warning;
+  hop_job job = {members, idx, n, 0};
+  pthread_t threads[MAX_THREADS];
+  int extra = (n_threads < n ? n_threads : n) - 1, started = 0;
+  if (extra > MAX_THREADS) extra = MAX_THREADS;
+  for (; started < extra; started++)
+    if (pthread_create(&threads[started], 0, worker, &job) != 0) break;
+  worker(&job);
+  for (int k = 0; k < started; k++) pthread_join(threads[k], 0);
+  mju_user_warning = previous;
+}
+
+/* Observe the n members idx[0..n) at their current state (after Python has stepped them). */
+void hop_fleet_observe(hop_member* members, const int* idx, int n) {
+  for (int i = 0; i < n; i++) observe(&members[idx ? idx[i] : i]);
+}
