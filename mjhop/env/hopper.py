@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import logger, spaces, utils
 
@@ -21,33 +18,23 @@ from mjhop.env.config import (
     EnvConfig,
     speed_range,
 )
+from mjhop.env.fleet import EnvFleet
 from mjhop.env.modes import SPEED_ACTION_BOUND, make_mode
 from mjhop.env.observation import Observer
 from mjhop.env.rendering import View, display_available
 from mjhop.env.rewards import RewardWeights
 from mjhop.env.tasks import TASK_TYPES
-from mjhop.env.termination import Posture, Termination, unhealthy
+from mjhop.env.termination import Termination
 from mjhop.gait import ORBITS_JSON, GaitTable, load_gait
 from mjhop.kinematics import Kinematics
 from mjhop.params import N_Q, Gains, com_offset_x, standing_drop
-from mjhop.quantities import ROOT_BODY
-from mjhop.sim import Event, SimulationError, Simulator, stepping
+from mjhop.sim import Simulator
 
 __all__ = ["SPEED_ACTION_BOUND", "HopperEnv"]
 
-#: The env's own attributes that change as it runs (the rest is rebuilt from the arguments).
-_LIVE = (
-    "target_speed",
-    "_obs",
-    "_x_G",
-    "_xdot_G",
-    "_done",
-    "_t0",
-    "task",
-    "mode",
-    "_np_random",
-    "_np_random_seed",
-)
+#: The env's own attributes that change as it runs, besides its fleet row (the rest is rebuilt
+#: from the arguments).
+_LIVE = ("task", "_np_random", "_np_random_seed")
 
 
 class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
@@ -166,12 +153,82 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         if cfg.orbits_file is not None and cfg.orbits_file.is_file():
             self.gait = load_gait(self.gains, self.xml_file, cfg.orbits_file, warn=True)
         self._set_rendering()
-        self.target_speed = cfg.target_speed[0]
-        self._obs = np.zeros(self.observation_space.shape)
         self._scratch = Kinematics(self.sim.model)
-        self._site_D = mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_SITE, "D")
-        self._x_G = self._xdot_G = 0.0
-        self._done: Termination | None = None
+        #: the fleet that steps this env (its own fleet of one, or a vector env's) and its slot
+        self._fleet: EnvFleet | None = None
+        self._slot = 0
+        EnvFleet([self])
+        self.target_speed = cfg.target_speed[0]
+
+    # ------------------------------------------------------------------ state in the fleet
+    def _fleet_of(self) -> EnvFleet:
+        assert self._fleet is not None, "an env is bound to a fleet at construction"
+        return self._fleet
+
+    @property
+    def target_speed(self) -> float:
+        """The current target speed (m/s)."""
+        return float(self._fleet_of().target[self._slot])
+
+    @target_speed.setter
+    def target_speed(self, v: float) -> None:
+        self._fleet_of().target[self._slot] = v
+
+    @property
+    def _obs(self) -> np.ndarray:
+        """The last raw observation (a copy)."""
+        return self._fleet_of().obs[self._slot].copy()
+
+    @_obs.setter
+    def _obs(self, obs: np.ndarray) -> None:
+        self._fleet_of().obs[self._slot] = obs
+
+    @property
+    def _done(self) -> Termination | None:
+        """The termination of the episode, or None while it runs."""
+        return self._fleet_of().done[self._slot]
+
+    @_done.setter
+    def _done(self, done: Termination | None) -> None:
+        self._fleet_of().done[self._slot] = done
+
+    def fleet_row(self) -> dict[str, Any]:
+        """This env's per-episode state kept in its fleet (for a copy, or a move to another
+        fleet).
+
+        Returns
+        -------
+        dict[str, Any]
+            The target, the last observation, x_G and xdot_G, the env-step count and the
+            speed window, the termination.
+        """
+        f, i = self._fleet_of(), self._slot
+        return {
+            "target": float(f.target[i]),
+            "obs": f.obs[i].copy(),
+            "x_G": float(f.x_G[i]),
+            "xdot_G": float(f.xdot_G[i]),
+            "t0": float(f.t0[i]),
+            "k": int(f.k[i]),
+            "window": f.windows.row(i),
+            "done": f.done[i],
+        }
+
+    def load_fleet_row(self, row: dict[str, Any]) -> None:
+        """Take the per-episode state of :meth:`fleet_row` into this env's fleet slot (and
+        mirror the simulator's and the task's state there).
+
+        Parameters
+        ----------
+        row
+            From :meth:`fleet_row`.
+        """
+        f, i = self._fleet_of(), self._slot
+        f.target[i], f.obs[i] = row["target"], row["obs"]
+        f.x_G[i], f.xdot_G[i] = row["x_G"], row["xdot_G"]
+        f.t0[i], f.k[i], f.done[i] = row["t0"], row["k"], row["done"]
+        f.windows.load_row(i, row["window"])
+        f.sync(i)
 
     # ------------------------------------------------------------------ copies
     def __getstate__(self) -> dict[str, Any]:
@@ -192,6 +249,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         sim = self.sim
         state["_live"] = {
             "env": {k: self.__dict__[k] for k in _LIVE if k in self.__dict__},
+            "fleet_row": self.fleet_row(),
             "snapshot": sim.save(),
             "extra_torque": sim.extra_torque,
             "ground_height": sim.ground_height,
@@ -220,6 +278,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         sim.ground_height = live["ground_height"]  # moves the floor: before MuJoCo's forward
         sim.restore(live["snapshot"])
         sim.landing.last_stride = live["last_stride"]
+        self.load_fleet_row(live["fleet_row"])
 
     # ------------------------------------------------------------------ construction
     def _set_rendering(self) -> None:
@@ -276,13 +335,16 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self.task.reset(self.np_random, sim)
         sim.reset(x_hat)
         sim.v_d = target
-        self._done = None
-        self._x_G, self._xdot_G = self._com()
-        self.mode.reset(sim.time, self._x_G)
-        self._obs = self.observer.observe(sim, target)[0]
+        fleet, i = self._fleet_of(), self._slot
+        fleet.done[i] = None
+        x_G, xdot_G = self._com()
+        fleet.x_G[i], fleet.xdot_G[i], fleet.k[i] = x_G, xdot_G, 0
+        fleet.windows.start(i, sim.time, x_G)
+        fleet.obs[i] = self.observer.observe(sim, target)[0]
+        fleet.sync(i)
         info = {
-            "x_G": self._x_G,
-            "xdot_G": self._xdot_G,
+            "x_G": x_G,
+            "xdot_G": xdot_G,
             "phase": int(sim.ev.phase),
             "time": sim.time,
             "target_speed": target,
@@ -340,131 +402,11 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             )
             obs = self.obs_scale.apply(self._obs)
             return obs, 0.0, True, False, {"target_speed": self.target_speed, **self._done.info()}
-        sim = self.sim
-        n0 = sim.run_state.n_strides
-        self._t0 = sim.time
-        v_d, mean_sq = self.mode.apply(sim, a, self.target_speed)
-        done = self._run()
-        stride = sim.last_stride if sim.run_state.n_strides > n0 else None
-        obs, done = self._outcome(done)
-        v = self.mode.speed(stride)
-        terms = self.weights.terms(v, self.target_speed, mean_sq, done is not None)
-        info: dict[str, Any] = {
-            "x_G": self._x_G,
-            "xdot_G": self._xdot_G,
-            "phase": int(obs[self.observer.i_phase]),
-            "time": sim.time if done is None or done.kind != "simulation_error" else self._t0,
-            "target_speed": self.target_speed,
-            "v_d": v_d,
-            "x_velocity": v,
-            "n_strides": sim.run_state.n_strides,
-            **terms,
-        }
-        if stride is not None:
-            info["stride"] = asdict(stride)
-        if done is not None:
-            info.update(done.info())
-            self._done = done
-        self._obs = obs
+        fleet = self._fleet_of()
+        out = fleet.step(np.array([a], dtype=np.float64), np.array([self._slot]))
         if self.render_mode == "human":
             self.render()
-        reward = terms["reward_track"] + terms["reward_survive"] + terms["reward_ctrl"]
-        return self.obs_scale.apply(obs), reward, done is not None, False, info
-
-    def _outcome(self, done: Termination | None) -> tuple[np.ndarray, Termination | None]:
-        """The new raw observation and the termination after a step. After a simulator failure
-        the observation (and x_G, xdot_G) stay those before the step: MuJoCo may have reset its
-        data or the state is not finite. A terminal observation outside the box is clipped."""
-        if done is not None and done.kind == "simulation_error":
-            return self._obs.copy(), done
-        obs, in_box = self.observer.observe(self.sim, self.target_speed)
-        x_G, xdot_G = self._com()
-        if done is None:
-            done = self._check_state(obs, in_box, x_G + xdot_G)
-        if done is not None and done.kind == "simulation_error":
-            return self._obs.copy(), done
-        self._x_G, self._xdot_G = x_G, xdot_G
-        self.mode.record(self.sim.time, x_G)
-        if done is not None:
-            obs = self.observer.clip(obs)
-        return obs, done
-
-    def _check_state(self, obs: np.ndarray, in_box: bool, x: float) -> Termination | None:
-        """The termination of a new state: non-finite, outside the observation box, or outside
-        the healthy ranges (``in_box``: from :meth:`Observer.observe`; ``x``: x_G + xdot_G, a
-        finiteness probe)."""
-        if not (in_box and math.isfinite(x)):
-            return self.observer.fault(obs, x)
-        return unhealthy(self._posture())
-
-    def _posture(self) -> Posture:
-        """The healthy-range quantities of the current state (:meth:`_com` has just run the
-        scratch kinematics)."""
-        q, qd, s = self.sim.data.qpos, self.sim.data.qvel, self._scratch.data
-        ground = self.sim.ground_height if self.task.name == "terrain" else 0.0
-        return Posture(
-            joint_rates=(float(qd[2]), float(qd[3]), float(qd[4]), float(qd[5])),
-            hip_height=float(s.site_xpos[self._site_D, 2]) - ground,
-            com_height=float(s.subtree_com[ROOT_BODY, 2]) - ground,
-            thigh_attitude=float(q[2] + q[3] + q[4]),
-            stride_gap=self.sim.time - self.sim.run_state.t_prev_liftoff,
-        )
-
-    # ------------------------------------------------------------------ stepping
-    def _run(self) -> Termination | None:
-        """Run :meth:`_simulate`; its termination, or a simulator failure's.
-
-        A :class:`SimulationError` is a simulator failure. So is any other exception raised
-        while MuJoCo has flagged an instability (a warning is set or the state is not finite):
-        the report of the failure must not escape ``step``.
-        """
-        try:
-            return self._simulate()
-        except SimulationError as exc:
-            return Termination("simulation_error", str(exc))
-        except Exception as exc:
-            d = self.sim.data
-            unstable = any(w.number > 0 for w in d.warning) or not (
-                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-            )
-            if not unstable:
-                raise
-            return Termination(
-                "simulation_error", f"MuJoCo instability ({type(exc).__name__}: {exc})"
-            )
-
-    def _simulate(self) -> Termination | None:
-        """Step the simulator through one env step (:func:`stepping`) with the task's hooks:
-        its timed disturbances fire on time, and it sees every lift-off (a new target, a
-        ground step). The step ends at the mode's ``t_stop``, or at the first lift-off in
-        ``"speed"`` mode (none by ``t_stop``: :meth:`Termination.no_liftoff`)."""
-        sim, task, mode = self.sim, self.task, self.mode
-        t_stop = mode.t_stop(sim)
-        events = 0
-        for stop in stepping(sim, t_stop, pause_at=lambda: task.next_time):
-            if stop.event is None:  # a disturbance's pause, or t_stop
-                if task.next_time >= t_stop:
-                    break
-                task.fire(self.np_random, sim)
-                continue
-            if stop.event is Event.FALL:
-                return self._fall()
-            if stop.event is Event.LIFTOFF:
-                self.target_speed = task.on_liftoff(self.np_random, sim, self.target_speed)
-                if mode.to_liftoff:
-                    return None
-                sim.v_d = self.target_speed
-            events += 1
-            if events >= mode.max_events:
-                return Termination(
-                    "simulation_error", "no progress: too many events in one env step"
-                )
-        return Termination.no_liftoff() if mode.to_liftoff else None
-
-    def _fall(self) -> Termination:
-        fall = self.sim.fall
-        assert fall is not None, "Event.FALL without a recorded fall"
-        return Termination.fall(fall)
+        return out.obs[0], float(out.reward[0]), bool(out.terminated[0]), False, out.info_of(0)
 
     # ------------------------------------------------------------------ observation
     def _com(self) -> tuple[float, float]:

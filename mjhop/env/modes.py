@@ -4,15 +4,18 @@ ends, and which speed the tracking reward compares with the target (see :mod:`mj
 * :class:`TorqueMode` (``"residual"``, ``"torque"``): an env step ends on the grid k * dt; the
   action in Box(-1, 1)^3 times the torque scale is added to the paper's law (residual) or is
   the torque alone (torque, the law off). The speed is x_G's mean velocity over the trailing
-  window of one nominal stride period (shorter after a reset).
+  window of one nominal stride period (shorter after a reset), kept for N envs at once by
+  :class:`SpeedWindows`.
 * :class:`SpeedMode` (``"speed"``): an env step is one stride, to the next lift-off; the action
   is the stride's v_d and the speed is the stride's.
+
+A mode holds no per-episode state: the env fleet (:mod:`mjhop.env.fleet`) keeps it, as arrays
+over its envs.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Any
 
 import numpy as np
@@ -21,7 +24,7 @@ from gymnasium import spaces
 from mjhop.env.config import NOMINAL_STRIDE_PERIOD, RESIDUAL_TORQUE_SCALE, EnvConfig
 from mjhop.messages import plain
 from mjhop.params import SUPPORTED_SPEEDS
-from mjhop.sim import MAX_STRIDE_TIME, Simulator, StrideRecord
+from mjhop.sim import Simulator
 
 #: Half-width (m/s) of the symmetric "speed"-mode action box (in m/s, without normalize_action).
 SPEED_ACTION_BOUND = max(abs(SUPPORTED_SPEEDS[0]), abs(SUPPORTED_SPEEDS[1]))
@@ -40,6 +43,8 @@ class Mode:
     max_events: float
     #: whether an env step ends at the first lift-off
     to_liftoff: bool
+    #: the (t, x_G) pairs of the speed window (:class:`SpeedWindows`)
+    capacity: int
 
     def check(self, action: Any) -> list[float]:
         """The action as floats; ValueError naming a wrong shape, a NaN/inf entry or an entry
@@ -126,91 +131,8 @@ class TorqueMode(Mode):
             )
         self.scale = (float(scale[0]), float(scale[1]), float(scale[2]))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        window = max(1, round(NOMINAL_STRIDE_PERIOD / self.dt))
-        self._window: deque[tuple[float, float]] = deque(maxlen=window + 1)
-        self._k = 0
-
-    def reset(self, t: float, x_G: float) -> None:
-        """Start an episode at time ``t`` with the CoM at ``x_G``.
-
-        Parameters
-        ----------
-        t
-            The simulation time at the reset (s).
-        x_G
-            The CoM's horizontal position (m).
-        """
-        self._k = 0
-        self._window.clear()
-        self._window.append((t, x_G))
-
-    def apply(self, sim: Simulator, a: list[float], target: float) -> tuple[float, float]:
-        """Set the extra torque; the step's v_d (the target) and the mean squared action.
-
-        Parameters
-        ----------
-        sim
-            The simulator; its ``extra_torque`` is set to the action times the torque scale
-            (N m).
-        a
-            The checked action: three entries in [-1, 1] for (th12, th23, th_r).
-        target
-            The current target speed (m/s).
-
-        Returns
-        -------
-        tuple[float, float]
-            The step's v_d (``target``, m/s) and the mean of the squared action entries.
-        """
-        a0, a1, a2 = a
-        s0, s1, s2 = self.scale
-        sim.extra_torque = (a0 * s0, a1 * s1, a2 * s2)
-        self._k += 1
-        return target, (a0 * a0 + a1 * a1 + a2 * a2) / 3.0
-
-    def t_stop(self, sim: Simulator) -> float:
-        """Where the current env step ends: the grid time k * dt, to the nearest MuJoCo step.
-
-        Parameters
-        ----------
-        sim
-            The simulator (its time step).
-
-        Returns
-        -------
-        float
-            The stop time (s): k * dt less half a MuJoCo step.
-        """
-        return self._k * self.dt - 0.5 * sim.dt
-
-    def record(self, t: float, x_G: float) -> None:
-        """The CoM position at the end of an env step.
-
-        Parameters
-        ----------
-        t
-            The simulation time at the end of the env step (s).
-        x_G
-            The CoM's horizontal position (m).
-        """
-        self._window.append((t, x_G))
-
-    def speed(self, stride: StrideRecord | None) -> float:
-        """The speed measure of the tracking reward: x_G's mean velocity over the trailing
-        window.
-
-        Parameters
-        ----------
-        stride
-            The stride completed in the env step, if any (not used in this mode).
-
-        Returns
-        -------
-        float
-            The mean velocity (m/s); NaN if no time has passed since the reset.
-        """
-        (t_old, x_old), (t_new, x_new) = self._window[0], self._window[-1]
-        return (x_new - x_old) / (t_new - t_old) if t_new > t_old else math.nan
+        #: the speed window's length in env steps, plus one (the (t, x_G) pairs it keeps)
+        self.capacity = max(1, round(NOMINAL_STRIDE_PERIOD / self.dt)) + 1
 
 
 class SpeedMode(Mode):
@@ -224,23 +146,13 @@ class SpeedMode(Mode):
     """
 
     name, law, dt, to_liftoff = "speed", True, NOMINAL_STRIDE_PERIOD, True
+    capacity = 1  # no speed window: the speed is the stride's
     max_events = math.inf  # a stride ends at a lift-off or after MAX_STRIDE_TIME
 
     def __init__(self, cfg: EnvConfig) -> None:
         self._normalize = cfg.normalize_action
         bound = 1.0 if cfg.normalize_action else SPEED_ACTION_BOUND
         self.action_space = spaces.Box(-bound, bound, shape=(1,), dtype=np.float32)
-
-    def reset(self, t: float, x_G: float) -> None:
-        """Start an episode (nothing to remember).
-
-        Parameters
-        ----------
-        t
-            The simulation time at the reset (s); not used.
-        x_G
-            The CoM's horizontal position (m); not used.
-        """
 
     def apply(self, sim: Simulator, a: list[float], target: float) -> tuple[float, float]:
         """Set v_d; the step's v_d and the mean squared action (no control cost: 0).
@@ -264,46 +176,114 @@ class SpeedMode(Mode):
         sim.v_d = v_d
         return v_d, 0.0
 
-    def t_stop(self, sim: Simulator) -> float:
-        """The latest end of the stride: :data:`MAX_STRIDE_TIME` from now.
+
+class SpeedWindows:
+    """The trailing windows of (t, x_G) at the ends of the env steps of N envs (a ring each, of
+    ``capacity`` pairs: the oldest drops out when a new one comes), and the speed over them.
+
+    Parameters
+    ----------
+    n
+        The number of envs.
+    capacity
+        The pairs a window keeps (:attr:`TorqueMode.capacity`).
+    """
+
+    def __init__(self, n: int, capacity: int) -> None:
+        self.capacity = capacity
+        self.t = np.zeros((n, capacity))
+        self.x = np.zeros((n, capacity))
+        self.count = np.zeros(n, dtype=np.int64)
+        self.head = np.zeros(n, dtype=np.int64)
+
+    def start(self, i: int, t: float, x_G: float) -> None:
+        """Env i starts an episode at time t with the CoM at x_G: its window holds that pair.
 
         Parameters
         ----------
-        sim
-            The simulator (its current time).
-
-        Returns
-        -------
-        float
-            The stop time (s).
-        """
-        return sim.time + MAX_STRIDE_TIME
-
-    def record(self, t: float, x_G: float) -> None:
-        """Nothing: the speed is the stride's.
-
-        Parameters
-        ----------
+        i
+            The env.
         t
-            The simulation time at the end of the env step (s); not used.
+            The simulation time (s).
         x_G
-            The CoM's horizontal position (m); not used.
+            The CoM's horizontal position (m).
         """
+        self.t[i, 0], self.x[i, 0], self.count[i], self.head[i] = t, x_G, 1, 0
 
-    def speed(self, stride: StrideRecord | None) -> float:
-        """The speed measure of the tracking reward: the stride's speed (eq. 18).
+    def record(self, idx: np.ndarray, t: np.ndarray, x_G: np.ndarray) -> None:
+        """The pairs at the ends of the env steps of the envs ``idx``.
 
         Parameters
         ----------
-        stride
-            The stride completed in the env step, if any.
+        idx
+            The envs (int array).
+        t
+            Their simulation times (s).
+        x_G
+            Their CoM positions (m).
+        """
+        cap = self.capacity
+        full = self.count[idx] == cap
+        slot = np.where(full, self.head[idx], (self.head[idx] + self.count[idx]) % cap)
+        self.t[idx, slot], self.x[idx, slot] = t, x_G
+        self.head[idx] = np.where(full, (self.head[idx] + 1) % cap, self.head[idx])
+        self.count[idx] = np.where(full, cap, self.count[idx] + 1)
+
+    def speed(self, idx: np.ndarray) -> np.ndarray:
+        """x_G's mean velocity over the windows of the envs ``idx``: (x_new - x_old) /
+        (t_new - t_old), NaN where no time has passed since the reset.
+
+        Parameters
+        ----------
+        idx
+            The envs (int array).
 
         Returns
         -------
-        float
-            The stride's speed (m/s); NaN without a stride.
+        numpy.ndarray
+            The speeds (m/s).
         """
-        return float(stride.speed) if stride is not None else math.nan
+        old = self.head[idx]
+        new = (old + self.count[idx] - 1) % self.capacity
+        t_old, t_new = self.t[idx, old], self.t[idx, new]
+        dx = self.x[idx, new] - self.x[idx, old]
+        later = t_new > t_old
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = dx / np.where(later, t_new - t_old, 1.0)
+        return np.where(later, v, np.nan)
+
+    def row(self, i: int) -> dict[str, Any]:
+        """Env i's window, for a copy of the env.
+
+        Parameters
+        ----------
+        i
+            The env.
+
+        Returns
+        -------
+        dict[str, Any]
+            Its pairs, count and head.
+        """
+        return {
+            "t": self.t[i].copy(),
+            "x": self.x[i].copy(),
+            "count": int(self.count[i]),
+            "head": int(self.head[i]),
+        }
+
+    def load_row(self, i: int, row: dict[str, Any]) -> None:
+        """Set env i's window from :meth:`row`.
+
+        Parameters
+        ----------
+        i
+            The env.
+        row
+            A window from :meth:`row`.
+        """
+        self.t[i], self.x[i] = row["t"], row["x"]
+        self.count[i], self.head[i] = row["count"], row["head"]
 
 
 def make_mode(cfg: EnvConfig, sim: Simulator) -> TorqueMode | SpeedMode:

@@ -1,0 +1,484 @@
+"""The env step of N ``mjhop/Hopper-v0`` envs at once (:class:`EnvFleet`): the one step every
+env runs, the single env as a fleet of one, the vector env (:mod:`mjhop.env.vector`) as a fleet
+of N, so that N single envs and one vector env give the same numbers bit for bit.
+
+An env step is three parts:
+
+1. the action, over all envs at once (the torque modes: the extra torques are set in C from
+   the action and the torque scale; ``"speed"`` mode: v_d per env, once a stride);
+2. the simulation: one call of :class:`~mjhop.sim.fleet.SimFleet` runs every env to the end of
+   its step (or to its task's next disturbance) on a pool of threads, through touchdowns and
+   split stances, and hands back the envs with something only Python does: a lift-off (the
+   stride's close, eq. 22 and the stride feedback, then the task's hook: a new target, a ground
+   step), a push, a fall or an instability. Those few envs go on from there in Python
+   (:meth:`EnvFleet._rest`, the stepping loop of one env step, event for event) and are
+   stepped on in further fleet calls, together;
+3. the observation, the termination and the reward, in NumPy over all envs; only an env whose
+   step terminates has its termination named in Python.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Generator, Sequence
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mjhop import mjwarn
+from mjhop.env import termination as term
+from mjhop.env.modes import SpeedWindows
+from mjhop.env.observation import OBS_BOUND, X_A_BOUND
+from mjhop.env.rewards import TRACK_MARGIN
+from mjhop.env.termination import Posture, Termination, unhealthy
+from mjhop.sim import MAX_STRIDE_TIME, Event, SimulationError
+from mjhop.sim.backends.layout import Code
+from mjhop.sim.fleet import NO_BUDGET, SimFleet
+
+if TYPE_CHECKING:
+    from mjhop.env.hopper import HopperEnv
+
+#: What a member's rest of an env step yields (a pause time to be advanced to), is sent (the
+#: fleet's code) and returns (its termination, or None).
+_Rest = Generator[float, int, "Termination | None"]
+
+
+@dataclass
+class FleetStep:
+    """What one env step of the envs ``idx`` gave.
+
+    Attributes
+    ----------
+    obs
+        The observations handed out (scaled if the envs scale them), shape (n, obs size).
+    reward
+        The rewards, shape (n,).
+    terminated
+        Whether each step terminated, shape (n,).
+    done
+        The terminations (None where the step did not terminate).
+    info
+        The ``info`` entries every step has, each an array of shape (n,).
+    strides
+        The stride completed in each step (``asdict`` of its record), or None.
+    """
+
+    obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    done: list[Termination | None]
+    info: dict[str, np.ndarray]
+    strides: list[dict[str, Any] | None]
+
+    def info_of(self, k: int) -> dict[str, Any]:
+        """The ``info`` of env k of the step, as the single env hands it out.
+
+        Parameters
+        ----------
+        k
+            The position in ``idx``.
+
+        Returns
+        -------
+        dict[str, Any]
+            Plain Python numbers; ``stride`` and the termination's entries where there are
+            some.
+        """
+        out: dict[str, Any] = {key: value[k].item() for key, value in self.info.items()}
+        stride, done = self.strides[k], self.done[k]
+        if stride is not None:
+            out["stride"] = stride
+        if done is not None:
+            out.update(done.info())
+        return out
+
+
+class EnvFleet:
+    """The per-episode state and the env step of N envs made with the same arguments.
+
+    Each member env keeps its simulator, task, RNG and mode; the fleet keeps, as arrays over
+    the members, what its step reads and writes (the target, the speed windows, the last
+    observation, x_G and xdot_G) and mirrors what Python changes at events (the task's next
+    disturbance, the stride count, the last lift-off, the ground, a recorded fall).
+
+    Parameters
+    ----------
+    members
+        The envs; each is bound to the fleet (its state moves into the fleet's arrays).
+    threads
+        Threads per fleet call (:class:`~mjhop.sim.fleet.SimFleet`); ``None``: the default.
+
+    Raises
+    ------
+    ValueError
+        If ``members`` is empty or the members' modes, observations or reward weights differ.
+    """
+
+    def __init__(self, members: Sequence[HopperEnv], threads: int | None = None) -> None:
+        if not members:
+            raise ValueError("a fleet needs at least one env")
+        first = members[0]
+        for env in members[1:]:
+            if (env.config.control, env.observer.exclude_x, env.weights) != (
+                first.config.control,
+                first.observer.exclude_x,
+                first.weights,
+            ) or env.config.control_dt != first.config.control_dt:
+                raise ValueError("the envs of a fleet must be made with the same arguments")
+        n = len(members)
+        self.members = list(members)
+        self.mode, self.observer, self.weights = first.mode, first.observer, first.weights
+        self.sims = SimFleet([env.sim for env in members], threads)
+        self.sim_dt = first.sim.dt
+        n_obs = first.observation_space.shape[0]
+        self.target = np.zeros(n)
+        self.obs = np.zeros((n, n_obs))
+        self.x_G, self.xdot_G, self.t0 = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.k = np.zeros(n, dtype=np.int64)
+        self.windows = SpeedWindows(n, self.mode.capacity)
+        self.done: list[Termination | None] = [None] * n
+        # mirrors of what Python changes at events (sync)
+        self.next_time, self.t_prev = np.zeros(n), np.zeros(n)
+        self.ground = np.zeros(n)
+        self.n_strides = np.zeros(n, dtype=np.int64)
+        self.fall_pending = np.zeros(n, dtype=bool)
+        self.scale = np.array(getattr(self.mode, "scale", (0.0, 0.0, 0.0)), dtype=float)
+        self.max_events = NO_BUDGET if math.isinf(self.mode.max_events) else self.mode.max_events
+        for i, env in enumerate(members):
+            state = env.fleet_row() if getattr(env, "_fleet", None) is not None else None
+            env._fleet, env._slot = self, i
+            if state is not None:
+                env.load_fleet_row(state)
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    # ------------------------------------------------------------------ member state
+    def sync(self, i: int) -> None:
+        """Mirror what Python changed in member i (its task, stride count, last lift-off,
+        ground, a recorded fall) and observe its simulator's state.
+
+        Parameters
+        ----------
+        i
+            The member.
+        """
+        env = self.members[i]
+        sim = env.sim
+        rs = sim.run_state
+        self.next_time[i] = env.task.next_time
+        self.t_prev[i] = rs.t_prev_liftoff
+        self.n_strides[i] = rs.n_strides
+        self.ground[i] = sim.ground_height if env.task.name == "terrain" else 0.0
+        self.fall_pending[i] = rs.fall is not None
+        self.sims.observe(np.array([i]))
+
+    # ------------------------------------------------------------------ the step
+    def step(self, actions: np.ndarray, idx: np.ndarray) -> FleetStep:
+        """One env step of the members ``idx`` with checked actions.
+
+        Parameters
+        ----------
+        actions
+            The actions, float64, shape (len(idx), action size), inside the action box.
+        idx
+            The members to step (int array, increasing).
+
+        Returns
+        -------
+        FleetStep
+            The observations, rewards, terminations and infos.
+        """
+        view, mode = self.sims.view, self.mode
+        n0 = self.n_strides[idx].copy()
+        t0 = view["time"][idx].copy()
+        self.t0[idx] = t0
+        if mode.to_liftoff:
+            v_d, mean_sq = self._apply_speeds(actions, idx)
+            t_stop = t0 + MAX_STRIDE_TIME
+        else:
+            view["action"][idx] = actions
+            view["scale"][idx] = self.scale
+            view["set_action"][idx] = 1
+            self.k[idx] += 1
+            v_d = self.target[idx].copy()
+            a0, a1, a2 = actions[:, 0], actions[:, 1], actions[:, 2]
+            mean_sq = (a0 * a0 + a1 * a1 + a2 * a2) / 3.0
+            t_stop = self.k[idx] * mode.dt - 0.5 * self.sim_dt
+        done = self._simulate(idx, t_stop)
+        return self._outcome(idx, done, n0, v_d, mean_sq)
+
+    def _apply_speeds(self, actions: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``"speed"`` mode: each member's v_d (a Python setting, once a stride)."""
+        v_d = np.empty(len(idx))
+        for k, i in enumerate(idx.tolist()):
+            env = self.members[i]
+            v_d[k] = env.mode.apply(env.sim, [float(actions[k, 0])], float(self.target[i]))[0]
+        return v_d, np.zeros(len(idx))
+
+    def _simulate(self, idx: np.ndarray, t_stop: np.ndarray) -> list[Termination | None]:
+        """Run the members ``idx`` through their env step; their terminations."""
+        view = self.sims.view
+        next_time = self.next_time[idx]
+        pause = np.where(next_time < t_stop, next_time, t_stop)
+        view["t_pause"][idx] = pause
+        view["n_events"][idx] = 0
+        view["max_events"][idx] = self.max_events
+        fell = self.fall_pending[idx]
+        codes = np.full(len(idx), -1)
+        codes[~fell] = self.sims.run(idx[~fell])
+        end = Termination.no_liftoff() if self.mode.to_liftoff else None
+        done: list[Termination | None] = [end] * len(idx)
+        fast = (codes == Code.RUNNING) & (pause == t_stop)
+        slow = np.flatnonzero(~fast)
+        if len(slow):
+            self._run_slow(idx, slow, t_stop, pause, codes, done)
+        return done
+
+    def _run_slow(
+        self,
+        idx: np.ndarray,
+        slow: np.ndarray,
+        t_stop: np.ndarray,
+        pause: np.ndarray,
+        codes: np.ndarray,
+        done: list[Termination | None],
+    ) -> None:
+        """Step the members that came back with an event on in Python (:meth:`_rest`), the
+        ones waiting for the core together in further fleet calls."""
+        rests: dict[int, tuple[int, _Rest]] = {}
+        waiting: list[int] = []
+        for k in slow.tolist():
+            i = int(idx[k])
+            code = None if codes[k] < 0 else int(codes[k])
+            rest = self._rest(i, float(t_stop[k]), float(pause[k]), code)
+            rests[i] = (k, rest)
+            if self._drive(i, k, rest, None, done):
+                waiting.append(i)
+        while waiting:
+            back = self.sims.run(np.array(waiting)).tolist()
+            waiting = [i for i, c in zip(waiting, back) if self._drive(i, *rests[i], c, done)]
+        for i in rests:
+            self.sync(i)
+
+    def _drive(
+        self, i: int, k: int, rest: _Rest, code: int | None, done: list[Termination | None]
+    ) -> bool:
+        """Start member i's rest (``code`` None) or send it the code of its last run; True if
+        it waits for the core again (its pause time set), else its termination is in
+        ``done[k]``."""
+        sim = self.members[i].sim
+        try:
+            pause = next(rest) if code is None else rest.send(code)
+        except StopIteration as stop:
+            done[k] = stop.value
+            return False
+        except SimulationError as exc:
+            done[k] = Termination("simulation_error", str(exc))
+            return False
+        except Exception as exc:
+            d = sim.data
+            unstable = any(w.number > 0 for w in d.warning) or not (
+                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+            )
+            if not unstable:
+                raise
+            detail = f"MuJoCo instability ({type(exc).__name__}: {exc})"
+            done[k] = Termination("simulation_error", detail)
+            return False
+        self.sims.view["t_pause"][i] = pause
+        return True
+
+    def _advance(self, i: int, pause: float, code: int | None) -> Generator[float, int, Any]:
+        """Member i's ``Simulator.advance(pause)``, the core's runs yielded to the fleet
+        (``code``: the result of a run already made); the event, None or ``Code.NO_PROGRESS``."""
+        sim = self.members[i].sim
+        while True:
+            if code is None:
+                if not sim.time < pause:
+                    return None
+                fall = sim.pending_fall()
+                if fall is not None:
+                    return fall
+                code = yield pause
+            if code == Code.NO_PROGRESS:
+                return Code.NO_PROGRESS
+            if code != Code.RUNNING:
+                self.sims.take_warning(i)
+                with mjwarn.captured(sim.mujoco_warnings):
+                    event = sim.finish(Code(code))
+                if event is not None:
+                    return event
+            code = None
+
+    def _rest(self, i: int, t_stop: float, pause: float, code: int | None) -> _Rest:
+        """The rest of member i's env step from a fleet run's code (None: from its start),
+        event for event as the stepping loop of one env step: a task's disturbance fires on
+        time, a lift-off gets the task's hook (and ends a ``"speed"``-mode step), every event
+        counts towards the step's budget."""
+        env = self.members[i]
+        sim, task, mode = env.sim, env.task, self.mode
+        view = self.sims.view
+        event = yield from self._advance(i, pause, code)
+        while True:
+            if event is Code.NO_PROGRESS:
+                return _no_progress()
+            if event is None:
+                if task.next_time >= t_stop:
+                    break
+                task.fire(env.np_random, sim)
+                if sim.time >= t_stop:
+                    break
+            elif event is Event.FALL:
+                fall = sim.fall
+                assert fall is not None, "Event.FALL without a recorded fall"
+                return Termination.fall(fall)
+            else:
+                if event is Event.LIFTOFF:
+                    self.target[i] = task.on_liftoff(env.np_random, sim, float(self.target[i]))
+                    if mode.to_liftoff:
+                        return None
+                    sim.v_d = float(self.target[i])
+                view["n_events"][i] += 1
+                if view["n_events"][i] >= view["max_events"][i]:
+                    return _no_progress()
+            pause = min(t_stop, task.next_time)
+            event = yield from self._advance(i, pause, None)
+        return Termination.no_liftoff() if mode.to_liftoff else None
+
+    # ------------------------------------------------------------------ the outcome
+    def _outcome(
+        self,
+        idx: np.ndarray,
+        done: list[Termination | None],
+        n0: np.ndarray,
+        v_d: np.ndarray,
+        mean_sq: np.ndarray,
+    ) -> FleetStep:
+        """The observation, termination, reward and info of the step of the members ``idx``.
+        After a simulator failure the observation (and x_G, xdot_G) stay those before the step;
+        a terminal observation outside the box is clipped."""
+        view, obs_ = self.sims.view, self.observer
+        q, qd = view["qpos"][idx], view["qvel"][idx]
+        target = self.target[idx]
+        state = q[:, 1:] if obs_.exclude_x else q
+        raw = np.column_stack([state, qd, view["phase"][idx], view["K_v"][idx], target])
+        x_G, xdot_G = view["x_G"][idx], view["xdot_G"][idx]
+        probe = x_G + xdot_G
+        faults = _faults(q, qd, view["K_v"][idx], probe, obs_.exclude_x)
+        failed = np.zeros(len(idx), dtype=bool)
+        for k in np.flatnonzero(faults | self._unhealthy(idx)).tolist():
+            if done[k] is None:
+                done[k] = self._termination(int(idx[k]), raw[k], float(probe[k]), bool(faults[k]))
+        for k, d in enumerate(done):
+            failed[k] = d is not None and d.kind == "simulation_error"
+        ok = ~failed
+        raw[failed] = self.obs[idx[failed]]
+        self.x_G[idx[ok]], self.xdot_G[idx[ok]] = x_G[ok], xdot_G[ok]
+        terminated = np.array([d is not None for d in done], dtype=bool)
+        if terminated.any():
+            clipped = np.clip(raw, obs_.low, obs_.high)
+            raw = np.where((terminated & ok)[:, None], clipped, raw)
+        self.obs[idx] = raw
+        time = np.where(failed, self.t0[idx], view["time"][idx])
+        strides = self._strides(idx, n0)
+        if self.mode.to_liftoff:
+            v = np.array([np.nan if s is None else s["speed"] for s in strides])
+        else:
+            self.windows.record(idx[ok], view["time"][idx[ok]], x_G[ok])
+            v = self.windows.speed(idx)
+        terms = self._terms(v, target, mean_sq, terminated)
+        for k, i in enumerate(idx.tolist()):
+            self.done[i] = done[k]
+        info = {
+            "x_G": self.x_G[idx],
+            "xdot_G": self.xdot_G[idx],
+            "phase": raw[:, obs_.i_phase].astype(np.int64),
+            "time": time,
+            "target_speed": self.target[idx].copy(),
+            "v_d": v_d,
+            "x_velocity": v,
+            "n_strides": self.n_strides[idx].copy(),
+            **terms,
+        }
+        reward = terms["reward_track"] + terms["reward_survive"] + terms["reward_ctrl"]
+        obs = obs_.scale.apply(raw)
+        return FleetStep(obs, reward, terminated, done, info, strides)
+
+    def _strides(self, idx: np.ndarray, n0: np.ndarray) -> list[dict[str, Any] | None]:
+        """The stride each member completed in the step (its record as a dict), or None."""
+        out: list[dict[str, Any] | None] = [None] * len(idx)
+        for k in np.flatnonzero(self.n_strides[idx] > n0).tolist():
+            stride = self.members[int(idx[k])].sim.last_stride
+            out[k] = asdict(stride) if stride is not None else None
+        return out
+
+    def _terms(
+        self, v: np.ndarray, target: np.ndarray, mean_sq: np.ndarray, terminated: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """:meth:`RewardWeights.terms <mjhop.env.rewards.RewardWeights.terms>` over the
+        members (the same operations, elementwise)."""
+        w = self.weights
+        ctrl = -w.ctrl * mean_sq
+        with np.errstate(invalid="ignore", over="ignore"):
+            x = (v - target) / TRACK_MARGIN
+            tol = 1.0 / (x * x + 1.0)
+        scores = ~terminated & np.isfinite(v)
+        track = np.where(scores, w.track * tol, 0.0)
+        survive = np.where(terminated, 0.0, w.survive)
+        return {"reward_track": track, "reward_survive": survive, "reward_ctrl": ctrl}
+
+    def _unhealthy(self, idx: np.ndarray) -> np.ndarray:
+        """Where a member's state may leave the healthy ranges (:func:`unhealthy` names it)."""
+        view = self.sims.view
+        q, qd = view["qpos"][idx], view["qvel"][idx]
+        ground = self.ground[idx]
+        hip = view["hip_z"][idx] - ground
+        com = view["z_G"][idx] - ground
+        thigh = q[:, 2] + q[:, 3] + q[:, 4]
+        gap = view["time"][idx] - self.t_prev[idx]
+        with np.errstate(invalid="ignore"):
+            out = (np.abs(qd[:, 2:]) > term.MAX_JOINT_RATE).any(axis=1)
+            out |= ~(hip >= term.MIN_HIP_HEIGHT)
+            out |= ~((term.COM_HEIGHT_RANGE[0] <= com) & (com <= term.COM_HEIGHT_RANGE[1]))
+            lo, hi = term.THIGH_ATTITUDE_RANGE
+            out |= ~((lo <= thigh) & (thigh <= hi))
+            out |= ~(gap <= term.MAX_STRIDE_GAP)
+        return np.asarray(out)
+
+    def _termination(self, i: int, raw: np.ndarray, x: float, fault: bool) -> Termination | None:
+        """The termination of member i's new state (``fault``: from :func:`_faults`):
+        non-finite or outside the observation box, else outside the healthy ranges."""
+        if fault:
+            return self.observer.fault(raw, x)
+        view = self.sims.view
+        qpos, qvel = view["qpos"][i], view["qvel"][i]
+        ground = float(self.ground[i])
+        posture = Posture(
+            joint_rates=(float(qvel[2]), float(qvel[3]), float(qvel[4]), float(qvel[5])),
+            hip_height=float(view["hip_z"][i]) - ground,
+            com_height=float(view["z_G"][i]) - ground,
+            thigh_attitude=float(qpos[2] + qpos[3] + qpos[4]),
+            stride_gap=float(view["time"][i]) - float(self.t_prev[i]),
+        )
+        return unhealthy(posture)
+
+
+def _faults(
+    q: np.ndarray, qd: np.ndarray, K_v: np.ndarray, x: np.ndarray, exclude_x: bool
+) -> np.ndarray:
+    """Where :meth:`Observer.observe <mjhop.env.observation.Observer.observe>` finds a state
+    not finite or outside the raw box, or the probe x (x_G + xdot_G) is not finite."""
+    checked = np.concatenate([q[:, 1:], qd], axis=1)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(checked).all(axis=1) & np.isfinite(K_v) & np.isfinite(x)
+        ok &= ((checked >= -OBS_BOUND) & (checked <= OBS_BOUND)).all(axis=1)
+        ok &= (K_v >= -OBS_BOUND) & (K_v <= OBS_BOUND)
+        if not exclude_x:
+            ok &= (q[:, 0] >= -X_A_BOUND) & (q[:, 0] <= X_A_BOUND)
+    return np.asarray(~ok)
+
+
+def _no_progress() -> Termination:
+    return Termination("simulation_error", "no progress: too many events in one env step")
