@@ -269,7 +269,8 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         """
         state = dict(state)
         live = state.pop("_live", None)
-        utils.EzPickle.__setstate__(self, state)
+        utils.EzPickle.__setstate__(self, state)  # builds a new env and takes its attributes
+        self._fleet_of().members[self._slot] = self  # its fleet steps this env, not the new one
         if live is None:
             return
         self.__dict__.update(live["env"])
