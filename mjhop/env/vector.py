@@ -184,12 +184,12 @@ class HopperVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if a.shape != (self.num_envs, *shape):
             raise ValueError(f"actions have shape {a.shape}, expected {(self.num_envs, *shape)}")
         live = ~self._autoreset
-        finite: np.ndarray = np.isfinite(a).all(axis=1)
+        finite = np.asarray(np.isfinite(a).all(axis=1))
         if not finite[live].all():
             i = int(np.flatnonzero(live & ~finite)[0])
             raise ValueError(f"action {a[i].tolist()} of env {i} has non-finite entries")
         low, high = self.single_action_space.low, self.single_action_space.high
-        inside: np.ndarray = ((a >= low) & (a <= high)).all(axis=1)
+        inside = np.asarray(((a >= low) & (a <= high)).all(axis=1))
         if not inside[live].all():
             i = int(np.flatnonzero(live & ~inside)[0])
             raise ValueError(
