@@ -29,6 +29,7 @@ from mjhop.env.rewards import tolerance
 from mjhop.gait import ORBITS_JSON, GaitTable, load_gait, mjcf_sha256
 from mjhop.params import MODEL_XML, SUPPORTED_SPEEDS, Gains, standing_drop
 from mjhop.sim import FALL_KINDS, Event, SimulationError, Simulator
+from mjhop.sim.backends.layout import Code
 
 
 @pytest.fixture(scope="module")
@@ -492,10 +493,12 @@ def test_simulator_failure_terminates(monkeypatch: pytest.MonkeyPatch) -> None:
     env = make()
     obs0, _ = env.reset(seed=0)
 
-    def boom(t_stop: float) -> Event | None:
+    def boom(code: Code) -> Event | None:
         raise SimulationError("MuJoCo instability at t=0.01 s (test)")
 
-    monkeypatch.setattr(env.sim, "advance", boom)
+    # the fleet's core hands the env back at a health check, whose landing raises
+    monkeypatch.setattr(env._fleet.sims, "run", lambda idx: np.full(len(idx), int(Code.HEALTH)))
+    monkeypatch.setattr(env.sim, "finish", boom)
     obs, reward, terminated, truncated, info = env.step(np.zeros(3, np.float32))
     assert terminated and not truncated
     assert info["termination"] == "simulation_error" and "test" in info["termination_detail"]
@@ -514,7 +517,13 @@ def test_non_finite_or_out_of_range_state_terminates(
 ) -> None:
     env = make()
     obs0, _ = env.reset(seed=0)
-    monkeypatch.setattr(env.sim, "advance", lambda t_stop: None)
+    sims = env._fleet.sims
+
+    def stay(idx: np.ndarray) -> np.ndarray:  # the step reaches its end where it is
+        sims.observe(idx)
+        return np.zeros(len(idx), dtype=int)
+
+    monkeypatch.setattr(sims, "run", stay)
     env.sim.data.qvel[3], env.sim.data.qvel[4] = bad
     obs, _, terminated, _, info = env.step(np.zeros(3, np.float32))
     assert terminated and np.all(np.isfinite(obs)) and obs in env.observation_space

@@ -96,6 +96,13 @@ void hop_controlled_step(const mjModel* m, mjData* d, const hop_const* c, const 
   mj_step2(m, d);
 }
 
+/* n controlled steps in a row (no event tests, no landing): the core's own cost of a step,
+ * which bench/bench_rl_env.py measures the physics limit with. */
+void hop_controlled_steps(const mjModel* m, mjData* d, const hop_const* c, const hop_state* s,
+                          long n) {
+  for (long k = 0; k < n; k++) hop_controlled_step(m, d, c, s);
+}
+
 /* The torque motor j applied in the step that ended here: its control within the torque
  * limits (ctrlrange), as mj_fwdActuation clamps it. (d->actuator_force is not used: the
  * lift-off look-ahead overwrites it with the next step's.) */

@@ -121,6 +121,8 @@ def load() -> ctypes.CDLL | None:
     for name in ("hop_controlled_step", "hop_torques"):
         getattr(lib, name).argtypes = [p, p, const, st]
         getattr(lib, name).restype = None
+    lib.hop_controlled_steps.argtypes = [p, p, const, st, ctypes.c_long]
+    lib.hop_controlled_steps.restype = None
     for name in ("hop_land_touchdown", "hop_land_liftoff", "hop_land_here"):
         getattr(lib, name).argtypes = [p, p, const, st, dp]
         getattr(lib, name).restype = None
