@@ -43,6 +43,8 @@ napoleon_numpy_docstring = True
 autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_typehints = "description"
+# the optional rl extra (mjhop.env.sb3): documented without it installed
+autodoc_mock_imports = ["stable_baselines3"]
 # A dataclass field documented by its ``#:`` comment and in the class's Attributes section is
 # one object: napoleon renders Attributes as fields of the class, not as objects of their own.
 napoleon_use_ivar = True

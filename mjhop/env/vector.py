@@ -171,6 +171,28 @@ class HopperVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
+    def reset_done(self, idx: np.ndarray) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        """Reset the envs ``idx`` now (their episodes have ended), instead of at their next
+        step: what a same-step autoreset (SB3's, :mod:`mjhop.env.sb3`) does.
+
+        Parameters
+        ----------
+        idx
+            The envs (int array).
+
+        Returns
+        -------
+        tuple[numpy.ndarray, list[dict[str, Any]]]
+            Their first observations and their reset infos.
+        """
+        infos = []
+        for i in np.asarray(idx).tolist():
+            self._obs[i], info = self.envs[i].reset()
+            infos.append(info)
+            self._elapsed[i] = 0
+            self._autoreset[i] = False
+        return self._obs[idx].copy(), infos
+
     def _check(self, actions: Any) -> np.ndarray:
         """The actions as float64 (N, action size); ValueError naming a wrong shape, or the env
         and entries of a non-finite action or one outside the box (nothing is clipped)."""
