@@ -1,95 +1,263 @@
-"""Steps per second of ``mjhop/Hopper-v0`` as an RL env, against Gymnasium's ``Hopper-v5``.
+"""Steps per second of ``mjhop/Hopper-v0`` as an RL env, against Gymnasium's ``Hopper-v5`` and
+against the physics limit, all measured in the same run.
 
-Both envs run random actions (``action_space.sample()``, seeded), resetting when an episode
-ends, in the same process and run, in interleaved rounds (best of ``--repeat``):
+Every env runs random actions (``action_space.sample()``, seeded), resetting when an episode
+ends, in the same process, in interleaved rounds (best of ``--repeat``):
 
-* ``single``: ``gymnasium.make`` (with its wrappers), one env;
-* ``sync N`` / ``async N``: ``gymnasium.make_vec`` with ``vectorization_mode`` sync / async and
-  N = 2 and 8 envs (autoreset), counting N env steps per vector step.
+* ``single``: ``gymnasium.make`` (with its wrappers), one env (mjhop's runs the native kernel
+  with N = 1);
+* ``sync N`` / ``async N``: ``gymnasium.make_vec`` with ``vectorization_mode`` sync / async
+  (autoreset), counting N env steps per vector step;
+* ``native N tT``: mjhop's native vector env (``vectorization_mode="vector_entry_point"``) of
+  N envs on T threads; Hopper-v5 has none, its ``sync N`` is printed beside it.
 
-mjhop runs ``control="residual"``, ``task="schedule"`` (one env step = 0.01 s simulated);
-Hopper-v5 its defaults (one env step = 0.008 s). Printed: env steps/s for both, their ratio,
-and simulated seconds per wall second.
+mjhop runs ``control="residual"``, ``task="schedule"`` (one env step = 100 MuJoCo steps, 0.01 s
+simulated); Hopper-v5 its defaults (0.008 s). The physics limit of one thread is
+1 / (100 x the C core's own controlled step time) (``hop_controlled_steps``: mj_step1, the law,
+mj_step2, nothing else), measured in the same run, in wall time and in CPU time. Printed per
+row: env steps/s (wall) and their ratio to the limit times the threads; the process's CPU time
+and env steps per CPU second with their ratio to the CPU-time limit (on a loaded machine the
+CPU-time figures are the ones to judge: a thread that waits for a core costs wall time, not CPU
+time); simulated seconds per wall second. Then the issue's targets, each with its figure.
 
-    python bench/bench_rl_env.py [--steps 4000] [--repeat 2]
+    python bench/bench_rl_env.py [--steps 4000] [--repeat 2] [--json PATH]
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import json
+import os
 import time
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import gymnasium as gym
 
 import mjhop  # noqa: F401  (registers mjhop/Hopper-v0)
+from mjhop.sim.backends import build
 
-ENVS: dict[str, dict[str, Any]] = {
-    "mjhop/Hopper-v0": {"control": "residual", "task": "schedule"},
-    "Hopper-v5": {},
-}
-LAYOUTS = (("single", 1), ("sync", 2), ("async", 2), ("sync", 8), ("async", 8))
+OURS, THEIRS = "mjhop/Hopper-v0", "Hopper-v5"
+ENVS: dict[str, dict[str, Any]] = {OURS: {"control": "residual", "task": "schedule"}, THEIRS: {}}
+#: (layout, N, threads); threads 0: not ours to choose
+LAYOUTS = (
+    ("single", 1, 0),
+    ("sync", 8, 0),
+    ("async", 8, 0),
+    ("native", 8, 1),
+    ("native", 8, 2),
+    ("native", 64, 1),
+    ("native", 64, 2),
+)
+#: the issue's targets
+TARGET_OF_LIMIT, TARGET_VS_SINGLE, TARGET_SCALING, TARGET_SINGLE = 0.85, 2.5, 1.8, 0.8
 
 
-def single_rate(env_id: str, steps: int) -> tuple[float, float]:
-    """Env steps/s of one env, and its simulated time per env step."""
+@dataclass
+class Rate:
+    """One measurement: env steps per wall second and per CPU second of this process."""
+
+    wall: float
+    cpu: float
+
+    def best(self, other: Rate | None) -> Rate:
+        """The better of two measurements (each figure on its own)."""
+        if other is None:
+            return self
+        return Rate(max(self.wall, other.wall), max(self.cpu, other.cpu))
+
+
+def _timed(steps: int, body: Any) -> Rate:
+    c0, t0 = time.process_time(), time.perf_counter()
+    body()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return Rate(steps / wall, steps / cpu if cpu > 0 else float("nan"))
+
+
+def physics_step() -> tuple[float, float]:
+    """The C core's own controlled step, (wall s, CPU s), best of 5 runs of 4000 steps from
+    the env's reset state (the gait)."""
+    lib = build.load()
+    if lib is None:
+        raise SystemExit("the C core is not available (no C compiler?): no physics limit")
+    env = gym.make(OURS, **ENVS[OURS])
+    env.reset(seed=0)
+    sim = env.unwrapped.sim  # type: ignore[attr-defined]
+    args = (
+        ctypes.c_void_p(sim.model._address),
+        ctypes.c_void_p(sim.data._address),
+        ctypes.byref(sim.workspace.const),
+        ctypes.byref(sim.ev),
+    )
+    snap, n = sim.save(), 4000
+    wall = cpu = float("inf")
+    for _ in range(5):
+        sim.restore(snap)
+        c0, t0 = time.thread_time(), time.perf_counter()
+        lib.hop_controlled_steps(*args, n)
+        wall = min(wall, (time.perf_counter() - t0) / n)
+        cpu = min(cpu, (time.thread_time() - c0) / n)
+    env.close()
+    return wall, cpu
+
+
+def single_rate(env_id: str, steps: int) -> Rate:
+    """Env steps/s of one env."""
     env = gym.make(env_id, **ENVS[env_id])
     env.action_space.seed(0)
     env.reset(seed=0)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    rate = steps / (time.perf_counter() - t0)
-    dt = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+    actions = [env.action_space.sample() for _ in range(steps)]
+
+    def run() -> None:
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+
+    rate = _timed(steps, run)
     env.close()
-    return rate, dt
+    return rate
 
 
-def vector_rate(env_id: str, mode: str, n: int, steps: int) -> float:
+def vector_rate(env_id: str, mode: str, n: int, threads: int, steps: int) -> Rate:
     """Env steps/s (all sub-envs) of a vector env of n envs."""
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode, **ENVS[env_id])
+    extra = {"num_threads": threads} if mode == "native" else {}
+    vmode = "vector_entry_point" if mode == "native" else mode
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode=vmode, **ENVS[env_id], **extra)
     venv.action_space.seed(0)
     venv.reset(seed=0)
     venv.step(venv.action_space.sample())  # workers started and warm
     rounds = max(1, steps // n)
-    t0 = time.perf_counter()
-    for _ in range(rounds):
-        venv.step(venv.action_space.sample())
-    rate = rounds * n / (time.perf_counter() - t0)
+    actions = [venv.action_space.sample() for _ in range(rounds)]
+
+    def run() -> None:
+        for a in actions:
+            venv.step(a)
+
+    rate = _timed(rounds * n, run)
     venv.close()
+    if mode == "async":  # the work is in other processes: this one's CPU time says nothing
+        rate.cpu = float("nan")
     return rate
+
+
+def measure(steps: int, repeat: int) -> dict[str, Any]:
+    """Every layout for both envs and the physics limit, interleaved, best of ``repeat``."""
+    best: dict[tuple[str, str], Rate] = {}
+    step_wall = step_cpu = float("inf")
+    for _ in range(repeat):
+        w, c = physics_step()
+        step_wall, step_cpu = min(step_wall, w), min(step_cpu, c)
+        for mode, n, threads in LAYOUTS:
+            for env_id in ENVS:
+                if env_id == THEIRS and mode == "native":
+                    continue
+                if mode == "single":
+                    rate = single_rate(env_id, steps)
+                else:
+                    rate = vector_rate(env_id, mode, n, threads, steps)
+                key = (env_id, _name(mode, n, threads))
+                best[key] = rate.best(best.get(key))
+        for n in sorted({n for mode, n, _ in LAYOUTS if mode == "native"} - {8}):
+            key = (THEIRS, f"sync {n}")
+            best[key] = vector_rate(THEIRS, "sync", n, 0, steps).best(best.get(key))
+    return {
+        "steps": steps,
+        "repeat": repeat,
+        "load": list(os.getloadavg()),
+        "core_step_wall_us": step_wall * 1e6,
+        "core_step_cpu_us": step_cpu * 1e6,
+        "limit_wall": 1.0 / (100 * step_wall),
+        "limit_cpu": 1.0 / (100 * step_cpu),
+        "dt": {OURS: _dt(OURS), THEIRS: _dt(THEIRS)},
+        "rates": {f"{env_id}|{name}": asdict(r) for (env_id, name), r in best.items()},
+    }
+
+
+def _dt(env_id: str) -> float:
+    env = gym.make(env_id, **ENVS[env_id])
+    dt = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+    env.close()
+    return dt
+
+
+def _name(mode: str, n: int, threads: int) -> str:
+    if mode == "single":
+        return "single"
+    return f"native {n} t{threads}" if mode == "native" else f"{mode} {n}"
+
+
+def report(res: dict[str, Any]) -> list[str]:
+    """The table and the targets, as printed lines."""
+    rates, dt = res["rates"], res["dt"]
+    lim_w, lim_c = res["limit_wall"], res["limit_cpu"]
+    lines = [
+        f"env steps/s, best of {res['repeat']} ({res['steps']} steps; load "
+        f"{res['load'][0]:.1f}). Physics limit per thread: core step "
+        f"{res['core_step_wall_us']:.2f} us wall, {res['core_step_cpu_us']:.2f} us CPU -> "
+        f"{lim_w:.0f} / {lim_c:.0f} env steps/s",
+        f"{'layout':14s} {'mjhop/s':>8s} {'of lim':>6s} {'/CPU s':>7s} {'of lim':>6s} "
+        f"{'Hopper-v5/s':>11s} {'ratio':>5s}  sim s/s: mjhop  Hopper-v5",
+    ]
+    for mode, n, threads in LAYOUTS:
+        name = _name(mode, n, threads)
+        ours = rates[f"{OURS}|{name}"]
+        theirs = rates[f"{THEIRS}|{name if mode != 'native' else f'sync {n}'}"]
+        t = max(threads, 1) if mode != "async" else 0
+        of_lim = f"{ours['wall'] / (lim_w * t):6.2f}" if t else "     -"
+        lines.append(
+            f"{name:14s} {ours['wall']:8.0f} {of_lim} {ours['cpu']:7.0f} "
+            f"{ours['cpu'] / lim_c:6.2f} {theirs['wall']:11.0f} "
+            f"{ours['wall'] / theirs['wall']:5.2f}  {ours['wall'] * dt[OURS]:13.1f} "
+            f"{theirs['wall'] * dt[THEIRS]:10.1f}"
+        )
+    return lines + _targets(res)
+
+
+def _targets(res: dict[str, Any]) -> list[str]:
+    rates, lim_w, lim_c = res["rates"], res["limit_wall"], res["limit_cpu"]
+    r = {k.split("|")[1]: v for k, v in rates.items() if k.startswith(OURS)}
+    out = ["targets (issue 25):"]
+    for n in (8, 64):
+        for t in (1, 2):
+            x = r[f"native {n} t{t}"]
+            out.append(
+                f"  native {n} t{t}: {x['wall'] / (lim_w * t):.2f} of the limit x threads "
+                f"(wall), {x['cpu'] / lim_c:.2f} (CPU); target {TARGET_OF_LIMIT}"
+            )
+    for n in (8, 64):
+        x = r[f"native {n} t2"]["wall"] / r["single"]["wall"]
+        out.append(
+            f"  native {n} t2 vs single gym.make: {x:.2f}x (wall); target {TARGET_VS_SINGLE}"
+        )
+        one, two = r[f"native {n} t1"], r[f"native {n} t2"]
+        out.append(
+            f"  native {n} 1 -> 2 threads: {2 * two['cpu'] / one['cpu']:.2f}x in CPU time "
+            f"(2 x steps per CPU s), {two['wall'] / one['wall']:.2f}x wall; target {TARGET_SCALING}"
+        )
+    s = r["single"]
+    out.append(
+        f"  single gym.make: {s['wall'] / lim_w:.2f} of the one-thread limit (wall), "
+        f"{s['cpu'] / lim_c:.2f} (CPU); target {TARGET_SINGLE}"
+    )
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=4000, help="env steps per measurement")
     ap.add_argument("--repeat", type=int, default=2, help="interleaved rounds (best kept)")
+    ap.add_argument("--json", help="write the measurements to this JSON file")
     args = ap.parse_args()
-    if args.steps < 8 or args.repeat < 1:
-        ap.error(f"--steps {args.steps} (>= 8) and --repeat {args.repeat} (>= 1)")
-    best: dict[tuple[str, str], float] = {}
-    dts: dict[str, float] = {}
-    for _ in range(args.repeat):
-        for mode, n in LAYOUTS:
-            for env_id in ENVS:
-                if mode == "single":
-                    rate, dts[env_id] = single_rate(env_id, args.steps)
-                else:
-                    rate = vector_rate(env_id, mode, n, args.steps)
-                key = (env_id, f"{mode} {n}" if mode != "single" else "single")
-                best[key] = max(best.get(key, 0.0), rate)
-    ours, theirs = ENVS
-    print(f"env steps/s, best of {args.repeat} (random actions, {args.steps} steps)")
-    print(f"{'layout':10s} {ours:>16s} {theirs:>10s}  ratio  sim s/s: mjhop  Hopper-v5")
-    for mode, n in LAYOUTS:
-        name = f"{mode} {n}" if mode != "single" else "single"
-        a, b = best[(ours, name)], best[(theirs, name)]
-        print(
-            f"{name:10s} {a:16.0f} {b:10.0f}  {a / b:5.2f}  "
-            f"{a * dts[ours]:13.1f} {b * dts[theirs]:10.1f}"
-        )
+    if args.steps < 64 or args.repeat < 1:
+        ap.error(f"--steps {args.steps} (>= 64) and --repeat {args.repeat} (>= 1)")
+    res = measure(args.steps, args.repeat)
+    print("\n".join(report(res)))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(res, f, indent=1)
+            f.write("\n")
 
 
 if __name__ == "__main__":

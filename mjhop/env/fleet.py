@@ -32,12 +32,15 @@ from mjhop.env.modes import SpeedWindows
 from mjhop.env.observation import OBS_BOUND, X_A_BOUND
 from mjhop.env.rewards import TRACK_MARGIN
 from mjhop.env.termination import Posture, Termination, unhealthy
+from mjhop.params import N_Q
 from mjhop.sim import MAX_STRIDE_TIME, Event, SimulationError
 from mjhop.sim.backends.layout import Code
 from mjhop.sim.fleet import NO_BUDGET, SimFleet
 
 if TYPE_CHECKING:
     from mjhop.env.hopper import HopperEnv
+
+_RUNNING, _NO_PROGRESS = int(Code.RUNNING), int(Code.NO_PROGRESS)  # (an enum's lookup is slow)
 
 #: What a member's rest of an env step yields (a pause time to be advanced to), is sent (the
 #: fleet's code) and returns (its termination, or None).
@@ -145,6 +148,7 @@ class EnvFleet:
         self.fall_pending = np.zeros(n, dtype=bool)
         self.scale = np.array(getattr(self.mode, "scale", (0.0, 0.0, 0.0)), dtype=float)
         self.max_events = NO_BUDGET if math.isinf(self.mode.max_events) else self.mode.max_events
+        self.sims.view["max_events"] = self.max_events
         for i, env in enumerate(members):
             state = env.fleet_row() if getattr(env, "_fleet", None) is not None else None
             env._fleet, env._slot = self, i
@@ -224,16 +228,17 @@ class EnvFleet:
         pause = np.where(next_time < t_stop, next_time, t_stop)
         view["t_pause"][idx] = pause
         view["n_events"][idx] = 0
-        view["max_events"][idx] = self.max_events
         fell = self.fall_pending[idx]
-        codes = np.full(len(idx), -1)
-        codes[~fell] = self.sims.run(idx[~fell])
+        if fell.any():  # a fall recorded at the last step's lift-off: reported first
+            codes = np.full(len(idx), -1)
+            codes[~fell] = self.sims.run(idx[~fell])
+        else:
+            codes = self.sims.run(idx)
         end = Termination.no_liftoff() if self.mode.to_liftoff else None
         done: list[Termination | None] = [end] * len(idx)
-        fast = (codes == Code.RUNNING) & (pause == t_stop)
-        slow = np.flatnonzero(~fast)
-        if len(slow):
-            self._run_slow(idx, slow, t_stop, pause, codes, done)
+        fast = (codes == _RUNNING) & (pause == t_stop)
+        if not fast.all():
+            self._run_slow(idx, np.flatnonzero(~fast), t_stop, pause, codes, done)
         return done
 
     def _run_slow(
@@ -360,37 +365,43 @@ class EnvFleet:
         After a simulator failure the observation (and x_G, xdot_G) stay those before the step;
         a terminal observation outside the box is clipped."""
         view, obs_ = self.sims.view, self.observer
-        q, qd = view["qpos"][idx], view["qvel"][idx]
+        rows = view[idx]
+        q, qd, K_v = rows["qpos"], rows["qvel"], rows["K_v"]
         target = self.target[idx]
-        state = q[:, 1:] if obs_.exclude_x else q
-        raw = np.column_stack([state, qd, view["phase"][idx], view["K_v"][idx], target])
-        x_G, xdot_G = view["x_G"][idx], view["xdot_G"][idx]
+        n_q = N_Q - int(obs_.exclude_x)
+        raw = np.empty((len(idx), self.obs.shape[1]))
+        raw[:, :n_q] = q[:, N_Q - n_q :]
+        raw[:, n_q : n_q + N_Q] = qd
+        raw[:, -3], raw[:, -2], raw[:, -1] = rows["phase"], K_v, target
+        x_G, xdot_G = rows["x_G"], rows["xdot_G"]
         probe = x_G + xdot_G
-        faults = _faults(q, qd, view["K_v"][idx], probe, obs_.exclude_x)
-        failed = np.zeros(len(idx), dtype=bool)
-        for k in np.flatnonzero(faults | self._unhealthy(idx)).tolist():
-            if done[k] is None:
-                done[k] = self._termination(int(idx[k]), raw[k], float(probe[k]), bool(faults[k]))
-        for k, d in enumerate(done):
-            failed[k] = d is not None and d.kind == "simulation_error"
-        ok = ~failed
-        raw[failed] = self.obs[idx[failed]]
-        self.x_G[idx[ok]], self.xdot_G[idx[ok]] = x_G[ok], xdot_G[ok]
+        faults = _faults(q, qd, K_v, probe, obs_.exclude_x)
+        looks = faults | self._unhealthy(idx, rows)
+        if looks.any():
+            for k in np.flatnonzero(looks).tolist():
+                if done[k] is None:
+                    fault = bool(faults[k])
+                    done[k] = self._termination(int(idx[k]), raw[k], float(probe[k]), fault)
         terminated = np.array([d is not None for d in done], dtype=bool)
+        failed = np.zeros(len(idx), dtype=bool)
         if terminated.any():
+            failed[:] = [d is not None and d.kind == "simulation_error" for d in done]
+            raw[failed] = self.obs[idx[failed]]
             clipped = np.clip(raw, obs_.low, obs_.high)
-            raw = np.where((terminated & ok)[:, None], clipped, raw)
+            raw = np.where((terminated & ~failed)[:, None], clipped, raw)
+        ok = ~failed
+        self.x_G[idx[ok]], self.xdot_G[idx[ok]] = x_G[ok], xdot_G[ok]
         self.obs[idx] = raw
-        time = np.where(failed, self.t0[idx], view["time"][idx])
+        time = np.where(failed, self.t0[idx], rows["time"])
         strides = self._strides(idx, n0)
         if self.mode.to_liftoff:
             v = np.array([np.nan if s is None else s["speed"] for s in strides])
         else:
-            self.windows.record(idx[ok], view["time"][idx[ok]], x_G[ok])
+            self.windows.record(idx[ok], rows["time"][ok], x_G[ok])
             v = self.windows.speed(idx)
         terms = self._terms(v, target, mean_sq, terminated)
-        for k, i in enumerate(idx.tolist()):
-            self.done[i] = done[k]
+        for i, d in zip(idx.tolist(), done):
+            self.done[i] = d
         info = {
             "x_G": self.x_G[idx],
             "xdot_G": self.xdot_G[idx],
@@ -421,30 +432,28 @@ class EnvFleet:
         members (the same operations, elementwise)."""
         w = self.weights
         ctrl = -w.ctrl * mean_sq
-        with np.errstate(invalid="ignore", over="ignore"):
-            x = (v - target) / TRACK_MARGIN
-            tol = 1.0 / (x * x + 1.0)
+        x = (v - target) / TRACK_MARGIN  # NaN where there is no speed yet: no warning
+        tol = 1.0 / (x * x + 1.0)
         scores = ~terminated & np.isfinite(v)
         track = np.where(scores, w.track * tol, 0.0)
         survive = np.where(terminated, 0.0, w.survive)
         return {"reward_track": track, "reward_survive": survive, "reward_ctrl": ctrl}
 
-    def _unhealthy(self, idx: np.ndarray) -> np.ndarray:
-        """Where a member's state may leave the healthy ranges (:func:`unhealthy` names it)."""
-        view = self.sims.view
-        q, qd = view["qpos"][idx], view["qvel"][idx]
+    def _unhealthy(self, idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Where a member's state may leave the healthy ranges (:func:`unhealthy` names it;
+        ``rows``: the members' fleet records)."""
+        q, qd = rows["qpos"], rows["qvel"]
         ground = self.ground[idx]
-        hip = view["hip_z"][idx] - ground
-        com = view["z_G"][idx] - ground
+        hip = rows["hip_z"] - ground
+        com = rows["z_G"] - ground
         thigh = q[:, 2] + q[:, 3] + q[:, 4]
-        gap = view["time"][idx] - self.t_prev[idx]
-        with np.errstate(invalid="ignore"):
-            out = (np.abs(qd[:, 2:]) > term.MAX_JOINT_RATE).any(axis=1)
-            out |= ~(hip >= term.MIN_HIP_HEIGHT)
-            out |= ~((term.COM_HEIGHT_RANGE[0] <= com) & (com <= term.COM_HEIGHT_RANGE[1]))
-            lo, hi = term.THIGH_ATTITUDE_RANGE
-            out |= ~((lo <= thigh) & (thigh <= hi))
-            out |= ~(gap <= term.MAX_STRIDE_GAP)
+        gap = rows["time"] - self.t_prev[idx]
+        out = (np.abs(qd[:, 2:]) > term.MAX_JOINT_RATE).any(axis=1)  # NaN compares False
+        out |= ~(hip >= term.MIN_HIP_HEIGHT)
+        out |= ~((term.COM_HEIGHT_RANGE[0] <= com) & (com <= term.COM_HEIGHT_RANGE[1]))
+        lo, hi = term.THIGH_ATTITUDE_RANGE
+        out |= ~((lo <= thigh) & (thigh <= hi))
+        out |= ~(gap <= term.MAX_STRIDE_GAP)
         return np.asarray(out)
 
     def _termination(self, i: int, raw: np.ndarray, x: float, fault: bool) -> Termination | None:
@@ -471,12 +480,11 @@ def _faults(
     """Where :meth:`Observer.observe <mjhop.env.observation.Observer.observe>` finds a state
     not finite or outside the raw box, or the probe x (x_G + xdot_G) is not finite."""
     checked = np.concatenate([q[:, 1:], qd], axis=1)
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(checked).all(axis=1) & np.isfinite(K_v) & np.isfinite(x)
-        ok &= ((checked >= -OBS_BOUND) & (checked <= OBS_BOUND)).all(axis=1)
-        ok &= (K_v >= -OBS_BOUND) & (K_v <= OBS_BOUND)
-        if not exclude_x:
-            ok &= (q[:, 0] >= -X_A_BOUND) & (q[:, 0] <= X_A_BOUND)
+    # the bounds are finite, so an entry inside them is finite (NaN compares False)
+    ok = ((checked >= -OBS_BOUND) & (checked <= OBS_BOUND)).all(axis=1) & np.isfinite(x)
+    ok &= (K_v >= -OBS_BOUND) & (K_v <= OBS_BOUND)
+    if not exclude_x:
+        ok &= (q[:, 0] >= -X_A_BOUND) & (q[:, 0] <= X_A_BOUND)
     return np.asarray(~ok)
 
 

@@ -248,9 +248,7 @@ class SpeedWindows:
         t_old, t_new = self.t[idx, old], self.t[idx, new]
         dx = self.x[idx, new] - self.x[idx, old]
         later = t_new > t_old
-        with np.errstate(invalid="ignore", divide="ignore"):
-            v = dx / np.where(later, t_new - t_old, 1.0)
-        return np.where(later, v, np.nan)
+        return np.where(later, dx / np.where(later, t_new - t_old, 1.0), np.nan)
 
     def row(self, i: int) -> dict[str, Any]:
         """Env i's window, for a copy of the env.
