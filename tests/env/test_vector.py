@@ -16,7 +16,9 @@ import pytest
 from envs import ENV_ID
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from mjhop.env import TASKS
 from mjhop.env.vector import HopperVectorEnv
+from mjhop.params import asset
 
 N = 3
 
@@ -74,15 +76,11 @@ def _compare(venv: VectorEnv[Any, Any, Any], sync: VectorEnv[Any, Any, Any], act
     return seen
 
 
+#: (control, task, steps, max_episode_steps): every mode and task the env has
 CASES = [
-    ("residual", "track", 260, 120),
-    ("residual", "schedule", 260, 120),
-    ("residual", "push", 260, 120),
-    ("residual", "terrain", 260, 120),
-    ("torque", "track", 40, 15),
-    ("torque", "push", 40, 15),
-    ("speed", "schedule", 14, 6),
-    ("speed", "push", 14, 6),
+    *[("residual", task, 260, 120) for task in TASKS],
+    *[("torque", task, 40, 15) for task in TASKS],
+    *[("speed", task, 14, 6) for task in TASKS],
 ]
 
 
@@ -90,7 +88,7 @@ CASES = [
 def test_the_vector_env_equals_sync_vector_env_bit_for_bit(
     control: str, task: str, steps: int, limit: int
 ) -> None:
-    kwargs = {"control": control, "task": task, "max_episode_steps": limit}
+    kwargs: dict[str, Any] = {"control": control, "task": task, "max_episode_steps": limit}
     venv = gym.make_vec(ENV_ID, N, vectorization_mode="vector_entry_point", **kwargs)
     sync = gym.make_vec(ENV_ID, N, vectorization_mode="sync", **kwargs)
     try:
@@ -106,6 +104,17 @@ def test_the_vector_env_equals_sync_vector_env_bit_for_bit(
         assert seen["strides"] >= N, seen
     if control == "torque":
         assert seen["falls"] + seen["terminated"] >= N, seen
+
+
+def test_with_the_stride_feedback_too() -> None:
+    """The stride feedback's correction at every lift-off (``feedback=``), a gain schedule's
+    setting in Python, steps in the fleet as in single envs."""
+    kwargs: dict[str, Any] = {"task": "schedule", "max_episode_steps": 100}
+    kwargs["feedback"] = asset("feedback.json")
+    venv = gym.make_vec(ENV_ID, N, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec(ENV_ID, N, vectorization_mode="sync", **kwargs)
+    seen = _compare(venv, sync, _actions("residual", 130, N) * 0.3)
+    assert seen["strides"] >= N and seen["resets"] >= N, seen
 
 
 def test_the_threads_do_not_move_a_bit() -> None:
