@@ -34,7 +34,7 @@ from mjhop.env.rewards import TRACK_MARGIN
 from mjhop.env.termination import Posture, Termination, unhealthy
 from mjhop.params import N_Q
 from mjhop.sim import MAX_STRIDE_TIME, Event, SimulationError
-from mjhop.sim.backends.layout import Code
+from mjhop.sim.backends.layout import IO, Code
 from mjhop.sim.fleet import NO_BUDGET, SimFleet
 
 if TYPE_CHECKING:
@@ -148,7 +148,7 @@ class EnvFleet:
         self.fall_pending = np.zeros(n, dtype=bool)
         self.scale = np.array(getattr(self.mode, "scale", (0.0, 0.0, 0.0)), dtype=float)
         self.max_events = NO_BUDGET if math.isinf(self.mode.max_events) else self.mode.max_events
-        self.sims.view["max_events"] = self.max_events
+        self.sims.io[:, IO.MAX_EVENTS] = self.max_events
         for i, env in enumerate(members):
             state = env.fleet_row() if getattr(env, "_fleet", None) is not None else None
             env._fleet, env._slot = self, i
@@ -194,19 +194,19 @@ class EnvFleet:
         FleetStep
             The observations, rewards, terminations and infos.
         """
-        view, mode = self.sims.view, self.mode
-        n0 = self.n_strides[idx].copy()
-        t0 = view["time"][idx].copy()
+        io, mode = self.sims.io, self.mode
+        n0 = self.n_strides[idx]
+        t0 = io[idx, IO.TIME]
         self.t0[idx] = t0
         if mode.to_liftoff:
             v_d, mean_sq = self._apply_speeds(actions, idx)
             t_stop = t0 + MAX_STRIDE_TIME
         else:
-            view["action"][idx] = actions
-            view["scale"][idx] = self.scale
-            view["set_action"][idx] = 1
+            io[idx, IO.ACTION : IO.ACTION + 3] = actions
+            io[idx, IO.SCALE : IO.SCALE + 3] = self.scale
+            io[idx, IO.SET_ACTION] = 1.0
             self.k[idx] += 1
-            v_d = self.target[idx].copy()
+            v_d = self.target[idx]
             a0, a1, a2 = actions[:, 0], actions[:, 1], actions[:, 2]
             mean_sq = (a0 * a0 + a1 * a1 + a2 * a2) / 3.0
             t_stop = self.k[idx] * mode.dt - 0.5 * self.sim_dt
@@ -223,11 +223,11 @@ class EnvFleet:
 
     def _simulate(self, idx: np.ndarray, t_stop: np.ndarray) -> list[Termination | None]:
         """Run the members ``idx`` through their env step; their terminations."""
-        view = self.sims.view
+        io = self.sims.io
         next_time = self.next_time[idx]
         pause = np.where(next_time < t_stop, next_time, t_stop)
-        view["t_pause"][idx] = pause
-        view["n_events"][idx] = 0
+        io[idx, IO.T_PAUSE] = pause
+        io[idx, IO.N_EVENTS] = 0.0
         fell = self.fall_pending[idx]
         if fell.any():  # a fall recorded at the last step's lift-off: reported first
             codes = np.full(len(idx), -1)
@@ -292,7 +292,7 @@ class EnvFleet:
             detail = f"MuJoCo instability ({type(exc).__name__}: {exc})"
             done[k] = Termination("simulation_error", detail)
             return False
-        self.sims.view["t_pause"][i] = pause
+        self.sims.io[i, IO.T_PAUSE] = pause
         return True
 
     def _advance(self, i: int, pause: float, code: int | None) -> Generator[float, int, Any]:
@@ -324,7 +324,7 @@ class EnvFleet:
         counts towards the step's budget."""
         env = self.members[i]
         sim, task, mode = env.sim, env.task, self.mode
-        view = self.sims.view
+        io = self.sims.io[i]
         event = yield from self._advance(i, pause, code)
         while True:
             if event is Code.NO_PROGRESS:
@@ -345,8 +345,8 @@ class EnvFleet:
                     if mode.to_liftoff:
                         return None
                     sim.v_d = float(self.target[i])
-                view["n_events"][i] += 1
-                if view["n_events"][i] >= view["max_events"][i]:
+                io[IO.N_EVENTS] += 1.0
+                if io[IO.N_EVENTS] >= io[IO.MAX_EVENTS]:
                     return _no_progress()
             pause = min(t_stop, task.next_time)
             event = yield from self._advance(i, pause, None)
@@ -364,16 +364,16 @@ class EnvFleet:
         """The observation, termination, reward and info of the step of the members ``idx``.
         After a simulator failure the observation (and x_G, xdot_G) stay those before the step;
         a terminal observation outside the box is clipped."""
-        view, obs_ = self.sims.view, self.observer
-        rows = view[idx]
-        q, qd, K_v = rows["qpos"], rows["qvel"], rows["K_v"]
+        obs_ = self.observer
+        rows = self.sims.io[idx]
+        q, qd, K_v = rows[:, IO.QPOS : IO.QPOS + 6], rows[:, IO.QVEL : IO.QVEL + 6], rows[:, IO.K_V]
         target = self.target[idx]
         n_q = N_Q - int(obs_.exclude_x)
         raw = np.empty((len(idx), self.obs.shape[1]))
         raw[:, :n_q] = q[:, N_Q - n_q :]
         raw[:, n_q : n_q + N_Q] = qd
-        raw[:, -3], raw[:, -2], raw[:, -1] = rows["phase"], K_v, target
-        x_G, xdot_G = rows["x_G"], rows["xdot_G"]
+        raw[:, -3], raw[:, -2], raw[:, -1] = rows[:, IO.PHASE], K_v, target
+        x_G, xdot_G = rows[:, IO.X_G], rows[:, IO.XDOT_G]
         probe = x_G + xdot_G
         faults = _faults(q, qd, K_v, probe, obs_.exclude_x)
         looks = faults | self._unhealthy(idx, rows)
@@ -392,12 +392,12 @@ class EnvFleet:
         ok = ~failed
         self.x_G[idx[ok]], self.xdot_G[idx[ok]] = x_G[ok], xdot_G[ok]
         self.obs[idx] = raw
-        time = np.where(failed, self.t0[idx], rows["time"])
+        time = np.where(failed, self.t0[idx], rows[:, IO.TIME])
         strides = self._strides(idx, n0)
         if self.mode.to_liftoff:
             v = np.array([np.nan if s is None else s["speed"] for s in strides])
         else:
-            self.windows.record(idx[ok], rows["time"][ok], x_G[ok])
+            self.windows.record(idx[ok], rows[ok, IO.TIME], x_G[ok])
             v = self.windows.speed(idx)
         terms = self._terms(v, target, mean_sq, terminated)
         for i, d in zip(idx.tolist(), done):
@@ -441,13 +441,13 @@ class EnvFleet:
 
     def _unhealthy(self, idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Where a member's state may leave the healthy ranges (:func:`unhealthy` names it;
-        ``rows``: the members' fleet records)."""
-        q, qd = rows["qpos"], rows["qvel"]
+        ``rows``: the members' ``io`` rows)."""
+        q, qd = rows[:, IO.QPOS : IO.QPOS + 6], rows[:, IO.QVEL : IO.QVEL + 6]
         ground = self.ground[idx]
-        hip = rows["hip_z"] - ground
-        com = rows["z_G"] - ground
+        hip = rows[:, IO.HIP_Z] - ground
+        com = rows[:, IO.Z_G] - ground
         thigh = q[:, 2] + q[:, 3] + q[:, 4]
-        gap = rows["time"] - self.t_prev[idx]
+        gap = rows[:, IO.TIME] - self.t_prev[idx]
         out = (np.abs(qd[:, 2:]) > term.MAX_JOINT_RATE).any(axis=1)  # NaN compares False
         out |= ~(hip >= term.MIN_HIP_HEIGHT)
         out |= ~((term.COM_HEIGHT_RANGE[0] <= com) & (com <= term.COM_HEIGHT_RANGE[1]))
@@ -461,15 +461,15 @@ class EnvFleet:
         non-finite or outside the observation box, else outside the healthy ranges."""
         if fault:
             return self.observer.fault(raw, x)
-        view = self.sims.view
-        qpos, qvel = view["qpos"][i], view["qvel"][i]
+        io = self.sims.io[i]
+        qpos, qvel = io[IO.QPOS : IO.QPOS + 6], io[IO.QVEL : IO.QVEL + 6]
         ground = float(self.ground[i])
         posture = Posture(
             joint_rates=(float(qvel[2]), float(qvel[3]), float(qvel[4]), float(qvel[5])),
-            hip_height=float(view["hip_z"][i]) - ground,
-            com_height=float(view["z_G"][i]) - ground,
+            hip_height=float(io[IO.HIP_Z]) - ground,
+            com_height=float(io[IO.Z_G]) - ground,
             thigh_attitude=float(qpos[2] + qpos[3] + qpos[4]),
-            stride_gap=float(view["time"][i]) - float(self.t_prev[i]),
+            stride_gap=float(io[IO.TIME]) - float(self.t_prev[i]),
         )
         return unhealthy(posture)
 

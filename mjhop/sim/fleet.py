@@ -20,7 +20,7 @@ import numpy as np
 
 from mjhop.messages import plain
 from mjhop.sim.backends import build as _core
-from mjhop.sim.backends.layout import CONTACT_MODES, Code, HopMember
+from mjhop.sim.backends.layout import CONTACT_MODES, IO, Code, HopMember
 from mjhop.sim.backends.pycore import flagged
 from mjhop.sim.simulator import Simulator
 
@@ -89,17 +89,19 @@ class SimFleet:
         self._lib = _core.load() if all(s.backend == "c" for s in sims) else None
         self._scratch = [mujoco.MjData(s.model) for s in sims]
         self._members = (HopMember * n)()
-        for e, sim, p in zip(self._members, self.sims, self._scratch):
+        #: the members' inputs and outputs, one row each, columns :class:`IO` (the C core
+        #: reads and writes them in place)
+        self.io = np.zeros((n, IO.SIZE))
+        self.io[:, IO.MAX_EVENTS] = NO_BUDGET
+        row = self.io.strides[0]
+        for i, (e, sim, p) in enumerate(zip(self._members, self.sims, self._scratch)):
             ws = sim.workspace
             e.m, e.d, e.scratch = sim.model._address, sim.data._address, p._address
             e.c, e.s = ctypes.addressof(ws.const), ctypes.addressof(ws.ev)
             e.bufs = ws.bufs.ctypes.data
             e.ring_t, e.ring_s = ws.ring[0].ctypes.data, ws.ring[1].ctypes.data
             e.contact = CONTACT_MODES[contact]
-            e.max_events = NO_BUDGET
-        #: the members as a NumPy structured array (a view: writing a column writes them)
-        raw = memoryview((ctypes.c_char * ctypes.sizeof(self._members)).from_buffer(self._members))
-        self.view = np.frombuffer(raw, dtype=np.dtype(HopMember))
+            e.io = self.io.ctypes.data + i * row
         self._all = np.arange(n, dtype=np.intc)
         self.observe(self._all)
 
@@ -107,14 +109,14 @@ class SimFleet:
         return len(self.sims)
 
     def run(self, idx: np.ndarray) -> np.ndarray:
-        """Advance the members ``idx`` each to its ``view["t_pause"]`` (from one call, on the
-        fleet's threads), applying ``view["action"]`` times ``view["scale"]`` as the extra
-        torques first where ``view["set_action"]`` is set. A member stops early with a code
-        for Python: ``STRIDE`` (a lift-off landed: close the stride with
+        """Advance the members ``idx`` each to its pause time (``io`` column ``T_PAUSE``; from
+        one call, on the fleet's threads), applying the action times its scale as the extra
+        torques first where ``SET_ACTION`` is set. A member stops early with a code for
+        Python: ``STRIDE`` (a lift-off landed: close the stride with
         :meth:`Simulator.finish <mjhop.sim.Simulator.finish>`), ``HEALTH`` (a fall or an
-        instability, the same), ``NO_PROGRESS`` (``view["n_events"]`` reached
-        ``view["max_events"]``; the touchdowns and split stances are counted there). Every
-        member run is observed at its stop (the ``view`` columns ``qpos`` ... ``hip_z``).
+        instability, the same), ``NO_PROGRESS`` (``N_EVENTS`` reached ``MAX_EVENTS``; the
+        touchdowns and split stances are counted there). Every member run is observed at its
+        stop (the columns ``QPOS`` ... ``HIP_Z``).
 
         Parameters
         ----------
@@ -135,7 +137,7 @@ class SimFleet:
                 self._members, idx.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), len(idx),
                 self.threads,
             )  # fmt: skip
-        return self.view["code"][idx]
+        return self.io[idx, IO.CODE].astype(np.int64)
 
     def observe(self, idx: np.ndarray) -> None:
         """Observe the members ``idx`` at their current state (after Python stepped them).
@@ -170,23 +172,24 @@ class SimFleet:
     # ------------------------------------------------------------------ the Python backend
     def _run_python(self, i: int) -> None:
         """``run_member`` of ``_fleet.c`` in Python (the simulator's Python core)."""
-        e, sim = self._members[i], self.sims[i]
+        io, sim = self.io[i], self.sims[i]
         ev = sim.ev
-        if e.set_action:
-            x = [e.action[j] * e.scale[j] for j in range(3)]
+        if io[IO.SET_ACTION]:
+            x = [float(io[IO.ACTION + j]) * float(io[IO.SCALE + j]) for j in range(3)]
             if x != list(ev.extra):
                 ev.extra[:] = x
                 ev.controls_changed = 1
-            e.set_action = 0
-        e.code = int(self._soft_python(e, sim))
+            io[IO.SET_ACTION] = 0
+        io[IO.CODE] = int(self._soft_python(io, sim))
         self._observe_python(i)
 
     @staticmethod
-    def _soft_python(e: HopMember, sim: Simulator) -> Code:
+    def _soft_python(io: np.ndarray, sim: Simulator) -> Code:
         """``run_soft`` of ``_fleet.c`` in Python."""
         core, d = sim.core, sim.data
-        while d.time < e.t_pause:
-            code = core.advance(e.t_pause, NO_BUDGET, None)
+        t_pause = float(io[IO.T_PAUSE])
+        while d.time < t_pause:
+            code = core.advance(t_pause, NO_BUDGET, None)
             if code == Code.RUNNING:
                 continue
             if code == Code.TOUCHDOWN:
@@ -204,23 +207,23 @@ class SimFleet:
             if flagged(d):
                 return Code.HEALTH
             sim.ev.t_step = d.time
-            e.n_events += 1
-            if e.n_events >= e.max_events:
+            io[IO.N_EVENTS] += 1.0
+            if io[IO.N_EVENTS] >= io[IO.MAX_EVENTS]:
                 return Code.NO_PROGRESS
         return Code.RUNNING
 
     def _observe_python(self, i: int) -> None:
         """``observe`` of ``_fleet.c`` in Python."""
-        e, sim, p = self._members[i], self.sims[i], self._scratch[i]
+        io, sim, p = self.io[i], self.sims[i], self._scratch[i]
         m, d, c = sim.model, sim.data, sim.workspace.const
-        e.qpos[:] = d.qpos.tolist()
-        e.qvel[:] = d.qvel.tolist()
-        e.phase, e.K_v, e.time = float(sim.ev.phase), sim.ev.K_v, d.time
+        io[IO.QPOS : IO.QPOS + 6] = d.qpos
+        io[IO.QVEL : IO.QVEL + 6] = d.qvel
+        io[IO.PHASE], io[IO.K_V], io[IO.TIME] = sim.ev.phase, sim.ev.K_v, d.time
         p.qvel[:] = d.qvel
         p.qpos[:] = d.qpos
         for stage in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel):
             stage(m, p)
         mujoco.mj_subtreeVel(m, p)
         r = c.root
-        e.x_G, e.z_G = p.subtree_com[r, 0], p.subtree_com[r, 2]
-        e.xdot_G, e.hip_z = p.subtree_linvel[r, 0], p.site_xpos[c.site_D, 2]
+        io[IO.X_G], io[IO.Z_G] = p.subtree_com[r, 0], p.subtree_com[r, 2]
+        io[IO.XDOT_G], io[IO.HIP_Z] = p.subtree_linvel[r, 0], p.site_xpos[c.site_D, 2]

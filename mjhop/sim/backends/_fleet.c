@@ -49,35 +49,37 @@ static void observe(hop_member* e) {
   const hop_const* c = e->c;
   const hop_state* s = e->s;
   mjData* p = e->scratch;
+  double* io = e->io;
   int r = c->root;
-  mju_copy(e->qpos, d->qpos, 6);
-  mju_copy(e->qvel, d->qvel, 6);
-  e->phase = s->phase;
-  e->K_v = s->K_v;
-  e->time = d->time;
+  mju_copy(io + IO_QPOS, d->qpos, 6);
+  mju_copy(io + IO_QVEL, d->qvel, 6);
+  io[IO_PHASE] = s->phase;
+  io[IO_K_V] = s->K_v;
+  io[IO_TIME] = d->time;
   mju_copy(p->qvel, d->qvel, m->nv);
   mju_copy(p->qpos, d->qpos, m->nq);
   mj_kinematics(m, p);
   mj_comPos(m, p);
   mj_comVel(m, p);
   mj_subtreeVel(m, p);
-  e->x_G = p->subtree_com[3 * r];
-  e->z_G = p->subtree_com[3 * r + 2];
-  e->xdot_G = p->subtree_linvel[3 * r];
-  e->hip_z = p->site_xpos[3 * c->site_D + 2];
+  io[IO_X_G] = p->subtree_com[3 * r];
+  io[IO_Z_G] = p->subtree_com[3 * r + 2];
+  io[IO_XDOT_G] = p->subtree_linvel[3 * r];
+  io[IO_HIP_Z] = p->site_xpos[3 * c->site_D + 2];
 }
 
 /* The action times its torque scale as the extra torques (SimSettings.extra_torque: a change
  * marks the controls changed). */
 static void apply_action(hop_member* e) {
   hop_state* s = e->s;
+  double* io = e->io;
   double x[3];
-  for (int j = 0; j < 3; j++) x[j] = e->action[j] * e->scale[j];
+  for (int j = 0; j < 3; j++) x[j] = io[IO_ACTION + j] * io[IO_SCALE + j];
   if (x[0] != s->extra[0] || x[1] != s->extra[1] || x[2] != s->extra[2]) {
     for (int j = 0; j < 3; j++) s->extra[j] = x[j];
     s->controls_changed = 1;
   }
-  e->set_action = 0;
+  io[IO_SET_ACTION] = 0;
 }
 
 /* Simulator.advance(t_pause) with the soft contact, as far as C goes (see the top). */
@@ -87,8 +89,10 @@ static int run_soft(hop_member* e) {
   const hop_const* c = e->c;
   hop_state* s = e->s;
   double* bufs = e->bufs;
-  while (d->time < e->t_pause) {
-    int code = hop_advance(m, d, c, s, bufs, e->ring_t, e->ring_s, e->t_pause, 1L << 62, 0);
+  double* io = e->io;
+  double t_pause = io[IO_T_PAUSE];
+  while (d->time < t_pause) {
+    int code = hop_advance(m, d, c, s, bufs, e->ring_t, e->ring_s, t_pause, 1L << 62, 0);
     if (code == RUNNING) continue;
     if (code == TOUCHDOWN) {
       hop_land_touchdown(m, d, c, s, bufs);
@@ -106,20 +110,22 @@ static int run_soft(hop_member* e) {
     /* a touchdown or a split stance landed (Simulator._advance_captured after land) */
     if (hop_flagged(m, d)) return HEALTH;
     s->t_step = d->time;
-    if (++e->n_events >= e->max_events) return NO_PROGRESS;
+    io[IO_N_EVENTS] += 1.0;
+    if (io[IO_N_EVENTS] >= io[IO_MAX_EVENTS]) return NO_PROGRESS;
   }
   return RUNNING;
 }
 
 static void run_member(hop_member* e) {
+  double* io = e->io;
   current = e;
-  if (e->set_action) apply_action(e);
+  if (io[IO_SET_ACTION] != 0.0) apply_action(e);
   switch (e->contact) {
     case 0:
-      e->code = run_soft(e);
+      io[IO_CODE] = run_soft(e);
       break;
     default:
-      e->code = -1;
+      io[IO_CODE] = -1;
   }
   observe(e);
   current = 0;

@@ -78,23 +78,41 @@ class HopSampler(ctypes.Structure):
 
 class HopMember(ctypes.Structure):
     """One hopper of a fleet (``mjhop/sim/backends/_fleet.c``): the pointers its core steps on
-    (model, data, hop_const, hop_state, the saved pre-step states, the slip ring) and a scratch
-    data for the observed kinematics; the inputs of one fleet call (the action and its torque
-    scale, whether to apply it, the pause time, the event budget, the contact mode), and its
-    outputs (the stop code, the events so far, the state observed at the stop, the last MuJoCo
-    warning). Observed at the stop: q, qdot, phase, K_v, time, and on the scratch data x_G,
-    xdot_G, z_G and the hip D's height."""
+    (model, data, hop_const, hop_state, the saved pre-step states, the slip ring), a scratch
+    data for the observed kinematics, its row of the fleet's float64 ``io`` array (the columns
+    of :class:`IO`: a fleet call's inputs and outputs, so that Python reads and writes them as
+    NumPy columns), the contact mode, and the last MuJoCo warning of its last run."""
 
     _fields_ = (
-        _fields(_PTR, "m d c s bufs ring_t ring_s scratch")
-        + [("action", _DOUBLE * 3), ("scale", _DOUBLE * 3)]
-        + _fields(_DOUBLE, "t_pause")
-        + _fields(_LONG, "n_events max_events")
-        + _fields(_INT, "contact set_action code warned")
-        + [("qpos", _DOUBLE * 6), ("qvel", _DOUBLE * 6)]
-        + _fields(_DOUBLE, "phase K_v time x_G xdot_G z_G hip_z")
+        _fields(_PTR, "m d c s bufs ring_t ring_s scratch io")
+        + _fields(_INT, "contact warned")
         + [("warning", _CHAR * 248)]
     )
+
+
+class IO(IntEnum):
+    """The columns of a fleet member's ``io`` row. Inputs: the action and its torque scale
+    (three each), the pause time, whether to apply the action, the event budget. Outputs: the
+    stop code, the events so far, and the state observed at the stop: q, qdot (six each), phase,
+    K_v, time, and on the scratch data x_G, xdot_G, z_G and the hip D's height."""
+
+    ACTION = 0
+    SCALE = 3
+    T_PAUSE = 6
+    SET_ACTION = 7
+    MAX_EVENTS = 8
+    N_EVENTS = 9
+    CODE = 10
+    QPOS = 11
+    QVEL = 17
+    PHASE = 23
+    K_V = 24
+    TIME = 25
+    X_G = 26
+    XDOT_G = 27
+    Z_G = 28
+    HIP_Z = 29
+    SIZE = 30
 
 
 #: The contact modes of a fleet member (``HopMember.contact``): the soft MuJoCo contact.
@@ -132,7 +150,8 @@ def _c_field(name: str, ctype: Any) -> str:
 
 
 def header() -> str:
-    """The C declarations of :data:`STRUCTS` and :class:`Code`, for ``_core.c``.
+    """The C declarations of :data:`STRUCTS`, :class:`Code` and :class:`IO`, for ``_core.c``
+    and ``_fleet.c``.
 
     Returns
     -------
@@ -147,6 +166,8 @@ def header() -> str:
         lines += ["typedef struct {", *fields, f"}} {cname};"]
     codes = ", ".join(f"{c.name} = {c.value}" for c in Code)
     lines.append(f"enum {{ {codes} }};")
+    columns = ", ".join(f"IO_{c.name} = {c.value}" for c in IO)
+    lines.append(f"enum {{ {columns} }};")
     return "\n".join(lines) + "\n"
 
 
