@@ -11,8 +11,10 @@ The package:
 * :mod:`~mjhop.sim.simulator`: :class:`Simulator`, which owns a stepping core, a
   :class:`~mjhop.sim.settings.SimSettings` (what may change between advances: gains or their
   schedule, v_d and its ramp, the K_v feed-forward, extra torques, the ground height) and a
-  :class:`~mjhop.sim.landing.Landing` (touchdown and lift-off location, stride closing);
+  :class:`~mjhop.sim.landing.Landing` (the events landed by the core, stride closing);
 * :mod:`~mjhop.sim.sampler`: :class:`Sampler` and the one stepping loop :func:`stepping`;
+* :mod:`~mjhop.sim.fleet`: N simulators advanced together in one call of the C core, on
+  threads (the env fleet's simulation);
 * :mod:`~mjhop.sim.records`: what a run reports (strides, impacts, falls, errors);
 * :mod:`~mjhop.sim.policy`: the event thresholds;
 * :mod:`~mjhop.sim.backends`: the C and Python stepping cores and the layout they share.

@@ -1,7 +1,8 @@
 """Event landing for :class:`~mjhop.sim.Simulator` (:class:`Landing`, a part the simulator
-owns): the touchdown and lift-off steps shortened onto the events (F2G, eq. 4; G2F, eqs. 7-9),
-the stride records closed at lift-off with the K_v update (eqs. 18, 22), and the fall checks
-(see :mod:`mjhop.sim` for the policy)."""
+owns): the touchdown and lift-off steps shortened onto the events (F2G, eq. 4; G2F, eqs. 7-9;
+the steps themselves are the core's ``land_*``, in C or in Python), the stride records closed at
+lift-off with the K_v update (eqs. 18, 22), and the fall checks (see :mod:`mjhop.sim` for the
+policy)."""
 
 from __future__ import annotations
 

@@ -4,6 +4,7 @@
   header generated from them);
 * :mod:`~mjhop.sim.backends.core`: the :class:`~mjhop.sim.backends.core.Core` interface and the
   C backend (``_core.c``, loaded with ctypes);
-* :mod:`~mjhop.sim.backends.build`: compiling ``_core.c`` against the ``mujoco`` wheel, cached;
+* :mod:`~mjhop.sim.backends.build`: compiling ``_core.c`` (and ``_fleet.c``, N simulators per
+  call on a thread pool: :mod:`mjhop.sim.fleet`) against the ``mujoco`` wheel, cached;
 * :mod:`~mjhop.sim.backends.pycore`: the Python backend, bit-identical to the C one.
 """
