@@ -18,7 +18,10 @@ mj_step2, nothing else), measured in the same run, in wall time and in CPU time.
 row: env steps/s (wall) and their ratio to the limit times the threads; the process's CPU time
 and env steps per CPU second with their ratio to the CPU-time limit (on a loaded machine the
 CPU-time figures are the ones to judge: a thread that waits for a core costs wall time, not CPU
-time); simulated seconds per wall second. Then the issue's targets, each with its figure.
+time); simulated seconds per wall second; for the native env, the share of env steps the
+worker threads ran (0 % on one thread; on a machine with no free core the workers hardly get
+to run, and the CPU-time scaling then says nothing). Then the issue's targets, each with its
+figure.
 
     python bench/bench_rl_env.py [--steps 4000] [--repeat 2] [--json PATH]
 """
@@ -34,9 +37,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 import mjhop  # noqa: F401  (registers mjhop/Hopper-v0)
 from mjhop.sim.backends import build
+from mjhop.sim.backends.layout import IO
 
 OURS, THEIRS = "mjhop/Hopper-v0", "Hopper-v5"
 ENVS: dict[str, dict[str, Any]] = {OURS: {"control": "residual", "task": "schedule"}, THEIRS: {}}
@@ -60,12 +65,16 @@ class Rate:
 
     wall: float
     cpu: float
+    #: the share of the env steps run by threads other than the calling one (native env)
+    others: float = float("nan")
 
     def best(self, other: Rate | None) -> Rate:
         """The better of two measurements (each figure on its own)."""
         if other is None:
             return self
-        return Rate(max(self.wall, other.wall), max(self.cpu, other.cpu))
+        return Rate(
+            max(self.wall, other.wall), max(self.cpu, other.cpu), max(self.others, other.others)
+        )
 
 
 def _timed(steps: int, body: Any) -> Rate:
@@ -130,12 +139,17 @@ def vector_rate(env_id: str, mode: str, n: int, threads: int, steps: int) -> Rat
     venv.step(venv.action_space.sample())  # workers started and warm
     rounds = max(1, steps // n)
     actions = [venv.action_space.sample() for _ in range(rounds)]
+    shared = [0]
+    io = venv.unwrapped.fleet.sims.io if mode == "native" else None  # type: ignore[attr-defined]
 
     def run() -> None:
         for a in actions:
             venv.step(a)
+            if io is not None:  # members the calling thread did not run
+                shared[0] += int(np.count_nonzero(io[:, IO.THREAD]))
 
     rate = _timed(rounds * n, run)
+    rate.others = shared[0] / (rounds * n)
     venv.close()
     if mode == "async":  # the work is in other processes: this one's CPU time says nothing
         rate.cpu = float("nan")
@@ -198,7 +212,7 @@ def report(res: dict[str, Any]) -> list[str]:
         f"{res['core_step_wall_us']:.2f} us wall, {res['core_step_cpu_us']:.2f} us CPU -> "
         f"{lim_w:.0f} / {lim_c:.0f} env steps/s",
         f"{'layout':14s} {'mjhop/s':>8s} {'of lim':>6s} {'/CPU s':>7s} {'of lim':>6s} "
-        f"{'Hopper-v5/s':>11s} {'ratio':>5s}  sim s/s: mjhop  Hopper-v5",
+        f"{'Hopper-v5/s':>11s} {'ratio':>5s}  sim s/s: mjhop  Hopper-v5  by workers",
     ]
     for mode, n, threads in LAYOUTS:
         name = _name(mode, n, threads)
@@ -210,9 +224,13 @@ def report(res: dict[str, Any]) -> list[str]:
             f"{name:14s} {ours['wall']:8.0f} {of_lim} {ours['cpu']:7.0f} "
             f"{ours['cpu'] / lim_c:6.2f} {theirs['wall']:11.0f} "
             f"{ours['wall'] / theirs['wall']:5.2f}  {ours['wall'] * dt[OURS]:13.1f} "
-            f"{theirs['wall'] * dt[THEIRS]:10.1f}"
+            f"{theirs['wall'] * dt[THEIRS]:10.1f}  {_share(ours['others'])}"
         )
     return lines + _targets(res)
+
+
+def _share(x: float) -> str:
+    return "" if x != x else f"{100 * x:9.0f} %"
 
 
 def _targets(res: dict[str, Any]) -> list[str]:
@@ -234,7 +252,8 @@ def _targets(res: dict[str, Any]) -> list[str]:
         one, two = r[f"native {n} t1"], r[f"native {n} t2"]
         out.append(
             f"  native {n} 1 -> 2 threads: {2 * two['cpu'] / one['cpu']:.2f}x in CPU time "
-            f"(2 x steps per CPU s), {two['wall'] / one['wall']:.2f}x wall; target {TARGET_SCALING}"
+            f"(2 x steps per CPU s; the worker ran {100 * two['others']:.0f} % of the env "
+            f"steps), {two['wall'] / one['wall']:.2f}x wall; target {TARGET_SCALING}"
         )
     s = r["single"]
     out.append(

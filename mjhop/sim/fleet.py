@@ -181,6 +181,7 @@ class SimFleet:
                 ev.controls_changed = 1
             io[IO.SET_ACTION] = 0
         io[IO.CODE] = int(self._soft_python(io, sim))
+        io[IO.THREAD] = 0
         self._observe_python(i)
 
     @staticmethod

@@ -138,11 +138,20 @@ typedef struct {
   int next;
 } hop_job;
 
+typedef struct {
+  hop_job* job;
+  int index;
+} hop_worker;
+
 static void* worker(void* arg) {
-  hop_job* job = arg;
+  hop_worker* w = arg;
+  hop_job* job = w->job;
   int i;
-  while ((i = __atomic_fetch_add(&job->next, 1, __ATOMIC_RELAXED)) < job->n)
-    run_member(&job->members[job->idx ? job->idx[i] : i]);
+  while ((i = __atomic_fetch_add(&job->next, 1, __ATOMIC_RELAXED)) < job->n) {
+    hop_member* e = &job->members[job->idx ? job->idx[i] : i];
+    run_member(e);
+    ((double*)e->io)[IO_THREAD] = w->index;
+  }
   return 0;
 }
 
@@ -153,11 +162,13 @@ void hop_fleet_step(hop_member* members, const int* idx, int n, int n_threads) {
   mju_user_warning = on_warning;
   hop_job job = {members, idx, n, 0};
   pthread_t threads[MAX_THREADS];
+  hop_worker workers[MAX_THREADS + 1];
   int extra = (n_threads < n ? n_threads : n) - 1, started = 0;
   if (extra > MAX_THREADS) extra = MAX_THREADS;
+  for (int k = 0; k <= extra; k++) workers[k] = (hop_worker){&job, k};
   for (; started < extra; started++)
-    if (pthread_create(&threads[started], 0, worker, &job) != 0) break;
-  worker(&job);
+    if (pthread_create(&threads[started], 0, worker, &workers[started + 1]) != 0) break;
+  worker(&workers[0]);
   for (int k = 0; k < started; k++) pthread_join(threads[k], 0);
   mju_user_warning = previous;
 }

@@ -94,7 +94,8 @@ class IO(IntEnum):
     """The columns of a fleet member's ``io`` row. Inputs: the action and its torque scale
     (three each), the pause time, whether to apply the action, the event budget. Outputs: the
     stop code, the events so far, and the state observed at the stop: q, qdot (six each), phase,
-    K_v, time, and on the scratch data x_G, xdot_G, z_G and the hip D's height."""
+    K_v, time, and on the scratch data x_G, xdot_G, z_G and the hip D's height; and which thread
+    ran the member (0: the calling one), which shows whether the threads shared the work."""
 
     ACTION = 0
     SCALE = 3
@@ -112,7 +113,8 @@ class IO(IntEnum):
     XDOT_G = 27
     Z_G = 28
     HIP_Z = 29
-    SIZE = 30
+    THREAD = 30
+    SIZE = 31
 
 
 #: The contact modes of a fleet member (``HopMember.contact``): the soft MuJoCo contact.
