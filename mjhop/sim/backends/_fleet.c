@@ -17,6 +17,7 @@
  * Compile with -ffp-contract=off, as _core.c.
  */
 #include <pthread.h>
+#include <stdint.h>
 #include <string.h>
 #include <mujoco/mujoco.h>
 
@@ -155,21 +156,110 @@ static void* worker(void* arg) {
   return 0;
 }
 
+/* The worker threads, kept between calls: started on first use and grown on demand, each
+ * waiting for the next job (a generation count) and taking part if its index is within the
+ * job's threads. After a fork the child has none (pthread_atfork): it starts its own. A call
+ * that finds the pool in use (a call from another thread) starts threads of its own. */
+static struct {
+  pthread_mutex_t mu, busy;
+  pthread_cond_t go, done;
+  int size, want, active, atfork;
+  long generation;
+  long start[MAX_THREADS + 1]; /* the generation a worker was started at */
+  hop_job* job;
+} pool = {PTHREAD_MUTEX_INITIALIZER, PTHREAD_MUTEX_INITIALIZER, PTHREAD_COND_INITIALIZER,
+          PTHREAD_COND_INITIALIZER};
+
+static void* pool_worker(void* arg) {
+  int index = (int)(intptr_t)arg;
+  pthread_mutex_lock(&pool.mu);
+  long seen = pool.start[index];
+  for (;;) {
+    while (pool.generation == seen) pthread_cond_wait(&pool.go, &pool.mu);
+    seen = pool.generation;
+    if (index > pool.want) continue;
+    hop_worker w = {pool.job, index};
+    pthread_mutex_unlock(&pool.mu);
+    worker(&w);
+    pthread_mutex_lock(&pool.mu);
+    if (--pool.active == 0) pthread_cond_signal(&pool.done);
+  }
+  return 0;
+}
+
+static void pool_prepare(void) {
+  pthread_mutex_lock(&pool.busy);
+  pthread_mutex_lock(&pool.mu);
+}
+
+static void pool_parent(void) {
+  pthread_mutex_unlock(&pool.mu);
+  pthread_mutex_unlock(&pool.busy);
+}
+
+static void pool_child(void) {
+  pthread_mutex_init(&pool.mu, 0);
+  pthread_mutex_init(&pool.busy, 0);
+  pthread_cond_init(&pool.go, 0);
+  pthread_cond_init(&pool.done, 0);
+  pool.size = pool.want = pool.active = 0;
+  pool.job = 0;
+}
+
+/* Run the job on the pool's first `extra` workers and the calling thread (the pool is ours:
+ * pool.busy is held). */
+static void run_on_pool(hop_job* job, int extra) {
+  pthread_mutex_lock(&pool.mu);
+  if (!pool.atfork) pool.atfork = pthread_atfork(pool_prepare, pool_parent, pool_child) == 0;
+  while (pool.size < extra) {
+    pthread_t t;
+    pool.start[pool.size + 1] = pool.generation;
+    if (pthread_create(&t, 0, pool_worker, (void*)(intptr_t)(pool.size + 1)) != 0) break;
+    pthread_detach(t);
+    pool.size++;
+  }
+  pool.job = job;
+  pool.want = pool.active = extra < pool.size ? extra : pool.size;
+  pool.generation++;
+  pthread_cond_broadcast(&pool.go);
+  pthread_mutex_unlock(&pool.mu);
+  hop_worker self = {job, 0};
+  worker(&self);
+  pthread_mutex_lock(&pool.mu);
+  while (pool.active > 0) pthread_cond_wait(&pool.done, &pool.mu);
+  pool.job = 0;
+  pthread_mutex_unlock(&pool.mu);
+}
+
+/* Run the job on `extra` threads started for it and the calling thread. */
+static void run_on_own(hop_job* job, int extra) {
+  pthread_t threads[MAX_THREADS];
+  hop_worker workers[MAX_THREADS + 1];
+  int started = 0;
+  for (int k = 0; k <= extra; k++) workers[k] = (hop_worker){job, k};
+  for (; started < extra; started++)
+    if (pthread_create(&threads[started], 0, worker, &workers[started + 1]) != 0) break;
+  worker(&workers[0]);
+  for (int k = 0; k < started; k++) pthread_join(threads[k], 0);
+}
+
 /* Run the n members idx[0..n) (idx NULL: 0..n) each to its t_pause or a code for Python, on
  * up to n_threads threads, the calling one included; a member goes to the next free thread. */
 void hop_fleet_step(hop_member* members, const int* idx, int n, int n_threads) {
   void (*previous)(const char*) = mju_user_warning;
   mju_user_warning = on_warning;
   hop_job job = {members, idx, n, 0};
-  pthread_t threads[MAX_THREADS];
-  hop_worker workers[MAX_THREADS + 1];
-  int extra = (n_threads < n ? n_threads : n) - 1, started = 0;
+  int extra = (n_threads < n ? n_threads : n) - 1;
   if (extra > MAX_THREADS) extra = MAX_THREADS;
-  for (int k = 0; k <= extra; k++) workers[k] = (hop_worker){&job, k};
-  for (; started < extra; started++)
-    if (pthread_create(&threads[started], 0, worker, &workers[started + 1]) != 0) break;
-  worker(&workers[0]);
-  for (int k = 0; k < started; k++) pthread_join(threads[k], 0);
+  if (extra < 1) {
+    hop_worker self = {&job, 0};
+    worker(&self);
+  } else if (pthread_mutex_trylock(&pool.busy) == 0) {
+    run_on_pool(&job, extra);
+    pthread_mutex_unlock(&pool.busy);
+  } else {
+    run_on_own(&job, extra);
+  }
   mju_user_warning = previous;
 }
 
