@@ -28,7 +28,7 @@ import numpy as np
 
 from mjhop import mjwarn
 from mjhop.env import termination as term
-from mjhop.env.modes import SpeedWindows
+from mjhop.env.modes import SpeedMode, SpeedWindows
 from mjhop.env.observation import OBS_BOUND, X_A_BOUND
 from mjhop.env.rewards import TRACK_MARGIN
 from mjhop.env.termination import Posture, Termination, unhealthy
@@ -149,6 +149,7 @@ class EnvFleet:
         self.scale = np.array(getattr(self.mode, "scale", (0.0, 0.0, 0.0)), dtype=float)
         self.max_events = NO_BUDGET if math.isinf(self.mode.max_events) else self.mode.max_events
         self.sims.io[:, IO.MAX_EVENTS] = self.max_events
+        self._one = [np.array([i], dtype=np.intc) for i in range(n)]
         for i, env in enumerate(members):
             state = env.fleet_row() if getattr(env, "_fleet", None) is not None else None
             env._fleet, env._slot = self, i
@@ -212,6 +213,117 @@ class EnvFleet:
             t_stop = self.k[idx] * mode.dt - 0.5 * self.sim_dt
         done = self._simulate(idx, t_stop)
         return self._outcome(idx, done, n0, v_d, mean_sq)
+
+    def step_one(self, i: int, a: list[float]) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
+        """One env step of member i alone (the single env): :meth:`step` with the action, the
+        outcome and the info in Python numbers, which for one env cost less than NumPy's
+        calls (the same operations; ``tests/env/test_vector.py`` holds the two to the bit).
+
+        Parameters
+        ----------
+        i
+            The member.
+        a
+            Its checked action.
+
+        Returns
+        -------
+        tuple[numpy.ndarray, float, bool, dict[str, Any]]
+            The observation handed out, the reward, whether the step terminated, the info.
+        """
+        io, mode = self.sims.io[i], self.mode
+        n0 = int(self.n_strides[i])
+        t0 = float(io[IO.TIME])
+        self.t0[i] = t0
+        target = float(self.target[i])
+        if mode.to_liftoff:
+            env = self.members[i]
+            assert isinstance(env.mode, SpeedMode)
+            v_d, mean_sq = env.mode.apply(env.sim, a, target)
+            t_stop = t0 + MAX_STRIDE_TIME
+        else:
+            a0, a1, a2 = a
+            io[IO.ACTION : IO.ACTION + 3] = a
+            io[IO.SCALE : IO.SCALE + 3] = self.scale
+            io[IO.SET_ACTION] = 1.0
+            k = int(self.k[i]) + 1
+            self.k[i] = k
+            v_d, mean_sq = target, (a0 * a0 + a1 * a1 + a2 * a2) / 3.0
+            t_stop = k * mode.dt - 0.5 * self.sim_dt
+        next_time = float(self.next_time[i])
+        pause = next_time if next_time < t_stop else t_stop
+        io[IO.T_PAUSE], io[IO.N_EVENTS] = pause, 0.0
+        code = -1 if self.fall_pending[i] else int(self.sims.run(self._one[i])[0])
+        done: list[Termination | None] = [Termination.no_liftoff() if mode.to_liftoff else None]
+        if not (code == _RUNNING and pause == t_stop):
+            ks, arr = np.zeros(1, dtype=np.int64), np.array
+            self._run_slow(self._one[i], ks, arr([t_stop]), arr([pause]), arr([code]), done)
+        return self._outcome_one(i, done[0], n0, v_d, mean_sq, t0)
+
+    def _outcome_one(
+        self, i: int, done: Termination | None, n0: int, v_d: float, mean_sq: float, t0: float
+    ) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
+        """:meth:`_outcome` for member i alone, in Python numbers."""
+        obs_, io = self.observer, self.sims.io[i]
+        target = float(self.target[i])
+        failed = done is not None and done.kind == "simulation_error"
+        if not failed:
+            r = io.tolist()
+            q, qd = r[IO.QPOS : IO.QPOS + 6], r[IO.QVEL : IO.QVEL + 6]
+            obs, ok = obs_.observe_values(q, qd, r[IO.PHASE], r[IO.K_V], target)
+            x_G, xdot_G = r[IO.X_G], r[IO.XDOT_G]
+            if done is None:
+                probe = x_G + xdot_G
+                if not (ok and math.isfinite(probe)):
+                    done = obs_.fault(obs, probe)
+                else:
+                    done = unhealthy(self._posture(i, r))
+            failed = done is not None and done.kind == "simulation_error"
+        if failed:
+            obs = self.obs[i].copy()
+        else:
+            self.x_G[i], self.xdot_G[i] = x_G, xdot_G
+            if not self.mode.to_liftoff:
+                self.windows.record_one(i, r[IO.TIME], x_G)
+            if done is not None:
+                obs = obs_.clip(obs)
+        self.obs[i], self.done[i] = obs, done
+        sim = self.members[i].sim
+        stride = sim.last_stride if int(self.n_strides[i]) > n0 else None
+        if self.mode.to_liftoff:
+            v = float(stride.speed) if stride is not None else math.nan
+        else:
+            v = self.windows.speed_one(i)
+        terms = self.weights.terms(v, target, mean_sq, done is not None)
+        info: dict[str, Any] = {
+            "x_G": float(self.x_G[i]),
+            "xdot_G": float(self.xdot_G[i]),
+            "phase": int(obs[obs_.i_phase]),
+            "time": t0 if failed else float(io[IO.TIME]),
+            "target_speed": target,
+            "v_d": v_d,
+            "x_velocity": v,
+            "n_strides": int(self.n_strides[i]),
+            **terms,
+        }
+        if stride is not None:
+            info["stride"] = asdict(stride)
+        if done is not None:
+            info.update(done.info())
+        reward = terms["reward_track"] + terms["reward_survive"] + terms["reward_ctrl"]
+        return obs_.scale.apply(obs), reward, done is not None, info
+
+    def _posture(self, i: int, r: list[float]) -> Posture:
+        """The healthy-range quantities of member i from its ``io`` row ``r``."""
+        ground = float(self.ground[i])
+        q, qd = r[IO.QPOS : IO.QPOS + 6], r[IO.QVEL : IO.QVEL + 6]
+        return Posture(
+            joint_rates=(qd[2], qd[3], qd[4], qd[5]),
+            hip_height=r[IO.HIP_Z] - ground,
+            com_height=r[IO.Z_G] - ground,
+            thigh_attitude=q[2] + q[3] + q[4],
+            stride_gap=r[IO.TIME] - float(self.t_prev[i]),
+        )
 
     def _apply_speeds(self, actions: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``"speed"`` mode: each member's v_d (a Python setting, once a stride)."""
@@ -461,16 +573,7 @@ class EnvFleet:
         non-finite or outside the observation box, else outside the healthy ranges."""
         if fault:
             return self.observer.fault(raw, x)
-        io = self.sims.io[i]
-        qpos, qvel = io[IO.QPOS : IO.QPOS + 6], io[IO.QVEL : IO.QVEL + 6]
-        ground = float(self.ground[i])
-        posture = Posture(
-            joint_rates=(float(qvel[2]), float(qvel[3]), float(qvel[4]), float(qvel[5])),
-            hip_height=float(io[IO.HIP_Z]) - ground,
-            com_height=float(io[IO.Z_G]) - ground,
-            thigh_attitude=float(qpos[2] + qpos[3] + qpos[4]),
-            stride_gap=float(io[IO.TIME]) - float(self.t_prev[i]),
-        )
+        posture = self._posture(i, self.sims.io[i].tolist())
         return unhealthy(posture)
 
 

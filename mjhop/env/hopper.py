@@ -403,11 +403,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             )
             obs = self.obs_scale.apply(self._obs)
             return obs, 0.0, True, False, {"target_speed": self.target_speed, **self._done.info()}
-        fleet = self._fleet_of()
-        out = fleet.step(np.array([a], dtype=np.float64), np.array([self._slot]))
+        obs, reward, terminated, info = self._fleet_of().step_one(self._slot, a)
         if self.render_mode == "human":
             self.render()
-        return out.obs[0], float(out.reward[0]), bool(out.terminated[0]), False, out.info_of(0)
+        return obs, reward, terminated, False, info
 
     # ------------------------------------------------------------------ observation
     def _com(self) -> tuple[float, float]:

@@ -250,6 +250,46 @@ class SpeedWindows:
         later = t_new > t_old
         return np.where(later, dx / np.where(later, t_new - t_old, 1.0), np.nan)
 
+    def record_one(self, i: int, t: float, x_G: float) -> None:
+        """:meth:`record` for env i alone (Python numbers: cheaper for one).
+
+        Parameters
+        ----------
+        i
+            The env.
+        t
+            Its simulation time (s).
+        x_G
+            Its CoM position (m).
+        """
+        cap, count, head = self.capacity, int(self.count[i]), int(self.head[i])
+        if count == cap:
+            self.t[i, head], self.x[i, head] = t, x_G
+            self.head[i] = (head + 1) % cap
+        else:
+            slot = (head + count) % cap
+            self.t[i, slot], self.x[i, slot] = t, x_G
+            self.count[i] = count + 1
+
+    def speed_one(self, i: int) -> float:
+        """:meth:`speed` for env i alone.
+
+        Parameters
+        ----------
+        i
+            The env.
+
+        Returns
+        -------
+        float
+            The speed (m/s), NaN where no time has passed since the reset.
+        """
+        old = int(self.head[i])
+        new = (old + int(self.count[i]) - 1) % self.capacity
+        t_old, t_new = float(self.t[i, old]), float(self.t[i, new])
+        x_old, x_new = float(self.x[i, old]), float(self.x[i, new])
+        return (x_new - x_old) / (t_new - t_old) if t_new > t_old else math.nan
+
     def row(self, i: int) -> dict[str, Any]:
         """Env i's window, for a copy of the env.
 

@@ -178,10 +178,34 @@ class Observer:
             raw box.
         """
         d, ev = sim.data, sim.ev
-        q: list[float] = d.qpos.tolist()
-        state = q[1:] if self.exclude_x else q
-        state += d.qvel.tolist()
-        K_v = float(ev.K_v)
+        return self.observe_values(d.qpos.tolist(), d.qvel.tolist(), ev.phase, ev.K_v, target)
+
+    def observe_values(
+        self, q: list[float], qd: list[float], phase: float, K_v: float, target: float
+    ) -> tuple[np.ndarray, bool]:
+        """:meth:`observe` from the state's numbers.
+
+        Parameters
+        ----------
+        q
+            q (6 numbers).
+        qd
+            qdot (6 numbers).
+        phase
+            The phase (0 flight, 1 stance).
+        K_v
+            The speed loop's K_v (m).
+        target
+            The current target speed (m/s).
+
+        Returns
+        -------
+        tuple[numpy.ndarray, bool]
+            The raw observation, and whether it is finite and inside the raw box.
+        """
+        state = q[1:] if self.exclude_x else list(q)
+        state += qd
+        K_v = float(K_v)
         checked = state if self.exclude_x else state[1:]
         total = sum(checked) + K_v  # NaN or inf if any entry is
         ok = (
@@ -192,7 +216,7 @@ class Observer:
         )
         if not self.exclude_x:
             ok = ok and -X_A_BOUND <= q[0] <= X_A_BOUND
-        state += (float(ev.phase), K_v, target)
+        state += (float(phase), K_v, target)
         return np.array(state), ok
 
     def fault(self, obs: np.ndarray, x: float) -> Termination:
