@@ -1,6 +1,7 @@
 """The env step of N ``mjhop/Hopper-v0`` envs at once (:class:`EnvFleet`): the one step every
 env runs, the single env as a fleet of one, the vector env (:mod:`mjhop.env.vector`) as a fleet
-of N, so that N single envs and one vector env give the same numbers bit for bit.
+of N, so that N single envs and one vector env give the same numbers bit for bit (the same C
+kernel steps both).
 
 An env step is three parts:
 
@@ -13,8 +14,11 @@ An env step is three parts:
    step), a push, a fall or an instability. Those few envs go on from there in Python
    (:meth:`EnvFleet._rest`, the stepping loop of one env step, event for event) and are
    stepped on in further fleet calls, together;
-3. the observation, the termination and the reward, in NumPy over all envs; only an env whose
-   step terminates has its termination named in Python.
+3. the observation, the termination and the reward, in NumPy over all envs (:meth:`EnvFleet.step`,
+   the vector env); only an env whose step terminates has its termination named in Python. For
+   one env (:meth:`EnvFleet.step_one`, the single env) the same operations on Python numbers,
+   which cost less than NumPy's calls on arrays of one; the vector env's test holds the two to
+   the bit.
 """
 
 from __future__ import annotations
@@ -73,28 +77,6 @@ class FleetStep:
     done: list[Termination | None]
     info: dict[str, np.ndarray]
     strides: list[dict[str, Any] | None]
-
-    def info_of(self, k: int) -> dict[str, Any]:
-        """The ``info`` of env k of the step, as the single env hands it out.
-
-        Parameters
-        ----------
-        k
-            The position in ``idx``.
-
-        Returns
-        -------
-        dict[str, Any]
-            Plain Python numbers; ``stride`` and the termination's entries where there are
-            some.
-        """
-        out: dict[str, Any] = {key: value[k].item() for key, value in self.info.items()}
-        stride, done = self.strides[k], self.done[k]
-        if stride is not None:
-            out["stride"] = stride
-        if done is not None:
-            out.update(done.info())
-        return out
 
 
 class EnvFleet:
