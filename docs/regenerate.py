@@ -8,7 +8,18 @@
   test recomputes it);
 - ``docs/tasks_zero_action.json``: the zero action (the paper's controller) on each RL task, the
   held-out seeds of ``examples/train_residual.py`` (``python docs/regenerate.py tasks``, about
-  10 min: it is not part of the default run nor of the tests).
+  10 min: it is not part of the default run nor of the tests);
+- ``docs/robustness_{A,B,C}_feedback.json`` and ``_feedback_mfpt.json``: ``mjhop-analyse
+  robustness --feedback assets/feedback.json`` at A, B, C (the default parts, then MFPT on the
+  15 mm terrain), and the MFPT at B and C of the paper's gains and the GSN set beside them
+  (``python docs/regenerate.py robustness-feedback``, about 30 min with two processes of one
+  worker each; not part of the default run nor of the tests). The files keep the CLI's output
+  as it is, ``seconds`` included, as the other ``robustness_*.json``. Then
+  ``docs/robustness_feedback_why.json``: what limits the feedback where it does worse (the
+  speed offset a ground step leaves, the box's clipping in the failed trials; a few minutes).
+- ``docs/rigid_dt.json``: the rigid engine's multipliers against the reference model's over its
+  time step at A, B, C, and the largest dt within 0.01 (``python docs/regenerate.py rigid``, about
+  3 min; :mod:`mjhop.analysis.floquet.timestep`).
 
 ``python docs/regenerate.py`` rewrites the first two; ``tests/test_docs.py`` (slow) compares fresh
 runs against them. The wall-clock ``seconds`` fields are dropped: the rest is deterministic.
@@ -19,16 +30,26 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 FLOQUET_JSON = HERE / "floquet.json"
 CONTINUATION_JSON = HERE / "continuation_vd.json"
 TASKS_JSON = HERE / "tasks_zero_action.json"
 DERIVED_JSON = HERE / "derived.json"
+WHY_JSON = HERE / "robustness_feedback_why.json"
+RIGID_DT_JSON = HERE / "rigid_dt.json"
 CONTINUATION = "continue --param v_d --from 0 --to 0.9 --to=-0.9 --model reference --workers 2"
 CASES = ("A", "B", "C")
+#: The stride feedback the robustness table measures, and the GSN-designed gains beside it
+#: (relative to the checkout, where the commands run: the outputs record the path).
+FEEDBACK_FILE = "assets/feedback.json"
+GSN_GAINS = "assets/gains_gsn.json"
+MFPT = ("--only", "mfpt", "--spread", "0.015")
 
 
 def without_seconds(value: Any) -> Any:
@@ -187,6 +208,118 @@ def zero_action_tasks(episodes: int = 20) -> dict[str, Any]:
     }
 
 
+def robustness_runs() -> dict[Path, list[str]]:
+    """The ``robustness`` commands of the feedback's table: file -> its arguments."""
+    fb = ("--feedback", FEEDBACK_FILE)
+    runs: dict[Path, list[str]] = {}
+    for case in CASES:
+        at = ("robustness", "--case", case, "--workers", "1", "--json")
+        runs[HERE / f"robustness_{case}_feedback.json"] = [*at, *fb]
+        runs[HERE / f"robustness_{case}_feedback_mfpt.json"] = [*at, *fb, *MFPT]
+        if case != "A":  # A's MFPT of the paper's gains and the GSN set are committed already
+            runs[HERE / f"robustness_{case}_mfpt.json"] = [*at, *MFPT]
+            runs[HERE / f"robustness_{case}_gsn_mfpt.json"] = [*at, "--gains", GSN_GAINS, *MFPT]
+    return runs
+
+
+def robustness_feedback(jobs: int = 2) -> None:
+    """Run :func:`robustness_runs`, ``jobs`` at a time, each output written as printed."""
+
+    def run(item: tuple[Path, list[str]]) -> None:
+        path, args = item
+        command = [*analyse_command(), *args]
+        out = subprocess.run(command, check=True, capture_output=True, cwd=HERE.parent)
+        path.write_bytes(out.stdout)
+        print(f"wrote {path.name}", flush=True)
+
+    with ThreadPoolExecutor(jobs) as pool:
+        list(pool.map(run, robustness_runs().items()))
+    write_why()
+
+
+#: The ground steps (m) whose steady speed offset the why-file measures, and the strides the
+#: offset is averaged over (the last 5 of 100).
+WHY_STEP, WHY_STRIDES = 0.005, 100
+
+
+def _step_offsets(gait: Any) -> dict[str, float]:
+    """The mean speed of strides 95-99 less v_d (m/s) after a step of -+WHY_STEP."""
+    from mjhop.analysis.robustness.disturbances import run_trial
+
+    out = {}
+    for h in (-WHY_STEP, WHY_STEP):
+        trial = run_trial(gait, step=h, strides=WHY_STRIDES)
+        speeds = [r.speed for r in trial.strides[-5:]]
+        out[f"{h:+g}"] = sum(speeds) / len(speeds) - gait.v_d if trial.fall is None else None
+    return out
+
+
+def _clipped(gait: Any, **disturbance: Any) -> dict[str, Any]:
+    """A trial's fall, strides and the lift-offs whose correction the box clipped."""
+    from mjhop.analysis.robustness.disturbances import run_trial
+
+    trial = run_trial(gait, **disturbance)
+    return {"fall": trial.fall, "strides": len(trial.strides), "saturated": trial.saturated}
+
+
+def feedback_why(case: str) -> dict[str, Any]:
+    """What limits the feedback at one case: the steady speed offset after a ground step (the
+    paper's gains, the feedback, the feedback with K's z_A column zeroed; the reference model's
+    linear closed loop), the first failing step of each sign and the failed basin samples, each
+    with the lift-offs the box clipped."""
+    from dataclasses import replace
+
+    from mjhop.analysis.maps.reference import ReferenceMap
+    from mjhop.analysis.robustness import gsn
+    from mjhop.analysis.robustness.disturbances import basin_starts, mujoco_gait
+    from mjhop.feedback import load_feedback
+    from mjhop.params import Gains, get_case
+
+    fb = load_feedback(HERE.parent / FEEDBACK_FILE)
+    v_d, doc = get_case(case).v_d, _load(f"robustness_{case}_feedback.json")
+    gait = mujoco_gait(Gains(), v_d, fb, workers=1)
+    no_z = replace(fb, K=fb.K * (np.arange(fb.K.shape[2]) != 1))
+    model = ReferenceMap.load(v_d)
+    lin = gsn.linear_stride_map(model, gsn.reference_orbit(v_d, model, fb), fb)
+    survival, b = doc["survival"], doc["basin"]
+    starts = basin_starts(gait, b["samples"], b["scale"], b["seed"])
+    failed = [
+        {"sample": i, **_clipped(gait, start=starts[i])}
+        for i, why in enumerate(b["outcomes"])
+        if why is not None
+    ]
+    return {
+        "v_d": v_d,
+        "step_speed_offset": {
+            "paper": _step_offsets(mujoco_gait(Gains(), v_d)),
+            "feedback": _step_offsets(gait),
+            "feedback_without_z_A_column": _step_offsets(replace(gait, feedback=no_z)),
+        },
+        "reference_linear_steady_speed_per_step": float(lin.steady_step()[1][2]),
+        "gsn_check_worst": max(
+            v
+            for kind in ("step", "push")
+            for v in doc["gsn"][kind]["check"]["relative_difference"].values()
+        ),
+        "first_failure": {
+            name: _clipped(gait, step=sign * survival[name]["first_failure"])
+            for name, sign in (("step_down", -1.0), ("step_up", 1.0))
+        },
+        "basin_failures": failed,
+        # the failed samples whose correction the box clipped at every lift-off, the start's too
+        "basin_failures_clipped_throughout": sum(
+            f["saturated"] == f["strides"] + 1 for f in failed
+        ),
+    }
+
+
+def write_why() -> None:
+    """``docs/robustness_feedback_why.json`` (:func:`feedback_why` at A, B, C), from the
+    committed ``robustness_*_feedback.json``."""
+    cases = {case: feedback_why(case) for case in CASES}
+    write(WHY_JSON, {"command": "python docs/regenerate.py robustness-feedback", **cases})
+
+
 def write(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
@@ -194,8 +327,16 @@ def write(path: Path, data: dict[str, Any]) -> None:
 if __name__ == "__main__":
     if sys.argv[1:] == ["tasks"]:
         write(TASKS_JSON, zero_action_tasks())
+    elif sys.argv[1:] == ["robustness-feedback"]:
+        robustness_feedback()
+    elif sys.argv[1:] == ["robustness-feedback-why"]:  # its last step alone
+        write_why()
     elif sys.argv[1:] == ["derived"]:
         write(DERIVED_JSON, derived())
+    elif sys.argv[1:] == ["rigid"]:
+        from mjhop.analysis.floquet.timestep import timestep_table
+
+        write(RIGID_DT_JSON, {"command": "python docs/regenerate.py rigid", **timestep_table()})
     else:
         write(FLOQUET_JSON, floquet())
         write(CONTINUATION_JSON, continuation())

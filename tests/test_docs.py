@@ -181,6 +181,7 @@ TYPED_INPUTS: dict[str, list[tuple[str, str]]] = {
         ("0.2 0.5", "the tracking reward's tolerance"),
         ("0.3 0.45 -0.45 -0.3 -0.03 0.03 -0.1", "task settings (mjhop/env/tasks.py)"),
         ("0.56 0.70 0.75 1.13 1.25 2.05", "the healthy ranges (mjhop/env/termination.py)"),
+        ("2.2 1.5", "a section of the paper; MJCF friction"),
     ],
     "model.md": [
         ("2.1", "a section of the paper"),
@@ -246,6 +247,19 @@ def test_one_off_results_name_their_command() -> None:
     for task, row in tasks["tasks"].items():
         assert sum(row["endings"].values()) == row["episodes"]
         assert f"tasks_zero_action.json tasks.{task}.speed_error" in env
+
+
+def test_the_feedback_why_file_matches_the_feedback_table() -> None:
+    """docs/robustness_feedback_why.json is of the committed feedback table: its failed basin
+    samples are the table's, and every table file ran the shipped feedback file."""
+    why = _json("robustness_feedback_why.json")
+    assert why["command"] == "python docs/regenerate.py robustness-feedback"
+    for case in ("A", "B", "C"):
+        table = _json(f"robustness_{case}_feedback.json")
+        assert table["feedback"] == _json(f"robustness_{case}_feedback_mfpt.json")["feedback"]
+        assert table["feedback"] == "assets/feedback.json"
+        failed = [i for i, why in enumerate(table["basin"]["outcomes"]) if why is not None]
+        assert [f["sample"] for f in why[case]["basin_failures"]] == failed
 
 
 def _collected(files: list[str]) -> list[str]:

@@ -235,7 +235,8 @@ class EnvFleet:
         next_time = float(self.next_time[i])
         pause = next_time if next_time < t_stop else t_stop
         io[IO.T_PAUSE], io[IO.N_EVENTS] = pause, 0.0
-        code = -1 if self.fall_pending[i] else int(self.sims.run(self._one[i])[0])
+        python = self.fall_pending[i] or not self.sims.native[i]
+        code = -1 if python else int(self.sims.run(self._one[i])[0])
         done: list[Termination | None] = [Termination.no_liftoff() if mode.to_liftoff else None]
         if not (code == _RUNNING and pause == t_stop):
             ks, arr = np.zeros(1, dtype=np.int64), np.array
@@ -322,10 +323,12 @@ class EnvFleet:
         pause = np.where(next_time < t_stop, next_time, t_stop)
         io[idx, IO.T_PAUSE] = pause
         io[idx, IO.N_EVENTS] = 0.0
-        fell = self.fall_pending[idx]
-        if fell.any():  # a fall recorded at the last step's lift-off: reported first
+        # a fall recorded at the last step's lift-off is reported first; a member with its own
+        # stepping (the rigid engine) steps in Python
+        python = self.fall_pending[idx] | ~self.sims.native[idx]
+        if python.any():
             codes = np.full(len(idx), -1)
-            codes[~fell] = self.sims.run(idx[~fell])
+            codes[~python] = self.sims.run(idx[~python])
         else:
             codes = self.sims.run(idx)
         end = Termination.no_liftoff() if self.mode.to_liftoff else None
@@ -393,6 +396,9 @@ class EnvFleet:
         """Member i's ``Simulator.advance(pause)``, the core's runs yielded to the fleet
         (``code``: the result of a run already made); the event, None or ``Code.NO_PROGRESS``."""
         sim = self.members[i].sim
+        if not self.sims.native[i]:  # its own stepping: Simulator.advance as it has it
+            self.sims.apply_action(i)
+            return sim.advance(pause)
         while True:
             if code is None:
                 if not sim.time < pause:

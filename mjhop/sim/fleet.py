@@ -28,6 +28,11 @@ from mjhop.sim.simulator import Simulator
 NO_BUDGET = 1 << 62
 
 
+def _steps_with_core(sim: Simulator) -> bool:
+    """Whether ``sim`` steps with the core's loop (its class keeps Simulator's stepping)."""
+    return type(sim)._advance_captured is Simulator._advance_captured
+
+
 def default_threads(n: int) -> int:
     """The threads a fleet of ``n`` members uses by default: the cores this process may run
     on, at most ``n``.
@@ -86,7 +91,12 @@ class SimFleet:
         if self.threads < 1:
             raise ValueError(f"threads={threads} must be a positive integer")
         self.sims = list(sims)
-        self._lib = _core.load() if all(s.backend == "c" for s in sims) else None
+        #: which members the fleet's loop steps: those that step with the simulator's own core
+        #: loop (a subclass with its own stepping, the rigid engine of mjhop.sim.rigid, steps
+        #: with its ``advance``, which the caller calls; the fleet only observes it)
+        self.native = np.array([_steps_with_core(s) for s in sims], dtype=bool)
+        native = [s for s, on in zip(sims, self.native) if on]
+        self._lib = _core.load() if all(s.backend == "c" for s in native) else None
         self._scratch = [mujoco.MjData(s.model) for s in sims]
         self._members = (HopMember * n)()
         #: the members' inputs and outputs, one row each, columns :class:`IO` (the C core
@@ -169,17 +179,29 @@ class SimFleet:
             self.sims[i].mujoco_warnings.append(e.warning.decode(errors="replace"))
             e.warned = 0
 
-    # ------------------------------------------------------------------ the Python backend
-    def _run_python(self, i: int) -> None:
-        """``run_member`` of ``_fleet.c`` in Python (the simulator's Python core)."""
-        io, sim = self.io[i], self.sims[i]
-        ev = sim.ev
+    def apply_action(self, i: int) -> None:
+        """Member i's action times its scale as its extra torques, if ``SET_ACTION`` is set
+        (``apply_action`` of ``_fleet.c`` in Python; for the members the caller steps, and
+        the Python fallback).
+
+        Parameters
+        ----------
+        i
+            The member.
+        """
+        io, ev = self.io[i], self.sims[i].ev
         if io[IO.SET_ACTION]:
             x = [float(io[IO.ACTION + j]) * float(io[IO.SCALE + j]) for j in range(3)]
             if x != list(ev.extra):
                 ev.extra[:] = x
                 ev.controls_changed = 1
             io[IO.SET_ACTION] = 0
+
+    # ------------------------------------------------------------------ the Python backend
+    def _run_python(self, i: int) -> None:
+        """``run_member`` of ``_fleet.c`` in Python (the simulator's Python core)."""
+        io, sim = self.io[i], self.sims[i]
+        self.apply_action(i)
         io[IO.CODE] = int(self._soft_python(io, sim))
         io[IO.THREAD] = 0
         self._observe_python(i)

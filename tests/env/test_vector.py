@@ -106,6 +106,21 @@ def test_the_vector_env_equals_sync_vector_env_bit_for_bit(
         assert seen["falls"] + seen["terminated"] >= N, seen
 
 
+@pytest.mark.parametrize(
+    ("control", "task", "steps", "limit"),
+    [("residual", "push", 150, 60), ("torque", "schedule", 30, 12), ("speed", "terrain", 10, 4)],
+)
+def test_the_rigid_contact_too(control: str, task: str, steps: int, limit: int) -> None:
+    """``contact="ideal"``: the rigid engine steps in Python (its own ``advance``) inside the
+    fleet; the vector env still equals single envs bit for bit."""
+    kwargs: dict[str, Any] = {"control": control, "task": task, "max_episode_steps": limit}
+    kwargs["contact"] = "ideal"
+    venv = gym.make_vec(ENV_ID, N, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec(ENV_ID, N, vectorization_mode="sync", **kwargs)
+    seen = _compare(venv, sync, _actions(control, steps, N))
+    assert seen["resets"] >= 1, seen
+
+
 def test_with_the_stride_feedback_too() -> None:
     """The stride feedback's correction at every lift-off (``feedback=``), a gain schedule's
     setting in Python, steps in the fleet as in single envs."""
