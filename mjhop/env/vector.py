@@ -133,7 +133,7 @@ class HopperVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         Parameters
         ----------
         actions
-            The actions, shape (N, *action shape) (``"speed"`` mode: (N,) too), each in the
+            The actions, shape (N, action size) (``"speed"`` mode: (N,) too), each in the
             action box.
 
         Returns
