@@ -15,6 +15,7 @@ from enum import IntEnum
 from typing import Any
 
 _DOUBLE, _INT, _LONG, _PTR = ctypes.c_double, ctypes.c_int, ctypes.c_long, ctypes.c_void_p
+_CHAR = ctypes.c_char
 
 
 def _fields(ctype: Any, names: str) -> list[tuple[str, Any]]:
@@ -29,7 +30,9 @@ class HopConst(ctypes.Structure):
         _fields(_DOUBLE, "D_B D_C P D P_Pi E0 P_E P_r D_r")
         + _fields(_DOUBLE, "mass tip_radius liftoff_guard rebound_window slip_end_margin")
         + _fields(_DOUBLE, "hip_min max_airborne airborne_height omega_max ground")
+        + _fields(_DOUBLE, "dt touchdown_target")
         + _fields(_INT, "root site_B site_C site_D check_every ring_cap spec law_enabled")
+        + _fields(_INT, "bisections")
     )
 
 
@@ -73,6 +76,51 @@ class HopSampler(ctypes.Structure):
     )
 
 
+class HopMember(ctypes.Structure):
+    """One hopper of a fleet (``mjhop/sim/backends/_fleet.c``): the pointers its core steps on
+    (model, data, hop_const, hop_state, the saved pre-step states, the slip ring), a scratch
+    data for the observed kinematics, its row of the fleet's float64 ``io`` array (the columns
+    of :class:`IO`: a fleet call's inputs and outputs, so that Python reads and writes them as
+    NumPy columns), the contact mode, and the last MuJoCo warning of its last run."""
+
+    _fields_ = (
+        _fields(_PTR, "m d c s bufs ring_t ring_s scratch io")
+        + _fields(_INT, "contact warned")
+        + [("warning", _CHAR * 248)]
+    )
+
+
+class IO(IntEnum):
+    """The columns of a fleet member's ``io`` row. Inputs: the action and its torque scale
+    (three each), the pause time, whether to apply the action, the event budget. Outputs: the
+    stop code, the events so far, and the state observed at the stop: q, qdot (six each), phase,
+    K_v, time, and on the scratch data x_G, xdot_G, z_G and the hip D's height; and which thread
+    ran the member (0: the calling one), which shows whether the threads shared the work."""
+
+    ACTION = 0
+    SCALE = 3
+    T_PAUSE = 6
+    SET_ACTION = 7
+    MAX_EVENTS = 8
+    N_EVENTS = 9
+    CODE = 10
+    QPOS = 11
+    QVEL = 17
+    PHASE = 23
+    K_V = 24
+    TIME = 25
+    X_G = 26
+    XDOT_G = 27
+    Z_G = 28
+    HIP_Z = 29
+    THREAD = 30
+    SIZE = 31
+
+
+#: The contact modes of a fleet member (``HopMember.contact``): the soft MuJoCo contact.
+CONTACT_MODES = {"soft": 0}
+
+
 class Code(IntEnum):
     """What a stepping loop stopped at (returned by ``advance`` of both backends)."""
 
@@ -83,15 +131,18 @@ class Code(IntEnum):
     SPLIT = 4
     AIRBORNE = 5
     LIFTOFF_HERE = 6  # a lift-off at the start of the step just taken
+    STRIDE = 7  # (fleet) a lift-off landed: the stride is Python's to close
+    NO_PROGRESS = 8  # (fleet) the env step's event budget is spent
 
 
 STRUCTS: dict[str, type[ctypes.Structure]] = {
     "hop_const": HopConst,
     "hop_state": HopState,
     "hop_sampler": HopSampler,
+    "hop_member": HopMember,
 }
 
-_C_TYPES = {_DOUBLE: "double", _INT: "int", _LONG: "long", _PTR: "void*"}
+_C_TYPES = {_DOUBLE: "double", _INT: "int", _LONG: "long", _PTR: "void*", _CHAR: "char"}
 
 
 def _c_field(name: str, ctype: Any) -> str:
@@ -101,7 +152,8 @@ def _c_field(name: str, ctype: Any) -> str:
 
 
 def header() -> str:
-    """The C declarations of :data:`STRUCTS` and :class:`Code`, for ``_core.c``.
+    """The C declarations of :data:`STRUCTS`, :class:`Code` and :class:`IO`, for ``_core.c``
+    and ``_fleet.c``.
 
     Returns
     -------
@@ -116,6 +168,8 @@ def header() -> str:
         lines += ["typedef struct {", *fields, f"}} {cname};"]
     codes = ", ".join(f"{c.name} = {c.value}" for c in Code)
     lines.append(f"enum {{ {codes} }};")
+    columns = ", ".join(f"IO_{c.name} = {c.value}" for c in IO)
+    lines.append(f"enum {{ {columns} }};")
     return "\n".join(lines) + "\n"
 
 
