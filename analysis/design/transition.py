@@ -41,7 +41,7 @@ from mjhop.analysis.robustness.step_response import LOADED_FORCE
 from mjhop.control import Phase
 from mjhop.feedback import StrideFeedback
 from mjhop.gait import begin_run
-from mjhop.params import N_HAT, Gains
+from mjhop.params import N_HAT, Gains, standing_drop
 from mjhop.sim import LIFTOFF_GUARD, MAX_STRIDE_TIME, Event, Simulator, Snapshot
 from mjhop.transition import DROP, DROP_FIRST_LIFTOFF, Transition
 
@@ -167,7 +167,7 @@ def response_du(
     sim.feedback = law
     if source == DROP:
         sim.v_d = v_to
-        sim.reset(begin_state_drop(sim))
+        sim.reset(standing_drop(sim.params))
     else:
         _start(sim, source, v_to, law)
     out = []
@@ -179,24 +179,6 @@ def response_du(
         assert sim.landing.last_du is not None
         out.append(sim.landing.last_du.copy())
     return np.array(out)
-
-
-def begin_state_drop(sim: Simulator) -> np.ndarray:
-    """The standing drop's x_hat for this simulator's model.
-
-    Parameters
-    ----------
-    sim
-        The simulator (its mechanical parameters).
-
-    Returns
-    -------
-    numpy.ndarray
-        x_hat, shape (13,).
-    """
-    from mjhop.params import standing_drop
-
-    return standing_drop(sim.params)
 
 
 @dataclass(frozen=True)

@@ -507,22 +507,6 @@ def feedback_steps(
         begin_run(sim, "drop", V_TO)  # v_d = V_TO at once: the planned transition, no ramp
         drop = measured_segment(sim, V_TO, 3 * hold, None, v_from=V_FROM)
     else:
-        sim.reset(begin_drop_state(sim))
+        sim.reset(standing_drop(sim.params))
         drop = measured_segment(sim, V_TO, 3 * hold, rate if rate is not None else RAMP_RATE)
     return {"gains": gains.as_dict(), "gait": {"segments": segments}, "drop": drop}
-
-
-def begin_drop_state(sim: Simulator) -> np.ndarray:
-    """The standing drop's x_hat for this simulator's model.
-
-    Parameters
-    ----------
-    sim
-        The simulator (its mechanical parameters).
-
-    Returns
-    -------
-    numpy.ndarray
-        x_hat of :func:`mjhop.params.standing_drop`, shape (13,).
-    """
-    return standing_drop(sim.params)

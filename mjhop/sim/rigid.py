@@ -32,7 +32,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjhop import mjwarn
 from mjhop.control import Phase, stance_torques
 from mjhop.ideal import (
     contact_free_model,
@@ -53,7 +52,7 @@ from mjhop.sim.policy import (
     STATE_SPEC,
 )
 from mjhop.sim.records import Event, Fall, SimulationError
-from mjhop.sim.simulator import Simulator, Snapshot
+from mjhop.sim.simulator import Simulator, Snapshot, wheel_impulse
 
 #: The rigid engine's time step (s): the largest of the measured ones whose nontrivial Floquet
 #: multipliers at A, B and C are within 0.01 of the reference model's
@@ -219,17 +218,9 @@ class RigidSimulator(Simulator):
         p_x = float(p_x)
         if not math.isfinite(p_x):
             raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
-        m, d = self.twin, self.twin_data
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)
-        jacp = np.zeros((3, m.nv))
+        m = self.twin
         wheel = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "wheel")
-        mujoco.mj_jacBodyCom(m, d, jacp, None, wheel)
-        dq = np.empty((1, m.nv))
-        mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
-        d.qvel[:] += dq[0]
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)
+        wheel_impulse(m, self.twin_data, wheel, p_x, self.mujoco_warnings)
         self._sync()
 
     # ------------------------------------------------------------------ stepping

@@ -315,16 +315,7 @@ class Simulator:
         p_x = float(p_x)
         if not math.isfinite(p_x):
             raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
-        m, d = self.model, self.data
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)  # H and the kinematics at the current state
-        jacp = np.zeros((3, m.nv))
-        mujoco.mj_jacBodyCom(m, d, jacp, None, self._wheel)
-        dq = np.empty((1, m.nv))
-        mujoco.mj_solveM(m, d, dq, p_x * jacp[:1])
-        d.qvel[:] += dq[0]
-        with mjwarn.captured(self.mujoco_warnings):
-            mujoco.mj_forward(m, d)
+        wheel_impulse(self.model, self.data, self._wheel, p_x, self.mujoco_warnings)
         self.ev.controls_changed = 1
 
     def applied_torques(self) -> np.ndarray:
@@ -728,3 +719,35 @@ def _constants(model: mujoco.MjModel, mass: float, tip_radius: float, dt: float)
         touchdown_target=TOUCHDOWN_TARGET,
         bisections=LIFTOFF_BISECTIONS,
     )
+
+
+def wheel_impulse(
+    model: mujoco.MjModel, data: mujoco.MjData, wheel: int, p_x: float, warnings: list[str]
+) -> None:
+    """qdot += H^-1 J_D^T (p_x, 0, 0): a horizontal impulse p_x on the wheel's centre D, with H
+    and the Jacobian J_D at the data's state (then the data's derived quantities at the new
+    velocities).
+
+    Parameters
+    ----------
+    model
+        The model (the hopper, or its pinned twin: then H is the stance's and the pin takes the
+        impulsive reaction).
+    data
+        Its data; the velocities change.
+    wheel
+        The wheel body's id in ``model``.
+    p_x
+        The impulse (N s), finite.
+    warnings
+        Where MuJoCo's warnings go (:func:`mjhop.mjwarn.captured`).
+    """
+    with mjwarn.captured(warnings):
+        mujoco.mj_forward(model, data)  # H and the kinematics at the current state
+    jacp = np.zeros((3, model.nv))
+    mujoco.mj_jacBodyCom(model, data, jacp, None, wheel)
+    dq = np.empty((1, model.nv))
+    mujoco.mj_solveM(model, data, dq, p_x * jacp[:1])
+    data.qvel[:] += dq[0]
+    with mjwarn.captured(warnings):
+        mujoco.mj_forward(model, data)
