@@ -360,7 +360,10 @@ def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> No
     without ``--set NAME=VALUE`` is left alone).
 
     A gain schedule is first evaluated at the command's speed (:func:`command_gains`), the
-    schedule itself kept as ``args.schedule``.
+    schedule itself kept as ``args.schedule``; where the command follows v_d
+    (:data:`FOLLOWS_V_D`) the schedule's gains G(v_d) are the path's
+    (:func:`mjhop.analysis.continuation.branches.scheduled_path`), so only the ``--set``
+    overrides stay in ``args.set``.
 
     Parameters
     ----------
@@ -371,6 +374,8 @@ def merge_gains_file(args: argparse.Namespace, free: tuple[str, ...] = ()) -> No
     """
     if isinstance(getattr(args, "gains", None), GainSchedule):  # at the command's speed
         args.schedule, args.gains = args.gains, command_gains(args, free)
+        if "v_d" in free:  # the path follows G(v_d): the file's gains are not held fixed
+            return
     if isinstance(getattr(args, "set", None), dict):
         args.set = file_settings(args.gains, args.set, free)
 

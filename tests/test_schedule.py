@@ -11,12 +11,14 @@ import numpy as np
 import pytest
 from margins import EPS, assert_within
 
+from mjhop.analysis.cli import build_parser
 from mjhop.analysis.cli import main as analyse_main
 from mjhop.analysis.continuation.branches import known_orbit, orbit_at, scheduled_path
 from mjhop.analysis.continuation.family import GaitFamily, Setting, build_map
 from mjhop.analysis.continuation.limits import stride_limits
 from mjhop.analysis.design.schedule import energy_schedule, mass, schedule_orbits
 from mjhop.analysis.floquet.monodromy import FD_EPS
+from mjhop.cli import merge_gains_file
 from mjhop.gait import begin_run
 from mjhop.params import GAIN_NAMES, Gains, GainsFileError, SettingError, asset, load_gains
 from mjhop.schedule import GainSchedule, load_gains_file
@@ -204,6 +206,24 @@ def test_a_scheduled_path_keeps_the_set_settings_over_G() -> None:
         assert values == want and SCHEDULE.at(p).P_sigma != 0.2
     with pytest.raises(SettingError, match=r"^v_d=0.9 lies outside"):  # a numpy p, plainly
         scheduled_path(base, SCHEDULE)(np.float64(0.9))
+
+
+def test_continue_along_v_d_follows_the_schedule_file_not_its_gains_at_the_start(
+    tmp_path: Path,
+) -> None:
+    """``continue --param v_d --gains SCHEDULE``: the path's gains at p are G(p) under the
+    ``--set`` overrides. (They were the file's gains at the command's speed, held fixed along the
+    branch, so the continuation followed another family than the schedule's.)"""
+    sched = tmp_path / "sched.json"
+    SCHEDULE.write(sched)
+    argv = ["continue", "--param", "v_d", "--from", "0", "--to", "0.6", "--speed", "0.35",
+            "--gains", str(sched), "--set", "P_sigma=0.2"]  # fmt: skip
+    args = build_parser().parse_args(argv)
+    merge_gains_file(args, ("v_d",))
+    assert args.set == {"P_sigma": 0.2}
+    for p in (0.0, 0.35, 0.6):
+        values = scheduled_path(Setting(0.35, args.set), args.schedule)(p).values
+        assert values == {**SCHEDULE.at(p).as_dict(), "P_sigma": 0.2}
 
 
 def test_scheduled_F_p_is_the_total_derivative_with_dG_dv_d() -> None:
