@@ -89,13 +89,20 @@ def test_every_long_command_takes_quiet_and_uses_the_one_helper(name: str) -> No
     assert "tqdm(" not in text  # no bar of its own, which would ignore the terminal test
 
 
+def _default_ctrl_c() -> None:
+    """In the child: Ctrl-C's default action, even when the tests run ignoring SIGINT (as a
+    background job of a non-interactive shell does; the child would inherit SIG_IGN)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run_on_pty(argv: list[str], cwd: Path, stop_on: str | None = None) -> tuple[int, str]:
     """Run ``argv`` with stderr a pseudo-terminal; with ``stop_on``, send SIGINT as soon as
     that text appears on it. Returns the exit status and what stderr received."""
     master, slave = os.openpty()
     # a terminal of 0 x 0 (a fresh pty's size) gets an empty bar: give it 24 x 100
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave)
+    proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave,
+                            preexec_fn=_default_ctrl_c)  # fmt: skip
     os.close(slave)
     seen: list[bytes] = []
     interrupted = threading.Event()

@@ -258,6 +258,8 @@ def test_a_ctrl_c_during_a_pool_map_stops_it_and_its_workers() -> None:
     other = threading.Thread(target=done.wait)
     other.start()
     timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
+    # Python's own Ctrl-C handler, even when this process was started ignoring SIGINT
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer.start()
     before = set(multiprocessing.active_children())
     try:
@@ -265,6 +267,7 @@ def test_a_ctrl_c_during_a_pool_map_stops_it_and_its_workers() -> None:
             map_ordered(_sleep_then, [0.5] * 40, workers=2)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
         done.set()
         other.join()
     assert set(multiprocessing.active_children()) <= before
