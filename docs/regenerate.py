@@ -103,9 +103,14 @@ def continuation() -> dict[str, Any]:
     return continuation_summary(analyse(*CONTINUATION.split()))
 
 
+def floquet_case(case: str) -> dict[str, Any]:
+    """The Floquet result of one case as ``docs/floquet.json`` holds it."""
+    return without_seconds(analyse("floquet", "--case", case))
+
+
 def floquet() -> dict[str, Any]:
     """The Floquet results of cases A, B, C as ``docs/floquet.json`` holds them."""
-    cases = {case: without_seconds(analyse("floquet", "--case", case)) for case in CASES}
+    cases = {case: floquet_case(case) for case in CASES}
     return {"command": "mjhop-analyse floquet --case A|B|C --json", "cases": cases}
 
 

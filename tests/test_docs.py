@@ -119,22 +119,30 @@ def test_json_table_renders_from_a_mapping(tmp_path: Path) -> None:
         jsontable.table_cells(rows, jsontable.parse_columns(["typo | {nn}"]), "-")
 
 
+def _close(a: Any, b: Any) -> bool:
+    """Equal structure, floats within 1e-6 relative (a fresh run on another machine)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float):
+        return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
+    return a == b
+
+
 @pytest.mark.slow
-def test_regenerated_results_match_the_committed_json() -> None:
-    """docs/floquet.json and docs/continuation_vd.json against fresh runs (about 1 min)."""
+@pytest.mark.parametrize("case", ["A", "B", "C"])
+def test_regenerated_floquet_case_matches_the_committed_json(case: str) -> None:
+    """docs/floquet.json's case against a fresh run (one test per case: they run in parallel)."""
     regenerate = _module(DOCS / "regenerate.py")
+    assert _close(regenerate.floquet_case(case), _json("floquet.json")["cases"][case])
 
-    def close(a: Any, b: Any) -> bool:
-        if isinstance(a, dict):
-            return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
-        if isinstance(a, list):
-            return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b))
-        if isinstance(a, float) and isinstance(b, float):
-            return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
-        return a == b
 
-    assert close(regenerate.floquet(), _json("floquet.json"))
-    assert close(regenerate.continuation(), _json("continuation_vd.json"))
+@pytest.mark.slow
+def test_regenerated_continuation_matches_the_committed_json() -> None:
+    """docs/continuation_vd.json against a fresh run."""
+    regenerate = _module(DOCS / "regenerate.py")
+    assert _close(regenerate.continuation(), _json("continuation_vd.json"))
 
 
 def test_random_action_outcomes_add_up() -> None:
