@@ -141,7 +141,7 @@ def test_continuation_and_sweep_do_not_depend_on_workers_or_a_dask_cluster() -> 
     distributed = pytest.importorskip("distributed")
     reqs = [
         Request("reference", "P_sigma", 0.15, p_to, Setting(0.0), default_settings(0.15, p_to))
-        for p_to in (0.13, 0.17)  # short branches: the property is the same on any length
+        for p_to in (0.1, 0.25)
     ]
     here = run_requests(reqs)
     two = run_requests(reqs, workers=2)
