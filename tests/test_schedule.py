@@ -13,7 +13,15 @@ from margins import EPS, assert_within
 
 from mjhop.analysis.cli import build_parser
 from mjhop.analysis.cli import main as analyse_main
-from mjhop.analysis.continuation.branches import known_orbit, orbit_at, scheduled_path
+from mjhop.analysis.continuation.branches import (
+    Request,
+    continue_gait,
+    default_settings,
+    known_orbit,
+    node_cuts,
+    orbit_at,
+    scheduled_path,
+)
 from mjhop.analysis.continuation.family import GaitFamily, Setting, build_map
 from mjhop.analysis.continuation.limits import stride_limits
 from mjhop.analysis.design.schedule import energy_schedule, mass, schedule_orbits
@@ -305,6 +313,36 @@ def test_reference_peak_torques_agree_with_mujoco_on_the_gait() -> None:
 
 
 @pytest.mark.slow
+def test_node_cuts_split_a_branch_at_the_nodes_between_its_ends_in_its_order() -> None:
+    nodes = SCHEDULE.nodes
+    assert node_cuts(-0.1, 0.1, nodes) == [-0.1, 0.0, 0.1]
+    assert node_cuts(0.8, -0.7, nodes) == [0.8, 0.7, 0.0, -0.6, -0.7]
+    assert node_cuts(0.0, 0.7, nodes) == [0.0, 0.7]  # a node at an end is no cut
+    assert node_cuts(0.1, 0.2, ()) == [0.1, 0.2]
+
+
+@pytest.mark.slow
+def test_a_continuation_along_v_d_crosses_a_schedule_node() -> None:
+    """Across the node v_d = 0 (G kinked there: LOW on both sides, HIGH at 0) the branch is
+    followed piece by piece and reaches its end; at the node it is the default-gain orbit of
+    v_d = 0 (G(0) = HIGH, the defaults), within the Newton bound of the other test. (In one
+    piece the pseudo-arclength step stalled at the node.)"""
+    req = Request("reference", "v_d", -0.1, 0.1, Setting(-0.1), default_settings(-0.1, 0.1),
+                  switch=False, schedule=SCHEDULE)  # fmt: skip
+    main = continue_gait(req).branches[0]
+    assert main.end == "reached p = 0.1"
+    at_node = [pt for pt in main.points if pt.p == 0.0]
+    assert len(at_node) == 2  # the end of one piece, the start of the next
+    _, x0 = known_orbit("reference", 0.0)
+    fam = GaitFamily("reference", scheduled_path(Setting(0.0), SCHEDULE), x0)
+    F_u = at_node[0].ev.F_u  # DP - I on the solved coordinates
+    assert F_u is not None
+    bound = float(np.linalg.norm(np.linalg.inv(F_u), 2)) * 2 * np.sqrt(fam.dim) * 1e-9
+    for pt in at_node:
+        diff = float(np.linalg.norm(pt.u - x0[fam.idx]))
+        assert_within(diff, bound, "the branch at the node against the default-gain orbit")
+
+
 def test_orbits_continued_along_the_schedule_are_the_fixed_points_at_its_gains() -> None:
     """The orbit at +0.85 m/s continued along the schedule (through its nodes at 0.65, 0.7 and
     0.8) is the orbit at the fixed setting (0.85, G(0.85)) found by the default homotopy from

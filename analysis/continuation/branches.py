@@ -18,7 +18,7 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -342,16 +342,117 @@ def continue_gait(req: Request) -> Diagram:
     """
     path = req.path()
     x0, _, _ = orbit_at(req.model, path(req.p_from), req.workers, req.feedback)
-    fam = GaitFamily(
-        req.model,
-        path,
-        x0,
-        workers=req.workers,
-        stop_at_friction=req.stop_at_friction,
-        feedback=req.feedback,
-    )
-    main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
+
+    def family(along: Path) -> GaitFamily:
+        return GaitFamily(
+            req.model,
+            along,
+            x0,
+            workers=req.workers,
+            stop_at_friction=req.stop_at_friction,
+            feedback=req.feedback,
+        )
+
+    fam = family(path)
+    if req.schedule is None:
+        main = branch(fam, x0[fam.idx], req.p_from, req.p_to, req.settings)
+    else:
+        schedule, base = req.schedule, req.base
+        cuts = node_cuts(req.p_from, req.p_to, schedule.nodes)
+        pieces = [family(piece_path(base, schedule, a, b)) for a, b in zip(cuts, cuts[1:])]
+        main = across_nodes(pieces, x0[fam.idx], cuts, req.settings)
     return diagram(fam, main, req.settings, switch=req.switch)
+
+
+def piece_path(base: Setting, schedule: GainSchedule, a: float, b: float) -> Path:
+    """The path of one piece of a branch along a schedule, from ``a`` to ``b`` (ends or nodes
+    of one node interval): p -> ``base`` at v_d = p with the gains on the line through G(a)
+    and G(b). On [a, b] that is G (linear there); beyond, it goes on straight, where a step of
+    the branch may land before it is cut back to ``b`` (G itself turns at the node).
+
+    Parameters
+    ----------
+    base
+        The setting whose overrides win over the gains (as in :func:`scheduled_path`).
+    schedule
+        The gain schedule G(v_d).
+    a
+        The piece's start.
+    b
+        Its end.
+
+    Returns
+    -------
+    Path
+        p -> Setting.
+    """
+    g_a, g_b = schedule.at(a).as_dict(), schedule.at(b).as_dict()
+
+    def path(p: float) -> Setting:
+        w = (p - a) / (b - a)
+        gains = {k: g_a[k] + w * (g_b[k] - g_a[k]) for k in g_a}
+        return Setting(float(p), {**gains, **base.values})
+
+    return path
+
+
+def node_cuts(p_from: float, p_to: float, nodes: Sequence[float]) -> list[float]:
+    """``p_from``, the schedule's nodes strictly between, ``p_to``, in the branch's order.
+
+    Parameters
+    ----------
+    p_from
+        The start of the continuation.
+    p_to
+        Its end.
+    nodes
+        The gain schedule's nodes (none without a schedule).
+
+    Returns
+    -------
+    list[float]
+        The ends of the branch's pieces.
+    """
+    lo, hi = sorted((p_from, p_to))
+    inner = sorted((v for v in nodes if lo < v < hi), reverse=p_to < p_from)
+    return [p_from, *inner, p_to]
+
+
+def across_nodes(
+    pieces: Sequence[GaitFamily], u0: np.ndarray, cuts: Sequence[float],
+    settings: ContinuationSettings,
+) -> Branch:  # fmt: skip
+    """The branch followed piece by piece between ``cuts``: along a gain schedule, G(v_d) is
+    linear between nodes and kinked at them, so F_p = P_v + P_G dG/dv_d jumps there and the
+    tangent of one piece is not the next's (in one piece the pseudo-arclength step stalls at
+    the node). Each piece has its own family (:func:`piece_path`) and starts afresh
+    (:func:`~mjhop.analysis.continuation.engine.start`) at the last point of the one before,
+    which stays in the branch (the node appears twice, one evaluation from each side). A piece
+    that does not reach its far end (a fold turning back, any other end) ends the branch.
+
+    Parameters
+    ----------
+    pieces
+        The family of each piece.
+    u0
+        The unknowns at ``cuts[0]``.
+    cuts
+        The pieces' ends (:func:`node_cuts`).
+    settings
+        The continuation settings.
+
+    Returns
+    -------
+    Branch
+        The pieces' points in order, and the last piece's end.
+    """
+    points: list[Point] = []
+    for fam, a, b in zip(pieces, cuts, cuts[1:]):
+        piece = branch(fam, u0 if not points else points[-1].u, a, b, settings)
+        points += piece.points
+        if piece.end != f"reached p = {b:g}":
+            break
+    return replace(piece, points=points, bounds=(min(cuts), max(cuts)))
 
 
 def _mu(m: complex) -> dict[str, float]:
