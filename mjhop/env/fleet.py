@@ -235,8 +235,7 @@ class EnvFleet:
         next_time = float(self.next_time[i])
         pause = next_time if next_time < t_stop else t_stop
         io[IO.T_PAUSE], io[IO.N_EVENTS] = pause, 0.0
-        python = self.fall_pending[i] or not self.sims.native[i]
-        code = -1 if python else int(self.sims.run(self._one[i])[0])
+        code = -1 if self.fall_pending[i] else int(self.sims.run(self._one[i])[0])
         done: list[Termination | None] = [Termination.no_liftoff() if mode.to_liftoff else None]
         if not (code == _RUNNING and pause == t_stop):
             ks, arr = np.zeros(1, dtype=np.int64), np.array
@@ -323,9 +322,8 @@ class EnvFleet:
         pause = np.where(next_time < t_stop, next_time, t_stop)
         io[idx, IO.T_PAUSE] = pause
         io[idx, IO.N_EVENTS] = 0.0
-        # a fall recorded at the last step's lift-off is reported first; a member with its own
-        # stepping (the rigid engine) steps in Python
-        python = self.fall_pending[idx] | ~self.sims.native[idx]
+        # a fall recorded at the last step's lift-off is reported first
+        python = self.fall_pending[idx]
         if python.any():
             codes = np.full(len(idx), -1)
             codes[~python] = self.sims.run(idx[~python])
@@ -396,9 +394,6 @@ class EnvFleet:
         """Member i's ``Simulator.advance(pause)``, the core's runs yielded to the fleet
         (``code``: the result of a run already made); the event, None or ``Code.NO_PROGRESS``."""
         sim = self.members[i].sim
-        if not self.sims.native[i]:  # its own stepping: Simulator.advance as it has it
-            self.sims.apply_action(i)
-            return sim.advance(pause)
         while True:
             if code is None:
                 if not sim.time < pause:

@@ -5,8 +5,11 @@ with the GIL released, and hands a member back only at what Python does (see :me
 A member is advanced as :meth:`Simulator.advance <mjhop.sim.Simulator.advance>` advances it,
 operation for operation (the same core functions, the touchdown and split-stance events landed
 in C as :meth:`Simulator.finish <mjhop.sim.Simulator.finish>` lands them), so a member's
-trajectory does not depend on the fleet's size, its threads, or its neighbours. Without the C
-core the same loop runs in Python (:meth:`SimFleet._run_python`, bit-identical, one thread).
+trajectory does not depend on the fleet's size, its threads, or its neighbours. A member's
+contact model is its simulator's: MuJoCo's soft contact, or the rigid one of
+:class:`~mjhop.sim.rigid.RigidSimulator` (the flight on the core, the impact and the pinned
+stance of ``_rigid.c``, as its ``advance`` runs them). Without the C core the same loops run
+in Python (:meth:`SimFleet._run_python`, bit-identical, one thread).
 """
 
 from __future__ import annotations
@@ -22,15 +25,27 @@ from mjhop.messages import plain
 from mjhop.sim.backends import build as _core
 from mjhop.sim.backends.layout import CONTACT_MODES, IO, Code, HopMember
 from mjhop.sim.backends.pycore import flagged
+from mjhop.sim.rigid import RigidSimulator
 from mjhop.sim.simulator import Simulator
 
 #: ``max_events`` standing for "no budget" (an int64 no event count reaches).
 NO_BUDGET = 1 << 62
 
 
-def _steps_with_core(sim: Simulator) -> bool:
-    """Whether ``sim`` steps with the core's loop (its class keeps Simulator's stepping)."""
-    return type(sim)._advance_captured is Simulator._advance_captured
+def contact_of(sim: Simulator) -> str:
+    """The contact model a simulator steps with (a key of :data:`CONTACT_MODES`).
+
+    Parameters
+    ----------
+    sim
+        The simulator.
+
+    Returns
+    -------
+    str
+        ``"ideal"`` for a :class:`~mjhop.sim.rigid.RigidSimulator`, else ``"soft"``.
+    """
+    return "ideal" if isinstance(sim, RigidSimulator) else "soft"
 
 
 def default_threads(n: int) -> int:
@@ -63,27 +78,21 @@ class SimFleet:
         The members (each with its own model and data; a model is never shared).
     threads
         Threads per call (the calling one included); ``None``: :func:`default_threads`.
-    contact
-        The contact model the members step with (:data:`CONTACT_MODES`): ``"soft"``.
 
     Raises
     ------
     ValueError
-        If ``sims`` is empty, a model is shared or is not the hopper's (6 coordinates),
-        ``threads`` is not a positive integer, or ``contact`` is unknown.
+        If ``sims`` is empty, a model is shared or is not the hopper's (6 coordinates), or
+        ``threads`` is not a positive integer.
     """
 
-    def __init__(
-        self, sims: Sequence[Simulator], threads: int | None = None, contact: str = "soft"
-    ) -> None:
+    def __init__(self, sims: Sequence[Simulator], threads: int | None = None) -> None:
         if not sims:
             raise ValueError("a fleet needs at least one simulator")
         if len({id(s.model) for s in sims}) != len(sims):
             raise ValueError("the fleet's simulators share a model: each needs its own")
         if any(s.model.nq != 6 or s.model.nv != 6 for s in sims):
             raise ValueError("a fleet steps the hopper's model (6 coordinates)")
-        if contact not in CONTACT_MODES:
-            raise ValueError(f"contact={contact!r}: one of {sorted(CONTACT_MODES)}")
         n = len(sims)
         self.threads = default_threads(n) if threads is None else threads
         if not isinstance(self.threads, int) or isinstance(self.threads, bool):
@@ -91,12 +100,7 @@ class SimFleet:
         if self.threads < 1:
             raise ValueError(f"threads={threads} must be a positive integer")
         self.sims = list(sims)
-        #: which members the fleet's loop steps: those that step with the simulator's own core
-        #: loop (a subclass with its own stepping, the rigid engine of mjhop.sim.rigid, steps
-        #: with its ``advance``, which the caller calls; the fleet only observes it)
-        self.native = np.array([_steps_with_core(s) for s in sims], dtype=bool)
-        native = [s for s, on in zip(sims, self.native) if on]
-        self._lib = _core.load() if all(s.backend == "c" for s in native) else None
+        self._lib = _core.load() if all(s.backend == "c" for s in sims) else None
         self._scratch = [mujoco.MjData(s.model) for s in sims]
         self._members = (HopMember * n)()
         #: the members' inputs and outputs, one row each, columns :class:`IO` (the C core
@@ -110,7 +114,9 @@ class SimFleet:
             e.c, e.s = ctypes.addressof(ws.const), ctypes.addressof(ws.ev)
             e.bufs = ws.bufs.ctypes.data
             e.ring_t, e.ring_s = ws.ring[0].ctypes.data, ws.ring[1].ctypes.data
-            e.contact = CONTACT_MODES[contact]
+            e.contact = CONTACT_MODES[contact_of(sim)]
+            if isinstance(sim, RigidSimulator):
+                e.rigid = ctypes.addressof(sim.rigid_state)
             e.io = self.io.ctypes.data + i * row
         self._all = np.arange(n, dtype=np.intc)
         self.observe(self._all)
@@ -181,8 +187,7 @@ class SimFleet:
 
     def apply_action(self, i: int) -> None:
         """Member i's action times its scale as its extra torques, if ``SET_ACTION`` is set
-        (``apply_action`` of ``_fleet.c`` in Python; for the members the caller steps, and
-        the Python fallback).
+        (``apply_action`` of ``_fleet.c`` in Python, the Python fallback's).
 
         Parameters
         ----------
@@ -202,7 +207,8 @@ class SimFleet:
         """``run_member`` of ``_fleet.c`` in Python (the simulator's Python core)."""
         io, sim = self.io[i], self.sims[i]
         self.apply_action(i)
-        io[IO.CODE] = int(self._soft_python(io, sim))
+        run = self._rigid_python if isinstance(sim, RigidSimulator) else self._soft_python
+        io[IO.CODE] = int(run(io, sim))
         io[IO.THREAD] = 0
         self._observe_python(i)
 
@@ -230,6 +236,34 @@ class SimFleet:
             if flagged(d):
                 return Code.HEALTH
             sim.ev.t_step = d.time
+            io[IO.N_EVENTS] += 1.0
+            if io[IO.N_EVENTS] >= io[IO.MAX_EVENTS]:
+                return Code.NO_PROGRESS
+        return Code.RUNNING
+
+    @staticmethod
+    def _rigid_python(io: np.ndarray, sim: Simulator) -> Code:
+        """``run_rigid`` of ``_fleet.c`` in Python."""
+        assert isinstance(sim, RigidSimulator)
+        core, rigid, d, ev = sim.core, sim.rigid, sim.data, sim.ev
+        t_pause = float(io[IO.T_PAUSE])
+        while d.time < t_pause:
+            if ev.phase == 1:
+                code = rigid.stance(t_pause, NO_BUDGET)
+                if code == Code.RUNNING:
+                    continue
+                return code
+            code = core.advance(t_pause, NO_BUDGET, None)
+            if code == Code.RUNNING:
+                continue
+            if code != Code.TOUCHDOWN:
+                return code
+            core.land_touchdown()
+            if flagged(d):
+                return Code.HEALTH
+            ev.t_step = d.time
+            if rigid.impact() == Code.SLIP:
+                return Code.SLIP
             io[IO.N_EVENTS] += 1.0
             if io[IO.N_EVENTS] >= io[IO.MAX_EVENTS]:
                 return Code.NO_PROGRESS

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -23,9 +24,14 @@ from mjhop.ideal import (
 from mjhop.kinematics import Kinematics
 from mjhop.params import CASES, Gains
 from mjhop.sim import Event, Simulator
+from mjhop.sim.backends.pyrigid import PyRigid
 from mjhop.sim.rigid import RIGID_DT, RigidSimulator
 
 V_A = CASES["A"].v_d
+#: The two forms of the impact map, the engine's and (I - P_c) qdot- with np.linalg.solve, differ
+#: by round-off: measured 2.3e-13 of max |qdot-| at A (1.3e-14 at B, 1.6e-13 at C), each form
+#: 0.3-1.3e-13 from the exact (rational) solution for the same H (cond(H) 3.5e4); asserted 100x.
+IMPACT_FORMS = 2.3e-11
 
 
 def _start(v_d: float = V_A) -> np.ndarray:
@@ -77,26 +83,44 @@ def test_the_impact_impulse_gives_the_impact_velocity() -> None:
     sim = RigidSimulator(Gains(), V_A)
     sim.reset(_start())
     assert sim.advance(1.0) is Event.TOUCHDOWN
-    np.testing.assert_array_equal(sim.twin_data.qvel, qdot_plus[2:])
-    np.testing.assert_array_equal(sim.data.qvel, np.r_[0.0, 0.0, qdot_plus[2:]])
+    # the engine's form (G = [I_2 0], H^-1 G^T by mj_solveM, the 2 x 2 inverse written out)
+    # against the dense one (IMPACT_FORMS)
+    np.testing.assert_allclose(sim.twin_data.qvel, qdot_plus[2:], rtol=0, atol=IMPACT_FORMS * scale)
+    assert sim.data.qvel[0] == sim.data.qvel[1] == 0.0
+    np.testing.assert_array_equal(sim.data.qvel[2:], sim.twin_data.qvel)
+
+
+def _python(v_d: float = V_A, **kwargs: Any) -> RigidSimulator:
+    """A rigid engine on the Python backend (its stance's steps can be watched; the C one is
+    the same bit for bit, tests/sim/test_rigid_core.py)."""
+    return RigidSimulator(Gains(), v_d, backend="python", **kwargs)
+
+
+def _reaction(sim: RigidSimulator) -> tuple[float, float]:
+    """(lambda_x, lambda_z) of the pin at the twin's state with the stance torques there."""
+    rigid = sim.rigid
+    assert isinstance(rigid, PyRigid)
+    return rigid._reaction(rigid._lift())
 
 
 def _stride(sim: RigidSimulator) -> list[tuple[float, float, float]]:
     """Run to the next lift-off, recording (t, lambda_x, lambda_z) at each stance step."""
     seen: list[tuple[float, float, float]] = []
-    reaction = sim._reaction
+    rigid = sim.rigid
+    assert isinstance(rigid, PyRigid)
+    reaction = rigid._reaction
 
-    def recorded() -> tuple[float, float]:
-        lx, lz = reaction()
+    def recorded(h_pot: float) -> tuple[float, float]:
+        lx, lz = reaction(h_pot)
         seen.append((float(sim.twin_data.time), lx, lz))
         return lx, lz
 
-    sim._reaction = recorded  # type: ignore[method-assign]
+    rigid._reaction = recorded  # type: ignore[method-assign]
     try:
         while (event := sim.advance(sim.time + 1.0)) is not Event.LIFTOFF:
             assert event in (Event.TOUCHDOWN, None), event
     finally:
-        del sim._reaction
+        del rigid._reaction
     return seen
 
 
@@ -105,18 +129,18 @@ def test_liftoff_is_landed_where_lambda_z_reaches_zero() -> None:
     (eq. 7, with the stance torques there) has just reached zero: measured |lambda_z| there at
     most 1.3e-14 of the stance's peak at A, B, C; asserted 2e-12 (150x)."""
     for case in CASES.values():
-        sim = RigidSimulator(Gains(), case.v_d)
+        sim = _python(case.v_d)
         sim.reset(_start(case.v_d))
         seen = _stride(sim)
         peak = max(lz for _, _, lz in seen)
-        _, lz = sim._reaction()
+        _, lz = _reaction(sim)
         assert -2e-12 * peak <= lz <= 0.0, (case, lz, peak)
 
 
 def test_a_stance_outside_the_friction_cone_is_a_slip(tmp_path: Path) -> None:
     """The same gait start at A: with the MJCF's friction the stride ends at a lift-off; with
     a friction below the impact's |Lambda_x| / Lambda_z it is a slip fall at the touchdown."""
-    sim = RigidSimulator(Gains(), V_A)
+    sim = _python()
     sim.reset(_start())
     _stride(sim)
     assert sim.fall is None
@@ -157,7 +181,7 @@ def test_the_stance_energy_is_the_full_models_on_raised_ground() -> None:
     full.qpos[:], full.qvel[:] = sim.data.qpos, sim.data.qvel
     mujoco.mj_forward(sim.model, full)
     mujoco.mj_forward(sim.twin, sim.twin_data)
-    lift = sim._stance_law()[4]
+    lift = -sim.mass * float(sim.model.opt.gravity[2]) * sim.ground_height
     E_twin = sim.twin_data.energy.sum() + lift
     assert sim.data.qpos[1] == 0.03
     assert abs(E_twin - full.energy.sum()) <= 1e-13 * abs(full.energy.sum())
@@ -167,7 +191,7 @@ def test_the_stride_feedback_corrects_every_rigid_liftoff() -> None:
     """With a feedback file, each lift-off's K_v is eq. (22)'s plus the feedback's du_Kv, and
     the coming stride's gains are corrected (Landing.apply_feedback, as for soft contact)."""
     feedback = load_feedback(Path(__file__).parents[2] / "assets" / "feedback.json")
-    sim = RigidSimulator(Gains(), V_A)
+    sim = _python()
     sim.feedback = feedback
     sim.reset(_start())
     for _ in range(4):

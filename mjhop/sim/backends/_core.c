@@ -25,6 +25,7 @@ long hop_sizeof(int which) {
     case 1: return sizeof(hop_state);
     case 2: return sizeof(hop_sampler);
     case 3: return sizeof(hop_member);
+    case 4: return sizeof(hop_rigid);
     default: return -1;
   }
 }
@@ -352,6 +353,11 @@ static int unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
   for (int k = 0; k < 3; k++)
     if (d->site_xpos[3 * sites[k] + 2] < c->ground) return 1;
   return d->site_xpos[3 * c->site_D + 2] < c->ground + c->hip_min;
+}
+
+/* unhealthy, exported (the rigid stance's fall checks on the full model, _rigid.c). */
+int hop_unhealthy(const mjModel* m, const mjData* d, const hop_const* c) {
+  return unhealthy(m, d, c);
 }
 
 /* Step until time >= t_stop, max_steps steps, or an event; return the stepping code. With the

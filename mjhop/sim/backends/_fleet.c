@@ -11,8 +11,10 @@
  * MuJoCo's warnings go to the member whose step raised them (a thread-local handler), never to
  * stdout or MUJOCO_LOG.TXT.
  *
- * The contact field selects the contact model a member steps with: 0, MuJoCo's soft contact
- * (the only one here; another model is another case of run_member, on the same members).
+ * The contact field selects the contact model a member steps with: 0, MuJoCo's soft contact;
+ * 1, the paper's rigid one (the flight on the core, the impact and the pinned stance of
+ * _rigid.c on the member's hop_rigid), which hands a member back at the same points and at a
+ * slip (SLIP) or an unstable stance (UNSTABLE).
  *
  * Compile with -ffp-contract=off, as _core.c.
  */
@@ -30,6 +32,10 @@ void hop_land_touchdown(mjModel* m, mjData* d, const hop_const* c, hop_state* s,
 void hop_land_liftoff(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs);
 void hop_land_here(mjModel* m, mjData* d, const hop_const* c, hop_state* s, double* bufs);
 int hop_flagged(const mjModel* m, const mjData* d);
+int hop_rigid_impact(const mjModel* m, mjData* d, const hop_const* c, hop_state* s,
+                     hop_rigid* r);
+int hop_rigid_stance(mjModel* m, mjData* d, const hop_const* c, hop_state* s, hop_rigid* r,
+                     double t_stop, long max_steps);
 
 #define MAX_THREADS 256
 
@@ -117,6 +123,36 @@ static int run_soft(hop_member* e) {
   return RUNNING;
 }
 
+/* Simulator.advance(t_pause) with the rigid contact (RigidSimulator), as far as C goes: the
+ * flight on the core to the touchdown, landed there, the impact map, the pinned stance to the
+ * lift-off, landed (STRIDE: x_G in the hop_rigid), a slip, an instability or a fall. */
+static int run_rigid(hop_member* e) {
+  mjModel* m = e->m;
+  mjData* d = e->d;
+  const hop_const* c = e->c;
+  hop_state* s = e->s;
+  hop_rigid* r = e->rigid;
+  double* io = e->io;
+  double t_pause = io[IO_T_PAUSE];
+  while (d->time < t_pause) {
+    if (s->phase == 1) {
+      int code = hop_rigid_stance(m, d, c, s, r, t_pause, 1L << 62);
+      if (code == RUNNING) continue;
+      return code; /* STRIDE, SLIP, UNSTABLE, HEALTH: Python's */
+    }
+    int code = hop_advance(m, d, c, s, e->bufs, e->ring_t, e->ring_s, t_pause, 1L << 62, 0);
+    if (code == RUNNING) continue;
+    if (code != TOUCHDOWN) return code;
+    hop_land_touchdown(m, d, c, s, e->bufs);
+    if (hop_flagged(m, d)) return HEALTH;
+    s->t_step = d->time;
+    if (hop_rigid_impact(m, d, c, s, r) == SLIP) return SLIP;
+    io[IO_N_EVENTS] += 1.0;
+    if (io[IO_N_EVENTS] >= io[IO_MAX_EVENTS]) return NO_PROGRESS;
+  }
+  return RUNNING;
+}
+
 static void run_member(hop_member* e) {
   double* io = e->io;
   current = e;
@@ -124,6 +160,9 @@ static void run_member(hop_member* e) {
   switch (e->contact) {
     case 0:
       io[IO_CODE] = run_soft(e);
+      break;
+    case 1:
+      io[IO_CODE] = run_rigid(e);
       break;
     default:
       io[IO_CODE] = -1;

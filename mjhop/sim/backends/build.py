@@ -1,4 +1,5 @@
-"""Build and load the C stepping core (``_core.c``, with the fleet of ``_fleet.c``) with ctypes.
+"""Build and load the C stepping core (``_core.c``, with the rigid stance of ``_rigid.c`` and the
+fleet of ``_fleet.c``) with ctypes.
 
 The core is compiled with the header of :mod:`mjhop.sim.backends.layout` (its structs and stepping
 codes), once per (source, header, MuJoCo version) against the headers and the
@@ -20,14 +21,17 @@ import warnings
 from functools import cache
 from importlib.resources import files
 from pathlib import Path
+from typing import Any
 
 import mujoco
 
 from mjhop.sim.backends import layout
 
 #: The C sources, package data of ``mjhop`` (compiled from where they are installed): the
-#: stepping core and the fleet (N hoppers per call, on threads).
-SOURCES = tuple(files("mjhop.sim.backends").joinpath(name) for name in ("_core.c", "_fleet.c"))
+#: stepping core, the rigid stance and the fleet (N hoppers per call, on threads).
+SOURCES = tuple(
+    files("mjhop.sim.backends").joinpath(name) for name in ("_core.c", "_rigid.c", "_fleet.c")
+)
 
 
 def _include_and_lib() -> tuple[Path, Path]:
@@ -126,6 +130,13 @@ def load() -> ctypes.CDLL | None:
     for name in ("hop_land_touchdown", "hop_land_liftoff", "hop_land_here"):
         getattr(lib, name).argtypes = [p, p, const, st, dp]
         getattr(lib, name).restype = None
+    rigid: list[Any] = [p, p, const, st, ctypes.POINTER(layout.HopRigid)]
+    for name in ("hop_rigid_impact", "hop_rigid_sync"):
+        getattr(lib, name).argtypes = rigid
+    lib.hop_rigid_impact.restype = ctypes.c_int
+    lib.hop_rigid_sync.restype = None
+    lib.hop_rigid_stance.argtypes = [*rigid, ctypes.c_double, ctypes.c_long]
+    lib.hop_rigid_stance.restype = ctypes.c_int
     members, idx = ctypes.POINTER(layout.HopMember), ctypes.POINTER(ctypes.c_int)
     lib.hop_fleet_step.argtypes = [members, idx, ctypes.c_int, ctypes.c_int]
     lib.hop_fleet_step.restype = None

@@ -76,15 +76,35 @@ class HopSampler(ctypes.Structure):
     )
 
 
+class HopRigid(ctypes.Structure):
+    """The rigid-contact stance of one simulator (``mjhop/sim/backends/_rigid.c``,
+    :mod:`mjhop.sim.rigid`): the pinned twin's model and data and its saved pre-step state;
+    the friction coefficient mu of the MJCF's tiptoe pair and the load fraction of the slip
+    test; the pin's x_A, the stance's peak lambda_z and required friction so far; the impulse
+    (Lambda_x, Lambda_z) of the last impact or the reaction (lambda_x, lambda_z) of the last
+    slip; x_G at the last lift-off; the stance's steps since the touchdown, the fall checks'
+    cadence (steps), the twin's site ids of B, C, D; and ``halt``, the :class:`Halt` of the
+    last ``SLIP`` or ``UNSTABLE`` stop."""
+
+    _fields_ = (
+        _fields(_PTR, "m d start")
+        + _fields(_DOUBLE, "friction load_fraction x_A lambda_z_peak required_friction")
+        + _fields(_DOUBLE, "lambda_x lambda_z x_G")
+        + _fields(_LONG, "k")
+        + _fields(_INT, "check_every site_B site_C site_D halt")
+    )
+
+
 class HopMember(ctypes.Structure):
     """One hopper of a fleet (``mjhop/sim/backends/_fleet.c``): the pointers its core steps on
     (model, data, hop_const, hop_state, the saved pre-step states, the slip ring), a scratch
     data for the observed kinematics, its row of the fleet's float64 ``io`` array (the columns
     of :class:`IO`: a fleet call's inputs and outputs, so that Python reads and writes them as
-    NumPy columns), the contact mode, and the last MuJoCo warning of its last run."""
+    NumPy columns), the contact mode, and the last MuJoCo warning of its last run; a rigid
+    member's :class:`HopRigid` (``rigid``, NULL for the soft contact)."""
 
     _fields_ = (
-        _fields(_PTR, "m d c s bufs ring_t ring_s scratch io")
+        _fields(_PTR, "m d c s bufs ring_t ring_s scratch io rigid")
         + _fields(_INT, "contact warned")
         + [("warning", _CHAR * 248)]
     )
@@ -117,8 +137,9 @@ class IO(IntEnum):
     SIZE = 31
 
 
-#: The contact modes of a fleet member (``HopMember.contact``): the soft MuJoCo contact.
-CONTACT_MODES = {"soft": 0}
+#: The contact modes of a fleet member (``HopMember.contact``): MuJoCo's soft contact, the
+#: paper's rigid one (:mod:`mjhop.sim.rigid`).
+CONTACT_MODES = {"soft": 0, "ideal": 1}
 
 
 class Code(IntEnum):
@@ -133,6 +154,19 @@ class Code(IntEnum):
     LIFTOFF_HERE = 6  # a lift-off at the start of the step just taken
     STRIDE = 7  # (fleet) a lift-off landed: the stride is Python's to close
     NO_PROGRESS = 8  # (fleet) the env step's event budget is spent
+    SLIP = 9  # (rigid) the impulse or the stance force left the friction cone: HopRigid.halt
+    UNSTABLE = 10  # (rigid) a non-finite or unstable stance: HopRigid.halt says which
+
+
+class Halt(IntEnum):
+    """Why a rigid stance stopped with ``Code.SLIP`` or ``Code.UNSTABLE`` (``HopRigid.halt``)."""
+
+    NONE = 0
+    IMPACT_SLIP = 1  # |Lambda_x| > mu Lambda_z at the impact
+    STANCE_SLIP = 2  # |lambda_x| > mu lambda_z in the loaded stance
+    NONFINITE = 3  # a non-finite velocity after a stance step
+    WARNING = 4  # MuJoCo warned in the twin
+    NONFINITE_TIME = 5  # a non-finite time at the lift-off
 
 
 STRUCTS: dict[str, type[ctypes.Structure]] = {
@@ -140,6 +174,7 @@ STRUCTS: dict[str, type[ctypes.Structure]] = {
     "hop_state": HopState,
     "hop_sampler": HopSampler,
     "hop_member": HopMember,
+    "hop_rigid": HopRigid,
 }
 
 _C_TYPES = {_DOUBLE: "double", _INT: "int", _LONG: "long", _PTR: "void*", _CHAR: "char"}
@@ -152,8 +187,8 @@ def _c_field(name: str, ctype: Any) -> str:
 
 
 def header() -> str:
-    """The C declarations of :data:`STRUCTS`, :class:`Code` and :class:`IO`, for ``_core.c``
-    and ``_fleet.c``.
+    """The C declarations of :data:`STRUCTS`, :class:`Code`, :class:`IO` and :class:`Halt`,
+    for ``_core.c``, ``_rigid.c`` and ``_fleet.c``.
 
     Returns
     -------
@@ -170,6 +205,8 @@ def header() -> str:
     lines.append(f"enum {{ {codes} }};")
     columns = ", ".join(f"IO_{c.name} = {c.value}" for c in IO)
     lines.append(f"enum {{ {columns} }};")
+    halts = ", ".join(f"HALT_{c.name} = {c.value}" for c in Halt)
+    lines.append(f"enum {{ {halts} }};")
     return "\n".join(lines) + "\n"
 
 
