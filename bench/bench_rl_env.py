@@ -11,10 +11,15 @@ ends, in the same process, in interleaved rounds (best of ``--repeat``):
 * ``native N tT``: mjhop's native vector env (``vectorization_mode="vector_entry_point"``) of
   N envs on T threads; Hopper-v5 has none, its ``sync N`` is printed beside it.
 
-mjhop runs ``control="residual"``, ``task="schedule"`` (one env step = 100 MuJoCo steps, 0.01 s
-simulated); Hopper-v5 its defaults (0.008 s). The physics limit of one thread is
-1 / (100 x the C core's own controlled step time) (``hop_controlled_steps``: mj_step1, the law,
-mj_step2, nothing else), measured in the same run, in wall time and in CPU time. Printed per
+mjhop runs ``control="residual"``, ``task="schedule"`` (one env step = 0.01 s simulated: 100
+MuJoCo steps of the soft contact, or with ``--contact ideal`` 20 of the rigid engine's);
+Hopper-v5 its defaults (0.008 s). The physics limit of one thread is 1 / (the steps of an env
+step x the time of one step without the env), measured in the same run, in wall time and in CPU
+time: for the soft contact the C core's own controlled step (``hop_controlled_steps``:
+mj_step1, the law, mj_step2, nothing else); for the rigid contact the rigid engine's step in
+the C kernel, events and all (a fleet of one ``RigidSimulator`` over 4 s of the gait: flight on
+the core, impact and stance in ``_rigid.c``), its runs timed and the stride's close in Python at
+each lift-off not. Printed per
 row: env steps/s (wall) and their ratio to the limit times the threads; the process's CPU time
 and env steps per CPU second with their ratio to the CPU-time limit (on a loaded machine the
 CPU-time figures are the ones to judge: a thread that waits for a core costs wall time, not CPU
@@ -23,7 +28,11 @@ worker threads ran (0 % on one thread; on a machine with no free core the worker
 to run, and the CPU-time scaling then says nothing). Then the issue's targets, each with its
 figure.
 
-    python bench/bench_rl_env.py [--steps 4000] [--repeat 2] [--json PATH]
+With ``--contact ideal`` the targets printed are the rigid mode's: the native env on 2 threads
+at least 2x Hopper-v5's simulated seconds per wall second (against its ``sync N`` in the same
+row, and against its best layout).
+
+    python bench/bench_rl_env.py [--steps 4000] [--repeat 2] [--contact soft|ideal] [--json PATH]
 """
 
 from __future__ import annotations
@@ -40,8 +49,10 @@ import gymnasium as gym
 import numpy as np
 
 import mjhop  # noqa: F401  (registers mjhop/Hopper-v0)
+from mjhop.sim import Event
 from mjhop.sim.backends import build
-from mjhop.sim.backends.layout import IO
+from mjhop.sim.backends.layout import IO, Code
+from mjhop.sim.fleet import SimFleet
 
 OURS, THEIRS = "mjhop/Hopper-v0", "Hopper-v5"
 ENVS: dict[str, dict[str, Any]] = {OURS: {"control": "residual", "task": "schedule"}, THEIRS: {}}
@@ -57,6 +68,8 @@ LAYOUTS = (
 )
 #: the issue's targets
 TARGET_OF_LIMIT, TARGET_VS_SINGLE, TARGET_SCALING, TARGET_SINGLE = 0.85, 2.5, 1.8, 0.8
+#: the rigid mode's: simulated seconds per wall second over Hopper-v5's, 2 threads
+TARGET_RIGID = 2.0
 
 
 @dataclass
@@ -85,11 +98,14 @@ def _timed(steps: int, body: Any) -> Rate:
 
 
 def physics_step() -> tuple[float, float]:
-    """The C core's own controlled step, (wall s, CPU s), best of 5 runs of 4000 steps from
-    the env's reset state (the gait)."""
+    """One step without the env, (wall s, CPU s), best of 5 runs from the env's reset state
+    (the gait): the C core's own controlled step (soft), or the rigid engine's
+    (:func:`rigid_step`)."""
     lib = build.load()
     if lib is None:
         raise SystemExit("the C core is not available (no C compiler?): no physics limit")
+    if ENVS[OURS].get("contact") == "ideal":
+        return rigid_step()
     env = gym.make(OURS, **ENVS[OURS])
     env.reset(seed=0)
     sim = env.unwrapped.sim  # type: ignore[attr-defined]
@@ -107,6 +123,34 @@ def physics_step() -> tuple[float, float]:
         lib.hop_controlled_steps(*args, n)
         wall = min(wall, (time.perf_counter() - t0) / n)
         cpu = min(cpu, (time.thread_time() - c0) / n)
+    env.close()
+    return wall, cpu
+
+
+def rigid_step() -> tuple[float, float]:
+    """The rigid engine's own step in the C kernel, (wall s, CPU s): a fleet of the one
+    ``RigidSimulator`` run over 4 s of the gait (the env's reset state, no extra torques), the
+    kernel's runs timed (flight, touchdown, impact, stance, lift-off) and the stride's close in
+    Python at each lift-off not, per step of its dt; best of 5."""
+    env = gym.make(OURS, **ENVS[OURS])
+    env.reset(seed=0)
+    sim = env.unwrapped.sim  # type: ignore[attr-defined]
+    snap, span = sim.save(), 4.0
+    wall = cpu = float("inf")
+    for _ in range(5):
+        sim.restore(snap)
+        fleet, one = SimFleet([sim], threads=1), np.zeros(1, dtype=np.intc)
+        fleet.io[0, IO.T_PAUSE] = sim.time + span
+        w = c = 0.0
+        while True:
+            c0, t0 = time.thread_time(), time.perf_counter()
+            code = int(fleet.run(one)[0])
+            w, c = w + time.perf_counter() - t0, c + time.thread_time() - c0
+            if code == Code.RUNNING:
+                break
+            if sim.finish(Code(code)) is Event.FALL:
+                raise SystemExit("the rigid engine fell on the gait: no physics limit")
+        wall, cpu = min(wall, w * sim.dt / span), min(cpu, c * sim.dt / span)
     env.close()
     return wall, cpu
 
@@ -176,14 +220,17 @@ def measure(steps: int, repeat: int) -> dict[str, Any]:
         for n in sorted({n for mode, n, _ in LAYOUTS if mode == "native"} - {8}):
             key = (THEIRS, f"sync {n}")
             best[key] = vector_rate(THEIRS, "sync", n, 0, steps).best(best.get(key))
+    per_env_step = round(_dt(OURS) / _sim_dt())
     return {
         "steps": steps,
         "repeat": repeat,
+        "contact": ENVS[OURS].get("contact", "soft"),
         "load": list(os.getloadavg()),
         "core_step_wall_us": step_wall * 1e6,
         "core_step_cpu_us": step_cpu * 1e6,
-        "limit_wall": 1.0 / (100 * step_wall),
-        "limit_cpu": 1.0 / (100 * step_cpu),
+        "steps_per_env_step": per_env_step,
+        "limit_wall": 1.0 / (per_env_step * step_wall),
+        "limit_cpu": 1.0 / (per_env_step * step_cpu),
         "dt": {OURS: _dt(OURS), THEIRS: _dt(THEIRS)},
         "rates": {f"{env_id}|{name}": asdict(r) for (env_id, name), r in best.items()},
     }
@@ -192,6 +239,13 @@ def measure(steps: int, repeat: int) -> dict[str, Any]:
 def _dt(env_id: str) -> float:
     env = gym.make(env_id, **ENVS[env_id])
     dt = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+    env.close()
+    return dt
+
+
+def _sim_dt() -> float:
+    env = gym.make(OURS, **ENVS[OURS])
+    dt = float(env.unwrapped.sim.dt)  # type: ignore[attr-defined]
     env.close()
     return dt
 
@@ -207,10 +261,10 @@ def report(res: dict[str, Any]) -> list[str]:
     rates, dt = res["rates"], res["dt"]
     lim_w, lim_c = res["limit_wall"], res["limit_cpu"]
     lines = [
-        f"env steps/s, best of {res['repeat']} ({res['steps']} steps; load "
-        f"{res['load'][0]:.1f}). Physics limit per thread: core step "
-        f"{res['core_step_wall_us']:.2f} us wall, {res['core_step_cpu_us']:.2f} us CPU -> "
-        f"{lim_w:.0f} / {lim_c:.0f} env steps/s",
+        f"contact {res['contact']}: env steps/s, best of {res['repeat']} ({res['steps']} steps; "
+        f"load {res['load'][0]:.1f}). Physics limit per thread: {res['steps_per_env_step']} "
+        f"steps of {res['core_step_wall_us']:.2f} us wall, {res['core_step_cpu_us']:.2f} us CPU "
+        f"-> {lim_w:.0f} / {lim_c:.0f} env steps/s",
         f"{'layout':14s} {'mjhop/s':>8s} {'of lim':>6s} {'/CPU s':>7s} {'of lim':>6s} "
         f"{'Hopper-v5/s':>11s} {'ratio':>5s}  sim s/s: mjhop  Hopper-v5  by workers",
     ]
@@ -260,6 +314,25 @@ def _targets(res: dict[str, Any]) -> list[str]:
         f"  single gym.make: {s['wall'] / lim_w:.2f} of the one-thread limit (wall), "
         f"{s['cpu'] / lim_c:.2f} (CPU); target {TARGET_SINGLE}"
     )
+    return out + (_rigid_targets(res) if res["contact"] == "ideal" else [])
+
+
+def _rigid_targets(res: dict[str, Any]) -> list[str]:
+    """The rigid mode's target: the native env on 2 threads against Hopper-v5's simulated
+    seconds per wall second, its ``sync N`` and its best layout."""
+    rates, dt = res["rates"], res["dt"]
+    sim = {k: v["wall"] * dt[k.split("|")[0]] for k, v in rates.items()}
+    best_v5 = max(v for k, v in sim.items() if k.startswith(THEIRS))
+    out = []
+    for n in (8, 64):
+        ours = sim[f"{OURS}|native {n} t2"]
+        out.append(
+            f"  rigid native {n} t2: {ours:.1f} sim s/s = {ours / sim[f'{THEIRS}|sync {n}']:.2f}x "
+            f"Hopper-v5 sync {n}, {ours / best_v5:.2f}x its best layout ({best_v5:.1f}); "
+            f"target {TARGET_RIGID}"
+        )
+    ours = sim[f"{OURS}|single"]
+    out.append(f"  rigid single: {ours / sim[f'{THEIRS}|single']:.2f}x Hopper-v5 single")
     return out
 
 
@@ -268,9 +341,14 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=4000, help="env steps per measurement")
     ap.add_argument("--repeat", type=int, default=2, help="interleaved rounds (best kept)")
     ap.add_argument("--json", help="write the measurements to this JSON file")
+    ap.add_argument(
+        "--contact", choices=("soft", "ideal"), default="soft", help="mjhop's contact model"
+    )
     args = ap.parse_args()
     if args.steps < 64 or args.repeat < 1:
         ap.error(f"--steps {args.steps} (>= 64) and --repeat {args.repeat} (>= 1)")
+    if args.contact == "ideal":
+        ENVS[OURS]["contact"] = "ideal"
     res = measure(args.steps, args.repeat)
     print("\n".join(report(res)))
     if args.json:

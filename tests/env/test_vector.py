@@ -111,8 +111,9 @@ def test_the_vector_env_equals_sync_vector_env_bit_for_bit(
     [("residual", "push", 150, 60), ("torque", "schedule", 30, 12), ("speed", "terrain", 10, 4)],
 )
 def test_the_rigid_contact_too(control: str, task: str, steps: int, limit: int) -> None:
-    """``contact="ideal"``: the rigid engine steps in Python (its own ``advance``) inside the
-    fleet; the vector env still equals single envs bit for bit."""
+    """``contact="ideal"``: the rigid engine steps in the fleet's C kernel (contact mode 1: the
+    impact, the pinned stance and the lift-off of ``_rigid.c``, on the threads); the vector env
+    equals single envs bit for bit."""
     kwargs: dict[str, Any] = {"control": control, "task": task, "max_episode_steps": limit}
     kwargs["contact"] = "ideal"
     venv = gym.make_vec(ENV_ID, N, vectorization_mode="vector_entry_point", **kwargs)
@@ -132,11 +133,13 @@ def test_with_the_stride_feedback_too() -> None:
     assert seen["strides"] >= N and seen["resets"] >= N, seen
 
 
-def test_the_threads_do_not_move_a_bit() -> None:
+@pytest.mark.parametrize("contact", ["soft", "ideal"])
+def test_the_threads_do_not_move_a_bit(contact: str) -> None:
     actions = _actions("residual", 120, 4)
     out = []
     for threads in (1, 2):
-        venv = HopperVectorEnv(4, num_threads=threads, task="push", max_episode_steps=50)
+        kwargs: dict[str, Any] = {"task": "push", "max_episode_steps": 50, "contact": contact}
+        venv = HopperVectorEnv(4, num_threads=threads, **kwargs)
         assert venv.num_threads == threads
         rows = [venv.reset(seed=3)]
         rows += [venv.step(a) for a in actions]
