@@ -256,6 +256,39 @@ def _name(mode: str, n: int, threads: int) -> str:
     return f"native {n} t{threads}" if mode == "native" else f"{mode} {n}"
 
 
+def summary(res: dict[str, Any]) -> dict[str, Any]:
+    """Per layout of mjhop's (its name with underscores): env steps/s, simulated seconds per
+    wall second, Hopper-v5's beside it (its ``sync N`` for the native env) and the ratio; and
+    Hopper-v5's best layout: the figures the docs quote, from the JSON.
+
+    Parameters
+    ----------
+    res
+        The measurements (:func:`measure`).
+
+    Returns
+    -------
+    dict[str, Any]
+        ``{"layouts": {name: {...}}, "v5_best_sim_per_wall": ..., "load": ...}``.
+    """
+    rates, dt = res["rates"], res["dt"]
+    sim = {k: v["wall"] * dt[k.split("|")[0]] for k, v in rates.items()}
+    best_v5 = max(v for k, v in sim.items() if k.startswith(THEIRS))
+    layouts = {}
+    for mode, n, threads in LAYOUTS:
+        name = _name(mode, n, threads)
+        beside = f"sync {n}" if mode == "native" else name
+        ours, theirs = sim[f"{OURS}|{name}"], sim[f"{THEIRS}|{beside}"]
+        layouts[name.replace(" ", "_")] = {
+            "steps_per_s": rates[f"{OURS}|{name}"]["wall"],
+            "sim_per_wall": ours,
+            "v5_sim_per_wall": theirs,
+            "vs_v5": ours / theirs,
+            "vs_v5_best": ours / best_v5,
+        }
+    return {"layouts": layouts, "v5_best_sim_per_wall": best_v5, "load": res["load"][0]}
+
+
 def report(res: dict[str, Any]) -> list[str]:
     """The table and the targets, as printed lines."""
     rates, dt = res["rates"], res["dt"]
@@ -320,19 +353,17 @@ def _targets(res: dict[str, Any]) -> list[str]:
 def _rigid_targets(res: dict[str, Any]) -> list[str]:
     """The rigid mode's target: the native env on 2 threads against Hopper-v5's simulated
     seconds per wall second, its ``sync N`` and its best layout."""
-    rates, dt = res["rates"], res["dt"]
-    sim = {k: v["wall"] * dt[k.split("|")[0]] for k, v in rates.items()}
-    best_v5 = max(v for k, v in sim.items() if k.startswith(THEIRS))
+    sm = summary(res)
+    lay, best_v5 = sm["layouts"], sm["v5_best_sim_per_wall"]
     out = []
     for n in (8, 64):
-        ours = sim[f"{OURS}|native {n} t2"]
+        x = lay[f"native_{n}_t2"]
         out.append(
-            f"  rigid native {n} t2: {ours:.1f} sim s/s = {ours / sim[f'{THEIRS}|sync {n}']:.2f}x "
-            f"Hopper-v5 sync {n}, {ours / best_v5:.2f}x its best layout ({best_v5:.1f}); "
+            f"  rigid native {n} t2: {x['sim_per_wall']:.1f} sim s/s = {x['vs_v5']:.2f}x "
+            f"Hopper-v5 sync {n}, {x['vs_v5_best']:.2f}x its best layout ({best_v5:.1f}); "
             f"target {TARGET_RIGID}"
         )
-    ours = sim[f"{OURS}|single"]
-    out.append(f"  rigid single: {ours / sim[f'{THEIRS}|single']:.2f}x Hopper-v5 single")
+    out.append(f"  rigid single: {lay['single']['vs_v5']:.2f}x Hopper-v5 single")
     return out
 
 
@@ -352,8 +383,9 @@ def main() -> None:
     res = measure(args.steps, args.repeat)
     print("\n".join(report(res)))
     if args.json:
+        command = f"python bench/bench_rl_env.py --contact {args.contact} --json PATH"
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(res, f, indent=1)
+            json.dump({"command": command, **res, "summary": summary(res)}, f, indent=1)
             f.write("\n")
 
 
