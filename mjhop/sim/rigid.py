@@ -97,7 +97,10 @@ class RigidSimulator(Simulator):
     dt
         The time step of both phases (s); ``None``: :data:`RIGID_DT`.
     backend
-        The flight core (:class:`~mjhop.sim.Simulator`'s ``backend``).
+        The flight core and the rigid stance (:class:`~mjhop.sim.Simulator`'s ``backend``:
+        ``"c"`` steps them in ``_core.c`` and ``_rigid.c``, ``"python"`` in
+        :class:`~mjhop.sim.backends.pycore.PyCore` and
+        :class:`~mjhop.sim.backends.pyrigid.PyRigid`, bit for bit the same).
     torque_limits
         Whether the motors apply at most the MJCF's ``ctrlrange``.
 
