@@ -22,7 +22,10 @@ model's required friction leaves them out the same way). The other falls are the
 engine, and at the end of every advance). During stance the full model's data holds the pinned
 state (x_A, z_A = h, zero tiptoe velocity), so observers of ``data`` see one hopper throughout.
 
-The impact, the stance and the lift-off are the simulator's part :attr:`RigidSimulator.rigid`
+The rigid contact is a part of the simulator, :class:`RigidStance` (its
+:attr:`~mjhop.sim.Simulator.stance_part`, beside the core, the settings and the landing):
+:class:`RigidSimulator` is a :class:`~mjhop.sim.Simulator` on the contact-free model made with
+it, and overrides nothing. The part's impact, stance and lift-off are its core
 (:mod:`mjhop.sim.backends.rigidcore`): the compiled ``_rigid.c``, which the fleet's kernel
 (:mod:`mjhop.sim.fleet`) steps too, on its threads, or its Python twin
 (:class:`~mjhop.sim.backends.pyrigid.PyRigid`), bit for bit the same.
@@ -30,7 +33,6 @@ The impact, the stance and the lift-off are the simulator's part :attr:`RigidSim
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,12 +45,14 @@ from mjhop.ideal import contact_free_model, pinned_model, tiptoe_friction
 from mjhop.messages import plain
 from mjhop.params import Gains, load_model
 from mjhop.sim.backends import build as _core
+from mjhop.sim.backends.core import Workspace
 from mjhop.sim.backends.layout import Code, Halt, HopRigid
 from mjhop.sim.backends.pyrigid import PyRigid
 from mjhop.sim.backends.rigidcore import CRigid, RigidCore
+from mjhop.sim.landing import Landing
 from mjhop.sim.policy import CHECK_EVERY, SLIP_LOAD_FRACTION, STATE_SPEC
 from mjhop.sim.records import Event, Fall, SimulationError
-from mjhop.sim.simulator import Simulator, Snapshot, wheel_impulse
+from mjhop.sim.simulator import Simulator, wheel_impulse
 
 #: The rigid engine's time step (s): the largest of the measured ones whose nontrivial Floquet
 #: multipliers at A, B and C are within 0.01 of the reference model's
@@ -57,8 +61,8 @@ RIGID_DT = 5e-4
 
 
 @dataclass(frozen=True)
-class RigidSnapshot(Snapshot):
-    """A :class:`~mjhop.sim.Snapshot` with the pinned twin's state.
+class RigidState:
+    """The rigid stance's part of a :class:`~mjhop.sim.Snapshot` (its ``stance``).
 
     Parameters
     ----------
@@ -74,17 +78,228 @@ class RigidSnapshot(Snapshot):
         The stance's steps since the touchdown (the fall checks' grid).
     """
 
-    twin: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
-    x_A: float = 0.0
-    lambda_z_peak: float = 0.0
-    required_friction: float = 0.0
-    stance_steps: int = 0
+    twin: np.ndarray
+    x_A: float
+    lambda_z_peak: float
+    required_friction: float
+    stance_steps: int
+
+
+class RigidStance:
+    """The rigid contact's stance, a part of a simulator on the contact-free model (see the
+    module docstring): the impact at the touchdown the simulator's core landed, the pinned
+    stance, the lift-off, the slip and the other falls, the stance's state and impulses.
+
+    Parameters
+    ----------
+    ws
+        The simulator's workspace (the contact-free model).
+    landing
+        The simulator's event landing (the stride's close, the falls).
+    warnings
+        The simulator's MuJoCo warnings.
+    xml_path
+        The MJCF the twin is made from (``None``: ``assets/hopper.xml``).
+    backend
+        ``"c"`` (``_rigid.c``) or ``"python"`` (:class:`~mjhop.sim.backends.pyrigid.PyRigid`).
+    torque_limits
+        Whether the twin's motors apply at most the MJCF's ``ctrlrange``.
+
+    Raises
+    ------
+    mjhop.params.ModelError
+        If the MJCF cannot be read or has no tiptoe contact pair.
+    """
+
+    #: the stops of the rigid stance the simulator's ``finish`` hands here
+    codes = frozenset({Code.STRIDE, Code.SLIP, Code.UNSTABLE})
+
+    def __init__(
+        self,
+        ws: Workspace,
+        landing: Landing,
+        warnings: list[str],
+        xml_path: str | Path | None,
+        backend: str,
+        torque_limits: bool,
+    ) -> None:
+        self._ws, self._landing, self._warnings = ws, landing, warnings
+        dt = float(ws.model.opt.timestep)
+        #: the fixed-base twin of the stance, and its data
+        self.twin = pinned_model(xml_path)
+        self.twin.opt.timestep = dt
+        if not torque_limits:
+            self.twin.actuator_ctrllimited[:] = 0
+        self.twin_data = mujoco.MjData(self.twin)
+        self._wheel = mujoco.mj_name2id(self.twin, mujoco.mjtObj.mjOBJ_BODY, "wheel")
+        full = load_model(xml_path)
+        #: the friction coefficient of the MJCF's tiptoe pair
+        self.friction = tiptoe_friction(full)
+        self._start = np.zeros(mujoco.mj_stateSize(self.twin, STATE_SPEC))
+        sites = [mujoco.mj_name2id(self.twin, mujoco.mjtObj.mjOBJ_SITE, name) for name in "BCD"]
+        #: the stance's state (``_rigid.c``'s hop_rigid); the fall checks run every
+        #: ``check_every`` steps: CHECK_EVERY steps of the MJCF's time step (1 ms), as in the
+        #: soft engine
+        self.state = HopRigid(
+            m=self.twin._address,
+            d=self.twin_data._address,
+            start=self._start.ctypes.data,
+            friction=self.friction,
+            load_fraction=SLIP_LOAD_FRACTION,
+            check_every=max(1, round(CHECK_EVERY * full.opt.timestep / dt)),
+            site_B=sites[0],
+            site_C=sites[1],
+            site_D=sites[2],
+        )
+        lib = _core.load() if backend == "c" else None
+        #: the impact, the stance and the lift-off (``_rigid.c``, or its Python twin)
+        self.core: RigidCore = (
+            CRigid(lib, ws, self.state)
+            if lib is not None
+            else PyRigid(ws, self.twin, self.twin_data, self.state, self._start)
+        )
+
+    def impact(self) -> Event:
+        """F2G: the impact map (5)-(6) at the landed touchdown, into the twin.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event
+            ``Event.TOUCHDOWN``, or ``Event.FALL`` if the impulse leaves the friction cone.
+        """
+        code = self.core.impact()
+        return Event.TOUCHDOWN if code == Code.TOUCHDOWN else self._fall(self._slip_reason())
+
+    def stance(self, t_stop: float, max_steps: int) -> Code:
+        """Pinned stance steps (:meth:`RigidCore.stance
+        <mjhop.sim.backends.rigidcore.RigidCore.stance>`).
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+        max_steps
+            The most steps to take.
+
+        Returns
+        -------
+        Code
+            What the stance stopped at.
+        """
+        return self.core.stance(t_stop, max_steps)
+
+    def finish(self, code: Code) -> Event | None:
+        """Land a stop of the rigid stance: ``Code.STRIDE`` (the lift-off landed: the stride
+        closed with x_G = x_A + the twin's CoM there), ``Code.SLIP`` (a fall of kind
+        ``"slip"``), ``Code.UNSTABLE`` (raises).
+
+        Parameters
+        ----------
+        code
+            One of :attr:`codes`.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event | None
+            ``Event.LIFTOFF`` or ``Event.FALL``.
+
+        Raises
+        ------
+        ~mjhop.sim.records.SimulationError
+            On an unstable or non-finite stance.
+        """
+        if code == Code.STRIDE:
+            self._landing.close_stride(float(self.state.x_G))
+            self._ws.ev.t_step = self._ws.data.time
+            return Event.LIFTOFF
+        if code == Code.SLIP:
+            return self._fall(self._slip_reason())
+        raise SimulationError(self._unstable_reason())
+
+    def save(self) -> RigidState:
+        """The stance's state, the twin's included.
+
+        Returns
+        -------
+        RigidState
+            A copy of it.
+        """
+        twin = np.empty_like(self._start)
+        mujoco.mj_getState(self.twin, self.twin_data, twin, STATE_SPEC)
+        r = self.state
+        return RigidState(twin, r.x_A, r.lambda_z_peak, r.required_friction, r.k)
+
+    def restore(self, state: RigidState, phase: Phase) -> None:
+        """Go back to a saved state (after the simulator's own).
+
+        Parameters
+        ----------
+        state
+            From :meth:`save`.
+        phase
+            The phase restored: in stance the full model's data is put at the pinned state.
+
+        Raises
+        ------
+        TypeError
+            If ``state`` is not a :class:`RigidState` (a snapshot of another simulator).
+        """
+        if not isinstance(state, RigidState):
+            raise TypeError(f"a rigid stance restores a RigidState, not {type(state).__name__}")
+        mujoco.mj_setState(self.twin, self.twin_data, state.twin, STATE_SPEC)
+        r = self.state
+        r.x_A, r.lambda_z_peak = state.x_A, state.lambda_z_peak
+        r.required_friction, r.k = state.required_friction, state.stance_steps
+        if phase is Phase.STANCE:
+            mujoco.mj_forward(self.twin, self.twin_data)
+            self.core.sync()
+
+    def impulse(self, p_x: float) -> None:
+        """A horizontal impulse p_x (N s) on the wheel's centre D in stance: the pin takes the
+        impulsive reaction, qdot += H_pin^-1 J_D^T (p_x, 0, 0) in the twin.
+
+        Parameters
+        ----------
+        p_x
+            The impulse (N s), finite.
+        """
+        wheel_impulse(self.twin, self.twin_data, self._wheel, p_x, self._warnings)
+        self.core.sync()
+
+    def _slip_reason(self) -> str:
+        """The text of the slip fall just stopped at."""
+        r, mu = self.state, self.friction
+        if r.halt == Halt.IMPACT_SLIP:
+            L_x, L_z = r.lambda_x, r.lambda_z
+            need = f"{abs(L_x) / L_z:.3g}" if L_z > 0.0 else "inf (Lambda_z <= 0)"
+            return f"the impact needs |Lambda_x| / Lambda_z = {need} (friction {mu:g})"
+        ratio = abs(r.lambda_x) / r.lambda_z
+        return (
+            f"the stance needs |lambda_x| / lambda_z = {ratio:.3g} "
+            f"(friction {mu:g}) at lambda_z = {r.lambda_z:.4g} N"
+        )
+
+    def _unstable_reason(self) -> str:
+        """The text of the unstable stance just stopped at."""
+        halt, t = self.state.halt, float(self.twin_data.time)
+        if halt == Halt.NONFINITE:
+            return f"non-finite stance at t={t:.6f} s"
+        if halt == Halt.NONFINITE_TIME:
+            return "non-finite time at the lift-off"
+        return f"MuJoCo instability in the stance at t={t:.6f} s"
+
+    def _fall(self, reason: str) -> Event:
+        rs = self._landing.run_state
+        rs.fall = Fall(float(self._ws.data.time), reason, "slip")
+        rs.fall_reported = True
+        return Event.FALL
 
 
 class RigidSimulator(Simulator):
-    """The hopper with rigid, inelastic, no-slip contact (see the module docstring): the
-    interface of :class:`~mjhop.sim.Simulator` (reset, advance, the settings, the records,
-    save/restore, impulses), without a :class:`~mjhop.sim.Sampler` in stance.
+    """The hopper with rigid, inelastic, no-slip contact (see the module docstring): a
+    :class:`~mjhop.sim.Simulator` on the contact-free model with a :class:`RigidStance` as its
+    stance part (its interface: reset, advance, the settings, the records, save/restore,
+    impulses), without a :class:`~mjhop.sim.Sampler` in stance.
 
     Parameters
     ----------
@@ -128,186 +343,40 @@ class RigidSimulator(Simulator):
         free = contact_free_model(xml_path)
         free.opt.timestep = dt
         super().__init__(gains, v_d, model=free, backend=backend, torque_limits=torque_limits)
-        #: the fixed-base twin of the stance, and its data
-        self.twin = pinned_model(xml_path)
-        self.twin.opt.timestep = self.dt
-        if not torque_limits:
-            self.twin.actuator_ctrllimited[:] = 0
-        self.twin_data = mujoco.MjData(self.twin)
-        full = load_model(xml_path)
-        #: the friction coefficient of the MJCF's tiptoe pair
-        self.friction = tiptoe_friction(full)
-        self._start = np.zeros(mujoco.mj_stateSize(self.twin, STATE_SPEC))
-        sites = [mujoco.mj_name2id(self.twin, mujoco.mjtObj.mjOBJ_SITE, name) for name in "BCD"]
-        #: the rigid stance's state (``_rigid.c``'s hop_rigid); the stance's fall checks run
-        #: every ``check_every`` steps: CHECK_EVERY steps of the MJCF's time step (1 ms), as in
-        #: the soft engine
-        self.rigid_state = HopRigid(
-            m=self.twin._address,
-            d=self.twin_data._address,
-            start=self._start.ctypes.data,
-            friction=self.friction,
-            load_fraction=SLIP_LOAD_FRACTION,
-            check_every=max(1, round(CHECK_EVERY * full.opt.timestep / self.dt)),
-            site_B=sites[0],
-            site_C=sites[1],
-            site_D=sites[2],
-        )
-        lib = _core.load() if self.backend == "c" else None
-        #: the impact, the stance and the lift-off (``_rigid.c``, or its Python twin)
-        self.rigid: RigidCore = (
-            CRigid(lib, self.workspace, self.rigid_state)
-            if lib is not None
-            else PyRigid(self.workspace, self.twin, self.twin_data, self.rigid_state, self._start)
-        )
+        #: the stance part (also :attr:`~mjhop.sim.Simulator.stance_part`)
+        self.rigid_stance = RigidStance(
+            self.workspace, self.landing, self.mujoco_warnings, xml_path, self.backend,
+            torque_limits,
+        )  # fmt: skip
+        self.stance_part = self.rigid_stance
+
+    @property
+    def twin(self) -> mujoco.MjModel:
+        """The pinned twin of the stance (:attr:`RigidStance.twin`)."""
+        return self.rigid_stance.twin
+
+    @property
+    def twin_data(self) -> mujoco.MjData:
+        """The twin's data (:attr:`RigidStance.twin_data`)."""
+        return self.rigid_stance.twin_data
+
+    @property
+    def friction(self) -> float:
+        """The friction coefficient of the MJCF's tiptoe pair."""
+        return self.rigid_stance.friction
+
+    @property
+    def rigid(self) -> RigidCore:
+        """The rigid stance's core (:attr:`RigidStance.core`)."""
+        return self.rigid_stance.core
+
+    @property
+    def rigid_state(self) -> HopRigid:
+        """The rigid stance's state (:attr:`RigidStance.state`)."""
+        return self.rigid_stance.state
 
     @property
     def required_friction(self) -> float:
         """The friction coefficient the last (or current) stance needed: max |lambda_x| /
         lambda_z over its impact and its loaded steps (0 before the first touchdown)."""
-        return float(self.rigid_state.required_friction)
-
-    # ------------------------------------------------------------------ state
-    def save(self) -> RigidSnapshot:
-        """The complete current state, the twin's included (see :meth:`Simulator.save`).
-
-        Returns
-        -------
-        RigidSnapshot
-            A copy of the state.
-        """
-        snap = super().save()
-        twin = np.empty_like(self._start)
-        mujoco.mj_getState(self.twin, self.twin_data, twin, STATE_SPEC)
-        fields = {f.name: getattr(snap, f.name) for f in dataclasses.fields(Snapshot)}
-        r = self.rigid_state
-        return RigidSnapshot(
-            **fields,
-            twin=twin,
-            x_A=r.x_A,
-            lambda_z_peak=r.lambda_z_peak,
-            required_friction=r.required_friction,
-            stance_steps=r.k,
-        )
-
-    def restore(self, snap: Snapshot) -> None:
-        """Go back to a saved state (see :meth:`Simulator.restore`).
-
-        Parameters
-        ----------
-        snap
-            A state from :meth:`save` of this simulator.
-
-        Raises
-        ------
-        TypeError
-            If ``snap`` is not a :class:`RigidSnapshot`.
-        """
-        if not isinstance(snap, RigidSnapshot):
-            raise TypeError(f"a RigidSimulator restores a RigidSnapshot, not {type(snap).__name__}")
-        super().restore(snap)
-        mujoco.mj_setState(self.twin, self.twin_data, snap.twin, STATE_SPEC)
-        r = self.rigid_state
-        r.x_A, r.lambda_z_peak = snap.x_A, snap.lambda_z_peak
-        r.required_friction, r.k = snap.required_friction, snap.stance_steps
-        if self.phase is Phase.STANCE:
-            mujoco.mj_forward(self.twin, self.twin_data)
-            self.rigid.sync()
-
-    def apply_impulse(self, p_x: float) -> None:
-        """A horizontal impulse p_x (N s) on the wheel's centre D. In flight as
-        :meth:`Simulator.apply_impulse`; in stance the pin takes the impulsive reaction:
-        qdot += H_pin^-1 J_D^T (p_x, 0, 0) in the pinned twin.
-
-        Parameters
-        ----------
-        p_x
-            The impulse (N s).
-
-        Raises
-        ------
-        ValueError
-            If ``p_x`` is not finite.
-        """
-        if self.phase is Phase.FLIGHT:
-            super().apply_impulse(p_x)
-            return
-        p_x = float(p_x)
-        if not math.isfinite(p_x):
-            raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
-        m = self.twin
-        wheel = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "wheel")
-        wheel_impulse(m, self.twin_data, wheel, p_x, self.mujoco_warnings)
-        self.rigid.sync()
-
-    # ------------------------------------------------------------------ stepping
-    def _advance_captured(self, t_stop: float, max_steps: int) -> Event | None:
-        if self.phase is Phase.FLIGHT or self.landing.run_state.fall is not None:
-            event = super()._advance_captured(t_stop, max_steps)
-            if event is not Event.TOUCHDOWN:
-                return event
-            code = self.rigid.impact()
-            return Event.TOUCHDOWN if code == Code.TOUCHDOWN else self.finish(code)
-        if self.sampler is not None:
-            raise SimulationError("the rigid engine samples no stance: detach the sampler")
-        return self.finish(self.rigid.stance(t_stop, max_steps))
-
-    def finish(self, code: Code) -> Event | None:
-        """Land what the core or the rigid stance stopped at (:meth:`Simulator.finish`): the
-        rigid stance's own stops, ``Code.STRIDE`` (the lift-off landed: the stride closed with
-        x_G = x_A + the twin's CoM there), ``Code.SLIP`` (a fall of kind ``"slip"``) and
-        ``Code.UNSTABLE``; the others as :meth:`Simulator.finish`.
-
-        Parameters
-        ----------
-        code
-            What the core or the rigid stance stopped at.
-
-        Returns
-        -------
-        ~mjhop.sim.records.Event | None
-            The event landed on, or None.
-
-        Raises
-        ------
-        ~mjhop.sim.records.SimulationError
-            On an unstable or non-finite stance, or as :meth:`Simulator.finish`.
-        """
-        r = self.rigid_state
-        if code == Code.STRIDE:
-            self.landing.close_stride(float(r.x_G))
-            self.ev.t_step = self.data.time
-            return Event.LIFTOFF
-        if code == Code.SLIP:
-            return self._fall(self._slip_reason())
-        if code == Code.UNSTABLE:
-            raise SimulationError(self._unstable_reason())
-        return super().finish(code)
-
-    def _slip_reason(self) -> str:
-        """The text of the slip fall just stopped at."""
-        r, mu = self.rigid_state, self.friction
-        if r.halt == Halt.IMPACT_SLIP:
-            L_x, L_z = r.lambda_x, r.lambda_z
-            need = f"{abs(L_x) / L_z:.3g}" if L_z > 0.0 else "inf (Lambda_z <= 0)"
-            return f"the impact needs |Lambda_x| / Lambda_z = {need} (friction {mu:g})"
-        ratio = abs(r.lambda_x) / r.lambda_z
-        return (
-            f"the stance needs |lambda_x| / lambda_z = {ratio:.3g} "
-            f"(friction {mu:g}) at lambda_z = {r.lambda_z:.4g} N"
-        )
-
-    def _unstable_reason(self) -> str:
-        """The text of the unstable stance just stopped at."""
-        halt, t = self.rigid_state.halt, float(self.twin_data.time)
-        if halt == Halt.NONFINITE:
-            return f"non-finite stance at t={t:.6f} s"
-        if halt == Halt.NONFINITE_TIME:
-            return "non-finite time at the lift-off"
-        return f"MuJoCo instability in the stance at t={t:.6f} s"
-
-    def _fall(self, reason: str) -> Event:
-        rs = self.landing.run_state
-        rs.fall = Fall(float(self.data.time), reason, "slip")
-        rs.fall_reported = True
-        return Event.FALL
+        return float(self.rigid_stance.state.required_friction)

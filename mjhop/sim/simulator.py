@@ -1,8 +1,9 @@
-"""The simulator: its parts (the core, the settings, the event landing), reset/save/restore,
-the impulse, runs and the stride map (see :mod:`mjhop.sim` for the event policy). The per-step
-loop is its core's (:mod:`mjhop.sim.backends.core`), the settings are a
-:class:`~mjhop.sim.settings.SimSettings`, the event landing is a
-:class:`~mjhop.sim.landing.Landing`."""
+"""The simulator: its parts (the core, the settings, the event landing, and for a contact other
+than MuJoCo's a stance part), reset/save/restore, the impulse, runs and the stride map (see
+:mod:`mjhop.sim` for the event policy). The per-step loop is its core's
+(:mod:`mjhop.sim.backends.core`), the settings are a :class:`~mjhop.sim.settings.SimSettings`,
+the event landing is a :class:`~mjhop.sim.landing.Landing`, the stance part a
+:class:`StancePart` (the rigid contact's, :class:`mjhop.sim.rigid.RigidStance`)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -79,6 +80,8 @@ class Snapshot:
         The v_d (m/s), where a ramp had taken it.
     applied
         The stride's gains where a stride feedback corrected them (``None`` without feedback).
+    stance
+        The stance part's state (:meth:`StancePart.save`; ``None`` without a stance part).
     """
 
     mj_state: np.ndarray
@@ -89,6 +92,91 @@ class Snapshot:
     v_d: float
     #: the stride's gains where a stride feedback corrected them (None without feedback)
     applied: Gains | None = None
+    #: the stance part's state (:meth:`StancePart.save`; None without a stance part)
+    stance: Any = None
+
+
+class StancePart(Protocol):
+    """A simulator's stance for a contact other than MuJoCo's soft one (the rigid contact,
+    :class:`mjhop.sim.rigid.RigidStance`): the flight stays the core's, the part lands the
+    impact at the touchdown the core landed and steps the stance to the lift-off."""
+
+    #: the codes the part's stance stops with that :meth:`finish` lands
+    codes: frozenset[Code]
+
+    def impact(self) -> Event:
+        """At the touchdown the core landed: the impact, into the stance.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event
+            ``Event.TOUCHDOWN``, or ``Event.FALL`` (recorded and reported).
+        """
+        ...
+
+    def stance(self, t_stop: float, max_steps: int) -> Code:
+        """Stance steps until ``t_stop``, ``max_steps`` or a stop.
+
+        Parameters
+        ----------
+        t_stop
+            The time to stop at (s).
+        max_steps
+            The most steps to take.
+
+        Returns
+        -------
+        Code
+            What the stance stopped at (one of :attr:`codes`, or a core code).
+        """
+        ...
+
+    def finish(self, code: Code) -> Event | None:
+        """Land one of :attr:`codes`.
+
+        Parameters
+        ----------
+        code
+            The code.
+
+        Returns
+        -------
+        ~mjhop.sim.records.Event | None
+            The event landed on.
+        """
+        ...
+
+    def save(self) -> Any:
+        """The part's state, for :meth:`restore`.
+
+        Returns
+        -------
+        Any
+            A copy of the state.
+        """
+        ...
+
+    def restore(self, state: Any, phase: Phase) -> None:
+        """Go back to a saved state (after the simulator's own).
+
+        Parameters
+        ----------
+        state
+            From :meth:`save`.
+        phase
+            The phase restored.
+        """
+        ...
+
+    def impulse(self, p_x: float) -> None:
+        """A horizontal impulse p_x (N s, finite) on the wheel's centre D in stance.
+
+        Parameters
+        ----------
+        p_x
+            The impulse (N s).
+        """
+        ...
 
 
 class Simulator:
@@ -182,6 +270,8 @@ class Simulator:
         )
         #: a :class:`Sampler` made for this simulator: stepping then samples on its grid
         self.sampler: Sampler | None = None
+        #: the stance of a contact other than MuJoCo's soft one (None: MuJoCo's contact)
+        self.stance_part: StancePart | None = None
 
     # ------------------------------------------------------------------ state
     def reset(self, x_hat: np.ndarray, phase: Phase = Phase.FLIGHT) -> None:
@@ -260,7 +350,7 @@ class Simulator:
         Snapshot
             A copy of the state (the settings other than v_d are not part of it).
         """
-        ws = self.workspace
+        ws, part = self.workspace, self.stance_part
         state = np.empty(ws.bufs.shape[1])
         mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
         return Snapshot(
@@ -271,6 +361,7 @@ class Simulator:
             ws.ring.copy(),
             self.settings.v_d,
             self.settings.applied_gains if self.settings.feedback is not None else None,
+            None if part is None else part.save(),
         )
 
     def restore(self, snap: Snapshot) -> None:
@@ -292,6 +383,8 @@ class Simulator:
         self.settings.restore_v_d(snap.v_d)
         if snap.applied is not None and self.settings.feedback is not None:
             self.settings.apply_gains(snap.applied)
+        if self.stance_part is not None:
+            self.stance_part.restore(snap.stance, self.phase)
 
     def apply_impulse(self, p_x: float) -> None:
         """A horizontal impulse p_x (N s) on the upper body (the wheel, at its centre D), at once:
@@ -315,6 +408,9 @@ class Simulator:
         p_x = float(p_x)
         if not math.isfinite(p_x):
             raise ValueError(f"p_x={plain(p_x)} must be a finite impulse in N s")
+        if self.stance_part is not None and self.ev.phase:
+            self.stance_part.impulse(p_x)
+            return
         wheel_impulse(self.model, self.data, self._wheel, p_x, self.mujoco_warnings)
         self.ev.controls_changed = 1
 
@@ -557,7 +653,15 @@ class Simulator:
         fall = self.pending_fall()
         if fall is not None:
             return fall
-        return self.finish(self.core.advance(t_stop, max_steps, self.sampler))
+        part = self.stance_part
+        if part is None:
+            return self.finish(self.core.advance(t_stop, max_steps, self.sampler))
+        if self.ev.phase:
+            if self.sampler is not None:
+                raise SimulationError("a stance part samples no stance: detach the sampler")
+            return self.finish(part.stance(t_stop, max_steps))
+        event = self.finish(self.core.advance(t_stop, max_steps, self.sampler))
+        return part.impact() if event is Event.TOUCHDOWN else event
 
     def pending_fall(self) -> Event | None:
         """What a step would see first: ``Event.FALL`` for a fall recorded at an event landed by
@@ -583,7 +687,8 @@ class Simulator:
 
     def finish(self, code: Code) -> Event | None:
         """Land the event the core stopped at and check the state it was landed on (the second
-        half of a step; a fleet's core, :mod:`mjhop.env.fleet`, hands its codes here). Call it
+        half of a step; a fleet's core, :mod:`mjhop.env.fleet`, hands its codes here); the
+        stance part's own codes (:attr:`StancePart.codes`) are the part's to land. Call it
         inside :func:`mjhop.mjwarn.captured` with :attr:`mujoco_warnings`.
 
         Parameters
@@ -601,6 +706,8 @@ class Simulator:
         ~mjhop.sim.records.SimulationError
             On a MuJoCo instability or a non-finite state.
         """
+        if self.stance_part is not None and code in self.stance_part.codes:
+            return self.stance_part.finish(code)
         sp = self.sampler
         event = self.landing.land(code)
         if code not in (Code.RUNNING, Code.HEALTH) and flagged(self.data):
