@@ -1,12 +1,15 @@
-"""``mjhop-analyse feedback``: design the stride feedback K(v_d) by LQR on MuJoCo's own
-linearisation, measure it on MuJoCo and the reference model, write the feedback file, a JSON
-report and a figure (:mod:`mjhop.analysis.design.feedback`)."""
+"""``mjhop-analyse feedback``: design the stride feedback K(v_d), by LQR on MuJoCo's own
+linearisation or by the minimax of both models' closed loops (``--method minimax``,
+:mod:`mjhop.analysis.design.minimax`), measure it on MuJoCo and the reference model, write the
+feedback file, a JSON report and a figure (:mod:`mjhop.analysis.design.feedback`)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
+from pathlib import Path
 
 from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, speeds_arg
 from mjhop.analysis.design import feedback as design
@@ -16,6 +19,14 @@ from mjhop.cli import finite_float, positive_int
 from mjhop.files import check_output, write_text
 from mjhop.gait import GaitTable
 from mjhop.params import Gains, SettingError
+
+#: What each method's design uses (the report's "design").
+DESCRIPTIONS = {
+    "lqr": "LQR on MuJoCo's finite-difference A, B (dP/dx_hat, dP/du)",
+    "minimax": "min over K on the shared coordinates of max(rho(A_mj - B_mj K), "
+    "rho(A_ref - B_ref K)), |rho_mj - rho_ref| <= delta, the bound k_max: MuJoCo's "
+    "finite-difference A, B and the reference's saltation A, FD B",
+}
 
 
 def cmd_feedback(args: argparse.Namespace) -> int:
@@ -50,12 +61,15 @@ def cmd_feedback(args: argparse.Namespace) -> int:
         iterations=args.iterations, target=args.target, k_max_limit=args.k_max_limit,
     )  # fmt: skip
     table = GaitTable.load(gains)
-    nodes = []
+    cache = None if args.cache is None else Path(args.cache)
+    nodes: list[design.NodeResult] = []
     start = time.perf_counter()
     with progress_bar(args, len(args.speeds), "feedback") as bar:
         for v in args.speeds:
+            previous = next((n.K for n in reversed(nodes) if n.K is not None), None)
             res = design.design_node(v, gains, inputs, w, table, args.workers,
-                                     not args.no_reference)  # fmt: skip
+                                     not args.no_reference, args.method, args.delta,
+                                     previous, cache)  # fmt: skip
             nodes.append(res)
             bar.set_postfix_str(f"v_d {v:+.2f}: paper {res.open_mujoco:.3f}, "
                                 f"feedback {res.measured_mujoco:.3f}")  # fmt: skip
@@ -67,12 +81,19 @@ def cmd_feedback(args: argparse.Namespace) -> int:
     report = {
         "inputs": list(inputs),
         "weights": w.__dict__,
-        "design": "LQR on MuJoCo's finite-difference A, B (dP/dx_hat, dP/du)",
+        "method": args.method,
+        "design": DESCRIPTIONS[args.method],
         "check": "MuJoCo closed loop by FD; reference: saltation A, FD in the gains",
         "nodes": [n.as_dict() for n in nodes],
         "worst_max_nontrivial_abs": max(n.measured_mujoco for n in nodes),
+        "worst_reference_gap": max(
+            (abs(n.reference - n.measured_mujoco) for n in nodes if math.isfinite(n.reference)),
+            default=None,
+        ),
         "seconds": time.perf_counter() - start,
     }
+    if args.method == "minimax":
+        report["delta"] = args.delta
     note = {k: report[k] for k in ("inputs", "weights", "design")}
     fb.write(args.out, note)
     if args.report:
@@ -92,7 +113,12 @@ def add_feedback(sub: Subparsers) -> None:
     sub
         The ``mjhop-analyse`` subparsers; gains ``feedback``, whose ``func`` is its command.
     """
-    fb = sub.add_parser("feedback", help="design the stride feedback K(v_d) (LQR on MuJoCo)")
+    fb = sub.add_parser("feedback", help="design the stride feedback K(v_d) (LQR or minimax)")
+    fb.add_argument("--method", choices=design.METHODS, default="lqr",
+                    help="lqr: MuJoCo's linearisation; minimax: robust to both models")  # fmt: skip
+    fb.add_argument("--delta", type=finite_float, default=0.02,
+                    help="minimax: the largest |rho_mj - rho_ref| (default 0.02)")  # fmt: skip
+    fb.add_argument("--cache", help="directory caching the linearisations per node")
     fb.add_argument("--speeds", type=speeds_arg, default=speeds_arg("-0.65:0.65:27"),
                     help="the nodes v_d (default -0.65:0.65:27, step 0.05)")  # fmt: skip
     fb.add_argument("--inputs", default=",".join(design.INPUTS),

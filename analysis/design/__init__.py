@@ -7,5 +7,7 @@
   energy, its orbits continued along it (:func:`energy_schedule`, :func:`schedule_orbits`,
   :func:`verify_schedule`);
 * :mod:`~mjhop.analysis.design.feedback`: the stride feedback K(v_d) (:mod:`mjhop.feedback`) by
-  bounded LQR on MuJoCo's finite-difference linearisation (:func:`design_node`, :func:`lqr`).
+  bounded LQR on MuJoCo's finite-difference linearisation (:func:`design_node`, :func:`lqr`);
+* :mod:`~mjhop.analysis.design.minimax`: the stride feedback's gain robust to MuJoCo and the
+  reference model, the minimax of both closed loops' spectral radii (:func:`minimax`).
 """

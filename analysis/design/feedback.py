@@ -1,4 +1,5 @@
-"""Design of the stride feedback (:mod:`mjhop.feedback`): LQR on MuJoCo's own linearisation.
+"""Design of the stride feedback (:mod:`mjhop.feedback`): LQR on MuJoCo's own linearisation,
+or (``method="minimax"``) the gain robust to both models of :mod:`mjhop.analysis.design.minimax`.
 
 At each node v_d the design finds the open-loop orbit x_hat*(v_d) on MuJoCo (Newton from the
 gait table), linearises the lift-off map there by central finite differences,
@@ -28,12 +29,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from mjhop.analysis.floquet.monodromy import Monodromy, map_many, monodromy
+from mjhop.analysis.design import minimax as mm
+from mjhop.analysis.floquet.monodromy import Monodromy, linearize, map_many, monodromy
 from mjhop.analysis.floquet.multipliers import ANALYSED_COORDS, Floquet, analyse
 from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit, periodic_orbit
 from mjhop.analysis.maps.feedback import ClosedLoopMap, closed_loop_K, gain_jacobian
@@ -238,7 +241,9 @@ def bound_ladder(w: Weights) -> list[float]:
     return out
 
 
-def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, float]:
+def lqr(
+    lin: Linear, scale: np.ndarray, w: Weights, coords: Sequence[int] = ANALYSED_COORDS
+) -> tuple[np.ndarray, float, float]:
     """The bounded LQR gain (see the module docstring), with the state weight re-aimed
     ``w.iterations`` times: each pass adds the left eigenvectors of the closed loop's modes
     still slower than ``w.slow`` to Q (the LQR optimum of one pass leaves other modes slow).
@@ -251,13 +256,16 @@ def lqr(lin: Linear, scale: np.ndarray, w: Weights) -> tuple[np.ndarray, float, 
         The inputs' scales (:func:`u_scale`).
     w
         The weights.
+    coords
+        The coordinates the design sees (default: all but the cyclic x_A); K's other columns
+        are zero.
 
     Returns
     -------
     tuple
-        K (len(inputs) x 13, x_A's column zero), the r used, the bound's value at K.
+        K (len(inputs) x 13, zero off ``coords``), the r used, the bound's value at K.
     """
-    idx = list(ANALYSED_COORDS)
+    idx = list(coords)
     A = lin.A[np.ix_(idx, idx)]
     Bs = lin.B[idx] * scale[None, :]
     dev = DEV_SCALE[idx]
@@ -316,6 +324,11 @@ class NodeResult:
         The worst nontrivial abs(mu) of the reference model's open loop (NaN: no orbit).
     reference
         The worst nontrivial abs(mu) of the reference model closed by K (NaN: no orbit).
+    predicted_reference
+        The minimax design's predicted worst nontrivial abs(mu) of the reference closed loop,
+        A_ref - B_ref K (NaN for LQR).
+    start
+        The start the minimax design came from (``None`` for LQR).
     error
         Why the node was not designed, or ``None``.
     multipliers
@@ -332,6 +345,8 @@ class NodeResult:
     measured_mujoco: float = math.nan
     open_reference: float = math.nan
     reference: float = math.nan
+    predicted_reference: float = math.nan
+    start: str | None = None
     error: str | None = None
     multipliers: dict[str, Any] = field(default_factory=dict)
 
@@ -342,7 +357,7 @@ class NodeResult:
         -------
         dict
             v_d, the open, predicted and measured worst nontrivial abs(mu) (MuJoCo and the
-            reference), the LQR r, the bound and the error.
+            reference), the minimax start, the LQR r, the bound and the error.
         """
         return {
             "v_d": self.v_d,
@@ -351,10 +366,18 @@ class NodeResult:
             "max_nontrivial_abs": self.measured_mujoco,
             "reference_paper_max_nontrivial_abs": self.open_reference,
             "reference_max_nontrivial_abs": self.reference,
+            "predicted_reference_max_nontrivial_abs": (
+                None if math.isnan(self.predicted_reference) else self.predicted_reference
+            ),
+            "start": self.start,
             "lqr_r": self.r,
             "bound": self.bound,
             "error": self.error,
         }
+
+
+#: The design methods of :func:`design_node`.
+METHODS = ("lqr", "minimax")
 
 
 def design_node(
@@ -365,6 +388,10 @@ def design_node(
     table: GaitTable,
     workers: Workers = None,
     check_reference: bool = True,
+    method: str = "lqr",
+    delta: float = 0.02,
+    previous: np.ndarray | None = None,
+    cache: Path | None = None,
 ) -> NodeResult:
     """Design K at one node and measure it (see the module docstring).
 
@@ -377,46 +404,195 @@ def design_node(
     inputs
         The names of u.
     w
-        The weights; the bound is relaxed along :func:`bound_ladder` until the predicted
-        worst abs(mu) is at most ``w.target``.
+        The weights; for LQR the bound is relaxed along :func:`bound_ladder` until the
+        predicted worst abs(mu) is at most ``w.target``; the minimax design keeps ``w.k_max``.
     table
         The gait table the orbit's Newton iteration starts from.
     workers
         Worker processes for the strides.
     check_reference
         Whether to apply the same K to the reference model (:func:`reference_check`).
+    method
+        ``"lqr"`` (MuJoCo's linearisation) or ``"minimax"`` (both models',
+        :mod:`mjhop.analysis.design.minimax`).
+    delta
+        The minimax design's largest abs(rho_mj - rho_ref).
+    previous
+        A neighbour node's K, one more start for the minimax design.
+    cache
+        A directory caching the linear models (:func:`node_models`), or ``None``.
 
     Returns
     -------
     NodeResult
-        The node, with ``error`` set (and no K) if MuJoCo has no orbit there.
+        The node, with ``error`` set (and no K) if MuJoCo (or, for minimax, the reference
+        model) has no orbit there.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``method``.
     """
+    if method not in METHODS:
+        raise ValueError(f"design method {method!r}: expected one of {', '.join(METHODS)}")
     res = NodeResult(v_d)
     scale = u_scale(gains, inputs)
-    open_map = MuJoCoMap(gains, v_d)
     try:
-        orbit = periodic_orbit(open_map, table.state(v_d), workers=workers)
+        lin, ref_lin = node_models(v_d, gains, inputs, table, workers, cache)
     except NoOrbitError as exc:
         res.error = f"no MuJoCo orbit: {exc}"
         return res
-    lin = linear_model(open_map, orbit, inputs, workers)
-    res.x_star = orbit.x_hat.copy()
+    res.x_star = lin.x_star.copy()
     res.open_mujoco = max_nontrivial_abs(floquet_of(lin.A, lin.grad_sigma))
+    if method == "lqr":
+        _lqr_node(res, lin, scale, w)
+    elif ref_lin is None:
+        res.error = "no reference orbit"
+        return res
+    else:
+        _minimax_node(res, lin, ref_lin, scale, w, delta, previous)
+    assert res.K is not None
+    fb = node_feedback(inputs, v_d, res.K, lin.x_star, gains, scale)
+    closed = MuJoCoMap(gains, v_d, feedback=fb)
+    res.measured_mujoco = max_nontrivial_abs(
+        analyse(linearize(closed, lin.x_star, "fd", workers)[2])
+    )
+    if check_reference:
+        res.open_reference, res.reference = reference_check(fb, gains, v_d, lin.x_star)
+    return res
+
+
+#: The fields of a :class:`Linear` in a cache file, each under "mj_" and "ref_".
+_LINEAR_FIELDS = ("x_star", "A", "B", "grad_sigma", "dsigma_du")
+
+
+def node_models(
+    v_d: float,
+    gains: Gains,
+    inputs: Sequence[str],
+    table: GaitTable,
+    workers: Workers = None,
+    cache: Path | None = None,
+) -> tuple[Linear, Linear | None]:
+    """MuJoCo's linear model (FD) and the reference model's (saltation A, FD in the gains) at
+    their orbits at v_d; the reference's is ``None`` where it has no orbit.
+
+    With ``cache`` (a directory) the models are read from ``lin_{v_d:+.2f}.npz`` there if it
+    holds this v_d and these inputs, else computed and written there (to iterate a design
+    without recomputing the finite differences).
+
+    Parameters
+    ----------
+    v_d
+        The node's target speed (m/s).
+    gains
+        The nominal gains.
+    inputs
+        The names of u.
+    table
+        The gait table MuJoCo's orbit search starts from.
+    workers
+        Worker processes for MuJoCo's strides.
+    cache
+        The cache directory, or ``None``.
+
+    Returns
+    -------
+    tuple
+        MuJoCo's :class:`Linear` and the reference's (or ``None``).
+
+    Raises
+    ------
+    NoOrbitError
+        MuJoCo has no orbit at v_d.
+    """
+    path = None if cache is None else cache / f"lin_{v_d:+.2f}.npz"
+    if path is not None and path.exists():
+        with np.load(path) as d:
+            if abs(float(d["v_d"]) - v_d) < 1e-12 and list(d["inputs"]) == list(inputs):
+                mj = Linear(*(d[f"mj_{k}"] for k in _LINEAR_FIELDS))
+                ref = Linear(*(d[f"ref_{k}"] for k in _LINEAR_FIELDS)) if "ref_A" in d else None
+                return mj, ref
+    open_map = MuJoCoMap(gains, v_d)
+    lin = linear_model(open_map, periodic_orbit(open_map, table.state(v_d), workers=workers),
+                       inputs, workers)  # fmt: skip
+    found = reference_orbit(gains, v_d, lin.x_star)
+    ref_lin = None if found is None else linear_model(found[0], found[1], inputs, 1)
+    if path is not None:
+        arrays = {f"{m}_{k}": getattr(model, k) for m, model in (("mj", lin), ("ref", ref_lin))
+                  if model is not None for k in _LINEAR_FIELDS}  # fmt: skip
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, v_d=v_d, inputs=np.array(list(inputs)), **arrays)
+    return lin, ref_lin
+
+
+def _lqr_node(res: NodeResult, lin: Linear, scale: np.ndarray, w: Weights) -> None:
+    """Bounded LQR on MuJoCo's linearisation, relaxing the bound towards the target."""
     for k_max in bound_ladder(w):
-        K, res.r, res.bound = lqr(lin, scale, replace(w, k_max=k_max))
-        res.K = K
+        res.K, res.r, res.bound = lqr(lin, scale, replace(w, k_max=k_max))
         res.predicted = max_nontrivial_abs(
-            floquet_of(lin.A - lin.B @ K, lin.grad_sigma - lin.dsigma_du @ K)
+            floquet_of(lin.A - lin.B @ res.K, lin.grad_sigma - lin.dsigma_du @ res.K)
         )
         if res.predicted <= w.target:
             break
-    fb = node_feedback(inputs, v_d, K, orbit.x_hat, gains, scale)
-    closed = MuJoCoMap(gains, v_d, feedback=fb)
-    mono = monodromy(closed, orbit, "fd", workers)
-    res.measured_mujoco = max_nontrivial_abs(analyse(mono))
-    if check_reference:
-        res.open_reference, res.reference = reference_check(fb, gains, v_d, orbit.x_hat)
-    return res
+
+
+def minimax_starts(
+    lin: Linear, ref_lin: Linear, scale: np.ndarray, w: Weights, previous: np.ndarray | None
+) -> list[tuple[str, np.ndarray]]:
+    """The minimax design's starts: LQR (on :data:`~mjhop.analysis.design.minimax.SHARED_COORDS`)
+    on MuJoCo's, the reference's and the average linearisation, and a neighbour's K.
+
+    Parameters
+    ----------
+    lin, ref_lin
+        MuJoCo's and the reference model's linear models.
+    scale
+        The inputs' scales.
+    w
+        The LQR weights (and the bound).
+    previous
+        A neighbour node's K, or ``None``.
+
+    Returns
+    -------
+    list of (str, numpy.ndarray)
+        The named starting gains.
+    """
+    average = Linear(lin.x_star, (lin.A + ref_lin.A) / 2, (lin.B + ref_lin.B) / 2,
+                     lin.grad_sigma, lin.dsigma_du)  # fmt: skip
+    starts = [
+        (name, lqr(model, scale, w, mm.SHARED_COORDS)[0])
+        for name, model in (
+            ("lqr_mujoco", lin),
+            ("lqr_reference", ref_lin),
+            ("lqr_average", average),
+        )
+    ]
+    if previous is not None:
+        starts.append(("neighbour", previous))
+    return starts
+
+
+def _minimax_node(
+    res: NodeResult,
+    lin: Linear,
+    ref_lin: Linear,
+    scale: np.ndarray,
+    w: Weights,
+    delta: float,
+    previous: np.ndarray | None,
+) -> None:
+    """The minimax design on both linearisations (:func:`mjhop.analysis.design.minimax.minimax`)."""
+    problem = mm.Problem((lin.A, ref_lin.A), (lin.B, ref_lin.B), scale, DEV_SCALE, w.k_max, delta)
+    best = mm.minimax(problem, minimax_starts(lin, ref_lin, scale, w, previous))
+    res.K, res.bound, res.start = best.K, best.bound, best.start
+    res.predicted = max_nontrivial_abs(
+        floquet_of(lin.A - lin.B @ best.K, lin.grad_sigma - lin.dsigma_du @ best.K)
+    )
+    res.predicted_reference = max_nontrivial_abs(
+        floquet_of(ref_lin.A - ref_lin.B @ best.K, ref_lin.grad_sigma - ref_lin.dsigma_du @ best.K)
+    )
 
 
 def box(scale: np.ndarray) -> np.ndarray:
@@ -470,6 +646,33 @@ def node_feedback(
     return StrideFeedback(fb.inputs, fb.nodes, np.array([K, K]), fb.x_star, fb.u_star, box(scale))
 
 
+def reference_orbit(gains: Gains, v_d: float, x0: np.ndarray) -> tuple[ReferenceMap, Orbit] | None:
+    """The reference model's open-loop map and orbit at v_d, searched from x0 with its
+    contact coordinates zeroed; ``None`` where it has no orbit.
+
+    Parameters
+    ----------
+    gains
+        The nominal gains.
+    v_d
+        The target speed (m/s).
+    x0
+        The start of the orbit search (MuJoCo's orbit).
+
+    Returns
+    -------
+    tuple or None
+        The map and its orbit.
+    """
+    ref = ReferenceMap.load(v_d, gains)
+    start = np.array(x0, dtype=float)
+    start[list(CONTACT_COORDS)] = 0.0
+    try:
+        return ref, periodic_orbit(ref, start, workers=1)
+    except NoOrbitError:
+        return None
+
+
 def reference_check(
     fb: StrideFeedback, gains: Gains, v_d: float, x0: np.ndarray
 ) -> tuple[float, float]:
@@ -493,16 +696,12 @@ def reference_check(
         The open loop's and the closed loop's worst nontrivial abs(mu) (NaN where there is
         no orbit or a closed-loop stride fails).
     """
-    ref = ReferenceMap.load(v_d, gains)
-    start = np.array(x0, dtype=float)
-    start[list(CONTACT_COORDS)] = 0.0
-    try:
-        orbit = periodic_orbit(ref, start, workers=1)
-    except NoOrbitError:
+    found = reference_orbit(gains, v_d, x0)
+    if found is None:
         return math.nan, math.nan
+    ref, orbit = found
     lin = ref.linearize(orbit.x_hat)
     open_abs = max_nontrivial_abs(floquet_of(lin.DP, lin.grad_sigma))
-    K, _ = fb.at(v_d)
     own = StrideFeedback(
         fb.inputs, fb.nodes, fb.K, np.array([orbit.x_hat] * len(fb.nodes)), fb.u_star, fb.du_max
     )
@@ -512,7 +711,6 @@ def reference_check(
         lc = cl(orbit.x_hat)
     except StrideError:
         return open_abs, math.nan
-    del K
     return open_abs, max_nontrivial_abs(floquet_of(lc.DP, lc.grad_sigma))
 
 
@@ -553,6 +751,7 @@ def feedback_file(
 
 __all__ = [
     "INPUTS",
+    "METHODS",
     "Linear",
     "NodeResult",
     "Weights",
@@ -562,5 +761,8 @@ __all__ = [
     "linear_model",
     "lqr",
     "max_nontrivial_abs",
+    "minimax_starts",
+    "node_models",
     "reference_check",
+    "reference_orbit",
 ]
