@@ -357,23 +357,24 @@ class NodeResult:
         -------
         dict
             v_d, the open, predicted and measured worst nontrivial abs(mu) (MuJoCo and the
-            reference), the minimax start, the LQR r, the bound and the error.
+            reference), the minimax start, the LQR r, the bound and the error; ``None``
+            for a number not computed (NaN).
         """
-        return {
+        row: dict[str, Any] = {
             "v_d": self.v_d,
             "paper_max_nontrivial_abs": self.open_mujoco,
             "predicted_max_nontrivial_abs": self.predicted,
             "max_nontrivial_abs": self.measured_mujoco,
             "reference_paper_max_nontrivial_abs": self.open_reference,
             "reference_max_nontrivial_abs": self.reference,
-            "predicted_reference_max_nontrivial_abs": (
-                None if math.isnan(self.predicted_reference) else self.predicted_reference
-            ),
+            "predicted_reference_max_nontrivial_abs": self.predicted_reference,
             "start": self.start,
             "lqr_r": self.r,
             "bound": self.bound,
             "error": self.error,
         }
+        # NaN (not computed) as null: the report stays strict JSON
+        return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()}
 
 
 #: The design methods of :func:`design_node`.
@@ -404,8 +405,8 @@ def design_node(
     inputs
         The names of u.
     w
-        The weights; for LQR the bound is relaxed along :func:`bound_ladder` until the
-        predicted worst abs(mu) is at most ``w.target``; the minimax design keeps ``w.k_max``.
+        The weights; the bound is relaxed along :func:`bound_ladder` until the predicted
+        worst abs(mu) (for minimax: of both closed loops) is at most ``w.target``.
     table
         The gait table the orbit's Newton iteration starts from.
     workers
@@ -583,9 +584,16 @@ def _minimax_node(
     delta: float,
     previous: np.ndarray | None,
 ) -> None:
-    """The minimax design on both linearisations (:func:`mjhop.analysis.design.minimax.minimax`)."""
-    problem = mm.Problem((lin.A, ref_lin.A), (lin.B, ref_lin.B), scale, DEV_SCALE, w.k_max, delta)
-    best = mm.minimax(problem, minimax_starts(lin, ref_lin, scale, w, previous))
+    """The minimax design on both linearisations (:func:`mjhop.analysis.design.minimax.minimax`),
+    the bound relaxed along :func:`bound_ladder` until the predicted worst abs(mu) of both
+    closed loops is at most ``w.target`` (as the LQR design's)."""
+    for k_max in bound_ladder(w):
+        problem = mm.Problem((lin.A, ref_lin.A), (lin.B, ref_lin.B), scale, DEV_SCALE, k_max,
+                             delta)  # fmt: skip
+        starts = minimax_starts(lin, ref_lin, scale, replace(w, k_max=k_max), previous)
+        best = mm.minimax(problem, starts)
+        if best.feasible and best.worst <= w.target:
+            break
     res.K, res.bound, res.start = best.K, best.bound, best.start
     res.predicted = max_nontrivial_abs(
         floquet_of(lin.A - lin.B @ best.K, lin.grad_sigma - lin.dsigma_du @ best.K)
