@@ -287,6 +287,12 @@ def float_in(lo: float, hi: float, *, open_lo: bool = False) -> Callable[[str], 
     return parse
 
 
+#: argparse type of ``--workers N`` on every command: local processes, 1..MAX_WORKERS.
+workers_count = int_in(1, MAX_WORKERS)
+#: argparse type of ``--speed V`` on every command: a target speed within +-MAX_SPEED.
+speed_value = float_in(-MAX_SPEED, MAX_SPEED)
+
+
 class SetAction(argparse.Action):
     """``--set NAME=VALUE`` (repeatable) into a dict, checked by
     :func:`mjhop.params.parse_settings`; a bad item is a one-line argparse error (status 2)."""
@@ -408,7 +414,7 @@ def add_target_args(p: argparse.ArgumentParser) -> None:
     """
     target = p.add_mutually_exclusive_group()
     target.add_argument("--case", help="paper case: A (+0.5 m/s), B (0), C (-0.3 m/s)")
-    target.add_argument("--speed", type=float_in(-MAX_SPEED, MAX_SPEED),
+    target.add_argument("--speed", type=speed_value,
                         help="target speed v_d in m/s")  # fmt: skip
     p.add_argument("--xml", help="MJCF file (default: the package's assets/hopper.xml)")
 
@@ -1018,7 +1024,7 @@ def add_log_parsers(sub: argparse._SubParsersAction[Parser]) -> None:
     add_gains_arg(b)
     b.add_argument("--out", required=True, help="output directory")
     where = b.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int_in(1, MAX_WORKERS),
+    where.add_argument("--workers", type=workers_count,
                        help="local processes (default: all cores)")  # fmt: skip
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
     b.add_argument("--resume", action="store_true", help="skip runs whose complete file exists")

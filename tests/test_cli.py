@@ -341,7 +341,7 @@ def test_every_numeric_option_is_bounded_with_the_bound_in_the_error(
         (["chart", "--x", "v_d:0:0.1:1000000000", "--y", "P:1:2:3"], "must be at most 1000"),
         (["design", "--speeds", "0:0.1:2", "--start", SCHEDULE_FILE],
          "--start takes a gains file of one gain set"),
-        (["floquet", "--speed", "1e308"], "--speed: 1e+308 must be a number in [-5, 5]"),
+        (["floquet", "--speed", "1e308"], "--speed: '1e308' must be a number in [-5, 5]"),
         (["floquet", "--case", "A", "--workers", "1000"],
          "--workers: 1000 must be an integer in 1.."),
     ],

@@ -116,16 +116,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    from mjhop.cli import MAX_SPEED, MAX_WORKERS
-
-    speed = getattr(args, "speed", None)
-    if isinstance(speed, float) and not abs(speed) <= MAX_SPEED:
-        parser.error(
-            f"argument --speed: {speed!r} must be a number in [-{MAX_SPEED:g}, {MAX_SPEED:g}]"
-        )
-
-    if (getattr(args, "workers", None) or 0) > MAX_WORKERS:
-        parser.error(f"argument --workers: {args.workers} must be an integer in 1..{MAX_WORKERS}")
     from mjhop.signals import exit_status, signal_name, terminate_as_interrupt
 
     try:

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from mjhop.analysis.continuation.chart import Axis, parse_axis
 from mjhop.analysis.continuation.family import MODEL_NAMES
-from mjhop.cli import finite_float, positive_int
+from mjhop.cli import speed_value, workers_count
 from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.params import SettingError, get_case, spring_settings
 from mjhop.speeds import parse_speeds
@@ -175,7 +175,7 @@ def add_scale_out(p: argparse.ArgumentParser) -> None:
         The subcommand's parser; gains the two options, mutually exclusive.
     """
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int,
+    where.add_argument("--workers", type=workers_count,
                        help="local processes, one task each (default: this process)")  # fmt: skip
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:port)")
 
@@ -202,7 +202,7 @@ def add_case_or_speed(
     """
     target = p.add_mutually_exclusive_group(required=required)
     target.add_argument("--case", choices=("A", "B", "C"), default=default, help=case_help)
-    target.add_argument("--speed", type=finite_float, help="target speed v_d in m/s")
+    target.add_argument("--speed", type=speed_value, help="target speed v_d in m/s")
 
 
 def target_v_d(args: argparse.Namespace, default_case: str = "B") -> float:

@@ -16,7 +16,7 @@ from mjhop.analysis.continuation.branches import orbit_at
 from mjhop.analysis.continuation.family import Setting
 from mjhop.analysis.figures.paper import check_figure_path, convergence_plot
 from mjhop.analysis.floquet.ladder import ladder
-from mjhop.cli import add_set_arg, positive_int
+from mjhop.cli import add_set_arg, workers_count
 from mjhop.params import Gains, apply_gains
 
 
@@ -80,6 +80,6 @@ def add_converge(sub: Subparsers) -> None:
     add_case_or_speed(cv, default="B")
     cv.add_argument("--png", help="convergence plot image")
     cv.add_argument("--json", action="store_true", help="print one JSON object")
-    cv.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    cv.add_argument("--workers", type=workers_count, help="processes for finite differences")
     add_set_arg(cv)
     cv.set_defaults(func=cmd_converge)

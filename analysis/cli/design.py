@@ -10,7 +10,7 @@ from typing import Any
 
 from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, speeds_arg
 from mjhop.analysis.design.gains import OBJECTIVES
-from mjhop.cli import gains_file, int_in, positive_int
+from mjhop.cli import gains_file, int_in, positive_int, workers_count
 from mjhop.files import check_output
 from mjhop.params import Gains, SettingError
 
@@ -150,6 +150,6 @@ def add_design(sub: Subparsers) -> None:
                     help="Nelder-Mead restarts (default 3)")  # fmt: skip
     de.add_argument("--out", help="write the designed gains file (JSON) here")
     de.add_argument("--json", action="store_true", help="print one JSON object")
-    de.add_argument("--workers", type=positive_int, help="processes for MuJoCo's FD monodromy")
+    de.add_argument("--workers", type=workers_count, help="processes for MuJoCo's FD monodromy")
     add_quiet(de)
     de.set_defaults(func=cmd_design)

@@ -15,7 +15,7 @@ from mjhop.analysis.cli._shared import Subparsers, add_quiet, progress_bar, spee
 from mjhop.analysis.design import feedback as design
 from mjhop.analysis.figures.feedback import feedback_figure
 from mjhop.analysis.figures.paper import check_figure_path
-from mjhop.cli import finite_float, positive_int
+from mjhop.cli import finite_float, positive_int, workers_count
 from mjhop.files import check_output, write_text
 from mjhop.gait import GaitTable
 from mjhop.params import Gains, SettingError
@@ -137,7 +137,7 @@ def add_feedback(sub: Subparsers) -> None:
                     help="predicted worst |mu| a node aims at (relaxing --k-max)")  # fmt: skip
     fb.add_argument("--k-max-limit", type=finite_float, default=design.Weights.k_max_limit,
                     help="the largest bound --target may relax --k-max to")  # fmt: skip
-    fb.add_argument("--workers", type=positive_int, default=2)
+    fb.add_argument("--workers", type=workers_count, default=2)
     fb.add_argument("--no-reference", action="store_true", help="skip the reference check")
     fb.add_argument("--out", default="feedback.json", help="the feedback file to write")
     fb.add_argument("--report", help="the JSON report to write")

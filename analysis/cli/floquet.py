@@ -25,7 +25,7 @@ from mjhop.analysis.floquet.monodromy import monodromy
 from mjhop.analysis.floquet.multipliers import Floquet, analyse, match
 from mjhop.analysis.floquet.orbit import NoOrbitError, Orbit
 from mjhop.analysis.maps.poincare import CONTACT_COORDS, PoincareMap
-from mjhop.cli import add_set_arg, positive_int
+from mjhop.cli import add_set_arg, workers_count
 from mjhop.params import ModelError
 
 
@@ -214,6 +214,6 @@ def add_floquet(sub: Subparsers) -> None:
     )
     fl.add_argument("--json", action="store_true", help="print one JSON object")
     add_feedback_arg(fl)
-    fl.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    fl.add_argument("--workers", type=workers_count, help="processes for finite differences")
     add_set_arg(fl)
     fl.set_defaults(func=cmd_floquet)

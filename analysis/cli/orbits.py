@@ -8,7 +8,7 @@ import json
 
 from mjhop.analysis.cli._shared import Subparsers, gains_only
 from mjhop.analysis.floquet.gait_table import gait_table
-from mjhop.cli import add_set_arg, positive_int
+from mjhop.cli import add_set_arg, workers_count
 from mjhop.gait import ORBITS_JSON
 from mjhop.params import Gains, apply_gains
 
@@ -53,6 +53,6 @@ def add_orbits(sub: Subparsers) -> None:
     ob = sub.add_parser("orbits", help="the gait table over the supported speed range")
     ob.add_argument("--write", action="store_true", help="write it (default: print the JSON)")
     ob.add_argument("--out", default=str(ORBITS_JSON), help="where --write writes")
-    ob.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    ob.add_argument("--workers", type=workers_count, help="processes for finite differences")
     add_set_arg(ob)
     ob.set_defaults(func=cmd_orbits)

@@ -19,7 +19,7 @@ from mjhop.analysis.cli._shared import (
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.robustness import robustness_figure
 from mjhop.analysis.robustness import disturbances, report
-from mjhop.cli import add_set_arg, finite_float, int_in, positive_int
+from mjhop.cli import add_set_arg, finite_float, int_in, workers_count
 from mjhop.params import Gains, SettingError, apply_gains
 
 
@@ -99,7 +99,7 @@ def add_robustness(sub: Subparsers) -> None:
     rb.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
                     help="basin (and terrain) seed (default 0)")  # fmt: skip
     rb.add_argument("--spread", type=finite_float, help="mfpt: terrain height spread in m")
-    rb.add_argument("--workers", type=positive_int, help="processes for the basin samples")
+    rb.add_argument("--workers", type=workers_count, help="processes for the basin samples")
     rb.add_argument("--png", help="image of the GSN check: MuJoCo against the linear response")
     rb.add_argument("--json", action="store_true", help="print one JSON object")
     add_feedback_arg(rb)

@@ -18,7 +18,7 @@ from mjhop.analysis.design.schedule import (
 )
 from mjhop.analysis.figures.paper import check_figure_path
 from mjhop.analysis.figures.schedule import schedule_figure
-from mjhop.cli import finite_float, gains_file, positive_int
+from mjhop.cli import finite_float, gains_file, workers_count
 from mjhop.files import check_output
 from mjhop.params import Gains, SettingError
 from mjhop.schedule import GainSchedule
@@ -79,7 +79,7 @@ def add_schedule(sub: Subparsers) -> None:
         help="earlier runs' --json output drawn beside this one in --png",
     )
     p.add_argument("--png", help="image: worst nontrivial |mu| against v_d, both models")
-    p.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    p.add_argument("--workers", type=workers_count, help="processes for finite differences")
     p.add_argument("--out", help="write the schedule file (JSON) here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_quiet(p)

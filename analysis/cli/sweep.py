@@ -22,7 +22,7 @@ from mjhop.analysis.continuation.family import Setting, build_map
 from mjhop.analysis.figures.paper import check_figure_path, stability_diagram
 from mjhop.analysis.floquet.sweep import stable_range, sweep
 from mjhop.analysis.maps.poincare import PoincareMap
-from mjhop.cli import add_set_arg, float_in, positive_int
+from mjhop.cli import add_set_arg, float_in, workers_count
 from mjhop.pool import Workers, executor
 
 
@@ -133,7 +133,7 @@ def add_sweep(sub: Subparsers) -> None:
         "--edge-tol", type=float_in(1e-9, 1.0), default=0.02, help="edge bisection tolerance"
     )
     where = sw.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, help="processes for finite differences")
+    where.add_argument("--workers", type=workers_count, help="processes for finite differences")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a Dask scheduler (tcp://host:port) for them")  # fmt: skip
     add_quiet(sw)

@@ -15,7 +15,7 @@ from typing import Any
 from mjhop.analysis.cli._shared import Subparsers, add_quiet
 from mjhop.analysis.design.transition import Plan, plan_transition
 from mjhop.analysis.robustness.step_response import feedback_steps
-from mjhop.cli import finite_float, gains_file, positive_int
+from mjhop.cli import finite_float, gains_file, positive_int, workers_count
 from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.files import check_output, write_text
 from mjhop.params import Gains, SettingError
@@ -204,7 +204,7 @@ def add_transition(sub: Subparsers) -> None:
     tr.add_argument("--kick", type=finite_float, default=0.1,
                     help="also measure the steps with the wheel's rate kicked by this (rad/s; "
                     "0: not)")  # fmt: skip
-    tr.add_argument("--workers", type=positive_int, default=1, help="plans run side by side")
+    tr.add_argument("--workers", type=workers_count, default=1, help="plans run side by side")
     tr.add_argument("--json", action="store_true", help="print the report")
     add_quiet(tr)
     tr.set_defaults(func=cmd_transition)
