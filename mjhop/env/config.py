@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from mjhop.env.observation import OBSERVATION_EXTRAS
 from mjhop.env.tasks import SCHEDULE_RANGE, TASK_TYPES
 from mjhop.feedback import StrideFeedback, load_feedback
 from mjhop.gait import ORBITS_JSON
@@ -208,6 +209,9 @@ class EnvConfig:
         The stride feedback (:mod:`mjhop.feedback`) under the paper's law, or ``None``.
     contact
         ``"soft"`` (MuJoCo's contact) or ``"ideal"`` (the rigid engine, :mod:`mjhop.sim.rigid`).
+    observation_extras
+        The optional observation entries (:data:`mjhop.env.observation.OBSERVATION_EXTRAS`),
+        in that tuple's order whatever order they were given in; ``()`` by default.
     """
 
     target_speed: tuple[float, float] = SUPPORTED_SPEEDS
@@ -232,6 +236,7 @@ class EnvConfig:
     #: the stride feedback (:mod:`mjhop.feedback`) under the paper's law, or None
     feedback: StrideFeedback | None = None
     contact: str = "soft"
+    observation_extras: tuple[str, ...] = ()
 
     @classmethod
     def from_kwargs(cls, **kw: Any) -> EnvConfig:
@@ -279,6 +284,7 @@ class EnvConfig:
                      "exclude_current_positions_from_observation"):  # fmt: skip
             kw[name] = _flag(name, kw[name])
         kw["camera"] = _camera(kw["camera"])
+        kw["observation_extras"] = _extras(kw.get("observation_extras", ()))
         if kw["reset_noise_scale"] > MAX_RESET_NOISE:
             raise ValueError(
                 f"reset_noise_scale={plain(kw['reset_noise_scale'])} must be at most "
@@ -343,6 +349,18 @@ class EnvConfig:
                 "box is already Box(-1, 1))"
             )
         return cls(**kw)
+
+
+def _extras(value: Any) -> tuple[str, ...]:
+    """The optional observation entries, checked, in :data:`OBSERVATION_EXTRAS`'s order."""
+    allowed = ", ".join(OBSERVATION_EXTRAS)
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, (tuple, list)) or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"observation_extras={plain(value)} must be a list of names of {allowed}")
+    unknown = [n for n in names if n not in OBSERVATION_EXTRAS]
+    if unknown or len(set(names)) != len(names):
+        raise ValueError(f"observation_extras={plain(value)}: each of {allowed} at most once")
+    return tuple(n for n in OBSERVATION_EXTRAS if n in names)
 
 
 def _torque_scale(scale: Any) -> tuple[float, float, float] | None:

@@ -105,9 +105,10 @@ class EnvFleet:
             raise ValueError("a fleet needs at least one env")
         first = members[0]
         for env in members[1:]:
-            if (env.config.control, env.observer.exclude_x, env.weights) != (
+            if (env.config.control, env.observer.exclude_x, env.observer.extras, env.weights) != (
                 first.config.control,
                 first.observer.exclude_x,
+                first.observer.extras,
                 first.weights,
             ) or env.config.control_dt != first.config.control_dt:
                 raise ValueError("the envs of a fleet must be made with the same arguments")
@@ -120,6 +121,8 @@ class EnvFleet:
         self.target = np.zeros(n)
         self.obs = np.zeros((n, n_obs))
         self.x_G, self.xdot_G, self.t0 = np.zeros(n), np.zeros(n), np.zeros(n)
+        #: the last stride's speed (the observation's ``stride_speed``)
+        self.stride_speed = np.zeros(n)
         self.k = np.zeros(n, dtype=np.int64)
         self.windows = SpeedWindows(n, self.mode.capacity)
         self.done: list[Termination | None] = [None] * n
@@ -249,12 +252,20 @@ class EnvFleet:
         """:meth:`_outcome` for member i alone, in Python numbers."""
         obs_, io = self.observer, self.sims.io[i]
         target = float(self.target[i])
+        sim = self.members[i].sim
+        stride = sim.last_stride if int(self.n_strides[i]) > n0 else None
+        if stride is not None:
+            self.stride_speed[i] = stride.speed
         failed = done is not None and done.kind == "simulation_error"
         if not failed:
             r = io.tolist()
             q, qd = r[IO.QPOS : IO.QPOS + 6], r[IO.QVEL : IO.QVEL + 6]
-            obs, ok = obs_.observe_values(q, qd, r[IO.PHASE], r[IO.K_V], target)
             x_G, xdot_G = r[IO.X_G], r[IO.XDOT_G]
+            extras = ()
+            if obs_.extras:
+                since = r[IO.TIME] - float(self.t_prev[i])
+                extras = obs_.select(xdot_G, float(self.stride_speed[i]), since)
+            obs, ok = obs_.observe_values(q, qd, r[IO.PHASE], r[IO.K_V], target, extras)
             if done is None:
                 probe = x_G + xdot_G
                 if not (ok and math.isfinite(probe)):
@@ -271,8 +282,6 @@ class EnvFleet:
             if done is not None:
                 obs = obs_.clip(obs)
         self.obs[i], self.done[i] = obs, done
-        sim = self.members[i].sim
-        stride = sim.last_stride if int(self.n_strides[i]) > n0 else None
         if self.mode.to_liftoff:
             v = float(stride.speed) if stride is not None else math.nan
         else:
@@ -472,8 +481,16 @@ class EnvFleet:
         raw = np.empty((len(idx), self.obs.shape[1]))
         raw[:, :n_q] = q[:, N_Q - n_q :]
         raw[:, n_q : n_q + N_Q] = qd
-        raw[:, -3], raw[:, -2], raw[:, -1] = rows[:, IO.PHASE], K_v, target
         x_G, xdot_G = rows[:, IO.X_G], rows[:, IO.XDOT_G]
+        j = obs_.i_target
+        raw[:, j - 2], raw[:, j - 1], raw[:, j] = rows[:, IO.PHASE], K_v, target
+        strides = self._strides(idx, n0)
+        if obs_.extras:
+            for k, s in enumerate(strides):
+                if s is not None:
+                    self.stride_speed[idx[k]] = s["speed"]
+            since = rows[:, IO.TIME] - self.t_prev[idx]
+            raw[:, j + 1 :] = np.column_stack(obs_.select(xdot_G, self.stride_speed[idx], since))
         probe = x_G + xdot_G
         faults = _faults(q, qd, K_v, probe, obs_.exclude_x)
         looks = faults | self._unhealthy(idx, rows)
@@ -493,7 +510,6 @@ class EnvFleet:
         self.x_G[idx[ok]], self.xdot_G[idx[ok]] = x_G[ok], xdot_G[ok]
         self.obs[idx] = raw
         time = np.where(failed, self.t0[idx], rows[:, IO.TIME])
-        strides = self._strides(idx, n0)
         if self.mode.to_liftoff:
             v = np.array([np.nan if s is None else s["speed"] for s in strides])
         else:

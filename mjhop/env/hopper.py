@@ -95,6 +95,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         ``"soft"``: MuJoCo's soft contact at the MJCF's time step; ``"ideal"``: the paper's rigid
         contact (:class:`mjhop.sim.rigid.RigidSimulator` at :data:`mjhop.sim.rigid.RIGID_DT`;
         a stance outside the friction cone ends the episode as the fall ``"slip"``).
+    observation_extras
+        Optional observation entries appended after v_target: any of ``"xdot_G"``,
+        ``"stride_speed"``, ``"time_since_liftoff"`` (:mod:`mjhop.env.observation`); none by
+        default.
 
     Raises
     ------
@@ -132,6 +136,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         orbits_file: str | Path | None = ORBITS_JSON,
         feedback: str | Path | None = None,
         contact: str = "soft",
+        observation_extras: Sequence[str] = (),
     ) -> None:
         kwargs = {k: v for k, v in locals().items() if k != "self"}
         utils.EzPickle.__init__(self, **kwargs)
@@ -150,7 +155,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         self.task = TASK_TYPES[cfg.task](cfg.target_speed)
         self.weights = RewardWeights(cfg.track_weight, cfg.healthy_reward, cfg.ctrl_cost_weight)
         self.observer = Observer(
-            cfg.exclude_current_positions_from_observation, cfg.scale_observation
+            cfg.exclude_current_positions_from_observation,
+            cfg.scale_observation,
+            cfg.observation_extras,
         )
         self.observation_space = self.observer.space
         self.observation_structure = self.observer.structure
@@ -218,6 +225,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
             "k": int(f.k[i]),
             "window": f.windows.row(i),
             "done": f.done[i],
+            "stride_speed": float(f.stride_speed[i]),
         }
 
     def load_fleet_row(self, row: dict[str, Any]) -> None:
@@ -234,6 +242,7 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         f.x_G[i], f.xdot_G[i] = row["x_G"], row["xdot_G"]
         f.t0[i], f.k[i], f.done[i] = row["t0"], row["k"], row["done"]
         f.windows.load_row(i, row["window"])
+        f.stride_speed[i] = row["stride_speed"]
         f.sync(i)
 
     # ------------------------------------------------------------------ copies
@@ -347,7 +356,10 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray], utils.EzPickle):
         x_G, xdot_G = self._com()
         fleet.x_G[i], fleet.xdot_G[i], fleet.k[i] = x_G, xdot_G, 0
         fleet.windows.start(i, sim.time, x_G)
-        fleet.obs[i] = self.observer.observe(sim, target)[0]
+        fleet.stride_speed[i] = target  # before the first stride: the start's gait's speed
+        since = sim.time - sim.run_state.t_prev_liftoff
+        extras = self.observer.select(xdot_G, target, since)
+        fleet.obs[i] = self.observer.observe(sim, target, extras)[0]
         fleet.sync(i)
         info = {
             "x_G": x_G,

@@ -27,13 +27,32 @@ idx  name        meaning                                              unit   cen
 ===  ==========  ===================================================  =====  ======  =====
 
 x_A (first, when included) is scaled by centre 0, scale 1 m.
+
+Optional entries (``observation_extras=``, any of :data:`OBSERVATION_EXTRAS`, appended after
+v_target in the order :data:`OBSERVATION_EXTRAS` lists them, so entries 0-13 keep their
+indices):
+
+==================  =============================================  =====  ======  =====
+name                meaning                                        unit   centre  scale
+==================  =============================================  =====  ======  =====
+xdot_G              the CoM's horizontal velocity, now             m/s    0       0.65
+stride_speed        the last stride's speed (eq. 18); before the   m/s    0       0.65
+                    first stride, the episode's first target
+time_since_liftoff  time since the last lift-off (t - t_LO)        s      0.14    0.14
+==================  =============================================  =====  ======  =====
+
+Their centres and scales are the supported speeds' half-width and half the shortest gait
+period (0.28 s), not fitted to the gaits as the table's are. None is on by default: the
+default observation stays the 14 entries that the earlier policies, the tests and the docs
+use; the training script (``examples/train_rl.py``) turns on what its runs use.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -68,6 +87,20 @@ GAIT_SCALES: tuple[tuple[float, float], ...] = (
     (0.0, 0.65),
 )
 X_A_SCALE = (0.0, 1.0)
+#: The optional observation entries, in the order they are appended.
+OBSERVATION_EXTRAS: tuple[str, ...] = ("xdot_G", "stride_speed", "time_since_liftoff")
+#: (centre, scale) of the optional entries (see the second table above).
+EXTRA_SCALES: dict[str, tuple[float, float]] = {
+    "xdot_G": (0.0, 0.65),
+    "stride_speed": (0.0, 0.65),
+    "time_since_liftoff": (0.14, 0.14),
+}
+#: Raw lower bound of the optional entries (their upper bound is :data:`OBS_BOUND`).
+EXTRA_LOW: dict[str, float] = {
+    "xdot_G": -OBS_BOUND,
+    "stride_speed": -OBS_BOUND,
+    "time_since_liftoff": 0.0,
+}
 
 
 @dataclass(frozen=True)
@@ -77,7 +110,7 @@ class ObservationScale:
     Attributes
     ----------
     centre
-        Per-entry centre, shape (14,) or (15,) with x_A.
+        Per-entry centre, shape (14,) or (15,) with x_A, plus one per optional entry.
     scale
         Per-entry scale (half-width), the same shape.
     enabled
@@ -89,8 +122,10 @@ class ObservationScale:
     enabled: bool
 
     @classmethod
-    def for_layout(cls, exclude_x: bool, enabled: bool) -> ObservationScale:
-        """The scales of the table above for a layout.
+    def for_layout(
+        cls, exclude_x: bool, enabled: bool, extras: tuple[str, ...] = ()
+    ) -> ObservationScale:
+        """The scales of the tables above for a layout.
 
         Parameters
         ----------
@@ -98,6 +133,8 @@ class ObservationScale:
             Whether the layout leaves out x_A (14 entries; otherwise 15, x_A first).
         enabled
             Whether the scaling is on.
+        extras
+            The optional entries, in the order of :data:`OBSERVATION_EXTRAS`.
 
         Returns
         -------
@@ -105,6 +142,7 @@ class ObservationScale:
             The centres and scales of the layout's entries.
         """
         rows = GAIT_SCALES if exclude_x else (X_A_SCALE, *GAIT_SCALES)
+        rows = (*rows, *(EXTRA_SCALES[name] for name in extras))
         table = np.array(rows)
         return cls(table[:, 0], table[:, 1], enabled)
 
@@ -114,7 +152,8 @@ class ObservationScale:
         Parameters
         ----------
         obs
-            A raw observation, shape (14,) or (15,).
+            A raw observation, shape (14,) or (15,) plus the optional entries, or a batch of
+            them (shape (n, size)).
 
         Returns
         -------
@@ -137,19 +176,27 @@ class Observer:
         Whether the observation leaves out x_A (14 entries instead of 15).
     scaled
         Whether :class:`ObservationScale` is on.
+    extras
+        The optional entries (names of :data:`OBSERVATION_EXTRAS`, in its order; the config
+        checks them).
     """
 
-    def __init__(self, exclude_x: bool, scaled: bool) -> None:
+    def __init__(self, exclude_x: bool, scaled: bool, extras: tuple[str, ...] = ()) -> None:
         self.exclude_x = exclude_x
+        self.extras = extras
         n_state = 2 * N_Q - int(exclude_x)
         lo, hi = SUPPORTED_SPEEDS
-        low = np.concatenate([np.full(n_state, -OBS_BOUND), [0.0, -OBS_BOUND, lo]])
-        high = np.concatenate([np.full(n_state, OBS_BOUND), [1.0, OBS_BOUND, hi]])
+        extra_low = [EXTRA_LOW[name] for name in extras]
+        extra_high = [OBS_BOUND] * len(extras)
+        low = np.concatenate([np.full(n_state, -OBS_BOUND), [0.0, -OBS_BOUND, lo], extra_low])
+        high = np.concatenate([np.full(n_state, OBS_BOUND), [1.0, OBS_BOUND, hi], extra_high])
         if not exclude_x:
             low[0], high[0] = -X_A_BOUND, X_A_BOUND
         self.low, self.high = low, high
         self.i_phase = n_state
-        self.scale = ObservationScale.for_layout(exclude_x, scaled)
+        #: the index of v_target (the optional entries follow it)
+        self.i_target = n_state + 2
+        self.scale = ObservationScale.for_layout(exclude_x, scaled, extras)
         self.space = spaces.Box(self.scale.apply(low), self.scale.apply(high), dtype=np.float64)
         self.structure = {
             "skipped_qpos": int(exclude_x),
@@ -158,9 +205,32 @@ class Observer:
             "phase": 1,
             "K_v": 1,
             "target_speed": 1,
+            **{name: 1 for name in extras},
         }
 
-    def observe(self, sim: Simulator, target: float) -> tuple[np.ndarray, bool]:
+    def select(self, xdot_G: Any, stride_speed: Any, since: Any) -> list[Any]:
+        """The optional entries this observation has, from all three (numbers or arrays).
+
+        Parameters
+        ----------
+        xdot_G
+            The CoM's horizontal velocity (m/s).
+        stride_speed
+            The last stride's speed (m/s).
+        since
+            The time since the last lift-off (s).
+
+        Returns
+        -------
+        list[Any]
+            The values of :attr:`extras`, in order.
+        """
+        values = {"xdot_G": xdot_G, "stride_speed": stride_speed, "time_since_liftoff": since}
+        return [values[name] for name in self.extras]
+
+    def observe(
+        self, sim: Simulator, target: float, extras: Sequence[float] = ()
+    ) -> tuple[np.ndarray, bool]:
         """The raw observation, and whether it is finite and inside the box (checked on Python
         floats: cheaper than numpy reductions on 14 numbers).
 
@@ -169,19 +239,28 @@ class Observer:
         sim
             The simulator whose state (qpos, qvel, phase, K_v) is observed.
         target
-            The current target speed (m/s), the last entry.
+            The current target speed (m/s), entry 13.
+        extras
+            The values of the optional entries (:meth:`select`).
 
         Returns
         -------
         tuple[numpy.ndarray, bool]
-            The raw observation, shape (14,) or (15,), and whether it is finite and inside the
-            raw box.
+            The raw observation, shape (14,) or (15,) plus the optional entries, and whether
+            it is finite and inside the raw box.
         """
         d, ev = sim.data, sim.ev
-        return self.observe_values(d.qpos.tolist(), d.qvel.tolist(), ev.phase, ev.K_v, target)
+        q, qd = d.qpos.tolist(), d.qvel.tolist()
+        return self.observe_values(q, qd, ev.phase, ev.K_v, target, extras)
 
     def observe_values(
-        self, q: list[float], qd: list[float], phase: float, K_v: float, target: float
+        self,
+        q: list[float],
+        qd: list[float],
+        phase: float,
+        K_v: float,
+        target: float,
+        extras: Sequence[float] = (),
     ) -> tuple[np.ndarray, bool]:
         """:meth:`observe` from the state's numbers.
 
@@ -197,6 +276,9 @@ class Observer:
             The speed loop's K_v (m).
         target
             The current target speed (m/s).
+        extras
+            The values of the optional entries (:meth:`select`), appended as they are (the
+            state's checks cover xdot_G's finiteness through the env's probe).
 
         Returns
         -------
@@ -216,7 +298,7 @@ class Observer:
         )
         if not self.exclude_x:
             ok = ok and -X_A_BOUND <= q[0] <= X_A_BOUND
-        state += (float(phase), K_v, target)
+        state += (float(phase), K_v, target, *extras)
         return np.array(state), ok
 
     def fault(self, obs: np.ndarray, x: float) -> Termination:
