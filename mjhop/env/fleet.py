@@ -261,7 +261,7 @@ class EnvFleet:
             r = io.tolist()
             q, qd = r[IO.QPOS : IO.QPOS + 6], r[IO.QVEL : IO.QVEL + 6]
             x_G, xdot_G = r[IO.X_G], r[IO.XDOT_G]
-            extras = ()
+            extras: list[float] = []
             if obs_.extras:
                 since = r[IO.TIME] - float(self.t_prev[i])
                 extras = obs_.select(xdot_G, float(self.stride_speed[i]), since)
