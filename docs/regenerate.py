@@ -7,7 +7,7 @@
   lookup over the other committed JSON (``python docs/regenerate.py derived``, instant; a fast
   test recomputes it);
 - ``docs/tasks_zero_action.json``: the zero action (the paper's controller) on each RL task, the
-  held-out seeds of ``examples/train_residual.py`` (``python docs/regenerate.py tasks``, about
+  held-out seeds of ``examples/eval_rl.py`` (``python docs/regenerate.py tasks``, about
   10 min: it is not part of the default run nor of the tests);
 - ``docs/robustness_{A,B,C}_feedback.json`` and ``_feedback_mfpt.json``: ``mjhop-analyse
   robustness --feedback assets/feedback.json`` at A, B, C (the default parts, then MFPT on the
@@ -168,20 +168,24 @@ def derived() -> dict[str, Any]:
 
 def zero_action_tasks(episodes: int = 20) -> dict[str, Any]:
     """``docs/tasks_zero_action.json``: the zero action on every task, residual mode, the seeds
-    and the metric of ``examples/train_residual.py`` (mean over episodes of the mean stride-speed
+    and the metric of ``examples/eval_rl.py`` (mean over episodes of the mean stride-speed
     error), with each episode's ending."""
     import gymnasium as gym
     import numpy as np
 
     sys.path.insert(0, str(HERE.parent / "examples"))
-    import train_residual  # noqa: PLC0415  (gymnasium, numpy, mjhop only at import)
+    import eval_rl  # noqa: PLC0415  (gymnasium, numpy, mjhop only at import)
+
+    from mjhop.env import TASKS
 
     tasks: dict[str, Any] = {}
-    for task in train_residual.TASKS:
-        env: gym.Env[Any, Any] = train_residual.make_env(task)
+    for task in TASKS:
+        env: gym.Env[Any, Any] = gym.make(
+            "mjhop/Hopper-v0", **eval_rl.env_kwargs(task, "residual", ())
+        )
         errors, endings = [], []
         for i in range(episodes):
-            env.reset(seed=train_residual.EVAL_SEED0 + i)
+            env.reset(seed=eval_rl.EVAL_SEED0 + i)
             stride_err = []
             while True:
                 _, _, terminated, truncated, info = env.step(np.zeros(3, np.float32))
@@ -203,7 +207,7 @@ def zero_action_tasks(episodes: int = 20) -> dict[str, Any]:
         }
     return {
         "command": "python docs/regenerate.py tasks",
-        "seeds": f"{train_residual.EVAL_SEED0}-{train_residual.EVAL_SEED0 + episodes - 1}",
+        "seeds": f"{eval_rl.EVAL_SEED0}-{eval_rl.EVAL_SEED0 + episodes - 1}",
         "tasks": tasks,
     }
 
