@@ -42,6 +42,8 @@ EVAL_SEED0, VALIDATION_SEED0 = 1000, 2000
 EPISODE_SECONDS = 10.0
 #: the improvement over the paper's mean |v - target| that counts as beating it
 WIN_MARGIN = 0.10
+#: the issue's budget: 2M env steps on each of 5 seeds (the hours it takes at the measured rate)
+FULL_BUDGET = {"steps": 2_000_000, "seeds": 5}
 #: the observation entries a mode's runs use by default (see docs/rl.md for why)
 DEFAULT_EXTRAS = {
     "residual": ("xdot_G", "stride_speed", "time_since_liftoff"),
@@ -171,7 +173,7 @@ def evaluate_all(folder: Path, episodes: int) -> dict[str, Any]:
     torch.set_num_threads(1)
     groups: dict[str, dict[str, Any]] = {}
     for run in _runs(folder):
-        key = f"{run['task']}/{run['mode']}/{'+'.join(run['extras']) or 'default'}/{run['algo']}"
+        key = f"{run['task']}_{run['mode']}_{run['algo']}"
         group = groups.setdefault(
             key,
             {
@@ -182,6 +184,8 @@ def evaluate_all(folder: Path, episodes: int) -> dict[str, Any]:
                 "runs": [],
             },
         )
+        if group["extras"] != run["extras"]:
+            raise ValueError(f"{run['name']}: extras {run['extras']} differ in group {key}")
         if "paper" not in group:
             group["paper"] = evaluate(
                 paper_policy(run["mode"]),
@@ -213,11 +217,14 @@ def evaluate_all(folder: Path, episodes: int) -> dict[str, Any]:
         group["train_steps"] = rs[0]["train"]["steps"]
         group["steps_per_second"] = float(np.mean([r["train"]["steps_per_second"] for r in rs]))
         group["train_wall_total"] = float(sum(r["train"]["wall"] for r in rs))
+        steps = FULL_BUDGET["steps"] * FULL_BUDGET["seeds"]
+        group["full_budget_hours"] = steps / group["steps_per_second"] / 3600.0
     return {
         "eval_seeds": f"{EVAL_SEED0}-{EVAL_SEED0 + episodes - 1}",
         "episodes": episodes,
         "episode_seconds": EPISODE_SECONDS,
         "win_margin": WIN_MARGIN,
+        "full_budget": FULL_BUDGET,
         "groups": groups,
     }
 
