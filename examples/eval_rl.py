@@ -236,6 +236,7 @@ def figure(folder: Path, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     curves: dict[str, list[dict[str, Any]]] = {}
     for run in _runs(folder):
@@ -255,6 +256,7 @@ def figure(folder: Path, path: Path) -> None:
             ax.plot(steps, y.mean(0), label="mean over seeds")
             ax.axhline(runs[0]["paper"][field], color="k", ls="--", label="paper's controller")
             ax.set_xlabel("training env steps")
+            ax.xaxis.set_major_locator(MaxNLocator(4))
             ax.set_ylabel(label)
             if row == 0:
                 ax.set_title(key)
