@@ -74,3 +74,18 @@ def test_ppo_trains_on_the_vector_env_and_its_policy_evaluates(
     assert group["seeds"] == 1 and np.isfinite(group["runs"][0]["speed_error"])
     eval_rl.figure(tmp_path, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_docs_rl_json_is_of_the_shipped_policies_and_its_verdicts_add_up() -> None:
+    """docs/rl.json (``python examples/eval_rl.py``): one entry per shipped policy, and each
+    verdict and count is the criterion applied to the numbers beside it."""
+    doc = json.loads((Path(eval_rl.DOCS) / "rl.json").read_text())
+    shipped = {r["name"] for r in eval_rl._runs(eval_rl.POLICIES)}
+    runs = [run for g in doc["groups"].values() for run in g["runs"]]
+    assert {r["name"] for r in runs} == shipped
+    for group in doc["groups"].values():
+        for run in group["runs"]:
+            assert run["beats_paper"] == eval_rl.beats(run, group["paper"])
+            assert run["speed_error"] == float(np.nanmean(run["errors"]))
+        assert group["wins"] == sum(r["beats_paper"] for r in group["runs"])
+        assert group["seeds"] == len(group["runs"])
