@@ -196,8 +196,9 @@ class EnvFleet:
             a0, a1, a2 = actions[:, 0], actions[:, 1], actions[:, 2]
             mean_sq = (a0 * a0 + a1 * a1 + a2 * a2) / 3.0
             t_stop = self.k[idx] * mode.dt - 0.5 * self.sim_dt
+        ran_under = self.target[idx].copy()  # a lift-off hook may move the target
         done = self._simulate(idx, t_stop)
-        return self._outcome(idx, done, n0, v_d, mean_sq)
+        return self._outcome(idx, done, n0, v_d, mean_sq, ran_under)
 
     def step_one(self, i: int, a: list[float]) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
         """One env step of member i alone (the single env): :meth:`step` with the action, the
@@ -243,11 +244,12 @@ class EnvFleet:
         if not (code == _RUNNING and pause == t_stop):
             ks, arr = np.zeros(1, dtype=np.int64), np.array
             self._run_slow(self._one[i], ks, arr([t_stop]), arr([pause]), arr([code]), done)
-        return self._outcome_one(i, done[0], n0, v_d, mean_sq, t0)
+        return self._outcome_one(i, done[0], n0, v_d, mean_sq, t0, target)
 
     def _outcome_one(
-        self, i: int, done: Termination | None, n0: int, v_d: float, mean_sq: float, t0: float
-    ) -> tuple[np.ndarray, float, bool, dict[str, Any]]:
+        self, i: int, done: Termination | None, n0: int, v_d: float, mean_sq: float, t0: float,
+        ran_under: float,
+    ) -> tuple[np.ndarray, float, bool, dict[str, Any]]:  # fmt: skip
         """:meth:`_outcome` for member i alone, in Python numbers."""
         obs_, io = self.observer, self.sims.io[i]
         target = float(self.target[i])
@@ -285,7 +287,8 @@ class EnvFleet:
             v = float(stride.speed) if stride is not None else math.nan
         else:
             v = self.windows.speed_one(i)
-        terms = self.weights.terms(v, target, mean_sq, done is not None)
+        track = ran_under if self.mode.to_liftoff else target
+        terms = self.weights.terms(v, track, mean_sq, done is not None)
         info: dict[str, Any] = {
             "x_G": float(self.x_G[i]),
             "xdot_G": float(self.xdot_G[i]),
@@ -464,10 +467,14 @@ class EnvFleet:
         n0: np.ndarray,
         v_d: np.ndarray,
         mean_sq: np.ndarray,
+        ran_under: np.ndarray,
     ) -> FleetStep:
         """The observation, termination, reward and info of the step of the members ``idx``.
         After a simulator failure the observation (and x_G, xdot_G) stay those before the step;
-        a terminal observation outside the box is clipped."""
+        a terminal observation outside the box is clipped. In speed mode the stride's speed is
+        rewarded against the target it ran under (``ran_under``, the target at the step's
+        start): the task's lift-off hook may already have moved the target, which the
+        observation then shows."""
         obs_ = self.observer
         rows = self.sims.io[idx]
         q, qd, K_v = rows[:, IO.QPOS : IO.QPOS + 6], rows[:, IO.QVEL : IO.QVEL + 6], rows[:, IO.K_V]
@@ -510,7 +517,7 @@ class EnvFleet:
         else:
             self.windows.record(idx[ok], rows[ok, IO.TIME], x_G[ok])
             v = self.windows.speed(idx)
-        terms = self._terms(v, target, mean_sq, terminated)
+        terms = self._terms(v, ran_under if self.mode.to_liftoff else target, mean_sq, terminated)
         for i, d in zip(idx.tolist(), done):
             self.done[i] = d
         info = {

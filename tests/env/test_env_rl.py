@@ -278,3 +278,27 @@ def test_stable_baselines3_check_env(mode: str, task: str) -> None:
         warnings.simplefilter("always")
         sb3_checker.check_env(env)
     assert [str(w.message) for w in caught] == []
+
+
+def test_speed_mode_rewards_a_stride_against_the_target_it_ran_under() -> None:
+    """``schedule`` in speed mode, the paper's v_d = target: at the lift-off that ends a stride
+    the task may move the target (the observation and info then show the new one), but the
+    stride is rewarded against the target it ran under, in the single and the vector env."""
+    env = make(control="speed", task="schedule")
+    _, info = env.reset(seed=3)
+    moved = 0
+    for _ in range(120):
+        before = info["target_speed"]
+        _, reward, terminated, _, info = env.step(np.array([before], np.float32))
+        assert not terminated, info
+        moved += info["target_speed"] != before
+        assert info["reward_track"] == tolerance(info["stride"]["speed"] - before)
+    assert moved >= 3  # the check covered strides whose target moved
+    vec = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                       control="speed", task="schedule")  # fmt: skip
+    _, infos = vec.reset(seed=3)
+    for _ in range(60):
+        before = infos["target_speed"].copy()
+        _, _, _, _, infos = vec.step(before.astype(np.float32)[:, None])
+        want = [tolerance(v - t) for v, t in zip(infos["x_velocity"], before)]
+        assert infos["reward_track"].tolist() == want
