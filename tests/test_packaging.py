@@ -75,7 +75,7 @@ def test_importlib_resources_finds_each_data_file_with_the_source_bytes(
 def test_the_model_the_gait_table_and_the_c_source_resolve_through_importlib() -> None:
     assert MODEL_XML == asset("hopper.xml") and MODEL_XML.is_file()
     assert ORBITS_JSON == asset("orbits.json") and ORBITS_JSON.is_file()
-    names = ("_core.c", "_fleet.c")
+    names = ("_core.c", "_rigid.c", "_fleet.c")
     assert _core.SOURCES == tuple(files("mjhop.sim.backends").joinpath(n) for n in names)
 
 
