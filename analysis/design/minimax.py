@@ -11,7 +11,7 @@ uses both linearisations at the node v_d,
 restricts K to the coordinates both models share, :data:`SHARED_COORDS` (the nine coordinates
 along the lift-off section other than the cyclic x_A: the four angles, their rates and K_v),
 and minimises the worse of the two closed loops' spectral radii over the analysed coordinates
-(x_A excluded, as :func:`mjhop.analysis.floquet.multipliers.analyse` does)
+(x_A excluded, as :func:`mjhop.analysis.floquet.multipliers.analyse` does)::
 
     min_K  max(rho(A_mj - B_mj K), rho(A_ref - B_ref K))
     s.t.   |rho(A_mj - B_mj K) - rho(A_ref - B_ref K)| <= delta,
